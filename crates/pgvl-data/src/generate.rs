@@ -1,0 +1,376 @@
+//! Parallel, deterministic generation of the four splits.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use pgvl_world::{World, derive_seed};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::store::{TensorRef, write_safetensors};
+use crate::{DataError, Expert, FORMAT, FORMAT_VERSION, Result};
+
+/// The dataset splits, each written to `<name>.safetensors`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Split {
+    /// `D_plan`: the expert's trajectories, for behavioural cloning of π_mp (Eq. 1).
+    Plan,
+    /// `D_demo`: demonstrations with images, for the visuomotor policy (Eq. 4).
+    Demo,
+    /// `D_auto`: unlabelled images for the autoencoder (Eq. 2).
+    Auto,
+    /// Held-out trajectories for evaluation rollouts.
+    Test,
+}
+
+impl Split {
+    /// All splits in the order they are generated.
+    pub const ALL: [Split; 4] = [Split::Plan, Split::Demo, Split::Auto, Split::Test];
+
+    /// The split's name (`plan`, `demo`, `auto`, `test`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Plan => "plan",
+            Self::Demo => "demo",
+            Self::Auto => "auto",
+            Self::Test => "test",
+        }
+    }
+
+    /// The seed stream of this split: fixed per split, so that resizing one split leaves
+    /// every other split's bytes unchanged.
+    fn stream(self) -> u64 {
+        match self {
+            Self::Plan => 1,
+            Self::Demo => 2,
+            Self::Auto => 3,
+            Self::Test => 4,
+        }
+    }
+
+    /// The file name of the split inside a dataset folder.
+    pub fn file_name(self) -> String {
+        format!("{}.safetensors", self.name())
+    }
+}
+
+/// A split made of expert trajectories.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EpisodeSplitConfig {
+    /// Number of trajectories.
+    pub episodes: usize,
+    /// Whether to store the rendered `image` of every step.
+    pub images: bool,
+}
+
+/// A split of unlabelled images.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImageSplitConfig {
+    /// Number of images.
+    pub images: usize,
+}
+
+/// The sizes of the four splits.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SplitsConfig {
+    /// `D_plan`. Default: 10,000 trajectories without images (π_mp never sees images).
+    pub plan: EpisodeSplitConfig,
+    /// `D_demo`. Default: 10,000 trajectories with images, as in the paper's grid experiment.
+    pub demo: EpisodeSplitConfig,
+    /// `D_auto`. Default: 20,000 images (the paper gives no grid figure).
+    pub auto: ImageSplitConfig,
+    /// The test split. Default: 500 trajectories with images.
+    pub test: EpisodeSplitConfig,
+}
+
+impl Default for SplitsConfig {
+    fn default() -> Self {
+        Self {
+            plan: EpisodeSplitConfig { episodes: 10_000, images: false },
+            demo: EpisodeSplitConfig { episodes: 10_000, images: true },
+            auto: ImageSplitConfig { images: 20_000 },
+            test: EpisodeSplitConfig { episodes: 500, images: true },
+        }
+    }
+}
+
+/// What `generate` needs besides the world: the seed and the split sizes.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct DatasetConfig {
+    /// The master seed; each split and each episode draws from its own stream derived from it.
+    pub seed: u64,
+    /// The split sizes.
+    pub splits: SplitsConfig,
+}
+
+impl DatasetConfig {
+    /// Checks the split sizes.
+    pub fn validate(&self) -> Result<()> {
+        let sizes = [
+            ("splits.plan.episodes", self.splits.plan.episodes),
+            ("splits.demo.episodes", self.splits.demo.episodes),
+            ("splits.auto.images", self.splits.auto.images),
+            ("splits.test.episodes", self.splits.test.episodes),
+        ];
+        for (field, n) in sizes {
+            if n == 0 || n > 100_000_000 {
+                return Err(DataError::InvalidConfig {
+                    field: field.into(),
+                    value: n.to_string(),
+                    expected: "expected an integer between 1 and 100000000".into(),
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Receives generation progress; the CLI shows it as a progress bar.
+pub trait Progress: Sync {
+    /// A split starts; `total` units (episodes or images) will follow.
+    fn start(&self, split: Split, total: u64);
+    /// `n` more units are done.
+    fn advance(&self, n: u64);
+    /// The current split is written.
+    fn finish(&self);
+}
+
+impl Progress for () {
+    fn start(&self, _: Split, _: u64) {}
+    fn advance(&self, _: u64) {}
+    fn finish(&self) {}
+}
+
+/// What was written for one split.
+#[derive(Debug, Clone, Serialize)]
+pub struct SplitReport {
+    /// The split's name.
+    pub split: &'static str,
+    /// The file written.
+    pub path: PathBuf,
+    /// Trajectories (0 for the image-only split).
+    pub episodes: usize,
+    /// Steps, or images for the image-only split.
+    pub steps: usize,
+    /// File size.
+    pub bytes: u64,
+    /// Wall time to generate and write the split.
+    pub seconds: f64,
+}
+
+/// What [`generate_all`] wrote.
+#[derive(Debug, Clone, Serialize)]
+pub struct GenerateReport {
+    /// One entry per split.
+    pub splits: Vec<SplitReport>,
+    /// Total wall time.
+    pub seconds: f64,
+}
+
+/// The columns of an episode split, concatenated over its trajectories.
+struct EpisodeColumns {
+    x: Vec<f32>,
+    u: Vec<f32>,
+    y: Vec<f32>,
+    x_next: Vec<f32>,
+    episode_index: Vec<i64>,
+    frame_index: Vec<i64>,
+    episode_offsets: Vec<i64>,
+}
+
+/// One trajectory of the expert executed in the world.
+struct Episode {
+    x: Vec<f32>,
+    u: Vec<f32>,
+    y: Vec<f32>,
+    x_next: Vec<f32>,
+}
+
+/// Runs the expert from episode `index`'s start: plan `u_{0:T}`, then execute it in the world,
+/// recording `(x_t, u_t, y_t, x_{t+1})` (paper Section II-A).
+fn run_episode<W: World, E: Expert<W>>(
+    world: &mut W,
+    expert: &E,
+    seed: u64,
+    index: usize,
+) -> Result<Episode> {
+    let spec = world.spec();
+    world.reset(seed);
+    let plan = expert.plan(world);
+    let steps = plan.len() / spec.action_dim;
+    let y = world.y();
+    let mut ep = Episode {
+        x: Vec::with_capacity(steps * spec.state_dim),
+        u: plan,
+        y: Vec::with_capacity(steps * spec.env_dim),
+        x_next: Vec::with_capacity(steps * spec.state_dim),
+    };
+    for t in 0..steps {
+        ep.x.extend(world.x());
+        ep.y.extend_from_slice(&y);
+        let step = world.step(&ep.u[t * spec.action_dim..(t + 1) * spec.action_dim])?;
+        if step.refused {
+            return Err(DataError::ExpertRefused { expert: expert.name(), episode: index, step: t });
+        }
+        ep.x_next.extend(step.x);
+    }
+    Ok(ep)
+}
+
+fn episodes<W: World, E: Expert<W>>(
+    world: &W,
+    expert: &E,
+    split_seed: u64,
+    count: usize,
+    progress: &dyn Progress,
+) -> Result<EpisodeColumns> {
+    let eps: Vec<Episode> = (0..count)
+        .into_par_iter()
+        .with_min_len(64)
+        .map_init(
+            || world.clone(),
+            |w, i| {
+                let ep = run_episode(w, expert, derive_seed(split_seed, i as u64), i);
+                progress.advance(1);
+                ep
+            },
+        )
+        .collect::<Result<_>>()?;
+    let dx = world.spec().state_dim;
+    let n: usize = eps.iter().map(|e| e.x.len() / dx).sum();
+    let mut c = EpisodeColumns {
+        x: Vec::with_capacity(n * dx),
+        u: Vec::with_capacity(n * world.spec().action_dim),
+        y: Vec::with_capacity(n * world.spec().env_dim),
+        x_next: Vec::with_capacity(n * dx),
+        episode_index: Vec::with_capacity(n),
+        frame_index: Vec::with_capacity(n),
+        episode_offsets: Vec::with_capacity(count + 1),
+    };
+    c.episode_offsets.push(0);
+    for (i, ep) in eps.into_iter().enumerate() {
+        let len = ep.x.len() / dx;
+        c.x.extend(ep.x);
+        c.u.extend(ep.u);
+        c.y.extend(ep.y);
+        c.x_next.extend(ep.x_next);
+        c.episode_index.extend(std::iter::repeat_n(i as i64, len));
+        c.frame_index.extend(0..len as i64);
+        c.episode_offsets.push(c.episode_index.len() as i64);
+    }
+    Ok(c)
+}
+
+/// Renders step `k`'s `(x, y)` into each `H * W` chunk of `images`, in parallel.
+fn render_steps<W: World>(world: &W, x: &[f32], y: &[f32], images: &mut [u8]) -> Result<()> {
+    let spec = world.spec();
+    images.par_chunks_mut(spec.image_len()).enumerate().with_min_len(256).try_for_each_init(
+        || world.clone(),
+        |w, (k, img)| {
+            w.set_state(&x[k * spec.state_dim..][..spec.state_dim], &y[k * spec.env_dim..][..spec.env_dim])?;
+            w.render(img).map_err(DataError::from)
+        },
+    )
+}
+
+/// Generates the four splits of `config` for `world` and its `expert` into the existing folder
+/// `dir`, one safetensors file per split. `world_meta` is recorded in each file's metadata
+/// (`world_config`, JSON), so a reader can rebuild the world. Same inputs ⇒ the same bytes.
+pub fn generate_all<W: World, E: Expert<W>>(
+    world: &W,
+    expert: &E,
+    world_meta: &str,
+    config: &DatasetConfig,
+    dir: &Path,
+    progress: &dyn Progress,
+) -> Result<GenerateReport> {
+    config.validate()?;
+    let started = Instant::now();
+    let spec = world.spec();
+    let mut reports = Vec::new();
+    for split in Split::ALL {
+        let t0 = Instant::now();
+        let split_seed = derive_seed(config.seed, split.stream());
+        let mut meta = BTreeMap::from([
+            ("format".to_string(), FORMAT.to_string()),
+            ("format_version".into(), FORMAT_VERSION.into()),
+            ("generator".into(), format!("pgvl {}", env!("CARGO_PKG_VERSION"))),
+            ("world".into(), spec.name.into()),
+            ("world_config".into(), world_meta.into()),
+            ("split".into(), split.name().into()),
+            ("seed".into(), config.seed.to_string()),
+            ("split_seed".into(), split_seed.to_string()),
+        ]);
+        let path = dir.join(split.file_name());
+        let (hw, (h, w)) = (spec.image_len(), (spec.image_height, spec.image_width));
+        let (episodes_n, steps) = match split {
+            Split::Auto => {
+                let n = config.splits.auto.images;
+                progress.start(split, n as u64);
+                let mut images = vec![0u8; n * hw];
+                images.par_chunks_mut(hw).enumerate().with_min_len(256).try_for_each_init(
+                    || world.clone(),
+                    |wd, (i, img)| {
+                        wd.sample_scene(derive_seed(split_seed, i as u64));
+                        progress.advance(1);
+                        wd.render(img)
+                    },
+                )?;
+                meta.insert("images".into(), n.to_string());
+                write_safetensors(&path, &[("image", vec![n, h, w], TensorRef::U8(&images))], &meta)?;
+                (0, n)
+            }
+            _ => {
+                let cfg = match split {
+                    Split::Plan => &config.splits.plan,
+                    Split::Demo => &config.splits.demo,
+                    _ => &config.splits.test,
+                };
+                progress.start(split, cfg.episodes as u64);
+                let c = episodes(world, expert, split_seed, cfg.episodes, progress)?;
+                let n = c.episode_index.len();
+                let images = if cfg.images {
+                    let mut images = vec![0u8; n * hw];
+                    render_steps(world, &c.x, &c.y, &mut images)?;
+                    Some(images)
+                } else {
+                    None
+                };
+                meta.insert("expert".into(), expert.name().into());
+                meta.insert("episodes".into(), cfg.episodes.to_string());
+                meta.insert("steps".into(), n.to_string());
+                let (dx, du, dy) = (spec.state_dim, spec.action_dim, spec.env_dim);
+                let mut tensors = vec![
+                    ("x", vec![n, dx], TensorRef::F32(&c.x)),
+                    ("u", vec![n, du], TensorRef::F32(&c.u)),
+                    ("y", vec![n, dy], TensorRef::F32(&c.y)),
+                    ("x_next", vec![n, dx], TensorRef::F32(&c.x_next)),
+                    ("episode_index", vec![n], TensorRef::I64(&c.episode_index)),
+                    ("frame_index", vec![n], TensorRef::I64(&c.frame_index)),
+                    ("episode_offsets", vec![cfg.episodes + 1], TensorRef::I64(&c.episode_offsets)),
+                ];
+                if let Some(images) = &images {
+                    tensors.push(("image", vec![n, h, w], TensorRef::U8(images)));
+                }
+                write_safetensors(&path, &tensors, &meta)?;
+                (cfg.episodes, n)
+            }
+        };
+        progress.finish();
+        let bytes = std::fs::metadata(&path).map_err(DataError::io(&path))?.len();
+        reports.push(SplitReport {
+            split: split.name(),
+            path,
+            episodes: episodes_n,
+            steps,
+            bytes,
+            seconds: t0.elapsed().as_secs_f64(),
+        });
+    }
+    Ok(GenerateReport { splits: reports, seconds: started.elapsed().as_secs_f64() })
+}

@@ -1,0 +1,92 @@
+//! `pgvl bench`: speed, measured and printed as a table.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::Context;
+use pgvl_world::{GridConfig, GridWorld, World};
+use rayon::prelude::*;
+
+use crate::WorldName;
+use crate::generate::GridGenerateConfig;
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Images per second of the grid renderer: one thread, then all of rayon's threads.
+fn render_rate(threads_all: bool) -> anyhow::Result<f64> {
+    let world = GridWorld::new(GridConfig::default())?;
+    let n = 400_000usize;
+    let hw = world.spec().image_len();
+    let t0 = Instant::now();
+    let checksum: u64 = if threads_all {
+        (0..n)
+            .into_par_iter()
+            .with_min_len(1024)
+            .map_init(
+                || (world.clone(), vec![0u8; hw]),
+                |(w, img), i| {
+                    w.sample_scene(i as u64);
+                    w.render(img).map(|()| u64::from(img[hw / 2]))
+                },
+            )
+            .try_reduce(|| 0, |a, b| Ok(a + b))?
+    } else {
+        let (mut w, mut img) = (world.clone(), vec![0u8; hw]);
+        let mut sum = 0u64;
+        for i in 0..n {
+            w.sample_scene(i as u64);
+            w.render(&mut img)?;
+            sum += u64::from(img[hw / 2]);
+        }
+        sum
+    };
+    std::hint::black_box(checksum);
+    Ok(n as f64 / t0.elapsed().as_secs_f64())
+}
+
+/// Runs `pgvl bench generate`.
+pub(crate) fn generate(
+    world: WorldName,
+    repeats: usize,
+    dir: Option<PathBuf>,
+    quiet: bool,
+) -> anyhow::Result<()> {
+    let WorldName::Grid = world;
+    let repeats = repeats.max(1);
+    let cfg = GridGenerateConfig::default();
+    let base = dir.unwrap_or_else(std::env::temp_dir).join(format!("pgvl-bench-{}", std::process::id()));
+    println!(
+        "pgvl bench generate grid: paper scale (plan {} + demo {} episodes, auto {} images, test {} episodes), {} threads",
+        cfg.splits.plan.episodes,
+        cfg.splits.demo.episodes,
+        cfg.splits.auto.images,
+        cfg.splits.test.episodes,
+        rayon::current_num_threads()
+    );
+    println!("| run | plan s | demo s | auto s | test s | total wall s | MB written |");
+    println!("|---|---|---|---|---|---|---|");
+    let mut totals = Vec::new();
+    for r in 0..repeats {
+        std::fs::create_dir_all(&base).with_context(|| format!("creating {}", base.display()))?;
+        let t0 = Instant::now();
+        let report = cfg.generate(&base, &crate::progress::Bar::new(true))?;
+        let wall = t0.elapsed().as_secs_f64();
+        let mb: u64 = report.splits.iter().map(|s| s.bytes).sum();
+        let s: Vec<String> = report.splits.iter().map(|s| format!("{:.3}", s.seconds)).collect();
+        println!("| {} | {} | {wall:.3} | {:.1} |", r + 1, s.join(" | "), mb as f64 / 1e6);
+        totals.push(wall);
+        std::fs::remove_dir_all(&base).ok();
+    }
+    println!("median total wall time: {:.3} s over {repeats} runs", median(totals));
+    if !quiet {
+        eprintln!("measuring the renderer...");
+    }
+    println!("| renderer (grid 32×32) | images/s |");
+    println!("|---|---|");
+    println!("| 1 thread | {:.0} |", render_rate(false)?);
+    println!("| {} threads | {:.0} |", rayon::current_num_threads(), render_rate(true)?);
+    Ok(())
+}

@@ -1,0 +1,177 @@
+//! Layered configuration: built-in defaults ← `--config FILE` (TOML, or a previous run's
+//! `config.json`) ← `--set key=value` ← `--seed N`. Every key is checked against the
+//! defaults, so a typo is an error naming the key rather than a silently ignored setting.
+
+use std::path::Path;
+
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+use toml::{Table, Value};
+
+use crate::BadInput;
+
+/// Resolves a config of type `C` from its defaults, an optional file and `--set` overrides.
+pub(crate) fn resolve<C: Serialize + DeserializeOwned + Default>(
+    file: Option<&Path>,
+    sets: &[String],
+    seed: Option<u64>,
+) -> Result<C, BadInput> {
+    let Value::Table(mut table) = Value::try_from(C::default()).expect("defaults serialise to TOML") else {
+        unreachable!("a config is a table")
+    };
+    if let Some(path) = file {
+        let over = read_file(path)?;
+        merge(&mut table, over, "", &|key, msg| BadInput(format!("{}: key `{key}`: {msg}", path.display())))?;
+    }
+    for set in sets {
+        let (key, raw) = set.split_once('=').ok_or_else(|| {
+            BadInput(format!("--set {set}: expected key=value, e.g. --set splits.plan.episodes=100"))
+        })?;
+        let over = nested(key.trim(), parse_value(raw.trim()));
+        merge(&mut table, over, "", &|k, msg| BadInput(format!("--set {set}: key `{k}`: {msg}")))?;
+    }
+    if let Some(seed) = seed {
+        table.insert(
+            "seed".into(),
+            Value::Integer(
+                i64::try_from(seed)
+                    .map_err(|_| BadInput(format!("--seed {seed}: expected an integer below 2^63")))?,
+            ),
+        );
+    }
+    Value::Table(table).try_into().map_err(|e: toml::de::Error| BadInput(format!("config: {}", e.message())))
+}
+
+/// A `--set` value: TOML syntax where it parses (`3`, `1.5`, `true`, `"a"`), else a bare string.
+fn parse_value(raw: &str) -> Value {
+    toml::from_str::<Table>(&format!("v = {raw}"))
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| Value::String(raw.to_string()))
+}
+
+/// `a.b.c` = v as nested tables.
+fn nested(key: &str, value: Value) -> Table {
+    let mut parts: Vec<&str> = key.split('.').collect();
+    let last = parts.pop().unwrap_or_default();
+    let mut table = Table::from_iter([(last.to_string(), value)]);
+    while let Some(p) = parts.pop() {
+        table = Table::from_iter([(p.to_string(), Value::Table(table))]);
+    }
+    table
+}
+
+fn read_file(path: &Path) -> Result<Table, BadInput> {
+    let text =
+        std::fs::read_to_string(path).map_err(|e| BadInput(format!("--config {}: {e}", path.display())))?;
+    if path.extension().is_some_and(|e| e == "json") {
+        let json: serde_json::Value = serde_json::from_str(&text)
+            .map_err(|e| BadInput(format!("{}: invalid JSON: {e}", path.display())))?;
+        return match Value::try_from(json) {
+            Ok(Value::Table(t)) => Ok(t),
+            _ => Err(BadInput(format!("{}: expected a JSON object of config keys", path.display()))),
+        };
+    }
+    toml::from_str::<Table>(&text).map_err(|e| {
+        let line = e.span().map(|s| text[..s.start.min(text.len())].lines().count().max(1));
+        let at = line.map(|l| format!(" at line {l}")).unwrap_or_default();
+        BadInput(format!("{}: invalid TOML{at}: {}", path.display(), e.message().trim()))
+    })
+}
+
+fn kind(v: &Value) -> &'static str {
+    match v {
+        Value::String(_) => "a string",
+        Value::Integer(_) => "an integer",
+        Value::Float(_) => "a number",
+        Value::Boolean(_) => "true or false",
+        Value::Datetime(_) => "a date",
+        Value::Array(_) => "an array",
+        Value::Table(_) => "a table of keys",
+    }
+}
+
+/// Merges `over` into `base`, where every key of `over` must exist in `base` with a value of
+/// the same kind (an integer is accepted for a number).
+fn merge(
+    base: &mut Table,
+    over: Table,
+    prefix: &str,
+    err: &dyn Fn(&str, String) -> BadInput,
+) -> Result<(), BadInput> {
+    for (key, value) in over {
+        let full = if prefix.is_empty() { key.clone() } else { format!("{prefix}.{key}") };
+        let Some(slot) = base.get_mut(&key) else {
+            let known: Vec<&str> = base.keys().map(String::as_str).collect();
+            return Err(err(&full, format!("unknown key; expected one of: {}", known.join(", "))));
+        };
+        match (slot, value) {
+            (Value::Table(b), Value::Table(o)) => merge(b, o, &full, err)?,
+            (slot @ Value::Float(_), Value::Integer(i)) => *slot = Value::Float(i as f64),
+            (slot @ Value::Integer(_), Value::Integer(i)) => {
+                if i < 0 {
+                    return Err(err(&full, format!("expected a non-negative integer, found {i}")));
+                }
+                *slot = Value::Integer(i);
+            }
+            (slot, value) if std::mem::discriminant(slot) == std::mem::discriminant(&value) => *slot = value,
+            (slot, value) => {
+                let found = match &value {
+                    Value::String(s) => format!("\"{s}\""),
+                    other => other.to_string(),
+                };
+                return Err(err(&full, format!("expected {}, found {found}", kind(slot))));
+            }
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde::Deserialize;
+
+    #[derive(Debug, Serialize, Deserialize, PartialEq)]
+    #[serde(deny_unknown_fields)]
+    struct Inner {
+        n: usize,
+        rate: f64,
+        on: bool,
+    }
+    #[derive(Debug, Serialize, Deserialize, PartialEq)]
+    #[serde(default, deny_unknown_fields)]
+    struct Cfg {
+        seed: u64,
+        name: String,
+        inner: Inner,
+    }
+    impl Default for Cfg {
+        fn default() -> Self {
+            Self { seed: 0, name: "grid".into(), inner: Inner { n: 3, rate: 0.5, on: false } }
+        }
+    }
+
+    fn sets(v: &[&str]) -> Vec<String> {
+        v.iter().map(|s| s.to_string()).collect()
+    }
+
+    #[test]
+    fn overrides_apply_in_order() {
+        let c: Cfg =
+            resolve(None, &sets(&["inner.n=7", "inner.rate=2", "inner.on=true", "name=x"]), Some(9)).unwrap();
+        assert_eq!(c, Cfg { seed: 9, name: "x".into(), inner: Inner { n: 7, rate: 2.0, on: true } });
+    }
+
+    #[test]
+    fn bad_overrides_name_the_key() {
+        let e = resolve::<Cfg>(None, &sets(&["inner.m=1"]), None).unwrap_err().0;
+        assert!(e.contains("inner.m") && e.contains("unknown key") && e.contains("rate"), "{e}");
+        let e = resolve::<Cfg>(None, &sets(&["inner.n=-3"]), None).unwrap_err().0;
+        assert!(e.contains("non-negative") && e.contains("-3"), "{e}");
+        let e = resolve::<Cfg>(None, &sets(&["inner.n=abc"]), None).unwrap_err().0;
+        assert!(e.contains("expected an integer") && e.contains("\"abc\""), "{e}");
+        let e = resolve::<Cfg>(None, &sets(&["inner.n"]), None).unwrap_err().0;
+        assert!(e.contains("key=value"), "{e}");
+    }
+}

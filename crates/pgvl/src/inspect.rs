@@ -1,0 +1,32 @@
+//! `pgvl inspect FILE`.
+
+use pgvl_data::{SafetensorsFile, SheetConfig, inspect, write_contact_sheet};
+
+use crate::{BadInput, InspectArgs};
+
+/// Runs `pgvl inspect`.
+pub(crate) fn run(args: InspectArgs) -> anyhow::Result<()> {
+    // Whatever is wrong with the file to inspect is bad input.
+    let bad = |e: pgvl_data::DataError| BadInput(e.to_string());
+    let file = SafetensorsFile::open(&args.file).map_err(bad)?;
+    let report = inspect(&file).map_err(bad)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        println!("{report}");
+    }
+    if let Some(png) = &args.png {
+        if args.tiles == 0 {
+            return Err(BadInput("--tiles 0: expected at least one tile".into()).into());
+        }
+        let tiles = write_contact_sheet(&file, png, &SheetConfig { tiles: args.tiles, ..Default::default() })
+            .map_err(|e| match e {
+                pgvl_data::DataError::Io { .. } | pgvl_data::DataError::Png { .. } => {
+                    BadInput(format!("--png {}: {e}", png.display()))
+                }
+                other => bad(other),
+            })?;
+        println!("contact sheet  {} ({tiles} tiles)", png.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,164 @@
+//! `pgvl`: motion planner guided visuomotor policy learning, from the command line.
+//!
+//! Exit codes: 0 on success, 2 on bad input (flag, key, value, file), 1 on a failure while
+//! running. Errors are one line on stderr.
+
+mod bench;
+mod config;
+mod generate;
+mod inspect;
+mod output;
+mod progress;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+/// An error in the caller's input: reported on one line, exit code 2.
+#[derive(Debug)]
+pub(crate) struct BadInput(pub String);
+
+impl std::fmt::Display for BadInput {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for BadInput {}
+
+#[derive(Parser)]
+#[command(
+    name = "pgvl",
+    version,
+    about = "Motion planner guided visuomotor policy learning (generate datasets, inspect them, benchmark)",
+    long_about = "Motion planner guided visuomotor policy learning.\n\n\
+        A motion planner on the low-dimensional world generates the planner dataset; images of the \
+        same world make the demonstration, autoencoder and test sets.\n\n\
+        Quick start:\n  pgvl generate grid --out runs/grid\n  pgvl inspect runs/grid/demo.safetensors --png runs/grid/demo.png"
+)]
+struct Cli {
+    /// Print no progress bars or logs (they are also off when stderr is not a terminal).
+    #[arg(long, short, global = true)]
+    quiet: bool,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Generate a world's datasets: plan, demo, auto and test splits as safetensors files.
+    Generate(GenerateArgs),
+    /// Print a dataset file's tensors, statistics, metadata and episodes; optionally draw them.
+    Inspect(InspectArgs),
+    /// Measure speed and print a table.
+    Bench {
+        #[command(subcommand)]
+        what: BenchCommand,
+    },
+}
+
+/// The worlds `generate` knows.
+#[derive(Clone, Copy, ValueEnum)]
+enum WorldName {
+    /// The paper's 32×32 grid with a point robot (Section III-A).
+    Grid,
+}
+
+#[derive(Args)]
+struct GenerateArgs {
+    /// Which world.
+    world: WorldName,
+    /// Output folder; must not exist or be empty, unless --force.
+    #[arg(long)]
+    out: PathBuf,
+    /// A TOML config file (or a previous run's config.json); see `--print-config` for the keys.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Override one config key, e.g. `--set splits.plan.episodes=500` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
+    /// The master seed (same as `--set seed=N`).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Replace an existing output folder.
+    #[arg(long)]
+    force: bool,
+    /// Print the resolved config as TOML and exit without generating.
+    #[arg(long)]
+    print_config: bool,
+}
+
+#[derive(Args)]
+struct InspectArgs {
+    /// A dataset file (`*.safetensors`).
+    file: PathBuf,
+    /// Also write a contact sheet: sampled frames with their trajectories drawn.
+    #[arg(long, value_name = "OUT.png")]
+    png: Option<PathBuf>,
+    /// Tiles on the contact sheet.
+    #[arg(long, default_value_t = 16)]
+    tiles: usize,
+    /// Print the report as JSON instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Subcommand)]
+enum BenchCommand {
+    /// Paper-scale dataset generation (all four splits written) and renderer throughput.
+    Generate {
+        /// Which world.
+        #[arg(default_value = "grid")]
+        world: WorldName,
+        /// Timed repetitions; the table reports each and the median.
+        #[arg(long, default_value_t = 3)]
+        repeats: usize,
+        /// Folder for the temporary datasets (default: the system's temporary folder).
+        #[arg(long)]
+        dir: Option<PathBuf>,
+    },
+}
+
+/// Whether an error was caused by the caller's input.
+fn is_bad_input(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        c.is::<BadInput>()
+            || c.downcast_ref::<pgvl_data::DataError>().is_some_and(|d| d.is_bad_input())
+            || c.is::<pgvl_world::WorldError>()
+    })
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) if !e.use_stderr() => e.exit(), // --help and --version
+        Err(e) => {
+            // One line, as for every other error: clap's message and hints without the usage block.
+            let text = e.render().to_string();
+            let lines: Vec<&str> = text
+                .lines()
+                .take_while(|l| !l.starts_with("Usage:"))
+                .map(str::trim)
+                .filter(|l| !l.is_empty() && !l.starts_with("For more information"))
+                .collect();
+            eprintln!("{} (see pgvl --help)", lines.join(" "));
+            return ExitCode::from(2);
+        }
+    };
+    let quiet = cli.quiet;
+    let result = match cli.command {
+        Command::Generate(args) => generate::run(args, quiet),
+        Command::Inspect(args) => inspect::run(args),
+        Command::Bench { what: BenchCommand::Generate { world, repeats, dir } } => {
+            bench::generate(world, repeats, dir, quiet)
+        }
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {}", format!("{e:#}").replace('\n', " "));
+            ExitCode::from(if is_bad_input(&e) { 2 } else { 1 })
+        }
+    }
+}
