@@ -90,3 +90,37 @@ pub(crate) fn generate(
     println!("| {} threads | {:.0} |", rayon::current_num_threads(), render_rate(true)?);
     Ok(())
 }
+
+/// Runs `pgvl bench train`: one JSON line per network and thread count.
+pub(crate) fn train(
+    data: Option<PathBuf>,
+    threads: Option<usize>,
+    warmup: usize,
+    steps: usize,
+) -> anyhow::Result<()> {
+    let tmp;
+    let data = match data {
+        Some(d) => d,
+        None => {
+            tmp = std::env::temp_dir().join(format!("pgvl-bench-train-{}", std::process::id()));
+            std::fs::create_dir_all(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+            let mut cfg = GridGenerateConfig::default();
+            cfg.splits.plan.episodes = 2000;
+            cfg.splits.demo.episodes = 500;
+            cfg.splits.auto.images = 5000;
+            cfg.splits.test.episodes = 10;
+            cfg.generate(&tmp, &crate::progress::Bar::new(true))?;
+            tmp.clone()
+        }
+    };
+    let counts = match threads {
+        Some(n) => vec![n],
+        None => vec![1, 2],
+    };
+    for n in counts {
+        for line in pgvl_learn::bench_train(&data, n, warmup, steps.max(1))? {
+            println!("{}", serde_json::to_string(&line)?);
+        }
+    }
+    Ok(())
+}

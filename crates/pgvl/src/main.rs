@@ -9,6 +9,7 @@ mod generate;
 mod inspect;
 mod output;
 mod progress;
+mod train;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -41,6 +42,9 @@ struct Cli {
     /// Print no progress bars or logs (they are also off when stderr is not a terminal).
     #[arg(long, short, global = true)]
     quiet: bool,
+    /// Worker threads for data generation and training (default: all cores).
+    #[arg(long, global = true, value_name = "N")]
+    threads: Option<usize>,
     #[command(subcommand)]
     command: Command,
 }
@@ -49,6 +53,8 @@ struct Cli {
 enum Command {
     /// Generate a world's datasets: plan, demo, auto and test splits as safetensors files.
     Generate(GenerateArgs),
+    /// Train one stage: π_mp, the autoencoder, a visuomotor variant, or a baseline.
+    Train(TrainArgs),
     /// Print a dataset file's tensors, statistics, metadata and episodes; optionally draw them.
     Inspect(InspectArgs),
     /// Measure speed and print a table.
@@ -89,6 +95,54 @@ struct GenerateArgs {
     print_config: bool,
 }
 
+/// The training stages.
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum StageName {
+    /// π_mp(x, y) → u on the planner data (Eq. 1).
+    Policy,
+    /// g_enc / g_dec on the unlabelled images (Eq. 2).
+    Autoencoder,
+    /// π_img(x, I) on the demonstrations (Eq. 3, 4); needs --variant and --init of π_mp and the autoencoder.
+    Visuomotor,
+    /// Baseline: behavioural cloning from images.
+    ImageBc,
+    /// Baseline: I → y decoder feeding the frozen π_mp; needs --init of π_mp.
+    EnvDecoder,
+}
+
+#[derive(Args)]
+struct TrainArgs {
+    /// Which stage.
+    stage: StageName,
+    /// A dataset folder from `pgvl generate` (or one .safetensors split).
+    #[arg(long)]
+    data: PathBuf,
+    /// Output checkpoint folder; must not exist or be empty, unless --force.
+    #[arg(long)]
+    out: PathBuf,
+    /// Visuomotor variant: latent/y, e2e/y, finetune/y, latent/xy, e2e/xy, finetune/xy.
+    #[arg(long)]
+    variant: Option<String>,
+    /// Checkpoint folders of earlier stages (π_mp, autoencoder), repeatable.
+    #[arg(long, value_name = "DIR")]
+    init: Vec<PathBuf>,
+    /// A TOML config file (or a checkpoint's train settings); see `--print-config`.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Override one config key, e.g. `--set fit.epochs=5` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
+    /// Seed of the weights, the validation split and the batch order.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Continue an interrupted run of the same --out.
+    #[arg(long)]
+    resume: bool,
+    /// Replace an existing output folder.
+    #[arg(long)]
+    force: bool,
+}
+
 #[derive(Args)]
 struct InspectArgs {
     /// A dataset file (`*.safetensors`).
@@ -118,6 +172,18 @@ enum BenchCommand {
         #[arg(long)]
         dir: Option<PathBuf>,
     },
+    /// Training samples per second of π_mp, the autoencoder and the visuomotor network (JSON lines).
+    Train {
+        /// A grid dataset folder (default: a small one generated in a temporary folder).
+        #[arg(long)]
+        data: Option<PathBuf>,
+        /// Warm-up steps per network.
+        #[arg(long, default_value_t = 10)]
+        warmup: usize,
+        /// Timed steps per network.
+        #[arg(long, default_value_t = 100)]
+        steps: usize,
+    },
 }
 
 /// Whether an error was caused by the caller's input.
@@ -126,6 +192,7 @@ fn is_bad_input(e: &anyhow::Error) -> bool {
         c.is::<BadInput>()
             || c.downcast_ref::<pgvl_data::DataError>().is_some_and(|d| d.is_bad_input())
             || c.is::<pgvl_world::WorldError>()
+            || c.downcast_ref::<pgvl_learn::LearnError>().is_some_and(|d| d.is_bad_input())
     })
 }
 
@@ -147,9 +214,21 @@ fn main() -> ExitCode {
         }
     };
     let quiet = cli.quiet;
+    if let Some(n) = cli.threads {
+        if n == 0 {
+            eprintln!("error: --threads 0: expected at least 1");
+            return ExitCode::from(2);
+        }
+        let _ = rayon::ThreadPoolBuilder::new().num_threads(n).build_global();
+    }
+    let threads = cli.threads;
     let result = match cli.command {
         Command::Generate(args) => generate::run(args, quiet),
+        Command::Train(args) => train::run(args, quiet),
         Command::Inspect(args) => inspect::run(args),
+        Command::Bench { what: BenchCommand::Train { data, warmup, steps } } => {
+            bench::train(data, threads, warmup, steps)
+        }
         Command::Bench { what: BenchCommand::Generate { world, repeats, dir } } => {
             bench::generate(world, repeats, dir, quiet)
         }

@@ -1,0 +1,261 @@
+//! Checkpoint folders: what a training stage hands the next one and evaluation.
+//!
+//! ```text
+//! DIR/config.json          everything needed to rebuild the network and rerun the stage
+//! DIR/normalization.json   the input/target statistics (x, y, u)
+//! DIR/weights.safetensors  the best epoch's weights (lowest validation loss), PyTorch names
+//! DIR/last.safetensors     the last epoch's weights
+//! DIR/metrics.jsonl        one JSON line per epoch
+//! DIR/train_state.json     progress, for --resume
+//! ```
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use pgvl_data::{SafetensorsFile, TensorRef, write_safetensors};
+use serde::{Deserialize, Serialize};
+
+use crate::nn::{EncoderConfig, PolicyConfig};
+use crate::{LearnError, Result, Stats};
+
+/// One named parameter tensor, in PyTorch's layout.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NamedTensor {
+    /// PyTorch-style name, e.g. `encoder.convs.0.weight`.
+    pub name: String,
+    /// Shape.
+    pub shape: Vec<usize>,
+    /// Values, row-major.
+    pub values: Vec<f32>,
+}
+
+impl NamedTensor {
+    /// A named tensor.
+    pub fn new(name: String, shape: Vec<usize>, values: Vec<f32>) -> Self {
+        Self { name, shape, values }
+    }
+}
+
+/// A weights file read into memory, by name.
+#[derive(Debug, Clone)]
+pub struct WeightMap {
+    path: PathBuf,
+    tensors: BTreeMap<String, (Vec<usize>, Vec<f32>)>,
+}
+
+impl WeightMap {
+    /// Reads a safetensors weights file.
+    pub fn read(path: &Path) -> Result<Self> {
+        let file = SafetensorsFile::open(path)?;
+        let mut tensors = BTreeMap::new();
+        for info in file.tensors() {
+            let (shape, v) = file.f32(&info.name)?;
+            tensors.insert(info.name.clone(), (shape, v));
+        }
+        Ok(Self { path: path.to_path_buf(), tensors })
+    }
+
+    /// Builds a map from exported tensors (no file).
+    pub fn from_tensors(tensors: Vec<NamedTensor>) -> Self {
+        Self {
+            path: PathBuf::from("<memory>"),
+            tensors: tensors.into_iter().map(|t| (t.name, (t.shape, t.values))).collect(),
+        }
+    }
+
+    /// The tensor `name` with exactly `shape`, or an error naming both.
+    pub(crate) fn take(&self, name: &str, shape: &[usize]) -> Result<Vec<f32>> {
+        match self.tensors.get(name) {
+            Some((s, v)) if s == shape => Ok(v.clone()),
+            other => Err(LearnError::ShapeMismatch {
+                path: self.path.clone(),
+                name: name.into(),
+                expected: shape.to_vec(),
+                found: other.map(|(s, _)| s.clone()).unwrap_or_default(),
+            }),
+        }
+    }
+
+    /// Tensor names, sorted.
+    pub fn names(&self) -> Vec<&str> {
+        self.tensors.keys().map(String::as_str).collect()
+    }
+
+    /// The values of tensor `name`, if present.
+    pub fn get(&self, name: &str) -> Option<&[f32]> {
+        self.tensors.get(name).map(|(_, v)| v.as_slice())
+    }
+}
+
+/// Writes `tensors` as a safetensors file (atomically) with `metadata`.
+pub(crate) fn write_weights(
+    path: &Path,
+    tensors: &[NamedTensor],
+    metadata: &BTreeMap<String, String>,
+) -> Result<()> {
+    let refs: Vec<(&str, Vec<usize>, TensorRef<'_>)> =
+        tensors.iter().map(|t| (t.name.as_str(), t.shape.clone(), TensorRef::F32(&t.values))).collect();
+    Ok(write_safetensors(path, &refs, metadata)?)
+}
+
+/// Writes `value` as pretty JSON through a temporary file and a rename.
+pub(crate) fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
+    let text = serde_json::to_string_pretty(value).expect("serialisable") + "\n";
+    let tmp = path.with_extension("json.tmp");
+    std::fs::write(&tmp, text).and_then(|()| std::fs::rename(&tmp, path)).map_err(LearnError::io(path))
+}
+
+/// Reads a JSON file of a checkpoint folder.
+pub(crate) fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| LearnError::BadCheckpoint { path: path.to_path_buf(), reason: e.to_string() })?;
+    serde_json::from_str(&text)
+        .map_err(|e| LearnError::BadCheckpoint { path: path.to_path_buf(), reason: e.to_string() })
+}
+
+/// Which network a checkpoint holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CheckpointKind {
+    /// π_mp.
+    Policy,
+    /// g_enc and g_dec.
+    Autoencoder,
+    /// π_img (one of the six variants).
+    Visuomotor,
+    /// The behavioural-cloning-from-images baseline.
+    ImageBc,
+    /// The environment-decoder baseline (with the frozen π_mp inside).
+    EnvDecoder,
+}
+
+impl CheckpointKind {
+    /// The name used on the command line and in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Policy => "policy",
+            Self::Autoencoder => "autoencoder",
+            Self::Visuomotor => "visuomotor",
+            Self::ImageBc => "image-bc",
+            Self::EnvDecoder => "env-decoder",
+        }
+    }
+}
+
+/// The dataset dimensions a network was built for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Dims {
+    /// Length of x.
+    pub dx: usize,
+    /// Length of u.
+    pub du: usize,
+    /// Length of y.
+    pub dy: usize,
+    /// Image height (0 for networks without images).
+    pub h: usize,
+    /// Image width.
+    pub w: usize,
+}
+
+/// The architecture of a checkpoint's network.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Architecture {
+    /// π_mp's (or the image-BC head's) architecture.
+    pub policy: Option<PolicyConfig>,
+    /// The image encoder's architecture.
+    pub encoder: Option<EncoderConfig>,
+    /// Hidden widths of f_latent or of the environment decoder's head.
+    pub latent_hidden: Option<Vec<usize>>,
+    /// Whether f_latent predicts (x, y) (the /xy variants).
+    pub xy: Option<bool>,
+}
+
+/// Normalisation statistics saved beside the weights.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Normalization {
+    /// Of the robot state x.
+    pub x: Stats,
+    /// Of the environment state y.
+    pub y: Stats,
+    /// Of the action u (identity for the classification head).
+    pub u: Stats,
+}
+
+/// `config.json` of a checkpoint folder.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct CheckpointConfig {
+    /// Which network.
+    pub kind: CheckpointKind,
+    /// The pgvl version that wrote it.
+    pub pgvl_version: String,
+    /// The world's name.
+    pub world: String,
+    /// The world's parameters (JSON text from the dataset's metadata).
+    pub world_config: String,
+    /// Dataset dimensions.
+    pub dims: Dims,
+    /// The architecture.
+    pub architecture: Architecture,
+    /// The visuomotor variant (`latent/y`, ...), where applicable.
+    pub variant: Option<String>,
+    /// The stage's full training config.
+    pub train: serde_json::Value,
+    /// The dataset folder or file trained on.
+    pub data: String,
+    /// Checkpoints this stage started from (`--init`).
+    pub init: Vec<String>,
+    /// The backend that trained it.
+    pub backend: String,
+}
+
+/// A checkpoint folder, read.
+#[derive(Debug, Clone)]
+pub struct Checkpoint {
+    /// The folder.
+    pub dir: PathBuf,
+    /// Its `config.json`.
+    pub config: CheckpointConfig,
+    /// Its `normalization.json`.
+    pub normalization: Normalization,
+    /// Its best weights.
+    pub weights: Weights,
+}
+
+/// The weights of a checkpoint.
+pub type Weights = WeightMap;
+
+impl Checkpoint {
+    /// Reads the checkpoint folder `dir`.
+    pub fn open(dir: &Path) -> Result<Self> {
+        if !dir.is_dir() {
+            return Err(LearnError::BadCheckpoint {
+                path: dir.to_path_buf(),
+                reason: "not a checkpoint folder".into(),
+            });
+        }
+        let config: CheckpointConfig = read_json(&dir.join("config.json"))?;
+        let normalization: Normalization = read_json(&dir.join("normalization.json"))?;
+        let wpath = dir.join("weights.safetensors");
+        if !wpath.exists() {
+            return Err(LearnError::BadCheckpoint { path: wpath, reason: "missing".into() });
+        }
+        let weights = WeightMap::read(&wpath)?;
+        Ok(Self { dir: dir.to_path_buf(), config, normalization, weights })
+    }
+
+    /// Errors unless this checkpoint holds a network of `kind`.
+    pub fn expect_kind(&self, kind: CheckpointKind, flag: &str) -> Result<()> {
+        if self.config.kind == kind {
+            Ok(())
+        } else {
+            Err(LearnError::BadCheckpoint {
+                path: self.dir.clone(),
+                reason: format!(
+                    "{flag}: holds a `{}` network, expected `{}`",
+                    self.config.kind.name(),
+                    kind.name()
+                ),
+            })
+        }
+    }
+}

@@ -1,0 +1,294 @@
+//! The learning stages' view of the datasets: columns in memory, trajectory-level splits and
+//! normalisation statistics.
+
+use std::path::{Path, PathBuf};
+
+use pgvl_data::SafetensorsFile;
+use pgvl_world::SplitMix64;
+use serde::{Deserialize, Serialize};
+
+use crate::{LearnError, Result};
+
+/// An episode split (`plan`, `demo` or `test`) loaded into memory.
+#[derive(Debug, Clone)]
+pub struct EpisodeSet {
+    /// The file it came from.
+    pub path: PathBuf,
+    /// The world's name (`grid`).
+    pub world: String,
+    /// The world's parameters as JSON, from the file's metadata.
+    pub world_config: String,
+    /// Length of x.
+    pub dx: usize,
+    /// Length of u.
+    pub du: usize,
+    /// Length of y.
+    pub dy: usize,
+    /// Robot states, [N, dx].
+    pub x: Vec<f32>,
+    /// Expert actions, [N, du].
+    pub u: Vec<f32>,
+    /// Environment states, [N, dy].
+    pub y: Vec<f32>,
+    /// Images, [N, H, W], where loaded.
+    pub image: Option<Vec<u8>>,
+    /// Image height and width (from the file's image tensor, or 0 without one).
+    pub image_hw: (usize, usize),
+    /// Episode boundaries, [E + 1].
+    pub offsets: Vec<usize>,
+}
+
+fn mismatch(path: &Path, reason: impl Into<String>) -> LearnError {
+    LearnError::DatasetMismatch { path: path.to_path_buf(), reason: reason.into() }
+}
+
+fn rows(path: &Path, name: &str, shape: &[usize]) -> Result<(usize, usize)> {
+    match shape {
+        [n, d] => Ok((*n, *d)),
+        _ => Err(mismatch(path, format!("tensor `{name}` has shape {shape:?}, expected [N, d]"))),
+    }
+}
+
+impl EpisodeSet {
+    /// Loads an episode split; `need_images` makes a missing `image` tensor an error.
+    pub fn load(path: &Path, need_images: bool) -> Result<Self> {
+        let file = SafetensorsFile::open(path)?;
+        let (xs, x) = file.f32("x")?;
+        let (us, u) = file.f32("u")?;
+        let (ys, y) = file.f32("y")?;
+        let (n, dx) = rows(path, "x", &xs)?;
+        let (nu, du) = rows(path, "u", &us)?;
+        let (ny, dy) = rows(path, "y", &ys)?;
+        if nu != n || ny != n {
+            return Err(mismatch(path, format!("x, u and y have {n}, {nu} and {ny} rows")));
+        }
+        let (_, offsets) = file.i64("episode_offsets")?;
+        let offsets: Vec<usize> = offsets.into_iter().map(|o| o.max(0) as usize).collect();
+        if offsets.first() != Some(&0)
+            || offsets.last() != Some(&n)
+            || offsets.windows(2).any(|w| w[1] < w[0])
+        {
+            return Err(mismatch(path, "episode_offsets do not run from 0 to the number of steps"));
+        }
+        let (image, image_hw) = match file.info("image") {
+            Some(_) => {
+                let (shape, data) = file.u8("image")?;
+                match shape[..] {
+                    [m, h, w] if m == n => (Some(data.to_vec()), (h, w)),
+                    _ => {
+                        return Err(mismatch(
+                            path,
+                            format!("image has shape {shape:?}, expected [{n}, H, W]"),
+                        ));
+                    }
+                }
+            }
+            None if need_images => {
+                return Err(mismatch(
+                    path,
+                    "no `image` tensor: this stage needs a split with images (demo or test)",
+                ));
+            }
+            None => (None, (0, 0)),
+        };
+        Ok(Self {
+            path: path.to_path_buf(),
+            world: file.meta("world")?.to_string(),
+            world_config: file.meta("world_config")?.to_string(),
+            dx,
+            du,
+            dy,
+            x,
+            u,
+            y,
+            image,
+            image_hw,
+            offsets,
+        })
+    }
+
+    /// Number of steps.
+    pub fn steps(&self) -> usize {
+        self.x.len() / self.dx.max(1)
+    }
+
+    /// Number of episodes.
+    pub fn episodes(&self) -> usize {
+        self.offsets.len() - 1
+    }
+
+    /// Keeps only the first `n` episodes (for data-efficiency studies).
+    pub fn truncate_episodes(&mut self, n: usize) {
+        if n >= self.episodes() {
+            return;
+        }
+        let steps = self.offsets[n];
+        self.offsets.truncate(n + 1);
+        self.x.truncate(steps * self.dx);
+        self.u.truncate(steps * self.du);
+        self.y.truncate(steps * self.dy);
+        if let Some(img) = &mut self.image {
+            img.truncate(steps * self.image_hw.0 * self.image_hw.1);
+        }
+    }
+
+    /// Splits the steps by trajectory, never by step: a shuffled `val_fraction` of the episodes
+    /// (at least one when there are two or more) goes to validation. Returns the step indices
+    /// of (train, validation).
+    pub fn split_by_episode(&self, val_fraction: f64, seed: u64) -> (Vec<usize>, Vec<usize>) {
+        let e = self.episodes();
+        let mut order: Vec<usize> = (0..e).collect();
+        shuffle(&mut order, seed);
+        let n_val = if e >= 2 && val_fraction > 0.0 {
+            ((e as f64 * val_fraction).round() as usize).clamp(1, e - 1)
+        } else {
+            0
+        };
+        let mut val_eps = order[..n_val].to_vec();
+        let mut train_eps = order[n_val..].to_vec();
+        val_eps.sort_unstable();
+        train_eps.sort_unstable();
+        let steps = |eps: &[usize]| eps.iter().flat_map(|&i| self.offsets[i]..self.offsets[i + 1]).collect();
+        (steps(&train_eps), steps(&val_eps))
+    }
+
+    /// Checks that the file holds `world` with images of `hw` (when given).
+    pub fn expect_world(&self, world: &str, hw: Option<(usize, usize)>) -> Result<()> {
+        if self.world != world {
+            return Err(mismatch(
+                &self.path,
+                format!("dataset of world `{}`, expected `{world}`", self.world),
+            ));
+        }
+        if let Some(hw) = hw
+            && self.image.is_some()
+            && self.image_hw != hw
+        {
+            return Err(mismatch(
+                &self.path,
+                format!("images are {}×{}, expected {}×{}", self.image_hw.0, self.image_hw.1, hw.0, hw.1),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Unlabelled images (`D_auto`) loaded into memory.
+#[derive(Debug, Clone)]
+pub struct ImageSet {
+    /// The file it came from.
+    pub path: PathBuf,
+    /// The world's name.
+    pub world: String,
+    /// Image height.
+    pub h: usize,
+    /// Image width.
+    pub w: usize,
+    /// The images, [N, H, W].
+    pub images: Vec<u8>,
+}
+
+impl ImageSet {
+    /// Loads the `image` tensor of any split.
+    pub fn load(path: &Path) -> Result<Self> {
+        let file = SafetensorsFile::open(path)?;
+        let (shape, data) = file.u8("image")?;
+        let [_, h, w] = shape[..] else {
+            return Err(mismatch(path, format!("image has shape {shape:?}, expected [N, H, W]")));
+        };
+        Ok(Self {
+            path: path.to_path_buf(),
+            world: file.meta("world")?.to_string(),
+            h,
+            w,
+            images: data.to_vec(),
+        })
+    }
+
+    /// Number of images.
+    pub fn len(&self) -> usize {
+        self.images.len() / (self.h * self.w).max(1)
+    }
+
+    /// Whether the set is empty.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// Fisher-Yates shuffle from a seed (portable: the same order everywhere).
+pub(crate) fn shuffle<T>(v: &mut [T], seed: u64) {
+    let mut rng = SplitMix64::new(seed);
+    for i in (1..v.len()).rev() {
+        v.swap(i, rng.below(i as u64 + 1) as usize);
+    }
+}
+
+/// Per-column mean and standard deviation, used to normalise network inputs and targets.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Stats {
+    /// Column means.
+    pub mean: Vec<f32>,
+    /// Column standard deviations (1 where a column is constant).
+    pub std: Vec<f32>,
+}
+
+impl Stats {
+    /// Statistics of the `rows` of a row-major `[N, dim]` matrix.
+    pub fn of(values: &[f32], dim: usize, rows: &[usize]) -> Self {
+        let n = rows.len().max(1) as f64;
+        let mut mean = vec![0f64; dim];
+        let mut sq = vec![0f64; dim];
+        for &r in rows {
+            for d in 0..dim {
+                let v = f64::from(values[r * dim + d]);
+                mean[d] += v;
+                sq[d] += v * v;
+            }
+        }
+        let mean: Vec<f64> = mean.iter().map(|m| m / n).collect();
+        let std = sq
+            .iter()
+            .zip(&mean)
+            .map(|(s, m)| {
+                let sd = (s / n - m * m).max(0.0).sqrt();
+                if sd < 1e-6 { 1.0 } else { sd as f32 }
+            })
+            .collect();
+        Self { mean: mean.into_iter().map(|m| m as f32).collect(), std }
+    }
+
+    /// No normalisation: mean 0, std 1.
+    pub fn identity(dim: usize) -> Self {
+        Self { mean: vec![0.0; dim], std: vec![1.0; dim] }
+    }
+
+    /// Normalises one value of column `d`.
+    pub fn norm(&self, d: usize, v: f32) -> f32 {
+        (v - self.mean[d]) / self.std[d]
+    }
+
+    /// Undoes [`Stats::norm`].
+    pub fn denorm(&self, d: usize, v: f32) -> f32 {
+        v * self.std[d] + self.mean[d]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stats_and_shuffle() {
+        let v = [1.0, 10.0, 3.0, 10.0];
+        let s = Stats::of(&v, 2, &[0, 1]);
+        assert_eq!(s.mean, vec![2.0, 10.0]);
+        assert_eq!(s.std, vec![1.0, 1.0], "constant column gets std 1");
+        let mut a: Vec<usize> = (0..50).collect();
+        shuffle(&mut a, 3);
+        let mut b = a.clone();
+        b.sort_unstable();
+        assert_eq!(b, (0..50).collect::<Vec<_>>());
+        assert_ne!(a, b);
+    }
+}

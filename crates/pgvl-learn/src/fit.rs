@@ -1,0 +1,287 @@
+//! The training loop shared by every stage: shuffled mini-batches, Adam, a validation pass per
+//! epoch, best and last checkpoints, JSON-lines metrics, early stopping and resuming.
+
+use std::path::Path;
+use std::time::Instant;
+
+use burn::module::Module;
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::tensor::{Device, Tensor};
+use pgvl_world::derive_seed;
+use serde::{Deserialize, Serialize};
+
+use crate::checkpoint::{read_json, write_json};
+use crate::data::shuffle;
+use crate::{LearnError, Result};
+
+/// Optimisation settings of one stage.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FitConfig {
+    /// Passes over the training rows.
+    pub epochs: usize,
+    /// Rows per optimiser step.
+    pub batch_size: usize,
+    /// Adam's learning rate (β = 0.9, 0.999; ε = 1e-8, PyTorch's defaults).
+    pub lr: f64,
+    /// Share of trajectories held out for validation (split by trajectory, never by step).
+    pub val_fraction: f64,
+    /// Stop after this many epochs without a lower validation loss (0: never stop early).
+    pub patience: usize,
+    /// Seed of the validation split and the batch order.
+    pub seed: u64,
+}
+
+impl Default for FitConfig {
+    fn default() -> Self {
+        Self { epochs: 10, batch_size: 256, lr: 1e-3, val_fraction: 0.1, patience: 0, seed: 0 }
+    }
+}
+
+impl FitConfig {
+    /// Checks the values, naming keys under `prefix` (e.g. `policy.fit`).
+    pub fn validate(&self, prefix: &str) -> Result<()> {
+        let bad = |field: &str, value: String, expected: &str| {
+            Err(LearnError::InvalidConfig {
+                field: format!("{prefix}.{field}"),
+                value,
+                expected: expected.into(),
+            })
+        };
+        if self.epochs == 0 {
+            return bad("epochs", "0".into(), "at least 1");
+        }
+        if self.batch_size == 0 {
+            return bad("batch_size", "0".into(), "at least 1");
+        }
+        if !(self.lr.is_finite() && self.lr > 0.0) {
+            return bad("lr", self.lr.to_string(), "a positive number");
+        }
+        if !(0.0..0.9).contains(&self.val_fraction) {
+            return bad("val_fraction", self.val_fraction.to_string(), "a number in [0, 0.9)");
+        }
+        Ok(())
+    }
+}
+
+/// One epoch's numbers, written as a line of `metrics.jsonl`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpochRecord {
+    /// The stage (`policy`, `autoencoder`, `finetune/latent`, ...).
+    pub stage: String,
+    /// Epoch, 1-based.
+    pub epoch: usize,
+    /// Mean training loss over the epoch's batches.
+    pub train_loss: f64,
+    /// Mean validation loss (None without a validation split).
+    pub val_loss: Option<f64>,
+    /// Share of validation steps whose action is right in every component (discrete actions).
+    pub val_accuracy: Option<f64>,
+    /// Training rows per second.
+    pub samples_per_s: f64,
+    /// Wall time of the epoch.
+    pub seconds: f64,
+    /// Whether this epoch is the best so far (its weights are in `weights.safetensors`).
+    pub best: bool,
+}
+
+/// Receives training progress; the CLI shows it as a progress bar.
+pub trait TrainProgress {
+    /// A stage starts.
+    fn stage(&self, stage: &str, epochs: usize, batches_per_epoch: usize);
+    /// One batch is done.
+    fn batch(&self, epoch: usize, loss: f64);
+    /// One epoch is done.
+    fn epoch(&self, record: &EpochRecord);
+}
+
+impl TrainProgress for () {
+    fn stage(&self, _: &str, _: usize, _: usize) {}
+    fn batch(&self, _: usize, _: f64) {}
+    fn epoch(&self, _: &EpochRecord) {}
+}
+
+/// Train or validation rows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Part {
+    Train,
+    Val,
+}
+
+/// What a stage trains on: its rows and its loss.
+pub(crate) trait Task<M> {
+    /// Number of rows of `part`.
+    fn rows(&self, part: Part) -> usize;
+    /// The mean loss of `rows` (indices into `part`), with tensors made on `device`.
+    fn loss(&self, model: &M, part: Part, rows: &[usize], device: &Device) -> Tensor<1>;
+    /// How many of `rows` the model gets entirely right, for tasks with discrete actions.
+    fn correct(&self, _model: &M, _part: Part, _rows: &[usize], _device: &Device) -> Option<usize> {
+        None
+    }
+}
+
+/// How a stage saves and loads its network.
+pub(crate) trait Saver<M> {
+    /// Writes the model's weights to `path`.
+    fn save(&self, model: &M, path: &Path) -> Result<()>;
+    /// Reads weights from `path` into `model`.
+    fn load(&self, model: M, path: &Path) -> Result<M>;
+}
+
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+struct StageState {
+    epochs_done: usize,
+    best_val: Option<f64>,
+    epochs_since_best: usize,
+    finished: bool,
+    history: Vec<EpochRecord>,
+}
+
+fn file_stem(stage: &str) -> String {
+    stage.replace('/', "-")
+}
+
+/// Trains `model` on `task` and returns the best epoch's model (lowest validation loss, or the
+/// last epoch without validation rows). Writes into `dir`: `weights.safetensors` (best),
+/// `last-<stage>.safetensors`, `state-<stage>.json` and `metrics.jsonl`. With `resume`, a
+/// stage that `dir` shows unfinished continues after its last completed epoch, and a finished
+/// one is loaded instead of retrained.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn fit<M: Module>(
+    stage: &str,
+    mut model: M,
+    task: &dyn Task<M>,
+    saver: &dyn Saver<M>,
+    cfg: &FitConfig,
+    device: &Device,
+    dir: &Path,
+    resume: bool,
+    progress: &dyn TrainProgress,
+) -> Result<M> {
+    let state_path = dir.join(format!("state-{}.json", file_stem(stage)));
+    let last_path = dir.join(format!("last-{}.safetensors", file_stem(stage)));
+    let best_path = dir.join("weights.safetensors");
+    let optim_path = dir.join(format!("optimizer-{}.bin", file_stem(stage)));
+    let mut optim: ModuleOptimizer = AdamConfig::new().with_epsilon(1e-8).init();
+    let mut state = StageState::default();
+    if resume && state_path.exists() {
+        state = read_json(&state_path)?;
+        model = saver.load(model, &last_path)?;
+        if state.finished {
+            return if best_path.exists() && state.best_val.is_some() {
+                saver.load(model, &best_path)
+            } else {
+                Ok(model)
+            };
+        }
+        if optim_path.exists() {
+            optim = optim
+                .load(&optim_path)
+                .map_err(|e| LearnError::BadCheckpoint { path: optim_path.clone(), reason: e.to_string() })?;
+        }
+    }
+
+    let (n_train, n_val) = (task.rows(Part::Train), task.rows(Part::Val));
+    let batches = n_train.div_ceil(cfg.batch_size);
+    progress.stage(stage, cfg.epochs, batches);
+    let inner = device.clone().inner();
+    for epoch in state.epochs_done + 1..=cfg.epochs {
+        let t0 = Instant::now();
+        let mut order: Vec<usize> = (0..n_train).collect();
+        shuffle(&mut order, derive_seed(cfg.seed, epoch as u64));
+        let mut total = 0.0;
+        for (b, rows) in order.chunks(cfg.batch_size).enumerate() {
+            let loss = task.loss(&model, Part::Train, rows, device);
+            let value = loss.clone().into_scalar::<f32>();
+            if !value.is_finite() {
+                return Err(LearnError::NonFiniteLoss { stage: stage.into(), epoch, batch: b, value });
+            }
+            total += f64::from(value) * rows.len() as f64;
+            let grads = GradientsParams::from_grads(loss.backward(), &model);
+            model = optim.step(cfg.lr, model, grads);
+            progress.batch(epoch, f64::from(value));
+        }
+        let train_seconds = t0.elapsed().as_secs_f64();
+
+        let (val_loss, val_accuracy) = if n_val > 0 {
+            let eval = model.valid();
+            let (mut sum, mut correct, mut has_correct) = (0.0, 0usize, false);
+            let rows: Vec<usize> = (0..n_val).collect();
+            for chunk in rows.chunks(cfg.batch_size.max(512)) {
+                sum += f64::from(task.loss(&eval, Part::Val, chunk, &inner).into_scalar::<f32>())
+                    * chunk.len() as f64;
+                if let Some(c) = task.correct(&eval, Part::Val, chunk, &inner) {
+                    correct += c;
+                    has_correct = true;
+                }
+            }
+            (Some(sum / n_val as f64), has_correct.then(|| correct as f64 / n_val as f64))
+        } else {
+            (None, None)
+        };
+
+        let best = match (val_loss, state.best_val) {
+            (Some(v), Some(b)) => v < b,
+            (Some(_), None) => true,
+            (None, _) => true,
+        };
+        if best {
+            state.best_val = val_loss;
+            state.epochs_since_best = 0;
+            saver.save(&model, &best_path)?;
+        } else {
+            state.epochs_since_best += 1;
+        }
+        let record = EpochRecord {
+            stage: stage.into(),
+            epoch,
+            train_loss: total / n_train.max(1) as f64,
+            val_loss,
+            val_accuracy,
+            samples_per_s: n_train as f64 / train_seconds.max(1e-9),
+            seconds: t0.elapsed().as_secs_f64(),
+            best,
+        };
+        progress.epoch(&record);
+        state.history.push(record);
+        state.epochs_done = epoch;
+        let stop = cfg.patience > 0 && state.epochs_since_best >= cfg.patience;
+        state.finished = epoch == cfg.epochs || stop;
+
+        saver.save(&model, &last_path)?;
+        optim.save(&optim_path).map_err(|e| LearnError::Io {
+            path: optim_path.clone(),
+            source: std::io::Error::other(e.to_string()),
+        })?;
+        write_json(&state_path, &state)?;
+        write_metrics(dir)?;
+        if stop {
+            break;
+        }
+    }
+    if state.best_val.is_some() { saver.load(model, &best_path) } else { Ok(model) }
+}
+
+/// Rewrites `metrics.jsonl` from every stage's state file, in stage order of first epoch.
+fn write_metrics(dir: &Path) -> Result<()> {
+    let mut states: Vec<(String, StageState)> = Vec::new();
+    for entry in std::fs::read_dir(dir).map_err(LearnError::io(dir))? {
+        let path = entry.map_err(LearnError::io(dir))?.path();
+        let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        if name.starts_with("state-") && name.ends_with(".json") {
+            states.push((name, read_json(&path)?));
+        }
+    }
+    states.sort_by(|a, b| a.0.cmp(&b.0));
+    let mut records: Vec<&EpochRecord> = states.iter().flat_map(|(_, s)| &s.history).collect();
+    records.sort_by(|a, b| (stage_rank(&a.stage), a.epoch).cmp(&(stage_rank(&b.stage), b.epoch)));
+    let text: String = records.iter().map(|r| serde_json::to_string(r).expect("json") + "\n").collect();
+    let path = dir.join("metrics.jsonl");
+    let tmp = dir.join(".metrics.jsonl.tmp");
+    std::fs::write(&tmp, text).and_then(|()| std::fs::rename(&tmp, &path)).map_err(LearnError::io(path))
+}
+
+/// Orders the two phases of Finetune: the latent phase first.
+fn stage_rank(stage: &str) -> (u8, &str) {
+    (u8::from(stage.ends_with("/e2e")), stage)
+}

@@ -1,0 +1,566 @@
+//! The networks of Fig. 1 and 2, built from burn's `Linear`, `Conv2d` and `ConvTranspose2d`.
+//! Weights are initialised from our own seeded generator with PyTorch's default bounds
+//! (uniform ±1/√fan_in), so a run is repeatable on every backend.
+
+use burn::module::{Module, Param};
+use burn::nn::conv::{Conv2d, Conv2dConfig, ConvTranspose2d, ConvTranspose2dConfig};
+use burn::nn::{Linear, LinearConfig, PaddingConfig2d};
+use burn::tensor::activation::relu;
+use burn::tensor::{Device, Tensor, TensorData};
+use pgvl_world::SplitMix64;
+use serde::{Deserialize, Serialize};
+
+use crate::checkpoint::{NamedTensor, WeightMap};
+use crate::{LearnError, Result};
+
+// --- initialisation -----------------------------------------------------------------------
+
+fn uniform(rng: &mut SplitMix64, n: usize, bound: f64) -> Vec<f32> {
+    (0..n).map(|_| ((rng.uniform() * 2.0 - 1.0) * bound) as f32).collect()
+}
+
+/// A `Linear(d_in, d_out)` with weights drawn from `rng`.
+fn linear(d_in: usize, d_out: usize, rng: &mut SplitMix64, device: &Device) -> Linear {
+    let mut l = LinearConfig::new(d_in, d_out).init(device);
+    let b = 1.0 / (d_in as f64).sqrt();
+    l.weight = Param::from_data(TensorData::new(uniform(rng, d_in * d_out, b), [d_in, d_out]), device);
+    l.bias = Some(Param::from_data(TensorData::new(uniform(rng, d_out, b), [d_out]), device));
+    l
+}
+
+/// A 3×3, stride-2, padding-1 convolution (halves H and W).
+fn conv_down(c_in: usize, c_out: usize, rng: &mut SplitMix64, device: &Device) -> Conv2d {
+    let mut c = Conv2dConfig::new([c_in, c_out], [3, 3])
+        .with_stride([2, 2])
+        .with_padding(PaddingConfig2d::Explicit(1, 1, 1, 1))
+        .init(device);
+    let b = 1.0 / ((c_in * 9) as f64).sqrt();
+    c.weight =
+        Param::from_data(TensorData::new(uniform(rng, c_out * c_in * 9, b), [c_out, c_in, 3, 3]), device);
+    c.bias = Some(Param::from_data(TensorData::new(uniform(rng, c_out, b), [c_out]), device));
+    c
+}
+
+/// A 4×4, stride-2, padding-1 transposed convolution (doubles H and W).
+fn conv_up(c_in: usize, c_out: usize, rng: &mut SplitMix64, device: &Device) -> ConvTranspose2d {
+    let mut c = ConvTranspose2dConfig::new([c_in, c_out], [4, 4])
+        .with_stride([2, 2])
+        .with_padding([1, 1])
+        .init(device);
+    let b = 1.0 / ((c_out * 16) as f64).sqrt();
+    c.weight =
+        Param::from_data(TensorData::new(uniform(rng, c_in * c_out * 16, b), [c_in, c_out, 4, 4]), device);
+    c.bias = Some(Param::from_data(TensorData::new(uniform(rng, c_out, b), [c_out]), device));
+    c
+}
+
+// --- weight export / import with PyTorch names and layouts ----------------------------------
+
+fn join(prefix: &str, name: &str) -> String {
+    if prefix.is_empty() { name.to_string() } else { format!("{prefix}.{name}") }
+}
+
+fn values<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+    t.into_data().convert::<f32>().try_to_vec::<f32>().expect("f32 tensor data")
+}
+
+fn put_linear(out: &mut Vec<NamedTensor>, name: &str, l: &Linear) {
+    // burn stores [d_in, d_out]; PyTorch's nn.Linear stores [d_out, d_in].
+    let w = l.weight.val().transpose();
+    out.push(NamedTensor::new(join(name, "weight"), w.dims().to_vec(), values(w)));
+    if let Some(b) = &l.bias {
+        out.push(NamedTensor::new(join(name, "bias"), b.val().dims().to_vec(), values(b.val())));
+    }
+}
+
+fn take_linear(src: &WeightMap, name: &str, l: &mut Linear, device: &Device) -> Result<()> {
+    let [d_in, d_out] = l.weight.val().dims();
+    let w = src.take(&join(name, "weight"), &[d_out, d_in])?;
+    let w = Tensor::<2>::from_data(TensorData::new(w, [d_out, d_in]), device).transpose();
+    l.weight = Param::from_tensor(w);
+    l.bias =
+        Some(Param::from_data(TensorData::new(src.take(&join(name, "bias"), &[d_out])?, [d_out]), device));
+    Ok(())
+}
+
+fn put_conv<const D: usize>(
+    out: &mut Vec<NamedTensor>,
+    name: &str,
+    w: &Param<Tensor<D>>,
+    b: &Option<Param<Tensor<1>>>,
+) {
+    // Conv2d [out, in, k, k] and ConvTranspose2d [in, out, k, k] match PyTorch already.
+    out.push(NamedTensor::new(join(name, "weight"), w.val().dims().to_vec(), values(w.val())));
+    if let Some(b) = b {
+        out.push(NamedTensor::new(join(name, "bias"), b.val().dims().to_vec(), values(b.val())));
+    }
+}
+
+fn take_conv(
+    src: &WeightMap,
+    name: &str,
+    w: &mut Param<Tensor<4>>,
+    b: &mut Option<Param<Tensor<1>>>,
+    device: &Device,
+) -> Result<()> {
+    let dims = w.val().dims();
+    *w = Param::from_data(TensorData::new(src.take(&join(name, "weight"), &dims)?, dims), device);
+    let n = b.as_ref().map(|b| b.val().dims()[0]).unwrap_or(0);
+    *b = Some(Param::from_data(TensorData::new(src.take(&join(name, "bias"), &[n])?, [n]), device));
+    Ok(())
+}
+
+/// A network whose parameters can be written as, and read from, PyTorch-style named tensors.
+pub(crate) trait Named {
+    /// Appends every parameter under `prefix`.
+    fn export(&self, prefix: &str, out: &mut Vec<NamedTensor>);
+    /// Replaces every parameter with the tensor of the same name in `src`.
+    fn import(&mut self, prefix: &str, src: &WeightMap, device: &Device) -> Result<()>;
+}
+
+// --- MLP ---------------------------------------------------------------------------------------
+
+/// A multilayer perceptron: `Linear` layers with ReLU between them and a linear output.
+#[derive(Module, Debug)]
+pub struct Mlp {
+    /// The layers, named `layers.0`, `layers.1`, ... like a PyTorch `nn.ModuleList`.
+    pub layers: Vec<Linear>,
+}
+
+impl Mlp {
+    /// An MLP with layer widths `sizes` (input first, output last).
+    pub fn new(sizes: &[usize], rng: &mut SplitMix64, device: &Device) -> Self {
+        Self { layers: sizes.windows(2).map(|w| linear(w[0], w[1], rng, device)).collect() }
+    }
+
+    /// `[B, sizes[0]] → [B, sizes[last]]`.
+    pub fn forward(&self, mut h: Tensor<2>) -> Tensor<2> {
+        let last = self.layers.len().saturating_sub(1);
+        for (i, layer) in self.layers.iter().enumerate() {
+            h = layer.forward(h);
+            if i < last {
+                h = relu(h);
+            }
+        }
+        h
+    }
+}
+
+impl Named for Mlp {
+    fn export(&self, prefix: &str, out: &mut Vec<NamedTensor>) {
+        for (i, l) in self.layers.iter().enumerate() {
+            put_linear(out, &join(prefix, &format!("layers.{i}")), l);
+        }
+    }
+
+    fn import(&mut self, prefix: &str, src: &WeightMap, device: &Device) -> Result<()> {
+        for (i, l) in self.layers.iter_mut().enumerate() {
+            take_linear(src, &join(prefix, &format!("layers.{i}")), l, device)?;
+        }
+        Ok(())
+    }
+}
+
+// --- π_mp ----------------------------------------------------------------------------------------
+
+/// How π_mp's output is read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Head {
+    /// One output per action component, trained with squared error (Eq. 1).
+    Regression,
+    /// Three logits per action component for {-1, 0, 1}, trained with cross-entropy, as the
+    /// paper's reference code did for the grid (discrete actions only).
+    Classification,
+}
+
+impl Head {
+    /// Network outputs for `du` action components.
+    pub fn outputs(self, du: usize) -> usize {
+        match self {
+            Self::Regression => du,
+            Self::Classification => 3 * du,
+        }
+    }
+}
+
+/// The architecture of π_mp (and of the policy head of the image-BC baseline).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PolicyConfig {
+    /// Hidden layer widths.
+    pub hidden: Vec<usize>,
+    /// Output head.
+    pub head: Head,
+}
+
+impl Default for PolicyConfig {
+    fn default() -> Self {
+        Self { hidden: vec![128, 128], head: Head::Classification }
+    }
+}
+
+impl PolicyConfig {
+    /// Layer widths from `d_in` inputs to the head's outputs for `du` action components.
+    pub fn sizes(&self, d_in: usize, du: usize) -> Vec<usize> {
+        let mut s = vec![d_in];
+        s.extend(&self.hidden);
+        s.push(self.head.outputs(du));
+        s
+    }
+}
+
+/// π_mp(x, y) → u (paper Section II-B): an MLP on the normalised `[x, y]`.
+#[derive(Module, Debug)]
+pub struct PolicyNet {
+    /// The MLP.
+    pub mlp: Mlp,
+}
+
+impl PolicyNet {
+    /// A fresh π_mp for `dx + dy` inputs and `du` action components.
+    pub fn new(
+        cfg: &PolicyConfig,
+        dx: usize,
+        dy: usize,
+        du: usize,
+        rng: &mut SplitMix64,
+        device: &Device,
+    ) -> Self {
+        Self { mlp: Mlp::new(&cfg.sizes(dx + dy, du), rng, device) }
+    }
+
+    /// `[B, dx + dy]` (normalised x then y) `→ [B, head outputs]`.
+    pub fn forward(&self, xy: Tensor<2>) -> Tensor<2> {
+        self.mlp.forward(xy)
+    }
+}
+
+impl Named for PolicyNet {
+    fn export(&self, prefix: &str, out: &mut Vec<NamedTensor>) {
+        self.mlp.export(prefix, out);
+    }
+    fn import(&mut self, prefix: &str, src: &WeightMap, device: &Device) -> Result<()> {
+        self.mlp.import(prefix, src, device)
+    }
+}
+
+// --- autoencoder ------------------------------------------------------------------------------------
+
+/// The autoencoder's architecture (g_enc and g_dec mirror each other).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EncoderConfig {
+    /// Channels of the stride-2 convolutions; each halves the image side, so the side must be
+    /// divisible by `2^len`.
+    pub channels: Vec<usize>,
+    /// Size of the latent z.
+    pub latent: usize,
+}
+
+impl Default for EncoderConfig {
+    fn default() -> Self {
+        Self { channels: vec![16, 32, 32], latent: 32 }
+    }
+}
+
+impl EncoderConfig {
+    /// The feature map side after the convolutions, or an error for images the network cannot take.
+    pub fn final_side(&self, h: usize, w: usize) -> Result<(usize, usize)> {
+        let f = 1usize << self.channels.len();
+        if self.channels.is_empty() || !h.is_multiple_of(f) || !w.is_multiple_of(f) || h < f || w < f {
+            return Err(LearnError::InvalidConfig {
+                field: "encoder.channels".into(),
+                value: format!("{:?}", self.channels),
+                expected: format!(
+                    "1 or more stride-2 layers whose total downsampling 2^n divides the {h}×{w} image (e.g. 3 layers for 32×32, 4 for 64×64)"
+                ),
+            });
+        }
+        if self.latent == 0 {
+            return Err(LearnError::InvalidConfig {
+                field: "encoder.latent".into(),
+                value: "0".into(),
+                expected: "at least 1".into(),
+            });
+        }
+        Ok((h / f, w / f))
+    }
+}
+
+/// g_enc(I) → z (paper Section II-C): stride-2 convolutions with ReLU, then a linear map.
+#[derive(Module, Debug)]
+pub struct Encoder {
+    /// The convolutions, `convs.0`, `convs.1`, ...
+    pub convs: Vec<Conv2d>,
+    /// Flattened features → z.
+    pub fc: Linear,
+}
+
+impl Encoder {
+    /// A fresh encoder for `h × w` grayscale images.
+    pub fn new(
+        cfg: &EncoderConfig,
+        h: usize,
+        w: usize,
+        rng: &mut SplitMix64,
+        device: &Device,
+    ) -> Result<Self> {
+        let (fh, fw) = cfg.final_side(h, w)?;
+        let mut c_in = 1;
+        let mut convs = Vec::new();
+        for &c in &cfg.channels {
+            convs.push(conv_down(c_in, c, rng, device));
+            c_in = c;
+        }
+        Ok(Self { convs, fc: linear(c_in * fh * fw, cfg.latent, rng, device) })
+    }
+
+    /// `[B, 1, H, W]` (pixels scaled to [0, 1]) `→ [B, latent]`.
+    pub fn forward(&self, image: Tensor<4>) -> Tensor<2> {
+        let mut h = image;
+        for conv in &self.convs {
+            h = relu(conv.forward(h)); // [B, c, H/2^i, W/2^i]
+        }
+        let [b, c, fh, fw] = h.dims();
+        self.fc.forward(h.reshape([b, c * fh * fw])) // [B, latent]
+    }
+}
+
+impl Named for Encoder {
+    fn export(&self, prefix: &str, out: &mut Vec<NamedTensor>) {
+        for (i, c) in self.convs.iter().enumerate() {
+            put_conv(out, &join(prefix, &format!("convs.{i}")), &c.weight, &c.bias);
+        }
+        put_linear(out, &join(prefix, "fc"), &self.fc);
+    }
+    fn import(&mut self, prefix: &str, src: &WeightMap, device: &Device) -> Result<()> {
+        for (i, c) in self.convs.iter_mut().enumerate() {
+            take_conv(src, &join(prefix, &format!("convs.{i}")), &mut c.weight, &mut c.bias, device)?;
+        }
+        take_linear(src, &join(prefix, "fc"), &mut self.fc, device)
+    }
+}
+
+/// g_dec(z) → I (paper Section II-C): a linear map, then stride-2 transposed convolutions with
+/// ReLU between them and a linear output (a sigmoid output collapsed to black on these sparse
+/// images, see `shared/notes/burn.md`).
+#[derive(Module, Debug)]
+pub struct Decoder {
+    /// z → the first feature map.
+    pub fc: Linear,
+    /// The transposed convolutions, `deconvs.0`, ...
+    pub deconvs: Vec<ConvTranspose2d>,
+    /// Channels of the first feature map.
+    pub c0: usize,
+    /// Height of the first feature map.
+    pub h0: usize,
+    /// Width of the first feature map.
+    pub w0: usize,
+}
+
+impl Decoder {
+    /// A fresh decoder mirroring [`Encoder::new`].
+    pub fn new(
+        cfg: &EncoderConfig,
+        h: usize,
+        w: usize,
+        rng: &mut SplitMix64,
+        device: &Device,
+    ) -> Result<Self> {
+        let (h0, w0) = cfg.final_side(h, w)?;
+        let c0 = *cfg.channels.last().expect("checked non-empty");
+        let fc = linear(cfg.latent, c0 * h0 * w0, rng, device);
+        let mut outs: Vec<usize> = cfg.channels.iter().rev().skip(1).copied().collect();
+        outs.push(1);
+        let mut c_in = c0;
+        let mut deconvs = Vec::new();
+        for c in outs {
+            deconvs.push(conv_up(c_in, c, rng, device));
+            c_in = c;
+        }
+        Ok(Self { fc, deconvs, c0, h0, w0 })
+    }
+
+    /// `[B, latent] → [B, 1, H, W]` (reconstructed pixels in [0, 1] scale).
+    pub fn forward(&self, z: Tensor<2>) -> Tensor<4> {
+        let b = z.dims()[0];
+        let mut h = relu(self.fc.forward(z)).reshape([b, self.c0, self.h0, self.w0]); // [B, c0, h0, w0]
+        let last = self.deconvs.len() - 1;
+        for (i, d) in self.deconvs.iter().enumerate() {
+            h = d.forward(h); // side doubles
+            if i < last {
+                h = relu(h);
+            }
+        }
+        h
+    }
+}
+
+impl Named for Decoder {
+    fn export(&self, prefix: &str, out: &mut Vec<NamedTensor>) {
+        put_linear(out, &join(prefix, "fc"), &self.fc);
+        for (i, d) in self.deconvs.iter().enumerate() {
+            put_conv(out, &join(prefix, &format!("deconvs.{i}")), &d.weight, &d.bias);
+        }
+    }
+    fn import(&mut self, prefix: &str, src: &WeightMap, device: &Device) -> Result<()> {
+        take_linear(src, &join(prefix, "fc"), &mut self.fc, device)?;
+        for (i, d) in self.deconvs.iter_mut().enumerate() {
+            take_conv(src, &join(prefix, &format!("deconvs.{i}")), &mut d.weight, &mut d.bias, device)?;
+        }
+        Ok(())
+    }
+}
+
+// --- latent mapping and the visuomotor policy ---------------------------------------------------
+
+/// f_latent(z) → y, or → (x, y) for the /xy variants (paper Section II-D), in π_mp's
+/// normalised input space.
+#[derive(Module, Debug)]
+pub struct LatentMap {
+    /// The MLP.
+    pub mlp: Mlp,
+}
+
+impl LatentMap {
+    /// A fresh map from `latent` to `d_out` through `hidden` layers.
+    pub fn new(latent: usize, hidden: &[usize], d_out: usize, rng: &mut SplitMix64, device: &Device) -> Self {
+        let mut sizes = vec![latent];
+        sizes.extend(hidden);
+        sizes.push(d_out);
+        Self { mlp: Mlp::new(&sizes, rng, device) }
+    }
+
+    /// `[B, latent] → [B, d_out]`.
+    pub fn forward(&self, z: Tensor<2>) -> Tensor<2> {
+        self.mlp.forward(z)
+    }
+}
+
+/// π_img(x, I) = π_mp(x, f_latent(g_enc(I))) (Eq. 3). In the /xy variants f_latent predicts
+/// both x and y from the image, and π_mp takes those predictions: π_mp(f_latent(g_enc(I))).
+#[derive(Module, Debug)]
+pub struct Visuomotor {
+    /// g_enc.
+    pub encoder: Encoder,
+    /// f_latent.
+    pub latent: LatentMap,
+    /// π_mp.
+    pub policy: PolicyNet,
+    /// Whether f_latent predicts (x, y) rather than y.
+    #[module(skip)]
+    pub xy: bool,
+}
+
+impl Visuomotor {
+    /// `x`: `[B, dx]` normalised robot state; `z`: `[B, latent]` → `[B, head outputs]`.
+    pub fn forward_latent(&self, x: Tensor<2>, z: Tensor<2>) -> Tensor<2> {
+        let l = self.latent.forward(z); // [B, dy] or [B, dx + dy]
+        let input = if self.xy { l } else { Tensor::cat(vec![x, l], 1) }; // [B, dx + dy]
+        self.policy.forward(input)
+    }
+
+    /// `x`: `[B, dx]` normalised; `image`: `[B, 1, H, W]` in [0, 1] → `[B, head outputs]`.
+    pub fn forward(&self, x: Tensor<2>, image: Tensor<4>) -> Tensor<2> {
+        let z = self.encoder.forward(image); // [B, latent]
+        self.forward_latent(x, z)
+    }
+}
+
+impl Named for Visuomotor {
+    fn export(&self, prefix: &str, out: &mut Vec<NamedTensor>) {
+        self.encoder.export(&join(prefix, "encoder"), out);
+        self.latent.mlp.export(&join(prefix, "latent"), out);
+        self.policy.export(&join(prefix, "policy"), out);
+    }
+    fn import(&mut self, prefix: &str, src: &WeightMap, device: &Device) -> Result<()> {
+        self.encoder.import(&join(prefix, "encoder"), src, device)?;
+        self.latent.mlp.import(&join(prefix, "latent"), src, device)?;
+        self.policy.import(&join(prefix, "policy"), src, device)
+    }
+}
+
+// --- baselines -------------------------------------------------------------------------------------
+
+/// Behavioural cloning from images (baseline of Section III): a conv encoder, its features
+/// concatenated with x, then an MLP to the action head.
+#[derive(Module, Debug)]
+pub struct ImageBc {
+    /// The image encoder (same architecture as g_enc, trained from scratch).
+    pub encoder: Encoder,
+    /// `[z, x]` → head outputs.
+    pub head: Mlp,
+}
+
+impl ImageBc {
+    /// `x`: `[B, dx]` normalised; `image`: `[B, 1, H, W]` → `[B, head outputs]`.
+    pub fn forward(&self, x: Tensor<2>, image: Tensor<4>) -> Tensor<2> {
+        let z = self.encoder.forward(image); // [B, latent]
+        self.head.forward(Tensor::cat(vec![z, x], 1)) // [B, latent + dx] → [B, outputs]
+    }
+}
+
+impl Named for ImageBc {
+    fn export(&self, prefix: &str, out: &mut Vec<NamedTensor>) {
+        self.encoder.export(&join(prefix, "encoder"), out);
+        self.head.export(&join(prefix, "head"), out);
+    }
+    fn import(&mut self, prefix: &str, src: &WeightMap, device: &Device) -> Result<()> {
+        self.encoder.import(&join(prefix, "encoder"), src, device)?;
+        self.head.import(&join(prefix, "head"), src, device)
+    }
+}
+
+/// The environment decoder (baseline of Section III-A): I → y trained on labelled pairs;
+/// its prediction feeds the frozen π_mp.
+#[derive(Module, Debug)]
+pub struct EnvDecoder {
+    /// The image encoder.
+    pub encoder: Encoder,
+    /// z → normalised y.
+    pub head: Mlp,
+}
+
+impl EnvDecoder {
+    /// `[B, 1, H, W] → [B, dy]` (normalised y).
+    pub fn forward(&self, image: Tensor<4>) -> Tensor<2> {
+        self.head.forward(self.encoder.forward(image))
+    }
+}
+
+impl Named for EnvDecoder {
+    fn export(&self, prefix: &str, out: &mut Vec<NamedTensor>) {
+        self.encoder.export(&join(prefix, "encoder"), out);
+        self.head.export(&join(prefix, "head"), out);
+    }
+    fn import(&mut self, prefix: &str, src: &WeightMap, device: &Device) -> Result<()> {
+        self.encoder.import(&join(prefix, "encoder"), src, device)?;
+        self.head.import(&join(prefix, "head"), src, device)
+    }
+}
+
+/// The autoencoder as one module, for Eq. 2.
+#[derive(Module, Debug)]
+pub(crate) struct Autoencoder {
+    pub(crate) encoder: Encoder,
+    pub(crate) decoder: Decoder,
+}
+
+impl Autoencoder {
+    /// `[B, 1, H, W] → [B, 1, H, W]`.
+    pub(crate) fn forward(&self, image: Tensor<4>) -> Tensor<4> {
+        self.decoder.forward(self.encoder.forward(image))
+    }
+}
+
+impl Named for Autoencoder {
+    fn export(&self, prefix: &str, out: &mut Vec<NamedTensor>) {
+        self.encoder.export(&join(prefix, "encoder"), out);
+        self.decoder.export(&join(prefix, "decoder"), out);
+    }
+    fn import(&mut self, prefix: &str, src: &WeightMap, device: &Device) -> Result<()> {
+        self.encoder.import(&join(prefix, "encoder"), src, device)?;
+        self.decoder.import(&join(prefix, "decoder"), src, device)
+    }
+}

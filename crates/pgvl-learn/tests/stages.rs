@@ -1,0 +1,273 @@
+//! Every training stage on tiny grid data: losses fall, freezing is real, checkpoints round-trip,
+//! bad inputs are clear errors.
+
+use std::path::{Path, PathBuf};
+
+use pgvl_data::{
+    DatasetConfig, EpisodeSplitConfig, GreedyGridExpert, ImageSplitConfig, SplitsConfig, generate_all,
+};
+use pgvl_learn::*;
+use pgvl_world::{GridConfig, GridWorld};
+
+fn dataset(dir: &Path, world: GridConfig) -> PathBuf {
+    let cfg = DatasetConfig {
+        seed: 5,
+        splits: SplitsConfig {
+            plan: EpisodeSplitConfig { episodes: 600, images: false },
+            demo: EpisodeSplitConfig { episodes: 120, images: true },
+            auto: ImageSplitConfig { images: 1500 },
+            test: EpisodeSplitConfig { episodes: 10, images: true },
+        },
+    };
+    let meta = serde_json::to_string(&world).unwrap();
+    let w = GridWorld::new(world).unwrap();
+    std::fs::create_dir_all(dir).unwrap();
+    generate_all(&w, &GreedyGridExpert, &meta, &cfg, dir, &()).unwrap();
+    dir.to_path_buf()
+}
+
+fn records(dir: &Path) -> Vec<EpochRecord> {
+    std::fs::read_to_string(dir.join("metrics.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+fn fit(epochs: usize, batch: usize, lr: f64) -> FitConfig {
+    FitConfig { epochs, batch_size: batch, lr, val_fraction: 0.2, patience: 0, seed: 1 }
+}
+
+fn tiny_encoder() -> EncoderConfig {
+    EncoderConfig { channels: vec![4, 8], latent: 16 }
+}
+
+fn assert_falls(dir: &Path, factor: f64) {
+    let r = records(dir);
+    let (first, last) = (r.first().unwrap(), r.last().unwrap());
+    assert!(
+        last.train_loss < factor * first.train_loss,
+        "{}: loss {} → {} did not fall below {factor} × its first epoch",
+        dir.display(),
+        first.train_loss,
+        last.train_loss
+    );
+}
+
+fn weights(dir: &Path, file: &str) -> Weights {
+    Weights::read(&dir.join(file)).unwrap()
+}
+
+/// The shared fixture: data, π_mp and the autoencoder, trained once.
+struct Fixture {
+    _tmp: tempfile::TempDir,
+    root: PathBuf,
+    data: PathBuf,
+    policy: Checkpoint,
+    autoencoder: Checkpoint,
+}
+
+fn fixture() -> Fixture {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().to_path_buf();
+    let data = dataset(&root.join("data"), GridConfig::default());
+    let plan = EpisodeSet::load(&data.join("plan.safetensors"), false).unwrap();
+    let pcfg = PolicyTrainConfig {
+        policy: PolicyConfig { hidden: vec![64, 64], head: Head::Classification },
+        fit: fit(8, 64, 3e-3),
+    };
+    let policy = train_policy(&plan, &pcfg, &root.join("policy"), false, &()).unwrap();
+    let auto = ImageSet::load(&data.join("auto.safetensors")).unwrap();
+    let acfg = AutoencoderTrainConfig { encoder: tiny_encoder(), fit: fit(10, 32, 3e-3) };
+    let autoencoder = train_autoencoder(&auto, &acfg, &root.join("ae"), false, &()).unwrap();
+    Fixture { _tmp: tmp, root, data, policy, autoencoder }
+}
+
+fn visuomotor_cfg() -> VisuomotorTrainConfig {
+    VisuomotorTrainConfig {
+        latent_hidden: vec![32],
+        latent: fit(3, 64, 3e-3),
+        e2e: fit(1, 64, 1e-3),
+        demo_episodes: 0,
+    }
+}
+
+#[test]
+fn all_stages_train_freeze_and_round_trip() {
+    let f = fixture();
+
+    // Eq. 1: π_mp learns the greedy planner.
+    assert_falls(&f.policy.dir, 0.5);
+    let last = records(&f.policy.dir).last().unwrap().clone();
+    assert!(last.val_accuracy.unwrap() > 0.8, "π_mp accuracy {:?}", last.val_accuracy);
+    let meta = pgvl_data::SafetensorsFile::open(&f.policy.dir.join("weights.safetensors")).unwrap();
+    let names: Vec<&str> = meta.tensors().iter().map(|t| t.name.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "layers.0.bias",
+            "layers.0.weight",
+            "layers.1.bias",
+            "layers.1.weight",
+            "layers.2.bias",
+            "layers.2.weight"
+        ]
+    );
+    assert_eq!(meta.info("layers.0.weight").unwrap().shape, vec![64, 4], "PyTorch layout [out, in]");
+
+    // Eq. 2: the autoencoder's reconstruction error falls.
+    assert_falls(&f.autoencoder.dir, 0.7);
+
+    // Eq. 4, Latent/y: only f_latent changes.
+    let demo = EpisodeSet::load(&f.data.join("demo.safetensors"), true).unwrap();
+    let latent = train_visuomotor(
+        &demo,
+        &f.policy,
+        &f.autoencoder,
+        Variant::LatentY,
+        &visuomotor_cfg(),
+        &f.root.join("latent"),
+        false,
+        &(),
+    )
+    .unwrap();
+    let (ae_w, pi_w) =
+        (weights(&f.autoencoder.dir, "weights.safetensors"), weights(&f.policy.dir, "weights.safetensors"));
+    let first_latent = weights(&latent.dir, "weights.safetensors");
+    for name in ae_w.names().into_iter().filter(|n| n.starts_with("encoder.")) {
+        assert_eq!(
+            first_latent.get(name).unwrap(),
+            ae_w.get(name).unwrap(),
+            "{name} changed in a Latent run"
+        );
+    }
+    for name in pi_w.names() {
+        let v = latent.weights.get(&format!("policy.{name}")).unwrap();
+        assert_eq!(v, pi_w.get(name).unwrap(), "policy.{name} changed in a Latent run");
+    }
+    let initial_latent = records(&latent.dir);
+    assert!(initial_latent.last().unwrap().train_loss < initial_latent[0].train_loss);
+
+    // Eq. 4, E2E/xy: everything trains.
+    let e2e = train_visuomotor(
+        &demo,
+        &f.policy,
+        &f.autoencoder,
+        Variant::E2eXy,
+        &visuomotor_cfg(),
+        &f.root.join("e2e"),
+        false,
+        &(),
+    )
+    .unwrap();
+    let encoder_changed = ae_w
+        .names()
+        .into_iter()
+        .filter(|n| n.starts_with("encoder."))
+        .any(|n| e2e.weights.get(n).unwrap() != ae_w.get(n).unwrap());
+    assert!(encoder_changed, "E2E must train the encoder");
+    let policy_changed = pi_w
+        .names()
+        .into_iter()
+        .any(|n| e2e.weights.get(&format!("policy.{n}")).unwrap() != pi_w.get(n).unwrap());
+    assert!(policy_changed, "E2E must train π_mp");
+    assert_eq!(e2e.config.variant.as_deref(), Some("e2e/xy"));
+
+    // Finetune/y: both phases recorded, latent first.
+    let ft = train_visuomotor(
+        &demo,
+        &f.policy,
+        &f.autoencoder,
+        Variant::FinetuneY,
+        &visuomotor_cfg(),
+        &f.root.join("ft"),
+        false,
+        &(),
+    )
+    .unwrap();
+    let stages: Vec<String> = records(&ft.dir).iter().map(|r| r.stage.clone()).collect();
+    assert_eq!(stages, ["finetune/latent", "finetune/latent", "finetune/latent", "finetune/e2e"]);
+
+    // Baselines.
+    let bcfg = BaselineTrainConfig {
+        encoder: tiny_encoder(),
+        hidden: vec![32],
+        head: Head::Classification,
+        fit: fit(8, 32, 3e-3),
+        demo_episodes: 0,
+    };
+    let bc = train_image_bc(&demo, &bcfg, &f.root.join("bc"), false, &()).unwrap();
+    assert_falls(&bc.dir, 0.8);
+    let env = train_env_decoder(&demo, &f.policy, &bcfg, &f.root.join("env"), false, &()).unwrap();
+    assert_falls(&env.dir, 0.8);
+    assert!(
+        env.weights.names().iter().any(|n| n.starts_with("policy."))
+            && env.weights.names().iter().any(|n| n.starts_with("env_decoder."))
+    );
+
+    // Bad inputs: a checkpoint of the wrong kind, a dataset of another image size, another architecture.
+    let e = train_visuomotor(
+        &demo,
+        &f.autoencoder,
+        &f.autoencoder,
+        Variant::E2eY,
+        &visuomotor_cfg(),
+        &f.root.join("bad1"),
+        false,
+        &(),
+    )
+    .unwrap_err();
+    assert!(e.is_bad_input() && e.to_string().contains("expected `policy`"), "{e}");
+    let small = dataset(&f.root.join("small"), GridConfig { size: 16, ..GridConfig::default() });
+    let demo16 = EpisodeSet::load(&small.join("demo.safetensors"), true).unwrap();
+    let e = train_visuomotor(
+        &demo16,
+        &f.policy,
+        &f.autoencoder,
+        Variant::E2eY,
+        &visuomotor_cfg(),
+        &f.root.join("bad2"),
+        false,
+        &(),
+    )
+    .unwrap_err();
+    assert!(e.is_bad_input() && e.to_string().contains("16×16"), "{e}");
+    let mut other = f.policy.clone();
+    other.config.architecture.policy = Some(PolicyConfig { hidden: vec![8], head: Head::Classification });
+    let e = train_visuomotor(
+        &demo,
+        &other,
+        &f.autoencoder,
+        Variant::E2eY,
+        &visuomotor_cfg(),
+        &f.root.join("bad3"),
+        false,
+        &(),
+    )
+    .unwrap_err();
+    assert!(matches!(e, LearnError::ShapeMismatch { .. }), "{e}");
+    let plan = EpisodeSet::load(&f.data.join("plan.safetensors"), false).unwrap();
+    let e = train_image_bc(&plan, &bcfg, &f.root.join("bad4"), false, &()).unwrap_err();
+    assert!(e.to_string().contains("image"), "{e}");
+}
+
+#[test]
+fn same_seed_same_weights_and_nan_is_an_error() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = dataset(&tmp.path().join("data"), GridConfig::default());
+    let plan = EpisodeSet::load(&data.join("plan.safetensors"), false).unwrap();
+    let cfg = PolicyTrainConfig {
+        policy: PolicyConfig { hidden: vec![16], head: Head::Regression },
+        fit: fit(2, 64, 1e-3),
+    };
+    let a = train_policy(&plan, &cfg, &tmp.path().join("a"), false, &()).unwrap();
+    let b = train_policy(&plan, &cfg, &tmp.path().join("b"), false, &()).unwrap();
+    let bytes = |c: &Checkpoint| std::fs::read(c.dir.join("weights.safetensors")).unwrap();
+    assert_eq!(bytes(&a), bytes(&b), "same config and seed ⇒ same weights");
+
+    let mut bad = cfg.clone();
+    bad.fit.lr = 1e30;
+    bad.fit.epochs = 5;
+    let e = train_policy(&plan, &bad, &tmp.path().join("nan"), false, &()).unwrap_err();
+    assert!(matches!(e, LearnError::NonFiniteLoss { .. }), "{e}");
+}

@@ -1,0 +1,235 @@
+//! `pgvl train <stage>`: one training stage from datasets (and earlier checkpoints) to a
+//! checkpoint folder.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::Context;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use pgvl_learn::{
+    AutoencoderTrainConfig, BaselineTrainConfig, Checkpoint, CheckpointKind, EpisodeSet, EpochRecord,
+    ImageSet, PolicyTrainConfig, TrainProgress, Variant, VisuomotorTrainConfig,
+};
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+
+use crate::{BadInput, StageName, TrainArgs, config};
+
+/// A progress bar over a stage's batches, with the last epoch's numbers as its message.
+pub(crate) struct TrainBar(ProgressBar);
+
+impl TrainBar {
+    pub(crate) fn new(quiet: bool) -> Self {
+        let bar = ProgressBar::with_draw_target(Some(0), ProgressDrawTarget::stderr());
+        if quiet || !std::io::stderr().is_terminal() {
+            bar.set_draw_target(ProgressDrawTarget::hidden());
+        }
+        bar.set_style(
+            ProgressStyle::with_template("{prefix:>16} [{bar:25}] {pos}/{len} batches {msg} eta {eta}")
+                .expect("template")
+                .progress_chars("=> "),
+        );
+        Self(bar)
+    }
+}
+
+impl TrainProgress for TrainBar {
+    fn stage(&self, stage: &str, epochs: usize, batches: usize) {
+        self.0.set_prefix(stage.to_string());
+        self.0.set_length((epochs * batches) as u64);
+        self.0.set_position(0);
+        self.0.set_message(String::new());
+    }
+    fn batch(&self, _epoch: usize, _loss: f64) {
+        self.0.inc(1);
+    }
+    fn epoch(&self, r: &EpochRecord) {
+        self.0.set_message(describe(r));
+        if self.0.is_hidden() {
+            return;
+        }
+        self.0.println(format!("{:>16} epoch {:>3}: {}", r.stage, r.epoch, describe(r)));
+    }
+}
+
+impl Drop for TrainBar {
+    fn drop(&mut self) {
+        self.0.finish_and_clear();
+    }
+}
+
+fn describe(r: &EpochRecord) -> String {
+    let mut s = format!("loss {:.4}", r.train_loss);
+    if let Some(v) = r.val_loss {
+        s += &format!(" val {v:.4}");
+    }
+    if let Some(a) = r.val_accuracy {
+        s += &format!(" acc {:.2}%", a * 100.0);
+    }
+    s + &format!(" {:.0} samples/s", r.samples_per_s)
+}
+
+/// The split file a stage reads from `--data` (a dataset folder, or the file itself).
+fn split_path(data: &Path, split: &str) -> Result<PathBuf, BadInput> {
+    let path = if data.is_dir() { data.join(format!("{split}.safetensors")) } else { data.to_path_buf() };
+    if !path.exists() {
+        return Err(BadInput(format!(
+            "--data {}: no {} (expected a folder made by `pgvl generate` or a .safetensors file)",
+            data.display(),
+            path.display()
+        )));
+    }
+    Ok(path)
+}
+
+fn resolve<C: Serialize + DeserializeOwned + Default>(
+    args: &TrainArgs,
+    seed_keys: &[&str],
+) -> anyhow::Result<C> {
+    let mut sets = args.sets.clone();
+    if let Some(seed) = args.seed {
+        sets.extend(seed_keys.iter().map(|k| format!("{k}={seed}")));
+    }
+    Ok(config::resolve(args.config.as_deref(), &sets, None)?)
+}
+
+/// The `--init` checkpoint of `kind`, or an error saying which flag is missing.
+fn init_of(inits: &[Checkpoint], kind: CheckpointKind, stage: &str) -> Result<Checkpoint, BadInput> {
+    inits.iter().find(|c| c.config.kind == kind).cloned().ok_or_else(|| {
+        BadInput(format!("train {stage}: needs --init with a `{}` checkpoint folder", kind.name()))
+    })
+}
+
+/// The folder a run works in before it is moved to `--out`: stable, so `--resume` finds it.
+fn work_dir(out: &Path) -> PathBuf {
+    let name = out.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    out.with_file_name(format!(".{name}.partial"))
+}
+
+/// Runs `pgvl train`.
+pub(crate) fn run(args: TrainArgs, quiet: bool) -> anyhow::Result<()> {
+    let stage = args.stage;
+    let bad = |e: pgvl_learn::LearnError| -> anyhow::Error {
+        if e.is_bad_input() { BadInput(e.to_string()).into() } else { e.into() }
+    };
+    if args.variant.is_some() && stage != StageName::Visuomotor {
+        return Err(BadInput("--variant: only `train visuomotor` takes a variant".into()).into());
+    }
+    let variant = match (&args.variant, stage) {
+        (Some(v), _) => Some(Variant::parse(v).ok_or_else(|| {
+            BadInput(format!(
+                "--variant {v}: expected one of {}",
+                Variant::ALL.iter().map(|v| v.name()).collect::<Vec<_>>().join(", ")
+            ))
+        })?),
+        (None, StageName::Visuomotor) => {
+            return Err(BadInput(
+                "train visuomotor: --variant is required (e.g. --variant finetune/y)".into(),
+            )
+            .into());
+        }
+        (None, _) => None,
+    };
+    let inits: Vec<Checkpoint> = args
+        .init
+        .iter()
+        .map(|d| Checkpoint::open(d).map_err(|e| BadInput(format!("--init {}: {e}", d.display()))))
+        .collect::<Result<_, _>>()?;
+
+    // Everything that can be checked before training is checked before touching --out.
+    let out = &args.out;
+    if out.exists() && !args.force && std::fs::read_dir(out).map(|mut d| d.next().is_some()).unwrap_or(true) {
+        return Err(BadInput(format!(
+            "--out {}: already exists and is not empty (pass --force to replace it)",
+            out.display()
+        ))
+        .into());
+    }
+    let work = work_dir(out);
+    if work.exists() && !args.resume {
+        std::fs::remove_dir_all(&work)
+            .with_context(|| format!("removing the unfinished run {}", work.display()))?;
+    }
+    if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).map_err(|e| {
+            BadInput(format!("--out {}: cannot create its parent folder ({e})", out.display()))
+        })?;
+    }
+    std::fs::create_dir_all(&work)
+        .map_err(|e| BadInput(format!("--out {}: cannot write there ({e})", out.display())))?;
+
+    let bar = TrainBar::new(quiet);
+    let t0 = Instant::now();
+    let name = match stage {
+        StageName::Policy => "policy",
+        StageName::Autoencoder => "autoencoder",
+        StageName::Visuomotor => "visuomotor",
+        StageName::ImageBc => "image-bc",
+        StageName::EnvDecoder => "env-decoder",
+    };
+    let result = (|| -> anyhow::Result<Checkpoint> {
+        Ok(match stage {
+            StageName::Policy => {
+                let cfg: PolicyTrainConfig = resolve(&args, &["fit.seed"])?;
+                let plan = EpisodeSet::load(&split_path(&args.data, "plan")?, false).map_err(bad)?;
+                pgvl_learn::train_policy(&plan, &cfg, &work, args.resume, &bar).map_err(bad)?
+            }
+            StageName::Autoencoder => {
+                let cfg: AutoencoderTrainConfig = resolve(&args, &["fit.seed"])?;
+                let auto = ImageSet::load(&split_path(&args.data, "auto")?).map_err(bad)?;
+                pgvl_learn::train_autoencoder(&auto, &cfg, &work, args.resume, &bar).map_err(bad)?
+            }
+            StageName::Visuomotor => {
+                let cfg: VisuomotorTrainConfig = resolve(&args, &["latent.seed", "e2e.seed"])?;
+                let policy = init_of(&inits, CheckpointKind::Policy, name)?;
+                let ae = init_of(&inits, CheckpointKind::Autoencoder, name)?;
+                let demo = EpisodeSet::load(&split_path(&args.data, "demo")?, true).map_err(bad)?;
+                let v = variant.expect("checked above");
+                pgvl_learn::train_visuomotor(&demo, &policy, &ae, v, &cfg, &work, args.resume, &bar)
+                    .map_err(bad)?
+            }
+            StageName::ImageBc => {
+                let cfg: BaselineTrainConfig = resolve(&args, &["fit.seed"])?;
+                let demo = EpisodeSet::load(&split_path(&args.data, "demo")?, true).map_err(bad)?;
+                pgvl_learn::train_image_bc(&demo, &cfg, &work, args.resume, &bar).map_err(bad)?
+            }
+            StageName::EnvDecoder => {
+                let cfg: BaselineTrainConfig = resolve(&args, &["fit.seed"])?;
+                let policy = init_of(&inits, CheckpointKind::Policy, name)?;
+                let demo = EpisodeSet::load(&split_path(&args.data, "demo")?, true).map_err(bad)?;
+                pgvl_learn::train_env_decoder(&demo, &policy, &cfg, &work, args.resume, &bar).map_err(bad)?
+            }
+        })
+    })();
+    drop(bar);
+    if let Err(e) = result {
+        // Bad input found before any epoch: nothing worth resuming.
+        let resumable = work
+            .read_dir()
+            .map(|d| d.flatten().any(|e| e.file_name().to_string_lossy().starts_with("state-")))
+            .unwrap_or(false);
+        if !resumable {
+            let _ = std::fs::remove_dir_all(&work);
+            return Err(e);
+        }
+        return Err(e.context(format!(
+            "the unfinished run stays in {} (rerun with --resume to continue)",
+            work.display()
+        )));
+    }
+    if out.exists() {
+        std::fs::remove_dir_all(out).with_context(|| format!("replacing {}", out.display()))?;
+    }
+    std::fs::rename(&work, out).with_context(|| format!("moving the checkpoint to {}", out.display()))?;
+
+    let history = std::fs::read_to_string(out.join("metrics.jsonl")).unwrap_or_default();
+    let records: Vec<EpochRecord> = history.lines().filter_map(|l| serde_json::from_str(l).ok()).collect();
+    let best = records.iter().rev().find(|r| r.best);
+    let summary = match best {
+        Some(r) => format!("best epoch {} ({}): {}", r.epoch, r.stage, describe(r)),
+        None => "no epochs".into(),
+    };
+    println!("trained {name} in {:.1} s into {}; {summary}", t0.elapsed().as_secs_f64(), out.display());
+    Ok(())
+}

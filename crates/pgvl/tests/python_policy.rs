@@ -1,0 +1,65 @@
+//! Other tools can use our weights: Python with only numpy and safetensors loads π_mp's
+//! weights and normalisation, runs the forward pass in numpy, and reproduces the Rust policy's
+//! actions. Also: save, load and predict give identical outputs.
+
+mod common;
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::process::Command;
+
+use pgvl_data::{TensorRef, write_safetensors};
+use pgvl_learn::{Checkpoint, MpPolicy};
+
+#[test]
+fn python_reproduces_the_rust_policy() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    common::generate_small(&data, &["--set", "splits.plan.episodes=400"]);
+    let ckpt = tmp.path().join("policy");
+    let o = common::pgvl(&[
+        "train",
+        "policy",
+        "--data",
+        data.to_str().unwrap(),
+        "--out",
+        ckpt.to_str().unwrap(),
+        "--set",
+        "fit.epochs=3",
+        "--set",
+        "policy.hidden=[32, 32]",
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", common::stderr(&o));
+
+    // Sample inputs over the whole grid, including states the planner never visits.
+    let (mut x, mut y) = (Vec::new(), Vec::new());
+    for i in 0..200u32 {
+        x.extend([(2 + i % 28) as f32, (2 + (i * 7) % 28) as f32]);
+        y.extend([(2 + (i * 13) % 28) as f32, (2 + (i * 5) % 28) as f32]);
+    }
+    let a = MpPolicy::load(&Checkpoint::open(&ckpt).unwrap()).unwrap();
+    let b = MpPolicy::load(&Checkpoint::open(&ckpt).unwrap()).unwrap();
+    let (outputs, u) = (a.outputs(&x, &y), a.act(&x, &y));
+    assert_eq!(outputs, b.outputs(&x, &y), "loading twice gives identical outputs");
+    assert_eq!(u, b.act(&x, &y));
+
+    let samples = tmp.path().join("samples.safetensors");
+    write_safetensors(
+        &samples,
+        &[
+            ("x", vec![200, 2], TensorRef::F32(&x)),
+            ("y", vec![200, 2], TensorRef::F32(&y)),
+            ("outputs", vec![200, outputs.len() / 200], TensorRef::F32(&outputs)),
+            ("u", vec![200, 2], TensorRef::F32(&u)),
+        ],
+        &BTreeMap::new(),
+    )
+    .unwrap();
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/python/check_policy_weights.py");
+    let python = std::env::var("PGVL_PYTHON").unwrap_or_else(|_| "python3".into());
+    let o = Command::new(&python).arg(&script).arg(&ckpt).arg(&samples).output().expect("run python3");
+    let (stdout, stderr) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert!(o.status.success(), "python check failed:\n{stdout}\n{stderr}");
+    assert!(stdout.contains("2 passed, 0 failed"), "{stdout}");
+}

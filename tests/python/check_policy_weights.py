@@ -1,0 +1,58 @@
+"""Loads a pgvl π_mp checkpoint with only numpy and safetensors, runs the network's forward pass
+written in numpy, and checks it against the actions (and head outputs) the Rust policy gave.
+
+    python3 tests/python/check_policy_weights.py CHECKPOINT_DIR SAMPLES.safetensors
+
+SAMPLES holds `x` [B, dx], `y` [B, dy], the Rust outputs `outputs` [B, k] and actions `u` [B, du].
+Run by the Rust test `python_policy` (crates/pgvl/tests/python_policy.rs).
+"""
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+from safetensors.numpy import load_file
+
+
+def main():
+    ckpt, samples = Path(sys.argv[1]), load_file(sys.argv[2])
+    config = json.loads((ckpt / "config.json").read_text())
+    norm = json.loads((ckpt / "normalization.json").read_text())
+    w = load_file(str(ckpt / "weights.safetensors"))
+
+    def z(v, s):
+        return (v - np.asarray(s["mean"], np.float32)) / np.asarray(s["std"], np.float32)
+
+    h = np.concatenate([z(samples["x"], norm["x"]), z(samples["y"], norm["y"])], axis=1).astype(np.float32)
+    n_layers = len([k for k in w if k.endswith(".weight")])
+    for i in range(n_layers):
+        # PyTorch's nn.Linear layout: weight [out, in], y = x W^T + b.
+        h = h @ w[f"layers.{i}.weight"].T + w[f"layers.{i}.bias"]
+        if i < n_layers - 1:
+            h = np.maximum(h, 0.0)
+    head = config["architecture"]["policy"]["head"]
+    du = config["dims"]["du"]
+    if head == "classification":
+        u = np.argmax(h.reshape(len(h), du, 3), axis=2).astype(np.float32) - 1.0
+    else:
+        u = h * np.asarray(norm["u"]["std"], np.float32) + np.asarray(norm["u"]["mean"], np.float32)
+
+    failed = 0
+    err = float(np.max(np.abs(h - samples["outputs"])))
+    if err > 1e-4:
+        failed += 1
+        print(f"FAIL head outputs differ by up to {err}")
+    if head == "classification":
+        same = np.array_equal(u, samples["u"])
+    else:
+        same = np.allclose(u, samples["u"], atol=1e-4)
+    if not same:
+        failed += 1
+        print(f"FAIL actions differ in {int(np.sum(np.any(u != samples['u'], axis=1)))} of {len(u)} rows")
+    print(f"{2 - failed} passed, {failed} failed")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
