@@ -21,3 +21,19 @@ pub fn backend_name() -> &'static str {
         "flex"
     }
 }
+
+/// Makes this thread flush subnormal floats to zero (x86-64's FTZ and DAZ flags), as
+/// `torch.set_flush_denormal(True)` does. Once a loss is near zero, gradients and Adam's moments
+/// underflow into subnormal numbers, which x86 CPUs process many times slower: measured here,
+/// π_mp's training fell from 267k to 60k samples/s over 30 epochs without it. Call it on every
+/// thread that runs tensor code (the CLI does so for the main thread and rayon's workers).
+pub fn flush_denormals() {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: setting MXCSR's FTZ (bit 15) and DAZ (bit 6) flags only changes how this thread
+    // rounds subnormal results and inputs; no memory is touched.
+    #[allow(deprecated)]
+    unsafe {
+        use std::arch::x86_64::{_mm_getcsr, _mm_setcsr};
+        _mm_setcsr(_mm_getcsr() | 0x8040);
+    }
+}

@@ -79,6 +79,7 @@ pub fn bench_train(data: &Path, threads: usize, warmup: usize, steps: usize) -> 
     let auto = ImageSet::load(&data.join("auto.safetensors"))?;
     let framework = format!("pgvl-{}", backend_name());
     pool.install(|| {
+        crate::flush_denormals();
         let device = crate::device();
         let mut rng = SplitMix64::new(0);
         let mut lines = Vec::new();

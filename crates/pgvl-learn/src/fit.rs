@@ -10,7 +10,9 @@ use burn::tensor::{Device, Tensor};
 use pgvl_world::derive_seed;
 use serde::{Deserialize, Serialize};
 
-use crate::checkpoint::{read_json, write_json};
+use std::collections::BTreeMap;
+
+use crate::checkpoint::{NamedTensor, WeightMap, read_json, write_json, write_weights};
 use crate::data::shuffle;
 use crate::{LearnError, Result};
 
@@ -122,10 +124,21 @@ pub(crate) trait Task<M> {
 
 /// How a stage saves and loads its network.
 pub(crate) trait Saver<M> {
+    /// The model's parameters as named tensors.
+    fn export(&self, model: &M) -> Vec<NamedTensor>;
+    /// Replaces the model's parameters with `weights`.
+    fn import(&self, model: M, weights: &WeightMap) -> Result<M>;
+    /// Metadata written into weight files.
+    fn meta(&self) -> &BTreeMap<String, String>;
+
     /// Writes the model's weights to `path`.
-    fn save(&self, model: &M, path: &Path) -> Result<()>;
+    fn save(&self, model: &M, path: &Path) -> Result<()> {
+        write_weights(path, &self.export(model), self.meta())
+    }
     /// Reads weights from `path` into `model`.
-    fn load(&self, model: M, path: &Path) -> Result<M>;
+    fn load(&self, model: M, path: &Path) -> Result<M> {
+        self.import(model, &WeightMap::read(path)?)
+    }
 }
 
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
@@ -162,6 +175,9 @@ pub(crate) fn fit<M: Module>(
     let last_path = dir.join(format!("last-{}.safetensors", file_stem(stage)));
     let best_path = dir.join("weights.safetensors");
     let optim_path = dir.join(format!("optimizer-{}.bin", file_stem(stage)));
+    // Re-create every parameter with its name-derived id, so saved optimiser state matches.
+    let weights = WeightMap::from_tensors(saver.export(&model));
+    model = saver.import(model, &weights)?;
     let mut optim: ModuleOptimizer = AdamConfig::new().with_epsilon(1e-8).init();
     let mut state = StageState::default();
     if resume && state_path.exists() {

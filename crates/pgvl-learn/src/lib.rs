@@ -22,7 +22,7 @@ mod inference;
 mod nn;
 mod procedures;
 
-pub use backend::{backend_name, device};
+pub use backend::{backend_name, device, flush_denormals};
 pub use bench::{BenchLine, bench_train};
 pub use checkpoint::{Checkpoint, CheckpointKind, Normalization, Weights};
 pub use data::{EpisodeSet, ImageSet, Stats};

@@ -2,7 +2,7 @@
 //! Weights are initialised from our own seeded generator with PyTorch's default bounds
 //! (uniform ±1/√fan_in), so a run is repeatable on every backend.
 
-use burn::module::{Module, Param};
+use burn::module::{Module, Param, ParamId};
 use burn::nn::conv::{Conv2d, Conv2dConfig, ConvTranspose2d, ConvTranspose2dConfig};
 use burn::nn::{Linear, LinearConfig, PaddingConfig2d};
 use burn::tensor::activation::relu;
@@ -64,6 +64,17 @@ fn values<const D: usize>(t: Tensor<D>) -> Vec<f32> {
     t.into_data().convert::<f32>().try_to_vec::<f32>().expect("f32 tensor data")
 }
 
+/// A parameter whose id is a hash of its name, so that optimiser state saved by one process
+/// (keyed by parameter id) finds its parameters again in another (`--resume`).
+fn param<const D: usize>(name: &str, t: Tensor<D>) -> Param<Tensor<D>> {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325; // FNV-1a
+    for b in name.bytes() {
+        h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+    }
+    let t = if t.is_autodiff() { t.set_require_grad(true) } else { t };
+    Param::initialized(ParamId::from(h), t)
+}
+
 fn put_linear(out: &mut Vec<NamedTensor>, name: &str, l: &Linear) {
     // burn stores [d_in, d_out]; PyTorch's nn.Linear stores [d_out, d_in].
     let w = l.weight.val().transpose();
@@ -77,9 +88,9 @@ fn take_linear(src: &WeightMap, name: &str, l: &mut Linear, device: &Device) -> 
     let [d_in, d_out] = l.weight.val().dims();
     let w = src.take(&join(name, "weight"), &[d_out, d_in])?;
     let w = Tensor::<2>::from_data(TensorData::new(w, [d_out, d_in]), device).transpose();
-    l.weight = Param::from_tensor(w);
-    l.bias =
-        Some(Param::from_data(TensorData::new(src.take(&join(name, "bias"), &[d_out])?, [d_out]), device));
+    l.weight = param(&join(name, "weight"), w);
+    let b = src.take(&join(name, "bias"), &[d_out])?;
+    l.bias = Some(param(&join(name, "bias"), Tensor::from_data(TensorData::new(b, [d_out]), device)));
     Ok(())
 }
 
@@ -104,9 +115,11 @@ fn take_conv(
     device: &Device,
 ) -> Result<()> {
     let dims = w.val().dims();
-    *w = Param::from_data(TensorData::new(src.take(&join(name, "weight"), &dims)?, dims), device);
+    let wv = src.take(&join(name, "weight"), &dims)?;
+    *w = param(&join(name, "weight"), Tensor::from_data(TensorData::new(wv, dims), device));
     let n = b.as_ref().map(|b| b.val().dims()[0]).unwrap_or(0);
-    *b = Some(Param::from_data(TensorData::new(src.take(&join(name, "bias"), &[n])?, [n]), device));
+    let bv = src.take(&join(name, "bias"), &[n])?;
+    *b = Some(param(&join(name, "bias"), Tensor::from_data(TensorData::new(bv, [n]), device)));
     Ok(())
 }
 

@@ -11,9 +11,7 @@ use burn::tensor::{Device, Tensor, TensorData};
 use pgvl_world::{SplitMix64, derive_seed};
 use serde::{Deserialize, Serialize};
 
-use crate::checkpoint::{
-    Architecture, CheckpointConfig, Dims, NamedTensor, WeightMap, write_json, write_weights,
-};
+use crate::checkpoint::{Architecture, CheckpointConfig, Dims, NamedTensor, WeightMap, write_json};
 use crate::fit::{Part, Saver, Task, fit};
 use crate::nn::{
     Autoencoder, Decoder, Encoder, EncoderConfig, EnvDecoder, Head, ImageBc, LatentMap, Mlp, Named,
@@ -164,13 +162,16 @@ fn export<M: Named>(m: &M) -> Vec<NamedTensor> {
 macro_rules! named_saver {
     ($t:ty, $refreeze:expr) => {
         impl Saver<$t> for NamedSaver {
-            fn save(&self, model: &$t, path: &Path) -> Result<()> {
-                write_weights(path, &export(model), &self.meta)
+            fn export(&self, model: &$t) -> Vec<NamedTensor> {
+                export(model)
             }
-            fn load(&self, mut model: $t, path: &Path) -> Result<$t> {
-                model.import("", &WeightMap::read(path)?, &self.device)?;
+            fn import(&self, mut model: $t, weights: &WeightMap) -> Result<$t> {
+                model.import("", weights, &self.device)?;
                 let f: fn($t, bool) -> $t = $refreeze;
                 Ok(f(model, self.refreeze))
+            }
+            fn meta(&self) -> &BTreeMap<String, String> {
+                &self.meta
             }
         }
     };
@@ -974,14 +975,17 @@ struct EnvSaver {
 }
 
 impl Saver<EnvDecoder> for EnvSaver {
-    fn save(&self, model: &EnvDecoder, path: &Path) -> Result<()> {
+    fn export(&self, model: &EnvDecoder) -> Vec<NamedTensor> {
         let mut tensors = export_prefixed(model, "env_decoder");
         tensors.extend(self.policy.iter().cloned());
-        write_weights(path, &tensors, &self.inner.meta)
+        tensors
     }
-    fn load(&self, mut model: EnvDecoder, path: &Path) -> Result<EnvDecoder> {
-        model.import("env_decoder", &WeightMap::read(path)?, &self.inner.device)?;
+    fn import(&self, mut model: EnvDecoder, weights: &WeightMap) -> Result<EnvDecoder> {
+        model.import("env_decoder", weights, &self.inner.device)?;
         Ok(model)
+    }
+    fn meta(&self) -> &BTreeMap<String, String> {
+        &self.inner.meta
     }
 }
 

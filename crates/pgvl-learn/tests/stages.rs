@@ -271,3 +271,62 @@ fn same_seed_same_weights_and_nan_is_an_error() {
     let e = train_policy(&plan, &bad, &tmp.path().join("nan"), false, &()).unwrap_err();
     assert!(matches!(e, LearnError::NonFiniteLoss { .. }), "{e}");
 }
+
+#[test]
+fn resume_continues_where_a_run_stopped() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = dataset(&tmp.path().join("data"), GridConfig::default());
+    let plan = EpisodeSet::load(&data.join("plan.safetensors"), false).unwrap();
+    let cfg = |epochs| PolicyTrainConfig {
+        policy: PolicyConfig { hidden: vec![16], head: Head::Classification },
+        fit: fit(epochs, 64, 1e-3),
+    };
+    let straight = train_policy(&plan, &cfg(4), &tmp.path().join("straight"), false, &()).unwrap();
+    let dir = tmp.path().join("resumed");
+    train_policy(&plan, &cfg(2), &dir, false, &()).unwrap();
+    // As if a 4-epoch run had been interrupted after its second epoch.
+    let state = dir.join("state-policy.json");
+    let mut s: serde_json::Value = serde_json::from_slice(&std::fs::read(&state).unwrap()).unwrap();
+    s["finished"] = false.into();
+    std::fs::write(&state, serde_json::to_vec(&s).unwrap()).unwrap();
+    let resumed = train_policy(&plan, &cfg(4), &dir, true, &()).unwrap();
+    assert_eq!(records(&resumed.dir).iter().map(|r| r.epoch).collect::<Vec<_>>(), [1, 2, 3, 4]);
+    let bytes = |c: &Checkpoint, f: &str| std::fs::read(c.dir.join(f)).unwrap();
+    assert_eq!(
+        bytes(&straight, "last-policy.safetensors"),
+        bytes(&resumed, "last-policy.safetensors"),
+        "a resumed run ends with the same weights as an uninterrupted one"
+    );
+}
+
+#[test]
+fn algorithm_1_runs_end_to_end() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = dataset(&tmp.path().join("data"), GridConfig::default());
+    let plan = EpisodeSet::load(&data.join("plan.safetensors"), false).unwrap();
+    let demo = EpisodeSet::load(&data.join("demo.safetensors"), true).unwrap();
+    let auto = ImageSet::load(&data.join("auto.safetensors")).unwrap();
+    let pcfg = PolicyTrainConfig {
+        policy: PolicyConfig { hidden: vec![32], head: Head::Classification },
+        fit: fit(2, 64, 3e-3),
+    };
+    let acfg = AutoencoderTrainConfig { encoder: tiny_encoder(), fit: fit(1, 64, 3e-3) };
+    let out = tmp.path().join("alg1");
+    let pi_img = pgvl_algorithm_1(
+        &plan,
+        &demo,
+        &auto,
+        &pcfg,
+        &acfg,
+        &visuomotor_cfg(),
+        Variant::FinetuneXy,
+        &out,
+        &(),
+    )
+    .unwrap();
+    assert_eq!(pi_img.config.kind, CheckpointKind::Visuomotor);
+    assert_eq!(pi_img.config.variant.as_deref(), Some("finetune/xy"));
+    for stage in ["policy", "autoencoder", "visuomotor"] {
+        assert!(out.join(stage).join("weights.safetensors").exists(), "{stage}");
+    }
+}

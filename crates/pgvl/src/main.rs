@@ -138,6 +138,9 @@ struct TrainArgs {
     /// Continue an interrupted run of the same --out.
     #[arg(long)]
     resume: bool,
+    /// Print the stage's resolved config as TOML and exit without training.
+    #[arg(long)]
+    print_config: bool,
     /// Replace an existing output folder.
     #[arg(long)]
     force: bool,
@@ -214,13 +217,16 @@ fn main() -> ExitCode {
         }
     };
     let quiet = cli.quiet;
-    if let Some(n) = cli.threads {
-        if n == 0 {
-            eprintln!("error: --threads 0: expected at least 1");
-            return ExitCode::from(2);
-        }
-        let _ = rayon::ThreadPoolBuilder::new().num_threads(n).build_global();
+    if cli.threads == Some(0) {
+        eprintln!("error: --threads 0: expected at least 1");
+        return ExitCode::from(2);
     }
+    // Subnormal floats slow training several-fold on x86: flush them on every compute thread.
+    pgvl_learn::flush_denormals();
+    let _ = rayon::ThreadPoolBuilder::new()
+        .num_threads(cli.threads.unwrap_or(0))
+        .start_handler(|_| pgvl_learn::flush_denormals())
+        .build_global();
     let threads = cli.threads;
     let result = match cli.command {
         Command::Generate(args) => generate::run(args, quiet),

@@ -131,6 +131,22 @@ pub(crate) fn run(args: TrainArgs, quiet: bool) -> anyhow::Result<()> {
         }
         (None, _) => None,
     };
+    if args.print_config {
+        let text = match stage {
+            StageName::Policy => toml::to_string(&resolve::<PolicyTrainConfig>(&args, &["fit.seed"])?)?,
+            StageName::Autoencoder => {
+                toml::to_string(&resolve::<AutoencoderTrainConfig>(&args, &["fit.seed"])?)?
+            }
+            StageName::Visuomotor => {
+                toml::to_string(&resolve::<VisuomotorTrainConfig>(&args, &["latent.seed", "e2e.seed"])?)?
+            }
+            StageName::ImageBc | StageName::EnvDecoder => {
+                toml::to_string(&resolve::<BaselineTrainConfig>(&args, &["fit.seed"])?)?
+            }
+        };
+        print!("{text}");
+        return Ok(());
+    }
     let inits: Vec<Checkpoint> = args
         .init
         .iter()
@@ -230,6 +246,55 @@ pub(crate) fn run(args: TrainArgs, quiet: bool) -> anyhow::Result<()> {
         Some(r) => format!("best epoch {} ({}): {}", r.epoch, r.stage, describe(r)),
         None => "no epochs".into(),
     };
-    println!("trained {name} in {:.1} s into {}; {summary}", t0.elapsed().as_secs_f64(), out.display());
+    let seconds = t0.elapsed().as_secs_f64();
+    let test = test_accuracy(stage, &args.data, out).context("scoring the test split")?;
+    let test = test.map(|a| format!("; test-split step accuracy {:.2}%", a * 100.0)).unwrap_or_default();
+    println!("trained {name} in {seconds:.1} s into {}; {summary}{test}", out.display());
     Ok(())
+}
+
+/// The share of the dataset's `test` split steps on which the trained policy's action equals
+/// the planner's in every component (discrete worlds), written to `test_metrics.json`.
+/// None for the autoencoder, continuous worlds, or a `--data` without a test split.
+fn test_accuracy(stage: StageName, data: &Path, ckpt_dir: &Path) -> anyhow::Result<Option<f64>> {
+    let path = data.join("test.safetensors");
+    if stage == StageName::Autoencoder || !data.is_dir() || !path.exists() {
+        return Ok(None);
+    }
+    let ckpt = Checkpoint::open(ckpt_dir)?;
+    if ckpt.config.world != "grid" {
+        return Ok(None);
+    }
+    let test = EpisodeSet::load(&path, stage != StageName::Policy)?;
+    let (dx, du, dy) = (test.dx, test.du, test.dy);
+    let n = test.steps();
+    let mut predicted = Vec::with_capacity(n * du);
+    let chunk = 2048;
+    if stage == StageName::Policy {
+        let policy = pgvl_learn::MpPolicy::load(&ckpt)?;
+        for s in (0..n).step_by(chunk) {
+            let e = (s + chunk).min(n);
+            predicted.extend(policy.act(&test.x[s * dx..e * dx], &test.y[s * dy..e * dy]));
+        }
+    } else {
+        let policy = pgvl_learn::ImagePolicyRunner::load(&ckpt)?;
+        let (h, w) = test.image_hw;
+        if (h, w) != policy.image_hw() {
+            return Ok(None);
+        }
+        let images = test.image.as_deref().unwrap_or_default();
+        for s in (0..n).step_by(chunk) {
+            let e = (s + chunk).min(n);
+            predicted.extend(policy.act(&test.x[s * dx..e * dx], &images[s * h * w..e * h * w]));
+        }
+    }
+    let correct = predicted.chunks(du).zip(test.u.chunks(du)).filter(|(p, t)| p == t).count();
+    let accuracy = correct as f64 / n.max(1) as f64;
+    let report =
+        serde_json::json!({ "split": path.display().to_string(), "steps": n, "step_accuracy": accuracy });
+    crate::output::write_atomic(
+        &ckpt_dir.join("test_metrics.json"),
+        (serde_json::to_string_pretty(&report)? + "\n").as_bytes(),
+    )?;
+    Ok(Some(accuracy))
 }

@@ -146,3 +146,84 @@ fn inspect_truncated_or_foreign_files() {
     );
     assert!(!png.exists());
 }
+
+#[test]
+fn train_bad_input() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    generate_small(&data, &[]);
+    let (d, out) = (data.to_str().unwrap(), tmp.path().join("ckpt"));
+    let o = out.to_str().unwrap();
+    assert_bad(&["train", "visuomotor", "--data", d, "--out", o], &["--variant", "required"], Some(&out));
+    assert_bad(
+        &["train", "visuomotor", "--data", d, "--out", o, "--variant", "sideways/y"],
+        &["sideways/y", "finetune/xy"],
+        Some(&out),
+    );
+    assert_bad(
+        &["train", "visuomotor", "--data", d, "--out", o, "--variant", "e2e/y"],
+        &["--init", "policy"],
+        Some(&out),
+    );
+    assert_bad(
+        &["train", "policy", "--data", d, "--out", o, "--init", d],
+        &["--init", "config.json"],
+        Some(&out),
+    );
+    assert_bad(
+        &["train", "policy", "--data", tmp.path().to_str().unwrap(), "--out", o],
+        &["--data", "plan.safetensors"],
+        Some(&out),
+    );
+    assert_bad(
+        &["train", "policy", "--data", d, "--out", o, "--set", "fit.epochs=0"],
+        &["fit.epochs", "at least 1"],
+        Some(&out),
+    );
+    assert_bad(
+        &["train", "policy", "--data", d, "--out", o, "--set", "fit.lr=fast"],
+        &["fit.lr", "fast"],
+        Some(&out),
+    );
+    assert_bad(
+        &["train", "autoencoder", "--data", d, "--out", o, "--set", "encoder.channels=[4, 4, 4, 4, 4, 4]"],
+        &["encoder.channels", "32×32"],
+        Some(&out),
+    );
+    assert!(!tmp.path().join(".ckpt.partial").exists(), "no unfinished run left by bad input");
+}
+
+#[test]
+fn a_failed_training_run_leaves_the_old_checkpoint_alone() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    generate_small(&data, &[]);
+    let (d, out) = (data.to_str().unwrap(), tmp.path().join("ckpt"));
+    let o = out.to_str().unwrap();
+    let ok = pgvl(&["train", "policy", "--data", d, "--out", o, "--set", "fit.epochs=1", "-q"]);
+    assert!(ok.status.success(), "{}", stderr(&ok));
+    let before = common::files(&out);
+    assert_bad(
+        &["train", "policy", "--data", d, "--out", o, "--set", "fit.epochs=1"],
+        &["already exists", "--force"],
+        None,
+    );
+    let nan = pgvl(&[
+        "train",
+        "policy",
+        "--data",
+        d,
+        "--out",
+        o,
+        "--force",
+        "--set",
+        "fit.lr=1e30",
+        "--set",
+        "fit.epochs=3",
+        "--set",
+        "policy.head=\"regression\"",
+    ]);
+    assert_eq!(nan.status.code(), Some(1), "a NaN loss is a failure while running: {}", stderr(&nan));
+    assert!(stderr(&nan).contains("loss became"), "{}", stderr(&nan));
+    assert_eq!(common::files(&out), before, "the existing checkpoint is untouched");
+}
