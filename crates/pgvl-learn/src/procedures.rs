@@ -1048,3 +1048,47 @@ pub(crate) fn bench_demo_task<'a>(
 ) -> impl Task<Visuomotor> + 'a {
     ImageTask(DemoTask { set, rows: [rows, vec![]], x_stats, actions, latents: None })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use burn::optim::GradientsParams;
+
+    fn net(device: &Device) -> Visuomotor {
+        let mut rng = SplitMix64::new(1);
+        let ecfg = EncoderConfig { channels: vec![2, 2], latent: 4 };
+        Visuomotor {
+            encoder: Encoder::new(&ecfg, 8, 8, &mut rng, device).unwrap(),
+            latent: LatentMap::new(4, &[4], 2, &mut rng, device),
+            policy: PolicyNet::new(
+                &PolicyConfig { hidden: vec![4], head: Head::Regression },
+                2,
+                2,
+                2,
+                &mut rng,
+                device,
+            ),
+            xy: false,
+        }
+    }
+
+    fn grads_of(m: &Visuomotor, device: &Device) -> (bool, bool) {
+        let x = Tensor::<2>::from_data(TensorData::new(vec![0.5f32; 4], [2, 2]), device);
+        let img = Tensor::<4>::from_data(TensorData::new(vec![0.5f32; 128], [2, 1, 8, 8]), device);
+        let mut g = GradientsParams::from_grads(m.forward(x, img).sum().backward(), m);
+        let enc = g.remove::<4>(m.encoder.convs[0].weight.id).is_some();
+        let lat = g.remove::<2>(m.latent.mlp.layers[0].weight.id).is_some();
+        (enc, lat)
+    }
+
+    #[test]
+    fn freezing_is_undone_by_reimporting() {
+        let device = crate::device();
+        let m = freeze_latent(net(&device));
+        assert_eq!(grads_of(&m, &device), (false, true), "Latent: only f_latent gets gradients");
+        let saver = NamedSaver { device: device.clone(), meta: BTreeMap::new(), refreeze: false };
+        let w = WeightMap::from_tensors(Saver::<Visuomotor>::export(&saver, &m));
+        let m = Saver::<Visuomotor>::import(&saver, m, &w).unwrap();
+        assert_eq!(grads_of(&m, &device), (true, true), "E2E after Latent: everything gets gradients");
+    }
+}

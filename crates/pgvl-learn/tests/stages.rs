@@ -187,6 +187,12 @@ fn all_stages_train_freeze_and_round_trip() {
     .unwrap();
     let stages: Vec<String> = records(&ft.dir).iter().map(|r| r.stage.clone()).collect();
     assert_eq!(stages, ["finetune/latent", "finetune/latent", "finetune/latent", "finetune/e2e"]);
+    let ft_encoder_changed = ae_w
+        .names()
+        .into_iter()
+        .filter(|n| n.starts_with("encoder."))
+        .any(|n| ft.weights.get(n).unwrap() != ae_w.get(n).unwrap());
+    assert!(ft_encoder_changed, "Finetune's E2E phase must train the encoder it froze in its Latent phase");
 
     // Baselines.
     let bcfg = BaselineTrainConfig {

@@ -5,6 +5,7 @@
 
 mod bench;
 mod config;
+mod eval;
 mod generate;
 mod inspect;
 mod output;
@@ -55,6 +56,8 @@ enum Command {
     Generate(GenerateArgs),
     /// Train one stage: π_mp, the autoencoder, a visuomotor variant, or a baseline.
     Train(TrainArgs),
+    /// Roll a trained policy out from every test trajectory and score it with the paper's metrics.
+    Eval(EvalArgs),
     /// Print a dataset file's tensors, statistics, metadata and episodes; optionally draw them.
     Inspect(InspectArgs),
     /// Measure speed and print a table.
@@ -147,6 +150,25 @@ struct TrainArgs {
 }
 
 #[derive(Args)]
+struct EvalArgs {
+    /// A checkpoint folder from `pgvl train` (π_mp, a visuomotor variant or a baseline).
+    #[arg(long)]
+    checkpoint: PathBuf,
+    /// A test split (`test.safetensors`) or a dataset folder holding one, of the same world.
+    #[arg(long)]
+    data: PathBuf,
+    /// Where to write the results (JSON).
+    #[arg(long, value_name = "results.json")]
+    out: PathBuf,
+    /// The fixed horizon H of the second rollout (default: the longest test trajectory + 10).
+    #[arg(long)]
+    horizon: Option<usize>,
+    /// Replace an existing results file.
+    #[arg(long)]
+    force: bool,
+}
+
+#[derive(Args)]
 struct InspectArgs {
     /// A dataset file (`*.safetensors`).
     file: PathBuf,
@@ -196,6 +218,7 @@ fn is_bad_input(e: &anyhow::Error) -> bool {
             || c.downcast_ref::<pgvl_data::DataError>().is_some_and(|d| d.is_bad_input())
             || c.is::<pgvl_world::WorldError>()
             || c.downcast_ref::<pgvl_learn::LearnError>().is_some_and(|d| d.is_bad_input())
+            || c.is::<serde_json::Error>()
     })
 }
 
@@ -232,6 +255,7 @@ fn main() -> ExitCode {
         Command::Generate(args) => generate::run(args, quiet),
         Command::Train(args) => train::run(args, quiet),
         Command::Inspect(args) => inspect::run(args),
+        Command::Eval(args) => eval::run(args),
         Command::Bench { what: BenchCommand::Train { data, warmup, steps } } => {
             bench::train(data, threads, warmup, steps)
         }

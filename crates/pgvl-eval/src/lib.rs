@@ -1,0 +1,13 @@
+//! Rollouts and metrics (paper Section III): a trained policy is run in the world from every
+//! test trajectory's start, for exactly the ground-truth length T and for a fixed horizon
+//! H > every T, and scored with goal deviation, trajectory error, policy error, policy accuracy
+//! and success rate.
+//!
+//! The policy is anything that implements [`Policy`]; this crate knows nothing of networks, so
+//! it builds and tests without the DL framework.
+
+mod metrics;
+mod rollout;
+
+pub use metrics::{MethodSummary, RolloutKind, TrajectoryMetrics, summarise, trajectory_metrics};
+pub use rollout::{EvalError, Policy, Rollout, RolloutConfig, TestTrajectory, rollout_all};

@@ -1,0 +1,202 @@
+//! The paper's metrics (Section III; `DESIGN.md`, "Evaluation"), per trajectory and per method.
+
+use serde::{Deserialize, Serialize};
+
+use crate::{Rollout, TestTrajectory};
+
+/// Which rollout length a summary is for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RolloutKind {
+    /// Exactly the ground-truth length T: how well the policy mimics the expert.
+    Exact,
+    /// The fixed horizon H > every T: whether the agent stays at the goal once there.
+    Horizon,
+}
+
+/// The metrics of one rollout against its ground truth.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrajectoryMetrics {
+    /// ‖x_end − x*_T‖₂ at the rollout's end.
+    pub goal_deviation: f64,
+    /// Mean over t = 0..=T of ‖x_t − x*_t‖² (the rollout's first T steps).
+    pub trajectory_error: f64,
+    /// Mean over t < T of ‖u_t − u*_t‖².
+    pub policy_error: f64,
+    /// Share of the first T steps whose action equals u*_t in every component (discrete worlds).
+    pub policy_accuracy: Option<f64>,
+    /// goal_deviation ≤ the success threshold.
+    pub success: bool,
+}
+
+fn sq_dist(a: &[f32], b: &[f32]) -> f64 {
+    a.iter().zip(b).map(|(p, q)| (f64::from(*p) - f64::from(*q)).powi(2)).sum()
+}
+
+/// Scores `rollout` against `truth` (`dx`-long states, `du`-long actions). `discrete` adds the
+/// policy accuracy; `threshold` decides success.
+pub fn trajectory_metrics(
+    rollout: &Rollout,
+    truth: &TestTrajectory,
+    dx: usize,
+    du: usize,
+    discrete: bool,
+    threshold: f64,
+) -> TrajectoryMetrics {
+    let t_len = truth.len(du);
+    let n_states = rollout.states.len() / dx;
+    let end = &rollout.states[(n_states - 1) * dx..];
+    let goal = &truth.states[t_len * dx..(t_len + 1) * dx];
+    let goal_deviation = sq_dist(end, goal).sqrt();
+    let compared = (t_len + 1).min(n_states);
+    let trajectory_error = (0..compared)
+        .map(|t| sq_dist(&rollout.states[t * dx..(t + 1) * dx], &truth.states[t * dx..(t + 1) * dx]))
+        .sum::<f64>()
+        / compared.max(1) as f64;
+    let acted = t_len.min(rollout.actions.len() / du);
+    let pairs =
+        (0..acted).map(|t| (&rollout.actions[t * du..(t + 1) * du], &truth.actions[t * du..(t + 1) * du]));
+    let policy_error = pairs.clone().map(|(a, b)| sq_dist(a, b)).sum::<f64>() / acted.max(1) as f64;
+    let policy_accuracy =
+        discrete.then(|| pairs.filter(|(a, b)| a == b).count() as f64 / t_len.max(1) as f64);
+    TrajectoryMetrics {
+        goal_deviation,
+        trajectory_error,
+        policy_error,
+        policy_accuracy,
+        success: goal_deviation <= threshold,
+    }
+}
+
+/// A method's metrics over the test set for one rollout length (the schema of `results.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MethodSummary {
+    /// The method's name (`pi_mp`, `finetune_y`, ...).
+    pub name: String,
+    /// Which rollout length.
+    pub rollout: RolloutKind,
+    /// Share of trajectories that ended within the threshold of the goal, in [0, 1].
+    pub success_rate: f64,
+    /// Mean goal deviation.
+    pub goal_deviation_avg: f64,
+    /// Largest goal deviation.
+    pub goal_deviation_worst: f64,
+    /// Mean trajectory error.
+    pub trajectory_error_avg: f64,
+    /// Mean policy error.
+    pub policy_error_avg: f64,
+    /// Mean policy accuracy, in [0, 1] (None for continuous actions).
+    pub policy_accuracy_avg: Option<f64>,
+    /// Lowest policy accuracy.
+    pub policy_accuracy_worst: Option<f64>,
+}
+
+/// Averages and worst cases of per-trajectory metrics.
+pub fn summarise(name: &str, rollout: RolloutKind, per: &[TrajectoryMetrics]) -> MethodSummary {
+    let n = per.len().max(1) as f64;
+    let mean = |f: &dyn Fn(&TrajectoryMetrics) -> f64| per.iter().map(f).sum::<f64>() / n;
+    let acc: Vec<f64> = per.iter().filter_map(|m| m.policy_accuracy).collect();
+    MethodSummary {
+        name: name.into(),
+        rollout,
+        success_rate: per.iter().filter(|m| m.success).count() as f64 / n,
+        goal_deviation_avg: mean(&|m| m.goal_deviation),
+        goal_deviation_worst: per.iter().map(|m| m.goal_deviation).fold(0.0, f64::max),
+        trajectory_error_avg: mean(&|m| m.trajectory_error),
+        policy_error_avg: mean(&|m| m.policy_error),
+        policy_accuracy_avg: (!acc.is_empty()).then(|| acc.iter().sum::<f64>() / acc.len() as f64),
+        policy_accuracy_worst: acc.iter().copied().reduce(f64::min),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 3-step diagonal trajectory from (5, 5) to (8, 8).
+    fn truth() -> TestTrajectory {
+        TestTrajectory {
+            y: vec![8.0, 8.0],
+            states: vec![5.0, 5.0, 6.0, 6.0, 7.0, 7.0, 8.0, 8.0],
+            actions: vec![1.0, 1.0, 1.0, 1.0, 1.0, 1.0],
+        }
+    }
+
+    #[test]
+    fn a_perfect_rollout_scores_perfectly() {
+        let t = truth();
+        let r = Rollout { states: t.states.clone(), actions: t.actions.clone() };
+        let m = trajectory_metrics(&r, &t, 2, 2, true, 0.5);
+        assert_eq!(
+            m,
+            TrajectoryMetrics {
+                goal_deviation: 0.0,
+                trajectory_error: 0.0,
+                policy_error: 0.0,
+                policy_accuracy: Some(1.0),
+                success: true
+            }
+        );
+    }
+
+    #[test]
+    fn a_policy_that_never_moves_scores_the_start_to_goal_distance() {
+        let t = truth();
+        let r = Rollout { states: [5.0, 5.0].repeat(4), actions: vec![0.0; 6] };
+        let m = trajectory_metrics(&r, &t, 2, 2, true, 0.5);
+        assert!((m.goal_deviation - 18f64.sqrt()).abs() < 1e-12, "{m:?}");
+        // ‖x_t − x*_t‖² = 0, 2, 8, 18 for t = 0..3.
+        assert!((m.trajectory_error - 28.0 / 4.0).abs() < 1e-12);
+        assert!((m.policy_error - 2.0).abs() < 1e-12);
+        assert_eq!((m.policy_accuracy, m.success), (Some(0.0), false));
+    }
+
+    #[test]
+    fn a_one_step_off_policy_has_its_known_values() {
+        // Stays put on the first step, then follows the diagonal: ends one diagonal cell short.
+        let t = truth();
+        let r = Rollout {
+            states: vec![5.0, 5.0, 5.0, 5.0, 6.0, 6.0, 7.0, 7.0],
+            actions: vec![0.0, 0.0, 1.0, 1.0, 1.0, 1.0],
+        };
+        let m = trajectory_metrics(&r, &t, 2, 2, true, 0.5);
+        assert!((m.goal_deviation - 2f64.sqrt()).abs() < 1e-12);
+        assert!((m.trajectory_error - 6.0 / 4.0).abs() < 1e-12); // 0 + 2 + 2 + 2
+        assert!((m.policy_error - 2.0 / 3.0).abs() < 1e-12);
+        assert!((m.policy_accuracy.unwrap() - 2.0 / 3.0).abs() < 1e-12);
+        assert!(!m.success);
+        let s = summarise(
+            "x",
+            RolloutKind::Exact,
+            &[
+                m.clone(),
+                trajectory_metrics(
+                    &Rollout { states: t.states.clone(), actions: t.actions.clone() },
+                    &t,
+                    2,
+                    2,
+                    true,
+                    0.5,
+                ),
+            ],
+        );
+        assert_eq!(s.success_rate, 0.5);
+        assert!((s.goal_deviation_worst - 2f64.sqrt()).abs() < 1e-12);
+        assert!((s.policy_accuracy_worst.unwrap() - 2.0 / 3.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_horizon_rollout_scores_its_end_but_only_the_first_t_steps() {
+        let t = truth();
+        // Reaches the goal in 3 steps, then drifts one cell in 2 extra steps.
+        let r = Rollout {
+            states: vec![5.0, 5.0, 6.0, 6.0, 7.0, 7.0, 8.0, 8.0, 9.0, 8.0, 9.0, 8.0],
+            actions: vec![1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0],
+        };
+        let m = trajectory_metrics(&r, &t, 2, 2, true, 0.5);
+        assert_eq!(
+            (m.goal_deviation, m.trajectory_error, m.policy_error, m.policy_accuracy),
+            (1.0, 0.0, 0.0, Some(1.0))
+        );
+    }
+}

@@ -1,0 +1,221 @@
+//! `pgvl eval`: roll a trained policy out in the world from every test trajectory and score it.
+
+use anyhow::Context;
+use pgvl_eval::{
+    MethodSummary, Policy, RolloutConfig, RolloutKind, TestTrajectory, rollout_all, summarise,
+    trajectory_metrics,
+};
+use pgvl_learn::{Checkpoint, CheckpointKind, EpisodeSet, ImagePolicyRunner, MpPolicy};
+use pgvl_world::{GridConfig, GridWorld, World};
+use serde::Serialize;
+
+use crate::{BadInput, EvalArgs};
+
+/// A trained policy behind `pgvl_eval::Policy`.
+pub(crate) enum Trained {
+    /// π_mp, which sees the true y.
+    Mp(Box<MpPolicy>),
+    /// An image policy (visuomotor variant or baseline).
+    Image(Box<ImagePolicyRunner>),
+}
+
+impl Policy for Trained {
+    fn needs_images(&self) -> bool {
+        matches!(self, Self::Image(_))
+    }
+    fn act(&self, x: &[f32], y: &[f32], images: &[u8]) -> Vec<f32> {
+        match self {
+            Self::Mp(p) => p.act(x, y),
+            Self::Image(p) => p.act(x, images),
+        }
+    }
+}
+
+impl Trained {
+    /// Loads any policy checkpoint.
+    pub(crate) fn load(ckpt: &Checkpoint) -> anyhow::Result<Self> {
+        Ok(match ckpt.config.kind {
+            CheckpointKind::Policy => Self::Mp(Box::new(MpPolicy::load(ckpt)?)),
+            CheckpointKind::Autoencoder => {
+                return Err(BadInput(format!(
+                    "--checkpoint {}: an autoencoder is not a policy (evaluate π_mp, a visuomotor variant or a baseline)",
+                    ckpt.dir.display()
+                ))
+                .into());
+            }
+            _ => Self::Image(Box::new(ImagePolicyRunner::load(ckpt)?)),
+        })
+    }
+}
+
+/// The method name of a checkpoint in results (`pi_mp`, `finetune_y`, `image_bc`, ...).
+pub(crate) fn method_name(ckpt: &Checkpoint) -> String {
+    match ckpt.config.kind {
+        CheckpointKind::Policy => "pi_mp".into(),
+        CheckpointKind::EnvDecoder => "env_decoder".into(),
+        CheckpointKind::ImageBc => "image_bc".into(),
+        CheckpointKind::Autoencoder => "autoencoder".into(),
+        CheckpointKind::Visuomotor => ckpt.config.variant.clone().unwrap_or_default().replace('/', "_"),
+    }
+}
+
+/// The test trajectories of an episode split.
+pub(crate) fn test_trajectories(set: &EpisodeSet) -> Vec<TestTrajectory> {
+    let (dx, du, dy) = (set.dx, set.du, set.dy);
+    set.offsets
+        .windows(2)
+        .map(|w| {
+            let (s, e) = (w[0], w[1]);
+            let mut states = set.x[s * dx..e * dx].to_vec();
+            // x*_T = x*_{T-1} + u*_{T-1}, the state the last action leads to.
+            let last: Vec<f32> = (0..dx).map(|d| set.x[(e - 1) * dx + d] + set.u[(e - 1) * du + d]).collect();
+            states.extend(last);
+            TestTrajectory {
+                y: set.y[s * dy..(s + 1) * dy].to_vec(),
+                states,
+                actions: set.u[s * du..e * du].to_vec(),
+            }
+        })
+        .collect()
+}
+
+/// Everything `pgvl eval` writes.
+#[derive(Debug, Serialize)]
+pub(crate) struct EvalReport {
+    pub(crate) world: String,
+    pub(crate) checkpoint: String,
+    pub(crate) data: String,
+    pub(crate) horizon: usize,
+    pub(crate) success_threshold: f64,
+    pub(crate) methods: Vec<MethodSummary>,
+    /// Per trajectory and rollout kind, for finding and showing worst cases.
+    pub(crate) per_trajectory: Vec<PerTrajectory>,
+}
+
+/// One trajectory's metrics for both rollout lengths.
+#[derive(Debug, Serialize)]
+pub(crate) struct PerTrajectory {
+    pub(crate) episode: usize,
+    pub(crate) length: usize,
+    pub(crate) exact: pgvl_eval::TrajectoryMetrics,
+    pub(crate) horizon: pgvl_eval::TrajectoryMetrics,
+}
+
+/// Evaluates `ckpt` on the episode split `test`.
+pub(crate) fn evaluate(
+    ckpt: &Checkpoint,
+    test: &EpisodeSet,
+    cfg: &RolloutConfig,
+) -> anyhow::Result<EvalReport> {
+    if test.world != ckpt.config.world {
+        return Err(BadInput(format!(
+            "--data {}: a `{}` dataset, but the checkpoint was trained on `{}`",
+            test.path.display(),
+            test.world,
+            ckpt.config.world
+        ))
+        .into());
+    }
+    let grid: GridConfig = serde_json::from_str(&test.world_config)
+        .with_context(|| format!("{}: metadata `world_config`", test.path.display()))?;
+    let world = GridWorld::new(grid)?;
+    let d = ckpt.config.dims;
+    if ckpt.config.kind != CheckpointKind::Policy
+        && (d.h, d.w) != (world.spec().image_height, world.spec().image_width)
+    {
+        return Err(BadInput(format!(
+            "--data {}: the world renders {}×{} images, the checkpoint takes {}×{}",
+            test.path.display(),
+            world.spec().image_height,
+            world.spec().image_width,
+            d.h,
+            d.w
+        ))
+        .into());
+    }
+    let policy = Trained::load(ckpt)?;
+    let tests = test_trajectories(test);
+    let du = test.du;
+    let longest = tests.iter().map(|t| t.len(du)).max().unwrap_or(0);
+    let horizon = if cfg.horizon == 0 { longest + 10 } else { cfg.horizon };
+    if horizon < longest {
+        return Err(BadInput(format!(
+            "--horizon {horizon}: shorter than the longest test trajectory ({longest} steps)"
+        ))
+        .into());
+    }
+    let threshold = 0.5; // grid cells, as in the paper's code
+    let exact = rollout_all(&world, &policy, &tests, &|i| tests[i].len(du), cfg)?;
+    let long = rollout_all(&world, &policy, &tests, &|_| horizon, cfg)?;
+    let score = |rs: &[pgvl_eval::Rollout]| -> Vec<pgvl_eval::TrajectoryMetrics> {
+        rs.iter().zip(&tests).map(|(r, t)| trajectory_metrics(r, t, test.dx, du, true, threshold)).collect()
+    };
+    let (me, mh) = (score(&exact), score(&long));
+    let name = method_name(ckpt);
+    Ok(EvalReport {
+        world: test.world.clone(),
+        checkpoint: ckpt.dir.display().to_string(),
+        data: test.path.display().to_string(),
+        horizon,
+        success_threshold: threshold,
+        methods: vec![summarise(&name, RolloutKind::Exact, &me), summarise(&name, RolloutKind::Horizon, &mh)],
+        per_trajectory: me
+            .into_iter()
+            .zip(mh)
+            .enumerate()
+            .map(|(i, (exact, horizon))| PerTrajectory {
+                episode: i,
+                length: tests[i].len(du),
+                exact,
+                horizon,
+            })
+            .collect(),
+    })
+}
+
+/// Runs `pgvl eval`.
+pub(crate) fn run(args: EvalArgs) -> anyhow::Result<()> {
+    let ckpt = Checkpoint::open(&args.checkpoint).map_err(|e| BadInput(format!("--checkpoint: {e}")))?;
+    let path = if args.data.is_dir() { args.data.join("test.safetensors") } else { args.data.clone() };
+    let test = EpisodeSet::load(&path, false).map_err(|e| BadInput(format!("--data: {e}")))?;
+    if args.out.exists() && !args.force {
+        return Err(BadInput(format!(
+            "--out {}: already exists (pass --force to replace it)",
+            args.out.display()
+        ))
+        .into());
+    }
+    let report = evaluate(
+        &ckpt,
+        &test,
+        &RolloutConfig { horizon: args.horizon.unwrap_or(0), ..RolloutConfig::default() },
+    )?;
+    let text = serde_json::to_string_pretty(&report)? + "\n";
+    if let Some(parent) = args.out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent)
+            .map_err(|e| BadInput(format!("--out {}: {e}", args.out.display())))?;
+    }
+    crate::output::write_atomic(&args.out, text.as_bytes())
+        .map_err(|e| BadInput(format!("--out {}: {e}", args.out.display())))?;
+    for m in &report.methods {
+        println!("{}", summary_line(m));
+    }
+    Ok(())
+}
+
+/// One line per method and rollout kind, for the terminal.
+pub(crate) fn summary_line(m: &MethodSummary) -> String {
+    let acc = m.policy_accuracy_avg.map(|a| format!(" accuracy {:.2}%", a * 100.0)).unwrap_or_default();
+    format!(
+        "{:<12} {:<7} success {:6.2}%{acc} goal deviation avg {:.4} worst {:.2} trajectory error {:.4}",
+        m.name,
+        match m.rollout {
+            RolloutKind::Exact => "exact",
+            RolloutKind::Horizon => "horizon",
+        },
+        m.success_rate * 100.0,
+        m.goal_deviation_avg,
+        m.goal_deviation_worst,
+        m.trajectory_error_avg
+    )
+}
