@@ -61,7 +61,7 @@ def greedy(x, y):
     return u
 
 
-def check_episode_split(folder, split, cfg, has_images):
+def check_episode_split(folder, split, cfg, has_images, stay):
     path = folder / f"{split}.safetensors"
     t = load_file(str(path))
     meta = metadata(path)
@@ -99,7 +99,8 @@ def check_episode_split(folder, split, cfg, has_images):
     starts, goals = x[off[:-1]], y[off[:-1]]
     check(f"{split}: start differs from goal", np.all(np.any(starts != goals, axis=1)))
     cheb = np.max(np.abs(goals - starts), axis=1)
-    check(f"{split}: lengths are Chebyshev distances", np.array_equal(lengths, cheb))
+    check(f"{split}: lengths are Chebyshev distances + stay steps", np.array_equal(lengths, cheb + stay))
+    check(f"{split}: metadata stay_steps", int(meta["stay_steps"]) == stay, meta.get("stay_steps"))
     check(f"{split}: actions are the greedy planner's", np.array_equal(u, greedy(x, y)), np.argwhere(u != greedy(x, y))[:5])
 
     if has_images:
@@ -134,7 +135,7 @@ def main():
     check("metadata world_config matches config.json", json.loads(metadata(folder / "plan.safetensors")["world_config"]) == cfg)
     starts = []
     for split in ("plan", "demo", "test"):
-        s, g = check_episode_split(folder, split, cfg, config["splits"][split]["images"])
+        s, g = check_episode_split(folder, split, cfg, config["splits"][split]["images"], config["stay_steps"])
         starts.append((s, g))
     s, g = starts[0]
     lo, hi = cfg["margin"], cfg["size"] - 1 - cfg["margin"]

@@ -98,12 +98,16 @@ impl Default for SplitsConfig {
     }
 }
 
-/// What `generate` needs besides the world: the seed and the split sizes.
+/// What `generate` needs besides the world: the seed, the split sizes and the trajectory ends.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(default, deny_unknown_fields)]
 pub struct DatasetConfig {
     /// The master seed; each split and each episode draws from its own stream derived from it.
     pub seed: u64,
+    /// Steps appended to every trajectory after arrival, with the "stay" action (all zeros) at
+    /// the goal. 0 (the default) ends trajectories on arrival, as the paper's step counts imply;
+    /// 1 or more shows policies the goal state, so they learn to stay there.
+    pub stay_steps: usize,
     /// The split sizes.
     pub splits: SplitsConfig,
 }
@@ -117,6 +121,13 @@ impl DatasetConfig {
             ("splits.auto.images", self.splits.auto.images),
             ("splits.test.episodes", self.splits.test.episodes),
         ];
+        if self.stay_steps > 1000 {
+            return Err(DataError::InvalidConfig {
+                field: "stay_steps".into(),
+                value: self.stay_steps.to_string(),
+                expected: "expected at most 1000".into(),
+            });
+        }
         for (field, n) in sizes {
             if n == 0 || n > 100_000_000 {
                 return Err(DataError::InvalidConfig {
@@ -192,16 +203,19 @@ struct Episode {
 }
 
 /// Runs the expert from episode `index`'s start: plan `u_{0:T}`, then execute it in the world,
-/// recording `(x_t, u_t, y_t, x_{t+1})` (paper Section II-A).
+/// recording `(x_t, u_t, y_t, x_{t+1})` (paper Section II-A); then `stay_steps` "stay"
+/// actions (zeros) at the goal.
 fn run_episode<W: World, E: Expert<W>>(
     world: &mut W,
     expert: &E,
     seed: u64,
     index: usize,
+    stay_steps: usize,
 ) -> Result<Episode> {
     let spec = world.spec();
     world.reset(seed);
-    let plan = expert.plan(world);
+    let mut plan = expert.plan(world);
+    plan.resize(plan.len() + stay_steps * spec.action_dim, 0.0);
     let steps = plan.len() / spec.action_dim;
     let y = world.y();
     let mut ep = Episode {
@@ -227,6 +241,7 @@ fn episodes<W: World, E: Expert<W>>(
     expert: &E,
     split_seed: u64,
     count: usize,
+    stay_steps: usize,
     progress: &dyn Progress,
 ) -> Result<EpisodeColumns> {
     let eps: Vec<Episode> = (0..count)
@@ -235,7 +250,7 @@ fn episodes<W: World, E: Expert<W>>(
         .map_init(
             || world.clone(),
             |w, i| {
-                let ep = run_episode(w, expert, derive_seed(split_seed, i as u64), i);
+                let ep = run_episode(w, expert, derive_seed(split_seed, i as u64), i, stay_steps);
                 progress.advance(1);
                 ep
             },
@@ -332,7 +347,7 @@ pub fn generate_all<W: World, E: Expert<W>>(
                     _ => &config.splits.test,
                 };
                 progress.start(split, cfg.episodes as u64);
-                let c = episodes(world, expert, split_seed, cfg.episodes, progress)?;
+                let c = episodes(world, expert, split_seed, cfg.episodes, config.stay_steps, progress)?;
                 let n = c.episode_index.len();
                 let images = if cfg.images {
                     let mut images = vec![0u8; n * hw];
@@ -342,6 +357,7 @@ pub fn generate_all<W: World, E: Expert<W>>(
                     None
                 };
                 meta.insert("expert".into(), expert.name().into());
+                meta.insert("stay_steps".into(), config.stay_steps.to_string());
                 meta.insert("episodes".into(), cfg.episodes.to_string());
                 meta.insert("steps".into(), n.to_string());
                 let (dx, du, dy) = (spec.state_dim, spec.action_dim, spec.env_dim);

@@ -12,6 +12,7 @@ use pgvl_world::{GridConfig, GridWorld};
 fn dataset(dir: &Path, world: GridConfig) -> PathBuf {
     let cfg = DatasetConfig {
         seed: 5,
+        stay_steps: 0,
         splits: SplitsConfig {
             plan: EpisodeSplitConfig { episodes: 600, images: false },
             demo: EpisodeSplitConfig { episodes: 120, images: true },

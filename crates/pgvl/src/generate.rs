@@ -19,6 +19,8 @@ pub(crate) struct GridGenerateConfig {
     pub(crate) world: String,
     /// The master seed.
     pub(crate) seed: u64,
+    /// "Stay" steps appended at the goal to every trajectory (see `DatasetConfig::stay_steps`).
+    pub(crate) stay_steps: usize,
     /// The world's parameters.
     pub(crate) grid: GridConfig,
     /// The split sizes.
@@ -27,7 +29,13 @@ pub(crate) struct GridGenerateConfig {
 
 impl Default for GridGenerateConfig {
     fn default() -> Self {
-        Self { world: "grid".into(), seed: 0, grid: GridConfig::default(), splits: SplitsConfig::default() }
+        Self {
+            world: "grid".into(),
+            seed: 0,
+            stay_steps: 0,
+            grid: GridConfig::default(),
+            splits: SplitsConfig::default(),
+        }
     }
 }
 
@@ -53,7 +61,7 @@ impl GridGenerateConfig {
 
     /// The dataset part of the config.
     pub(crate) fn dataset(&self) -> DatasetConfig {
-        DatasetConfig { seed: self.seed, splits: self.splits.clone() }
+        DatasetConfig { seed: self.seed, stay_steps: self.stay_steps, splits: self.splits.clone() }
     }
 
     /// Generates every split into `dir` (which must exist).

@@ -10,9 +10,18 @@ use std::process::Command;
 
 #[test]
 fn python_reads_the_grid_datasets_and_rederives_them() {
+    check_with(&["--set", "splits.plan.episodes=2000", "--seed", "11"]);
+}
+
+#[test]
+fn python_checks_trajectories_with_stay_steps() {
+    check_with(&["--set", "stay_steps=2", "--seed", "12"]);
+}
+
+fn check_with(args: &[&str]) {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("run");
-    common::generate_small(&out, &["--set", "splits.plan.episodes=2000", "--seed", "11"]);
+    common::generate_small(&out, args);
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/python/check_grid_dataset.py");
     let python = std::env::var("PGVL_PYTHON").unwrap_or_else(|_| "python3".into());
     let o = Command::new(&python).arg(&script).arg(&out).output().unwrap_or_else(|e| {
