@@ -16,7 +16,25 @@ pub(crate) fn resolve<C: Serialize + DeserializeOwned + Default>(
     sets: &[String],
     seed: Option<u64>,
 ) -> Result<C, BadInput> {
-    let Value::Table(mut table) = Value::try_from(C::default()).expect("defaults serialise to TOML") else {
+    resolve_layers(C::default(), file, sets, seed)
+}
+
+/// As [`resolve`], from the given defaults (e.g. a `--scale` preset) rather than `C::default()`.
+pub(crate) fn resolve_from<C: Serialize + DeserializeOwned>(
+    defaults: C,
+    file: Option<&Path>,
+    sets: &[String],
+) -> Result<C, BadInput> {
+    resolve_layers(defaults, file, sets, None)
+}
+
+fn resolve_layers<C: Serialize + DeserializeOwned>(
+    defaults: C,
+    file: Option<&Path>,
+    sets: &[String],
+    seed: Option<u64>,
+) -> Result<C, BadInput> {
+    let Value::Table(mut table) = Value::try_from(defaults).expect("defaults serialise to TOML") else {
         unreachable!("a config is a table")
     };
     if let Some(path) = file {

@@ -10,6 +10,7 @@ mod generate;
 mod inspect;
 mod output;
 mod progress;
+mod reproduce;
 mod train;
 
 use std::path::PathBuf;
@@ -56,6 +57,8 @@ enum Command {
     Generate(GenerateArgs),
     /// Train one stage: π_mp, the autoencoder, a visuomotor variant, or a baseline.
     Train(TrainArgs),
+    /// Run a whole experiment: generate, train every method, evaluate, report (Table II).
+    Reproduce(ReproduceArgs),
     /// Roll a trained policy out from every test trajectory and score it with the paper's metrics.
     Eval(EvalArgs),
     /// Print a dataset file's tensors, statistics, metadata and episodes; optionally draw them.
@@ -147,6 +150,24 @@ struct TrainArgs {
     /// Replace an existing output folder.
     #[arg(long)]
     force: bool,
+}
+
+#[derive(Args)]
+struct ReproduceArgs {
+    /// Which world.
+    world: WorldName,
+    /// The experiment folder; rerunning into it continues, skipping finished stages whose config is unchanged.
+    #[arg(long)]
+    out: PathBuf,
+    /// `paper` (the paper's dataset sizes) or `quick` (the same pipeline, small, in minutes).
+    #[arg(long, value_enum, default_value = "paper")]
+    scale: reproduce::Scale,
+    /// A TOML config file (keys: data.*, policy.*, autoencoder.*, visuomotor.*, baseline.*, eval.*).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Override one config key, e.g. `--set visuomotor.e2e.epochs=5` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
 }
 
 #[derive(Args)]
@@ -256,6 +277,10 @@ fn main() -> ExitCode {
         Command::Train(args) => train::run(args, quiet),
         Command::Inspect(args) => inspect::run(args),
         Command::Eval(args) => eval::run(args),
+        Command::Reproduce(args) => {
+            let WorldName::Grid = args.world;
+            reproduce::run(args, quiet)
+        }
         Command::Bench { what: BenchCommand::Train { data, warmup, steps } } => {
             bench::train(data, threads, warmup, steps)
         }

@@ -1,0 +1,373 @@
+//! `pgvl reproduce grid`: the paper's whole grid experiment (Section III-A, Table II) in one
+//! command: generate, train π_mp, the autoencoder, the six variants and both baselines,
+//! evaluate each, and write `results.json`, `results.csv` and `report.md`.
+//!
+//! Every stage writes its outputs atomically and records a fingerprint of its config and its
+//! inputs (`stage.json`); a rerun into the same folder skips stages whose fingerprint matches
+//! and redoes those whose config (or whose inputs) changed.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::Context;
+use pgvl_eval::{MethodSummary, RolloutConfig, RolloutKind};
+use pgvl_learn::{
+    AutoencoderTrainConfig, BaselineTrainConfig, Checkpoint, EpisodeSet, ImageSet, PolicyTrainConfig,
+    Variant, VisuomotorTrainConfig,
+};
+use serde::{Deserialize, Serialize};
+
+use crate::generate::GridGenerateConfig;
+use crate::output::write_atomic;
+use crate::train::TrainBar;
+use crate::{BadInput, ReproduceArgs, config};
+
+/// The size presets of `--scale`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub(crate) enum Scale {
+    /// The paper's dataset sizes and our default epochs.
+    Paper,
+    /// The same pipeline on small data, in a few minutes.
+    Quick,
+}
+
+/// The full config of `pgvl reproduce grid`, saved as `DIR/config.json`.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub(crate) struct ReproduceGridConfig {
+    /// The datasets.
+    pub(crate) data: GridGenerateConfig,
+    /// π_mp (Eq. 1).
+    pub(crate) policy: PolicyTrainConfig,
+    /// The autoencoder (Eq. 2).
+    pub(crate) autoencoder: AutoencoderTrainConfig,
+    /// The six variants (Eq. 4).
+    pub(crate) visuomotor: VisuomotorTrainConfig,
+    /// Both baselines.
+    pub(crate) baseline: BaselineTrainConfig,
+    /// Rollouts.
+    pub(crate) eval: RolloutConfig,
+}
+
+impl ReproduceGridConfig {
+    fn for_scale(scale: Scale) -> Self {
+        let mut c = Self::default();
+        if scale == Scale::Quick {
+            c.data.splits.plan.episodes = 2000;
+            c.data.splits.demo.episodes = 300;
+            c.data.splits.auto.images = 3000;
+            c.data.splits.test.episodes = 100;
+            c.policy.fit.epochs = 15;
+            c.autoencoder.fit.epochs = 3;
+            c.visuomotor.latent.epochs = 5;
+            c.visuomotor.e2e.epochs = 1;
+            c.baseline.fit.epochs = 2;
+        }
+        c
+    }
+}
+
+/// The paper's Table II, for the report: (method, accuracy avg %, goal deviation avg, worst, success %).
+const TABLE_II: [(&str, f64, f64, f64, f64); 5] = [
+    ("env_decoder", 99.38, 0.025, 1.0, 96.0),
+    ("latent_y", 88.64, 0.90, 24.5, 60.8),
+    ("finetune_y", 99.18, 0.016, 1.0, 97.6),
+    ("latent_xy", 95.84, 0.12, 1.5, 79.2),
+    ("finetune_xy", 99.06, 0.013, 1.0, 98.6),
+];
+
+/// What `stage.json` records.
+#[derive(Debug, Serialize, Deserialize)]
+struct StageRecord {
+    fingerprint: String,
+    seconds: f64,
+}
+
+/// FNV-1a of text, as hex: enough to notice a changed config.
+fn fingerprint(parts: &[&str]) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for p in parts {
+        for b in p.bytes().chain([0u8]) {
+            h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+    format!("{h:016x}")
+}
+
+/// One stage's timing, for results.json.
+#[derive(Debug, Clone, Serialize)]
+struct StageTime {
+    name: String,
+    seconds: f64,
+    reused: bool,
+}
+
+struct Pipeline {
+    dir: PathBuf,
+    quiet: bool,
+    stages: Vec<StageTime>,
+}
+
+impl Pipeline {
+    /// Runs `work` into `out` unless `out/stage.json` holds `fp`; returns the fingerprint.
+    fn stage(
+        &mut self,
+        name: &str,
+        out: &Path,
+        fp: String,
+        work: impl FnOnce(&Path) -> anyhow::Result<()>,
+    ) -> anyhow::Result<String> {
+        let record = out.join("stage.json");
+        if let Ok(text) = std::fs::read_to_string(&record)
+            && let Ok(r) = serde_json::from_str::<StageRecord>(&text)
+            && r.fingerprint == fp
+        {
+            self.stages.push(StageTime { name: name.into(), seconds: r.seconds, reused: true });
+            return Ok(fp);
+        }
+        if !self.quiet {
+            eprintln!("[{}] {name}", self.stages.len() + 1);
+        }
+        let t0 = Instant::now();
+        let work_dir = out.with_file_name(format!(
+            ".{}.partial",
+            out.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()
+        ));
+        if work_dir.exists() {
+            std::fs::remove_dir_all(&work_dir).with_context(|| format!("removing {}", work_dir.display()))?;
+        }
+        std::fs::create_dir_all(&work_dir).with_context(|| format!("creating {}", work_dir.display()))?;
+        work(&work_dir).with_context(|| format!("stage {name}"))?;
+        let seconds = t0.elapsed().as_secs_f64();
+        let text = serde_json::to_string_pretty(&StageRecord { fingerprint: fp.clone(), seconds })? + "\n";
+        write_atomic(&work_dir.join("stage.json"), text.as_bytes())?;
+        if out.exists() {
+            std::fs::remove_dir_all(out).with_context(|| format!("replacing {}", out.display()))?;
+        }
+        std::fs::rename(&work_dir, out).with_context(|| format!("moving {} into place", out.display()))?;
+        self.stages.push(StageTime { name: name.into(), seconds, reused: false });
+        Ok(fp)
+    }
+}
+
+fn json(v: &impl Serialize) -> String {
+    serde_json::to_string(v).expect("serialisable")
+}
+
+/// `results.json`.
+#[derive(Debug, Serialize)]
+struct Results {
+    world: &'static str,
+    scale: Scale,
+    methods: Vec<MethodSummary>,
+    stages: Vec<StageTime>,
+}
+
+/// Runs `pgvl reproduce grid`.
+pub(crate) fn run(args: ReproduceArgs, quiet: bool) -> anyhow::Result<()> {
+    let t0 = Instant::now();
+    let scale = args.scale;
+    let defaults = ReproduceGridConfig::for_scale(scale);
+    let cfg: ReproduceGridConfig = config::resolve_from(defaults, args.config.as_deref(), &args.sets)?;
+    cfg.data.grid.validate()?;
+    cfg.data.dataset().validate()?;
+    let dir = args.out.clone();
+    std::fs::create_dir_all(&dir)
+        .map_err(|e| BadInput(format!("--out {}: cannot create ({e})", dir.display())))?;
+    let saved = serde_json::to_string_pretty(&serde_json::json!({ "scale": scale, "config": &cfg }))? + "\n";
+    write_atomic(&dir.join("config.json"), saved.as_bytes()).context("writing config.json")?;
+    let mut p = Pipeline { dir: dir.clone(), quiet, stages: Vec::new() };
+    let ck = |name: &str| p_dir(&dir, name);
+
+    // Datasets.
+    let data_dir = dir.join("data");
+    let data_fp = p.stage("generate", &data_dir, fingerprint(&[&json(&cfg.data)]), |w| {
+        cfg.data.generate(w, &crate::progress::Bar::new(quiet))?;
+        write_atomic(&w.join("config.json"), (serde_json::to_string_pretty(&cfg.data)? + "\n").as_bytes())?;
+        Ok(())
+    })?;
+    let load =
+        |split: &str, images: bool| EpisodeSet::load(&data_dir.join(format!("{split}.safetensors")), images);
+
+    // π_mp and the autoencoder.
+    let policy_fp =
+        p.stage("train pi_mp", &ck("pi_mp"), fingerprint(&[&data_fp, &json(&cfg.policy)]), |w| {
+            pgvl_learn::train_policy(&load("plan", false)?, &cfg.policy, w, false, &TrainBar::new(quiet))?;
+            Ok(())
+        })?;
+    let ae_fp = p.stage(
+        "train autoencoder",
+        &ck("autoencoder"),
+        fingerprint(&[&data_fp, &json(&cfg.autoencoder)]),
+        |w| {
+            let auto = ImageSet::load(&data_dir.join("auto.safetensors"))?;
+            pgvl_learn::train_autoencoder(&auto, &cfg.autoencoder, w, false, &TrainBar::new(quiet))?;
+            Ok(())
+        },
+    )?;
+    let policy = Checkpoint::open(&ck("pi_mp"))?;
+    let ae = Checkpoint::open(&ck("autoencoder"))?;
+    let demo = load("demo", true)?;
+
+    // The six variants and the two baselines.
+    let mut methods: Vec<(String, String)> = vec![("pi_mp".into(), policy_fp.clone())];
+    let fp = p.stage(
+        "train env_decoder",
+        &ck("env_decoder"),
+        fingerprint(&[&data_fp, &policy_fp, &json(&cfg.baseline)]),
+        |w| {
+            pgvl_learn::train_env_decoder(&demo, &policy, &cfg.baseline, w, false, &TrainBar::new(quiet))?;
+            Ok(())
+        },
+    )?;
+    methods.push(("env_decoder".into(), fp));
+    for v in Variant::ALL {
+        let name = v.name().replace('/', "_");
+        let fp = p.stage(
+            &format!("train {name}"),
+            &ck(&name),
+            fingerprint(&[&data_fp, &policy_fp, &ae_fp, v.name(), &json(&cfg.visuomotor)]),
+            |w| {
+                pgvl_learn::train_visuomotor(
+                    &demo,
+                    &policy,
+                    &ae,
+                    v,
+                    &cfg.visuomotor,
+                    w,
+                    false,
+                    &TrainBar::new(quiet),
+                )?;
+                Ok(())
+            },
+        )?;
+        methods.push((name, fp));
+    }
+    let fp =
+        p.stage("train image_bc", &ck("image_bc"), fingerprint(&[&data_fp, &json(&cfg.baseline)]), |w| {
+            pgvl_learn::train_image_bc(&demo, &cfg.baseline, w, false, &TrainBar::new(quiet))?;
+            Ok(())
+        })?;
+    methods.push(("image_bc".into(), fp));
+
+    // Evaluation.
+    let test = load("test", false)?;
+    let mut summaries = Vec::new();
+    for (name, fp) in &methods {
+        let out = dir.join("eval").join(name);
+        p.stage(&format!("eval {name}"), &out, fingerprint(&[fp, &json(&cfg.eval)]), |w| {
+            let report = crate::eval::evaluate(&Checkpoint::open(&ck(name))?, &test, &cfg.eval)?;
+            write_atomic(
+                &w.join("results.json"),
+                (serde_json::to_string_pretty(&report)? + "\n").as_bytes(),
+            )?;
+            Ok(())
+        })?;
+        let text = std::fs::read_to_string(out.join("results.json"))?;
+        let report: serde_json::Value = serde_json::from_str(&text)?;
+        for m in report["methods"].as_array().cloned().unwrap_or_default() {
+            summaries.push(serde_json::from_value::<MethodSummary>(m)?);
+        }
+    }
+
+    let results = Results { world: "grid", scale, methods: summaries, stages: p.stages.clone() };
+    write_atomic(&dir.join("results.json"), (serde_json::to_string_pretty(&results)? + "\n").as_bytes())?;
+    write_atomic(&dir.join("results.csv"), csv(&results.methods).as_bytes())?;
+    write_atomic(&dir.join("report.md"), report(&results, &cfg, t0.elapsed().as_secs_f64()).as_bytes())?;
+    for m in &results.methods {
+        println!("{}", crate::eval::summary_line(m));
+    }
+    println!(
+        "reproduce grid ({scale:?}) in {:.1} s: {}",
+        t0.elapsed().as_secs_f64(),
+        p.dir.join("report.md").display()
+    );
+    Ok(())
+}
+
+fn p_dir(dir: &Path, name: &str) -> PathBuf {
+    dir.join("checkpoints").join(name)
+}
+
+fn opt(v: Option<f64>, scale: f64, digits: usize) -> String {
+    v.map(|v| format!("{:.*}", digits, v * scale)).unwrap_or_else(|| "-".into())
+}
+
+fn csv(methods: &[MethodSummary]) -> String {
+    let mut s = String::from(
+        "name,rollout,success_rate,goal_deviation_avg,goal_deviation_worst,trajectory_error_avg,policy_error_avg,policy_accuracy_avg,policy_accuracy_worst\n",
+    );
+    for m in methods {
+        let kind = if m.rollout == RolloutKind::Exact { "exact" } else { "horizon" };
+        let _ = writeln!(
+            s,
+            "{},{kind},{},{},{},{},{},{},{}",
+            m.name,
+            m.success_rate,
+            m.goal_deviation_avg,
+            m.goal_deviation_worst,
+            m.trajectory_error_avg,
+            m.policy_error_avg,
+            opt(m.policy_accuracy_avg, 1.0, 6).replace('-', ""),
+            opt(m.policy_accuracy_worst, 1.0, 6).replace('-', "")
+        );
+    }
+    s
+}
+
+fn report(r: &Results, cfg: &ReproduceGridConfig, seconds: f64) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "# pgvl reproduce grid ({:?} scale)\n", r.scale);
+    let _ = writeln!(
+        s,
+        "Paper Section III-A, Table II. {} planner and {} demonstration trajectories, {} autoencoder images, {} test trajectories. \
+         The stages took {:.0} s in all (this run: {seconds:.0} s, reusing finished stages).\n",
+        cfg.data.splits.plan.episodes,
+        cfg.data.splits.demo.episodes,
+        cfg.data.splits.auto.images,
+        cfg.data.splits.test.episodes,
+        r.stages.iter().map(|s| s.seconds).sum::<f64>()
+    );
+    for kind in [RolloutKind::Exact, RolloutKind::Horizon] {
+        let title = if kind == RolloutKind::Exact {
+            "exactly the ground-truth length T"
+        } else {
+            "the fixed horizon H"
+        };
+        let _ = writeln!(s, "## Rollouts of {title}\n");
+        let _ = writeln!(
+            s,
+            "| method | accuracy % avg | accuracy % worst | trajectory error avg | goal deviation avg | goal deviation worst | success % | paper: accuracy % / goal dev avg / worst / success % |"
+        );
+        let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+        for m in r.methods.iter().filter(|m| m.rollout == kind) {
+            let paper = TABLE_II
+                .iter()
+                .find(|p| p.0 == m.name)
+                .map(|p| format!("{} / {} / {} / {}", p.1, p.2, p.3, p.4))
+                .unwrap_or_else(|| "-".into());
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {:.4} | {:.4} | {:.2} | {:.1} | {paper} |",
+                m.name,
+                opt(m.policy_accuracy_avg, 100.0, 2),
+                opt(m.policy_accuracy_worst, 100.0, 1),
+                m.trajectory_error_avg,
+                m.goal_deviation_avg,
+                m.goal_deviation_worst,
+                m.success_rate * 100.0
+            );
+        }
+        let _ = writeln!(s);
+    }
+    let _ = writeln!(s, "The paper does not say which rollout length its table used; both are shown.\n");
+    let _ = writeln!(s, "## Stages\n\n| stage | seconds | reused |\n|---|---|---|");
+    for st in &r.stages {
+        let _ = writeln!(s, "| {} | {:.1} | {} |", st.name, st.seconds, if st.reused { "yes" } else { "" });
+    }
+    let _ =
+        writeln!(s, "\n## Config\n\n```json\n{}\n```", serde_json::to_string_pretty(cfg).unwrap_or_default());
+    s
+}

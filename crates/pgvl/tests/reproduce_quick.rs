@@ -1,0 +1,95 @@
+//! `pgvl reproduce grid --scale quick`: the whole pipeline, small, end to end; rerunning reuses
+//! finished stages and a changed config redoes exactly what depends on it.
+
+mod common;
+
+use common::{pgvl, stderr};
+
+fn results(dir: &std::path::Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(dir.join("results.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn quick_reproduce_runs_every_method_and_resumes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("exp");
+    let d = dir.to_str().unwrap();
+    let o = pgvl(&["reproduce", "grid", "--out", d, "--scale", "quick", "-q"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in ["results.json", "results.csv", "report.md", "config.json"] {
+        assert!(dir.join(f).exists(), "{f}");
+    }
+    let r = results(&dir);
+    let names: Vec<&str> = r["methods"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|m| m["rollout"] == "exact")
+        .map(|m| m["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "pi_mp",
+            "env_decoder",
+            "latent_y",
+            "e2e_y",
+            "finetune_y",
+            "latent_xy",
+            "e2e_xy",
+            "finetune_xy",
+            "image_bc"
+        ]
+    );
+    let pi = r["methods"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|m| m["name"] == "pi_mp" && m["rollout"] == "exact")
+        .unwrap();
+    let success = pi["success_rate"].as_f64().unwrap();
+    assert!(success >= 0.95, "π_mp on ground-truth y must reach the goal at quick scale: {success}");
+    for name in names {
+        assert!(dir.join("checkpoints").join(name).join("weights.safetensors").exists(), "{name}");
+    }
+    let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(
+        report.contains("| finetune_y |") && report.contains("99.18"),
+        "the report puts the paper's figures beside ours"
+    );
+
+    // A rerun reuses everything.
+    let o = pgvl(&["reproduce", "grid", "--out", d, "--scale", "quick", "-q"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let stages = results(&dir)["stages"].as_array().unwrap().clone();
+    assert!(stages.iter().all(|s| s["reused"] == true), "{stages:?}");
+
+    // A changed E2E setting redoes the variants and their evaluations, nothing else.
+    let o = pgvl(&[
+        "reproduce",
+        "grid",
+        "--out",
+        d,
+        "--scale",
+        "quick",
+        "-q",
+        "--set",
+        "visuomotor.e2e.lr=0.0005",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let redone: Vec<String> = results(&dir)["stages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|s| s["reused"] == false)
+        .map(|s| s["name"].as_str().unwrap().to_string())
+        .collect();
+    let mut expected: Vec<String> = Vec::new();
+    for v in ["latent_y", "e2e_y", "finetune_y", "latent_xy", "e2e_xy", "finetune_xy"] {
+        expected.push(format!("train {v}"));
+    }
+    for v in ["latent_y", "e2e_y", "finetune_y", "latent_xy", "e2e_xy", "finetune_xy"] {
+        expected.push(format!("eval {v}"));
+    }
+    assert_eq!(redone, expected);
+}
