@@ -158,7 +158,7 @@ pub struct Dims {
 }
 
 /// The architecture of a checkpoint's network.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Architecture {
     /// π_mp's (or the image-BC head's) architecture.
     pub policy: Option<PolicyConfig>,
@@ -206,6 +206,34 @@ pub struct CheckpointConfig {
     pub init: Vec<String>,
     /// The backend that trained it.
     pub backend: String,
+}
+
+impl CheckpointConfig {
+    /// The config of a `kind` network trained on `data` (a file of `world`) with `train` settings,
+    /// by this build's pgvl and backend; no variant and no `--init` checkpoints.
+    pub(crate) fn new(
+        kind: CheckpointKind,
+        world: &str,
+        world_config: &str,
+        dims: Dims,
+        architecture: Architecture,
+        train: serde_json::Value,
+        data: &Path,
+    ) -> Self {
+        Self {
+            kind,
+            pgvl_version: env!("CARGO_PKG_VERSION").into(),
+            world: world.into(),
+            world_config: world_config.into(),
+            dims,
+            architecture,
+            variant: None,
+            train,
+            data: data.display().to_string(),
+            init: vec![],
+            backend: crate::backend_name().into(),
+        }
+    }
 }
 
 /// A checkpoint folder, read.

@@ -19,7 +19,7 @@ use crate::nn::{
 };
 use crate::{
     Checkpoint, CheckpointKind, EpisodeSet, FitConfig, ImageSet, LearnError, Normalization, Result, Stats,
-    TrainProgress, backend_name,
+    TrainProgress,
 };
 
 // --- batches -----------------------------------------------------------------------------------
@@ -279,24 +279,15 @@ pub fn train_policy(
             Head::Regression => Stats::of(&plan.u, plan.du, &train),
         },
     };
-    let config = CheckpointConfig {
-        kind: CheckpointKind::Policy,
-        pgvl_version: env!("CARGO_PKG_VERSION").into(),
-        world: plan.world.clone(),
-        world_config: plan.world_config.clone(),
-        dims: Dims { dx: plan.dx, du: plan.du, dy: plan.dy, h: 0, w: 0 },
-        architecture: Architecture {
-            policy: Some(cfg.policy.clone()),
-            encoder: None,
-            latent_hidden: None,
-            xy: None,
-        },
-        variant: None,
-        train: to_json(cfg),
-        data: plan.path.display().to_string(),
-        init: vec![],
-        backend: backend_name().into(),
-    };
+    let config = CheckpointConfig::new(
+        CheckpointKind::Policy,
+        &plan.world,
+        &plan.world_config,
+        Dims { dx: plan.dx, du: plan.du, dy: plan.dy, h: 0, w: 0 },
+        Architecture { policy: Some(cfg.policy.clone()), ..Architecture::default() },
+        to_json(cfg),
+        &plan.path,
+    );
     write_head(dir, &config, &norm)?;
     let mut rng = SplitMix64::new(derive_seed(cfg.fit.seed, 101));
     let model = PolicyNet::new(&cfg.policy, plan.dx, plan.dy, plan.du, &mut rng, &device);
@@ -371,24 +362,15 @@ pub fn train_autoencoder(
     let n_val = ((auto.len() as f64) * cfg.fit.val_fraction).round() as usize;
     let (val, train) = order.split_at(n_val.min(auto.len().saturating_sub(1)));
     let norm = Normalization { x: Stats::identity(0), y: Stats::identity(0), u: Stats::identity(0) };
-    let config = CheckpointConfig {
-        kind: CheckpointKind::Autoencoder,
-        pgvl_version: env!("CARGO_PKG_VERSION").into(),
-        world: auto.world.clone(),
-        world_config: String::new(),
-        dims: Dims { dx: 0, du: 0, dy: 0, h: auto.h, w: auto.w },
-        architecture: Architecture {
-            policy: None,
-            encoder: Some(cfg.encoder.clone()),
-            latent_hidden: None,
-            xy: None,
-        },
-        variant: None,
-        train: to_json(cfg),
-        data: auto.path.display().to_string(),
-        init: vec![],
-        backend: backend_name().into(),
-    };
+    let config = CheckpointConfig::new(
+        CheckpointKind::Autoencoder,
+        &auto.world,
+        "",
+        Dims { dx: 0, du: 0, dy: 0, h: auto.h, w: auto.w },
+        Architecture { encoder: Some(cfg.encoder.clone()), ..Architecture::default() },
+        to_json(cfg),
+        &auto.path,
+    );
     write_head(dir, &config, &norm)?;
     let mut rng = SplitMix64::new(derive_seed(cfg.fit.seed, 102));
     let model = Autoencoder {
@@ -704,22 +686,22 @@ pub fn train_visuomotor(
         xy: variant.xy(),
     };
     let config = CheckpointConfig {
-        kind: CheckpointKind::Visuomotor,
-        pgvl_version: env!("CARGO_PKG_VERSION").into(),
-        world: demo.world.clone(),
-        world_config: demo.world_config.clone(),
-        dims: Dims { dx: d.dx, du: d.du, dy: d.dy, h: ad.h, w: ad.w },
-        architecture: Architecture {
-            policy: Some(pcfg.clone()),
-            encoder: Some(enc_cfg),
-            latent_hidden: Some(cfg.latent_hidden.clone()),
-            xy: Some(variant.xy()),
-        },
         variant: Some(variant.name().into()),
-        train: to_json(cfg),
-        data: demo.path.display().to_string(),
         init: vec![policy.dir.display().to_string(), autoencoder.dir.display().to_string()],
-        backend: backend_name().into(),
+        ..CheckpointConfig::new(
+            CheckpointKind::Visuomotor,
+            &demo.world,
+            &demo.world_config,
+            Dims { dx: d.dx, du: d.du, dy: d.dy, h: ad.h, w: ad.w },
+            Architecture {
+                policy: Some(pcfg.clone()),
+                encoder: Some(enc_cfg),
+                latent_hidden: Some(cfg.latent_hidden.clone()),
+                xy: Some(variant.xy()),
+            },
+            to_json(cfg),
+            &demo.path,
+        )
     };
     write_head(dir, &config, &norm)?;
     let seed = if latent_phase { cfg.latent.seed } else { cfg.e2e.seed };
@@ -822,24 +804,19 @@ pub fn train_image_bc(
         },
     };
     let pcfg = PolicyConfig { hidden: cfg.hidden.clone(), head: cfg.head };
-    let config = CheckpointConfig {
-        kind: CheckpointKind::ImageBc,
-        pgvl_version: env!("CARGO_PKG_VERSION").into(),
-        world: demo.world.clone(),
-        world_config: demo.world_config.clone(),
-        dims: Dims { dx: demo.dx, du: demo.du, dy: demo.dy, h, w },
-        architecture: Architecture {
+    let config = CheckpointConfig::new(
+        CheckpointKind::ImageBc,
+        &demo.world,
+        &demo.world_config,
+        Dims { dx: demo.dx, du: demo.du, dy: demo.dy, h, w },
+        Architecture {
             policy: Some(pcfg.clone()),
             encoder: Some(cfg.encoder.clone()),
-            latent_hidden: None,
-            xy: None,
+            ..Architecture::default()
         },
-        variant: None,
-        train: to_json(cfg),
-        data: demo.path.display().to_string(),
-        init: vec![],
-        backend: backend_name().into(),
-    };
+        to_json(cfg),
+        &demo.path,
+    );
     write_head(dir, &config, &norm)?;
     let mut rng = SplitMix64::new(derive_seed(cfg.fit.seed, 104));
     let encoder = Encoder::new(&cfg.encoder, h, w, &mut rng, &device)?;
@@ -917,22 +894,21 @@ pub fn train_env_decoder(
     let pcfg = policy.config.architecture.policy.clone().expect("policy checkpoint");
     let d = policy.config.dims;
     let config = CheckpointConfig {
-        kind: CheckpointKind::EnvDecoder,
-        pgvl_version: env!("CARGO_PKG_VERSION").into(),
-        world: demo.world.clone(),
-        world_config: demo.world_config.clone(),
-        dims: Dims { dx: d.dx, du: d.du, dy: d.dy, h, w },
-        architecture: Architecture {
-            policy: Some(pcfg.clone()),
-            encoder: Some(cfg.encoder.clone()),
-            latent_hidden: Some(cfg.hidden.clone()),
-            xy: None,
-        },
-        variant: None,
-        train: to_json(cfg),
-        data: demo.path.display().to_string(),
         init: vec![policy.dir.display().to_string()],
-        backend: backend_name().into(),
+        ..CheckpointConfig::new(
+            CheckpointKind::EnvDecoder,
+            &demo.world,
+            &demo.world_config,
+            Dims { dx: d.dx, du: d.du, dy: d.dy, h, w },
+            Architecture {
+                policy: Some(pcfg.clone()),
+                encoder: Some(cfg.encoder.clone()),
+                latent_hidden: Some(cfg.hidden.clone()),
+                ..Architecture::default()
+            },
+            to_json(cfg),
+            &demo.path,
+        )
     };
     write_head(dir, &config, &norm)?;
     let (train, val) = demo.split_by_episode(cfg.fit.val_fraction, cfg.fit.seed);

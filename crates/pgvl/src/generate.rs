@@ -79,7 +79,7 @@ impl GridGenerateConfig {
 /// Runs `pgvl generate`.
 pub(crate) fn run(args: GenerateArgs, quiet: bool) -> anyhow::Result<()> {
     let WorldName::Grid = args.world;
-    let cfg = GridGenerateConfig::resolve(args.config.as_deref(), &args.sets, args.seed)?;
+    let cfg = GridGenerateConfig::resolve(args.layers.config.as_deref(), &args.layers.sets, args.seed)?;
     if args.print_config {
         print!("{}", toml::to_string(&cfg)?);
         return Ok(());

@@ -70,6 +70,17 @@ enum Command {
     },
 }
 
+/// The config layers every command shares: a file, then `--set` overrides.
+#[derive(Args)]
+struct ConfigArgs {
+    /// A TOML config file (or a saved config.json) with any of the command's keys; `--print-config` lists them.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Override one config key with a dotted name, e.g. `--set fit.epochs=5` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
+}
+
 /// The worlds `generate` knows.
 #[derive(Clone, Copy, ValueEnum)]
 enum WorldName {
@@ -84,12 +95,8 @@ struct GenerateArgs {
     /// Output folder; must not exist or be empty, unless --force.
     #[arg(long)]
     out: PathBuf,
-    /// A TOML config file (or a previous run's config.json); see `--print-config` for the keys.
-    #[arg(long)]
-    config: Option<PathBuf>,
-    /// Override one config key, e.g. `--set splits.plan.episodes=500` (repeatable).
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    sets: Vec<String>,
+    #[command(flatten)]
+    layers: ConfigArgs,
     /// The master seed (same as `--set seed=N`).
     #[arg(long)]
     seed: Option<u64>,
@@ -132,12 +139,8 @@ struct TrainArgs {
     /// Checkpoint folders of earlier stages (π_mp, autoencoder), repeatable.
     #[arg(long, value_name = "DIR")]
     init: Vec<PathBuf>,
-    /// A TOML config file (or a checkpoint's train settings); see `--print-config`.
-    #[arg(long)]
-    config: Option<PathBuf>,
-    /// Override one config key, e.g. `--set fit.epochs=5` (repeatable).
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    sets: Vec<String>,
+    #[command(flatten)]
+    layers: ConfigArgs,
     /// Seed of the weights, the validation split and the batch order.
     #[arg(long)]
     seed: Option<u64>,
@@ -162,12 +165,8 @@ struct ReproduceArgs {
     /// `paper` (the paper's dataset sizes) or `quick` (the same pipeline, small, in minutes).
     #[arg(long, value_enum, default_value = "paper")]
     scale: reproduce::Scale,
-    /// A TOML config file (keys: data.*, policy.*, autoencoder.*, visuomotor.*, baseline.*, eval.*).
-    #[arg(long)]
-    config: Option<PathBuf>,
-    /// Override one config key, e.g. `--set visuomotor.e2e.epochs=5` (repeatable).
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    sets: Vec<String>,
+    #[command(flatten)]
+    layers: ConfigArgs,
 }
 
 #[derive(Args)]

@@ -170,7 +170,8 @@ pub(crate) fn run(args: ReproduceArgs, quiet: bool) -> anyhow::Result<()> {
     let t0 = Instant::now();
     let scale = args.scale;
     let defaults = ReproduceGridConfig::for_scale(scale);
-    let cfg: ReproduceGridConfig = config::resolve_from(defaults, args.config.as_deref(), &args.sets)?;
+    let cfg: ReproduceGridConfig =
+        config::resolve_from(defaults, args.layers.config.as_deref(), &args.layers.sets)?;
     cfg.data.grid.validate()?;
     cfg.data.dataset().validate()?;
     let dir = args.out.clone();

@@ -87,11 +87,11 @@ fn resolve<C: Serialize + DeserializeOwned + Default>(
     args: &TrainArgs,
     seed_keys: &[&str],
 ) -> anyhow::Result<C> {
-    let mut sets = args.sets.clone();
+    let mut sets = args.layers.sets.clone();
     if let Some(seed) = args.seed {
         sets.extend(seed_keys.iter().map(|k| format!("{k}={seed}")));
     }
-    Ok(config::resolve(args.config.as_deref(), &sets, None)?)
+    Ok(config::resolve(args.layers.config.as_deref(), &sets, None)?)
 }
 
 /// The `--init` checkpoint of `kind`, or an error saying which flag is missing.
