@@ -7,7 +7,9 @@
 //! it builds and tests without the DL framework.
 
 mod metrics;
+mod plot;
 mod rollout;
 
 pub use metrics::{MethodSummary, RolloutKind, TrajectoryMetrics, summarise, trajectory_metrics};
+pub use plot::{box_plot_svg, line_plot_svg};
 pub use rollout::{EvalError, Policy, Rollout, RolloutConfig, TestTrajectory, rollout_all};

@@ -273,6 +273,7 @@ pub(crate) fn run(args: ReproduceArgs, quiet: bool) -> anyhow::Result<()> {
         }
     }
 
+    write_figures(&dir, &methods.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>())?;
     let results = Results { world: "grid", scale, methods: summaries, stages: p.stages.clone() };
     write_atomic(&dir.join("results.json"), (serde_json::to_string_pretty(&results)? + "\n").as_bytes())?;
     write_atomic(&dir.join("results.csv"), csv(&results.methods).as_bytes())?;
@@ -285,6 +286,48 @@ pub(crate) fn run(args: ReproduceArgs, quiet: bool) -> anyhow::Result<()> {
         t0.elapsed().as_secs_f64(),
         p.dir.join("report.md").display()
     );
+    Ok(())
+}
+
+/// `goal_deviation.svg` (box plots like the paper's Fig. 5, both rollout lengths) and
+/// `loss_curves.svg` (every stage's training loss per epoch).
+fn write_figures(dir: &Path, methods: &[String]) -> anyhow::Result<()> {
+    for (kind, file, title) in [
+        ("exact", "goal_deviation.svg", "Goal deviation per method, rollouts of the ground-truth length"),
+        ("horizon", "goal_deviation_horizon.svg", "Goal deviation per method, rollouts of the fixed horizon"),
+    ] {
+        let mut series = Vec::new();
+        for name in methods {
+            let text = std::fs::read_to_string(dir.join("eval").join(name).join("results.json"))?;
+            let r: serde_json::Value = serde_json::from_str(&text)?;
+            let v: Vec<f64> = r["per_trajectory"]
+                .as_array()
+                .map(|a| a.iter().filter_map(|t| t[kind]["goal_deviation"].as_f64()).collect())
+                .unwrap_or_default();
+            series.push((name.clone(), v));
+        }
+        let svg = pgvl_eval::box_plot_svg(&series, title, "goal deviation (cells)");
+        write_atomic(&dir.join(file), svg.as_bytes())?;
+    }
+    let mut curves = Vec::new();
+    for name in std::iter::once("autoencoder").chain(methods.iter().map(String::as_str)) {
+        let text = std::fs::read_to_string(p_dir(dir, name).join("metrics.jsonl")).unwrap_or_default();
+        let mut by_stage: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
+        for line in text.lines() {
+            let Ok(r) = serde_json::from_str::<pgvl_learn::EpochRecord>(line) else { continue };
+            let label = match r.stage.split_once('/') {
+                Some((_, phase)) => format!("{name} {phase}"),
+                None => name.to_string(),
+            };
+            match by_stage.iter_mut().find(|(l, _)| *l == label) {
+                Some((_, pts)) => pts.push((r.epoch as f64, r.train_loss)),
+                None => by_stage.push((label, vec![(r.epoch as f64, r.train_loss)])),
+            }
+        }
+        curves.extend(by_stage);
+    }
+    let svg = pgvl_eval::line_plot_svg(&curves, "Training loss per epoch", "epoch", "training loss", true);
+    write_atomic(&dir.join("loss_curves.svg"), svg.as_bytes())?;
     Ok(())
 }
 
@@ -364,6 +407,9 @@ fn report(r: &Results, cfg: &ReproduceGridConfig, seconds: f64) -> String {
         let _ = writeln!(s);
     }
     let _ = writeln!(s, "The paper does not say which rollout length its table used; both are shown.\n");
+    let _ = writeln!(s, "![goal deviation per method](goal_deviation.svg)\n");
+    let _ = writeln!(s, "![goal deviation per method, horizon](goal_deviation_horizon.svg)\n");
+    let _ = writeln!(s, "![training losses](loss_curves.svg)\n");
     let _ = writeln!(s, "## Stages\n\n| stage | seconds | reused |\n|---|---|---|");
     for st in &r.stages {
         let _ = writeln!(s, "| {} | {:.1} | {} |", st.name, st.seconds, if st.reused { "yes" } else { "" });

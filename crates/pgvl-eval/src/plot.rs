@@ -1,0 +1,200 @@
+//! Dependency-free SVG figures for reports: a box plot of goal deviations per method (the
+//! paper's Fig. 5) and line plots of training losses.
+
+use std::fmt::Write as _;
+
+const W: f64 = 900.0;
+const H: f64 = 420.0;
+const LEFT: f64 = 70.0;
+const RIGHT: f64 = 20.0;
+const TOP: f64 = 40.0;
+const BOTTOM: f64 = 90.0;
+/// Width kept for the line plot's legend.
+const LEGEND: f64 = 210.0;
+const COLORS: [&str; 10] = [
+    "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22",
+    "#17becf",
+];
+
+fn escape(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+}
+
+/// The q-quantile of sorted values (linear interpolation).
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return 0.0;
+    }
+    let pos = q * (sorted.len() - 1) as f64;
+    let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
+    sorted[lo] + (sorted[hi] - sorted[lo]) * (pos - lo as f64)
+}
+
+fn header(s: &mut String, title: &str) {
+    let _ = write!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" viewBox="0 0 {W} {H}" font-family="sans-serif" font-size="12"><rect width="100%" height="100%" fill="white"/><text x="{}" y="22" text-anchor="middle" font-size="15">{}</text>"#,
+        W / 2.0,
+        escape(title)
+    );
+}
+
+/// Draws the y axis with 5 ticks from `lo` to `hi` through `y(v)`.
+fn y_axis(s: &mut String, lo: f64, hi: f64, label: &str, y: &dyn Fn(f64) -> f64) {
+    let _ = write!(s, r#"<line x1="{LEFT}" y1="{TOP}" x2="{LEFT}" y2="{}" stroke="black"/>"#, H - BOTTOM);
+    for i in 0..=5 {
+        let v = lo + (hi - lo) * f64::from(i) / 5.0;
+        let yy = y(v);
+        let _ = write!(
+            s,
+            r##"<line x1="{}" y1="{yy:.1}" x2="{}" y2="{yy:.1}" stroke="#ddd"/><text x="{}" y="{:.1}" text-anchor="end">{}</text>"##,
+            LEFT,
+            W - RIGHT,
+            LEFT - 6.0,
+            yy + 4.0,
+            if hi - lo >= 10.0 { format!("{v:.0}") } else { format!("{v:.2}") }
+        );
+    }
+    let _ = write!(
+        s,
+        r#"<text transform="translate(16 {:.1}) rotate(-90)" text-anchor="middle">{}</text>"#,
+        (TOP + H - BOTTOM) / 2.0,
+        escape(label)
+    );
+}
+
+/// A box plot, one box per `(name, values)`: quartile box, median line, whiskers to the most
+/// extreme values within 1.5 IQR, and the values beyond them as dots.
+pub fn box_plot_svg(series: &[(String, Vec<f64>)], title: &str, y_label: &str) -> String {
+    let all: Vec<f64> =
+        series.iter().flat_map(|(_, v)| v.iter().copied()).filter(|v| v.is_finite()).collect();
+    let hi = all.iter().copied().fold(0.0, f64::max).max(1e-9) * 1.05;
+    let y = |v: f64| TOP + (H - TOP - BOTTOM) * (1.0 - v / hi);
+    let mut s = String::new();
+    header(&mut s, title);
+    y_axis(&mut s, 0.0, hi, y_label, &y);
+    let slot = (W - LEFT - RIGHT) / series.len().max(1) as f64;
+    for (i, (name, values)) in series.iter().enumerate() {
+        let mut v: Vec<f64> = values.iter().copied().filter(|v| v.is_finite()).collect();
+        v.sort_by(f64::total_cmp);
+        let cx = LEFT + slot * (i as f64 + 0.5);
+        let (q1, med, q3) = (quantile(&v, 0.25), quantile(&v, 0.5), quantile(&v, 0.75));
+        let iqr = q3 - q1;
+        let lo_w = v.iter().copied().find(|&x| x >= q1 - 1.5 * iqr).unwrap_or(q1);
+        let hi_w = v.iter().rev().copied().find(|&x| x <= q3 + 1.5 * iqr).unwrap_or(q3);
+        let bw = slot * 0.5;
+        let c = COLORS[i % COLORS.len()];
+        let _ = write!(
+            s,
+            r#"<line x1="{cx:.1}" y1="{:.1}" x2="{cx:.1}" y2="{:.1}" stroke="black"/><rect x="{:.1}" y="{:.1}" width="{bw:.1}" height="{:.1}" fill="{c}" fill-opacity="0.5" stroke="black"/><line x1="{:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="black" stroke-width="2"/>"#,
+            y(lo_w),
+            y(hi_w),
+            cx - bw / 2.0,
+            y(q3),
+            (y(q1) - y(q3)).max(0.5),
+            cx - bw / 2.0,
+            y(med),
+            cx + bw / 2.0,
+            y(med)
+        );
+        for &o in v.iter().filter(|&&x| x < lo_w || x > hi_w) {
+            let _ = write!(s, r#"<circle cx="{cx:.1}" cy="{:.1}" r="2" fill="none" stroke="{c}"/>"#, y(o));
+        }
+        let _ = write!(
+            s,
+            r#"<text transform="translate({cx:.1} {:.1}) rotate(35)">{}</text>"#,
+            H - BOTTOM + 14.0,
+            escape(name)
+        );
+    }
+    s.push_str("</svg>\n");
+    s
+}
+
+/// A line plot of `(name, points)` series; `log_y` plots log10 of positive values.
+pub fn line_plot_svg(
+    series: &[(String, Vec<(f64, f64)>)],
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    log_y: bool,
+) -> String {
+    let tf = |v: f64| if log_y { v.max(1e-12).log10() } else { v };
+    let pts: Vec<(f64, f64)> = series.iter().flat_map(|(_, p)| p.iter().map(|&(x, y)| (x, tf(y)))).collect();
+    let (x_hi, y_lo, y_hi) =
+        pts.iter().fold((1.0f64, f64::INFINITY, f64::NEG_INFINITY), |(a, b, c), &(x, y)| {
+            (a.max(x), b.min(y), c.max(y))
+        });
+    let (y_lo, y_hi) = if y_lo.is_finite() && y_hi > y_lo { (y_lo, y_hi) } else { (0.0, 1.0) };
+    let y = |v: f64| TOP + (H - TOP - BOTTOM) * (1.0 - (v - y_lo) / (y_hi - y_lo));
+    let x = |v: f64| LEFT + (W - LEFT - RIGHT - LEGEND) * (v / x_hi);
+    let mut s = String::new();
+    header(&mut s, title);
+    let label = if log_y { format!("log10 {y_label}") } else { y_label.to_string() };
+    y_axis(&mut s, y_lo, y_hi, &label, &y);
+    let _ = write!(
+        s,
+        r#"<line x1="{LEFT}" y1="{b}" x2="{}" y2="{b}" stroke="black"/><text x="{}" y="{}" text-anchor="middle">{}</text>"#,
+        W - RIGHT - LEGEND,
+        (LEFT + W - RIGHT - LEGEND) / 2.0,
+        H - BOTTOM + 34.0,
+        escape(x_label),
+        b = H - BOTTOM
+    );
+    for i in 0..=4 {
+        let v = x_hi * f64::from(i) / 4.0;
+        let _ = write!(
+            s,
+            r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{v:.0}</text>"#,
+            x(v),
+            H - BOTTOM + 16.0
+        );
+    }
+    for (i, (name, p)) in series.iter().enumerate() {
+        let c = COLORS[i % COLORS.len()];
+        let dash = if i >= COLORS.len() { r#" stroke-dasharray="6 3""# } else { "" };
+        let path: Vec<String> = p.iter().map(|&(a, b)| format!("{:.1},{:.1}", x(a), y(tf(b)))).collect();
+        let _ = write!(
+            s,
+            r#"<polyline points="{}" fill="none" stroke="{c}" stroke-width="1.5"{dash}/>"#,
+            path.join(" ")
+        );
+        for &(a, b) in p {
+            let _ = write!(s, r#"<circle cx="{:.1}" cy="{:.1}" r="2" fill="{c}"/>"#, x(a), y(tf(b)));
+        }
+        let ly = TOP + 16.0 * i as f64;
+        let _ = write!(
+            s,
+            r#"<line x1="{:.1}" y1="{ly:.1}" x2="{:.1}" y2="{ly:.1}" stroke="{c}" stroke-width="3"{dash}/><text x="{:.1}" y="{:.1}">{}</text>"#,
+            W - LEGEND + 10.0,
+            W - LEGEND + 30.0,
+            W - LEGEND + 36.0,
+            ly + 4.0,
+            escape(name)
+        );
+    }
+    s.push_str("</svg>\n");
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quantiles_and_well_formed_svg() {
+        assert_eq!(quantile(&[1.0, 2.0, 3.0, 4.0, 5.0], 0.5), 3.0);
+        assert_eq!(quantile(&[1.0, 2.0, 3.0, 4.0], 0.25), 1.75);
+        let svg = box_plot_svg(
+            &[("a<b".into(), vec![0.0, 1.0, 2.0, 30.0]), ("c".into(), vec![0.5])],
+            "t",
+            "goal deviation",
+        );
+        assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+        assert!(svg.contains("a&lt;b"), "names are escaped");
+        assert_eq!(svg.matches("<rect").count(), 3, "background and one box per method");
+        assert!(svg.contains("<circle"), "30 is an outlier");
+        let svg = line_plot_svg(&[("x".into(), vec![(1.0, 1.0), (2.0, 0.1)])], "t", "epoch", "loss", true);
+        assert_eq!(svg.matches("<polyline").count(), 1);
+    }
+}
