@@ -6,10 +6,12 @@
 //! The policy is anything that implements [`Policy`]; this crate knows nothing of networks, so
 //! it builds and tests without the DL framework.
 
+mod anim;
 mod metrics;
 mod plot;
 mod rollout;
 
+pub use anim::rollout_gif;
 pub use metrics::{MethodSummary, RolloutKind, TrajectoryMetrics, summarise, trajectory_metrics};
 pub use plot::{box_plot_svg, line_plot_svg};
 pub use rollout::{EvalError, Policy, Rollout, RolloutConfig, TestTrajectory, rollout_all};

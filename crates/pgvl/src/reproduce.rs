@@ -274,10 +274,14 @@ pub(crate) fn run(args: ReproduceArgs, quiet: bool) -> anyhow::Result<()> {
     }
 
     write_figures(&dir, &methods.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>())?;
+    let best = write_gifs(&dir, &summaries, &test, &cfg.eval)?;
     let results = Results { world: "grid", scale, methods: summaries, stages: p.stages.clone() };
     write_atomic(&dir.join("results.json"), (serde_json::to_string_pretty(&results)? + "\n").as_bytes())?;
     write_atomic(&dir.join("results.csv"), csv(&results.methods).as_bytes())?;
-    write_atomic(&dir.join("report.md"), report(&results, &cfg, t0.elapsed().as_secs_f64()).as_bytes())?;
+    write_atomic(
+        &dir.join("report.md"),
+        report(&results, &cfg, t0.elapsed().as_secs_f64(), &best).as_bytes(),
+    )?;
     for m in &results.methods {
         println!("{}", crate::eval::summary_line(m));
     }
@@ -331,6 +335,47 @@ fn write_figures(dir: &Path, methods: &[String]) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// GIFs of the best image policy's best and worst test rollouts; returns that policy's name.
+fn write_gifs(
+    dir: &Path,
+    summaries: &[MethodSummary],
+    test: &EpisodeSet,
+    eval: &RolloutConfig,
+) -> anyhow::Result<String> {
+    let exact = |m: &&MethodSummary| m.rollout == RolloutKind::Exact && m.name != "pi_mp";
+    let best = summaries
+        .iter()
+        .filter(exact)
+        .max_by(|a, b| {
+            (a.success_rate, a.policy_accuracy_avg.unwrap_or(0.0))
+                .partial_cmp(&(b.success_rate, b.policy_accuracy_avg.unwrap_or(0.0)))
+                .unwrap_or(std::cmp::Ordering::Equal)
+        })
+        .map(|m| m.name.clone())
+        .context("no image policy was evaluated")?;
+    let text = std::fs::read_to_string(dir.join("eval").join(&best).join("results.json"))?;
+    let r: serde_json::Value = serde_json::from_str(&text)?;
+    let per = r["per_trajectory"].as_array().cloned().unwrap_or_default();
+    let dev = |i: usize| per[i]["exact"]["goal_deviation"].as_f64().unwrap_or(0.0);
+    let len = |i: usize| per[i]["length"].as_u64().unwrap_or(0);
+    let idx: Vec<usize> = (0..per.len()).collect();
+    // Best: the longest of the most accurate trajectories; worst: the largest deviation.
+    let b =
+        idx.iter().copied().min_by(|&i, &j| dev(i).total_cmp(&dev(j)).then(len(j).cmp(&len(i)))).unwrap_or(0);
+    let w = idx.iter().copied().max_by(|&i, &j| dev(i).total_cmp(&dev(j))).unwrap_or(0);
+    let tests = crate::eval::test_trajectories(test);
+    let horizon = r["horizon"].as_u64().unwrap_or(0) as usize;
+    let world = pgvl_world::GridWorld::new(serde_json::from_str(&test.world_config)?)?;
+    let policy = crate::eval::Trained::load(&Checkpoint::open(&p_dir(dir, &best))?)?;
+    for (i, file) in [(b, "rollout_best.gif"), (w, "rollout_worst.gif")] {
+        let t = &tests[i..=i];
+        let rollout = pgvl_eval::rollout_all(&world, &policy, t, &|_| horizon, eval)?;
+        let bytes = pgvl_eval::rollout_gif(&world, &t[0], &rollout[0], 8)?;
+        write_atomic(&dir.join(file), &bytes)?;
+    }
+    Ok(best)
+}
+
 fn p_dir(dir: &Path, name: &str) -> PathBuf {
     dir.join("checkpoints").join(name)
 }
@@ -361,7 +406,7 @@ fn csv(methods: &[MethodSummary]) -> String {
     s
 }
 
-fn report(r: &Results, cfg: &ReproduceGridConfig, seconds: f64) -> String {
+fn report(r: &Results, cfg: &ReproduceGridConfig, seconds: f64, best: &str) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# pgvl reproduce grid ({:?} scale)\n", r.scale);
     let _ = writeln!(
@@ -410,6 +455,12 @@ fn report(r: &Results, cfg: &ReproduceGridConfig, seconds: f64) -> String {
     let _ = writeln!(s, "![goal deviation per method](goal_deviation.svg)\n");
     let _ = writeln!(s, "![goal deviation per method, horizon](goal_deviation_horizon.svg)\n");
     let _ = writeln!(s, "![training losses](loss_curves.svg)\n");
+    let _ = writeln!(
+        s,
+        "The best image policy by exact-length success, `{best}`, on its best and worst test trajectories \
+         (fixed-horizon rollouts; planner's path in green, the policy's in red):\n\n\
+         ![best rollout](rollout_best.gif) ![worst rollout](rollout_worst.gif)\n"
+    );
     let _ = writeln!(s, "## Stages\n\n| stage | seconds | reused |\n|---|---|---|");
     for st in &r.stages {
         let _ = writeln!(s, "| {} | {:.1} | {} |", st.name, st.seconds, if st.reused { "yes" } else { "" });

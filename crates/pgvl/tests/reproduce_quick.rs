@@ -16,9 +16,16 @@ fn quick_reproduce_runs_every_method_and_resumes() {
     let d = dir.to_str().unwrap();
     let o = pgvl(&["reproduce", "grid", "--out", d, "--scale", "quick", "-q"]);
     assert!(o.status.success(), "{}", stderr(&o));
-    for f in
-        ["results.json", "results.csv", "report.md", "config.json", "goal_deviation.svg", "loss_curves.svg"]
-    {
+    for f in [
+        "results.json",
+        "results.csv",
+        "report.md",
+        "config.json",
+        "goal_deviation.svg",
+        "loss_curves.svg",
+        "rollout_best.gif",
+        "rollout_worst.gif",
+    ] {
         assert!(dir.join(f).exists(), "{f}");
     }
     let r = results(&dir);
