@@ -198,3 +198,30 @@ mod tests {
         assert_eq!(svg.matches("<polyline").count(), 1);
     }
 }
+
+/// Renders one of our SVG figures to PNG bytes, with the Hack font shipped by the
+/// `epaint_default_fonts` crate, so no system fonts are needed.
+pub fn svg_to_png(svg: &str) -> Result<Vec<u8>, String> {
+    use resvg::{tiny_skia, usvg};
+    let mut opt = usvg::Options::default();
+    let db = opt.fontdb_mut();
+    db.load_font_data(epaint_default_fonts::HACK_REGULAR.to_vec());
+    db.set_sans_serif_family("Hack");
+    let tree = usvg::Tree::from_str(svg, &opt).map_err(|e| e.to_string())?;
+    let size = tree.size().to_int_size();
+    let mut pixmap = tiny_skia::Pixmap::new(size.width(), size.height()).ok_or("empty figure")?;
+    resvg::render(&tree, tiny_skia::Transform::default(), &mut pixmap.as_mut());
+    pixmap.encode_png().map_err(|e| e.to_string())
+}
+
+#[cfg(test)]
+mod png_tests {
+    #[test]
+    fn figures_render_to_png_with_text() {
+        let svg = super::box_plot_svg(&[("a".into(), vec![0.0, 1.0, 2.0])], "title", "y");
+        let png = super::svg_to_png(&svg).unwrap();
+        assert_eq!(&png[1..4], b"PNG");
+        let no_text = super::svg_to_png(&svg.replace("title", "").replace(">y<", "><")).unwrap();
+        assert_ne!(png, no_text, "text is drawn");
+    }
+}

@@ -311,7 +311,7 @@ fn write_figures(dir: &Path, methods: &[String]) -> anyhow::Result<()> {
             series.push((name.clone(), v));
         }
         let svg = pgvl_eval::box_plot_svg(&series, title, "goal deviation (cells)");
-        write_atomic(&dir.join(file), svg.as_bytes())?;
+        write_figure(dir, file, &svg)?;
     }
     let mut curves = Vec::new();
     for name in std::iter::once("autoencoder").chain(methods.iter().map(String::as_str)) {
@@ -331,7 +331,14 @@ fn write_figures(dir: &Path, methods: &[String]) -> anyhow::Result<()> {
         curves.extend(by_stage);
     }
     let svg = pgvl_eval::line_plot_svg(&curves, "Training loss per epoch", "epoch", "training loss", true);
-    write_atomic(&dir.join("loss_curves.svg"), svg.as_bytes())?;
+    write_figure(dir, "loss_curves.svg", &svg)
+}
+
+/// Writes `file` (SVG) and the same figure as PNG beside it.
+fn write_figure(dir: &Path, file: &str, svg: &str) -> anyhow::Result<()> {
+    write_atomic(&dir.join(file), svg.as_bytes())?;
+    let png = pgvl_eval::svg_to_png(svg).map_err(|e| anyhow::anyhow!("rendering {file}: {e}"))?;
+    write_atomic(&dir.join(file.replace(".svg", ".png")), &png)?;
     Ok(())
 }
 
@@ -452,9 +459,9 @@ fn report(r: &Results, cfg: &ReproduceGridConfig, seconds: f64, best: &str) -> S
         let _ = writeln!(s);
     }
     let _ = writeln!(s, "The paper does not say which rollout length its table used; both are shown.\n");
-    let _ = writeln!(s, "![goal deviation per method](goal_deviation.svg)\n");
-    let _ = writeln!(s, "![goal deviation per method, horizon](goal_deviation_horizon.svg)\n");
-    let _ = writeln!(s, "![training losses](loss_curves.svg)\n");
+    let _ = writeln!(s, "![goal deviation per method](goal_deviation.png)\n");
+    let _ = writeln!(s, "![goal deviation per method, horizon](goal_deviation_horizon.png)\n");
+    let _ = writeln!(s, "![training losses](loss_curves.png)\n");
     let _ = writeln!(
         s,
         "The best image policy by exact-length success, `{best}`, on its best and worst test trajectories \
