@@ -36,9 +36,13 @@ impl std::error::Error for BadInput {}
     version,
     about = "Motion planner guided visuomotor policy learning (generate datasets, inspect them, benchmark)",
     long_about = "Motion planner guided visuomotor policy learning.\n\n\
-        A motion planner on the low-dimensional world generates the planner dataset; images of the \
-        same world make the demonstration, autoencoder and test sets.\n\n\
-        Quick start:\n  pgvl generate grid --out runs/grid\n  pgvl inspect runs/grid/demo.safetensors --png runs/grid/demo.png"
+        A motion planner on the low-dimensional world generates the planner dataset; behavioural \
+        cloning learns π_mp(x, y); an autoencoder learns a latent from unlabelled images; both are \
+        joined into a visuomotor policy π_img(x, I) trained on few image demonstrations.\n\n\
+        Quick start:\n  pgvl reproduce grid --out runs/quick --scale quick   # everything, small\n  \
+        pgvl generate grid --out runs/grid\n  pgvl inspect runs/grid/demo.safetensors --png demo.png\n  \
+        pgvl train policy --data runs/grid --out runs/policy\n  \
+        pgvl eval --checkpoint runs/policy --data runs/grid --out results.json"
 )]
 struct Cli {
     /// Print no progress bars or logs (they are also off when stderr is not a terminal).
