@@ -494,6 +494,22 @@ impl Named for Visuomotor {
     }
 }
 
+/// `Named` for a network made of `encoder` and `head`, saved as `encoder.*` and `head.*`.
+macro_rules! named_encoder_head {
+    ($t:ty) => {
+        impl Named for $t {
+            fn export(&self, prefix: &str, out: &mut Vec<NamedTensor>) {
+                self.encoder.export(&join(prefix, "encoder"), out);
+                self.head.export(&join(prefix, "head"), out);
+            }
+            fn import(&mut self, prefix: &str, src: &WeightMap, device: &Device) -> Result<()> {
+                self.encoder.import(&join(prefix, "encoder"), src, device)?;
+                self.head.import(&join(prefix, "head"), src, device)
+            }
+        }
+    };
+}
+
 // --- baselines -------------------------------------------------------------------------------------
 
 /// Behavioural cloning from images (baseline of Section III): a conv encoder, its features
@@ -514,16 +530,7 @@ impl ImageBc {
     }
 }
 
-impl Named for ImageBc {
-    fn export(&self, prefix: &str, out: &mut Vec<NamedTensor>) {
-        self.encoder.export(&join(prefix, "encoder"), out);
-        self.head.export(&join(prefix, "head"), out);
-    }
-    fn import(&mut self, prefix: &str, src: &WeightMap, device: &Device) -> Result<()> {
-        self.encoder.import(&join(prefix, "encoder"), src, device)?;
-        self.head.import(&join(prefix, "head"), src, device)
-    }
-}
+named_encoder_head!(ImageBc);
 
 /// The environment decoder (baseline of Section III-A): I → y trained on labelled pairs;
 /// its prediction feeds the frozen π_mp.
@@ -542,16 +549,7 @@ impl EnvDecoder {
     }
 }
 
-impl Named for EnvDecoder {
-    fn export(&self, prefix: &str, out: &mut Vec<NamedTensor>) {
-        self.encoder.export(&join(prefix, "encoder"), out);
-        self.head.export(&join(prefix, "head"), out);
-    }
-    fn import(&mut self, prefix: &str, src: &WeightMap, device: &Device) -> Result<()> {
-        self.encoder.import(&join(prefix, "encoder"), src, device)?;
-        self.head.import(&join(prefix, "head"), src, device)
-    }
-}
+named_encoder_head!(EnvDecoder);
 
 /// The autoencoder as one module, for Eq. 2.
 #[derive(Module, Debug)]

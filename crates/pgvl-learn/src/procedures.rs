@@ -153,17 +153,11 @@ fn weight_meta(kind: CheckpointKind) -> BTreeMap<String, String> {
     ])
 }
 
-fn export<M: Named>(m: &M) -> Vec<NamedTensor> {
-    let mut out = Vec::new();
-    m.export("", &mut out);
-    out
-}
-
 macro_rules! named_saver {
     ($t:ty, $refreeze:expr) => {
         impl Saver<$t> for NamedSaver {
             fn export(&self, model: &$t) -> Vec<NamedTensor> {
-                export(model)
+                export_prefixed(model, "")
             }
             fn import(&self, mut model: $t, weights: &WeightMap) -> Result<$t> {
                 model.import("", weights, &self.device)?;
@@ -919,6 +913,7 @@ pub fn train_env_decoder(
     sizes.push(d.dy);
     let model = EnvDecoder { encoder, head: Mlp::new(&sizes, &mut rng, &device) };
     let pi = load_policy(policy, "", &device.clone().inner())?;
+    let policy_tensors = export_prefixed(&pi, "policy");
     let actions =
         Actions { head: pcfg.head, du: d.du, stats: norm.u.clone(), discrete: discrete_world(&demo.world) };
     let task = EnvTask {
@@ -932,7 +927,7 @@ pub fn train_env_decoder(
             meta: weight_meta(CheckpointKind::EnvDecoder),
             refreeze: false,
         },
-        policy: export_prefixed(&load_policy(policy, "", &device)?, "policy"),
+        policy: policy_tensors,
     };
     fit("env-decoder", model, &task, &saver, &cfg.fit, &device, dir, resume, progress)?;
     Checkpoint::open(dir)

@@ -87,3 +87,17 @@ pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
         let _ = std::fs::remove_file(&tmp);
     })
 }
+
+/// The stable work folder of a resumable output `out`: `.<name>.partial` beside it.
+pub(crate) fn partial_dir(out: &Path) -> PathBuf {
+    let name = out.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    out.with_file_name(format!(".{name}.partial"))
+}
+
+/// Moves the finished folder `work` to `out`, replacing whatever was there.
+pub(crate) fn move_into_place(work: &Path, out: &Path) -> std::io::Result<()> {
+    if out.exists() {
+        std::fs::remove_dir_all(out)?;
+    }
+    std::fs::rename(work, out)
+}

@@ -5,22 +5,23 @@ use std::io::IsTerminal;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use pgvl_data::{Progress, Split};
 
+/// A progress bar on stderr with `template`, hidden with `quiet` or when stderr is not a terminal.
+pub(crate) fn bar(quiet: bool, template: &str) -> ProgressBar {
+    let bar = ProgressBar::with_draw_target(Some(0), ProgressDrawTarget::stderr());
+    if quiet || !std::io::stderr().is_terminal() {
+        bar.set_draw_target(ProgressDrawTarget::hidden());
+    }
+    bar.set_style(ProgressStyle::with_template(template).expect("template").progress_chars("=> "));
+    bar
+}
+
 /// A generation progress bar, one split at a time.
 pub(crate) struct Bar(ProgressBar);
 
 impl Bar {
     /// A bar that draws only when wanted and possible.
     pub(crate) fn new(quiet: bool) -> Self {
-        let bar = ProgressBar::with_draw_target(Some(0), ProgressDrawTarget::stderr());
-        if quiet || !std::io::stderr().is_terminal() {
-            bar.set_draw_target(ProgressDrawTarget::hidden());
-        }
-        bar.set_style(
-            ProgressStyle::with_template("{msg:>6} [{bar:30}] {pos}/{len} {per_sec} eta {eta}")
-                .expect("template")
-                .progress_chars("=> "),
-        );
-        Self(bar)
+        Self(bar(quiet, "{msg:>6} [{bar:30}] {pos}/{len} {per_sec} eta {eta}"))
     }
 }
 

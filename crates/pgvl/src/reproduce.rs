@@ -131,10 +131,7 @@ impl Pipeline {
             eprintln!("[{}] {name}", self.stages.len() + 1);
         }
         let t0 = Instant::now();
-        let work_dir = out.with_file_name(format!(
-            ".{}.partial",
-            out.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()
-        ));
+        let work_dir = crate::output::partial_dir(out);
         if work_dir.exists() {
             std::fs::remove_dir_all(&work_dir).with_context(|| format!("removing {}", work_dir.display()))?;
         }
@@ -143,10 +140,8 @@ impl Pipeline {
         let seconds = t0.elapsed().as_secs_f64();
         let text = serde_json::to_string_pretty(&StageRecord { fingerprint: fp.clone(), seconds })? + "\n";
         write_atomic(&work_dir.join("stage.json"), text.as_bytes())?;
-        if out.exists() {
-            std::fs::remove_dir_all(out).with_context(|| format!("replacing {}", out.display()))?;
-        }
-        std::fs::rename(&work_dir, out).with_context(|| format!("moving {} into place", out.display()))?;
+        crate::output::move_into_place(&work_dir, out)
+            .with_context(|| format!("moving {} into place", out.display()))?;
         self.stages.push(StageTime { name: name.into(), seconds, reused: false });
         Ok(fp)
     }

@@ -1,12 +1,11 @@
 //! `pgvl train <stage>`: one training stage from datasets (and earlier checkpoints) to a
 //! checkpoint folder.
 
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::Context;
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use indicatif::ProgressBar;
 use pgvl_learn::{
     AutoencoderTrainConfig, BaselineTrainConfig, Checkpoint, CheckpointKind, EpisodeSet, EpochRecord,
     ImageSet, PolicyTrainConfig, TrainProgress, Variant, VisuomotorTrainConfig,
@@ -21,16 +20,7 @@ pub(crate) struct TrainBar(ProgressBar);
 
 impl TrainBar {
     pub(crate) fn new(quiet: bool) -> Self {
-        let bar = ProgressBar::with_draw_target(Some(0), ProgressDrawTarget::stderr());
-        if quiet || !std::io::stderr().is_terminal() {
-            bar.set_draw_target(ProgressDrawTarget::hidden());
-        }
-        bar.set_style(
-            ProgressStyle::with_template("{prefix:>16} [{bar:25}] {pos}/{len} batches {msg} eta {eta}")
-                .expect("template")
-                .progress_chars("=> "),
-        );
-        Self(bar)
+        Self(crate::progress::bar(quiet, "{prefix:>16} [{bar:25}] {pos}/{len} batches {msg} eta {eta}"))
     }
 }
 
@@ -101,12 +91,6 @@ fn init_of(inits: &[Checkpoint], kind: CheckpointKind, stage: &str) -> Result<Ch
     })
 }
 
-/// The folder a run works in before it is moved to `--out`: stable, so `--resume` finds it.
-fn work_dir(out: &Path) -> PathBuf {
-    let name = out.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    out.with_file_name(format!(".{name}.partial"))
-}
-
 /// Runs `pgvl train`.
 pub(crate) fn run(args: TrainArgs, quiet: bool) -> anyhow::Result<()> {
     let stage = args.stage;
@@ -162,7 +146,7 @@ pub(crate) fn run(args: TrainArgs, quiet: bool) -> anyhow::Result<()> {
         ))
         .into());
     }
-    let work = work_dir(out);
+    let work = crate::output::partial_dir(out);
     if work.exists() && !args.resume {
         std::fs::remove_dir_all(&work)
             .with_context(|| format!("removing the unfinished run {}", work.display()))?;
@@ -234,10 +218,8 @@ pub(crate) fn run(args: TrainArgs, quiet: bool) -> anyhow::Result<()> {
             work.display()
         )));
     }
-    if out.exists() {
-        std::fs::remove_dir_all(out).with_context(|| format!("replacing {}", out.display()))?;
-    }
-    std::fs::rename(&work, out).with_context(|| format!("moving the checkpoint to {}", out.display()))?;
+    crate::output::move_into_place(&work, out)
+        .with_context(|| format!("moving the checkpoint to {}", out.display()))?;
 
     let history = std::fs::read_to_string(out.join("metrics.jsonl")).unwrap_or_default();
     let records: Vec<EpochRecord> = history.lines().filter_map(|l| serde_json::from_str(l).ok()).collect();
@@ -266,27 +248,25 @@ fn test_accuracy(stage: StageName, data: &Path, ckpt_dir: &Path) -> anyhow::Resu
         return Ok(None);
     }
     let test = EpisodeSet::load(&path, stage != StageName::Policy)?;
+    let policy = crate::eval::Trained::load(&ckpt)?;
+    let (h, w) = (ckpt.config.dims.h, ckpt.config.dims.w);
+    if stage != StageName::Policy && test.image_hw != (h, w) {
+        return Ok(None);
+    }
     let (dx, du, dy) = (test.dx, test.du, test.dy);
     let n = test.steps();
+    let images = test.image.as_deref().unwrap_or_default();
     let mut predicted = Vec::with_capacity(n * du);
     let chunk = 2048;
-    if stage == StageName::Policy {
-        let policy = pgvl_learn::MpPolicy::load(&ckpt)?;
-        for s in (0..n).step_by(chunk) {
-            let e = (s + chunk).min(n);
-            predicted.extend(policy.act(&test.x[s * dx..e * dx], &test.y[s * dy..e * dy]));
-        }
-    } else {
-        let policy = pgvl_learn::ImagePolicyRunner::load(&ckpt)?;
-        let (h, w) = test.image_hw;
-        if (h, w) != policy.image_hw() {
-            return Ok(None);
-        }
-        let images = test.image.as_deref().unwrap_or_default();
-        for s in (0..n).step_by(chunk) {
-            let e = (s + chunk).min(n);
-            predicted.extend(policy.act(&test.x[s * dx..e * dx], &images[s * h * w..e * h * w]));
-        }
+    for s in (0..n).step_by(chunk) {
+        let e = (s + chunk).min(n);
+        let img = if images.is_empty() { &[][..] } else { &images[s * h * w..e * h * w] };
+        predicted.extend(pgvl_eval::Policy::act(
+            &policy,
+            &test.x[s * dx..e * dx],
+            &test.y[s * dy..e * dy],
+            img,
+        ));
     }
     let correct = predicted.chunks(du).zip(test.u.chunks(du)).filter(|(p, t)| p == t).count();
     let accuracy = correct as f64 / n.max(1) as f64;
