@@ -41,9 +41,9 @@ def policy_mlp():
 def encoder():
     """[B, 1, 32, 32] image -> [B, 32] latent z."""
     return nn.Sequential(
-        nn.Conv2d(1, 16, 3, stride=2, padding=1), nn.ReLU(),
+        nn.Conv2d(1, 8, 3, stride=2, padding=1), nn.ReLU(),
+        nn.Conv2d(8, 16, 3, stride=2, padding=1), nn.ReLU(),
         nn.Conv2d(16, 32, 3, stride=2, padding=1), nn.ReLU(),
-        nn.Conv2d(32, 32, 3, stride=2, padding=1), nn.ReLU(),
         nn.Flatten(),
         nn.Linear(512, 32),
     )
@@ -54,9 +54,9 @@ def decoder():
     return nn.Sequential(
         nn.Linear(32, 512), nn.ReLU(),
         nn.Unflatten(1, (32, 4, 4)),
-        nn.ConvTranspose2d(32, 32, 4, stride=2, padding=1), nn.ReLU(),
         nn.ConvTranspose2d(32, 16, 4, stride=2, padding=1), nn.ReLU(),
-        nn.ConvTranspose2d(16, 1, 4, stride=2, padding=1),
+        nn.ConvTranspose2d(16, 8, 4, stride=2, padding=1), nn.ReLU(),
+        nn.ConvTranspose2d(8, 1, 4, stride=2, padding=1),
     )
 
 
@@ -76,7 +76,9 @@ class Visuomotor(nn.Module):
     def __init__(self):
         super().__init__()
         self.encoder = encoder()
-        self.latent_map = nn.Sequential(nn.Linear(32, 64), nn.ReLU(), nn.Linear(64, 2))
+        self.latent_map = nn.Sequential(
+            nn.Linear(32, 256), nn.ReLU(), nn.Linear(256, 256), nn.ReLU(), nn.Linear(256, 2)
+        )
         self.policy = policy_mlp()
 
     def forward(self, x, image):

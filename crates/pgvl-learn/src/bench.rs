@@ -16,7 +16,9 @@ use crate::nn::{
     Autoencoder, Decoder, Encoder, EncoderConfig, Head, LatentMap, PolicyConfig, PolicyNet, Visuomotor,
 };
 use crate::procedures::{Actions, bench_auto_task, bench_demo_task, bench_policy_task};
-use crate::{EpisodeSet, ImageSet, LearnError, Normalization, Result, Stats, backend_name};
+use crate::{
+    EpisodeSet, ImageSet, LearnError, Normalization, Result, Stats, VisuomotorTrainConfig, backend_name,
+};
 
 /// One line of `pgvl bench train`.
 #[derive(Debug, Clone, Serialize)]
@@ -122,7 +124,13 @@ pub fn bench_train(data: &Path, threads: usize, warmup: usize, steps: usize) -> 
         let dnorm = Stats::of(&demo.x, demo.dx, &all(demo.steps()));
         let model = Visuomotor {
             encoder: Encoder::new(&ecfg, demo.image_hw.0, demo.image_hw.1, &mut rng, &device)?,
-            latent: LatentMap::new(ecfg.latent, &[64], demo.dy, &mut rng, &device),
+            latent: LatentMap::new(
+                ecfg.latent,
+                &VisuomotorTrainConfig::default().latent_hidden,
+                demo.dy,
+                &mut rng,
+                &device,
+            ),
             policy: PolicyNet::new(&pcfg, demo.dx, demo.dy, demo.du, &mut rng, &device),
             xy: false,
         };

@@ -32,11 +32,46 @@ pub struct FitConfig {
     pub patience: usize,
     /// Seed of the validation split and the batch order.
     pub seed: u64,
+    /// How the learning rate moves over the run's optimiser steps.
+    pub schedule: Schedule,
 }
 
 impl Default for FitConfig {
     fn default() -> Self {
-        Self { epochs: 10, batch_size: 256, lr: 1e-3, val_fraction: 0.1, patience: 0, seed: 0 }
+        Self {
+            epochs: 10,
+            batch_size: 256,
+            lr: 1e-3,
+            val_fraction: 0.1,
+            patience: 0,
+            seed: 0,
+            schedule: Schedule::Cosine,
+        }
+    }
+}
+
+/// A learning-rate schedule over the `epochs × batches` optimiser steps of a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Schedule {
+    /// `lr` at every step.
+    Constant,
+    /// Cosine annealing from `lr` at the first step to 0 after the last (no restarts, no
+    /// warm-up), as PyTorch's `CosineAnnealingLR(T_max = steps)`. Regression targets that must
+    /// be hit to a fraction of a cell (image → y) need the small steps at the end.
+    Cosine,
+}
+
+impl Schedule {
+    /// The learning rate of step `step` (0-based) of `total`.
+    pub fn lr(self, base: f64, step: usize, total: usize) -> f64 {
+        match self {
+            Schedule::Constant => base,
+            Schedule::Cosine => {
+                let t = step as f64 / total.max(1) as f64;
+                base * 0.5 * (1.0 + (std::f64::consts::PI * t).cos())
+            }
+        }
     }
 }
 
@@ -214,7 +249,8 @@ pub(crate) fn fit<M: Module>(
             }
             total += f64::from(value) * rows.len() as f64;
             let grads = GradientsParams::from_grads(loss.backward(), &model);
-            model = optim.step(cfg.lr, model, grads);
+            let lr = cfg.schedule.lr(cfg.lr, (epoch - 1) * batches + b, cfg.epochs * batches);
+            model = optim.step(lr, model, grads);
             progress.batch(epoch, f64::from(value));
         }
         let train_seconds = t0.elapsed().as_secs_f64();
@@ -300,4 +336,19 @@ fn write_metrics(dir: &Path) -> Result<()> {
 /// Orders the two phases of Finetune: the latent phase first.
 fn stage_rank(stage: &str) -> (u8, &str) {
     (u8::from(stage.ends_with("/e2e")), stage)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Schedule;
+
+    #[test]
+    fn cosine_schedule_falls_from_lr_to_zero() {
+        let lr = |step| Schedule::Cosine.lr(1e-3, step, 100);
+        assert_eq!(lr(0), 1e-3);
+        assert!((lr(50) - 0.5e-3).abs() < 1e-12, "{}", lr(50));
+        assert!(lr(99) > 0.0 && lr(99) < 1e-6, "{}", lr(99));
+        assert!((1..100).all(|s| lr(s) < lr(s - 1)), "strictly decreasing");
+        assert_eq!(Schedule::Constant.lr(1e-3, 99, 100), 1e-3);
+    }
 }

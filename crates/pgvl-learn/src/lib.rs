@@ -27,7 +27,7 @@ pub use bench::{BenchLine, bench_train};
 pub use checkpoint::{Checkpoint, CheckpointKind, Normalization, Weights};
 pub use data::{EpisodeSet, ImageSet, Stats};
 pub use error::{LearnError, Result};
-pub use fit::{EpochRecord, FitConfig, TrainProgress};
+pub use fit::{EpochRecord, FitConfig, Schedule, TrainProgress};
 pub use inference::{ImagePolicyRunner, MpPolicy};
 pub use nn::{
     Decoder, Encoder, EncoderConfig, EnvDecoder, Head, ImageBc, LatentMap, Mlp, PolicyConfig, PolicyNet,

@@ -273,7 +273,7 @@ pub struct EncoderConfig {
 
 impl Default for EncoderConfig {
     fn default() -> Self {
-        Self { channels: vec![16, 32, 32], latent: 32 }
+        Self { channels: vec![8, 16, 32], latent: 32 }
     }
 }
 

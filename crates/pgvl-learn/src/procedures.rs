@@ -318,7 +318,7 @@ impl Default for AutoencoderTrainConfig {
     fn default() -> Self {
         Self {
             encoder: EncoderConfig::default(),
-            fit: FitConfig { epochs: 10, batch_size: 128, ..FitConfig::default() },
+            fit: FitConfig { epochs: 30, batch_size: 128, lr: 3e-3, ..FitConfig::default() },
         }
     }
 }
@@ -465,9 +465,9 @@ pub struct VisuomotorTrainConfig {
 impl Default for VisuomotorTrainConfig {
     fn default() -> Self {
         Self {
-            latent_hidden: vec![64],
-            latent: FitConfig { epochs: 10, batch_size: 256, lr: 1e-3, ..FitConfig::default() },
-            e2e: FitConfig { epochs: 3, batch_size: 128, lr: 3e-4, ..FitConfig::default() },
+            latent_hidden: vec![256, 256],
+            latent: FitConfig { epochs: 30, batch_size: 256, lr: 3e-3, ..FitConfig::default() },
+            e2e: FitConfig { epochs: 20, batch_size: 128, lr: 3e-3, ..FitConfig::default() },
             demo_episodes: 0,
         }
     }
@@ -759,7 +759,7 @@ impl Default for BaselineTrainConfig {
             encoder: EncoderConfig::default(),
             hidden: vec![128, 128],
             head: Head::Classification,
-            fit: FitConfig { epochs: 3, batch_size: 128, ..FitConfig::default() },
+            fit: FitConfig { epochs: 10, batch_size: 128, lr: 3e-3, ..FitConfig::default() },
             demo_episodes: 0,
         }
     }

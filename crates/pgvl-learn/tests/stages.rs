@@ -36,7 +36,15 @@ fn records(dir: &Path) -> Vec<EpochRecord> {
 }
 
 fn fit(epochs: usize, batch: usize, lr: f64) -> FitConfig {
-    FitConfig { epochs, batch_size: batch, lr, val_fraction: 0.2, patience: 0, seed: 1 }
+    FitConfig {
+        epochs,
+        batch_size: batch,
+        lr,
+        val_fraction: 0.2,
+        patience: 0,
+        seed: 1,
+        ..FitConfig::default()
+    }
 }
 
 fn tiny_encoder() -> EncoderConfig {
@@ -284,9 +292,11 @@ fn resume_continues_where_a_run_stopped() {
     let tmp = tempfile::tempdir().unwrap();
     let data = dataset(&tmp.path().join("data"), GridConfig::default());
     let plan = EpisodeSet::load(&data.join("plan.safetensors"), false).unwrap();
+    // A constant rate, so that a 2-epoch run is the first half of a 4-epoch one (a cosine
+    // schedule spans the configured epochs; it is a function of the step, restored on resume).
     let cfg = |epochs| PolicyTrainConfig {
         policy: PolicyConfig { hidden: vec![16], head: Head::Classification },
-        fit: fit(epochs, 64, 1e-3),
+        fit: FitConfig { schedule: Schedule::Constant, ..fit(epochs, 64, 1e-3) },
     };
     let straight = train_policy(&plan, &cfg(4), &tmp.path().join("straight"), false, &()).unwrap();
     let dir = tmp.path().join("resumed");

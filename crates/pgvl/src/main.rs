@@ -169,6 +169,10 @@ struct ReproduceArgs {
     /// `paper` (the paper's dataset sizes) or `quick` (the same pipeline, small, in minutes).
     #[arg(long, value_enum, default_value = "paper")]
     scale: reproduce::Scale,
+    /// Training stages run side by side, one thread each (default: the number of threads). Results
+    /// do not depend on it.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
+    jobs: Option<u64>,
     #[command(flatten)]
     layers: ConfigArgs,
 }

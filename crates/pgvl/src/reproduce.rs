@@ -7,10 +7,13 @@
 //! and redoes those whose config (or whose inputs) changed.
 
 use std::fmt::Write as _;
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
+use std::sync::{Condvar, Mutex};
 use std::time::Instant;
 
 use anyhow::Context;
+use indicatif::{MultiProgress, ProgressDrawTarget};
 use pgvl_eval::{MethodSummary, RolloutConfig, RolloutKind};
 use pgvl_learn::{
     AutoencoderTrainConfig, BaselineTrainConfig, Checkpoint, EpisodeSet, ImageSet, PolicyTrainConfig,
@@ -54,16 +57,20 @@ pub(crate) struct ReproduceGridConfig {
 impl ReproduceGridConfig {
     fn for_scale(scale: Scale) -> Self {
         let mut c = Self::default();
+        // One "stay" step at the goal per trajectory: without it no policy ever sees the robot
+        // on its goal, and the fixed-horizon rollouts wander off it (π_mp on ground-truth y:
+        // 56 % horizon success without, 100 % with). The paper's 130,000 steps become 140,000.
+        c.data.stay_steps = 1;
         if scale == Scale::Quick {
             c.data.splits.plan.episodes = 2000;
-            c.data.splits.demo.episodes = 300;
-            c.data.splits.auto.images = 3000;
+            c.data.splits.demo.episodes = 1000;
+            c.data.splits.auto.images = 5000;
             c.data.splits.test.episodes = 100;
             c.policy.fit.epochs = 15;
-            c.autoencoder.fit.epochs = 3;
-            c.visuomotor.latent.epochs = 5;
-            c.visuomotor.e2e.epochs = 1;
-            c.baseline.fit.epochs = 2;
+            c.autoencoder.fit.epochs = 5;
+            c.visuomotor.latent.epochs = 10;
+            c.visuomotor.e2e.epochs = 4;
+            c.baseline.fit.epochs = 4;
         }
         c
     }
@@ -104,13 +111,69 @@ struct StageTime {
     reused: bool,
 }
 
+/// The work of a stage: fills the given folder, reporting training progress to the bar.
+type Work<'a> = Box<dyn FnOnce(&Path, &TrainBar) -> anyhow::Result<()> + Send + 'a>;
+
+/// A training stage for [`Pipeline::run_graph`].
+struct Job<'a> {
+    name: String,
+    out: PathBuf,
+    fp: String,
+    /// Indices (into the same job list) of the stages whose outputs this one reads.
+    after: Vec<usize>,
+    /// Among the jobs ready to start, the highest goes first: longest first, so that the last
+    /// stage to start is a short one.
+    priority: u32,
+    work: Work<'a>,
+}
+
 struct Pipeline {
     dir: PathBuf,
     quiet: bool,
+    /// Training stages run at once, one thread each.
+    jobs: usize,
+    bars: MultiProgress,
     stages: Vec<StageTime>,
 }
 
+/// The seconds a finished stage took, if `out/stage.json` holds fingerprint `fp`.
+fn reused(out: &Path, fp: &str) -> Option<f64> {
+    let text = std::fs::read_to_string(out.join("stage.json")).ok()?;
+    let r = serde_json::from_str::<StageRecord>(&text).ok()?;
+    (r.fingerprint == fp).then_some(r.seconds)
+}
+
+/// Runs `work` in a fresh `.out.partial` folder, records `fp` there and moves it into place as
+/// `out`; returns the seconds it took.
+fn execute(out: &Path, fp: &str, work: impl FnOnce(&Path) -> anyhow::Result<()>) -> anyhow::Result<f64> {
+    let t0 = Instant::now();
+    let work_dir = crate::output::partial_dir(out);
+    if work_dir.exists() {
+        std::fs::remove_dir_all(&work_dir).with_context(|| format!("removing {}", work_dir.display()))?;
+    }
+    std::fs::create_dir_all(&work_dir).with_context(|| format!("creating {}", work_dir.display()))?;
+    work(&work_dir)?;
+    let seconds = t0.elapsed().as_secs_f64();
+    let text = serde_json::to_string_pretty(&StageRecord { fingerprint: fp.into(), seconds })? + "\n";
+    write_atomic(&work_dir.join("stage.json"), text.as_bytes())?;
+    crate::output::move_into_place(&work_dir, out)
+        .with_context(|| format!("moving {} into place", out.display()))?;
+    Ok(seconds)
+}
+
 impl Pipeline {
+    /// A log line above the progress bars (or on plain stderr when they are hidden).
+    fn log(&self, line: &str) {
+        if self.quiet {
+            return;
+        }
+        if self.bars.is_hidden() {
+            eprintln!("{line}");
+        } else {
+            let _ = self.bars.println(line);
+        }
+    }
+
     /// Runs `work` into `out` unless `out/stage.json` holds `fp`; returns the fingerprint.
     fn stage(
         &mut self,
@@ -119,31 +182,103 @@ impl Pipeline {
         fp: String,
         work: impl FnOnce(&Path) -> anyhow::Result<()>,
     ) -> anyhow::Result<String> {
-        let record = out.join("stage.json");
-        if let Ok(text) = std::fs::read_to_string(&record)
-            && let Ok(r) = serde_json::from_str::<StageRecord>(&text)
-            && r.fingerprint == fp
-        {
-            self.stages.push(StageTime { name: name.into(), seconds: r.seconds, reused: true });
+        if let Some(seconds) = reused(out, &fp) {
+            self.stages.push(StageTime { name: name.into(), seconds, reused: true });
             return Ok(fp);
         }
-        if !self.quiet {
-            eprintln!("[{}] {name}", self.stages.len() + 1);
-        }
-        let t0 = Instant::now();
-        let work_dir = crate::output::partial_dir(out);
-        if work_dir.exists() {
-            std::fs::remove_dir_all(&work_dir).with_context(|| format!("removing {}", work_dir.display()))?;
-        }
-        std::fs::create_dir_all(&work_dir).with_context(|| format!("creating {}", work_dir.display()))?;
-        work(&work_dir).with_context(|| format!("stage {name}"))?;
-        let seconds = t0.elapsed().as_secs_f64();
-        let text = serde_json::to_string_pretty(&StageRecord { fingerprint: fp.clone(), seconds })? + "\n";
-        write_atomic(&work_dir.join("stage.json"), text.as_bytes())?;
-        crate::output::move_into_place(&work_dir, out)
-            .with_context(|| format!("moving {} into place", out.display()))?;
+        self.log(&format!("[{}] {name}", self.stages.len() + 1));
+        let seconds = execute(out, &fp, work).with_context(|| format!("stage {name}"))?;
         self.stages.push(StageTime { name: name.into(), seconds, reused: false });
         Ok(fp)
+    }
+
+    /// Runs the jobs that are not already done, up to `self.jobs` at once, each on its own
+    /// one-thread pool (so that a stage computes the same bytes whatever else runs beside it),
+    /// a job starting once every job it comes `after` has finished. The burn CPU backend gains
+    /// little from a second thread inside one stage, so two stages side by side use two cores
+    /// about twice as well. Records the stages in list order. After a failure no new job
+    /// starts; the running ones finish (and stay reusable) and the first error is returned.
+    fn run_graph(&mut self, jobs: Vec<Job<'_>>) -> anyhow::Result<()> {
+        let n = jobs.len();
+        let names: Vec<String> = jobs.iter().map(|j| j.name.clone()).collect();
+        let mut times: Vec<Option<(f64, bool)>> = vec![None; n];
+        let mut todo = Vec::new();
+        for (i, j) in jobs.into_iter().enumerate() {
+            match reused(&j.out, &j.fp) {
+                Some(s) => times[i] = Some((s, true)),
+                None => todo.push((i, j)),
+            }
+        }
+        struct State<'a> {
+            todo: Vec<(usize, Job<'a>)>,
+            done: Vec<bool>,
+            failed: bool,
+            results: Vec<(usize, anyhow::Result<f64>)>,
+        }
+        let done = times.iter().map(Option::is_some).collect();
+        let workers = self.jobs.clamp(1, todo.len().max(1));
+        let state = Mutex::new(State { todo, done, failed: false, results: Vec::new() });
+        let ready = Condvar::new();
+        let started = std::sync::atomic::AtomicUsize::new(self.stages.len());
+        let this = &*self;
+        std::thread::scope(|s| {
+            for _ in 0..workers {
+                s.spawn(|| {
+                    let pool = rayon::ThreadPoolBuilder::new()
+                        .num_threads(1)
+                        .start_handler(|_| pgvl_learn::flush_denormals())
+                        .build();
+                    loop {
+                        let mut st = state.lock().expect("scheduler lock");
+                        let (i, job) = loop {
+                            if st.failed || st.todo.is_empty() {
+                                return;
+                            }
+                            let next = (0..st.todo.len())
+                                .filter(|&k| st.todo[k].1.after.iter().all(|&a| st.done[a]))
+                                .max_by_key(|&k| (st.todo[k].1.priority, std::cmp::Reverse(k)));
+                            match next {
+                                Some(k) => break st.todo.remove(k),
+                                None => st = ready.wait(st).expect("scheduler lock"),
+                            }
+                        };
+                        drop(st);
+                        let k = started.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
+                        this.log(&format!("[{k}] {}", job.name));
+                        let result = match &pool {
+                            Ok(pool) => pool.install(|| {
+                                let bar = TrainBar::in_multi(&this.bars, this.quiet);
+                                execute(&job.out, &job.fp, |w| (job.work)(w, &bar))
+                            }),
+                            Err(e) => Err(anyhow::anyhow!("creating a worker thread pool: {e}")),
+                        }
+                        .with_context(|| format!("stage {}", job.name));
+                        let mut st = state.lock().expect("scheduler lock");
+                        match &result {
+                            Ok(_) => st.done[i] = true,
+                            Err(_) => st.failed = true,
+                        }
+                        st.results.push((i, result));
+                        drop(st);
+                        ready.notify_all();
+                    }
+                });
+            }
+        });
+        let st = state.into_inner().expect("scheduler lock");
+        let mut results = st.results;
+        results.sort_by_key(|(i, _)| *i);
+        for (i, r) in results {
+            match r {
+                Ok(seconds) => times[i] = Some((seconds, false)),
+                Err(e) => return Err(e),
+            }
+        }
+        for (name, t) in names.into_iter().zip(times) {
+            let (seconds, reused) = t.context("a stage was left unrun")?;
+            self.stages.push(StageTime { name, seconds, reused });
+        }
+        Ok(())
     }
 }
 
@@ -174,7 +309,13 @@ pub(crate) fn run(args: ReproduceArgs, quiet: bool) -> anyhow::Result<()> {
         .map_err(|e| BadInput(format!("--out {}: cannot create ({e})", dir.display())))?;
     let saved = serde_json::to_string_pretty(&serde_json::json!({ "scale": scale, "config": &cfg }))? + "\n";
     write_atomic(&dir.join("config.json"), saved.as_bytes()).context("writing config.json")?;
-    let mut p = Pipeline { dir: dir.clone(), quiet, stages: Vec::new() };
+    let bars = MultiProgress::with_draw_target(if quiet || !std::io::stderr().is_terminal() {
+        ProgressDrawTarget::hidden()
+    } else {
+        ProgressDrawTarget::stderr()
+    });
+    let jobs = args.jobs.map_or_else(rayon::current_num_threads, |j| j as usize).max(1);
+    let mut p = Pipeline { dir: dir.clone(), quiet, jobs, bars, stages: Vec::new() };
     let ck = |name: &str| p_dir(&dir, name);
 
     // Datasets.
@@ -187,66 +328,82 @@ pub(crate) fn run(args: ReproduceArgs, quiet: bool) -> anyhow::Result<()> {
     let load =
         |split: &str, images: bool| EpisodeSet::load(&data_dir.join(format!("{split}.safetensors")), images);
 
-    // π_mp and the autoencoder.
-    let policy_fp =
-        p.stage("train pi_mp", &ck("pi_mp"), fingerprint(&[&data_fp, &json(&cfg.policy)]), |w| {
-            pgvl_learn::train_policy(&load("plan", false)?, &cfg.policy, w, false, &TrainBar::new(quiet))?;
-            Ok(())
-        })?;
-    let ae_fp = p.stage(
-        "train autoencoder",
-        &ck("autoencoder"),
-        fingerprint(&[&data_fp, &json(&cfg.autoencoder)]),
-        |w| {
-            let auto = ImageSet::load(&data_dir.join("auto.safetensors"))?;
-            pgvl_learn::train_autoencoder(&auto, &cfg.autoencoder, w, false, &TrainBar::new(quiet))?;
-            Ok(())
-        },
-    )?;
-    let policy = Checkpoint::open(&ck("pi_mp"))?;
-    let ae = Checkpoint::open(&ck("autoencoder"))?;
+    // Training: π_mp and the autoencoder, then the six variants and the two baselines (image BC
+    // needs neither), as many at once as `jobs` allows.
     let demo = load("demo", true)?;
-
-    // The six variants and the two baselines.
-    let mut methods: Vec<(String, String)> = vec![("pi_mp".into(), policy_fp.clone())];
-    let fp = p.stage(
-        "train env_decoder",
-        &ck("env_decoder"),
-        fingerprint(&[&data_fp, &policy_fp, &json(&cfg.baseline)]),
-        |w| {
-            pgvl_learn::train_env_decoder(&demo, &policy, &cfg.baseline, w, false, &TrainBar::new(quiet))?;
-            Ok(())
-        },
-    )?;
-    methods.push(("env_decoder".into(), fp));
-    for v in Variant::ALL {
-        let name = v.name().replace('/', "_");
-        let fp = p.stage(
-            &format!("train {name}"),
-            &ck(&name),
-            fingerprint(&[&data_fp, &policy_fp, &ae_fp, v.name(), &json(&cfg.visuomotor)]),
-            |w| {
-                pgvl_learn::train_visuomotor(
-                    &demo,
-                    &policy,
-                    &ae,
-                    v,
-                    &cfg.visuomotor,
-                    w,
-                    false,
-                    &TrainBar::new(quiet),
-                )?;
+    let policy_fp = fingerprint(&[&data_fp, &json(&cfg.policy)]);
+    let ae_fp = fingerprint(&[&data_fp, &json(&cfg.autoencoder)]);
+    let (demo_, cfg_, dir_, data_dir) = (&demo, &cfg, &dir, &data_dir);
+    let open = move |name: &str| Checkpoint::open(&p_dir(dir_, name));
+    let mut jobs: Vec<Job<'_>> = vec![
+        Job {
+            name: "train pi_mp".into(),
+            out: ck("pi_mp"),
+            fp: policy_fp.clone(),
+            after: vec![],
+            priority: 6, // short, and every stage but image BC waits for it
+            work: Box::new(move |w, bar| {
+                let plan = EpisodeSet::load(&data_dir.join("plan.safetensors"), false)?;
+                pgvl_learn::train_policy(&plan, &cfg_.policy, w, false, bar)?;
                 Ok(())
-            },
-        )?;
-        methods.push((name, fp));
+            }),
+        },
+        Job {
+            name: "train autoencoder".into(),
+            out: ck("autoencoder"),
+            fp: ae_fp.clone(),
+            after: vec![],
+            priority: 5,
+            work: Box::new(move |w, bar| {
+                let auto = ImageSet::load(&data_dir.join("auto.safetensors"))?;
+                pgvl_learn::train_autoencoder(&auto, &cfg_.autoencoder, w, false, bar)?;
+                Ok(())
+            }),
+        },
+    ];
+    let mut methods: Vec<(String, String)> = vec![("pi_mp".into(), policy_fp.clone())];
+    let mut method_jobs = vec![("env_decoder".to_string(), None)];
+    method_jobs.extend(Variant::ALL.map(|v| (v.name().replace('/', "_"), Some(v))));
+    method_jobs.push(("image_bc".into(), None));
+    for (name, variant) in method_jobs {
+        // Rough relative cost: the Finetune variants train twice, the Latent ones on cached latents.
+        let priority = match variant {
+            Some(Variant::FinetuneY | Variant::FinetuneXy) => 4,
+            Some(Variant::E2eY | Variant::E2eXy) => 3,
+            Some(Variant::LatentY | Variant::LatentXy) => 1,
+            None => 2,
+        };
+        let (fp, after, work): (String, Vec<usize>, Work<'_>) = match (name.as_str(), variant) {
+            (_, Some(v)) => (
+                fingerprint(&[&data_fp, &policy_fp, &ae_fp, v.name(), &json(&cfg.visuomotor)]),
+                vec![0, 1],
+                Box::new(move |w, bar| {
+                    let (policy, ae) = (open("pi_mp")?, open("autoencoder")?);
+                    pgvl_learn::train_visuomotor(demo_, &policy, &ae, v, &cfg_.visuomotor, w, false, bar)?;
+                    Ok(())
+                }),
+            ),
+            ("env_decoder", None) => (
+                fingerprint(&[&data_fp, &policy_fp, &json(&cfg.baseline)]),
+                vec![0],
+                Box::new(move |w, bar| {
+                    pgvl_learn::train_env_decoder(demo_, &open("pi_mp")?, &cfg_.baseline, w, false, bar)?;
+                    Ok(())
+                }),
+            ),
+            _ => (
+                fingerprint(&[&data_fp, &json(&cfg.baseline)]),
+                vec![],
+                Box::new(move |w, bar| {
+                    pgvl_learn::train_image_bc(demo_, &cfg_.baseline, w, false, bar)?;
+                    Ok(())
+                }),
+            ),
+        };
+        methods.push((name.clone(), fp.clone()));
+        jobs.push(Job { name: format!("train {name}"), out: ck(&name), fp, after, priority, work });
     }
-    let fp =
-        p.stage("train image_bc", &ck("image_bc"), fingerprint(&[&data_fp, &json(&cfg.baseline)]), |w| {
-            pgvl_learn::train_image_bc(&demo, &cfg.baseline, w, false, &TrainBar::new(quiet))?;
-            Ok(())
-        })?;
-    methods.push(("image_bc".into(), fp));
+    p.run_graph(jobs)?;
 
     // Evaluation.
     let test = load("test", false)?;
@@ -275,7 +432,7 @@ pub(crate) fn run(args: ReproduceArgs, quiet: bool) -> anyhow::Result<()> {
     write_atomic(&dir.join("results.csv"), csv(&results.methods).as_bytes())?;
     write_atomic(
         &dir.join("report.md"),
-        report(&results, &cfg, t0.elapsed().as_secs_f64(), &best).as_bytes(),
+        report(&results, &cfg, t0.elapsed().as_secs_f64(), p.jobs, &best).as_bytes(),
     )?;
     for m in &results.methods {
         println!("{}", crate::eval::summary_line(m));
@@ -408,18 +565,44 @@ fn csv(methods: &[MethodSummary]) -> String {
     s
 }
 
-fn report(r: &Results, cfg: &ReproduceGridConfig, seconds: f64, best: &str) -> String {
+/// How `m` compares with the paper's Table II row of the same method: `meets`, the metrics that
+/// fall short, or `-` for a method the paper does not report on the grid.
+fn versus_paper(m: &MethodSummary) -> String {
+    let Some(&(_, acc, dev, worst, success)) = TABLE_II.iter().find(|p| p.0 == m.name) else {
+        return "-".into();
+    };
+    let mut short = Vec::new();
+    let ours_acc = m.policy_accuracy_avg.unwrap_or(0.0) * 100.0;
+    // Compared at the precision the tables print.
+    if (ours_acc * 100.0).round() < (acc * 100.0).round() {
+        short.push(format!("accuracy {ours_acc:.2} < {acc}"));
+    }
+    if (m.goal_deviation_avg * 1e4).round() > (dev * 1e4).round() {
+        short.push(format!("goal dev avg {:.4} > {dev}", m.goal_deviation_avg));
+    }
+    if (m.goal_deviation_worst * 100.0).round() > (worst * 100.0).round() {
+        short.push(format!("goal dev worst {:.2} > {worst}", m.goal_deviation_worst));
+    }
+    if (m.success_rate * 1000.0).round() < (success * 10.0).round() {
+        short.push(format!("success {:.1} < {success}", m.success_rate * 100.0));
+    }
+    if short.is_empty() { "meets".into() } else { format!("**short**: {}", short.join(", ")) }
+}
+
+fn report(r: &Results, cfg: &ReproduceGridConfig, seconds: f64, jobs: usize, best: &str) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# pgvl reproduce grid ({:?} scale)\n", r.scale);
+    let reused = r.stages.iter().filter(|s| s.reused).count();
     let _ = writeln!(
         s,
         "Paper Section III-A, Table II. {} planner and {} demonstration trajectories, {} autoencoder images, {} test trajectories. \
-         The stages took {:.0} s in all (this run: {seconds:.0} s, reusing finished stages).\n",
+         This run took {seconds:.0} s of wall time; its stages' own times add up to {:.0} s (training {jobs} stages at a time{}).\n",
         cfg.data.splits.plan.episodes,
         cfg.data.splits.demo.episodes,
         cfg.data.splits.auto.images,
         cfg.data.splits.test.episodes,
-        r.stages.iter().map(|s| s.seconds).sum::<f64>()
+        r.stages.iter().map(|s| s.seconds).sum::<f64>(),
+        if reused > 0 { format!("; {reused} stages reused from an earlier run") } else { String::new() }
     );
     for kind in [RolloutKind::Exact, RolloutKind::Horizon] {
         let title = if kind == RolloutKind::Exact {
@@ -430,9 +613,9 @@ fn report(r: &Results, cfg: &ReproduceGridConfig, seconds: f64, best: &str) -> S
         let _ = writeln!(s, "## Rollouts of {title}\n");
         let _ = writeln!(
             s,
-            "| method | accuracy % avg | accuracy % worst | trajectory error avg | goal deviation avg | goal deviation worst | success % | paper: accuracy % / goal dev avg / worst / success % |"
+            "| method | accuracy % avg | accuracy % worst | trajectory error avg | goal deviation avg | goal deviation worst | success % | paper: accuracy % / goal dev avg / worst / success % | vs paper |"
         );
-        let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+        let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
         for m in r.methods.iter().filter(|m| m.rollout == kind) {
             let paper = TABLE_II
                 .iter()
@@ -441,14 +624,15 @@ fn report(r: &Results, cfg: &ReproduceGridConfig, seconds: f64, best: &str) -> S
                 .unwrap_or_else(|| "-".into());
             let _ = writeln!(
                 s,
-                "| {} | {} | {} | {:.4} | {:.4} | {:.2} | {:.1} | {paper} |",
+                "| {} | {} | {} | {:.4} | {:.4} | {:.2} | {:.1} | {paper} | {} |",
                 m.name,
                 opt(m.policy_accuracy_avg, 100.0, 2),
                 opt(m.policy_accuracy_worst, 100.0, 1),
                 m.trajectory_error_avg,
                 m.goal_deviation_avg,
                 m.goal_deviation_worst,
-                m.success_rate * 100.0
+                m.success_rate * 100.0,
+                versus_paper(m)
             );
         }
         let _ = writeln!(s);
@@ -470,4 +654,35 @@ fn report(r: &Results, cfg: &ReproduceGridConfig, seconds: f64, best: &str) -> S
     let _ =
         writeln!(s, "\n## Config\n\n```json\n{}\n```", serde_json::to_string_pretty(cfg).unwrap_or_default());
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn summary(name: &str, acc: f64, dev: f64, worst: f64, success: f64) -> MethodSummary {
+        MethodSummary {
+            name: name.into(),
+            rollout: RolloutKind::Exact,
+            success_rate: success,
+            goal_deviation_avg: dev,
+            goal_deviation_worst: worst,
+            trajectory_error_avg: 0.0,
+            policy_error_avg: 0.0,
+            policy_accuracy_avg: Some(acc),
+            policy_accuracy_worst: Some(0.0),
+        }
+    }
+
+    #[test]
+    fn the_report_names_what_falls_short_of_table_ii() {
+        // Finetune/y in the paper: 99.18 % / 0.016 / 1.0 / 97.6 %.
+        assert_eq!(versus_paper(&summary("finetune_y", 0.9918, 0.016, 1.0, 0.976)), "meets");
+        assert_eq!(versus_paper(&summary("finetune_y", 0.995, 0.002, 1.0, 0.998)), "meets");
+        assert_eq!(
+            versus_paper(&summary("finetune_y", 0.9917, 0.02, 1.41, 0.975)),
+            "**short**: accuracy 99.17 < 99.18, goal dev avg 0.0200 > 0.016, goal dev worst 1.41 > 1, success 97.5 < 97.6"
+        );
+        assert_eq!(versus_paper(&summary("image_bc", 0.5, 9.0, 9.0, 0.1)), "-");
+    }
 }

@@ -18,9 +18,17 @@ use crate::{BadInput, StageName, TrainArgs, config};
 /// A progress bar over a stage's batches, with the last epoch's numbers as its message.
 pub(crate) struct TrainBar(ProgressBar);
 
+const TEMPLATE: &str = "{prefix:>16} [{bar:25}] {pos}/{len} batches {msg} eta {eta}";
+
 impl TrainBar {
     pub(crate) fn new(quiet: bool) -> Self {
-        Self(crate::progress::bar(quiet, "{prefix:>16} [{bar:25}] {pos}/{len} batches {msg} eta {eta}"))
+        Self(crate::progress::bar(quiet, TEMPLATE))
+    }
+
+    /// A bar drawn among the others of `bars` (hidden with `quiet` or when `bars` is).
+    pub(crate) fn in_multi(bars: &indicatif::MultiProgress, quiet: bool) -> Self {
+        let bar = crate::progress::bar(quiet, TEMPLATE);
+        if quiet || bars.is_hidden() { Self(bar) } else { Self(bars.add(bar)) }
     }
 }
 

@@ -102,3 +102,43 @@ fn quick_reproduce_runs_every_method_and_resumes() {
     }
     assert_eq!(redone, expected);
 }
+
+/// Stages run side by side (`--jobs 2`) compute the same weights and results as one at a time.
+#[test]
+fn parallel_stages_give_the_bytes_of_serial_ones() {
+    let tmp = tempfile::tempdir().unwrap();
+    let tiny = [
+        "--set",
+        "data.splits.plan.episodes=200",
+        "--set",
+        "data.splits.demo.episodes=30",
+        "--set",
+        "data.splits.auto.images=200",
+        "--set",
+        "data.splits.test.episodes=10",
+        "--set",
+        "policy.fit.epochs=2",
+        "--set",
+        "autoencoder.fit.epochs=1",
+        "--set",
+        "visuomotor.latent.epochs=1",
+        "--set",
+        "baseline.fit.epochs=1",
+    ];
+    let mut weights = Vec::new();
+    for jobs in ["1", "2"] {
+        let dir = tmp.path().join(format!("jobs{jobs}"));
+        let mut args = vec!["reproduce", "grid", "--out", dir.to_str().unwrap(), "--scale", "quick", "-q"];
+        args.extend(["--jobs", jobs]);
+        args.extend(tiny);
+        let o = pgvl(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let mut w = Vec::new();
+        for name in ["pi_mp", "autoencoder", "env_decoder", "finetune_y", "e2e_xy", "image_bc"] {
+            w.push(std::fs::read(dir.join("checkpoints").join(name).join("weights.safetensors")).unwrap());
+        }
+        w.push(std::fs::read(dir.join("results.csv")).unwrap());
+        weights.push(w);
+    }
+    assert!(weights[0] == weights[1], "--jobs 1 and --jobs 2 differ");
+}
