@@ -1,7 +1,19 @@
 //! Motion planners that act as the expert of the paper's planner dataset `D_plan`
 //! (Section II-A). Planners work on the low-dimensional world only (robot state, goal,
 //! obstacles) and know nothing of images or learning.
+//!
+//! - [`GreedyGridPlanner`]: the paper's grid expert.
+//! - [`rrt_connect`] and [`shortcut`]: a sampling-based planner with OMPL's semantics, generic
+//!   over a [`StateSpace`] and a [`ValidityChecker`]; [`arm`] applies it to a planar arm among
+//!   circles.
 
+pub mod arm;
+mod error;
 mod greedy;
+mod rrt_connect;
+mod space;
 
+pub use error::{PlanError, Result};
 pub use greedy::GreedyGridPlanner;
+pub use rrt_connect::{RrtConnectConfig, Solution, rrt_connect, shortcut};
+pub use space::{BoxSpace, StateSpace, ValidityChecker, motion_valid, path_length, path_valid};

@@ -6,11 +6,13 @@
 //! [`World::reset`] or [`World::sample_scene`], through the portable [`SplitMix64`] generator,
 //! so the same seed gives the same episode on every machine and thread count.
 
+mod arm;
 mod error;
 mod grid;
 mod rng;
 mod world;
 
+pub use arm::{Circle, PlanarArm, segment_point_distance_sq};
 pub use error::{Result, WorldError};
 pub use grid::{BACKGROUND, GOAL, GridConfig, GridWorld, ROBOT};
 pub use rng::{SplitMix64, derive_seed};

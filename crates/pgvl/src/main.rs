@@ -9,6 +9,7 @@ mod eval;
 mod generate;
 mod inspect;
 mod output;
+mod plan;
 mod progress;
 mod reproduce;
 mod train;
@@ -65,6 +66,10 @@ enum Command {
     Reproduce(ReproduceArgs),
     /// Roll a trained policy out from every test trajectory and score it with the paper's metrics.
     Eval(EvalArgs),
+    /// Solve a file of planar-arm problems (circles as obstacles) with RRT-Connect: one JSON line each.
+    Plan(PlanArgs),
+    /// Write a random set of arm problems whose straight-line motion collides, in `plan`'s format.
+    Problems(ProblemsArgs),
     /// Print a dataset file's tensors, statistics, metadata and episodes; optionally draw them.
     Inspect(InspectArgs),
     /// Measure speed and print a table.
@@ -173,6 +178,67 @@ struct ReproduceArgs {
     /// do not depend on it.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
     jobs: Option<u64>,
+    /// Print the resolved config (for this --scale) as TOML and exit without running.
+    #[arg(long)]
+    print_config: bool,
+    #[command(flatten)]
+    layers: ConfigArgs,
+}
+
+/// The sampling-based planners of `pgvl plan`.
+#[derive(Clone, Copy, ValueEnum)]
+enum PlannerName {
+    /// RRT-Connect with OMPL's semantics (no goal bias; motions checked at `motion_resolution`).
+    RrtConnect,
+}
+
+#[derive(Args)]
+struct PlanArgs {
+    /// The problem file: {"robot": {"link_lengths", "link_radius", "base", "joint_limits"},
+    /// "motion_resolution", "problems": [{"id", "obstacles": [[cx, cy, r], ..], "start", "goal"}]}.
+    #[arg(long, value_name = "FILE.json")]
+    problems: PathBuf,
+    /// Where to write one result per line: {"id", "solved", "time_ms", "path", "path_length"}
+    /// (and "error" for a problem that could not be attempted).
+    #[arg(long, value_name = "FILE.jsonl")]
+    out: PathBuf,
+    /// Which planner.
+    #[arg(long, value_enum, default_value = "rrt-connect")]
+    planner: PlannerName,
+    /// Shorten each path (random shortcuts, then redundant vertices dropped).
+    #[arg(long)]
+    shortcut: bool,
+    /// The seed; problem `id` plans from its own stream, so results do not depend on the thread count.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Give up on a problem after this many seconds.
+    #[arg(long, default_value_t = 5.0, value_name = "SECONDS")]
+    time_limit: f64,
+    /// The longest tree step in joint space (default: 0.2 × the joint box's diagonal, as OMPL).
+    #[arg(long)]
+    range: Option<f64>,
+    /// Replace an existing output file.
+    #[arg(long)]
+    force: bool,
+}
+
+#[derive(Args)]
+struct ProblemsArgs {
+    /// Where to write the problem set (JSON, `pgvl plan --problems` format).
+    #[arg(long, value_name = "FILE.json")]
+    out: PathBuf,
+    /// Number of problems (the config key `count`).
+    #[arg(long)]
+    count: Option<usize>,
+    /// The seed (the config key `seed`).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Replace an existing output file.
+    #[arg(long)]
+    force: bool,
+    /// Print the resolved config as TOML and exit.
+    #[arg(long)]
+    print_config: bool,
     #[command(flatten)]
     layers: ConfigArgs,
 }
@@ -247,6 +313,7 @@ fn is_bad_input(e: &anyhow::Error) -> bool {
             || c.is::<pgvl_world::WorldError>()
             || c.downcast_ref::<pgvl_learn::LearnError>().is_some_and(|d| d.is_bad_input())
             || c.is::<serde_json::Error>()
+            || c.is::<pgvl_plan::PlanError>()
     })
 }
 
@@ -284,6 +351,11 @@ fn main() -> ExitCode {
         Command::Train(args) => train::run(args, quiet),
         Command::Inspect(args) => inspect::run(args),
         Command::Eval(args) => eval::run(args),
+        Command::Plan(args) => {
+            let PlannerName::RrtConnect = args.planner;
+            plan::run(args, quiet)
+        }
+        Command::Problems(args) => plan::problems(args),
         Command::Reproduce(args) => {
             let WorldName::Grid = args.world;
             reproduce::run(args, quiet)

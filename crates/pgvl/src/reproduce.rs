@@ -67,7 +67,7 @@ impl ReproduceGridConfig {
             c.data.splits.auto.images = 5000;
             c.data.splits.test.episodes = 100;
             c.policy.fit.epochs = 15;
-            c.autoencoder.fit.epochs = 5;
+            c.autoencoder.fit.epochs = 15; // it leaves the mean-image plateau after ~300 steps
             c.visuomotor.latent.epochs = 10;
             c.visuomotor.e2e.epochs = 4;
             c.baseline.fit.epochs = 4;
@@ -304,6 +304,10 @@ pub(crate) fn run(args: ReproduceArgs, quiet: bool) -> anyhow::Result<()> {
         config::resolve_from(defaults, args.layers.config.as_deref(), &args.layers.sets)?;
     cfg.data.grid.validate()?;
     cfg.data.dataset().validate()?;
+    if args.print_config {
+        print!("{}", toml::to_string(&cfg)?);
+        return Ok(());
+    }
     let dir = args.out.clone();
     std::fs::create_dir_all(&dir)
         .map_err(|e| BadInput(format!("--out {}: cannot create ({e})", dir.display())))?;

@@ -142,3 +142,29 @@ fn parallel_stages_give_the_bytes_of_serial_ones() {
     }
     assert!(weights[0] == weights[1], "--jobs 1 and --jobs 2 differ");
 }
+
+/// `--print-config` shows the resolved config of the chosen scale, overrides applied, and runs nothing.
+#[test]
+fn print_config_shows_the_scale_and_runs_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("exp");
+    let d = dir.to_str().unwrap();
+    let o = pgvl(&[
+        "reproduce",
+        "grid",
+        "--out",
+        d,
+        "--scale",
+        "quick",
+        "--print-config",
+        "--set",
+        "eval.batch=7",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8(o.stdout).unwrap();
+    let cfg: toml::Value = toml::from_str(&text).unwrap();
+    assert_eq!(cfg["data"]["splits"]["demo"]["episodes"].as_integer(), Some(1000), "{text}");
+    assert_eq!(cfg["data"]["stay_steps"].as_integer(), Some(1), "{text}");
+    assert_eq!(cfg["eval"]["batch"].as_integer(), Some(7), "{text}");
+    assert!(!dir.exists(), "nothing is written");
+}

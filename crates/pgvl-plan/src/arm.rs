@@ -1,0 +1,254 @@
+//! Planning for a planar arm among circles: the problem-file format of `pgvl plan`, random
+//! problem sets whose straight-line motion collides, and solving one problem with RRT-Connect
+//! and shortcutting.
+
+use std::time::Instant;
+
+use pgvl_world::{Circle, PlanarArm, SplitMix64, derive_seed};
+use serde::{Deserialize, Serialize};
+
+use crate::space::{BoxSpace, StateSpace, ValidityChecker, motion_valid};
+use crate::{PlanError, Result, RrtConnectConfig, rrt_connect, shortcut};
+
+/// The validity of an arm configuration: within the joint limits and touching no circle.
+#[derive(Debug, Clone, Copy)]
+pub struct ArmChecker<'a> {
+    /// The arm.
+    pub arm: &'a PlanarArm,
+    /// The obstacles.
+    pub circles: &'a [Circle],
+}
+
+impl ValidityChecker for ArmChecker<'_> {
+    fn is_valid(&self, q: &[f64]) -> bool {
+        self.arm.is_valid(q, self.circles)
+    }
+}
+
+fn default_resolution() -> f64 {
+    0.02
+}
+
+/// A file of arm problems, as `pgvl plan --problems` reads it (extra keys are ignored).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ProblemSet {
+    /// The arm every problem uses.
+    pub robot: PlanarArm,
+    /// Motions are checked at joint-space states this far apart (radians).
+    #[serde(default = "default_resolution")]
+    pub motion_resolution: f64,
+    /// The problems.
+    pub problems: Vec<ArmProblem>,
+}
+
+/// One planning query.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ArmProblem {
+    /// The problem's id, echoed in its result.
+    pub id: u64,
+    /// Circles as `[cx, cy, r]`.
+    pub obstacles: Vec<[f64; 3]>,
+    /// The start configuration.
+    pub start: Vec<f64>,
+    /// The goal configuration.
+    pub goal: Vec<f64>,
+}
+
+impl ArmProblem {
+    /// The obstacles as circles, each checked (finite, radius ≥ 0).
+    pub fn circles(&self) -> Result<Vec<Circle>> {
+        self.obstacles
+            .iter()
+            .map(|&[cx, cy, r]| {
+                let c = Circle { center: [cx, cy], radius: r };
+                c.validate("obstacles")?;
+                Ok(c)
+            })
+            .collect()
+    }
+}
+
+/// The result of one problem, one line of `pgvl plan`'s output.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Outcome {
+    /// The problem's id.
+    pub id: u64,
+    /// Whether a path was found.
+    pub solved: bool,
+    /// Wall time of planning plus shortcutting, on one thread, in milliseconds.
+    pub time_ms: f64,
+    /// The path from start to goal (empty when unsolved).
+    pub path: Vec<Vec<f64>>,
+    /// Its joint-space length (`null` when unsolved).
+    pub path_length: Option<f64>,
+    /// Why the problem could not be attempted, if it could not.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub error: Option<String>,
+}
+
+/// How `solve` shortens a found path: attempts in a row without gain before it stops.
+pub const SHORTCUT_PATIENCE: usize = 100;
+
+/// Solves `problem` for `arm`: RRT-Connect, then (with `simplify`) [`shortcut`]. Problems that
+/// cannot be attempted (a malformed obstacle, a start or goal outside the limits or in
+/// collision) come back unsolved with `error` set; they never panic.
+pub fn solve(
+    arm: &PlanarArm,
+    resolution: f64,
+    problem: &ArmProblem,
+    cfg: &RrtConnectConfig,
+    simplify: bool,
+    seed: u64,
+) -> Outcome {
+    let t0 = Instant::now();
+    let result = (|| -> Result<Option<Vec<Vec<f64>>>> {
+        let circles = problem.circles()?;
+        let space = BoxSpace::new(&arm.joint_limits);
+        let checker = ArmChecker { arm, circles: &circles };
+        let cfg = RrtConnectConfig { resolution, ..cfg.clone() };
+        let mut rng = SplitMix64::new(seed);
+        let Some(solution) = rrt_connect(&space, &checker, &problem.start, &problem.goal, &cfg, &mut rng)?
+        else {
+            return Ok(None);
+        };
+        let mut path = solution.path;
+        if simplify {
+            shortcut(&space, &checker, &mut path, resolution, SHORTCUT_PATIENCE, &mut rng);
+        }
+        Ok(Some(path))
+    })();
+    let time_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let space = BoxSpace::new(&arm.joint_limits);
+    match result {
+        Ok(Some(path)) => Outcome {
+            id: problem.id,
+            solved: true,
+            time_ms,
+            path_length: Some(crate::path_length(&space, &path)),
+            path,
+            error: None,
+        },
+        Ok(None) => {
+            Outcome { id: problem.id, solved: false, time_ms, path: vec![], path_length: None, error: None }
+        }
+        Err(e) => Outcome {
+            id: problem.id,
+            solved: false,
+            time_ms,
+            path: vec![],
+            path_length: None,
+            error: Some(e.to_string()),
+        },
+    }
+}
+
+/// Settings of [`random_problems`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ProblemSetConfig {
+    /// Number of problems.
+    pub count: usize,
+    /// Circles per problem, `[min, max]`.
+    pub obstacles: [usize; 2],
+    /// Circle radii, `[min, max]`.
+    pub radius: [f64; 2],
+    /// Distance of a circle's centre from the base, as fractions of the arm's reach `[min, max]`.
+    pub distance: [f64; 2],
+    /// Motion-check resolution written into the set.
+    pub motion_resolution: f64,
+    /// The seed; problem `i` comes from its own stream, so sets of different sizes share a prefix.
+    pub seed: u64,
+}
+
+impl Default for ProblemSetConfig {
+    fn default() -> Self {
+        Self {
+            count: 200,
+            obstacles: [2, 5],
+            radius: [0.1, 0.3],
+            distance: [0.3, 0.95],
+            motion_resolution: 0.02,
+            seed: 0,
+        }
+    }
+}
+
+impl ProblemSetConfig {
+    /// Checks the ranges.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |field, value: String, expected| Err(PlanError::InvalidConfig { field, value, expected });
+        if self.obstacles[0] > self.obstacles[1] || self.obstacles[1] == 0 {
+            return bad(
+                "obstacles",
+                format!("{:?}", self.obstacles),
+                "[min, max] with 0 <= min <= max, max >= 1",
+            );
+        }
+        if !(self.radius[0] > 0.0 && self.radius[0] <= self.radius[1] && self.radius[1].is_finite()) {
+            return bad("radius", format!("{:?}", self.radius), "[min, max] with 0 < min <= max");
+        }
+        if !(self.distance[0] >= 0.0 && self.distance[0] <= self.distance[1] && self.distance[1] <= 2.0) {
+            return bad("distance", format!("{:?}", self.distance), "[min, max] with 0 <= min <= max <= 2");
+        }
+        if !(self.motion_resolution.is_finite() && self.motion_resolution > 0.0) {
+            return bad("motion_resolution", self.motion_resolution.to_string(), "a number > 0");
+        }
+        Ok(())
+    }
+}
+
+/// A set of `cfg.count` problems for `arm` whose straight-line motion from start to goal
+/// collides, each solvable: kept only when RRT-Connect, given up to 20,000 samples on a
+/// separate seed stream, finds a path (so a planner that fails on the set fails on a problem
+/// known to have a solution).
+pub fn random_problems(arm: &PlanarArm, cfg: &ProblemSetConfig) -> Result<ProblemSet> {
+    arm.validate()?;
+    cfg.validate()?;
+    let reach: f64 = arm.link_lengths.iter().sum();
+    let space = BoxSpace::new(&arm.joint_limits);
+    let mut problems = Vec::with_capacity(cfg.count);
+    let check = RrtConnectConfig {
+        resolution: cfg.motion_resolution,
+        max_iterations: 20_000,
+        max_time: std::time::Duration::from_secs(60),
+        ..RrtConnectConfig::default()
+    };
+    for i in 0..cfg.count {
+        let mut rng = SplitMix64::new(derive_seed(cfg.seed, i as u64));
+        let problem = loop {
+            let n = cfg.obstacles[0] + rng.below((cfg.obstacles[1] - cfg.obstacles[0] + 1) as u64) as usize;
+            let obstacles: Vec<[f64; 3]> = (0..n)
+                .map(|_| {
+                    let d = reach * (cfg.distance[0] + (cfg.distance[1] - cfg.distance[0]) * rng.uniform());
+                    let a = std::f64::consts::TAU * rng.uniform();
+                    let r = cfg.radius[0] + (cfg.radius[1] - cfg.radius[0]) * rng.uniform();
+                    [arm.base[0] + d * a.cos(), arm.base[1] + d * a.sin(), r]
+                })
+                .collect();
+            let circles: Vec<Circle> =
+                obstacles.iter().map(|&[x, y, r]| Circle { center: [x, y], radius: r }).collect();
+            let checker = ArmChecker { arm, circles: &circles };
+            let mut draw = || {
+                let mut q = vec![0.0; arm.dof()];
+                for _ in 0..1000 {
+                    space.sample(&mut rng, &mut q);
+                    if checker.is_valid(&q) {
+                        return Some(q);
+                    }
+                }
+                None
+            };
+            let (Some(start), Some(goal)) = (draw(), draw()) else { continue };
+            if motion_valid(&space, &checker, &start, &goal, cfg.motion_resolution) {
+                continue;
+            }
+            let mut solver_rng = SplitMix64::new(derive_seed(derive_seed(cfg.seed, i as u64), 1));
+            if rrt_connect(&space, &checker, &start, &goal, &check, &mut solver_rng)?.is_none() {
+                continue;
+            }
+            break ArmProblem { id: i as u64, obstacles, start, goal };
+        };
+        problems.push(problem);
+    }
+    Ok(ProblemSet { robot: arm.clone(), motion_resolution: cfg.motion_resolution, problems })
+}

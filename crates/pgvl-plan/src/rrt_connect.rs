@@ -1,0 +1,247 @@
+//! RRT-Connect (Kuffner & LaValle 2000) with OMPL's semantics, and path shortcutting.
+
+use std::time::{Duration, Instant};
+
+use pgvl_world::SplitMix64;
+
+use crate::space::{StateSpace, ValidityChecker, motion_valid, path_length};
+use crate::{PlanError, Result};
+
+/// Settings of [`rrt_connect`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct RrtConnectConfig {
+    /// The longest step a tree grows by; `None` gives OMPL's default, 0.2 × the space's
+    /// maximum extent.
+    pub range: Option<f64>,
+    /// Motions are checked at states this far apart (OMPL's longest valid segment).
+    pub resolution: f64,
+    /// Give up after this much wall time.
+    pub max_time: Duration,
+    /// Give up after this many iterations (samples); bounds a run independently of the clock.
+    pub max_iterations: usize,
+}
+
+impl Default for RrtConnectConfig {
+    fn default() -> Self {
+        Self { range: None, resolution: 0.02, max_time: Duration::from_secs(5), max_iterations: 1_000_000 }
+    }
+}
+
+/// What [`rrt_connect`] found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Solution {
+    /// The states from start to goal (both included), each motion between them valid.
+    pub path: Vec<Vec<f64>>,
+    /// Samples drawn.
+    pub iterations: usize,
+    /// States in both trees together.
+    pub tree_states: usize,
+}
+
+/// A tree of states stored flat (`dim` values per state) with parent links.
+struct Tree {
+    dim: usize,
+    states: Vec<f64>,
+    parents: Vec<usize>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Grow {
+    Trapped,
+    Advanced,
+    Reached,
+}
+
+impl Tree {
+    fn new(root: &[f64]) -> Self {
+        Self { dim: root.len(), states: root.to_vec(), parents: vec![usize::MAX] }
+    }
+    fn len(&self) -> usize {
+        self.parents.len()
+    }
+    fn state(&self, i: usize) -> &[f64] {
+        &self.states[i * self.dim..(i + 1) * self.dim]
+    }
+    /// The state nearest `q` (squared Euclidean distance over the flat array, a linear scan).
+    fn nearest(&self, q: &[f64]) -> usize {
+        let mut best = (f64::INFINITY, 0);
+        for (i, s) in self.states.chunks_exact(self.dim).enumerate() {
+            let d: f64 = s.iter().zip(q).map(|(a, b)| (a - b) * (a - b)).sum();
+            if d < best.0 {
+                best = (d, i);
+            }
+        }
+        best.1
+    }
+    /// States from the root to node `i`.
+    fn branch(&self, mut i: usize) -> Vec<Vec<f64>> {
+        let mut out = Vec::new();
+        while i != usize::MAX {
+            out.push(self.state(i).to_vec());
+            i = self.parents[i];
+        }
+        out.reverse();
+        out
+    }
+}
+
+/// Plans a path from `start` to `goal` with RRT-Connect as OMPL runs it: the two trees take turns
+/// growing by at most `range` towards a uniform sample (no goal bias), and after each successful
+/// step the other tree tries to connect to the new state, step by step, until it reaches it or is
+/// trapped. Returns `Ok(None)` when the time or iteration budget ran out.
+pub fn rrt_connect<S: StateSpace + ?Sized, V: ValidityChecker + ?Sized>(
+    space: &S,
+    checker: &V,
+    start: &[f64],
+    goal: &[f64],
+    cfg: &RrtConnectConfig,
+    rng: &mut SplitMix64,
+) -> Result<Option<Solution>> {
+    let dim = space.dim();
+    for (what, q) in [("start", start), ("goal", goal)] {
+        if q.len() != dim {
+            return Err(PlanError::Dimension { what, expected: dim, got: q.len() });
+        }
+        if !checker.is_valid(q) {
+            return Err(PlanError::InvalidState { what, state: q.to_vec() });
+        }
+    }
+    if !(cfg.resolution.is_finite() && cfg.resolution > 0.0) {
+        return Err(PlanError::InvalidConfig {
+            field: "resolution",
+            value: cfg.resolution.to_string(),
+            expected: "a finite number > 0",
+        });
+    }
+    let range = cfg.range.unwrap_or_else(|| 0.2 * space.max_extent());
+    if !(range.is_finite() && range > 0.0) {
+        return Err(PlanError::InvalidConfig {
+            field: "range",
+            value: range.to_string(),
+            expected: "a finite number > 0",
+        });
+    }
+    let t0 = Instant::now();
+    let mut trees = [Tree::new(start), Tree::new(goal)];
+    let mut sample = vec![0.0; dim];
+    let mut step = vec![0.0; dim];
+    // Grows `tree` from its nearest state towards `target` by at most `range`.
+    let grow = |tree: &mut Tree, target: &[f64], step: &mut [f64]| -> Grow {
+        let near = tree.nearest(target);
+        let d = space.distance(tree.state(near), target);
+        let reached = d <= range;
+        if reached {
+            step.copy_from_slice(target);
+        } else {
+            space.interpolate(tree.state(near), target, range / d, step);
+        }
+        if !motion_valid(space, checker, tree.state(near), step, cfg.resolution) {
+            return Grow::Trapped;
+        }
+        tree.states.extend_from_slice(step);
+        tree.parents.push(near);
+        if reached { Grow::Reached } else { Grow::Advanced }
+    };
+    let mut from_start = true;
+    for iteration in 1..=cfg.max_iterations {
+        if t0.elapsed() > cfg.max_time {
+            break;
+        }
+        space.sample(rng, &mut sample);
+        let [t_start, t_goal] = &mut trees;
+        let (ta, tb) = if from_start { (t_start, t_goal) } else { (t_goal, t_start) };
+        if grow(ta, &sample, &mut step) != Grow::Trapped {
+            let added = ta.len() - 1;
+            let target = ta.state(added).to_vec();
+            let mut g = grow(tb, &target, &mut step);
+            while g == Grow::Advanced {
+                g = grow(tb, &target, &mut step);
+            }
+            if g == Grow::Reached {
+                let (i_start, i_goal) =
+                    if from_start { (added, tb.len() - 1) } else { (tb.len() - 1, added) };
+                let mut path = trees[0].branch(i_start);
+                let mut to_goal = trees[1].branch(i_goal);
+                to_goal.pop(); // the meeting state, already the end of `path`
+                to_goal.reverse();
+                path.extend(to_goal);
+                let tree_states = trees[0].len() + trees[1].len();
+                return Ok(Some(Solution { path, iterations: iteration, tree_states }));
+            }
+        }
+        from_start = !from_start;
+    }
+    Ok(None)
+}
+
+/// Shortens a valid `path` in place and keeps it valid, as OMPL's `PathSimplifier` does in
+/// spirit: random shortcuts between two points anywhere on the path (on its segments, not only
+/// at its vertices), kept when the straight motion between them is valid and shorter, until
+/// `max_failures` attempts in a row gain nothing; then vertices whose neighbours see each other
+/// are dropped. Returns the new length.
+pub fn shortcut<S: StateSpace + ?Sized, V: ValidityChecker + ?Sized>(
+    space: &S,
+    checker: &V,
+    path: &mut Vec<Vec<f64>>,
+    resolution: f64,
+    max_failures: usize,
+    rng: &mut SplitMix64,
+) -> f64 {
+    let dim = space.dim();
+    let mut failures = 0;
+    let (mut p, mut q) = (vec![0.0; dim], vec![0.0; dim]);
+    while failures < max_failures && path.len() >= 3 {
+        // Two points on the path: segment index and fraction along it.
+        let segs = path.len() - 1;
+        let mut s1 = rng.below(segs as u64) as usize;
+        let mut s2 = rng.below(segs as u64) as usize;
+        if s1 == s2 {
+            failures += 1;
+            continue;
+        }
+        if s1 > s2 {
+            std::mem::swap(&mut s1, &mut s2);
+        }
+        let (t1, t2) = (rng.uniform(), rng.uniform());
+        space.interpolate(&path[s1], &path[s1 + 1], t1, &mut p);
+        space.interpolate(&path[s2], &path[s2 + 1], t2, &mut q);
+        // The length this replaces: p → path[s1 + 1] → ... → path[s2] → q.
+        let old = space.distance(&p, &path[s1 + 1])
+            + path_length(space, &path[s1 + 1..=s2])
+            + space.distance(&path[s2], &q);
+        let new = space.distance(&p, &q);
+        // The pieces kept from the old segments are rechecked too: they are checked at other
+        // intermediate states than the whole segments were.
+        if new + 1e-12 < old
+            && motion_valid(space, checker, &p, &q, resolution)
+            && motion_valid(space, checker, &path[s1], &p, resolution)
+            && motion_valid(space, checker, &q, &path[s2 + 1], resolution)
+        {
+            let tail = path.split_off(s2 + 1);
+            path.truncate(s1 + 1);
+            path.push(p.clone());
+            path.push(q.clone());
+            path.extend(tail);
+            // Drop repeated states; a cut point that landed on the goal is replaced by the
+            // goal itself, so the path still ends exactly there.
+            let goal = path.last().cloned();
+            path.dedup_by(|a, b| space.distance(a, b) < 1e-12);
+            if let (Some(end), Some(goal)) = (path.last_mut(), goal) {
+                *end = goal;
+            }
+            failures = 0;
+        } else {
+            failures += 1;
+        }
+    }
+    // Drop vertices that their neighbours can bypass.
+    let mut i = 1;
+    while i + 1 < path.len() {
+        if motion_valid(space, checker, &path[i - 1], &path[i + 1], resolution) {
+            path.remove(i);
+        } else {
+            i += 1;
+        }
+    }
+    path_length(space, path)
+}

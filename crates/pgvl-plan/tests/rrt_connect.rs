@@ -1,0 +1,138 @@
+//! RRT-Connect and shortcutting on a generated set of arm problems whose straight-line motion
+//! collides, every returned path checked by an independent, deliberately simple checker.
+
+use pgvl_plan::arm::{ArmProblem, ProblemSetConfig, random_problems, solve};
+use pgvl_plan::{BoxSpace, RrtConnectConfig, StateSpace, motion_valid, path_length};
+use pgvl_world::{Circle, PlanarArm};
+
+/// An independent collision test: 64 points along each link (not the exact segment distance
+/// the library uses), each against every circle. It can only miss contacts the exact test finds,
+/// so a path valid under the library's test must pass it.
+fn independent_valid(arm: &PlanarArm, obstacles: &[[f64; 3]], q: &[f64]) -> bool {
+    if q.len() != arm.link_lengths.len() {
+        return false;
+    }
+    for (v, l) in q.iter().zip(&arm.joint_limits) {
+        if *v < l[0] || *v > l[1] {
+            return false;
+        }
+    }
+    let (mut x, mut y, mut a) = (arm.base[0], arm.base[1], 0.0);
+    for (len, qi) in arm.link_lengths.iter().zip(q) {
+        a += qi;
+        let (ex, ey) = (x + len * a.cos(), y + len * a.sin());
+        for k in 0..=64 {
+            let t = k as f64 / 64.0;
+            let (px, py) = (x + (ex - x) * t, y + (ey - y) * t);
+            for &[cx, cy, r] in obstacles {
+                if (px - cx).hypot(py - cy) < r + arm.link_radius {
+                    return false;
+                }
+            }
+        }
+        (x, y) = (ex, ey);
+    }
+    true
+}
+
+/// Every motion of `path`, stepped at `resolution` in joint space, passes the independent test.
+fn independently_valid_path(arm: &PlanarArm, p: &ArmProblem, path: &[Vec<f64>], resolution: f64) -> bool {
+    path.windows(2).all(|w| {
+        let d: f64 = w[0].iter().zip(&w[1]).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
+        let n = (d / resolution).ceil().max(1.0) as usize;
+        (0..=n).all(|i| {
+            let t = i as f64 / n as f64;
+            let q: Vec<f64> = w[0].iter().zip(&w[1]).map(|(a, b)| a + (b - a) * t).collect();
+            independent_valid(arm, &p.obstacles, &q)
+        })
+    })
+}
+
+#[test]
+fn solves_every_generated_problem_with_valid_shortcut_paths() {
+    let arm = PlanarArm::three_link();
+    let set = random_problems(&arm, &ProblemSetConfig { count: 200, ..ProblemSetConfig::default() }).unwrap();
+    assert_eq!(set.problems.len(), 200);
+    let space = BoxSpace::new(&arm.joint_limits);
+    // The budget is in samples, not seconds, so the test does not depend on the machine.
+    let cfg = RrtConnectConfig {
+        max_iterations: 50_000,
+        max_time: std::time::Duration::from_secs(600),
+        ..RrtConnectConfig::default()
+    };
+    let (mut raw_total, mut short_total) = (0.0, 0.0);
+    for p in &set.problems {
+        let circles: Vec<Circle> =
+            p.obstacles.iter().map(|&[x, y, r]| Circle { center: [x, y], radius: r }).collect();
+        let checker = pgvl_plan::arm::ArmChecker { arm: &arm, circles: &circles };
+        assert!(
+            !motion_valid(&space, &checker, &p.start, &p.goal, set.motion_resolution),
+            "problem {}: the straight line must collide",
+            p.id
+        );
+        let raw = solve(&arm, set.motion_resolution, p, &cfg, false, p.id);
+        let short = solve(&arm, set.motion_resolution, p, &cfg, true, p.id);
+        for o in [&raw, &short] {
+            assert!(o.solved && o.error.is_none(), "problem {} unsolved: {o:?}", p.id);
+            assert_eq!(o.path.first(), Some(&p.start), "problem {}", p.id);
+            assert_eq!(o.path.last(), Some(&p.goal), "problem {}", p.id);
+            assert!(
+                independently_valid_path(&arm, p, &o.path, set.motion_resolution),
+                "problem {}: the independent checker rejects the path",
+                p.id
+            );
+            let len = path_length(&space, &o.path);
+            assert!((o.path_length.unwrap() - len).abs() < 1e-9);
+        }
+        let (r, s) = (raw.path_length.unwrap(), short.path_length.unwrap());
+        assert!(s <= r + 1e-9, "problem {}: shortcutting lengthened {r} to {s}", p.id);
+        let straight = space.distance(&p.start, &p.goal);
+        assert!(s >= straight - 1e-9, "problem {}: shorter than the straight line", p.id);
+        raw_total += r;
+        short_total += s;
+    }
+    assert!(short_total < 0.9 * raw_total, "shortcutting gains little: {raw_total} → {short_total}");
+}
+
+#[test]
+fn same_seed_same_path() {
+    let arm = PlanarArm::three_link();
+    let set = random_problems(&arm, &ProblemSetConfig { count: 5, seed: 3, ..ProblemSetConfig::default() })
+        .unwrap();
+    let cfg = RrtConnectConfig::default();
+    for p in &set.problems {
+        let a = solve(&arm, 0.02, p, &cfg, true, 7);
+        let b = solve(&arm, 0.02, p, &cfg, true, 7);
+        assert_eq!(a.path, b.path);
+    }
+    // A prefix of a larger set is the smaller set.
+    let more = random_problems(&arm, &ProblemSetConfig { count: 7, seed: 3, ..ProblemSetConfig::default() })
+        .unwrap();
+    assert_eq!(more.problems[..5], set.problems[..]);
+}
+
+#[test]
+fn problems_that_cannot_be_attempted_say_why() {
+    let arm = PlanarArm::three_link();
+    let cfg = RrtConnectConfig::default();
+    let p = |obstacles: Vec<[f64; 3]>, start: Vec<f64>| ArmProblem {
+        id: 9,
+        obstacles,
+        start,
+        goal: vec![0.5, 0.5, 0.5],
+    };
+    // The straight arm along x touches a circle at (1.0, 0).
+    let in_collision = solve(&arm, 0.02, &p(vec![[1.0, 0.0, 0.1]], vec![0.0, 0.0, 0.0]), &cfg, true, 0);
+    assert!(
+        !in_collision.solved && in_collision.error.as_deref().unwrap().contains("start"),
+        "{in_collision:?}"
+    );
+    let outside = solve(&arm, 0.02, &p(vec![], vec![0.0, 3.0, 0.0]), &cfg, true, 0);
+    assert!(outside.error.as_deref().unwrap().contains("start"), "{outside:?}");
+    let negative = solve(&arm, 0.02, &p(vec![[5.0, 5.0, -1.0]], vec![0.0, 0.0, 0.0]), &cfg, true, 0);
+    assert!(negative.error.as_deref().unwrap().contains("radius"), "{negative:?}");
+    let short = solve(&arm, 0.02, &p(vec![], vec![0.0, 0.0]), &cfg, true, 0);
+    assert!(short.error.as_deref().unwrap().contains("coordinates"), "{short:?}");
+    let fine = solve(&arm, 0.02, &p(vec![[5.0, 5.0, 0.5]], vec![0.0, 0.0, 0.0]), &cfg, true, 0);
+    assert!(fine.solved && fine.error.is_none() && fine.path.len() == 2, "a free straight line: {fine:?}");
+}

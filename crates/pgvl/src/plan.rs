@@ -1,0 +1,144 @@
+//! `pgvl plan` (solve a file of arm problems with RRT-Connect) and `pgvl problems` (write a
+//! random problem set in that format).
+
+use std::path::Path;
+use std::time::Duration;
+
+use anyhow::Context;
+use pgvl_plan::RrtConnectConfig;
+use pgvl_plan::arm::{ArmProblem, Outcome, ProblemSetConfig, random_problems, solve};
+use pgvl_world::{PlanarArm, derive_seed};
+use rayon::prelude::*;
+use serde::Deserialize;
+
+use crate::output::write_atomic;
+use crate::{BadInput, PlanArgs, ProblemsArgs, config};
+
+/// The problem file with each problem kept as raw JSON, so that one malformed problem becomes an
+/// error line of its own instead of failing the whole file.
+#[derive(Deserialize)]
+struct RawSet {
+    robot: PlanarArm,
+    #[serde(default = "default_resolution")]
+    motion_resolution: f64,
+    problems: Vec<serde_json::Value>,
+}
+
+fn default_resolution() -> f64 {
+    0.02
+}
+
+fn refuse_existing(out: &Path, force: bool) -> Result<(), BadInput> {
+    if out.exists() && !force {
+        return Err(BadInput(format!(
+            "--out {}: already exists (pass --force to replace it)",
+            out.display()
+        )));
+    }
+    Ok(())
+}
+
+/// Runs `pgvl plan`.
+pub(crate) fn run(args: PlanArgs, quiet: bool) -> anyhow::Result<()> {
+    let path = &args.problems;
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| BadInput(format!("--problems {}: cannot read ({e})", path.display())))?;
+    let set: RawSet = serde_json::from_str(&text).map_err(|e| {
+        BadInput(format!(
+            "--problems {}: {e} (expected {{\"robot\": {{\"link_lengths\", \"link_radius\", \"base\", \"joint_limits\"}}, \"motion_resolution\", \"problems\": [{{\"id\", \"obstacles\", \"start\", \"goal\"}}]}})",
+            path.display()
+        ))
+    })?;
+    set.robot.validate().map_err(|e| BadInput(format!("--problems {}: robot.{e}", path.display())))?;
+    if !(set.motion_resolution.is_finite() && set.motion_resolution > 0.0) {
+        return Err(BadInput(format!(
+            "--problems {}: motion_resolution = {}: expected a number > 0",
+            path.display(),
+            set.motion_resolution
+        ))
+        .into());
+    }
+    if !(args.time_limit.is_finite() && args.time_limit > 0.0) {
+        return Err(BadInput(format!("--time-limit {}: expected seconds > 0", args.time_limit)).into());
+    }
+    refuse_existing(&args.out, args.force)?;
+    let cfg = RrtConnectConfig {
+        range: args.range,
+        resolution: set.motion_resolution,
+        max_time: Duration::from_secs_f64(args.time_limit),
+        ..RrtConnectConfig::default()
+    };
+    let bar = crate::progress::bar(quiet, "{msg:>8} [{bar:30}] {pos}/{len} problems eta {eta}");
+    bar.set_message("planning");
+    bar.set_length(set.problems.len() as u64);
+    // One problem per thread at a time, so each time_ms is single-threaded wall time.
+    let outcomes: Vec<Outcome> = set
+        .problems
+        .par_iter()
+        .enumerate()
+        .map(|(i, raw)| {
+            let o = match serde_json::from_value::<ArmProblem>(raw.clone()) {
+                Ok(p) => solve(
+                    &set.robot,
+                    set.motion_resolution,
+                    &p,
+                    &cfg,
+                    args.shortcut,
+                    derive_seed(args.seed, p.id),
+                ),
+                Err(e) => Outcome {
+                    id: raw.get("id").and_then(serde_json::Value::as_u64).unwrap_or(i as u64),
+                    solved: false,
+                    time_ms: 0.0,
+                    path: vec![],
+                    path_length: None,
+                    error: Some(format!("problems[{i}]: {e}")),
+                },
+            };
+            bar.inc(1);
+            o
+        })
+        .collect();
+    bar.finish_and_clear();
+    let mut out = String::new();
+    for o in &outcomes {
+        out += &serde_json::to_string(o)?;
+        out.push('\n');
+    }
+    write_atomic(&args.out, out.as_bytes()).with_context(|| format!("writing {}", args.out.display()))?;
+    let solved = outcomes.iter().filter(|o| o.solved).count();
+    let errors = outcomes.iter().filter(|o| o.error.is_some()).count();
+    let mut times: Vec<f64> = outcomes.iter().filter(|o| o.solved).map(|o| o.time_ms).collect();
+    times.sort_by(f64::total_cmp);
+    let median = times.get(times.len() / 2).copied().unwrap_or(f64::NAN);
+    println!(
+        "planned {} problems into {}: {solved} solved, {} unsolved, {errors} with errors; median time {median:.2} ms",
+        outcomes.len(),
+        args.out.display(),
+        outcomes.len() - solved - errors
+    );
+    Ok(())
+}
+
+/// Runs `pgvl problems`.
+pub(crate) fn problems(args: ProblemsArgs) -> anyhow::Result<()> {
+    let mut sets = args.layers.sets.clone();
+    if let Some(n) = args.count {
+        sets.push(format!("count={n}"));
+    }
+    if let Some(s) = args.seed {
+        sets.push(format!("seed={s}"));
+    }
+    let cfg: ProblemSetConfig = config::resolve(args.layers.config.as_deref(), &sets, None)?;
+    cfg.validate().map_err(|e| BadInput(e.to_string()))?;
+    if args.print_config {
+        print!("{}", toml::to_string(&cfg)?);
+        return Ok(());
+    }
+    refuse_existing(&args.out, args.force)?;
+    let set = random_problems(&PlanarArm::three_link(), &cfg)?;
+    let text = serde_json::to_string_pretty(&set)? + "\n";
+    write_atomic(&args.out, text.as_bytes()).with_context(|| format!("writing {}", args.out.display()))?;
+    println!("wrote {} arm problems into {}", set.problems.len(), args.out.display());
+    Ok(())
+}

@@ -1,0 +1,102 @@
+//! `pgvl problems` and `pgvl plan`: a generated set solved end to end, the output format, and
+//! bad input (a malformed file, bad problems among good ones, an existing output).
+
+mod common;
+
+use common::{pgvl, stderr};
+use serde_json::{Value, json};
+
+fn lines(path: &std::path::Path) -> Vec<Value> {
+    std::fs::read_to_string(path).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect()
+}
+
+#[test]
+fn plans_a_generated_set_deterministically() {
+    let tmp = tempfile::tempdir().unwrap();
+    let problems = tmp.path().join("problems.json");
+    let p = problems.to_str().unwrap();
+    let o = pgvl(&["problems", "--out", p, "--count", "12", "--seed", "4"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let set: Value = serde_json::from_slice(&std::fs::read(&problems).unwrap()).unwrap();
+    assert_eq!(set["problems"].as_array().unwrap().len(), 12);
+    assert_eq!(set["motion_resolution"], 0.02);
+
+    let mut runs = Vec::new();
+    for name in ["a.jsonl", "b.jsonl"] {
+        let out = tmp.path().join(name);
+        let o = pgvl(&["plan", "--problems", p, "--out", out.to_str().unwrap(), "--shortcut", "--seed", "3"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let l = lines(&out);
+        assert_eq!(l.len(), 12);
+        for (i, r) in l.iter().enumerate() {
+            assert_eq!(r["id"], i as u64);
+            assert_eq!(r["solved"], true, "{r}");
+            assert!(r["time_ms"].as_f64().unwrap() >= 0.0);
+            assert!(r["path_length"].as_f64().unwrap() > 0.0);
+            assert_eq!(r["path"][0], set["problems"][i]["start"]);
+            assert_eq!(r["path"].as_array().unwrap().last().unwrap(), &set["problems"][i]["goal"]);
+            assert!(r.get("error").is_none());
+        }
+        runs.push(l.iter().map(|r| r["path"].clone()).collect::<Vec<_>>());
+    }
+    assert_eq!(runs[0], runs[1], "same seed, same paths");
+
+    // The output is not overwritten without --force.
+    let a = tmp.path().join("a.jsonl");
+    let o = pgvl(&["plan", "--problems", p, "--out", a.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--force"), "{}", stderr(&o));
+}
+
+#[test]
+fn bad_problems_get_an_error_line_and_the_others_are_solved() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("mixed.json");
+    let set = json!({
+        "robot": {"link_lengths": [1.0, 0.8, 0.6], "link_radius": 0.05, "base": [0.0, 0.0],
+                  "joint_limits": [[-3.0, 3.0], [-2.5, 2.5], [-2.5, 2.5]]},
+        "motion_resolution": 0.02,
+        "comment": "extra keys are ignored",
+        "problems": [
+            {"id": 0, "obstacles": [[1.2, 1.2, 0.3]], "start": [0.0, 0.0, 0.0], "goal": [1.5, 0.3, 0.3]},
+            {"id": 1, "obstacles": [[1.0, 0.0, 0.1]], "start": [0.0, 0.0, 0.0], "goal": [1.5, 0.3, 0.3]},
+            {"id": 2, "obstacles": [[1.2, 1.2, -0.3]], "start": [0.0, 0.0, 0.0], "goal": [1.5, 0.3, 0.3]},
+            {"id": 3, "obstacles": [], "start": [0.0, 0.0, 0.0], "goal": [0.0, 9.0, 0.0]},
+            {"id": 4, "obstacles": [], "start": [0.0, 0.0, 0.0]},
+            {"id": 5, "obstacles": [], "start": [0.0, 0.0, 0.0], "goal": [-1.0, 1.0, 1.0]}
+        ]
+    });
+    std::fs::write(&file, serde_json::to_vec(&set).unwrap()).unwrap();
+    let out = tmp.path().join("out.jsonl");
+    let o = pgvl(&["plan", "--problems", file.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let l = lines(&out);
+    assert_eq!(l.len(), 6);
+    let error = |i: usize| l[i]["error"].as_str().unwrap_or("").to_string();
+    assert_eq!(l[0]["solved"], true, "{}", l[0]);
+    assert!(error(1).contains("start"), "in collision: {}", l[1]);
+    assert!(error(2).contains("radius"), "negative radius: {}", l[2]);
+    assert!(error(3).contains("goal"), "outside the limits: {}", l[3]);
+    assert!(error(4).contains("goal"), "missing goal: {}", l[4]);
+    assert_eq!(l[5]["solved"], true, "{}", l[5]);
+    for (i, r) in l.iter().enumerate().take(5).skip(1) {
+        assert_eq!(r["solved"], false);
+        assert_eq!(r["id"], i as u64);
+    }
+
+    // A malformed file is one clear error naming it.
+    std::fs::write(&file, b"{\"robot\": {\"link_lengths\": [1.0]}, \"problems\": [").unwrap();
+    let o = pgvl(&["plan", "--problems", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--force"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("mixed.json"), "{}", stderr(&o));
+    assert_eq!(stderr(&o).lines().count(), 1, "{}", stderr(&o));
+    // A bad robot too.
+    std::fs::write(
+        &file,
+        br#"{"robot": {"link_lengths": [1.0], "link_radius": -1, "base": [0, 0], "joint_limits": [[-1, 1]]}, "problems": []}"#,
+    )
+    .unwrap();
+    let o = pgvl(&["plan", "--problems", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--force"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("link_radius"), "{}", stderr(&o));
+}
