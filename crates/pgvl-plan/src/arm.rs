@@ -29,16 +29,18 @@ fn default_resolution() -> f64 {
     0.02
 }
 
-/// A file of arm problems, as `pgvl plan --problems` reads it (extra keys are ignored).
+/// A file of arm problems, as `pgvl plan --problems` reads it (extra keys are ignored). `P` is
+/// [`ArmProblem`]; a reader that wants to report a malformed problem on its own, without failing
+/// the file, reads `ProblemSet<serde_json::Value>` and parses each entry itself.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ProblemSet {
+pub struct ProblemSet<P = ArmProblem> {
     /// The arm every problem uses.
     pub robot: PlanarArm,
     /// Motions are checked at joint-space states this far apart (radians).
     #[serde(default = "default_resolution")]
     pub motion_resolution: f64,
     /// The problems.
-    pub problems: Vec<ArmProblem>,
+    pub problems: Vec<P>,
 }
 
 /// One planning query.
@@ -86,59 +88,51 @@ pub struct Outcome {
     pub error: Option<String>,
 }
 
+impl Outcome {
+    /// An unsolved problem: out of budget (`error: None`) or not attempted (`error` says why).
+    pub fn unsolved(id: u64, time_ms: f64, error: Option<String>) -> Self {
+        Self { id, solved: false, time_ms, path: vec![], path_length: None, error }
+    }
+}
+
 /// How `solve` shortens a found path: attempts in a row without gain before it stops.
 pub const SHORTCUT_PATIENCE: usize = 100;
 
-/// Solves `problem` for `arm`: RRT-Connect, then (with `simplify`) [`shortcut`]. Problems that
-/// cannot be attempted (a malformed obstacle, a start or goal outside the limits or in
-/// collision) come back unsolved with `error` set; they never panic.
+/// Solves `problem` for `arm` with motions checked at `cfg.resolution`: RRT-Connect, then (with
+/// `simplify`) [`shortcut`]. Problems that cannot be attempted (a malformed obstacle, a start or
+/// goal outside the limits or in collision) come back unsolved with `error` set; they never panic.
 pub fn solve(
     arm: &PlanarArm,
-    resolution: f64,
     problem: &ArmProblem,
     cfg: &RrtConnectConfig,
     simplify: bool,
     seed: u64,
 ) -> Outcome {
     let t0 = Instant::now();
-    let result = (|| -> Result<Option<Vec<Vec<f64>>>> {
+    let space = BoxSpace::new(&arm.joint_limits);
+    let result = (|| -> Result<Option<(Vec<Vec<f64>>, f64)>> {
         let circles = problem.circles()?;
-        let space = BoxSpace::new(&arm.joint_limits);
         let checker = ArmChecker { arm, circles: &circles };
-        let cfg = RrtConnectConfig { resolution, ..cfg.clone() };
         let mut rng = SplitMix64::new(seed);
-        let Some(solution) = rrt_connect(&space, &checker, &problem.start, &problem.goal, &cfg, &mut rng)?
+        let Some(solution) = rrt_connect(&space, &checker, &problem.start, &problem.goal, cfg, &mut rng)?
         else {
             return Ok(None);
         };
         let mut path = solution.path;
-        if simplify {
-            shortcut(&space, &checker, &mut path, resolution, SHORTCUT_PATIENCE, &mut rng);
-        }
-        Ok(Some(path))
+        let length = if simplify {
+            shortcut(&space, &checker, &mut path, cfg.resolution, SHORTCUT_PATIENCE, &mut rng)
+        } else {
+            crate::path_length(&space, &path)
+        };
+        Ok(Some((path, length)))
     })();
     let time_ms = t0.elapsed().as_secs_f64() * 1e3;
-    let space = BoxSpace::new(&arm.joint_limits);
     match result {
-        Ok(Some(path)) => Outcome {
-            id: problem.id,
-            solved: true,
-            time_ms,
-            path_length: Some(crate::path_length(&space, &path)),
-            path,
-            error: None,
-        },
-        Ok(None) => {
-            Outcome { id: problem.id, solved: false, time_ms, path: vec![], path_length: None, error: None }
+        Ok(Some((path, length))) => {
+            Outcome { id: problem.id, solved: true, time_ms, path, path_length: Some(length), error: None }
         }
-        Err(e) => Outcome {
-            id: problem.id,
-            solved: false,
-            time_ms,
-            path: vec![],
-            path_length: None,
-            error: Some(e.to_string()),
-        },
+        Ok(None) => Outcome::unsolved(problem.id, time_ms, None),
+        Err(e) => Outcome::unsolved(problem.id, time_ms, Some(e.to_string())),
     }
 }
 

@@ -62,16 +62,16 @@ impl Tree {
     fn state(&self, i: usize) -> &[f64] {
         &self.states[i * self.dim..(i + 1) * self.dim]
     }
-    /// The state nearest `q` (squared Euclidean distance over the flat array, a linear scan).
-    fn nearest(&self, q: &[f64]) -> usize {
-        let mut best = (f64::INFINITY, 0);
+    /// The state nearest `q` under the space's metric, and its distance (a linear scan).
+    fn nearest<S: StateSpace + ?Sized>(&self, space: &S, q: &[f64]) -> (usize, f64) {
+        let mut best = (0, f64::INFINITY);
         for (i, s) in self.states.chunks_exact(self.dim).enumerate() {
-            let d: f64 = s.iter().zip(q).map(|(a, b)| (a - b) * (a - b)).sum();
-            if d < best.0 {
-                best = (d, i);
+            let d = space.distance(s, q);
+            if d < best.1 {
+                best = (i, d);
             }
         }
-        best.1
+        best
     }
     /// States from the root to node `i`.
     fn branch(&self, mut i: usize) -> Vec<Vec<f64>> {
@@ -127,8 +127,7 @@ pub fn rrt_connect<S: StateSpace + ?Sized, V: ValidityChecker + ?Sized>(
     let mut step = vec![0.0; dim];
     // Grows `tree` from its nearest state towards `target` by at most `range`.
     let grow = |tree: &mut Tree, target: &[f64], step: &mut [f64]| -> Grow {
-        let near = tree.nearest(target);
-        let d = space.distance(tree.state(near), target);
+        let (near, d) = tree.nearest(space, target);
         let reached = d <= range;
         if reached {
             step.copy_from_slice(target);

@@ -58,6 +58,7 @@ fn solves_every_generated_problem_with_valid_shortcut_paths() {
     let cfg = RrtConnectConfig {
         max_iterations: 50_000,
         max_time: std::time::Duration::from_secs(600),
+        resolution: set.motion_resolution,
         ..RrtConnectConfig::default()
     };
     let (mut raw_total, mut short_total) = (0.0, 0.0);
@@ -70,8 +71,8 @@ fn solves_every_generated_problem_with_valid_shortcut_paths() {
             "problem {}: the straight line must collide",
             p.id
         );
-        let raw = solve(&arm, set.motion_resolution, p, &cfg, false, p.id);
-        let short = solve(&arm, set.motion_resolution, p, &cfg, true, p.id);
+        let raw = solve(&arm, p, &cfg, false, p.id);
+        let short = solve(&arm, p, &cfg, true, p.id);
         for o in [&raw, &short] {
             assert!(o.solved && o.error.is_none(), "problem {} unsolved: {o:?}", p.id);
             assert_eq!(o.path.first(), Some(&p.start), "problem {}", p.id);
@@ -101,8 +102,8 @@ fn same_seed_same_path() {
         .unwrap();
     let cfg = RrtConnectConfig::default();
     for p in &set.problems {
-        let a = solve(&arm, 0.02, p, &cfg, true, 7);
-        let b = solve(&arm, 0.02, p, &cfg, true, 7);
+        let a = solve(&arm, p, &cfg, true, 7);
+        let b = solve(&arm, p, &cfg, true, 7);
         assert_eq!(a.path, b.path);
     }
     // A prefix of a larger set is the smaller set.
@@ -122,17 +123,17 @@ fn problems_that_cannot_be_attempted_say_why() {
         goal: vec![0.5, 0.5, 0.5],
     };
     // The straight arm along x touches a circle at (1.0, 0).
-    let in_collision = solve(&arm, 0.02, &p(vec![[1.0, 0.0, 0.1]], vec![0.0, 0.0, 0.0]), &cfg, true, 0);
+    let in_collision = solve(&arm, &p(vec![[1.0, 0.0, 0.1]], vec![0.0, 0.0, 0.0]), &cfg, true, 0);
     assert!(
         !in_collision.solved && in_collision.error.as_deref().unwrap().contains("start"),
         "{in_collision:?}"
     );
-    let outside = solve(&arm, 0.02, &p(vec![], vec![0.0, 3.0, 0.0]), &cfg, true, 0);
+    let outside = solve(&arm, &p(vec![], vec![0.0, 3.0, 0.0]), &cfg, true, 0);
     assert!(outside.error.as_deref().unwrap().contains("start"), "{outside:?}");
-    let negative = solve(&arm, 0.02, &p(vec![[5.0, 5.0, -1.0]], vec![0.0, 0.0, 0.0]), &cfg, true, 0);
+    let negative = solve(&arm, &p(vec![[5.0, 5.0, -1.0]], vec![0.0, 0.0, 0.0]), &cfg, true, 0);
     assert!(negative.error.as_deref().unwrap().contains("radius"), "{negative:?}");
-    let short = solve(&arm, 0.02, &p(vec![], vec![0.0, 0.0]), &cfg, true, 0);
+    let short = solve(&arm, &p(vec![], vec![0.0, 0.0]), &cfg, true, 0);
     assert!(short.error.as_deref().unwrap().contains("coordinates"), "{short:?}");
-    let fine = solve(&arm, 0.02, &p(vec![[5.0, 5.0, 0.5]], vec![0.0, 0.0, 0.0]), &cfg, true, 0);
+    let fine = solve(&arm, &p(vec![[5.0, 5.0, 0.5]], vec![0.0, 0.0, 0.0]), &cfg, true, 0);
     assert!(fine.solved && fine.error.is_none() && fine.path.len() == 2, "a free straight line: {fine:?}");
 }

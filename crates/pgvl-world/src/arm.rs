@@ -95,19 +95,24 @@ impl PlanarArm {
         self.link_lengths.len()
     }
 
+    /// The links of configuration `q` as segments `(from, to)`, base first, computed on the fly.
+    pub fn links<'a>(&'a self, q: &'a [f64]) -> impl Iterator<Item = ([f64; 2], [f64; 2])> + 'a {
+        let mut at = self.base;
+        let mut angle = 0.0;
+        self.link_lengths.iter().zip(q).map(move |(l, qi)| {
+            angle += qi;
+            let from = at;
+            at = [at[0] + l * angle.cos(), at[1] + l * angle.sin()];
+            (from, at)
+        })
+    }
+
     /// The joint positions for configuration `q`: the base, then the end of each link
     /// (`dof + 1` points, the last one the end effector), written into `out`.
     pub fn joints_into(&self, q: &[f64], out: &mut Vec<[f64; 2]>) {
         out.clear();
-        let [mut px, mut py] = self.base;
-        out.push([px, py]);
-        let mut angle = 0.0;
-        for (l, qi) in self.link_lengths.iter().zip(q) {
-            angle += qi;
-            px += l * angle.cos();
-            py += l * angle.sin();
-            out.push([px, py]);
-        }
+        out.push(self.base);
+        out.extend(self.links(q).map(|(_, to)| to));
     }
 
     /// Whether every joint of `q` lies within its limits (and `q` has one angle per joint).
@@ -118,17 +123,13 @@ impl PlanarArm {
     /// Whether any link of configuration `q` touches any of `circles` (distance from the link's
     /// segment to the centre at most `radius + link_radius`).
     pub fn collides(&self, q: &[f64], circles: &[Circle]) -> bool {
-        if circles.is_empty() {
-            return false;
-        }
-        let mut joints = Vec::with_capacity(self.dof() + 1);
-        self.joints_into(q, &mut joints);
-        joints.windows(2).any(|seg| {
-            circles.iter().any(|c| {
-                let reach = c.radius + self.link_radius;
-                segment_point_distance_sq(seg[0], seg[1], c.center) <= reach * reach
+        !circles.is_empty()
+            && self.links(q).any(|(from, to)| {
+                circles.iter().any(|c| {
+                    let reach = c.radius + self.link_radius;
+                    segment_point_distance_sq(from, to, c.center) <= reach * reach
+                })
             })
-        })
     }
 
     /// Within the limits and free of collision.

@@ -178,13 +178,7 @@ pub(crate) fn run(args: EvalArgs) -> anyhow::Result<()> {
     let ckpt = Checkpoint::open(&args.checkpoint).map_err(|e| BadInput(format!("--checkpoint: {e}")))?;
     let path = if args.data.is_dir() { args.data.join("test.safetensors") } else { args.data.clone() };
     let test = EpisodeSet::load(&path, false).map_err(|e| BadInput(format!("--data: {e}")))?;
-    if args.out.exists() && !args.force {
-        return Err(BadInput(format!(
-            "--out {}: already exists (pass --force to replace it)",
-            args.out.display()
-        ))
-        .into());
-    }
+    crate::output::refuse_existing_file(&args.out, args.force)?;
     let report = evaluate(
         &ckpt,
         &test,

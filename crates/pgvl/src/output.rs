@@ -76,6 +76,17 @@ impl Drop for Staging {
     }
 }
 
+/// Refuses to go on when the output file `out` (a `--out` flag) exists and `force` is off.
+pub(crate) fn refuse_existing_file(out: &Path, force: bool) -> Result<(), BadInput> {
+    if out.exists() && !force {
+        return Err(BadInput(format!(
+            "--out {}: already exists (pass --force to replace it)",
+            out.display()
+        )));
+    }
+    Ok(())
+}
+
 /// Writes `bytes` to `path` through a temporary file and a rename.
 pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let tmp = path.with_file_name(format!(

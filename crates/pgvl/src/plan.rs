@@ -1,49 +1,23 @@
 //! `pgvl plan` (solve a file of arm problems with RRT-Connect) and `pgvl problems` (write a
 //! random problem set in that format).
 
-use std::path::Path;
 use std::time::Duration;
 
+use crate::output::{refuse_existing_file, write_atomic};
+use crate::{BadInput, PlanArgs, ProblemsArgs, config};
 use anyhow::Context;
 use pgvl_plan::RrtConnectConfig;
-use pgvl_plan::arm::{ArmProblem, Outcome, ProblemSetConfig, random_problems, solve};
+use pgvl_plan::arm::{ArmProblem, Outcome, ProblemSet, ProblemSetConfig, random_problems, solve};
 use pgvl_world::{PlanarArm, derive_seed};
 use rayon::prelude::*;
-use serde::Deserialize;
-
-use crate::output::write_atomic;
-use crate::{BadInput, PlanArgs, ProblemsArgs, config};
-
-/// The problem file with each problem kept as raw JSON, so that one malformed problem becomes an
-/// error line of its own instead of failing the whole file.
-#[derive(Deserialize)]
-struct RawSet {
-    robot: PlanarArm,
-    #[serde(default = "default_resolution")]
-    motion_resolution: f64,
-    problems: Vec<serde_json::Value>,
-}
-
-fn default_resolution() -> f64 {
-    0.02
-}
-
-fn refuse_existing(out: &Path, force: bool) -> Result<(), BadInput> {
-    if out.exists() && !force {
-        return Err(BadInput(format!(
-            "--out {}: already exists (pass --force to replace it)",
-            out.display()
-        )));
-    }
-    Ok(())
-}
 
 /// Runs `pgvl plan`.
 pub(crate) fn run(args: PlanArgs, quiet: bool) -> anyhow::Result<()> {
     let path = &args.problems;
     let text = std::fs::read_to_string(path)
         .map_err(|e| BadInput(format!("--problems {}: cannot read ({e})", path.display())))?;
-    let set: RawSet = serde_json::from_str(&text).map_err(|e| {
+    // Each problem stays raw JSON here, so that a malformed one becomes an error line of its own.
+    let set: ProblemSet<serde_json::Value> = serde_json::from_str(&text).map_err(|e| {
         BadInput(format!(
             "--problems {}: {e} (expected {{\"robot\": {{\"link_lengths\", \"link_radius\", \"base\", \"joint_limits\"}}, \"motion_resolution\", \"problems\": [{{\"id\", \"obstacles\", \"start\", \"goal\"}}]}})",
             path.display()
@@ -61,7 +35,7 @@ pub(crate) fn run(args: PlanArgs, quiet: bool) -> anyhow::Result<()> {
     if !(args.time_limit.is_finite() && args.time_limit > 0.0) {
         return Err(BadInput(format!("--time-limit {}: expected seconds > 0", args.time_limit)).into());
     }
-    refuse_existing(&args.out, args.force)?;
+    refuse_existing_file(&args.out, args.force)?;
     let cfg = RrtConnectConfig {
         range: args.range,
         resolution: set.motion_resolution,
@@ -78,22 +52,12 @@ pub(crate) fn run(args: PlanArgs, quiet: bool) -> anyhow::Result<()> {
         .enumerate()
         .map(|(i, raw)| {
             let o = match serde_json::from_value::<ArmProblem>(raw.clone()) {
-                Ok(p) => solve(
-                    &set.robot,
-                    set.motion_resolution,
-                    &p,
-                    &cfg,
-                    args.shortcut,
-                    derive_seed(args.seed, p.id),
+                Ok(p) => solve(&set.robot, &p, &cfg, args.shortcut, derive_seed(args.seed, p.id)),
+                Err(e) => Outcome::unsolved(
+                    raw.get("id").and_then(serde_json::Value::as_u64).unwrap_or(i as u64),
+                    0.0,
+                    Some(format!("problems[{i}]: {e}")),
                 ),
-                Err(e) => Outcome {
-                    id: raw.get("id").and_then(serde_json::Value::as_u64).unwrap_or(i as u64),
-                    solved: false,
-                    time_ms: 0.0,
-                    path: vec![],
-                    path_length: None,
-                    error: Some(format!("problems[{i}]: {e}")),
-                },
             };
             bar.inc(1);
             o
@@ -135,7 +99,7 @@ pub(crate) fn problems(args: ProblemsArgs) -> anyhow::Result<()> {
         print!("{}", toml::to_string(&cfg)?);
         return Ok(());
     }
-    refuse_existing(&args.out, args.force)?;
+    refuse_existing_file(&args.out, args.force)?;
     let set = random_problems(&PlanarArm::three_link(), &cfg)?;
     let text = serde_json::to_string_pretty(&set)? + "\n";
     write_atomic(&args.out, text.as_bytes()).with_context(|| format!("writing {}", args.out.display()))?;

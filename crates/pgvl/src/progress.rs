@@ -5,12 +5,18 @@ use std::io::IsTerminal;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use pgvl_data::{Progress, Split};
 
+/// stderr, or nothing with `quiet` or when stderr is not a terminal.
+pub(crate) fn draw_target(quiet: bool) -> ProgressDrawTarget {
+    if quiet || !std::io::stderr().is_terminal() {
+        ProgressDrawTarget::hidden()
+    } else {
+        ProgressDrawTarget::stderr()
+    }
+}
+
 /// A progress bar on stderr with `template`, hidden with `quiet` or when stderr is not a terminal.
 pub(crate) fn bar(quiet: bool, template: &str) -> ProgressBar {
-    let bar = ProgressBar::with_draw_target(Some(0), ProgressDrawTarget::stderr());
-    if quiet || !std::io::stderr().is_terminal() {
-        bar.set_draw_target(ProgressDrawTarget::hidden());
-    }
+    let bar = ProgressBar::with_draw_target(Some(0), draw_target(quiet));
     bar.set_style(ProgressStyle::with_template(template).expect("template").progress_chars("=> "));
     bar
 }

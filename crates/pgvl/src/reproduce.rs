@@ -7,13 +7,12 @@
 //! and redoes those whose config (or whose inputs) changed.
 
 use std::fmt::Write as _;
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::{Condvar, Mutex};
 use std::time::Instant;
 
 use anyhow::Context;
-use indicatif::{MultiProgress, ProgressDrawTarget};
+use indicatif::MultiProgress;
 use pgvl_eval::{MethodSummary, RolloutConfig, RolloutKind};
 use pgvl_learn::{
     AutoencoderTrainConfig, BaselineTrainConfig, Checkpoint, EpisodeSet, ImageSet, PolicyTrainConfig,
@@ -313,11 +312,7 @@ pub(crate) fn run(args: ReproduceArgs, quiet: bool) -> anyhow::Result<()> {
         .map_err(|e| BadInput(format!("--out {}: cannot create ({e})", dir.display())))?;
     let saved = serde_json::to_string_pretty(&serde_json::json!({ "scale": scale, "config": &cfg }))? + "\n";
     write_atomic(&dir.join("config.json"), saved.as_bytes()).context("writing config.json")?;
-    let bars = MultiProgress::with_draw_target(if quiet || !std::io::stderr().is_terminal() {
-        ProgressDrawTarget::hidden()
-    } else {
-        ProgressDrawTarget::stderr()
-    });
+    let bars = MultiProgress::with_draw_target(crate::progress::draw_target(quiet));
     let jobs = args.jobs.map_or_else(rayon::current_num_threads, |j| j as usize).max(1);
     let mut p = Pipeline { dir: dir.clone(), quiet, jobs, bars, stages: Vec::new() };
     let ck = |name: &str| p_dir(&dir, name);
@@ -339,6 +334,9 @@ pub(crate) fn run(args: ReproduceArgs, quiet: bool) -> anyhow::Result<()> {
     let ae_fp = fingerprint(&[&data_fp, &json(&cfg.autoencoder)]);
     let (demo_, cfg_, dir_, data_dir) = (&demo, &cfg, &dir, &data_dir);
     let open = move |name: &str| Checkpoint::open(&p_dir(dir_, name));
+    // The first two jobs, by index, for the others' `after`.
+    const PI_MP: usize = 0;
+    const AUTOENCODER: usize = 1;
     let mut jobs: Vec<Job<'_>> = vec![
         Job {
             name: "train pi_mp".into(),
@@ -380,7 +378,7 @@ pub(crate) fn run(args: ReproduceArgs, quiet: bool) -> anyhow::Result<()> {
         let (fp, after, work): (String, Vec<usize>, Work<'_>) = match (name.as_str(), variant) {
             (_, Some(v)) => (
                 fingerprint(&[&data_fp, &policy_fp, &ae_fp, v.name(), &json(&cfg.visuomotor)]),
-                vec![0, 1],
+                vec![PI_MP, AUTOENCODER],
                 Box::new(move |w, bar| {
                     let (policy, ae) = (open("pi_mp")?, open("autoencoder")?);
                     pgvl_learn::train_visuomotor(demo_, &policy, &ae, v, &cfg_.visuomotor, w, false, bar)?;
@@ -389,7 +387,7 @@ pub(crate) fn run(args: ReproduceArgs, quiet: bool) -> anyhow::Result<()> {
             ),
             ("env_decoder", None) => (
                 fingerprint(&[&data_fp, &policy_fp, &json(&cfg.baseline)]),
-                vec![0],
+                vec![PI_MP],
                 Box::new(move |w, bar| {
                     pgvl_learn::train_env_decoder(demo_, &open("pi_mp")?, &cfg_.baseline, w, false, bar)?;
                     Ok(())
