@@ -80,6 +80,16 @@ pub enum DataError {
         /// Step within the episode.
         step: usize,
     },
+    /// The expert did not reach the goal within the step budget.
+    #[error("episode {episode}: the {expert} expert did not reach the goal in {steps} steps")]
+    ExpertStuck {
+        /// The expert's name.
+        expert: &'static str,
+        /// Episode index within its split.
+        episode: usize,
+        /// The step budget.
+        steps: usize,
+    },
     /// Encoding an image failed.
     #[error("{}: cannot encode PNG ({reason})", path.display())]
     Png {
@@ -100,7 +110,10 @@ impl DataError {
     /// Whether the error comes from the caller's input (a malformed file or config) rather
     /// than from a failure while running; the CLI maps these to exit code 2.
     pub fn is_bad_input(&self) -> bool {
-        !matches!(self, Self::Io { .. } | Self::ExpertRefused { .. } | Self::Png { .. })
+        !matches!(
+            self,
+            Self::Io { .. } | Self::ExpertRefused { .. } | Self::ExpertStuck { .. } | Self::Png { .. }
+        )
     }
 }
 

@@ -202,9 +202,12 @@ struct Episode {
     x_next: Vec<f32>,
 }
 
-/// Runs the expert from episode `index`'s start: plan `u_{0:T}`, then execute it in the world,
-/// recording `(x_t, u_t, y_t, x_{t+1})` (paper Section II-A); then `stay_steps` "stay"
-/// actions (zeros) at the goal.
+/// Most steps an expert may take in one episode before generation fails.
+const MAX_EPISODE_STEPS: usize = 10_000;
+
+/// Runs the expert from episode `index`'s start, asking it for each action from the state
+/// reached (paper Section II-A), recording `(x_t, u_t, y_t, x_{t+1})` until it declares the
+/// goal reached; then `stay_steps` "stay" actions (zeros) at the goal.
 fn run_episode<W: World, E: Expert<W>>(
     world: &mut W,
     expert: &E,
@@ -214,23 +217,28 @@ fn run_episode<W: World, E: Expert<W>>(
 ) -> Result<Episode> {
     let spec = world.spec();
     world.reset(seed);
-    let mut plan = expert.plan(world);
-    plan.resize(plan.len() + stay_steps * spec.action_dim, 0.0);
-    let steps = plan.len() / spec.action_dim;
     let y = world.y();
-    let mut ep = Episode {
-        x: Vec::with_capacity(steps * spec.state_dim),
-        u: plan,
-        y: Vec::with_capacity(steps * spec.env_dim),
-        x_next: Vec::with_capacity(steps * spec.state_dim),
-    };
-    for t in 0..steps {
+    let mut ep = Episode { x: Vec::new(), u: Vec::new(), y: Vec::new(), x_next: Vec::new() };
+    let mut stay = 0;
+    for t in 0.. {
+        let u = match expert.next(world) {
+            Some(u) if t < MAX_EPISODE_STEPS => u,
+            Some(_) => {
+                return Err(DataError::ExpertStuck { expert: expert.name(), episode: index, steps: t });
+            }
+            None if stay < stay_steps => {
+                stay += 1;
+                vec![0.0; spec.action_dim]
+            }
+            None => break,
+        };
         ep.x.extend(world.x());
         ep.y.extend_from_slice(&y);
-        let step = world.step(&ep.u[t * spec.action_dim..(t + 1) * spec.action_dim])?;
+        let step = world.step(&u)?;
         if step.refused {
             return Err(DataError::ExpertRefused { expert: expert.name(), episode: index, step: t });
         }
+        ep.u.extend(u);
         ep.x_next.extend(step.x);
     }
     Ok(ep)

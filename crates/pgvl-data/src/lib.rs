@@ -15,7 +15,7 @@ mod sheet;
 mod store;
 
 pub use error::{DataError, Result};
-pub use expert::{Expert, GreedyGridExpert};
+pub use expert::{Expert, GreedyGridExpert, StraightLineExpert};
 pub use generate::{
     DatasetConfig, EpisodeSplitConfig, GenerateReport, ImageSplitConfig, Progress, Split, SplitReport,
     SplitsConfig, generate_all,

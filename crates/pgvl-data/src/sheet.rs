@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use pgvl_world::{GridConfig, GridWorld, World};
+use pgvl_world::{AnyWorld, World};
 
 use crate::store::temporary_path;
 use crate::{DataError, Result, SafetensorsFile};
@@ -27,25 +27,13 @@ impl Default for SheetConfig {
 
 /// Rebuilds the world a dataset file was generated in from its `world` and `world_config`
 /// metadata.
-fn world_of(file: &SafetensorsFile) -> Result<GridWorld> {
+fn world_of(file: &SafetensorsFile) -> Result<AnyWorld> {
     let name = file.meta("world")?;
-    let bad = |reason: String| DataError::BadMetadata {
+    AnyWorld::from_meta(name, file.meta("world_config")?).map_err(|e| DataError::BadMetadata {
         path: file.path().to_path_buf(),
-        key: "world".into(),
-        reason,
-    };
-    match name {
-        "grid" => {
-            let cfg: GridConfig =
-                serde_json::from_str(file.meta("world_config")?).map_err(|e| DataError::BadMetadata {
-                    path: file.path().to_path_buf(),
-                    key: "world_config".into(),
-                    reason: e.to_string(),
-                })?;
-            Ok(GridWorld::new(cfg)?)
-        }
-        other => Err(bad(format!("unknown world `{other}`, expected `grid`"))),
-    }
+        key: "world_config".into(),
+        reason: e.to_string(),
+    })
 }
 
 /// An RGB canvas.

@@ -3,6 +3,7 @@
 //! obstacles) and know nothing of images or learning.
 //!
 //! - [`GreedyGridPlanner`]: the paper's grid expert.
+//! - [`StraightLinePlanner`]: the paper's reacher expert, straight lines in joint space.
 //! - [`rrt_connect`] and [`shortcut`]: a sampling-based planner with OMPL's semantics, generic
 //!   over a [`StateSpace`] and a [`ValidityChecker`]; [`arm`] applies it to a planar arm among
 //!   circles.
@@ -12,8 +13,10 @@ mod error;
 mod greedy;
 mod rrt_connect;
 mod space;
+mod straight;
 
 pub use error::{PlanError, Result};
 pub use greedy::GreedyGridPlanner;
 pub use rrt_connect::{RrtConnectConfig, Solution, rrt_connect, shortcut};
 pub use space::{BoxSpace, StateSpace, ValidityChecker, motion_valid, path_length, path_valid};
+pub use straight::StraightLinePlanner;

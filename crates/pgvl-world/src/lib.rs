@@ -7,13 +7,19 @@
 //! so the same seed gives the same episode on every machine and thread count.
 
 mod arm;
+mod dynamics;
 mod error;
 mod grid;
+mod reacher;
+mod render;
 mod rng;
 mod world;
 
 pub use arm::{Circle, PlanarArm, segment_point_distance_sq};
+pub use dynamics::{ArmDynamics, KinematicArm};
 pub use error::{Result, WorldError};
 pub use grid::{BACKGROUND, GOAL, GridConfig, GridWorld, ROBOT};
+pub use reacher::{REACHER_IMAGE_SIZES, ReacherConfig, ReacherTask, ReacherWorld, SimConfig, SimKind};
+pub use render::{ARM, GHOST, GOAL_MARKER, GOAL_MARKER_RADIUS};
 pub use rng::{SplitMix64, derive_seed};
-pub use world::{Step, World, WorldSpec};
+pub use world::{AnyWorld, Step, World, WorldSpec};

@@ -76,3 +76,84 @@ pub trait World: Clone + Send + Sync {
     /// reference point (grid: the robot's centre cell), for drawing trajectories over frames.
     fn robot_pixel(&self, x: &[f32]) -> [f32; 2];
 }
+
+/// Any of pgvl's worlds, for code that learns which one from a dataset's metadata.
+// The reacher is larger than the grid; worlds are few (one per rollout), so boxing buys nothing.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone)]
+pub enum AnyWorld {
+    /// The grid of the paper's first experiment.
+    Grid(crate::GridWorld),
+    /// The reacher of the paper's second experiment.
+    Reacher(crate::ReacherWorld),
+}
+
+impl AnyWorld {
+    /// Rebuilds the world that a dataset's metadata names: `name` (`grid`, `reacher`) and its
+    /// parameters as JSON (`world_config`). The reacher comes on the analytic kinematic arm;
+    /// swap in another simulator with [`crate::ReacherWorld::with_dynamics`].
+    pub fn from_meta(name: &str, config_json: &str) -> Result<Self> {
+        let parse_err = |e: serde_json::Error| crate::WorldError::InvalidConfig {
+            world: "dataset",
+            field: "world_config",
+            value: format!("{config_json:.80}"),
+            expected: format!("the `{name}` world's parameters as JSON ({e})"),
+        };
+        match name {
+            "grid" => {
+                Ok(Self::Grid(crate::GridWorld::new(serde_json::from_str(config_json).map_err(parse_err)?)?))
+            }
+            "reacher" => Ok(Self::Reacher(crate::ReacherWorld::kinematic(
+                serde_json::from_str(config_json).map_err(parse_err)?,
+            )?)),
+            other => Err(crate::WorldError::InvalidConfig {
+                world: "dataset",
+                field: "world",
+                value: other.to_string(),
+                expected: "one of grid, reacher".into(),
+            }),
+        }
+    }
+}
+
+macro_rules! each {
+    ($self:expr, $w:ident => $e:expr) => {
+        match $self {
+            AnyWorld::Grid($w) => $e,
+            AnyWorld::Reacher($w) => $e,
+        }
+    };
+}
+
+impl World for AnyWorld {
+    fn spec(&self) -> WorldSpec {
+        each!(self, w => w.spec())
+    }
+    fn reset(&mut self, seed: u64) {
+        each!(self, w => w.reset(seed))
+    }
+    fn sample_scene(&mut self, seed: u64) {
+        each!(self, w => w.sample_scene(seed))
+    }
+    fn set_state(&mut self, x: &[f32], y: &[f32]) -> Result<()> {
+        each!(self, w => w.set_state(x, y))
+    }
+    fn x(&self) -> Vec<f32> {
+        each!(self, w => w.x())
+    }
+    fn y(&self) -> Vec<f32> {
+        each!(self, w => w.y())
+    }
+    fn step(&mut self, u: &[f32]) -> Result<Step> {
+        each!(self, w => w.step(u))
+    }
+    fn at_goal(&self) -> bool {
+        each!(self, w => w.at_goal())
+    }
+    fn render(&self, image: &mut [u8]) -> Result<()> {
+        each!(self, w => w.render(image))
+    }
+    fn robot_pixel(&self, x: &[f32]) -> [f32; 2] {
+        each!(self, w => w.robot_pixel(x))
+    }
+}

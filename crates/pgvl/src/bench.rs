@@ -4,21 +4,20 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Context;
-use pgvl_world::{GridConfig, GridWorld, World};
+use pgvl_world::{GridConfig, GridWorld, ReacherConfig, ReacherWorld, World};
 use rayon::prelude::*;
 
 use crate::WorldName;
-use crate::generate::GridGenerateConfig;
+use crate::generate::{GridGenerateConfig, ReacherGenerateConfig, WorldData};
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
 }
 
-/// Images per second of the grid renderer: one thread, then all of rayon's threads.
-fn render_rate(threads_all: bool) -> anyhow::Result<f64> {
-    let world = GridWorld::new(GridConfig::default())?;
-    let n = 400_000usize;
+/// Images per second of `world`'s renderer over `n` random scenes: one thread, or all of
+/// rayon's threads.
+fn render_rate<W: World>(world: &W, n: usize, threads_all: bool) -> anyhow::Result<f64> {
     let hw = world.spec().image_len();
     let t0 = Instant::now();
     let checksum: u64 = if threads_all {
@@ -54,16 +53,68 @@ pub(crate) fn generate(
     dir: Option<PathBuf>,
     quiet: bool,
 ) -> anyhow::Result<()> {
-    let WorldName::Grid = world;
+    match world {
+        WorldName::Grid => {
+            let w = GridWorld::new(GridConfig::default())?;
+            generate_world::<GridGenerateConfig, _>(&w, "grid 32×32", 400_000, repeats, dir, quiet)
+        }
+        WorldName::Reacher => {
+            let w = ReacherWorld::kinematic(ReacherConfig::default())?;
+            generate_world::<ReacherGenerateConfig, _>(&w, "reacher 64×64", 100_000, repeats, dir, quiet)?;
+            println!("| simulator (1 thread, 2000 episodes × 50 control steps) | control steps/s |");
+            println!("|---|---|");
+            println!("| kinematic | {:.0} |", step_rate(&w, 2000, 50)?);
+            if pgvl_mujoco::AVAILABLE {
+                let mut cfg = ReacherConfig::default();
+                cfg.sim.kind = pgvl_world::SimKind::Mujoco;
+                let m = crate::world::reacher(&cfg)?;
+                println!("| mujoco ({} physics steps each) | {:.0} |", cfg.sim.substeps, step_rate(&m, 2000, 50)?);
+            } else {
+                println!("| mujoco | (build with --features mujoco) |");
+            }
+            Ok(())
+        }
+    }
+}
+
+/// Control steps per second of `world` on one thread: `episodes` random starts, each given
+/// `steps` actions of a fixed pseudo-random sequence within the step limit.
+fn step_rate<W: World>(world: &W, episodes: usize, steps: usize) -> anyhow::Result<f64> {
+    let mut w = world.clone();
+    let du = w.spec().action_dim;
+    let mut rng = pgvl_world::SplitMix64::new(1);
+    let actions: Vec<f32> = (0..steps * du).map(|_| (rng.uniform() * 0.3 - 0.15) as f32).collect();
+    let t0 = Instant::now();
+    let mut checksum = 0.0f64;
+    for e in 0..episodes {
+        w.reset(e as u64);
+        for u in actions.chunks(du) {
+            checksum += f64::from(w.step(u)?.x[0]);
+        }
+    }
+    std::hint::black_box(checksum);
+    Ok((episodes * steps) as f64 / t0.elapsed().as_secs_f64())
+}
+
+fn generate_world<C: WorldData, W: World>(
+    world: &W,
+    what: &str,
+    images: usize,
+    repeats: usize,
+    dir: Option<PathBuf>,
+    quiet: bool,
+) -> anyhow::Result<()> {
     let repeats = repeats.max(1);
-    let cfg = GridGenerateConfig::default();
+    let cfg = C::default();
     let base = dir.unwrap_or_else(std::env::temp_dir).join(format!("pgvl-bench-{}", std::process::id()));
+    let splits = cfg.dataset().splits;
     println!(
-        "pgvl bench generate grid: paper scale (plan {} + demo {} episodes, auto {} images, test {} episodes), {} threads",
-        cfg.splits.plan.episodes,
-        cfg.splits.demo.episodes,
-        cfg.splits.auto.images,
-        cfg.splits.test.episodes,
+        "pgvl bench generate {}: paper scale (plan {} + demo {} episodes, auto {} images, test {} episodes), {} threads",
+        C::NAME,
+        splits.plan.episodes,
+        splits.demo.episodes,
+        splits.auto.images,
+        splits.test.episodes,
         rayon::current_num_threads()
     );
     println!("| run | plan s | demo s | auto s | test s | total wall s | MB written |");
@@ -84,10 +135,10 @@ pub(crate) fn generate(
     if !quiet {
         eprintln!("measuring the renderer...");
     }
-    println!("| renderer (grid 32×32) | images/s |");
+    println!("| renderer ({what}) | images/s |");
     println!("|---|---|");
-    println!("| 1 thread | {:.0} |", render_rate(false)?);
-    println!("| {} threads | {:.0} |", rayon::current_num_threads(), render_rate(true)?);
+    println!("| 1 thread | {:.0} |", render_rate(world, images, false)?);
+    println!("| {} threads | {:.0} |", rayon::current_num_threads(), render_rate(world, images, true)?);
     Ok(())
 }
 

@@ -1,12 +1,11 @@
 //! `pgvl eval`: roll a trained policy out in the world from every test trajectory and score it.
 
-use anyhow::Context;
 use pgvl_eval::{
     MethodSummary, Policy, RolloutConfig, RolloutKind, TestTrajectory, rollout_all, summarise,
     trajectory_metrics,
 };
 use pgvl_learn::{Checkpoint, CheckpointKind, EpisodeSet, ImagePolicyRunner, MpPolicy};
-use pgvl_world::{GridConfig, GridWorld, World};
+use pgvl_world::{AnyWorld, World};
 use serde::Serialize;
 
 use crate::{BadInput, EvalArgs};
@@ -79,6 +78,15 @@ pub(crate) fn test_trajectories(set: &EpisodeSet) -> Vec<TestTrajectory> {
         .collect()
 }
 
+/// The goal deviation counted as success, as in the paper's code: half a cell on the grid, the
+/// reacher's goal tolerance (0.1 rad by default).
+pub(crate) fn success_threshold(world: &AnyWorld) -> f64 {
+    match world {
+        AnyWorld::Grid(_) => 0.5,
+        AnyWorld::Reacher(w) => w.config().goal_tolerance,
+    }
+}
+
 /// Everything `pgvl eval` writes.
 #[derive(Debug, Serialize)]
 pub(crate) struct EvalReport {
@@ -116,9 +124,7 @@ pub(crate) fn evaluate(
         ))
         .into());
     }
-    let grid: GridConfig = serde_json::from_str(&test.world_config)
-        .with_context(|| format!("{}: metadata `world_config`", test.path.display()))?;
-    let world = GridWorld::new(grid)?;
+    let world = crate::world::of_dataset(test)?;
     let d = ckpt.config.dims;
     if ckpt.config.kind != CheckpointKind::Policy
         && (d.h, d.w) != (world.spec().image_height, world.spec().image_width)
@@ -144,11 +150,15 @@ pub(crate) fn evaluate(
         ))
         .into());
     }
-    let threshold = 0.5; // grid cells, as in the paper's code
+    let threshold = success_threshold(&world);
+    let discrete = world.spec().discrete_actions;
     let exact = rollout_all(&world, &policy, &tests, &|i| tests[i].len(du), cfg)?;
     let long = rollout_all(&world, &policy, &tests, &|_| horizon, cfg)?;
     let score = |rs: &[pgvl_eval::Rollout]| -> Vec<pgvl_eval::TrajectoryMetrics> {
-        rs.iter().zip(&tests).map(|(r, t)| trajectory_metrics(r, t, test.dx, du, true, threshold)).collect()
+        rs.iter()
+            .zip(&tests)
+            .map(|(r, t)| trajectory_metrics(r, t, test.dx, du, discrete, threshold))
+            .collect()
     };
     let (me, mh) = (score(&exact), score(&long));
     let name = method_name(ckpt);
@@ -199,9 +209,12 @@ pub(crate) fn run(args: EvalArgs) -> anyhow::Result<()> {
 
 /// One line per method and rollout kind, for the terminal.
 pub(crate) fn summary_line(m: &MethodSummary) -> String {
-    let acc = m.policy_accuracy_avg.map(|a| format!(" accuracy {:.2}%", a * 100.0)).unwrap_or_default();
+    let acc = m
+        .policy_accuracy_avg
+        .map(|a| format!(" accuracy {:.2}%", a * 100.0))
+        .unwrap_or_else(|| format!(" policy error {:.2e}", m.policy_error_avg));
     format!(
-        "{:<12} {:<7} success {:6.2}%{acc} goal deviation avg {:.4} worst {:.2} trajectory error {:.4}",
+        "{:<12} {:<7} success {:6.2}%{acc} goal deviation avg {:.4} worst {:.4} trajectory error {:.4}",
         m.name,
         match m.rollout {
             RolloutKind::Exact => "exact",

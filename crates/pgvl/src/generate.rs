@@ -3,8 +3,12 @@
 use std::path::Path;
 
 use anyhow::Context;
-use pgvl_data::{DatasetConfig, GenerateReport, GreedyGridExpert, SplitsConfig, generate_all};
-use pgvl_world::{GridConfig, GridWorld};
+use pgvl_data::{
+    DatasetConfig, EpisodeSplitConfig, GenerateReport, GreedyGridExpert, ImageSplitConfig, SplitsConfig,
+    StraightLineExpert, generate_all,
+};
+use pgvl_world::{GridConfig, GridWorld, ReacherConfig};
+use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use crate::output::{Staging, write_atomic};
@@ -39,47 +43,154 @@ impl Default for GridGenerateConfig {
     }
 }
 
-impl GridGenerateConfig {
+/// A world's `generate` config: what `pgvl generate <world>` and `pgvl reproduce <world>` need.
+pub(crate) trait WorldData: Serialize + DeserializeOwned + Default + Clone + Send + Sync {
+    /// The world's name on the command line and in datasets.
+    const NAME: &'static str;
+    /// The `world` key of the config.
+    fn world_key(&self) -> &str;
+    /// Checks the world's own parameters.
+    fn validate_world(&self) -> anyhow::Result<()>;
+    /// The dataset part of the config.
+    fn dataset(&self) -> DatasetConfig;
+    /// The side of the world's square images, in pixels.
+    fn image_side(&self) -> usize;
+    /// Generates every split into `dir` (which must exist).
+    fn generate(&self, dir: &Path, progress: &dyn pgvl_data::Progress) -> anyhow::Result<GenerateReport>;
+
     /// Resolves and validates the config from the command line's layers.
-    pub(crate) fn resolve(
-        file: Option<&Path>,
-        sets: &[String],
-        seed: Option<u64>,
-    ) -> Result<Self, anyhow::Error> {
+    fn resolve(file: Option<&Path>, sets: &[String], seed: Option<u64>) -> anyhow::Result<Self> {
         let cfg: Self = config::resolve(file, sets, seed)?;
-        if cfg.world != "grid" {
-            return Err(BadInput(format!(
-                "config key `world` = \"{}\": expected \"grid\" for `pgvl generate grid`",
-                cfg.world
-            ))
-            .into());
-        }
-        cfg.grid.validate()?;
-        cfg.dataset().validate()?;
+        cfg.validate()?;
         Ok(cfg)
     }
 
-    /// The dataset part of the config.
-    pub(crate) fn dataset(&self) -> DatasetConfig {
+    /// Checks the `world` key, the world and the dataset sizes.
+    fn validate(&self) -> anyhow::Result<()> {
+        if self.world_key() != Self::NAME {
+            return Err(BadInput(format!(
+                "config key `world` = \"{}\": expected \"{}\" for `pgvl generate {}`",
+                self.world_key(),
+                Self::NAME,
+                Self::NAME
+            ))
+            .into());
+        }
+        self.validate_world()?;
+        self.dataset().validate()?;
+        Ok(())
+    }
+}
+
+impl WorldData for GridGenerateConfig {
+    const NAME: &'static str = "grid";
+    fn world_key(&self) -> &str {
+        &self.world
+    }
+    fn validate_world(&self) -> anyhow::Result<()> {
+        Ok(self.grid.validate()?)
+    }
+    fn image_side(&self) -> usize {
+        self.grid.size
+    }
+    fn dataset(&self) -> DatasetConfig {
         DatasetConfig { seed: self.seed, stay_steps: self.stay_steps, splits: self.splits.clone() }
     }
-
-    /// Generates every split into `dir` (which must exist).
-    pub(crate) fn generate(
-        &self,
-        dir: &Path,
-        progress: &dyn pgvl_data::Progress,
-    ) -> anyhow::Result<GenerateReport> {
+    fn generate(&self, dir: &Path, progress: &dyn pgvl_data::Progress) -> anyhow::Result<GenerateReport> {
         let world = GridWorld::new(self.grid.clone())?;
         let world_meta = serde_json::to_string(&self.grid)?;
         Ok(generate_all(&world, &GreedyGridExpert, &world_meta, &self.dataset(), dir, progress)?)
     }
 }
 
+/// The full, resolved configuration of `pgvl generate reacher`, saved as `config.json`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub(crate) struct ReacherGenerateConfig {
+    /// Always `reacher`; present so that a saved `config.json` says what it configures.
+    pub(crate) world: String,
+    /// The master seed.
+    pub(crate) seed: u64,
+    /// "Stay" steps appended at the goal to every trajectory (see `DatasetConfig::stay_steps`).
+    pub(crate) stay_steps: usize,
+    /// The world's parameters, the dataset variant (`reacher.task`) and the simulator.
+    pub(crate) reacher: ReacherConfig,
+    /// The expert stops once every joint is within this many radians of the goal.
+    pub(crate) expert_tolerance: f64,
+    /// The split sizes. Default: the paper's 900 plan and demo trajectories, 100,000
+    /// autoencoder images and 100 test trajectories (Section III-B).
+    pub(crate) splits: SplitsConfig,
+}
+
+impl Default for ReacherGenerateConfig {
+    fn default() -> Self {
+        Self {
+            world: "reacher".into(),
+            seed: 0,
+            stay_steps: 0,
+            reacher: ReacherConfig::default(),
+            expert_tolerance: StraightLineExpert::default().tolerance,
+            splits: SplitsConfig {
+                plan: EpisodeSplitConfig { episodes: 900, images: false },
+                demo: EpisodeSplitConfig { episodes: 900, images: true },
+                auto: ImageSplitConfig { images: 100_000 },
+                test: EpisodeSplitConfig { episodes: 100, images: true },
+            },
+        }
+    }
+}
+
+impl WorldData for ReacherGenerateConfig {
+    const NAME: &'static str = "reacher";
+    fn world_key(&self) -> &str {
+        &self.world
+    }
+    fn image_side(&self) -> usize {
+        self.reacher.image_size
+    }
+    fn validate_world(&self) -> anyhow::Result<()> {
+        self.reacher.validate()?;
+        if !(self.expert_tolerance.is_finite() && self.expert_tolerance > 0.0) {
+            return Err(BadInput(format!(
+                "config key `expert_tolerance` = {}: expected a finite tolerance > 0 (radians)",
+                self.expert_tolerance
+            ))
+            .into());
+        }
+        Ok(())
+    }
+    fn dataset(&self) -> DatasetConfig {
+        DatasetConfig { seed: self.seed, stay_steps: self.stay_steps, splits: self.splits.clone() }
+    }
+    fn generate(&self, dir: &Path, progress: &dyn pgvl_data::Progress) -> anyhow::Result<GenerateReport> {
+        let world = crate::world::reacher(&self.reacher)?;
+        let world_meta = serde_json::to_string(&self.reacher)?;
+        let expert = StraightLineExpert { tolerance: self.expert_tolerance };
+        Ok(generate_all(&world, &expert, &world_meta, &self.dataset(), dir, progress)?)
+    }
+}
+
 /// Runs `pgvl generate`.
 pub(crate) fn run(args: GenerateArgs, quiet: bool) -> anyhow::Result<()> {
-    let WorldName::Grid = args.world;
-    let cfg = GridGenerateConfig::resolve(args.layers.config.as_deref(), &args.layers.sets, args.seed)?;
+    match args.world {
+        WorldName::Grid => run_world::<GridGenerateConfig>(args, quiet),
+        WorldName::Reacher => run_world::<ReacherGenerateConfig>(args, quiet),
+    }
+}
+
+fn run_world<C: WorldData>(args: GenerateArgs, quiet: bool) -> anyhow::Result<()> {
+    let mut sets = args.layers.sets.clone();
+    if let Some(sim) = args.sim {
+        if C::NAME != "reacher" {
+            return Err(BadInput(format!(
+                "--sim: only the reacher has a choice of simulator, not `{}`",
+                C::NAME
+            ))
+            .into());
+        }
+        sets.push(format!("reacher.sim.kind=\"{}\"", sim.name()));
+    }
+    let cfg = C::resolve(args.layers.config.as_deref(), &sets, args.seed)?;
     if args.print_config {
         print!("{}", toml::to_string(&cfg)?);
         return Ok(());
@@ -111,7 +222,8 @@ pub(crate) fn run(args: GenerateArgs, quiet: bool) -> anyhow::Result<()> {
     let images: usize = report.splits.iter().filter(|s| s.episodes == 0).map(|s| s.steps).sum();
     let bytes: u64 = report.splits.iter().map(|s| s.bytes).sum();
     println!(
-        "generated grid datasets in {}: {episodes} episodes, {steps} steps, {images} autoencoder images; {} files ({:.1} MB) in {:.2} s",
+        "generated {} datasets in {}: {episodes} episodes, {steps} steps, {images} autoencoder images; {} files ({:.1} MB) in {:.2} s",
+        C::NAME,
         args.out.display(),
         report.splits.len() + 1,
         bytes as f64 / 1e6,

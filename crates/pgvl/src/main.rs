@@ -13,6 +13,7 @@ mod plan;
 mod progress;
 mod reproduce;
 mod train;
+mod world;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -95,6 +96,26 @@ struct ConfigArgs {
 enum WorldName {
     /// The paper's 32×32 grid with a point robot (Section III-A).
     Grid,
+    /// The paper's 3-joint planar reacher, 64×64 top-down images (Section III-B).
+    Reacher,
+}
+
+/// The reacher's simulators.
+#[derive(Clone, Copy, ValueEnum)]
+enum SimName {
+    /// The analytic arm: each clipped step is realised exactly (no install needed).
+    Kinematic,
+    /// MuJoCo 3.17 with position actuators (builds with `--features mujoco` only).
+    Mujoco,
+}
+
+impl SimName {
+    fn name(self) -> &'static str {
+        match self {
+            Self::Kinematic => "kinematic",
+            Self::Mujoco => "mujoco",
+        }
+    }
 }
 
 #[derive(Args)]
@@ -109,6 +130,9 @@ struct GenerateArgs {
     /// The master seed (same as `--set seed=N`).
     #[arg(long)]
     seed: Option<u64>,
+    /// Reacher only: the simulator (same as `--set reacher.sim.kind=...`).
+    #[arg(long, value_enum)]
+    sim: Option<SimName>,
     /// Replace an existing output folder.
     #[arg(long)]
     force: bool,
@@ -174,6 +198,9 @@ struct ReproduceArgs {
     /// `paper` (the paper's dataset sizes) or `quick` (the same pipeline, small, in minutes).
     #[arg(long, value_enum, default_value = "paper")]
     scale: reproduce::Scale,
+    /// Reacher only: the simulator (same as `--set data.reacher.sim.kind=...`).
+    #[arg(long, value_enum)]
+    sim: Option<SimName>,
     /// Training stages run side by side, one thread each (default: the number of threads). Results
     /// do not depend on it.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
@@ -356,10 +383,7 @@ fn main() -> ExitCode {
             plan::run(args, quiet)
         }
         Command::Problems(args) => plan::problems(args),
-        Command::Reproduce(args) => {
-            let WorldName::Grid = args.world;
-            reproduce::run(args, quiet)
-        }
+        Command::Reproduce(args) => reproduce::run(args, quiet),
         Command::Bench { what: BenchCommand::Train { data, warmup, steps } } => {
             bench::train(data, threads, warmup, steps)
         }

@@ -15,15 +15,15 @@ use anyhow::Context;
 use indicatif::MultiProgress;
 use pgvl_eval::{MethodSummary, RolloutConfig, RolloutKind};
 use pgvl_learn::{
-    AutoencoderTrainConfig, BaselineTrainConfig, Checkpoint, EpisodeSet, ImageSet, PolicyTrainConfig,
-    Variant, VisuomotorTrainConfig,
+    AutoencoderTrainConfig, BaselineTrainConfig, Checkpoint, EncoderConfig, EpisodeSet, Head, ImageSet,
+    PolicyTrainConfig, Variant, VisuomotorTrainConfig,
 };
 use serde::{Deserialize, Serialize};
 
-use crate::generate::GridGenerateConfig;
+use crate::generate::{GridGenerateConfig, ReacherGenerateConfig, WorldData};
 use crate::output::write_atomic;
 use crate::train::TrainBar;
-use crate::{BadInput, ReproduceArgs, config};
+use crate::{BadInput, ReproduceArgs, WorldName, config};
 
 /// The size presets of `--scale`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -35,12 +35,13 @@ pub(crate) enum Scale {
     Quick,
 }
 
-/// The full config of `pgvl reproduce grid`, saved as `DIR/config.json`.
+/// The full config of `pgvl reproduce <world>`, saved as `DIR/config.json`; `D` is the world's
+/// `generate` config.
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
-pub(crate) struct ReproduceGridConfig {
+pub(crate) struct ReproduceConfig<D> {
     /// The datasets.
-    pub(crate) data: GridGenerateConfig,
+    pub(crate) data: D,
     /// π_mp (Eq. 1).
     pub(crate) policy: PolicyTrainConfig,
     /// The autoencoder (Eq. 2).
@@ -52,6 +53,11 @@ pub(crate) struct ReproduceGridConfig {
     /// Rollouts.
     pub(crate) eval: RolloutConfig,
 }
+
+/// `pgvl reproduce grid`'s config.
+pub(crate) type ReproduceGridConfig = ReproduceConfig<GridGenerateConfig>;
+/// `pgvl reproduce reacher`'s config.
+pub(crate) type ReproduceReacherConfig = ReproduceConfig<ReacherGenerateConfig>;
 
 impl ReproduceGridConfig {
     fn for_scale(scale: Scale) -> Self {
@@ -74,6 +80,47 @@ impl ReproduceGridConfig {
         c
     }
 }
+
+impl ReproduceReacherConfig {
+    fn for_scale(scale: Scale) -> Self {
+        let mut c = Self::default();
+        // As on the grid: one "stay" step shows the policies the goal state.
+        c.data.stay_steps = 1;
+        // Continuous actions: every policy head regresses u (Eq. 1 and 4 as squared errors).
+        c.policy.policy.head = Head::Regression;
+        c.policy.policy.hidden = vec![256, 256];
+        c.policy.fit.epochs = 100; // as the paper (Section III-B); 900 trajectories are cheap
+        c.baseline.head = Head::Regression;
+        // 64×64 images: a fourth stride-2 layer keeps the flattened features at 4×4×32.
+        let encoder = EncoderConfig { channels: vec![8, 16, 32, 32], latent: 32 };
+        c.autoencoder.encoder = encoder.clone();
+        c.baseline.encoder = encoder;
+        c.autoencoder.fit.epochs = 6;
+        c.visuomotor.latent.epochs = 30;
+        c.visuomotor.e2e.epochs = 30;
+        c.baseline.fit.epochs = 30;
+        if scale == Scale::Quick {
+            c.data.splits.plan.episodes = 300;
+            c.data.splits.demo.episodes = 200;
+            c.data.splits.auto.images = 3000;
+            c.data.splits.test.episodes = 20;
+            c.policy.fit.epochs = 30;
+            c.autoencoder.fit.epochs = 4;
+            c.visuomotor.latent.epochs = 5;
+            c.visuomotor.e2e.epochs = 3;
+            c.baseline.fit.epochs = 3;
+        }
+        c
+    }
+}
+
+/// The paper's Table III, for the report: (method, goal loss avg, goal loss worst, trajectory
+/// loss avg, policy loss avg, success %).
+const TABLE_III: [(&str, f64, f64, f64, f64, f64); 3] = [
+    ("image_bc", 0.030, 0.083, 0.061, 0.0092, 100.0),
+    ("e2e_y", 0.0051, 0.021, 0.055, 0.0093, 100.0),
+    ("e2e_xy", 0.016, 0.031, 0.079, 0.012, 100.0),
+];
 
 /// The paper's Table II, for the report: (method, accuracy avg %, goal deviation avg, worst, success %).
 const TABLE_II: [(&str, f64, f64, f64, f64); 5] = [
@@ -294,15 +341,44 @@ struct Results {
     stages: Vec<StageTime>,
 }
 
-/// Runs `pgvl reproduce grid`.
+/// Runs `pgvl reproduce <world>`.
 pub(crate) fn run(args: ReproduceArgs, quiet: bool) -> anyhow::Result<()> {
+    match args.world {
+        WorldName::Grid => run_world(ReproduceGridConfig::for_scale(args.scale), args, quiet),
+        WorldName::Reacher => run_world(ReproduceReacherConfig::for_scale(args.scale), args, quiet),
+    }
+}
+
+fn run_world<D: WorldData>(
+    defaults: ReproduceConfig<D>,
+    args: ReproduceArgs,
+    quiet: bool,
+) -> anyhow::Result<()> {
     let t0 = Instant::now();
     let scale = args.scale;
-    let defaults = ReproduceGridConfig::for_scale(scale);
-    let cfg: ReproduceGridConfig =
-        config::resolve_from(defaults, args.layers.config.as_deref(), &args.layers.sets)?;
-    cfg.data.grid.validate()?;
-    cfg.data.dataset().validate()?;
+    let mut sets = args.layers.sets.clone();
+    if let Some(sim) = args.sim {
+        if D::NAME != "reacher" {
+            return Err(BadInput(format!(
+                "--sim: only the reacher has a choice of simulator, not `{}`",
+                D::NAME
+            ))
+            .into());
+        }
+        sets.push(format!("data.reacher.sim.kind=\"{}\"", sim.name()));
+    }
+    let cfg: ReproduceConfig<D> = config::resolve_from(defaults, args.layers.config.as_deref(), &sets)?;
+    cfg.data.validate()?;
+    // An encoder that cannot take the world's images fails now, before any data is generated.
+    let side = cfg.data.image_side();
+    for (key, encoder) in [("autoencoder", &cfg.autoencoder.encoder), ("baseline", &cfg.baseline.encoder)] {
+        encoder.final_side(side, side).map_err(|e| BadInput(format!("{key}.{e}")))?;
+    }
+    if D::NAME == "reacher" && !args.print_config {
+        // Fail now, not after generation, on a simulator this build lacks.
+        let c: ReacherGenerateConfig = serde_json::from_value(serde_json::to_value(&cfg.data)?)?;
+        crate::world::reacher(&c.reacher)?;
+    }
     if args.print_config {
         print!("{}", toml::to_string(&cfg)?);
         return Ok(());
@@ -427,9 +503,10 @@ pub(crate) fn run(args: ReproduceArgs, quiet: bool) -> anyhow::Result<()> {
         }
     }
 
-    write_figures(&dir, &methods.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>())?;
+    let unit = if D::NAME == "grid" { "cells" } else { "rad" };
+    write_figures(&dir, &methods.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>(), unit)?;
     let best = write_gifs(&dir, &summaries, &test, &cfg.eval)?;
-    let results = Results { world: "grid", scale, methods: summaries, stages: p.stages.clone() };
+    let results = Results { world: D::NAME, scale, methods: summaries, stages: p.stages.clone() };
     write_atomic(&dir.join("results.json"), (serde_json::to_string_pretty(&results)? + "\n").as_bytes())?;
     write_atomic(&dir.join("results.csv"), csv(&results.methods).as_bytes())?;
     write_atomic(
@@ -440,7 +517,8 @@ pub(crate) fn run(args: ReproduceArgs, quiet: bool) -> anyhow::Result<()> {
         println!("{}", crate::eval::summary_line(m));
     }
     println!(
-        "reproduce grid ({scale:?}) in {:.1} s: {}",
+        "reproduce {} ({scale:?}) in {:.1} s: {}",
+        D::NAME,
         t0.elapsed().as_secs_f64(),
         p.dir.join("report.md").display()
     );
@@ -449,7 +527,7 @@ pub(crate) fn run(args: ReproduceArgs, quiet: bool) -> anyhow::Result<()> {
 
 /// `goal_deviation.svg` (box plots like the paper's Fig. 5, both rollout lengths) and
 /// `loss_curves.svg` (every stage's training loss per epoch).
-fn write_figures(dir: &Path, methods: &[String]) -> anyhow::Result<()> {
+fn write_figures(dir: &Path, methods: &[String], unit: &str) -> anyhow::Result<()> {
     for (kind, file, title) in [
         ("exact", "goal_deviation.svg", "Goal deviation per method, rollouts of the ground-truth length"),
         ("horizon", "goal_deviation_horizon.svg", "Goal deviation per method, rollouts of the fixed horizon"),
@@ -464,7 +542,7 @@ fn write_figures(dir: &Path, methods: &[String]) -> anyhow::Result<()> {
                 .unwrap_or_default();
             series.push((name.clone(), v));
         }
-        let svg = pgvl_eval::box_plot_svg(&series, title, "goal deviation (cells)");
+        let svg = pgvl_eval::box_plot_svg(&series, title, &format!("goal deviation ({unit})"));
         write_figure(dir, file, &svg)?;
     }
     let mut curves = Vec::new();
@@ -508,9 +586,11 @@ fn write_gifs(
         .iter()
         .filter(exact)
         .max_by(|a, b| {
-            (a.success_rate, a.policy_accuracy_avg.unwrap_or(0.0))
-                .partial_cmp(&(b.success_rate, b.policy_accuracy_avg.unwrap_or(0.0)))
-                .unwrap_or(std::cmp::Ordering::Equal)
+            // Success first; then accuracy (discrete actions) or the smaller goal deviation.
+            let key = |m: &MethodSummary| {
+                (m.success_rate, m.policy_accuracy_avg.unwrap_or(0.0), -m.goal_deviation_avg)
+            };
+            key(a).partial_cmp(&key(b)).unwrap_or(std::cmp::Ordering::Equal)
         })
         .map(|m| m.name.clone())
         .context("no image policy was evaluated")?;
@@ -526,7 +606,7 @@ fn write_gifs(
     let w = idx.iter().copied().max_by(|&i, &j| dev(i).total_cmp(&dev(j))).unwrap_or(0);
     let tests = crate::eval::test_trajectories(test);
     let horizon = r["horizon"].as_u64().unwrap_or(0) as usize;
-    let world = pgvl_world::GridWorld::new(serde_json::from_str(&test.world_config)?)?;
+    let world = crate::world::of_dataset(test)?;
     let policy = crate::eval::Trained::load(&Checkpoint::open(&p_dir(dir, &best))?)?;
     for (i, file) in [(b, "rollout_best.gif"), (w, "rollout_worst.gif")] {
         let t = &tests[i..=i];
@@ -591,18 +671,78 @@ fn versus_paper(m: &MethodSummary) -> String {
     if short.is_empty() { "meets".into() } else { format!("**short**: {}", short.join(", ")) }
 }
 
-fn report(r: &Results, cfg: &ReproduceGridConfig, seconds: f64, jobs: usize, best: &str) -> String {
-    let mut s = String::new();
-    let _ = writeln!(s, "# pgvl reproduce grid ({:?} scale)\n", r.scale);
-    let reused = r.stages.iter().filter(|s| s.reused).count();
+/// The reacher's table, shaped like the paper's Table III.
+fn table_iii<'a>(s: &mut String, methods: impl Iterator<Item = &'a MethodSummary>) {
     let _ = writeln!(
         s,
-        "Paper Section III-A, Table II. {} planner and {} demonstration trajectories, {} autoencoder images, {} test trajectories. \
+        "| method | goal loss avg | goal loss worst | trajectory loss avg | policy loss avg | success % | paper: goal avg / worst / trajectory / policy / success % | vs paper |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+    for m in methods {
+        let paper = TABLE_III
+            .iter()
+            .find(|p| p.0 == m.name)
+            .map(|p| format!("{} / {} / {} / {} / {}", p.1, p.2, p.3, p.4, p.5))
+            .unwrap_or_else(|| "-".into());
+        let _ = writeln!(
+            s,
+            "| {} | {:.2e} | {:.2e} | {:.2e} | {:.2e} | {:.1} | {paper} | {} |",
+            m.name,
+            m.goal_deviation_avg,
+            m.goal_deviation_worst,
+            m.trajectory_error_avg,
+            m.policy_error_avg,
+            m.success_rate * 100.0,
+            versus_table_iii(m)
+        );
+    }
+    let _ = writeln!(s);
+}
+
+/// As [`versus_paper`], against Table III: losses compared at the two significant digits the
+/// paper prints (ours rounded the same way must not exceed it), success in whole percent.
+fn versus_table_iii(m: &MethodSummary) -> String {
+    let Some(&(_, avg, worst, traj, policy, success)) = TABLE_III.iter().find(|p| p.0 == m.name) else {
+        return "-".into();
+    };
+    let two = |v: f64| format!("{v:.1e}").parse::<f64>().unwrap_or(v);
+    let mut short = Vec::new();
+    for (what, ours, theirs) in [
+        ("goal loss avg", m.goal_deviation_avg, avg),
+        ("goal loss worst", m.goal_deviation_worst, worst),
+        ("trajectory loss", m.trajectory_error_avg, traj),
+        ("policy loss", m.policy_error_avg, policy),
+    ] {
+        if two(ours) > theirs {
+            short.push(format!("{what} {ours:.2e} > {theirs}"));
+        }
+    }
+    if (m.success_rate * 100.0).round() < success {
+        short.push(format!("success {:.1} < {success}", m.success_rate * 100.0));
+    }
+    if short.is_empty() { "meets".into() } else { format!("**short**: {}", short.join(", ")) }
+}
+
+fn report<D: WorldData>(
+    r: &Results,
+    cfg: &ReproduceConfig<D>,
+    seconds: f64,
+    jobs: usize,
+    best: &str,
+) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "# pgvl reproduce {} ({:?} scale)\n", D::NAME, r.scale);
+    let reused = r.stages.iter().filter(|s| s.reused).count();
+    let splits = cfg.data.dataset().splits;
+    let paper = if D::NAME == "grid" { "Section III-A, Table II" } else { "Section III-B, Table III" };
+    let _ = writeln!(
+        s,
+        "Paper {paper}. {} planner and {} demonstration trajectories, {} autoencoder images, {} test trajectories. \
          This run took {seconds:.0} s of wall time; its stages' own times add up to {:.0} s (training {jobs} stages at a time{}).\n",
-        cfg.data.splits.plan.episodes,
-        cfg.data.splits.demo.episodes,
-        cfg.data.splits.auto.images,
-        cfg.data.splits.test.episodes,
+        splits.plan.episodes,
+        splits.demo.episodes,
+        splits.auto.images,
+        splits.test.episodes,
         r.stages.iter().map(|s| s.seconds).sum::<f64>(),
         if reused > 0 { format!("; {reused} stages reused from an earlier run") } else { String::new() }
     );
@@ -613,6 +753,10 @@ fn report(r: &Results, cfg: &ReproduceGridConfig, seconds: f64, jobs: usize, bes
             "the fixed horizon H"
         };
         let _ = writeln!(s, "## Rollouts of {title}\n");
+        if D::NAME != "grid" {
+            table_iii(&mut s, r.methods.iter().filter(|m| m.rollout == kind));
+            continue;
+        }
         let _ = writeln!(
             s,
             "| method | accuracy % avg | accuracy % worst | trajectory error avg | goal deviation avg | goal deviation worst | success % | paper: accuracy % / goal dev avg / worst / success % | vs paper |"

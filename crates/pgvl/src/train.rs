@@ -85,11 +85,34 @@ fn resolve<C: Serialize + DeserializeOwned + Default>(
     args: &TrainArgs,
     seed_keys: &[&str],
 ) -> anyhow::Result<C> {
+    resolve_with(args, seed_keys, Vec::new())
+}
+
+/// As [`resolve`], with `defaults` (`key=value`) applied before the config file and `--set`s.
+fn resolve_with<C: Serialize + DeserializeOwned + Default>(
+    args: &TrainArgs,
+    seed_keys: &[&str],
+    defaults: Vec<String>,
+) -> anyhow::Result<C> {
+    if !defaults.is_empty() {
+        // Defaults first, then the file and the --sets over them.
+        let base: C = config::resolve(None, &defaults, None)?;
+        let mut sets = args.layers.sets.clone();
+        if let Some(seed) = args.seed {
+            sets.extend(seed_keys.iter().map(|k| format!("{k}={seed}")));
+        }
+        return Ok(config::resolve_from(base, args.layers.config.as_deref(), &sets)?);
+    }
     let mut sets = args.layers.sets.clone();
     if let Some(seed) = args.seed {
         sets.extend(seed_keys.iter().map(|k| format!("{k}={seed}")));
     }
     Ok(config::resolve(args.layers.config.as_deref(), &sets, None)?)
+}
+
+/// Continuous actions (every world but the grid) default to a regression head at `key`.
+fn head_default(set: &EpisodeSet, key: &str) -> Vec<String> {
+    if set.world == "grid" { Vec::new() } else { vec![format!("{key}=\"regression\"")] }
 }
 
 /// The `--init` checkpoint of `kind`, or an error saying which flag is missing.
@@ -179,8 +202,9 @@ pub(crate) fn run(args: TrainArgs, quiet: bool) -> anyhow::Result<()> {
     let result = (|| -> anyhow::Result<Checkpoint> {
         Ok(match stage {
             StageName::Policy => {
-                let cfg: PolicyTrainConfig = resolve(&args, &["fit.seed"])?;
                 let plan = EpisodeSet::load(&split_path(&args.data, "plan")?, false).map_err(bad)?;
+                let cfg: PolicyTrainConfig =
+                    resolve_with(&args, &["fit.seed"], head_default(&plan, "policy.head"))?;
                 pgvl_learn::train_policy(&plan, &cfg, &work, args.resume, &bar).map_err(bad)?
             }
             StageName::Autoencoder => {
@@ -198,8 +222,9 @@ pub(crate) fn run(args: TrainArgs, quiet: bool) -> anyhow::Result<()> {
                     .map_err(bad)?
             }
             StageName::ImageBc => {
-                let cfg: BaselineTrainConfig = resolve(&args, &["fit.seed"])?;
                 let demo = EpisodeSet::load(&split_path(&args.data, "demo")?, true).map_err(bad)?;
+                let cfg: BaselineTrainConfig =
+                    resolve_with(&args, &["fit.seed"], head_default(&demo, "head"))?;
                 pgvl_learn::train_image_bc(&demo, &cfg, &work, args.resume, &bar).map_err(bad)?
             }
             StageName::EnvDecoder => {
