@@ -1,6 +1,6 @@
 <!--
   The reacher of pgvl: a planar arm of three hinge joints about z, links of 1.0, 0.8 and 0.6 along
-  the x axis of their parent's frame, based at the origin. Link i points along q0 + ... + qi
+  the x axis of their parent's frame, based at the origin, every joint within ±2.5 rad. Link i points along q0 + ... + qi
   (joint i at the end of link i - 1), the geometry the analytic renderer (pgvl_world::PlanarArm)
   draws. Gravity is zero and contacts are off: the links lie in one plane and pass over each other.
   Each joint carries a position actuator (kp 40) whose control is the joint's target angle, clamped
@@ -22,7 +22,7 @@
 
   <worldbody>
     <body name="link0" pos="0 0 0">
-      <joint name="joint0" range="-3.14159265 3.14159265"/>
+      <joint name="joint0" range="-2.5 2.5"/>
       <geom name="link0" fromto="0 0 0 1.0 0 0"/>
       <body name="link1" pos="1.0 0 0">
         <joint name="joint1" range="-2.5 2.5"/>
@@ -37,7 +37,7 @@
   </worldbody>
 
   <actuator>
-    <position name="joint0" joint="joint0" ctrlrange="-3.14159265 3.14159265"/>
+    <position name="joint0" joint="joint0" ctrlrange="-2.5 2.5"/>
     <position name="joint1" joint="joint1" ctrlrange="-2.5 2.5"/>
     <position name="joint2" joint="joint2" ctrlrange="-2.5 2.5"/>
   </actuator>

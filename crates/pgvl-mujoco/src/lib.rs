@@ -24,8 +24,8 @@ pub use sim::MujocoArm;
 pub const AVAILABLE: bool = cfg!(feature = "mujoco");
 
 /// The MJCF of the reacher: links of 1.0, 0.8 and 0.6 in the x-y plane from the origin, hinges
-/// about z, position actuators (kp 40), no gravity and no contacts. Its geometry matches
-/// `pgvl_world::PlanarArm::three_link()`, which the renderer draws.
+/// about z within ±2.5 rad, position actuators (kp 40), no gravity and no contacts. Its geometry
+/// matches `pgvl_world::ReacherConfig::default().arm`, which the renderer draws.
 pub const REACHER_MJCF: &str = include_str!("../../../assets/reacher3.xml");
 
 /// The number of joints (and actuators) a model must have: the reacher's three.

@@ -3,11 +3,11 @@
 //! limits, and reports bad models clearly.
 #![cfg(feature = "mujoco")]
 
-use std::f64::consts::{FRAC_PI_2, PI};
+use std::f64::consts::FRAC_PI_2;
 use std::path::Path;
 
 use pgvl_mujoco::{DEFAULT_SUBSTEPS, MujocoArm, MujocoError, REACHER_JOINTS, REACHER_MJCF};
-use pgvl_world::{ArmDynamics, PlanarArm, WorldError};
+use pgvl_world::{ArmDynamics, ReacherConfig, WorldError};
 
 fn reacher() -> MujocoArm {
     MujocoArm::from_xml(REACHER_MJCF, DEFAULT_SUBSTEPS).expect("the reacher's MJCF loads")
@@ -43,7 +43,7 @@ fn the_reacher_loads_with_the_worlds_joints_and_limits() {
     assert_eq!(arm.joints(), REACHER_JOINTS);
     assert_eq!(arm.substeps(), DEFAULT_SUBSTEPS);
     assert_eq!(arm.timestep(), 0.01);
-    let planar = PlanarArm::three_link();
+    let planar = ReacherConfig::default().arm;
     for (mj, [lo, hi]) in arm.joint_limits().iter().zip(&planar.joint_limits) {
         assert!((mj[0] - lo).abs() < 1e-6 && (mj[1] - hi).abs() < 1e-6, "{mj:?} vs [{lo}, {hi}]");
     }
@@ -54,7 +54,7 @@ fn a_straight_line_of_targets_is_tracked_to_the_goal() {
     let mut arm = reacher();
     let cases = [
         ([0.0, 0.0, 0.0], [1.2, -0.8, 0.5]),
-        ([-2.5, 1.5, -2.0], [2.8, -1.9, 2.2]),
+        ([-2.5, 1.5, -2.0], [2.4, -1.9, 2.2]),
         ([0.3, 2.2, -2.2], [-0.3, -2.2, 2.2]),
     ];
     for (from, goal) in cases {
@@ -135,9 +135,9 @@ fn identical_commands_give_bit_identical_trajectories_and_clones_continue_identi
 #[test]
 fn body_and_fingertip_positions_match_the_renderers_forward_kinematics() {
     let mut arm = reacher();
-    let planar = PlanarArm::three_link();
+    let planar = ReacherConfig::default().arm;
     let mut joints = Vec::new();
-    for q in [[0.0, 0.0, 0.0], [0.7, -1.1, 2.0], [-3.0, 2.4, -2.4], [FRAC_PI_2, 0.3, -0.9]] {
+    for q in [[0.0, 0.0, 0.0], [0.7, -1.1, 2.0], [-2.4, 2.4, -2.4], [FRAC_PI_2, 0.3, -0.9]] {
         arm.reset(&q).unwrap();
         planar.joints_into(&q, &mut joints);
         let mujoco = [
@@ -158,12 +158,12 @@ fn body_and_fingertip_positions_match_the_renderers_forward_kinematics() {
 fn the_joint_limits_hold_against_targets_beyond_them() {
     let mut arm = reacher();
     let mut q = [0.0; 3];
-    arm.reset(&[3.0, 2.3, -2.3]).unwrap();
+    arm.reset(&[2.3, 2.3, -2.3]).unwrap();
     for _ in 0..20 {
         arm.step(&[4.0, 3.5, -3.5], &mut q).unwrap();
     }
     println!("pushed beyond the limits: {q:?}");
-    assert!((q[0] - PI).abs() < 0.01 && q[0] <= 3.15, "{q:?}");
+    assert!((q[0] - 2.5).abs() < 0.01 && q[0] <= 2.51, "{q:?}");
     assert!((q[1] - 2.5).abs() < 0.01 && q[1] <= 2.51, "{q:?}");
     assert!((q[2] + 2.5).abs() < 0.01 && q[2] >= -2.51, "{q:?}");
 }

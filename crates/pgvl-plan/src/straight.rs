@@ -1,5 +1,9 @@
 /// The reacher experiment's expert (paper Section III-B): straight-line motion in joint space,
-/// in the fewest equal steps whose every component stays within `±max_step`.
+/// at full speed (the joint with the farthest to go moves `max_step`) until one last, shorter
+/// step lands on the goal: the action is `d · min(1, max_step / max_i |d_i|)` for the remaining
+/// offset `d`, which is continuous in the state. (Equal steps, `d / ceil(max|d| / max_step)`,
+/// would take as many steps but jump wherever the step count changes, a function an MLP
+/// smooths over: π_mp's goal deviation at the ground-truth length was 0.017 rad with them.)
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StraightLinePlanner {
     /// The largest change of any joint in one step (radians; the paper's 0.15).
@@ -15,19 +19,26 @@ impl StraightLinePlanner {
         if m == 0.0 { 0 } else { ((m / self.max_step) * (1.0 - 1e-9)).ceil().max(1.0) as usize }
     }
 
-    /// The next action from `from` towards `to`: `(to − from) / steps(from, to)`, or zeros at
-    /// the goal. Taken from every state it reached, it retraces the straight line of the first
-    /// call (the remaining step count falls by exactly one per step).
+    /// The next action from `from` towards `to`: the remaining offset scaled down so that no
+    /// joint moves more than `max_step`; zeros at the goal. Taken from every state it reached, it
+    /// keeps to the straight line of the first call.
     pub fn action(&self, from: &[f64], to: &[f64]) -> Vec<f64> {
-        let n = self.steps(from, to).max(1) as f64;
-        from.iter().zip(to).map(|(a, b)| (b - a) / n).collect()
+        let m = from.iter().zip(to).map(|(a, b)| (b - a).abs()).fold(0.0, f64::max);
+        let scale = if m > self.max_step { self.max_step / m } else { 1.0 };
+        from.iter().zip(to).map(|(a, b)| (b - a) * scale).collect()
     }
 
     /// The whole open-loop plan from `from` to `to` for an arm that realises every step
-    /// exactly: `steps(from, to)` equal actions.
+    /// exactly: `steps(from, to)` actions.
     pub fn plan(&self, from: &[f64], to: &[f64]) -> Vec<Vec<f64>> {
-        let n = self.steps(from, to);
-        vec![self.action(from, to); n]
+        let mut x = from.to_vec();
+        (0..self.steps(from, to))
+            .map(|_| {
+                let u = self.action(&x, to);
+                x.iter_mut().zip(&u).for_each(|(x, u)| *x += u);
+                u
+            })
+            .collect()
     }
 }
 
@@ -42,18 +53,23 @@ mod tests {
         assert_eq!(p.steps(&a, &b), 4);
         let u = p.action(&a, &b);
         assert!((u[0] - 0.15).abs() < 1e-12 && (u[1] + 0.075).abs() < 1e-12 && u[2] == 0.0, "{u:?}");
-        // Re-planning from each state on the way gives the same actions.
+        // Full steps along one direction, then the short rest.
+        let plan = p.plan(&a, &b);
+        assert_eq!(plan.len(), 4);
+        for step in &plan[..3] {
+            assert!((step[0] - 0.15).abs() < 1e-12 && (step[1] + 0.075).abs() < 1e-12, "{step:?}");
+        }
+        assert!((plan[3][0] - 0.15).abs() < 1e-9 && (plan[3][1] + 0.075).abs() < 1e-9, "0.6 = 4 × 0.15");
         let mut x = a.to_vec();
-        for step in p.plan(&a, &b) {
-            let again = p.action(&x, &b);
-            for (s, t) in step.iter().zip(&again) {
-                assert!((s - t).abs() < 1e-12);
-            }
-            for (xi, s) in x.iter_mut().zip(&step) {
-                *xi += s;
-            }
+        for step in &plan {
+            x.iter_mut().zip(step).for_each(|(x, s)| *x += s);
         }
         assert!(x.iter().zip(&b).all(|(x, b)| (x - b).abs() < 1e-12));
+        let short = p.plan(&[0.0], &[0.4]);
+        assert_eq!(short.len(), 3);
+        assert!((short[2][0] - 0.1).abs() < 1e-12, "{short:?}");
+        // The action is continuous: just beyond one full step it is a full step.
+        assert!((p.action(&[0.0], &[0.1500001])[0] - 0.15).abs() < 1e-9);
         assert_eq!(p.steps(&b, &b), 0);
         assert_eq!(p.action(&b, &b), vec![0.0; 3]);
         assert_eq!(p.steps(&[0.0], &[0.3]), 2, "an exact multiple costs no extra step");

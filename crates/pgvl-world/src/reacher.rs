@@ -86,7 +86,13 @@ pub struct ReacherConfig {
 impl Default for ReacherConfig {
     fn default() -> Self {
         Self {
-            arm: PlanarArm { link_radius: 0.08, ..PlanarArm::three_link() },
+            // Joint 0 within ±2.5 like the others, not ±π: an image cannot tell q0 = π from
+            // q0 = −π, so the /xy variants could not read x off the image near that seam.
+            arm: PlanarArm {
+                link_radius: 0.08,
+                joint_limits: vec![[-2.5, 2.5]; 3],
+                ..PlanarArm::three_link()
+            },
             max_step: 0.15,
             goal_tolerance: 0.1,
             task: ReacherTask::FixedGoal,

@@ -68,7 +68,11 @@ pub(crate) fn generate(
                 let mut cfg = ReacherConfig::default();
                 cfg.sim.kind = pgvl_world::SimKind::Mujoco;
                 let m = crate::world::reacher(&cfg)?;
-                println!("| mujoco ({} physics steps each) | {:.0} |", cfg.sim.substeps, step_rate(&m, 2000, 50)?);
+                println!(
+                    "| mujoco ({} physics steps each) | {:.0} |",
+                    cfg.sim.substeps,
+                    step_rate(&m, 2000, 50)?
+                );
             } else {
                 println!("| mujoco | (build with --features mujoco) |");
             }

@@ -150,6 +150,9 @@ impl WorldData for ReacherGenerateConfig {
     }
     fn validate_world(&self) -> anyhow::Result<()> {
         self.reacher.validate()?;
+        // Builds the simulator once: a missing or malformed MJCF, or MuJoCo asked of a build
+        // without it, fails here, before anything is written.
+        crate::world::reacher(&self.reacher)?;
         if !(self.expert_tolerance.is_finite() && self.expert_tolerance > 0.0) {
             return Err(BadInput(format!(
                 "config key `expert_tolerance` = {}: expected a finite tolerance > 0 (radians)",

@@ -374,11 +374,6 @@ fn run_world<D: WorldData>(
     for (key, encoder) in [("autoencoder", &cfg.autoencoder.encoder), ("baseline", &cfg.baseline.encoder)] {
         encoder.final_side(side, side).map_err(|e| BadInput(format!("{key}.{e}")))?;
     }
-    if D::NAME == "reacher" && !args.print_config {
-        // Fail now, not after generation, on a simulator this build lacks.
-        let c: ReacherGenerateConfig = serde_json::from_value(serde_json::to_value(&cfg.data)?)?;
-        crate::world::reacher(&c.reacher)?;
-    }
     if args.print_config {
         print!("{}", toml::to_string(&cfg)?);
         return Ok(());

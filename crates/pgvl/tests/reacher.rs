@@ -47,20 +47,21 @@ fn trajectories_are_clipped_straight_lines_that_end_at_the_goal() {
         lengths.push(e - s);
         let (first, last) = (&plan.u[s * 3..s * 3 + 3], &plan.u[(e - 1) * 3..e * 3]);
         assert_eq!(last, [0.0; 3], "the episode ends with one stay step");
-        // The fewest equal steps: one step fewer would need a joint to move more than 0.15.
-        let moves = (e - s - 1) as f32;
-        let largest = first.iter().fold(0f32, |m, v| m.max(v.abs()));
-        assert!(largest * moves > 0.15 * (moves - 1.0) - 1e-5, "{moves} steps of {first:?}");
+        // Full steps (the farthest joint moves 0.15), then one shorter step onto the goal.
+        let largest = |u: &[f32]| u.iter().fold(0f32, |m, v| m.max(v.abs()));
+        for t in s..e.saturating_sub(2) {
+            assert!((largest(&plan.u[t * 3..t * 3 + 3]) - 0.15).abs() < 1e-5, "step {t} is a full step");
+        }
+        assert!(largest(&plan.u[(e - 2) * 3..(e - 1) * 3]) <= 0.15 + 1e-6);
         for t in s..e {
             assert_eq!(&plan.y[t * 3..t * 3 + 3], goal);
             let u = &plan.u[t * 3..t * 3 + 3];
             for d in 0..3 {
                 assert!(u[d].abs() <= 0.15 + 1e-6, "step {t}: {u:?}");
                 if t < e - 1 {
-                    assert!(
-                        (u[d] - first[d]).abs() < 1e-5,
-                        "one direction and size all the way: {u:?} vs {first:?}"
-                    );
+                    // Parallel to the first move: one straight line in joint space.
+                    let (lu, lf) = (largest(u), largest(first));
+                    assert!((u[d] / lu - first[d] / lf).abs() < 1e-3, "one direction: {u:?} vs {first:?}");
                 }
                 if t + 1 < e {
                     let (x, xn) = (plan.x[t * 3 + d], plan.x[(t + 1) * 3 + d]);

@@ -93,3 +93,22 @@ fn quick_reproduce_on_mujoco_completes() {
     assert!(pi["success_rate"].as_f64().unwrap() >= 0.9, "π_mp steers MuJoCo's arm to the goal: {pi}");
     assert!(std::fs::read_to_string(dir.join("report.md")).unwrap().contains("\"mujoco\""));
 }
+
+#[test]
+fn a_missing_or_malformed_mjcf_is_one_clear_line() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("d");
+    let bad = tmp.path().join("bad.xml");
+    std::fs::write(&bad, "<mujoco><worldbody><body></worldbody></mujoco>").unwrap();
+    let missing = tmp.path().join("missing.xml");
+    for (file, needle) in [(&missing, "missing.xml"), (&bad, "bad.xml")] {
+        let set = format!("reacher.sim.mjcf=\"{}\"", file.display());
+        let o =
+            pgvl(&["generate", "reacher", "--sim", "mujoco", "--out", out.to_str().unwrap(), "--set", &set]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+        assert!(err.contains("reacher.sim.mjcf") && err.contains(needle), "{err}");
+        assert!(!out.exists());
+    }
+}
