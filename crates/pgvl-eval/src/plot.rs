@@ -63,19 +63,69 @@ fn y_axis(s: &mut String, lo: f64, hi: f64, label: &str, y: &dyn Fn(f64) -> f64)
     );
 }
 
+/// The y axis of a log10 plot from decade `lo` to decade `hi`, a tick labelled `1e<d>` per decade.
+fn decade_axis(s: &mut String, lo: f64, hi: f64, label: &str, y: &dyn Fn(f64) -> f64) {
+    let _ = write!(s, r#"<line x1="{LEFT}" y1="{TOP}" x2="{LEFT}" y2="{}" stroke="black"/>"#, H - BOTTOM);
+    let mut d = lo;
+    while d <= hi + 1e-9 {
+        let yy = y(d);
+        let _ = write!(
+            s,
+            r##"<line x1="{}" y1="{yy:.1}" x2="{}" y2="{yy:.1}" stroke="#ddd"/><text x="{}" y="{:.1}" text-anchor="end">1e{d:.0}</text>"##,
+            LEFT,
+            W - RIGHT,
+            LEFT - 6.0,
+            yy + 4.0,
+        );
+        d += 1.0;
+    }
+    let _ = write!(
+        s,
+        r#"<text transform="translate(16 {:.1}) rotate(-90)" text-anchor="middle">{} (log scale)</text>"#,
+        (TOP + H - BOTTOM) / 2.0,
+        escape(label)
+    );
+}
+
 /// A box plot, one box per `(name, values)`: quartile box, median line, whiskers to the most
 /// extreme values within 1.5 IQR, and the values beyond them as dots.
 pub fn box_plot_svg(series: &[(String, Vec<f64>)], title: &str, y_label: &str) -> String {
-    let all: Vec<f64> =
-        series.iter().flat_map(|(_, v)| v.iter().copied()).filter(|v| v.is_finite()).collect();
-    let hi = all.iter().copied().fold(0.0, f64::max).max(1e-9) * 1.05;
-    let y = |v: f64| TOP + (H - TOP - BOTTOM) * (1.0 - v / hi);
+    box_plot(series, title, y_label, false)
+}
+
+/// As [`box_plot_svg`] on a log10 axis with a tick per decade (values below 1e-6 drawn at 1e-6),
+/// for deviations that span decades.
+pub fn box_plot_log_svg(series: &[(String, Vec<f64>)], title: &str, y_label: &str) -> String {
+    box_plot(series, title, y_label, true)
+}
+
+fn box_plot(series: &[(String, Vec<f64>)], title: &str, y_label: &str, log: bool) -> String {
+    let tf = |v: f64| if log { v.max(1e-6).log10() } else { v };
+    let series: Vec<(&String, Vec<f64>)> = series
+        .iter()
+        .map(|(n, v)| (n, v.iter().copied().filter(|v| v.is_finite()).map(tf).collect()))
+        .collect();
+    let all: Vec<f64> = series.iter().flat_map(|(_, v)| v.iter().copied()).collect();
+    let max = all.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let min = all.iter().copied().fold(f64::INFINITY, f64::min);
+    let (lo, hi) = if log {
+        let lo = if min.is_finite() { min.floor() } else { -6.0 };
+        (lo, if max.is_finite() { max.ceil().max(lo + 1.0) } else { lo + 1.0 })
+    } else {
+        (0.0, max.max(1e-9) * 1.05)
+    };
+    let y = |v: f64| TOP + (H - TOP - BOTTOM) * (1.0 - (v - lo) / (hi - lo));
     let mut s = String::new();
     header(&mut s, title);
-    y_axis(&mut s, 0.0, hi, y_label, &y);
+    if log {
+        decade_axis(&mut s, lo, hi, y_label, &y);
+    } else {
+        y_axis(&mut s, lo, hi, y_label, &y);
+    }
+
     let slot = (W - LEFT - RIGHT) / series.len().max(1) as f64;
     for (i, (name, values)) in series.iter().enumerate() {
-        let mut v: Vec<f64> = values.iter().copied().filter(|v| v.is_finite()).collect();
+        let mut v = values.clone();
         v.sort_by(f64::total_cmp);
         let cx = LEFT + slot * (i as f64 + 0.5);
         let (q1, med, q3) = (quantile(&v, 0.25), quantile(&v, 0.5), quantile(&v, 0.75));
@@ -216,6 +266,21 @@ pub fn svg_to_png(svg: &str) -> Result<Vec<u8>, String> {
 
 #[cfg(test)]
 mod png_tests {
+    #[test]
+    fn the_log_box_plot_has_a_tick_per_decade() {
+        let svg = super::box_plot_log_svg(
+            &[("a".into(), vec![2e-4, 3e-4, 1e-3, 1.7]), ("b".into(), vec![0.0, 5e-5])],
+            "t",
+            "goal deviation (rad)",
+        );
+        // From 1e-6 (the floor under the zero) up to 1e1 (above 1.7): eight decades.
+        for d in -6..=1 {
+            assert!(svg.contains(&format!(">1e{d}<")), "tick 1e{d}");
+        }
+        assert!(!svg.contains(">1e-7<") && !svg.contains(">1e2<"));
+        assert!(svg.contains("(log scale)") && svg.contains("<circle"), "1.7 is an outlier");
+    }
+
     #[test]
     fn figures_render_to_png_with_text() {
         let svg = super::box_plot_svg(&[("a".into(), vec![0.0, 1.0, 2.0])], "title", "y");

@@ -537,8 +537,13 @@ fn write_figures(dir: &Path, methods: &[String], unit: &str) -> anyhow::Result<(
                 .unwrap_or_default();
             series.push((name.clone(), v));
         }
-        let svg = pgvl_eval::box_plot_svg(&series, title, &format!("goal deviation ({unit})"));
-        write_figure(dir, file, &svg)?;
+        let label = format!("goal deviation ({unit})");
+        write_figure(dir, file, &pgvl_eval::box_plot_svg(&series, title, &label))?;
+        if unit == "rad" {
+            // The reacher's deviations span decades: the same boxes on a log axis.
+            let svg = pgvl_eval::box_plot_log_svg(&series, title, &label);
+            write_figure(dir, &file.replace(".svg", "_log.svg"), &svg)?;
+        }
     }
     let mut curves = Vec::new();
     for name in std::iter::once("autoencoder").chain(methods.iter().map(String::as_str)) {
@@ -780,6 +785,9 @@ fn report<D: WorldData>(
     }
     let _ = writeln!(s, "The paper does not say which rollout length its table used; both are shown.\n");
     let _ = writeln!(s, "![goal deviation per method](goal_deviation.png)\n");
+    if D::NAME != "grid" {
+        let _ = writeln!(s, "![goal deviation per method, log scale](goal_deviation_log.png)\n");
+    }
     let _ = writeln!(s, "![goal deviation per method, horizon](goal_deviation_horizon.png)\n");
     let _ = writeln!(s, "![training losses](loss_curves.png)\n");
     let _ = writeln!(
