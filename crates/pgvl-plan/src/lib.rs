@@ -4,17 +4,20 @@
 //!
 //! - [`GreedyGridPlanner`]: the paper's grid expert.
 //! - [`StraightLinePlanner`]: the paper's reacher expert, straight lines in joint space.
+//! - [`GridAStar`]: shortest eight-connected paths around blocked grid cells.
 //! - [`rrt_connect`] and [`shortcut`]: a sampling-based planner with OMPL's semantics, generic
 //!   over a [`StateSpace`] and a [`ValidityChecker`]; [`arm`] applies it to a planar arm among
 //!   circles.
 
 pub mod arm;
+mod astar;
 mod error;
 mod greedy;
 mod rrt_connect;
 mod space;
 mod straight;
 
+pub use astar::GridAStar;
 pub use error::{PlanError, Result};
 pub use greedy::GreedyGridPlanner;
 pub use rrt_connect::{RrtConnectConfig, Solution, rrt_connect, shortcut};
