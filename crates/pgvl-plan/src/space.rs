@@ -63,7 +63,10 @@ impl StateSpace for BoxSpace {
 
 /// Whether the straight motion from `a` to `b` is valid, checked as OMPL's
 /// `DiscreteMotionValidator` does: `b` itself, then the `n - 1` states between, where
-/// `n = ceil(distance / resolution)` (`a` is assumed valid).
+/// `n = ceil(distance / resolution)` (`a` is assumed valid), coarse to fine: the states at odd
+/// multiples of the largest power-of-two stride first, then of half that stride, and so on
+/// (OMPL bisects breadth first, to the same effect). The states checked and the answer are
+/// those of an in-order walk; a collision is usually found sooner, and no memory is taken.
 pub fn motion_valid<S: StateSpace + ?Sized, V: ValidityChecker + ?Sized>(
     space: &S,
     checker: &V,
@@ -75,11 +78,22 @@ pub fn motion_valid<S: StateSpace + ?Sized, V: ValidityChecker + ?Sized>(
         return false;
     }
     let n = (space.distance(a, b) / resolution).ceil() as usize;
+    if n < 2 {
+        return true;
+    }
     let mut q = vec![0.0; space.dim()];
-    (1..n).all(|i| {
-        space.interpolate(a, b, i as f64 / n as f64, &mut q);
-        checker.is_valid(&q)
-    })
+    // Index i is visited at the stride of its lowest set bit: each of 1..n exactly once.
+    let mut stride = (n - 1).next_power_of_two();
+    while stride >= 1 {
+        for i in (stride..n).step_by(2 * stride) {
+            space.interpolate(a, b, i as f64 / n as f64, &mut q);
+            if !checker.is_valid(&q) {
+                return false;
+            }
+        }
+        stride /= 2;
+    }
+    true
 }
 
 /// The length of a path under the space's metric.
@@ -96,4 +110,55 @@ pub fn path_valid<S: StateSpace + ?Sized, V: ValidityChecker + ?Sized>(
 ) -> bool {
     path.first().is_some_and(|q| checker.is_valid(q))
         && path.windows(2).all(|w| motion_valid(space, checker, &w[0], &w[1], resolution))
+}
+
+#[cfg(test)]
+mod tests {
+    use std::cell::RefCell;
+
+    use super::*;
+
+    /// Valid outside a disc of radius 0.3 at (0.5, 0.5); records every state it is asked about.
+    struct Disc(RefCell<Vec<Vec<f64>>>);
+
+    impl ValidityChecker for Disc {
+        fn is_valid(&self, q: &[f64]) -> bool {
+            self.0.borrow_mut().push(q.to_vec());
+            (q[0] - 0.5).powi(2) + (q[1] - 0.5).powi(2) > 0.09
+        }
+    }
+
+    #[test]
+    fn coarse_to_fine_checks_the_in_order_states_and_agrees() {
+        let space = BoxSpace::new(&[[0.0, 1.0], [0.0, 1.0]]);
+        let mut rng = SplitMix64::new(3);
+        let (mut a, mut b) = (vec![0.0; 2], vec![0.0; 2]);
+        for _ in 0..300 {
+            space.sample(&mut rng, &mut a);
+            space.sample(&mut rng, &mut b);
+            let checker = Disc(RefCell::new(Vec::new()));
+            let got = motion_valid(&space, &checker, &a, &b, 0.02);
+            // The reference: b, then every interior state in order.
+            let n = (space.distance(&a, &b) / 0.02).ceil() as usize;
+            let mut states = vec![b.clone()];
+            let mut q = vec![0.0; 2];
+            for i in 1..n {
+                space.interpolate(&a, &b, i as f64 / n as f64, &mut q);
+                states.push(q.clone());
+            }
+            let reference = Disc(RefCell::new(Vec::new()));
+            let want = states.iter().all(|s| reference.is_valid(s));
+            assert_eq!(got, want);
+            let mut asked = checker.0.into_inner();
+            if want {
+                // All states checked, each once.
+                let key = |v: &Vec<f64>| (v[0].to_bits(), v[1].to_bits());
+                asked.sort_by_key(key);
+                states.sort_by_key(key);
+                assert_eq!(asked, states);
+            } else {
+                assert!(asked.iter().all(|s| states.contains(s)), "only states of the walk");
+            }
+        }
+    }
 }
