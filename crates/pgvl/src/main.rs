@@ -42,6 +42,7 @@ impl std::error::Error for BadInput {}
         cloning learns π_mp(x, y); an autoencoder learns a latent from unlabelled images; both are \
         joined into a visuomotor policy π_img(x, I) trained on few image demonstrations.\n\n\
         Quick start:\n  pgvl reproduce grid --out runs/quick --scale quick   # everything, small\n  \
+        pgvl reproduce reacher --out runs/rq --scale quick  # the reacher (Table III), small\n  \
         pgvl generate grid --out runs/grid\n  pgvl inspect runs/grid/demo.safetensors --png demo.png\n  \
         pgvl train policy --data runs/grid --out runs/policy\n  \
         pgvl eval --checkpoint runs/policy --data runs/grid --out results.json"
@@ -63,7 +64,7 @@ enum Command {
     Generate(GenerateArgs),
     /// Train one stage: π_mp, the autoencoder, a visuomotor variant, or a baseline.
     Train(TrainArgs),
-    /// Run a whole experiment: generate, train every method, evaluate, report (Table II).
+    /// Run a whole experiment: generate, train every method, evaluate, report (Table II or III).
     Reproduce(ReproduceArgs),
     /// Roll a trained policy out from every test trajectory and score it with the paper's metrics.
     Eval(EvalArgs),
