@@ -39,20 +39,18 @@ fn header(s: &mut String, title: &str) {
     );
 }
 
-/// Draws the y axis with 5 ticks from `lo` to `hi` through `y(v)`.
-fn y_axis(s: &mut String, lo: f64, hi: f64, label: &str, y: &dyn Fn(f64) -> f64) {
+/// Draws the y axis through `y(v)`, a grid line and label per `(value, label)` tick.
+fn axis(s: &mut String, ticks: impl Iterator<Item = (f64, String)>, label: &str, y: &dyn Fn(f64) -> f64) {
     let _ = write!(s, r#"<line x1="{LEFT}" y1="{TOP}" x2="{LEFT}" y2="{}" stroke="black"/>"#, H - BOTTOM);
-    for i in 0..=5 {
-        let v = lo + (hi - lo) * f64::from(i) / 5.0;
+    for (v, text) in ticks {
         let yy = y(v);
         let _ = write!(
             s,
-            r##"<line x1="{}" y1="{yy:.1}" x2="{}" y2="{yy:.1}" stroke="#ddd"/><text x="{}" y="{:.1}" text-anchor="end">{}</text>"##,
+            r##"<line x1="{}" y1="{yy:.1}" x2="{}" y2="{yy:.1}" stroke="#ddd"/><text x="{}" y="{:.1}" text-anchor="end">{text}</text>"##,
             LEFT,
             W - RIGHT,
             LEFT - 6.0,
             yy + 4.0,
-            if hi - lo >= 10.0 { format!("{v:.0}") } else { format!("{v:.2}") }
         );
     }
     let _ = write!(
@@ -63,28 +61,19 @@ fn y_axis(s: &mut String, lo: f64, hi: f64, label: &str, y: &dyn Fn(f64) -> f64)
     );
 }
 
+/// Draws the y axis with 5 ticks from `lo` to `hi` through `y(v)`.
+fn y_axis(s: &mut String, lo: f64, hi: f64, label: &str, y: &dyn Fn(f64) -> f64) {
+    let ticks = (0..=5).map(|i| {
+        let v = lo + (hi - lo) * f64::from(i) / 5.0;
+        (v, if hi - lo >= 10.0 { format!("{v:.0}") } else { format!("{v:.2}") })
+    });
+    axis(s, ticks, label, y);
+}
+
 /// The y axis of a log10 plot from decade `lo` to decade `hi`, a tick labelled `1e<d>` per decade.
 fn decade_axis(s: &mut String, lo: f64, hi: f64, label: &str, y: &dyn Fn(f64) -> f64) {
-    let _ = write!(s, r#"<line x1="{LEFT}" y1="{TOP}" x2="{LEFT}" y2="{}" stroke="black"/>"#, H - BOTTOM);
-    let mut d = lo;
-    while d <= hi + 1e-9 {
-        let yy = y(d);
-        let _ = write!(
-            s,
-            r##"<line x1="{}" y1="{yy:.1}" x2="{}" y2="{yy:.1}" stroke="#ddd"/><text x="{}" y="{:.1}" text-anchor="end">1e{d:.0}</text>"##,
-            LEFT,
-            W - RIGHT,
-            LEFT - 6.0,
-            yy + 4.0,
-        );
-        d += 1.0;
-    }
-    let _ = write!(
-        s,
-        r#"<text transform="translate(16 {:.1}) rotate(-90)" text-anchor="middle">{} (log scale)</text>"#,
-        (TOP + H - BOTTOM) / 2.0,
-        escape(label)
-    );
+    let decades = (lo as i32..=hi as i32).map(|d| (f64::from(d), format!("1e{d}")));
+    axis(s, decades, &format!("{label} (log scale)"), y);
 }
 
 /// A box plot, one box per `(name, values)`: quartile box, median line, whiskers to the most

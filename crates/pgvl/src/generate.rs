@@ -47,6 +47,23 @@ impl Default for GridGenerateConfig {
 pub(crate) trait WorldData: Serialize + DeserializeOwned + Default + Clone + Send + Sync {
     /// The world's name on the command line and in datasets.
     const NAME: &'static str;
+    /// Whether the world's actions and goal deviations are continuous (the reacher: Table III,
+    /// radians) rather than grid moves and cells (Table II).
+    const CONTINUOUS: bool;
+    /// The config key that `--sim` sets, for worlds with a choice of simulator.
+    const SIM_KEY: Option<&'static str>;
+
+    /// `--sim`'s `key=value` override under `prefix` (`""` or `"data."`), or an error for a
+    /// world without a choice of simulator.
+    fn sim_set(sim: crate::SimName, prefix: &str) -> Result<String, BadInput> {
+        match Self::SIM_KEY {
+            Some(key) => Ok(format!("{prefix}{key}=\"{}\"", sim.name())),
+            None => Err(BadInput(format!(
+                "--sim: only the reacher has a choice of simulator, not `{}`",
+                Self::NAME
+            ))),
+        }
+    }
     /// The `world` key of the config.
     fn world_key(&self) -> &str;
     /// Checks the world's own parameters.
@@ -84,6 +101,8 @@ pub(crate) trait WorldData: Serialize + DeserializeOwned + Default + Clone + Sen
 
 impl WorldData for GridGenerateConfig {
     const NAME: &'static str = "grid";
+    const CONTINUOUS: bool = false;
+    const SIM_KEY: Option<&'static str> = None;
     fn world_key(&self) -> &str {
         &self.world
     }
@@ -142,6 +161,8 @@ impl Default for ReacherGenerateConfig {
 
 impl WorldData for ReacherGenerateConfig {
     const NAME: &'static str = "reacher";
+    const CONTINUOUS: bool = true;
+    const SIM_KEY: Option<&'static str> = Some("reacher.sim.kind");
     fn world_key(&self) -> &str {
         &self.world
     }
@@ -184,14 +205,7 @@ pub(crate) fn run(args: GenerateArgs, quiet: bool) -> anyhow::Result<()> {
 fn run_world<C: WorldData>(args: GenerateArgs, quiet: bool) -> anyhow::Result<()> {
     let mut sets = args.layers.sets.clone();
     if let Some(sim) = args.sim {
-        if C::NAME != "reacher" {
-            return Err(BadInput(format!(
-                "--sim: only the reacher has a choice of simulator, not `{}`",
-                C::NAME
-            ))
-            .into());
-        }
-        sets.push(format!("reacher.sim.kind=\"{}\"", sim.name()));
+        sets.push(C::sim_set(sim, "")?);
     }
     let cfg = C::resolve(args.layers.config.as_deref(), &sets, args.seed)?;
     if args.print_config {

@@ -103,7 +103,7 @@ enum WorldName {
 
 /// The reacher's simulators.
 #[derive(Clone, Copy, ValueEnum)]
-enum SimName {
+pub(crate) enum SimName {
     /// The analytic arm: each clipped step is realised exactly (no install needed).
     Kinematic,
     /// MuJoCo 3.17 with position actuators (builds with `--features mujoco` only).

@@ -358,14 +358,7 @@ fn run_world<D: WorldData>(
     let scale = args.scale;
     let mut sets = args.layers.sets.clone();
     if let Some(sim) = args.sim {
-        if D::NAME != "reacher" {
-            return Err(BadInput(format!(
-                "--sim: only the reacher has a choice of simulator, not `{}`",
-                D::NAME
-            ))
-            .into());
-        }
-        sets.push(format!("data.reacher.sim.kind=\"{}\"", sim.name()));
+        sets.push(D::sim_set(sim, "data.")?);
     }
     let cfg: ReproduceConfig<D> = config::resolve_from(defaults, args.layers.config.as_deref(), &sets)?;
     cfg.data.validate()?;
@@ -498,8 +491,7 @@ fn run_world<D: WorldData>(
         }
     }
 
-    let unit = if D::NAME == "grid" { "cells" } else { "rad" };
-    write_figures(&dir, &methods.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>(), unit)?;
+    write_figures(&dir, &methods.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>(), D::CONTINUOUS)?;
     let best = write_gifs(&dir, &summaries, &test, &cfg.eval)?;
     let results = Results { world: D::NAME, scale, methods: summaries, stages: p.stages.clone() };
     write_atomic(&dir.join("results.json"), (serde_json::to_string_pretty(&results)? + "\n").as_bytes())?;
@@ -522,7 +514,10 @@ fn run_world<D: WorldData>(
 
 /// `goal_deviation.svg` (box plots like the paper's Fig. 5, both rollout lengths) and
 /// `loss_curves.svg` (every stage's training loss per epoch).
-fn write_figures(dir: &Path, methods: &[String], unit: &str) -> anyhow::Result<()> {
+/// `continuous`: the reacher's deviations, in radians and spanning decades (a log-axis plot too);
+/// otherwise grid cells.
+fn write_figures(dir: &Path, methods: &[String], continuous: bool) -> anyhow::Result<()> {
+    let unit = if continuous { "rad" } else { "cells" };
     for (kind, file, title) in [
         ("exact", "goal_deviation.svg", "Goal deviation per method, rollouts of the ground-truth length"),
         ("horizon", "goal_deviation_horizon.svg", "Goal deviation per method, rollouts of the fixed horizon"),
@@ -539,8 +534,7 @@ fn write_figures(dir: &Path, methods: &[String], unit: &str) -> anyhow::Result<(
         }
         let label = format!("goal deviation ({unit})");
         write_figure(dir, file, &pgvl_eval::box_plot_svg(&series, title, &label))?;
-        if unit == "rad" {
-            // The reacher's deviations span decades: the same boxes on a log axis.
+        if continuous {
             let svg = pgvl_eval::box_plot_log_svg(&series, title, &label);
             write_figure(dir, &file.replace(".svg", "_log.svg"), &svg)?;
         }
@@ -734,7 +728,7 @@ fn report<D: WorldData>(
     let _ = writeln!(s, "# pgvl reproduce {} ({:?} scale)\n", D::NAME, r.scale);
     let reused = r.stages.iter().filter(|s| s.reused).count();
     let splits = cfg.data.dataset().splits;
-    let paper = if D::NAME == "grid" { "Section III-A, Table II" } else { "Section III-B, Table III" };
+    let paper = if D::CONTINUOUS { "Section III-B, Table III" } else { "Section III-A, Table II" };
     let _ = writeln!(
         s,
         "Paper {paper}. {} planner and {} demonstration trajectories, {} autoencoder images, {} test trajectories. \
@@ -753,7 +747,7 @@ fn report<D: WorldData>(
             "the fixed horizon H"
         };
         let _ = writeln!(s, "## Rollouts of {title}\n");
-        if D::NAME != "grid" {
+        if D::CONTINUOUS {
             table_iii(&mut s, r.methods.iter().filter(|m| m.rollout == kind));
             continue;
         }
@@ -785,7 +779,7 @@ fn report<D: WorldData>(
     }
     let _ = writeln!(s, "The paper does not say which rollout length its table used; both are shown.\n");
     let _ = writeln!(s, "![goal deviation per method](goal_deviation.png)\n");
-    if D::NAME != "grid" {
+    if D::CONTINUOUS {
         let _ = writeln!(s, "![goal deviation per method, log scale](goal_deviation_log.png)\n");
     }
     let _ = writeln!(s, "![goal deviation per method, horizon](goal_deviation_horizon.png)\n");
