@@ -90,6 +90,16 @@ pub enum DataError {
         /// The step budget.
         steps: usize,
     },
+    /// The expert could not plan an episode (a randomised planner out of budget).
+    #[error("episode {episode}: the {expert} expert found no plan ({reason})")]
+    ExpertFailed {
+        /// The expert's name.
+        expert: &'static str,
+        /// Episode index within its split.
+        episode: usize,
+        /// The planner's message.
+        reason: String,
+    },
     /// Encoding an image failed.
     #[error("{}: cannot encode PNG ({reason})", path.display())]
     Png {
@@ -112,7 +122,11 @@ impl DataError {
     pub fn is_bad_input(&self) -> bool {
         !matches!(
             self,
-            Self::Io { .. } | Self::ExpertRefused { .. } | Self::ExpertStuck { .. } | Self::Png { .. }
+            Self::Io { .. }
+                | Self::ExpertRefused { .. }
+                | Self::ExpertStuck { .. }
+                | Self::ExpertFailed { .. }
+                | Self::Png { .. }
         )
     }
 }

@@ -1,16 +1,28 @@
-use pgvl_plan::{GreedyGridPlanner, StraightLinePlanner};
-use pgvl_world::{GridWorld, ReacherWorld, World};
+use pgvl_plan::arm::ArmChecker;
+use pgvl_plan::{
+    BoxSpace, GreedyGridPlanner, GridAStar, RrtConnectConfig, StraightLinePlanner, rrt_connect, shortcut,
+};
+use pgvl_world::{Circle, GridWorld, PlanarArm, ReacherWorld, SplitMix64, World};
+use serde::{Deserialize, Serialize};
 
 /// An expert that plans in the low-dimensional world (paper Section II-A), asked for one action
 /// at a time from the world's current state (closed loop), so that it also steers simulators
-/// that realise less than the commanded step (MuJoCo's position actuators).
+/// that realise less than the commanded step (MuJoCo's position actuators). A planner that
+/// plans a whole path once per episode keeps it in its [`Expert::Episode`].
 pub trait Expert<W: World>: Sync {
+    /// What the expert remembers within one episode (its plan); `()` for reactive experts.
+    type Episode;
+
     /// The expert's name, recorded in dataset metadata.
     fn name(&self) -> &'static str;
 
+    /// Starts an episode from `world`'s start state; `seed` is the episode's own seed, for
+    /// randomised planners. An `Err` says why no plan was found.
+    fn begin(&self, world: &W, seed: u64) -> Result<Self::Episode, String>;
+
     /// The next action (`action_dim` values) from `world`'s current state, or `None` once the
     /// expert considers the goal reached.
-    fn next(&self, world: &W) -> Option<Vec<f32>>;
+    fn next(&self, episode: &mut Self::Episode, world: &W) -> Option<Vec<f32>>;
 }
 
 /// The grid experiment's greedy planner ([`GreedyGridPlanner`]) as an expert.
@@ -18,13 +30,58 @@ pub trait Expert<W: World>: Sync {
 pub struct GreedyGridExpert;
 
 impl Expert<GridWorld> for GreedyGridExpert {
+    type Episode = ();
+
     fn name(&self) -> &'static str {
         "greedy"
     }
 
-    fn next(&self, world: &GridWorld) -> Option<Vec<f32>> {
+    fn begin(&self, _: &GridWorld, _: u64) -> Result<(), String> {
+        Ok(())
+    }
+
+    fn next(&self, _: &mut (), world: &GridWorld) -> Option<Vec<f32>> {
         (world.robot() != world.goal())
             .then(|| GreedyGridPlanner::action(world.robot(), world.goal()).map(|c| c as f32).to_vec())
+    }
+}
+
+/// The expert of the grid with blocked rectangles: a shortest eight-connected path around the
+/// blocked cells ([`GridAStar`], no corner cutting), planned once per episode and followed.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct GridAStarExpert;
+
+/// A [`GridAStarExpert`]'s plan: the moves and how many were taken.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct GridPlan {
+    /// The moves from start to goal.
+    pub moves: Vec<[i32; 2]>,
+    /// Moves already taken.
+    pub taken: usize,
+}
+
+impl Expert<GridWorld> for GridAStarExpert {
+    type Episode = GridPlan;
+
+    fn name(&self) -> &'static str {
+        "a-star"
+    }
+
+    fn begin(&self, world: &GridWorld, _: u64) -> Result<GridPlan, String> {
+        let planner = GridAStar { lo: world.config().lo(), hi: world.config().hi() };
+        let moves = planner
+            .plan(world.robot(), world.goal(), &|c| world.blocked(c))
+            .ok_or_else(|| "A* found no path: the goal is walled off".to_string())?;
+        Ok(GridPlan { moves, taken: 0 })
+    }
+
+    fn next(&self, plan: &mut GridPlan, world: &GridWorld) -> Option<Vec<f32>> {
+        if world.robot() == world.goal() {
+            return None;
+        }
+        let m = plan.moves.get(plan.taken)?;
+        plan.taken += 1;
+        Some(vec![m[0] as f32, m[1] as f32])
     }
 }
 
@@ -44,16 +101,147 @@ impl Default for StraightLineExpert {
 }
 
 impl Expert<ReacherWorld> for StraightLineExpert {
+    type Episode = ();
+
     fn name(&self) -> &'static str {
         "straight-line"
     }
 
-    fn next(&self, world: &ReacherWorld) -> Option<Vec<f32>> {
+    fn begin(&self, _: &ReacherWorld, _: u64) -> Result<(), String> {
+        Ok(())
+    }
+
+    fn next(&self, _: &mut (), world: &ReacherWorld) -> Option<Vec<f32>> {
         let (q, g) = (world.q(), world.goal());
         if q.iter().zip(g).all(|(a, b)| (a - b).abs() <= self.tolerance) {
             return None;
         }
         let p = StraightLinePlanner { max_step: world.config().max_step };
         Some(p.action(q, g).into_iter().map(|v| v as f32).collect())
+    }
+}
+
+/// Settings of [`ArmPlannerExpert`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ArmPlannerConfig {
+    /// Motions are checked at joint states this far apart (radians, OMPL's default resolution).
+    pub resolution: f64,
+    /// The obstacles are inflated by this much while planning (length units), so that the
+    /// executed steps, checked at other states than the planner's, keep clear of contact.
+    pub margin: f64,
+    /// Shortcut attempts in a row without gain before shortening stops (0: no shortcutting).
+    pub shortcut_patience: usize,
+    /// RRT-Connect gives up after this many samples; the episode is then redrawn (its start
+    /// may be cut off from the goal: joint 0 cannot pass an obstacle that its link sweeps).
+    pub max_iterations: usize,
+}
+
+impl Default for ArmPlannerConfig {
+    fn default() -> Self {
+        Self { resolution: 0.02, margin: 0.02, shortcut_patience: 100, max_iterations: 20_000 }
+    }
+}
+
+impl ArmPlannerConfig {
+    /// Checks the fields, naming the first bad one.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.resolution.is_finite() && self.resolution > 0.0) {
+            return Err(format!("planner.resolution = {}: expected a number > 0 (radians)", self.resolution));
+        }
+        if !(self.margin.is_finite() && self.margin >= 0.0) {
+            return Err(format!("planner.margin = {}: expected a number >= 0", self.margin));
+        }
+        if self.max_iterations == 0 {
+            return Err("planner.max_iterations = 0: expected at least 1".into());
+        }
+        Ok(())
+    }
+}
+
+/// The obstacle reacher's expert: RRT-Connect ([`rrt_connect`], OMPL's semantics) from the
+/// episode's start to its goal among the obstacles inflated by `margin`, shortened by
+/// [`shortcut`], then followed waypoint by waypoint in straight joint-space steps of at most the
+/// world's `max_step` ([`StraightLinePlanner`]'s rule), until every joint is within `tolerance`
+/// of the goal. Deterministic: the planner's random stream comes from the episode's seed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ArmPlannerExpert {
+    /// The planner's settings.
+    pub planner: ArmPlannerConfig,
+    /// When the expert counts a waypoint (and the goal) as reached, per joint (radians).
+    pub tolerance: f64,
+}
+
+impl Default for ArmPlannerExpert {
+    fn default() -> Self {
+        Self { planner: ArmPlannerConfig::default(), tolerance: StraightLineExpert::default().tolerance }
+    }
+}
+
+/// An [`ArmPlannerExpert`]'s plan: the path and the waypoint it is heading for.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ArmPlan {
+    /// The shortened path, start first, goal last.
+    pub path: Vec<Vec<f64>>,
+    /// Index into `path` of the waypoint being approached.
+    pub next: usize,
+}
+
+impl ArmPlannerExpert {
+    /// Plans a path for `world`'s current episode (its start, goal and obstacles).
+    pub fn plan(&self, world: &ReacherWorld, seed: u64) -> Result<Vec<Vec<f64>>, String> {
+        let cfg = world.config();
+        let arm = PlanarArm { link_radius: cfg.arm.link_radius + self.planner.margin, ..cfg.arm.clone() };
+        let circles: Vec<Circle> = world.obstacles().to_vec();
+        let checker = ArmChecker { arm: &arm, circles: &circles };
+        let space = BoxSpace::new(&arm.joint_limits);
+        let rrt = RrtConnectConfig {
+            resolution: self.planner.resolution,
+            max_iterations: self.planner.max_iterations,
+            max_time: std::time::Duration::from_secs(3600),
+            ..RrtConnectConfig::default()
+        };
+        let mut rng = SplitMix64::new(seed);
+        let solution = rrt_connect(&space, &checker, world.q(), world.goal(), &rrt, &mut rng)
+            .map_err(|e| format!("the planner refused the episode: {e}"))?
+            .ok_or_else(|| format!("RRT-Connect found no path in {} samples", self.planner.max_iterations))?;
+        let mut path = solution.path;
+        if self.planner.shortcut_patience > 0 {
+            shortcut(
+                &space,
+                &checker,
+                &mut path,
+                self.planner.resolution,
+                self.planner.shortcut_patience,
+                &mut rng,
+            );
+        }
+        Ok(path)
+    }
+}
+
+impl Expert<ReacherWorld> for ArmPlannerExpert {
+    type Episode = ArmPlan;
+
+    fn name(&self) -> &'static str {
+        "rrt-connect"
+    }
+
+    fn begin(&self, world: &ReacherWorld, seed: u64) -> Result<ArmPlan, String> {
+        Ok(ArmPlan { path: self.plan(world, seed)?, next: 1 })
+    }
+
+    fn next(&self, plan: &mut ArmPlan, world: &ReacherWorld) -> Option<Vec<f32>> {
+        let q = world.q();
+        let near = |p: &[f64]| q.iter().zip(p).all(|(a, b)| (a - b).abs() <= self.tolerance);
+        if near(world.goal()) {
+            return None;
+        }
+        while plan.next + 1 < plan.path.len() && near(&plan.path[plan.next]) {
+            plan.next += 1;
+        }
+        let target = plan.path.get(plan.next).map_or(world.goal(), Vec::as_slice);
+        let p = StraightLinePlanner { max_step: world.config().max_step };
+        Some(p.action(q, target).into_iter().map(|v| v as f32).collect())
     }
 }

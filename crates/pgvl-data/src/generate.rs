@@ -168,6 +168,11 @@ pub struct SplitReport {
     pub episodes: usize,
     /// Steps, or images for the image-only split.
     pub steps: usize,
+    /// Expert steps whose motion touched an obstacle (0 in worlds without obstacles).
+    pub collisions: usize,
+    /// Episodes redrawn because the expert found no plan for them (their start cut off from
+    /// the goal, or the planner out of budget).
+    pub redraws: usize,
     /// File size.
     pub bytes: u64,
     /// Wall time to generate and write the split.
@@ -192,6 +197,10 @@ struct EpisodeColumns {
     episode_index: Vec<i64>,
     frame_index: Vec<i64>,
     episode_offsets: Vec<i64>,
+    /// Expert steps whose motion touched an obstacle.
+    collisions: usize,
+    /// Episodes redrawn because the expert found no plan.
+    redraws: usize,
 }
 
 /// One trajectory of the expert executed in the world.
@@ -200,7 +209,18 @@ struct Episode {
     u: Vec<f32>,
     y: Vec<f32>,
     x_next: Vec<f32>,
+    /// Steps whose motion touched an obstacle.
+    collisions: usize,
+    /// Episodes drawn before this one and dropped, the expert having found no plan.
+    redraws: usize,
 }
+
+/// The seed stream of an episode's expert (a randomised planner), beside the world's.
+const EXPERT_STREAM: u64 = 0x6578_7065_7274; // "expert"
+/// The seed stream of an episode's redraws.
+const REDRAW_STREAM: u64 = 0x7265_6472_6177; // "redraw"
+/// Episodes redrawn in a row before generation fails.
+const MAX_REDRAWS: usize = 50;
 
 /// Most steps an expert may take in one episode before generation fails.
 const MAX_EPISODE_STEPS: usize = 10_000;
@@ -216,12 +236,26 @@ fn run_episode<W: World, E: Expert<W>>(
     stay_steps: usize,
 ) -> Result<Episode> {
     let spec = world.spec();
-    world.reset(seed);
+    // A planner that finds no path (the start may be cut off from the goal by obstacles) gets a
+    // fresh episode drawn from the next seed of this episode's own stream; try 0 is `seed`.
+    let mut redraws = 0;
+    let mut plan = loop {
+        world.reset(if redraws == 0 { seed } else { derive_seed(seed, REDRAW_STREAM + redraws as u64) });
+        match expert.begin(world, derive_seed(seed, EXPERT_STREAM + redraws as u64)) {
+            Ok(plan) => break plan,
+            Err(_) if redraws < MAX_REDRAWS => redraws += 1,
+            Err(reason) => {
+                let reason = format!("{reason}; {MAX_REDRAWS} episodes redrawn in a row, none solved");
+                return Err(DataError::ExpertFailed { expert: expert.name(), episode: index, reason });
+            }
+        }
+    };
     let y = world.y();
-    let mut ep = Episode { x: Vec::new(), u: Vec::new(), y: Vec::new(), x_next: Vec::new() };
+    let mut ep =
+        Episode { x: Vec::new(), u: Vec::new(), y: Vec::new(), x_next: Vec::new(), collisions: 0, redraws };
     let mut stay = 0;
     for t in 0.. {
-        let u = match expert.next(world) {
+        let u = match expert.next(&mut plan, world) {
             Some(u) if t < MAX_EPISODE_STEPS => u,
             Some(_) => {
                 return Err(DataError::ExpertStuck { expert: expert.name(), episode: index, steps: t });
@@ -238,6 +272,7 @@ fn run_episode<W: World, E: Expert<W>>(
         if step.refused {
             return Err(DataError::ExpertRefused { expert: expert.name(), episode: index, step: t });
         }
+        ep.collisions += usize::from(step.collided);
         ep.u.extend(u);
         ep.x_next.extend(step.x);
     }
@@ -274,6 +309,8 @@ fn episodes<W: World, E: Expert<W>>(
         episode_index: Vec::with_capacity(n),
         frame_index: Vec::with_capacity(n),
         episode_offsets: Vec::with_capacity(count + 1),
+        collisions: 0,
+        redraws: 0,
     };
     c.episode_offsets.push(0);
     for (i, ep) in eps.into_iter().enumerate() {
@@ -282,6 +319,8 @@ fn episodes<W: World, E: Expert<W>>(
         c.u.extend(ep.u);
         c.y.extend(ep.y);
         c.x_next.extend(ep.x_next);
+        c.collisions += ep.collisions;
+        c.redraws += ep.redraws;
         c.episode_index.extend(std::iter::repeat_n(i as i64, len));
         c.frame_index.extend(0..len as i64);
         c.episode_offsets.push(c.episode_index.len() as i64);
@@ -331,7 +370,7 @@ pub fn generate_all<W: World, E: Expert<W>>(
         ]);
         let path = dir.join(split.file_name());
         let (hw, (h, w)) = (spec.image_len(), (spec.image_height, spec.image_width));
-        let (episodes_n, steps) = match split {
+        let (episodes_n, steps, collisions, redraws) = match split {
             Split::Auto => {
                 let n = config.splits.auto.images;
                 progress.start(split, n as u64);
@@ -346,7 +385,7 @@ pub fn generate_all<W: World, E: Expert<W>>(
                 )?;
                 meta.insert("images".into(), n.to_string());
                 write_safetensors(&path, &[("image", vec![n, h, w], TensorRef::U8(&images))], &meta)?;
-                (0, n)
+                (0, n, 0, 0)
             }
             _ => {
                 let cfg = match split {
@@ -368,6 +407,13 @@ pub fn generate_all<W: World, E: Expert<W>>(
                 meta.insert("stay_steps".into(), config.stay_steps.to_string());
                 meta.insert("episodes".into(), cfg.episodes.to_string());
                 meta.insert("steps".into(), n.to_string());
+                // Only where it happened, so that datasets of worlds without obstacles keep their bytes.
+                if c.collisions > 0 {
+                    meta.insert("expert_collision_steps".into(), c.collisions.to_string());
+                }
+                if c.redraws > 0 {
+                    meta.insert("expert_redraws".into(), c.redraws.to_string());
+                }
                 let (dx, du, dy) = (spec.state_dim, spec.action_dim, spec.env_dim);
                 let mut tensors = vec![
                     ("x", vec![n, dx], TensorRef::F32(&c.x)),
@@ -382,7 +428,7 @@ pub fn generate_all<W: World, E: Expert<W>>(
                     tensors.push(("image", vec![n, h, w], TensorRef::U8(images)));
                 }
                 write_safetensors(&path, &tensors, &meta)?;
-                (cfg.episodes, n)
+                (cfg.episodes, n, c.collisions, c.redraws)
             }
         };
         progress.finish();
@@ -392,6 +438,8 @@ pub fn generate_all<W: World, E: Expert<W>>(
             path,
             episodes: episodes_n,
             steps,
+            collisions,
+            redraws,
             bytes,
             seconds: t0.elapsed().as_secs_f64(),
         });

@@ -15,7 +15,10 @@ mod sheet;
 mod store;
 
 pub use error::{DataError, Result};
-pub use expert::{Expert, GreedyGridExpert, StraightLineExpert};
+pub use expert::{
+    ArmPlan, ArmPlannerConfig, ArmPlannerExpert, Expert, GreedyGridExpert, GridAStarExpert, GridPlan,
+    StraightLineExpert,
+};
 pub use generate::{
     DatasetConfig, EpisodeSplitConfig, GenerateReport, ImageSplitConfig, Progress, Split, SplitReport,
     SplitsConfig, generate_all,

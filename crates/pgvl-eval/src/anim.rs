@@ -96,7 +96,7 @@ mod tests {
             states: vec![6.0, 6.0, 7.0, 7.0, 8.0, 8.0],
             actions: vec![1.0; 4],
         };
-        let r = Rollout { states: truth.states.clone(), actions: truth.actions.clone() };
+        let r = Rollout { states: truth.states.clone(), actions: truth.actions.clone(), collisions: 0 };
         let bytes = rollout_gif(&world, &truth, &r, 4).unwrap();
         assert_eq!(&bytes[..6], b"GIF89a");
         let mut decoder = gif::DecodeOptions::new().read_info(bytes.as_slice()).unwrap();

@@ -27,6 +27,9 @@ pub struct TrajectoryMetrics {
     pub policy_accuracy: Option<f64>,
     /// goal_deviation ≤ the success threshold.
     pub success: bool,
+    /// Whether any step of the rollout touched an obstacle.
+    #[serde(default)]
+    pub collided: bool,
 }
 
 fn sq_dist(a: &[f32], b: &[f32]) -> f64 {
@@ -65,6 +68,7 @@ pub fn trajectory_metrics(
         policy_error,
         policy_accuracy,
         success: goal_deviation <= threshold,
+        collided: rollout.collisions > 0,
     }
 }
 
@@ -89,6 +93,9 @@ pub struct MethodSummary {
     pub policy_accuracy_avg: Option<f64>,
     /// Lowest policy accuracy.
     pub policy_accuracy_worst: Option<f64>,
+    /// Share of rollouts whose path touched an obstacle, in [0, 1] (0 without obstacles).
+    #[serde(default)]
+    pub collision_rate: f64,
 }
 
 /// Averages and worst cases of per-trajectory metrics.
@@ -106,6 +113,7 @@ pub fn summarise(name: &str, rollout: RolloutKind, per: &[TrajectoryMetrics]) ->
         policy_error_avg: mean(&|m| m.policy_error),
         policy_accuracy_avg: (!acc.is_empty()).then(|| acc.iter().sum::<f64>() / acc.len() as f64),
         policy_accuracy_worst: acc.iter().copied().reduce(f64::min),
+        collision_rate: per.iter().filter(|m| m.collided).count() as f64 / n,
     }
 }
 
@@ -125,7 +133,7 @@ mod tests {
     #[test]
     fn a_perfect_rollout_scores_perfectly() {
         let t = truth();
-        let r = Rollout { states: t.states.clone(), actions: t.actions.clone() };
+        let r = Rollout { states: t.states.clone(), actions: t.actions.clone(), collisions: 0 };
         let m = trajectory_metrics(&r, &t, 2, 2, true, 0.5);
         assert_eq!(
             m,
@@ -134,7 +142,8 @@ mod tests {
                 trajectory_error: 0.0,
                 policy_error: 0.0,
                 policy_accuracy: Some(1.0),
-                success: true
+                success: true,
+                collided: false
             }
         );
     }
@@ -142,7 +151,7 @@ mod tests {
     #[test]
     fn a_policy_that_never_moves_scores_the_start_to_goal_distance() {
         let t = truth();
-        let r = Rollout { states: [5.0, 5.0].repeat(4), actions: vec![0.0; 6] };
+        let r = Rollout { states: [5.0, 5.0].repeat(4), actions: vec![0.0; 6], collisions: 0 };
         let m = trajectory_metrics(&r, &t, 2, 2, true, 0.5);
         assert!((m.goal_deviation - 18f64.sqrt()).abs() < 1e-12, "{m:?}");
         // ‖x_t − x*_t‖² = 0, 2, 8, 18 for t = 0..3.
@@ -158,20 +167,21 @@ mod tests {
         let r = Rollout {
             states: vec![5.0, 5.0, 5.0, 5.0, 6.0, 6.0, 7.0, 7.0],
             actions: vec![0.0, 0.0, 1.0, 1.0, 1.0, 1.0],
+            collisions: 1,
         };
         let m = trajectory_metrics(&r, &t, 2, 2, true, 0.5);
         assert!((m.goal_deviation - 2f64.sqrt()).abs() < 1e-12);
         assert!((m.trajectory_error - 6.0 / 4.0).abs() < 1e-12); // 0 + 2 + 2 + 2
         assert!((m.policy_error - 2.0 / 3.0).abs() < 1e-12);
         assert!((m.policy_accuracy.unwrap() - 2.0 / 3.0).abs() < 1e-12);
-        assert!(!m.success);
+        assert!(!m.success && m.collided);
         let s = summarise(
             "x",
             RolloutKind::Exact,
             &[
                 m.clone(),
                 trajectory_metrics(
-                    &Rollout { states: t.states.clone(), actions: t.actions.clone() },
+                    &Rollout { states: t.states.clone(), actions: t.actions.clone(), collisions: 0 },
                     &t,
                     2,
                     2,
@@ -180,7 +190,7 @@ mod tests {
                 ),
             ],
         );
-        assert_eq!(s.success_rate, 0.5);
+        assert_eq!((s.success_rate, s.collision_rate), (0.5, 0.5));
         assert!((s.goal_deviation_worst - 2f64.sqrt()).abs() < 1e-12);
         assert!((s.policy_accuracy_worst.unwrap() - 2.0 / 3.0).abs() < 1e-12);
     }
@@ -192,6 +202,7 @@ mod tests {
         let r = Rollout {
             states: vec![5.0, 5.0, 6.0, 6.0, 7.0, 7.0, 8.0, 8.0, 9.0, 8.0, 9.0, 8.0],
             actions: vec![1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0],
+            collisions: 0,
         };
         let m = trajectory_metrics(&r, &t, 2, 2, true, 0.5);
         assert_eq!(

@@ -90,6 +90,8 @@ pub struct Rollout {
     pub states: Vec<f32>,
     /// Actions, `[L * du]`.
     pub actions: Vec<f32>,
+    /// Steps whose motion touched an obstacle ([`pgvl_world::Step::collided`]).
+    pub collisions: usize,
 }
 
 /// Discrete worlds take each action component in {-1, 0, 1}: round and clamp what the policy
@@ -122,7 +124,7 @@ pub fn rollout_all<W: World>(
         for t in chunk {
             let mut w = world.clone();
             w.set_state(&t.states[..dx], &t.y)?;
-            rollouts.push(Rollout { states: t.states[..dx].to_vec(), actions: Vec::new() });
+            rollouts.push(Rollout { states: t.states[..dx].to_vec(), actions: Vec::new(), collisions: 0 });
             worlds.push(w);
         }
         let lengths: Vec<usize> = (0..chunk.len()).map(|i| length(chunk_start + i)).collect();
@@ -153,6 +155,7 @@ pub fn rollout_all<W: World>(
                 let s = worlds[i].step(a)?;
                 rollouts[i].actions.extend_from_slice(a);
                 rollouts[i].states.extend(s.x);
+                rollouts[i].collisions += usize::from(s.collided);
             }
         }
         out.extend(rollouts);

@@ -10,6 +10,49 @@ pub const BACKGROUND: u8 = 0;
 pub const GOAL: u8 = 127;
 /// Pixel value of the robot square, drawn over the goal.
 pub const ROBOT: u8 = 255;
+/// Pixel value of blocked cells, under the goal and robot squares.
+pub const BLOCKED: u8 = 64;
+
+/// Rectangles of blocked cells (issue 6; the paper's grid has none). With `count = [0, 0]`
+/// (the default) the world is the paper's and `y` is the goal alone; otherwise `y` is the goal
+/// followed by `count[1]` slots of `(column, row, width, height, present)` (the rectangle's
+/// lowest cell and its size in cells), the unused slots all zeros, so every `y` has the same
+/// length. A robot whose centre enters a blocked cell has collided ([`Step::collided`]).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GridObstacleConfig {
+    /// Rectangles per episode, `[min, max]`; `max` is also the number of slots in `y`.
+    pub count: [usize; 2],
+    /// Side lengths in cells, `[min, max]`, drawn for width and height independently.
+    pub size: [usize; 2],
+    /// Keep only episodes whose diagonal-first path (diagonal moves while both coordinates
+    /// differ, then straight) from start to goal crosses a blocked cell.
+    pub detour: bool,
+}
+
+impl Default for GridObstacleConfig {
+    fn default() -> Self {
+        Self { count: [0, 0], size: [3, 8], detour: false }
+    }
+}
+
+/// Most rectangle slots a grid's `y` may carry.
+pub const MAX_GRID_OBSTACLES: usize = 16;
+
+impl GridObstacleConfig {
+    /// Whether every field has its default (no obstacles).
+    pub fn is_unset(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// Whether the grid has obstacles at all.
+    pub fn enabled(&self) -> bool {
+        self.count[1] > 0
+    }
+}
+
+/// Draws before [`GridWorld::reset`] gives up on finding a free start and goal.
+const MAX_DRAWS: usize = 100_000;
 
 /// The grid world's parameters. The defaults are the paper's: a 32×32 grid, 5×5 robot and
 /// goal squares centred on cells in `[2, 29]`.
@@ -23,11 +66,15 @@ pub struct GridConfig {
     /// Cells kept free between the grid's border and any square centre: centres lie in
     /// `[margin, size - 1 - margin]`. At least `square / 2`, so squares never leave the image.
     pub margin: usize,
+    /// Blocked rectangles (none by default, as in the paper). Left out of the saved
+    /// config when unset, so that datasets of the paper's world keep their bytes.
+    #[serde(skip_serializing_if = "GridObstacleConfig::is_unset")]
+    pub obstacles: GridObstacleConfig,
 }
 
 impl Default for GridConfig {
     fn default() -> Self {
-        Self { size: 32, square: 5, margin: 2 }
+        Self { size: 32, square: 5, margin: 2, obstacles: GridObstacleConfig::default() }
     }
 }
 
@@ -63,7 +110,30 @@ impl GridConfig {
                 ),
             ));
         }
+        let o = &self.obstacles;
+        let text = |v: [usize; 2]| format!("{v:?}");
+        if o.count[0] > o.count[1] || o.count[1] > MAX_GRID_OBSTACLES {
+            return Err(WorldError::InvalidConfig {
+                world: "grid",
+                field: "obstacles.count",
+                value: text(o.count),
+                expected: format!("[min, max] with min <= max <= {MAX_GRID_OBSTACLES}"),
+            });
+        }
+        if o.size[0] == 0 || o.size[0] > o.size[1] || o.size[1] > self.size {
+            return Err(WorldError::InvalidConfig {
+                world: "grid",
+                field: "obstacles.size",
+                value: text(o.size),
+                expected: format!("[min, max] cells with 1 <= min <= max <= size ({})", self.size),
+            });
+        }
         Ok(())
+    }
+
+    /// Length of `y`: the goal cell, then five values per rectangle slot.
+    pub fn env_dim(&self) -> usize {
+        2 + 5 * self.obstacles.count[1]
     }
 
     /// The smallest valid centre coordinate.
@@ -88,6 +158,8 @@ pub struct GridWorld {
     config: GridConfig,
     robot: [i32; 2],
     goal: [i32; 2],
+    /// Blocked rectangles as `[column, row, width, height]`.
+    rects: Vec<[i32; 4]>,
 }
 
 impl GridWorld {
@@ -95,7 +167,79 @@ impl GridWorld {
     pub fn new(config: GridConfig) -> Result<Self> {
         config.validate()?;
         let lo = config.lo();
-        Ok(Self { config, robot: [lo, lo], goal: [lo, lo] })
+        let mut w = Self { config, robot: [lo, lo], goal: [lo, lo], rects: Vec::new() };
+        if w.config.obstacles.enabled() {
+            if !w.draw_free_episode(&mut SplitMix64::new(0)) {
+                return Err(WorldError::InvalidConfig {
+                    world: "grid",
+                    field: "obstacles",
+                    value: format!("{:?}", w.config.obstacles),
+                    expected: format!("ranges that leave a free start and goal (none in {MAX_DRAWS} draws)"),
+                });
+            }
+            w.rects.clear();
+            w.robot = [lo, lo];
+            w.goal = [lo, lo];
+        }
+        Ok(w)
+    }
+
+    /// The blocked rectangles of the current episode, as `[column, row, width, height]`.
+    pub fn obstacles(&self) -> &[[i32; 4]] {
+        &self.rects
+    }
+
+    /// Whether `cell` lies in a blocked rectangle.
+    pub fn blocked(&self, cell: [i32; 2]) -> bool {
+        self.rects
+            .iter()
+            .any(|r| (r[0]..r[0] + r[2]).contains(&cell[0]) && (r[1]..r[1] + r[3]).contains(&cell[1]))
+    }
+
+    fn draw_rects(&mut self, rng: &mut SplitMix64) {
+        let o = &self.config.obstacles;
+        let (lo, hi) = (i64::from(self.config.lo()), i64::from(self.config.hi()));
+        let n = o.count[0] + rng.below((o.count[1] - o.count[0] + 1) as u64) as usize;
+        let side = |rng: &mut SplitMix64| rng.range_inclusive(o.size[0] as i64, o.size[1] as i64) as i32;
+        self.rects = (0..n)
+            .map(|_| {
+                let (w, h) = (side(rng), side(rng));
+                let (c, r) = (rng.range_inclusive(lo, hi) as i32, rng.range_inclusive(lo, hi) as i32);
+                // Kept within the valid cells.
+                let (w, h) = (w.min(hi as i32 - c + 1), h.min(hi as i32 - r + 1));
+                [c, r, w, h]
+            })
+            .collect();
+    }
+
+    /// Whether the diagonal-first path from the robot to the goal crosses a blocked cell.
+    fn straight_path_blocked(&self) -> bool {
+        let mut c = self.robot;
+        while c != self.goal {
+            c = [c[0] + (self.goal[0] - c[0]).signum(), c[1] + (self.goal[1] - c[1]).signum()];
+            if self.blocked(c) {
+                return true;
+            }
+        }
+        false
+    }
+
+    /// Draws rectangles, goal and start until start and goal are free and apart (and, with
+    /// `detour`, the straight path between them is blocked). False if no draw qualified.
+    fn draw_free_episode(&mut self, rng: &mut SplitMix64) -> bool {
+        for _ in 0..MAX_DRAWS {
+            self.draw_rects(rng);
+            self.goal = self.random_cell(rng);
+            self.robot = self.random_cell(rng);
+            if self.robot == self.goal || self.blocked(self.robot) || self.blocked(self.goal) {
+                continue;
+            }
+            if self.config.obstacles.detour && !self.straight_path_blocked() {
+                continue;
+            }
+            return true;
+        }
+        false
     }
 
     /// The world's parameters.
@@ -152,7 +296,7 @@ impl World for GridWorld {
         WorldSpec {
             name: "grid",
             state_dim: 2,
-            env_dim: 2,
+            env_dim: self.config.env_dim(),
             action_dim: 2,
             image_height: self.config.size,
             image_width: self.config.size,
@@ -164,6 +308,11 @@ impl World for GridWorld {
     /// episode has at least one step.
     fn reset(&mut self, seed: u64) {
         let mut rng = SplitMix64::new(seed);
+        if self.config.obstacles.enabled() {
+            // The constructor found a valid draw, so a failure here is as likely as never.
+            assert!(self.draw_free_episode(&mut rng), "no free grid episode in {MAX_DRAWS} draws");
+            return;
+        }
         self.goal = self.random_cell(&mut rng);
         loop {
             self.robot = self.random_cell(&mut rng);
@@ -175,14 +324,56 @@ impl World for GridWorld {
 
     fn sample_scene(&mut self, seed: u64) {
         let mut rng = SplitMix64::new(seed);
+        if self.config.obstacles.enabled() {
+            self.draw_rects(&mut rng);
+        }
         self.goal = self.random_cell(&mut rng);
         self.robot = self.random_cell(&mut rng);
     }
 
     fn set_state(&mut self, x: &[f32], y: &[f32]) -> Result<()> {
+        let dy = self.config.env_dim();
+        if y.len() != dy {
+            return Err(WorldError::Shape { what: "y", expected: dy, got: y.len() });
+        }
         let robot = self.cell_from("x", x)?;
-        self.goal = self.cell_from("y", y)?;
+        let goal = self.cell_from("y", &y[..2])?;
+        let size = self.config.size as f32;
+        let mut rects = Vec::new();
+        for (k, slot) in y[2..].chunks_exact(5).enumerate() {
+            let at = 2 + 5 * k;
+            match slot[4] {
+                0.0 => {}
+                1.0 => {
+                    for (i, &v) in slot[..4].iter().enumerate() {
+                        let lowest = if i < 2 { 0.0 } else { 1.0 };
+                        if v.fract() != 0.0 || !(lowest..=size).contains(&v) {
+                            return Err(WorldError::OutOfRange {
+                                what: "y",
+                                index: at + i,
+                                value: v,
+                                expected: format!(
+                                    "a rectangle's {} as a whole number of cells in [{lowest}, {size}]",
+                                    ["column", "row", "width", "height"][i]
+                                ),
+                            });
+                        }
+                    }
+                    rects.push([slot[0] as i32, slot[1] as i32, slot[2] as i32, slot[3] as i32]);
+                }
+                v => {
+                    return Err(WorldError::OutOfRange {
+                        what: "y",
+                        index: at + 4,
+                        value: v,
+                        expected: "a rectangle slot's present flag, 0 or 1".into(),
+                    });
+                }
+            }
+        }
         self.robot = robot;
+        self.goal = goal;
+        self.rects = rects;
         Ok(())
     }
 
@@ -191,7 +382,14 @@ impl World for GridWorld {
     }
 
     fn y(&self) -> Vec<f32> {
-        vec![self.goal[0] as f32, self.goal[1] as f32]
+        let mut y = vec![self.goal[0] as f32, self.goal[1] as f32];
+        for k in 0..self.config.obstacles.count[1] {
+            match self.rects.get(k) {
+                Some(r) => y.extend([r[0] as f32, r[1] as f32, r[2] as f32, r[3] as f32, 1.0]),
+                None => y.extend([0.0; 5]),
+            }
+        }
+        y
     }
 
     /// Each component of `u` must be exactly -1, 0 or 1.
@@ -216,7 +414,8 @@ impl World for GridWorld {
         if !refused {
             self.robot = next;
         }
-        Ok(Step { x: self.x(), done: self.at_goal(), refused })
+        let collided = !refused && !self.rects.is_empty() && self.blocked(next);
+        Ok(Step { x: self.x(), done: self.at_goal(), refused, collided })
     }
 
     fn at_goal(&self) -> bool {
@@ -229,6 +428,15 @@ impl World for GridWorld {
             return Err(WorldError::Shape { what: "image buffer", expected, got: image.len() });
         }
         image.fill(BACKGROUND);
+        let size = self.config.size as i32;
+        for r in &self.rects {
+            for row in r[1].max(0)..(r[1] + r[3]).min(size) {
+                let (a, b) = (r[0].max(0), (r[0] + r[2]).min(size));
+                if a < b {
+                    image[row as usize * size as usize + a as usize..][..(b - a) as usize].fill(BLOCKED);
+                }
+            }
+        }
         self.fill_square(image, self.goal, GOAL);
         self.fill_square(image, self.robot, ROBOT);
         Ok(())
@@ -319,5 +527,53 @@ mod tests {
         assert!(w.set_state(&[1.0, 5.0], &[5.0, 5.0]).is_err());
         assert!(w.set_state(&[5.5, 5.0], &[5.0, 5.0]).is_err());
         assert!(w.set_state(&[5.0, 5.0], &[30.0, 5.0]).is_err());
+    }
+
+    fn obstacle_world() -> GridWorld {
+        let mut cfg = GridConfig::default();
+        cfg.obstacles = GridObstacleConfig { count: [1, 3], size: [3, 8], detour: true };
+        GridWorld::new(cfg).unwrap()
+    }
+
+    #[test]
+    fn obstacle_episodes_start_and_end_free_and_round_trip_through_y() {
+        let mut w = obstacle_world();
+        assert_eq!(w.spec().env_dim, 2 + 5 * 3);
+        for seed in 0..200 {
+            w.reset(seed);
+            assert!((1..=3).contains(&w.obstacles().len()));
+            assert!(!w.blocked(w.robot()) && !w.blocked(w.goal()) && w.robot() != w.goal());
+            assert!(w.straight_path_blocked(), "detour");
+            let (x, y) = (w.x(), w.y());
+            let mut v = obstacle_world();
+            v.set_state(&x, &y).unwrap();
+            assert_eq!((v.x(), v.y(), v.obstacles()), (x, y, w.obstacles()));
+        }
+    }
+
+    #[test]
+    fn entering_a_blocked_cell_is_a_collision_and_blocked_cells_are_drawn() {
+        let mut w = obstacle_world();
+        let mut y = vec![20.0, 20.0, 10.0, 10.0, 2.0, 3.0, 1.0];
+        y.extend([0.0; 10]);
+        w.set_state(&[9.0, 9.0], &y).unwrap();
+        assert!(w.step(&[1.0, 1.0]).unwrap().collided, "into (10, 10)");
+        assert!(w.step(&[1.0, 0.0]).unwrap().collided, "(11, 10) is blocked too");
+        assert!(!w.step(&[1.0, 0.0]).unwrap().collided, "(12, 10) is free");
+        w.set_state(&[26.0, 26.0], &y).unwrap();
+        let mut img = vec![0u8; 32 * 32];
+        w.render(&mut img).unwrap();
+        assert_eq!(img[12 * 32 + 10], BLOCKED, "row 12 of the rectangle's rows 10..13");
+        assert_eq!(img[13 * 32 + 10], BACKGROUND);
+        let mut bad = y.clone();
+        bad[6] = 2.0;
+        assert!(w.set_state(&[9.0, 9.0], &bad).unwrap_err().to_string().contains("y[6]"));
+        let mut bad = y.clone();
+        bad[4] = 0.0;
+        assert!(w.set_state(&[9.0, 9.0], &bad).unwrap_err().to_string().contains("width"));
+        assert!(w.set_state(&[9.0, 9.0], &y[..2]).is_err());
+        let mut cfg = GridConfig::default();
+        cfg.obstacles.count = [2, 1];
+        assert!(GridWorld::new(cfg).unwrap_err().to_string().starts_with("grid.obstacles.count"));
     }
 }

@@ -18,8 +18,13 @@ mod world;
 pub use arm::{Circle, PlanarArm, segment_point_distance_sq};
 pub use dynamics::{ArmDynamics, KinematicArm};
 pub use error::{Result, WorldError};
-pub use grid::{BACKGROUND, GOAL, GridConfig, GridWorld, ROBOT};
-pub use reacher::{REACHER_IMAGE_SIZES, ReacherConfig, ReacherTask, ReacherWorld, SimConfig, SimKind};
-pub use render::{ARM, GHOST, GOAL_MARKER, GOAL_MARKER_RADIUS};
+pub use grid::{
+    BACKGROUND, BLOCKED, GOAL, GridConfig, GridObstacleConfig, GridWorld, MAX_GRID_OBSTACLES, ROBOT,
+};
+pub use reacher::{
+    ArmObstacleConfig, MAX_ARM_OBSTACLES, REACHER_IMAGE_SIZES, ReacherConfig, ReacherTask, ReacherWorld,
+    SimConfig, SimKind,
+};
+pub use render::{ARM, GHOST, GOAL_MARKER, GOAL_MARKER_RADIUS, OBSTACLE};
 pub use rng::{SplitMix64, derive_seed};
 pub use world::{AnyWorld, Step, World, WorldSpec};

@@ -4,7 +4,9 @@
 use serde::{Deserialize, Serialize};
 
 use crate::render::ArmCanvas;
-use crate::{ArmDynamics, KinematicArm, PlanarArm, Result, SplitMix64, Step, World, WorldError, WorldSpec};
+use crate::{
+    ArmDynamics, Circle, KinematicArm, PlanarArm, Result, SplitMix64, Step, World, WorldError, WorldSpec,
+};
 
 /// Which of the paper's reacher datasets an episode is drawn from (Section III-B).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -59,6 +61,92 @@ impl Default for SimConfig {
     }
 }
 
+/// Circular obstacles in the arm's plane (issue 6; the paper's reacher has none). With
+/// `count = [0, 0]` (the default) the world is the paper's and `y` is the goal alone; otherwise
+/// `y` is the goal followed by `count[1]` obstacle slots of `(cx, cy, r, present)`, the unused
+/// slots all zeros (`present` = 0), so every `y` has the same length.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ArmObstacleConfig {
+    /// Circles per episode, `[min, max]`; `max` is also the number of slots in `y`.
+    pub count: [usize; 2],
+    /// Circle radii, `[min, max]`, in the arm's length units.
+    pub radius: [f64; 2],
+    /// Distance of a circle's centre from the base, as fractions of the arm's reach `[min, max]`.
+    pub distance: [f64; 2],
+    /// Keep only episodes whose straight joint-space motion from start to goal touches an
+    /// obstacle, so that every trajectory must go around one.
+    pub detour: bool,
+    /// The collision flag of each step ([`Step::collided`]) checks the step's motion at joint
+    /// states this far apart (radians), as a planner's motion validator does.
+    pub resolution: f64,
+    /// Start and goal keep at least this distance between the arm's capsules and every
+    /// obstacle (length units), so that a planner with a safety margin up to it can start.
+    pub clearance: f64,
+}
+
+impl Default for ArmObstacleConfig {
+    fn default() -> Self {
+        Self {
+            count: [0, 0],
+            radius: [0.15, 0.3],
+            distance: [0.55, 0.95],
+            detour: false,
+            resolution: 0.02,
+            clearance: 0.05,
+        }
+    }
+}
+
+/// Most obstacle slots a reacher's `y` may carry.
+pub const MAX_ARM_OBSTACLES: usize = 16;
+
+impl ArmObstacleConfig {
+    /// Whether every field has its default (no obstacles).
+    pub fn is_unset(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// Whether the world has obstacles at all.
+    pub fn enabled(&self) -> bool {
+        self.count[1] > 0
+    }
+
+    fn validate(&self) -> Result<()> {
+        if self.count[0] > self.count[1] || self.count[1] > MAX_ARM_OBSTACLES {
+            return Err(bad(
+                "obstacles.count",
+                format!("{:?}", self.count),
+                format!("[min, max] with min <= max <= {MAX_ARM_OBSTACLES}"),
+            ));
+        }
+        if !(self.radius[0] >= 0.0 && self.radius[0] <= self.radius[1] && self.radius[1].is_finite()) {
+            return Err(bad(
+                "obstacles.radius",
+                format!("{:?}", self.radius),
+                "[min, max] with 0 <= min <= max",
+            ));
+        }
+        if !(self.distance[0] >= 0.0 && self.distance[0] <= self.distance[1] && self.distance[1] <= 2.0) {
+            return Err(bad(
+                "obstacles.distance",
+                format!("{:?}", self.distance),
+                "[min, max] with 0 <= min <= max <= 2 (fractions of the arm's reach)",
+            ));
+        }
+        if !(self.resolution.is_finite() && self.resolution > 0.0) {
+            return Err(bad("obstacles.resolution", self.resolution, "a finite number > 0 (radians)"));
+        }
+        if !(self.clearance.is_finite() && self.clearance >= 0.0) {
+            return Err(bad("obstacles.clearance", self.clearance, "a finite distance >= 0"));
+        }
+        Ok(())
+    }
+}
+
+/// Draws before [`ReacherWorld::reset`] gives up on finding a collision-free start and goal.
+const MAX_DRAWS: usize = 100_000;
+
 /// The reacher's parameters.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -81,6 +169,10 @@ pub struct ReacherConfig {
     pub ghost: bool,
     /// The simulator.
     pub sim: SimConfig,
+    /// Obstacles (none by default, as in the paper). Left out of the saved
+    /// config when unset, so that datasets of the paper's world keep their bytes.
+    #[serde(skip_serializing_if = "ArmObstacleConfig::is_unset")]
+    pub obstacles: ArmObstacleConfig,
 }
 
 impl Default for ReacherConfig {
@@ -101,6 +193,7 @@ impl Default for ReacherConfig {
             image_size: 64,
             ghost: false,
             sim: SimConfig::default(),
+            obstacles: ArmObstacleConfig::default(),
         }
     }
 }
@@ -141,7 +234,12 @@ impl ReacherConfig {
         if self.sim.substeps == 0 || self.sim.substeps > 1000 {
             return Err(bad("sim.substeps", self.sim.substeps, "between 1 and 1000"));
         }
-        Ok(())
+        self.obstacles.validate()
+    }
+
+    /// Length of `y`: the goal's joint angles, then four values per obstacle slot.
+    pub fn env_dim(&self) -> usize {
+        self.arm.dof() + 4 * self.obstacles.count[1]
     }
 }
 
@@ -158,6 +256,7 @@ pub struct ReacherWorld {
     canvas: ArmCanvas,
     q: Vec<f64>,
     goal: Vec<f64>,
+    obstacles: Vec<Circle>,
     // Scratch for the simulator's target and result.
     target: Vec<f64>,
 }
@@ -187,7 +286,21 @@ impl ReacherWorld {
         let canvas = ArmCanvas::new(&config.arm, config.image_size);
         let (q, goal) = (config.start.clone(), config.goal.clone());
         let target = vec![0.0; q.len()];
-        let mut w = Self { config, dynamics, canvas, q, goal, target };
+        let mut w = Self { config, dynamics, canvas, q, goal, obstacles: Vec::new(), target };
+        if w.config.obstacles.enabled() {
+            // An obstacle range that leaves no free start and goal fails here, not in `reset`.
+            let mut rng = SplitMix64::new(0);
+            if !w.draw_free_episode(&mut rng) {
+                return Err(bad(
+                    "obstacles",
+                    format!("{:?}", w.config.obstacles),
+                    format!("ranges that leave a collision-free start and goal (none in {MAX_DRAWS} draws)"),
+                ));
+            }
+            w.q = w.config.start.clone();
+            w.goal = w.config.goal.clone();
+            w.obstacles.clear();
+        }
         w.dynamics.reset(&w.q)?;
         Ok(w)
     }
@@ -210,6 +323,72 @@ impl ReacherWorld {
     /// The simulator's name.
     pub fn sim_name(&self) -> &'static str {
         self.dynamics.name()
+    }
+
+    /// The obstacles of the current episode.
+    pub fn obstacles(&self) -> &[Circle] {
+        &self.obstacles
+    }
+
+    /// Whether the straight joint-space motion from `a` to `b` touches an obstacle, checked at
+    /// `b` and at the `n - 1` states between, `n = ceil(‖b − a‖₂ / obstacles.resolution)`.
+    pub fn motion_collides(&self, a: &[f64], b: &[f64]) -> bool {
+        if self.obstacles.is_empty() {
+            return false;
+        }
+        let arm = &self.config.arm;
+        let d: f64 = a.iter().zip(b).map(|(p, q)| (p - q) * (p - q)).sum::<f64>().sqrt();
+        let n = ((d / self.config.obstacles.resolution).ceil() as usize).max(1);
+        let mut q = vec![0.0; a.len()];
+        (1..=n).any(|i| {
+            let t = i as f64 / n as f64;
+            for ((o, p), e) in q.iter_mut().zip(a).zip(b) {
+                *o = p + (e - p) * t;
+            }
+            arm.collides(&q, &self.obstacles)
+        })
+    }
+
+    fn draw_obstacles(&mut self, rng: &mut SplitMix64) {
+        let o = &self.config.obstacles;
+        let arm = &self.config.arm;
+        let reach: f64 = arm.link_lengths.iter().sum();
+        let n = o.count[0] + rng.below((o.count[1] - o.count[0] + 1) as u64) as usize;
+        self.obstacles = (0..n)
+            .map(|_| {
+                let d = reach * (o.distance[0] + (o.distance[1] - o.distance[0]) * rng.uniform());
+                let a = std::f64::consts::TAU * rng.uniform();
+                let r = o.radius[0] + (o.radius[1] - o.radius[0]) * rng.uniform();
+                Circle {
+                    center: [f32_exact(arm.base[0] + d * a.cos()), f32_exact(arm.base[1] + d * a.sin())],
+                    radius: f32_exact(r),
+                }
+            })
+            .collect();
+    }
+
+    /// Draws obstacles, start and goal until start and goal are `clearance` clear of them, apart, and (with
+    /// `detour`) their straight motion collides. False when no draw in [`MAX_DRAWS`] qualified.
+    fn draw_free_episode(&mut self, rng: &mut SplitMix64) -> bool {
+        let arm = PlanarArm {
+            link_radius: self.config.arm.link_radius + self.config.obstacles.clearance,
+            ..self.config.arm.clone()
+        };
+        for _ in 0..MAX_DRAWS {
+            self.draw_obstacles(rng);
+            self.draw_episode(rng);
+            if arm.collides(&self.q, &self.obstacles)
+                || arm.collides(&self.goal, &self.obstacles)
+                || self.at_goal()
+            {
+                continue;
+            }
+            if self.config.obstacles.detour && !self.motion_collides(&self.q, &self.goal) {
+                continue;
+            }
+            return true;
+        }
+        false
     }
 
     fn uniform_q(&self, rng: &mut SplitMix64) -> Vec<f64> {
@@ -272,7 +451,7 @@ impl World for ReacherWorld {
         WorldSpec {
             name: "reacher",
             state_dim: n,
-            env_dim: n,
+            env_dim: self.config.env_dim(),
             action_dim: n,
             image_height: self.config.image_size,
             image_width: self.config.image_size,
@@ -282,27 +461,73 @@ impl World for ReacherWorld {
 
     /// Draws start and goal as [`ReacherConfig::task`] says, redrawing the uniform ones until
     /// the start is outside the goal tolerance, so that every episode has at least one step.
+    /// With obstacles, the obstacles are drawn first and everything is redrawn until start and
+    /// goal are free of them (and, with `detour`, the straight motion between them is not).
     fn reset(&mut self, seed: u64) {
         let mut rng = SplitMix64::new(seed);
-        loop {
-            self.draw_episode(&mut rng);
-            if !self.at_goal() {
-                break;
+        if self.config.obstacles.enabled() {
+            // The constructor found a valid draw, so a failure here is as likely as never.
+            assert!(self.draw_free_episode(&mut rng), "no collision-free episode in {MAX_DRAWS} draws");
+        } else {
+            loop {
+                self.draw_episode(&mut rng);
+                if !self.at_goal() {
+                    break;
+                }
             }
         }
         self.dynamics.reset(&self.q).expect("the arm's own joint count");
     }
 
+    /// Obstacles, start and goal drawn independently: the arm may touch an obstacle or sit on
+    /// its goal, so the autoencoder sees those pictures too.
     fn sample_scene(&mut self, seed: u64) {
         let mut rng = SplitMix64::new(seed);
+        if self.config.obstacles.enabled() {
+            self.draw_obstacles(&mut rng);
+        }
         self.draw_episode(&mut rng);
         self.dynamics.reset(&self.q).expect("the arm's own joint count");
     }
 
     fn set_state(&mut self, x: &[f32], y: &[f32]) -> Result<()> {
+        let n = self.config.arm.dof();
+        let dy = self.config.env_dim();
+        if y.len() != dy {
+            return Err(WorldError::Shape { what: "y", expected: dy, got: y.len() });
+        }
         let q = self.angles_from("x", x)?;
-        self.goal = self.angles_from("y", y)?;
+        let goal = self.angles_from("y", &y[..n])?;
+        let mut obstacles = Vec::new();
+        for (k, slot) in y[n..].chunks_exact(4).enumerate() {
+            let at = n + 4 * k;
+            let out_of_range = |index: usize, expected: &str| WorldError::OutOfRange {
+                what: "y",
+                index,
+                value: y[index],
+                expected: expected.into(),
+            };
+            match slot[3] {
+                0.0 => {}
+                1.0 => {
+                    if !(slot[0].is_finite() && slot[1].is_finite()) {
+                        let i = if slot[0].is_finite() { at + 1 } else { at };
+                        return Err(out_of_range(i, "a finite obstacle centre"));
+                    }
+                    if !(slot[2].is_finite() && slot[2] >= 0.0) {
+                        return Err(out_of_range(at + 2, "a finite obstacle radius >= 0"));
+                    }
+                    obstacles.push(Circle {
+                        center: [f64::from(slot[0]), f64::from(slot[1])],
+                        radius: f64::from(slot[2]),
+                    });
+                }
+                _ => return Err(out_of_range(at + 3, "an obstacle slot's present flag, 0 or 1")),
+            }
+        }
         self.q = q;
+        self.goal = goal;
+        self.obstacles = obstacles;
         self.dynamics.reset(&self.q)
     }
 
@@ -311,7 +536,14 @@ impl World for ReacherWorld {
     }
 
     fn y(&self) -> Vec<f32> {
-        self.goal.iter().map(|&v| v as f32).collect()
+        let mut y: Vec<f32> = self.goal.iter().map(|&v| v as f32).collect();
+        for k in 0..self.config.obstacles.count[1] {
+            match self.obstacles.get(k) {
+                Some(c) => y.extend([c.center[0] as f32, c.center[1] as f32, c.radius as f32, 1.0]),
+                None => y.extend([0.0; 4]),
+            }
+        }
+        y
     }
 
     /// Non-finite components are an error; others are clipped to `±max_step`.
@@ -336,13 +568,14 @@ impl World for ReacherWorld {
             refused |= t < lo || t > hi;
             self.target[i] = t.clamp(lo, hi);
         }
-        let mut reached = std::mem::take(&mut self.q);
+        let mut reached = self.q.clone();
         self.dynamics.step(&self.target, &mut reached)?;
         for v in &mut reached {
             *v = f32_exact(*v);
         }
+        let collided = self.motion_collides(&self.q, &reached);
         self.q = reached;
-        Ok(Step { x: self.x(), done: self.at_goal(), refused })
+        Ok(Step { x: self.x(), done: self.at_goal(), refused, collided })
     }
 
     fn at_goal(&self) -> bool {
@@ -352,7 +585,7 @@ impl World for ReacherWorld {
 
     fn render(&self, image: &mut [u8]) -> Result<()> {
         let goal = self.config.ghost.then_some(self.goal.as_slice());
-        self.canvas.draw(&self.config.arm, &self.q, &self.goal, goal, image)
+        self.canvas.draw(&self.config.arm, &self.q, &self.goal, goal, &self.obstacles, image)
     }
 
     /// The end effector's pixel.
@@ -426,5 +659,76 @@ mod tests {
         let e = ReacherWorld::with_dynamics(ReacherConfig::default(), Box::new(KinematicArm::new(2)))
             .unwrap_err();
         assert!(e.to_string().contains("reacher.sim"), "{e}");
+    }
+
+    fn obstacle_world(detour: bool) -> ReacherWorld {
+        let mut cfg = ReacherConfig::default();
+        cfg.obstacles.count = [1, 3];
+        cfg.obstacles.detour = detour;
+        ReacherWorld::kinematic(cfg).unwrap()
+    }
+
+    #[test]
+    fn obstacle_episodes_are_free_at_both_ends_and_y_carries_the_slots() {
+        let mut w = obstacle_world(true);
+        assert_eq!(w.spec().env_dim, 3 + 4 * 3);
+        for seed in 0..500 {
+            w.reset(seed);
+            let n = w.obstacles().len();
+            assert!((1..=3).contains(&n));
+            // Start and goal keep the clearance (0.05) from every obstacle.
+            let arm = PlanarArm { link_radius: 0.08 + 0.049, ..w.config().arm.clone() };
+            assert!(
+                !arm.collides(w.q(), w.obstacles()) && !arm.collides(w.goal(), w.obstacles()),
+                "seed {seed}"
+            );
+            assert!(w.motion_collides(w.q(), w.goal()), "detour: the straight motion must collide");
+            let y = w.y();
+            assert_eq!(y.len(), 15);
+            for k in 0..3 {
+                assert_eq!(y[3 + 4 * k + 3], if k < n { 1.0 } else { 0.0 });
+            }
+            // set_state round-trips (x, y) exactly.
+            let (x0, y0) = (w.x(), w.y());
+            let mut v = obstacle_world(false);
+            v.set_state(&x0, &y0).unwrap();
+            assert_eq!((v.x(), v.y(), v.obstacles().to_vec()), (x0, y0, w.obstacles().to_vec()));
+        }
+    }
+
+    #[test]
+    fn steps_through_an_obstacle_are_flagged_and_bad_slots_refused() {
+        let mut w = obstacle_world(false);
+        // Arm straight along +x; a circle of radius 0.2 at (1.5, 0.45) is 0.45 > 0.2 + 0.08 from
+        // it. Turning joint 0 by +0.15 rad lifts the arm's point at 1.5 to (1.483, 0.224), 0.23
+        // from the centre: a contact.
+        let y = [0.6, 1.1, -0.9, 1.5, 0.45, 0.2, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        w.set_state(&[0.0, 0.0, 0.0], &y).unwrap();
+        assert!(!w.config().arm.collides(w.q(), w.obstacles()));
+        let s = w.step(&[0.15, 0.0, 0.0]).unwrap();
+        assert!(s.collided, "the links sweep through the circle at (1.5, 0.45)");
+        let s = w.step(&[-0.15, 0.0, 0.0]).unwrap();
+        assert!(s.collided);
+        let s = w.step(&[-0.15, 0.0, 0.0]).unwrap();
+        assert!(!s.collided, "moving away, below the x axis");
+        // The obstacle is drawn, the free space is not.
+        let mut img = vec![0u8; 64 * 64];
+        w.render(&mut img).unwrap();
+        let canvas = ArmCanvas::new(&w.config().arm, 64);
+        let [c, r] = canvas.to_pixel([1.5, 0.5]);
+        assert_eq!(img[r as usize * 64 + c as usize], crate::OBSTACLE);
+        let mut bad = y;
+        bad[6] = 0.5;
+        assert!(w.set_state(&[0.0; 3], &bad).unwrap_err().to_string().contains("y[6]"));
+        let mut bad = y;
+        bad[5] = -0.1;
+        assert!(w.set_state(&[0.0; 3], &bad).unwrap_err().to_string().contains("radius"));
+        assert!(w.set_state(&[0.0; 3], &y[..3]).is_err(), "y without its slots");
+        // A range that leaves no free goal is refused when the world is built.
+        let mut cfg = ReacherConfig::default();
+        cfg.obstacles.count = [16, 16];
+        cfg.obstacles.radius = [2.0, 2.0];
+        let e = ReacherWorld::kinematic(cfg).unwrap_err();
+        assert!(e.to_string().starts_with("reacher.obstacles"), "{e}");
     }
 }

@@ -3,7 +3,7 @@
 
 use tiny_skia::{Color, FillRule, LineCap, LineJoin, Paint, PathBuilder, Pixmap, Stroke, Transform};
 
-use crate::{PlanarArm, Result, WorldError};
+use crate::{Circle, PlanarArm, Result, WorldError};
 
 /// Grey level of the arm.
 pub const ARM: u8 = 255;
@@ -11,6 +11,8 @@ pub const ARM: u8 = 255;
 pub const GOAL_MARKER: u8 = 127;
 /// Grey level of the optional ghost arm at the goal configuration.
 pub const GHOST: u8 = 64;
+/// Grey level of obstacles (filled discs, under the arm).
+pub const OBSTACLE: u8 = 191;
 /// Radius of the goal marker, in the arm's length units.
 pub const GOAL_MARKER_RADIUS: f64 = 0.15;
 /// Free border around the arm's reach, in length units.
@@ -54,14 +56,15 @@ impl ArmCanvas {
         pb.finish()
     }
 
-    /// Draws the arm at `q`, the goal marker at `goal`'s end effector and, if given, the ghost
-    /// arm at `ghost`, into `image` (`side²` bytes, row-major).
+    /// Draws the obstacles, then, if given, the ghost arm at `ghost`, the goal marker at
+    /// `goal`'s end effector and the arm at `q` on top, into `image` (`side²` bytes, row-major).
     pub(crate) fn draw(
         &self,
         arm: &PlanarArm,
         q: &[f64],
         goal: &[f64],
         ghost: Option<&[f64]>,
+        obstacles: &[Circle],
         image: &mut [u8],
     ) -> Result<()> {
         let n = self.side * self.side;
@@ -84,6 +87,14 @@ impl ArmCanvas {
             p
         };
         let id = Transform::identity();
+        for o in obstacles {
+            let c = self.to_pixel(o.center);
+            if let Some(disc) =
+                PathBuilder::from_circle(c[0] as f32, c[1] as f32, (o.radius * self.scale) as f32)
+            {
+                pixmap.fill_path(&disc, &paint(OBSTACLE), FillRule::Winding, id, None);
+            }
+        }
         if let Some(g) = ghost.and_then(|g| self.polyline(arm, g)) {
             pixmap.stroke_path(&g, &paint(GHOST), &stroke, id, None);
         }

@@ -35,6 +35,10 @@ pub struct Step {
     pub done: bool,
     /// Whether the world refused (part of) the action, e.g. a move off the grid.
     pub refused: bool,
+    /// Whether the motion of this step touched an obstacle (always false in a world without
+    /// obstacles). The robot is not stopped: a rollout that collides carries on, and the
+    /// evaluation counts it.
+    pub collided: bool,
 }
 
 /// A world with a Gymnasium-like face: `reset(seed)`, `step(u)`, `render()`.

@@ -8,7 +8,10 @@ use pgvl_world::{GridConfig, GridWorld, ReacherConfig, ReacherWorld, World};
 use rayon::prelude::*;
 
 use crate::WorldName;
-use crate::generate::{GridGenerateConfig, ReacherGenerateConfig, WorldData};
+use crate::generate::{
+    ArmObstaclesGenerateConfig, GridGenerateConfig, GridObstaclesGenerateConfig, ReacherGenerateConfig,
+    WorldData,
+};
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -77,6 +80,30 @@ pub(crate) fn generate(
                 println!("| mujoco | (build with --features mujoco) |");
             }
             Ok(())
+        }
+        WorldName::GridObstacles => {
+            let cfg = GridObstaclesGenerateConfig::default();
+            let w = GridWorld::new(cfg.grid)?;
+            generate_world::<GridObstaclesGenerateConfig, _>(
+                &w,
+                "grid 32×32 with rectangles",
+                400_000,
+                repeats,
+                dir,
+                quiet,
+            )
+        }
+        WorldName::ArmObstacles => {
+            let cfg = ArmObstaclesGenerateConfig::default();
+            let w = ReacherWorld::kinematic(cfg.reacher)?;
+            generate_world::<ArmObstaclesGenerateConfig, _>(
+                &w,
+                "reacher among circles 64×64",
+                100_000,
+                repeats,
+                dir,
+                quiet,
+            )
         }
     }
 }

@@ -214,7 +214,7 @@ pub(crate) fn summary_line(m: &MethodSummary) -> String {
         .map(|a| format!(" accuracy {:.2}%", a * 100.0))
         .unwrap_or_else(|| format!(" policy error {:.2e}", m.policy_error_avg));
     format!(
-        "{:<12} {:<7} success {:6.2}%{acc} goal deviation avg {:.4} worst {:.4} trajectory error {:.4}",
+        "{:<12} {:<7} success {:6.2}%{acc} goal deviation avg {:.4} worst {:.4} trajectory error {:.4}{}",
         m.name,
         match m.rollout {
             RolloutKind::Exact => "exact",
@@ -223,6 +223,11 @@ pub(crate) fn summary_line(m: &MethodSummary) -> String {
         m.success_rate * 100.0,
         m.goal_deviation_avg,
         m.goal_deviation_worst,
-        m.trajectory_error_avg
+        m.trajectory_error_avg,
+        if m.collision_rate > 0.0 {
+            format!(" collisions {:.1}%", m.collision_rate * 100.0)
+        } else {
+            String::new()
+        }
     )
 }

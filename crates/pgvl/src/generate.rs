@@ -4,10 +4,10 @@ use std::path::Path;
 
 use anyhow::Context;
 use pgvl_data::{
-    DatasetConfig, EpisodeSplitConfig, GenerateReport, GreedyGridExpert, ImageSplitConfig, SplitsConfig,
-    StraightLineExpert, generate_all,
+    ArmPlannerConfig, ArmPlannerExpert, DatasetConfig, EpisodeSplitConfig, GenerateReport, GreedyGridExpert,
+    GridAStarExpert, ImageSplitConfig, SplitsConfig, StraightLineExpert, generate_all,
 };
-use pgvl_world::{GridConfig, GridWorld, ReacherConfig};
+use pgvl_world::{ArmObstacleConfig, GridConfig, GridObstacleConfig, GridWorld, ReacherConfig};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
@@ -52,6 +52,8 @@ pub(crate) trait WorldData: Serialize + DeserializeOwned + Default + Clone + Sen
     const CONTINUOUS: bool;
     /// The config key that `--sim` sets, for worlds with a choice of simulator.
     const SIM_KEY: Option<&'static str>;
+    /// Whether the world has obstacles (reports then lead with the collision rate).
+    const OBSTACLES: bool = false;
 
     /// `--sim`'s `key=value` override under `prefix` (`""` or `"data."`), or an error for a
     /// world without a choice of simulator.
@@ -119,6 +121,64 @@ impl WorldData for GridGenerateConfig {
         let world = GridWorld::new(self.grid.clone())?;
         let world_meta = serde_json::to_string(&self.grid)?;
         Ok(generate_all(&world, &GreedyGridExpert, &world_meta, &self.dataset(), dir, progress)?)
+    }
+}
+
+/// The full, resolved configuration of `pgvl generate grid-obstacles`, saved as `config.json`:
+/// the grid with blocked rectangles (issue 6), its expert A*. Its datasets are `grid` datasets
+/// whose `y` also holds the rectangles.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub(crate) struct GridObstaclesGenerateConfig {
+    /// Always `grid-obstacles`; present so that a saved `config.json` says what it configures.
+    pub(crate) world: String,
+    /// The master seed.
+    pub(crate) seed: u64,
+    /// "Stay" steps appended at the goal to every trajectory (see `DatasetConfig::stay_steps`).
+    pub(crate) stay_steps: usize,
+    /// The world: the grid's parameters with `obstacles` set.
+    pub(crate) grid: GridConfig,
+    /// The split sizes (the grid's defaults).
+    pub(crate) splits: SplitsConfig,
+}
+
+impl Default for GridObstaclesGenerateConfig {
+    fn default() -> Self {
+        Self {
+            world: "grid-obstacles".into(),
+            seed: 0,
+            stay_steps: 0,
+            grid: GridConfig {
+                obstacles: GridObstacleConfig { count: [1, 3], size: [3, 8], detour: true },
+                ..GridConfig::default()
+            },
+            splits: SplitsConfig::default(),
+        }
+    }
+}
+
+impl WorldData for GridObstaclesGenerateConfig {
+    const NAME: &'static str = "grid-obstacles";
+    const CONTINUOUS: bool = false;
+    const SIM_KEY: Option<&'static str> = None;
+    const OBSTACLES: bool = true;
+    fn world_key(&self) -> &str {
+        &self.world
+    }
+    fn validate_world(&self) -> anyhow::Result<()> {
+        GridWorld::new(self.grid.clone())?;
+        Ok(())
+    }
+    fn image_side(&self) -> usize {
+        self.grid.size
+    }
+    fn dataset(&self) -> DatasetConfig {
+        DatasetConfig { seed: self.seed, stay_steps: self.stay_steps, splits: self.splits.clone() }
+    }
+    fn generate(&self, dir: &Path, progress: &dyn pgvl_data::Progress) -> anyhow::Result<GenerateReport> {
+        let world = GridWorld::new(self.grid.clone())?;
+        let world_meta = serde_json::to_string(&self.grid)?;
+        Ok(generate_all(&world, &GridAStarExpert, &world_meta, &self.dataset(), dir, progress)?)
     }
 }
 
@@ -194,11 +254,109 @@ impl WorldData for ReacherGenerateConfig {
     }
 }
 
+/// The full, resolved configuration of `pgvl generate arm-obstacles`, saved as `config.json`:
+/// the reacher among circles (issue 6), its expert RRT-Connect with shortcutting. Its datasets
+/// are `reacher` datasets whose `y` also holds the obstacles.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub(crate) struct ArmObstaclesGenerateConfig {
+    /// Always `arm-obstacles`; present so that a saved `config.json` says what it configures.
+    pub(crate) world: String,
+    /// The master seed.
+    pub(crate) seed: u64,
+    /// "Stay" steps appended at the goal to every trajectory (see `DatasetConfig::stay_steps`).
+    pub(crate) stay_steps: usize,
+    /// The world: the reacher's parameters with `obstacles` set.
+    pub(crate) reacher: ReacherConfig,
+    /// The expert's planner.
+    pub(crate) planner: ArmPlannerConfig,
+    /// The expert counts a waypoint, and the goal, as reached once every joint is this close.
+    pub(crate) expert_tolerance: f64,
+    /// The split sizes. Default: 10,000 planner trajectories (planning is cheap and π_mp sees no
+    /// images: PGVL's point), 900 demonstrations, 100,000 autoencoder images, 100 tests.
+    pub(crate) splits: SplitsConfig,
+}
+
+impl Default for ArmObstaclesGenerateConfig {
+    fn default() -> Self {
+        let r = ReacherGenerateConfig::default();
+        Self {
+            world: "arm-obstacles".into(),
+            seed: 0,
+            stay_steps: 0,
+            reacher: ReacherConfig {
+                obstacles: ArmObstacleConfig { count: [1, 3], detour: true, ..ArmObstacleConfig::default() },
+                ..ReacherConfig::default()
+            },
+            planner: ArmPlannerConfig::default(),
+            expert_tolerance: r.expert_tolerance,
+            splits: SplitsConfig { plan: EpisodeSplitConfig { episodes: 10_000, images: false }, ..r.splits },
+        }
+    }
+}
+
+impl WorldData for ArmObstaclesGenerateConfig {
+    const NAME: &'static str = "arm-obstacles";
+    const CONTINUOUS: bool = true;
+    const SIM_KEY: Option<&'static str> = Some("reacher.sim.kind");
+    const OBSTACLES: bool = true;
+    fn world_key(&self) -> &str {
+        &self.world
+    }
+    fn image_side(&self) -> usize {
+        self.reacher.image_size
+    }
+    fn validate_world(&self) -> anyhow::Result<()> {
+        self.reacher.validate()?;
+        crate::world::reacher(&self.reacher)?;
+        self.planner.validate().map_err(BadInput)?;
+        if self.planner.margin > self.reacher.obstacles.clearance {
+            return Err(BadInput(format!(
+                "planner.margin = {}: expected at most reacher.obstacles.clearance = {} (the planner could not start)",
+                self.planner.margin, self.reacher.obstacles.clearance
+            ))
+            .into());
+        }
+        if !(self.expert_tolerance.is_finite() && self.expert_tolerance > 0.0) {
+            return Err(BadInput(format!(
+                "config key `expert_tolerance` = {}: expected a finite tolerance > 0 (radians)",
+                self.expert_tolerance
+            ))
+            .into());
+        }
+        Ok(())
+    }
+    fn dataset(&self) -> DatasetConfig {
+        DatasetConfig { seed: self.seed, stay_steps: self.stay_steps, splits: self.splits.clone() }
+    }
+    fn generate(&self, dir: &Path, progress: &dyn pgvl_data::Progress) -> anyhow::Result<GenerateReport> {
+        let world = crate::world::reacher(&self.reacher)?;
+        let world_meta = serde_json::to_string(&self.reacher)?;
+        let expert = ArmPlannerExpert { planner: self.planner.clone(), tolerance: self.expert_tolerance };
+        Ok(generate_all(&world, &expert, &world_meta, &self.dataset(), dir, progress)?)
+    }
+}
+
+/// What is worth saying about a split beyond its sizes: expert steps that touched an obstacle,
+/// episodes redrawn because the planner found no path.
+fn split_notes(s: &pgvl_data::SplitReport) -> String {
+    let mut notes = Vec::new();
+    if s.redraws > 0 {
+        notes.push(format!("{} episodes redrawn, the planner finding no path", s.redraws));
+    }
+    if s.collisions > 0 {
+        notes.push(format!("{} expert steps touched an obstacle", s.collisions));
+    }
+    if notes.is_empty() { String::new() } else { format!("  ({})", notes.join("; ")) }
+}
+
 /// Runs `pgvl generate`.
 pub(crate) fn run(args: GenerateArgs, quiet: bool) -> anyhow::Result<()> {
     match args.world {
         WorldName::Grid => run_world::<GridGenerateConfig>(args, quiet),
         WorldName::Reacher => run_world::<ReacherGenerateConfig>(args, quiet),
+        WorldName::ArmObstacles => run_world::<ArmObstaclesGenerateConfig>(args, quiet),
+        WorldName::GridObstacles => run_world::<GridObstaclesGenerateConfig>(args, quiet),
     }
 }
 
@@ -224,13 +382,14 @@ fn run_world<C: WorldData>(args: GenerateArgs, quiet: bool) -> anyhow::Result<()
     if !quiet {
         for s in &report.splits {
             eprintln!(
-                "  {:<5} {:>7} episodes {:>8} {} {:>8.1} MB {:>7.3} s",
+                "  {:<5} {:>7} episodes {:>8} {} {:>8.1} MB {:>7.3} s{}",
                 s.split,
                 s.episodes,
                 s.steps,
                 if s.episodes == 0 { "images" } else { "steps " },
                 s.bytes as f64 / 1e6,
-                s.seconds
+                s.seconds,
+                split_notes(s)
             );
         }
     }

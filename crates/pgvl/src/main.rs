@@ -99,6 +99,10 @@ enum WorldName {
     Grid,
     /// The paper's 3-joint planar reacher, 64×64 top-down images (Section III-B).
     Reacher,
+    /// The grid with 1-3 blocked rectangles, its expert A* (beyond the paper).
+    GridObstacles,
+    /// The reacher among 1-3 circles, its expert RRT-Connect with shortcutting (beyond the paper).
+    ArmObstacles,
 }
 
 /// The reacher's simulators.

@@ -20,7 +20,10 @@ use pgvl_learn::{
 };
 use serde::{Deserialize, Serialize};
 
-use crate::generate::{GridGenerateConfig, ReacherGenerateConfig, WorldData};
+use crate::generate::{
+    ArmObstaclesGenerateConfig, GridGenerateConfig, GridObstaclesGenerateConfig, ReacherGenerateConfig,
+    WorldData,
+};
 use crate::output::write_atomic;
 use crate::train::TrainBar;
 use crate::{BadInput, ReproduceArgs, WorldName, config};
@@ -58,6 +61,68 @@ pub(crate) struct ReproduceConfig<D> {
 pub(crate) type ReproduceGridConfig = ReproduceConfig<GridGenerateConfig>;
 /// `pgvl reproduce reacher`'s config.
 pub(crate) type ReproduceReacherConfig = ReproduceConfig<ReacherGenerateConfig>;
+/// `pgvl reproduce arm-obstacles`'s config.
+pub(crate) type ReproduceArmObstaclesConfig = ReproduceConfig<ArmObstaclesGenerateConfig>;
+
+/// The reacher's training settings (Section III-B), shared by the reacher among obstacles.
+fn reacher_training<D>(c: &mut ReproduceConfig<D>) {
+    // Continuous actions: every policy head regresses u (Eq. 1 and 4 as squared errors).
+    c.policy.policy.head = Head::Regression;
+    c.policy.policy.hidden = vec![256, 256];
+    c.policy.fit.epochs = 100; // as the paper (Section III-B); 900 trajectories are cheap
+    c.baseline.head = Head::Regression;
+    // 64×64 images: a fourth stride-2 layer keeps the flattened features at 4×4×32.
+    let encoder = EncoderConfig { channels: vec![8, 16, 32, 32], latent: 32 };
+    c.autoencoder.encoder = encoder.clone();
+    c.baseline.encoder = encoder;
+    c.autoencoder.fit.epochs = 6;
+    c.visuomotor.latent.epochs = 30;
+    c.visuomotor.e2e.epochs = 30;
+    c.baseline.fit.epochs = 30;
+}
+
+impl ReproduceArmObstaclesConfig {
+    fn for_scale(scale: Scale) -> Self {
+        let mut c = Self::default();
+        c.data.stay_steps = 1;
+        reacher_training(&mut c);
+        // Ten times the reacher's planner data: 100 epochs would take as many steps as 1,000.
+        c.policy.fit.epochs = 30;
+        if scale == Scale::Quick {
+            c.data.splits.plan.episodes = 500;
+            c.data.splits.demo.episodes = 200;
+            c.data.splits.auto.images = 3000;
+            c.data.splits.test.episodes = 20;
+            c.policy.fit.epochs = 20;
+            c.autoencoder.fit.epochs = 4;
+            c.visuomotor.latent.epochs = 5;
+            c.visuomotor.e2e.epochs = 3;
+            c.baseline.fit.epochs = 3;
+        }
+        c
+    }
+}
+
+/// `pgvl reproduce grid-obstacles`'s config.
+pub(crate) type ReproduceGridObstaclesConfig = ReproduceConfig<GridObstaclesGenerateConfig>;
+
+impl ReproduceGridObstaclesConfig {
+    fn for_scale(scale: Scale) -> Self {
+        let grid = ReproduceGridConfig::for_scale(scale);
+        Self {
+            data: GridObstaclesGenerateConfig {
+                stay_steps: grid.data.stay_steps,
+                splits: grid.data.splits,
+                ..GridObstaclesGenerateConfig::default()
+            },
+            policy: grid.policy,
+            autoencoder: grid.autoencoder,
+            visuomotor: grid.visuomotor,
+            baseline: grid.baseline,
+            eval: grid.eval,
+        }
+    }
+}
 
 impl ReproduceGridConfig {
     fn for_scale(scale: Scale) -> Self {
@@ -86,19 +151,7 @@ impl ReproduceReacherConfig {
         let mut c = Self::default();
         // As on the grid: one "stay" step shows the policies the goal state.
         c.data.stay_steps = 1;
-        // Continuous actions: every policy head regresses u (Eq. 1 and 4 as squared errors).
-        c.policy.policy.head = Head::Regression;
-        c.policy.policy.hidden = vec![256, 256];
-        c.policy.fit.epochs = 100; // as the paper (Section III-B); 900 trajectories are cheap
-        c.baseline.head = Head::Regression;
-        // 64×64 images: a fourth stride-2 layer keeps the flattened features at 4×4×32.
-        let encoder = EncoderConfig { channels: vec![8, 16, 32, 32], latent: 32 };
-        c.autoencoder.encoder = encoder.clone();
-        c.baseline.encoder = encoder;
-        c.autoencoder.fit.epochs = 6;
-        c.visuomotor.latent.epochs = 30;
-        c.visuomotor.e2e.epochs = 30;
-        c.baseline.fit.epochs = 30;
+        reacher_training(&mut c);
         if scale == Scale::Quick {
             c.data.splits.plan.episodes = 300;
             c.data.splits.demo.episodes = 200;
@@ -346,6 +399,10 @@ pub(crate) fn run(args: ReproduceArgs, quiet: bool) -> anyhow::Result<()> {
     match args.world {
         WorldName::Grid => run_world(ReproduceGridConfig::for_scale(args.scale), args, quiet),
         WorldName::Reacher => run_world(ReproduceReacherConfig::for_scale(args.scale), args, quiet),
+        WorldName::ArmObstacles => run_world(ReproduceArmObstaclesConfig::for_scale(args.scale), args, quiet),
+        WorldName::GridObstacles => {
+            run_world(ReproduceGridObstaclesConfig::for_scale(args.scale), args, quiet)
+        }
     }
 }
 
@@ -621,13 +678,13 @@ fn opt(v: Option<f64>, scale: f64, digits: usize) -> String {
 
 fn csv(methods: &[MethodSummary]) -> String {
     let mut s = String::from(
-        "name,rollout,success_rate,goal_deviation_avg,goal_deviation_worst,trajectory_error_avg,policy_error_avg,policy_accuracy_avg,policy_accuracy_worst\n",
+        "name,rollout,success_rate,goal_deviation_avg,goal_deviation_worst,trajectory_error_avg,policy_error_avg,policy_accuracy_avg,policy_accuracy_worst,collision_rate\n",
     );
     for m in methods {
         let kind = if m.rollout == RolloutKind::Exact { "exact" } else { "horizon" };
         let _ = writeln!(
             s,
-            "{},{kind},{},{},{},{},{},{},{}",
+            "{},{kind},{},{},{},{},{},{},{},{}",
             m.name,
             m.success_rate,
             m.goal_deviation_avg,
@@ -635,7 +692,8 @@ fn csv(methods: &[MethodSummary]) -> String {
             m.trajectory_error_avg,
             m.policy_error_avg,
             opt(m.policy_accuracy_avg, 1.0, 6).replace('-', ""),
-            opt(m.policy_accuracy_worst, 1.0, 6).replace('-', "")
+            opt(m.policy_accuracy_worst, 1.0, 6).replace('-', ""),
+            m.collision_rate
         );
     }
     s
@@ -665,30 +723,37 @@ fn versus_paper(m: &MethodSummary) -> String {
     if short.is_empty() { "meets".into() } else { format!("**short**: {}", short.join(", ")) }
 }
 
-/// The reacher's table, shaped like the paper's Table III.
-fn table_iii<'a>(s: &mut String, methods: impl Iterator<Item = &'a MethodSummary>) {
+/// The reacher's table, shaped like the paper's Table III, with the collision rate (issue 6).
+/// `paper`: whether to compare with Table III (not for the reacher among obstacles).
+fn table_iii<'a>(s: &mut String, methods: impl Iterator<Item = &'a MethodSummary>, paper: bool) {
+    let theirs =
+        if paper { " paper: goal avg / worst / trajectory / policy / success % | vs paper |" } else { "" };
     let _ = writeln!(
         s,
-        "| method | goal loss avg | goal loss worst | trajectory loss avg | policy loss avg | success % | paper: goal avg / worst / trajectory / policy / success % | vs paper |"
+        "| method | goal loss avg | goal loss worst | trajectory loss avg | policy loss avg | success % | collision % |{theirs}"
     );
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|{}", if paper { "---|---|" } else { "" });
     for m in methods {
-        let paper = TABLE_III
-            .iter()
-            .find(|p| p.0 == m.name)
-            .map(|p| format!("{} / {} / {} / {} / {}", p.1, p.2, p.3, p.4, p.5))
-            .unwrap_or_else(|| "-".into());
-        let _ = writeln!(
+        let _ = write!(
             s,
-            "| {} | {:.2e} | {:.2e} | {:.2e} | {:.2e} | {:.1} | {paper} | {} |",
+            "| {} | {:.2e} | {:.2e} | {:.2e} | {:.2e} | {:.1} | {:.1} |",
             m.name,
             m.goal_deviation_avg,
             m.goal_deviation_worst,
             m.trajectory_error_avg,
             m.policy_error_avg,
             m.success_rate * 100.0,
-            versus_table_iii(m)
+            m.collision_rate * 100.0,
         );
+        if paper {
+            let row = TABLE_III
+                .iter()
+                .find(|p| p.0 == m.name)
+                .map(|p| format!("{} / {} / {} / {} / {}", p.1, p.2, p.3, p.4, p.5))
+                .unwrap_or_else(|| "-".into());
+            let _ = write!(s, " {row} | {} |", versus_table_iii(m));
+        }
+        let _ = writeln!(s);
     }
     let _ = writeln!(s);
 }
@@ -728,10 +793,24 @@ fn report<D: WorldData>(
     let _ = writeln!(s, "# pgvl reproduce {} ({:?} scale)\n", D::NAME, r.scale);
     let reused = r.stages.iter().filter(|s| s.reused).count();
     let splits = cfg.data.dataset().splits;
-    let paper = if D::CONTINUOUS { "Section III-B, Table III" } else { "Section III-A, Table II" };
+    let paper = if D::OBSTACLES && D::CONTINUOUS {
+        "Beyond the paper (which has no obstacles): Section III-B's reacher among circles. The expert is \
+         RRT-Connect with shortcutting, y holds the goal and every obstacle, and `collision %` is the share of \
+         rollouts whose path touched an obstacle. Compare the image policies with `pi_mp` (the true y) and \
+         `image_bc`; the paper's columns do not apply"
+    } else if D::OBSTACLES {
+        "Beyond the paper (which has no obstacles): Section III-A's grid with blocked rectangles. The expert is \
+         A* (shortest eight-connected paths, no corner cutting), y holds the goal and every rectangle, and \
+         `collision %` is the share of rollouts that entered a blocked cell. Compare the image policies with \
+         `pi_mp` (the true y) and `image_bc`; the paper's columns do not apply"
+    } else if D::CONTINUOUS {
+        "Paper Section III-B, Table III"
+    } else {
+        "Paper Section III-A, Table II"
+    };
     let _ = writeln!(
         s,
-        "Paper {paper}. {} planner and {} demonstration trajectories, {} autoencoder images, {} test trajectories. \
+        "{paper}. {} planner and {} demonstration trajectories, {} autoencoder images, {} test trajectories. \
          This run took {seconds:.0} s of wall time; its stages' own times add up to {:.0} s (training {jobs} stages at a time{}).\n",
         splits.plan.episodes,
         splits.demo.episodes,
@@ -748,23 +827,21 @@ fn report<D: WorldData>(
         };
         let _ = writeln!(s, "## Rollouts of {title}\n");
         if D::CONTINUOUS {
-            table_iii(&mut s, r.methods.iter().filter(|m| m.rollout == kind));
+            table_iii(&mut s, r.methods.iter().filter(|m| m.rollout == kind), !D::OBSTACLES);
             continue;
         }
+        let paper = !D::OBSTACLES;
+        let theirs =
+            if paper { " paper: accuracy % / goal dev avg / worst / success % | vs paper |" } else { "" };
         let _ = writeln!(
             s,
-            "| method | accuracy % avg | accuracy % worst | trajectory error avg | goal deviation avg | goal deviation worst | success % | paper: accuracy % / goal dev avg / worst / success % | vs paper |"
+            "| method | accuracy % avg | accuracy % worst | trajectory error avg | goal deviation avg | goal deviation worst | success % | collision % |{theirs}"
         );
-        let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
+        let _ = writeln!(s, "|---|---|---|---|---|---|---|---|{}", if paper { "---|---|" } else { "" });
         for m in r.methods.iter().filter(|m| m.rollout == kind) {
-            let paper = TABLE_II
-                .iter()
-                .find(|p| p.0 == m.name)
-                .map(|p| format!("{} / {} / {} / {}", p.1, p.2, p.3, p.4))
-                .unwrap_or_else(|| "-".into());
-            let _ = writeln!(
+            let _ = write!(
                 s,
-                "| {} | {} | {} | {:.4} | {:.4} | {:.2} | {:.1} | {paper} | {} |",
+                "| {} | {} | {} | {:.4} | {:.4} | {:.2} | {:.1} | {:.1} |",
                 m.name,
                 opt(m.policy_accuracy_avg, 100.0, 2),
                 opt(m.policy_accuracy_worst, 100.0, 1),
@@ -772,8 +849,17 @@ fn report<D: WorldData>(
                 m.goal_deviation_avg,
                 m.goal_deviation_worst,
                 m.success_rate * 100.0,
-                versus_paper(m)
+                m.collision_rate * 100.0,
             );
+            if paper {
+                let row = TABLE_II
+                    .iter()
+                    .find(|p| p.0 == m.name)
+                    .map(|p| format!("{} / {} / {} / {}", p.1, p.2, p.3, p.4))
+                    .unwrap_or_else(|| "-".into());
+                let _ = write!(s, " {row} | {} |", versus_paper(m));
+            }
+            let _ = writeln!(s);
         }
         let _ = writeln!(s);
     }
@@ -814,6 +900,7 @@ mod tests {
             policy_error_avg: 0.0,
             policy_accuracy_avg: Some(acc),
             policy_accuracy_worst: Some(0.0),
+            collision_rate: 0.0,
         }
     }
 
