@@ -15,30 +15,68 @@ use crate::output::{Staging, write_atomic};
 use crate::progress::Bar;
 use crate::{BadInput, GenerateArgs, WorldName, config};
 
-/// The full, resolved configuration of `pgvl generate grid`, saved as `config.json`.
+/// Which of a world's two presets a config is: the paper's world, or the same world with
+/// obstacles by default (issue 6).
+pub(crate) trait Preset: std::fmt::Debug + Clone + Send + Sync + 'static {
+    /// Whether obstacles are on by default.
+    const OBSTACLES: bool;
+}
+
+/// The paper's world, no obstacles.
+#[derive(Debug, Clone)]
+pub(crate) struct Paper;
+impl Preset for Paper {
+    const OBSTACLES: bool = false;
+}
+
+/// The world with obstacles.
+#[derive(Debug, Clone)]
+pub(crate) struct WithObstacles;
+impl Preset for WithObstacles {
+    const OBSTACLES: bool = true;
+}
+
+/// The full, resolved configuration of `pgvl generate grid` (`OBSTACLES = false`) and of
+/// `pgvl generate grid-obstacles` (`true`: the same grid with blocked rectangles by default),
+/// saved as `config.json`. The expert is the paper's greedy planner on a free grid and A* when
+/// the grid has obstacles (both give shortest paths; the greedy one keeps the paper's datasets).
 #[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub(crate) struct GridGenerateConfig {
-    /// Always `grid`; present so that a saved `config.json` says what it configures.
+#[serde(default, deny_unknown_fields, bound = "")]
+pub(crate) struct GridData<P: Preset> {
+    /// Always the world's name (`grid`, `grid-obstacles`), so that a saved `config.json` says
+    /// what it configures.
     pub(crate) world: String,
     /// The master seed.
     pub(crate) seed: u64,
     /// "Stay" steps appended at the goal to every trajectory (see `DatasetConfig::stay_steps`).
     pub(crate) stay_steps: usize,
-    /// The world's parameters.
+    /// The world's parameters (`grid.obstacles`: the blocked rectangles).
     pub(crate) grid: GridConfig,
     /// The split sizes.
     pub(crate) splits: SplitsConfig,
+    #[serde(skip)]
+    preset: std::marker::PhantomData<P>,
 }
 
-impl Default for GridGenerateConfig {
+/// `pgvl generate grid`'s config: the paper's grid.
+pub(crate) type GridGenerateConfig = GridData<Paper>;
+/// `pgvl generate grid-obstacles`'s config: 1-3 blocked rectangles, every straight path blocked.
+pub(crate) type GridObstaclesGenerateConfig = GridData<WithObstacles>;
+
+impl<P: Preset> Default for GridData<P> {
     fn default() -> Self {
+        let obstacles = if P::OBSTACLES {
+            GridObstacleConfig { count: [1, 3], size: [3, 8], detour: true }
+        } else {
+            GridObstacleConfig::default()
+        };
         Self {
-            world: "grid".into(),
+            world: Self::NAME.into(),
             seed: 0,
             stay_steps: 0,
-            grid: GridConfig::default(),
+            grid: GridConfig { obstacles, ..GridConfig::default() },
             splits: SplitsConfig::default(),
+            preset: std::marker::PhantomData,
         }
     }
 }
@@ -101,71 +139,16 @@ pub(crate) trait WorldData: Serialize + DeserializeOwned + Default + Clone + Sen
     }
 }
 
-impl WorldData for GridGenerateConfig {
-    const NAME: &'static str = "grid";
+impl<P: Preset> WorldData for GridData<P> {
+    const NAME: &'static str = if P::OBSTACLES { "grid-obstacles" } else { "grid" };
     const CONTINUOUS: bool = false;
     const SIM_KEY: Option<&'static str> = None;
+    const OBSTACLES: bool = P::OBSTACLES;
     fn world_key(&self) -> &str {
         &self.world
     }
     fn validate_world(&self) -> anyhow::Result<()> {
-        Ok(self.grid.validate()?)
-    }
-    fn image_side(&self) -> usize {
-        self.grid.size
-    }
-    fn dataset(&self) -> DatasetConfig {
-        DatasetConfig { seed: self.seed, stay_steps: self.stay_steps, splits: self.splits.clone() }
-    }
-    fn generate(&self, dir: &Path, progress: &dyn pgvl_data::Progress) -> anyhow::Result<GenerateReport> {
-        let world = GridWorld::new(self.grid.clone())?;
-        let world_meta = serde_json::to_string(&self.grid)?;
-        Ok(generate_all(&world, &GreedyGridExpert, &world_meta, &self.dataset(), dir, progress)?)
-    }
-}
-
-/// The full, resolved configuration of `pgvl generate grid-obstacles`, saved as `config.json`:
-/// the grid with blocked rectangles (issue 6), its expert A*. Its datasets are `grid` datasets
-/// whose `y` also holds the rectangles.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub(crate) struct GridObstaclesGenerateConfig {
-    /// Always `grid-obstacles`; present so that a saved `config.json` says what it configures.
-    pub(crate) world: String,
-    /// The master seed.
-    pub(crate) seed: u64,
-    /// "Stay" steps appended at the goal to every trajectory (see `DatasetConfig::stay_steps`).
-    pub(crate) stay_steps: usize,
-    /// The world: the grid's parameters with `obstacles` set.
-    pub(crate) grid: GridConfig,
-    /// The split sizes (the grid's defaults).
-    pub(crate) splits: SplitsConfig,
-}
-
-impl Default for GridObstaclesGenerateConfig {
-    fn default() -> Self {
-        Self {
-            world: "grid-obstacles".into(),
-            seed: 0,
-            stay_steps: 0,
-            grid: GridConfig {
-                obstacles: GridObstacleConfig { count: [1, 3], size: [3, 8], detour: true },
-                ..GridConfig::default()
-            },
-            splits: SplitsConfig::default(),
-        }
-    }
-}
-
-impl WorldData for GridObstaclesGenerateConfig {
-    const NAME: &'static str = "grid-obstacles";
-    const CONTINUOUS: bool = false;
-    const SIM_KEY: Option<&'static str> = None;
-    const OBSTACLES: bool = true;
-    fn world_key(&self) -> &str {
-        &self.world
-    }
-    fn validate_world(&self) -> anyhow::Result<()> {
+        // Building the world also checks that its obstacle ranges leave free starts and goals.
         GridWorld::new(self.grid.clone())?;
         Ok(())
     }
@@ -178,51 +161,81 @@ impl WorldData for GridObstaclesGenerateConfig {
     fn generate(&self, dir: &Path, progress: &dyn pgvl_data::Progress) -> anyhow::Result<GenerateReport> {
         let world = GridWorld::new(self.grid.clone())?;
         let world_meta = serde_json::to_string(&self.grid)?;
-        Ok(generate_all(&world, &GridAStarExpert, &world_meta, &self.dataset(), dir, progress)?)
+        let d = self.dataset();
+        Ok(if self.grid.obstacles.enabled() {
+            generate_all(&world, &GridAStarExpert, &world_meta, &d, dir, progress)?
+        } else {
+            generate_all(&world, &GreedyGridExpert, &world_meta, &d, dir, progress)?
+        })
     }
 }
 
-/// The full, resolved configuration of `pgvl generate reacher`, saved as `config.json`.
+/// The full, resolved configuration of `pgvl generate reacher` (`OBSTACLES = false`) and of
+/// `pgvl generate arm-obstacles` (`true`: the reacher among circles by default), saved as
+/// `config.json`. The expert is the paper's straight-line planner when the arm has no obstacles
+/// and RRT-Connect with shortcutting (`planner`) when it has.
 #[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub(crate) struct ReacherGenerateConfig {
-    /// Always `reacher`; present so that a saved `config.json` says what it configures.
+#[serde(default, deny_unknown_fields, bound = "")]
+pub(crate) struct ReacherData<P: Preset> {
+    /// Always the world's name (`reacher`, `arm-obstacles`), so that a saved `config.json` says
+    /// what it configures.
     pub(crate) world: String,
     /// The master seed.
     pub(crate) seed: u64,
     /// "Stay" steps appended at the goal to every trajectory (see `DatasetConfig::stay_steps`).
     pub(crate) stay_steps: usize,
-    /// The world's parameters, the dataset variant (`reacher.task`) and the simulator.
+    /// The world's parameters, the dataset variant (`reacher.task`), the simulator and the
+    /// obstacles (`reacher.obstacles`).
     pub(crate) reacher: ReacherConfig,
-    /// The expert stops once every joint is within this many radians of the goal.
+    /// The expert's planner among obstacles (unused without them).
+    pub(crate) planner: ArmPlannerConfig,
+    /// The expert stops once every joint is within this many radians of the goal (and counts a
+    /// waypoint of its path as reached the same way).
     pub(crate) expert_tolerance: f64,
     /// The split sizes. Default: the paper's 900 plan and demo trajectories, 100,000
-    /// autoencoder images and 100 test trajectories (Section III-B).
+    /// autoencoder images and 100 test trajectories (Section III-B); among obstacles 10,000
+    /// planner trajectories (planning is cheap and π_mp sees no images: PGVL's point).
     pub(crate) splits: SplitsConfig,
+    #[serde(skip)]
+    preset: std::marker::PhantomData<P>,
 }
 
-impl Default for ReacherGenerateConfig {
+/// `pgvl generate reacher`'s config: the paper's reacher.
+pub(crate) type ReacherGenerateConfig = ReacherData<Paper>;
+/// `pgvl generate arm-obstacles`'s config: the reacher among 1-3 circles, every straight motion
+/// blocked.
+pub(crate) type ArmObstaclesGenerateConfig = ReacherData<WithObstacles>;
+
+impl<P: Preset> Default for ReacherData<P> {
     fn default() -> Self {
+        let obstacles = if P::OBSTACLES {
+            ArmObstacleConfig { count: [1, 3], detour: true, ..ArmObstacleConfig::default() }
+        } else {
+            ArmObstacleConfig::default()
+        };
         Self {
-            world: "reacher".into(),
+            world: Self::NAME.into(),
             seed: 0,
             stay_steps: 0,
-            reacher: ReacherConfig::default(),
+            reacher: ReacherConfig { obstacles, ..ReacherConfig::default() },
+            planner: ArmPlannerConfig::default(),
             expert_tolerance: StraightLineExpert::default().tolerance,
             splits: SplitsConfig {
-                plan: EpisodeSplitConfig { episodes: 900, images: false },
+                plan: EpisodeSplitConfig { episodes: if P::OBSTACLES { 10_000 } else { 900 }, images: false },
                 demo: EpisodeSplitConfig { episodes: 900, images: true },
                 auto: ImageSplitConfig { images: 100_000 },
                 test: EpisodeSplitConfig { episodes: 100, images: true },
             },
+            preset: std::marker::PhantomData,
         }
     }
 }
 
-impl WorldData for ReacherGenerateConfig {
-    const NAME: &'static str = "reacher";
+impl<P: Preset> WorldData for ReacherData<P> {
+    const NAME: &'static str = if P::OBSTACLES { "arm-obstacles" } else { "reacher" };
     const CONTINUOUS: bool = true;
     const SIM_KEY: Option<&'static str> = Some("reacher.sim.kind");
+    const OBSTACLES: bool = P::OBSTACLES;
     fn world_key(&self) -> &str {
         &self.world
     }
@@ -241,89 +254,14 @@ impl WorldData for ReacherGenerateConfig {
             ))
             .into());
         }
-        Ok(())
-    }
-    fn dataset(&self) -> DatasetConfig {
-        DatasetConfig { seed: self.seed, stay_steps: self.stay_steps, splits: self.splits.clone() }
-    }
-    fn generate(&self, dir: &Path, progress: &dyn pgvl_data::Progress) -> anyhow::Result<GenerateReport> {
-        let world = crate::world::reacher(&self.reacher)?;
-        let world_meta = serde_json::to_string(&self.reacher)?;
-        let expert = StraightLineExpert { tolerance: self.expert_tolerance };
-        Ok(generate_all(&world, &expert, &world_meta, &self.dataset(), dir, progress)?)
-    }
-}
-
-/// The full, resolved configuration of `pgvl generate arm-obstacles`, saved as `config.json`:
-/// the reacher among circles (issue 6), its expert RRT-Connect with shortcutting. Its datasets
-/// are `reacher` datasets whose `y` also holds the obstacles.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub(crate) struct ArmObstaclesGenerateConfig {
-    /// Always `arm-obstacles`; present so that a saved `config.json` says what it configures.
-    pub(crate) world: String,
-    /// The master seed.
-    pub(crate) seed: u64,
-    /// "Stay" steps appended at the goal to every trajectory (see `DatasetConfig::stay_steps`).
-    pub(crate) stay_steps: usize,
-    /// The world: the reacher's parameters with `obstacles` set.
-    pub(crate) reacher: ReacherConfig,
-    /// The expert's planner.
-    pub(crate) planner: ArmPlannerConfig,
-    /// The expert counts a waypoint, and the goal, as reached once every joint is this close.
-    pub(crate) expert_tolerance: f64,
-    /// The split sizes. Default: 10,000 planner trajectories (planning is cheap and π_mp sees no
-    /// images: PGVL's point), 900 demonstrations, 100,000 autoencoder images, 100 tests.
-    pub(crate) splits: SplitsConfig,
-}
-
-impl Default for ArmObstaclesGenerateConfig {
-    fn default() -> Self {
-        let r = ReacherGenerateConfig::default();
-        Self {
-            world: "arm-obstacles".into(),
-            seed: 0,
-            stay_steps: 0,
-            reacher: ReacherConfig {
-                obstacles: ArmObstacleConfig { count: [1, 3], detour: true, ..ArmObstacleConfig::default() },
-                ..ReacherConfig::default()
-            },
-            planner: ArmPlannerConfig::default(),
-            expert_tolerance: r.expert_tolerance,
-            splits: SplitsConfig { plan: EpisodeSplitConfig { episodes: 10_000, images: false }, ..r.splits },
-        }
-    }
-}
-
-impl WorldData for ArmObstaclesGenerateConfig {
-    const NAME: &'static str = "arm-obstacles";
-    const CONTINUOUS: bool = true;
-    const SIM_KEY: Option<&'static str> = Some("reacher.sim.kind");
-    const OBSTACLES: bool = true;
-    fn world_key(&self) -> &str {
-        &self.world
-    }
-    fn image_side(&self) -> usize {
-        self.reacher.image_size
-    }
-    fn validate_world(&self) -> anyhow::Result<()> {
-        self.reacher.validate()?;
-        crate::world::reacher(&self.reacher)?;
         self.planner.validate().map_err(BadInput)?;
-        if self.planner.margin > self.reacher.obstacles.clearance {
+        if self.reacher.obstacles.enabled() && self.planner.margin > self.reacher.obstacles.clearance {
             return Err(BadInput(format!(
                 "planner.margin = {}: expected at most reacher.obstacles.clearance = {} (the planner could not start)",
                 self.planner.margin, self.reacher.obstacles.clearance
             ))
             .into());
         }
-        if !(self.expert_tolerance.is_finite() && self.expert_tolerance > 0.0) {
-            return Err(BadInput(format!(
-                "config key `expert_tolerance` = {}: expected a finite tolerance > 0 (radians)",
-                self.expert_tolerance
-            ))
-            .into());
-        }
         Ok(())
     }
     fn dataset(&self) -> DatasetConfig {
@@ -332,8 +270,14 @@ impl WorldData for ArmObstaclesGenerateConfig {
     fn generate(&self, dir: &Path, progress: &dyn pgvl_data::Progress) -> anyhow::Result<GenerateReport> {
         let world = crate::world::reacher(&self.reacher)?;
         let world_meta = serde_json::to_string(&self.reacher)?;
-        let expert = ArmPlannerExpert { planner: self.planner.clone(), tolerance: self.expert_tolerance };
-        Ok(generate_all(&world, &expert, &world_meta, &self.dataset(), dir, progress)?)
+        let d = self.dataset();
+        let tolerance = self.expert_tolerance;
+        Ok(if self.reacher.obstacles.enabled() {
+            let expert = ArmPlannerExpert { planner: self.planner.clone(), tolerance };
+            generate_all(&world, &expert, &world_meta, &d, dir, progress)?
+        } else {
+            generate_all(&world, &StraightLineExpert { tolerance }, &world_meta, &d, dir, progress)?
+        })
     }
 }
 

@@ -21,8 +21,8 @@ use pgvl_learn::{
 use serde::{Deserialize, Serialize};
 
 use crate::generate::{
-    ArmObstaclesGenerateConfig, GridGenerateConfig, GridObstaclesGenerateConfig, ReacherGenerateConfig,
-    WorldData,
+    ArmObstaclesGenerateConfig, GridData, GridGenerateConfig, GridObstaclesGenerateConfig, Preset,
+    ReacherData, ReacherGenerateConfig, WorldData,
 };
 use crate::output::write_atomic;
 use crate::train::TrainBar;
@@ -61,70 +61,9 @@ pub(crate) struct ReproduceConfig<D> {
 pub(crate) type ReproduceGridConfig = ReproduceConfig<GridGenerateConfig>;
 /// `pgvl reproduce reacher`'s config.
 pub(crate) type ReproduceReacherConfig = ReproduceConfig<ReacherGenerateConfig>;
-/// `pgvl reproduce arm-obstacles`'s config.
-pub(crate) type ReproduceArmObstaclesConfig = ReproduceConfig<ArmObstaclesGenerateConfig>;
 
-/// The reacher's training settings (Section III-B), shared by the reacher among obstacles.
-fn reacher_training<D>(c: &mut ReproduceConfig<D>) {
-    // Continuous actions: every policy head regresses u (Eq. 1 and 4 as squared errors).
-    c.policy.policy.head = Head::Regression;
-    c.policy.policy.hidden = vec![256, 256];
-    c.policy.fit.epochs = 100; // as the paper (Section III-B); 900 trajectories are cheap
-    c.baseline.head = Head::Regression;
-    // 64×64 images: a fourth stride-2 layer keeps the flattened features at 4×4×32.
-    let encoder = EncoderConfig { channels: vec![8, 16, 32, 32], latent: 32 };
-    c.autoencoder.encoder = encoder.clone();
-    c.baseline.encoder = encoder;
-    c.autoencoder.fit.epochs = 6;
-    c.visuomotor.latent.epochs = 30;
-    c.visuomotor.e2e.epochs = 30;
-    c.baseline.fit.epochs = 30;
-}
-
-impl ReproduceArmObstaclesConfig {
-    fn for_scale(scale: Scale) -> Self {
-        let mut c = Self::default();
-        c.data.stay_steps = 1;
-        reacher_training(&mut c);
-        // Ten times the reacher's planner data: 100 epochs would take as many steps as 1,000.
-        c.policy.fit.epochs = 30;
-        if scale == Scale::Quick {
-            c.data.splits.plan.episodes = 500;
-            c.data.splits.demo.episodes = 200;
-            c.data.splits.auto.images = 3000;
-            c.data.splits.test.episodes = 20;
-            c.policy.fit.epochs = 20;
-            c.autoencoder.fit.epochs = 4;
-            c.visuomotor.latent.epochs = 5;
-            c.visuomotor.e2e.epochs = 3;
-            c.baseline.fit.epochs = 3;
-        }
-        c
-    }
-}
-
-/// `pgvl reproduce grid-obstacles`'s config.
-pub(crate) type ReproduceGridObstaclesConfig = ReproduceConfig<GridObstaclesGenerateConfig>;
-
-impl ReproduceGridObstaclesConfig {
-    fn for_scale(scale: Scale) -> Self {
-        let grid = ReproduceGridConfig::for_scale(scale);
-        Self {
-            data: GridObstaclesGenerateConfig {
-                stay_steps: grid.data.stay_steps,
-                splits: grid.data.splits,
-                ..GridObstaclesGenerateConfig::default()
-            },
-            policy: grid.policy,
-            autoencoder: grid.autoencoder,
-            visuomotor: grid.visuomotor,
-            baseline: grid.baseline,
-            eval: grid.eval,
-        }
-    }
-}
-
-impl ReproduceGridConfig {
+impl<P: Preset> ReproduceConfig<GridData<P>> {
+    /// The grid's settings, with or without obstacles.
     fn for_scale(scale: Scale) -> Self {
         let mut c = Self::default();
         // One "stay" step at the goal per trajectory: without it no policy ever sees the robot
@@ -146,18 +85,33 @@ impl ReproduceGridConfig {
     }
 }
 
-impl ReproduceReacherConfig {
+impl<P: Preset> ReproduceConfig<ReacherData<P>> {
+    /// The reacher's settings (Section III-B), with or without obstacles.
     fn for_scale(scale: Scale) -> Self {
         let mut c = Self::default();
         // As on the grid: one "stay" step shows the policies the goal state.
         c.data.stay_steps = 1;
-        reacher_training(&mut c);
+        // Continuous actions: every policy head regresses u (Eq. 1 and 4 as squared errors).
+        c.policy.policy.head = Head::Regression;
+        c.policy.policy.hidden = vec![256, 256];
+        // As the paper (Section III-B); 900 trajectories are cheap. Among obstacles there are
+        // ten times as many: 30 epochs take three times the steps.
+        c.policy.fit.epochs = if P::OBSTACLES { 30 } else { 100 };
+        c.baseline.head = Head::Regression;
+        // 64×64 images: a fourth stride-2 layer keeps the flattened features at 4×4×32.
+        let encoder = EncoderConfig { channels: vec![8, 16, 32, 32], latent: 32 };
+        c.autoencoder.encoder = encoder.clone();
+        c.baseline.encoder = encoder;
+        c.autoencoder.fit.epochs = 6;
+        c.visuomotor.latent.epochs = 30;
+        c.visuomotor.e2e.epochs = 30;
+        c.baseline.fit.epochs = 30;
         if scale == Scale::Quick {
-            c.data.splits.plan.episodes = 300;
+            c.data.splits.plan.episodes = if P::OBSTACLES { 500 } else { 300 };
             c.data.splits.demo.episodes = 200;
             c.data.splits.auto.images = 3000;
             c.data.splits.test.episodes = 20;
-            c.policy.fit.epochs = 30;
+            c.policy.fit.epochs = if P::OBSTACLES { 20 } else { 30 };
             c.autoencoder.fit.epochs = 4;
             c.visuomotor.latent.epochs = 5;
             c.visuomotor.e2e.epochs = 3;
@@ -399,9 +353,11 @@ pub(crate) fn run(args: ReproduceArgs, quiet: bool) -> anyhow::Result<()> {
     match args.world {
         WorldName::Grid => run_world(ReproduceGridConfig::for_scale(args.scale), args, quiet),
         WorldName::Reacher => run_world(ReproduceReacherConfig::for_scale(args.scale), args, quiet),
-        WorldName::ArmObstacles => run_world(ReproduceArmObstaclesConfig::for_scale(args.scale), args, quiet),
+        WorldName::ArmObstacles => {
+            run_world(ReproduceConfig::<ArmObstaclesGenerateConfig>::for_scale(args.scale), args, quiet)
+        }
         WorldName::GridObstacles => {
-            run_world(ReproduceGridObstaclesConfig::for_scale(args.scale), args, quiet)
+            run_world(ReproduceConfig::<GridObstaclesGenerateConfig>::for_scale(args.scale), args, quiet)
         }
     }
 }

@@ -129,14 +129,13 @@ fn planner_trajectories_go_around_the_obstacles_and_repeat_exactly() {
     assert_eq!(files(&a), files(&b));
 }
 
-#[test]
-fn a_tiny_reproduce_reports_collision_rates_beside_pi_mp_and_image_bc() {
-    let tmp = tempfile::tempdir().unwrap();
-    let dir = tmp.path().join("exp");
-    let mut args =
-        vec!["reproduce", "arm-obstacles", "--out", dir.to_str().unwrap(), "--scale", "quick", "-q"];
-    let sets = [
-        "data.splits.plan.episodes=60",
+/// `pgvl reproduce WORLD --scale quick` shrunk further: `plan` planner trajectories, one or two
+/// epochs per stage.
+fn tiny_reproduce(world: &str, dir: &Path, plan: usize) {
+    let plan = format!("data.splits.plan.episodes={plan}");
+    let mut args = vec!["reproduce", world, "--out", dir.to_str().unwrap(), "--scale", "quick", "-q"];
+    for s in [
+        plan.as_str(),
         "data.splits.demo.episodes=20",
         "data.splits.auto.images=200",
         "data.splits.test.episodes=6",
@@ -145,12 +144,18 @@ fn a_tiny_reproduce_reports_collision_rates_beside_pi_mp_and_image_bc() {
         "visuomotor.latent.epochs=1",
         "visuomotor.e2e.epochs=1",
         "baseline.fit.epochs=1",
-    ];
-    for s in &sets {
+    ] {
         args.extend(["--set", s]);
     }
     let o = pgvl(&args);
-    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(o.status.success(), "pgvl {args:?}: {}", stderr(&o));
+}
+
+#[test]
+fn a_tiny_reproduce_reports_collision_rates_beside_pi_mp_and_image_bc() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("exp");
+    tiny_reproduce("arm-obstacles", &dir, 60);
     let r: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.join("results.json")).unwrap()).unwrap();
     let methods = r["methods"].as_array().unwrap();
@@ -174,6 +179,8 @@ fn bad_obstacle_settings_are_one_clear_line() {
         ("reacher.obstacles.count=[3, 1]", "reacher.obstacles.count"),
         ("reacher.obstacles.radius=[-1, 0.2]", "reacher.obstacles.radius"),
         ("planner.resolution=0", "planner.resolution"),
+        ("planner.margin=0.1", "planner.margin"),
+        ("reacher.obstacles.clearance=-1", "reacher.obstacles.clearance"),
         ("reacher.obstacles.radius=[3, 3]", "reacher.obstacles"),
     ] {
         let o = pgvl(&["generate", "arm-obstacles", "--out", o_, "--set", set]);
@@ -189,24 +196,7 @@ fn bad_obstacle_settings_are_one_clear_line() {
 fn grid_paths_go_around_the_rectangles_and_the_report_counts_collisions() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("exp");
-    let mut args =
-        vec!["reproduce", "grid-obstacles", "--out", dir.to_str().unwrap(), "--scale", "quick", "-q"];
-    let sets = [
-        "data.splits.plan.episodes=200",
-        "data.splits.demo.episodes=40",
-        "data.splits.auto.images=200",
-        "data.splits.test.episodes=10",
-        "policy.fit.epochs=2",
-        "autoencoder.fit.epochs=1",
-        "visuomotor.latent.epochs=1",
-        "visuomotor.e2e.epochs=1",
-        "baseline.fit.epochs=1",
-    ];
-    for s in &sets {
-        args.extend(["--set", s]);
-    }
-    let o = pgvl(&args);
-    assert!(o.status.success(), "{}", stderr(&o));
+    tiny_reproduce("grid-obstacles", &dir, 200);
     let plan = EpisodeSet::load(&dir.join("data").join("plan.safetensors"), false).unwrap();
     assert_eq!((plan.world.as_str(), plan.dx, plan.dy), ("grid", 2, 2 + 5 * 3));
     let mut longer = 0;
