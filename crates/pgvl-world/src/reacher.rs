@@ -83,6 +83,10 @@ pub struct ArmObstacleConfig {
     /// Start and goal keep at least this distance between the arm's capsules and every
     /// obstacle (length units), so that a planner with a safety margin up to it can start.
     pub clearance: f64,
+    /// A fixed layout instead of random circles: these `[cx, cy, r]` in every episode (then
+    /// `count` must be `[n, n]` for the `n` circles given, and `radius`/`distance` are unused).
+    /// The obstacle analogue of the paper's fixed goal: `y`'s obstacle slots are constant.
+    pub fixed: Vec<[f64; 3]>,
 }
 
 impl Default for ArmObstacleConfig {
@@ -94,6 +98,7 @@ impl Default for ArmObstacleConfig {
             detour: false,
             resolution: 0.02,
             clearance: 0.05,
+            fixed: Vec::new(),
         }
     }
 }
@@ -139,6 +144,24 @@ impl ArmObstacleConfig {
         }
         if !(self.clearance.is_finite() && self.clearance >= 0.0) {
             return Err(bad("obstacles.clearance", self.clearance, "a finite distance >= 0"));
+        }
+        if !self.fixed.is_empty() {
+            let n = self.fixed.len();
+            if self.count != [n, n] {
+                return Err(bad(
+                    "obstacles.count",
+                    format!("{:?}", self.count),
+                    format!("[{n}, {n}] for the {n} circles of obstacles.fixed"),
+                ));
+            }
+            for &[cx, cy, r] in &self.fixed {
+                Circle { center: [cx, cy], radius: r }.validate("obstacles.fixed").map_err(|e| match e {
+                    WorldError::InvalidConfig { field, value, expected, .. } => {
+                        WorldError::InvalidConfig { world: "reacher", field, value, expected }
+                    }
+                    e => e,
+                })?;
+            }
         }
         Ok(())
     }
@@ -353,6 +376,14 @@ impl ReacherWorld {
         let o = &self.config.obstacles;
         let arm = &self.config.arm;
         let reach: f64 = arm.link_lengths.iter().sum();
+        if !o.fixed.is_empty() {
+            self.obstacles = o
+                .fixed
+                .iter()
+                .map(|&[cx, cy, r]| Circle { center: [f32_exact(cx), f32_exact(cy)], radius: f32_exact(r) })
+                .collect();
+            return;
+        }
         let n = o.count[0] + rng.below((o.count[1] - o.count[0] + 1) as u64) as usize;
         self.obstacles = (0..n)
             .map(|_| {
@@ -724,6 +755,23 @@ mod tests {
         bad[5] = -0.1;
         assert!(w.set_state(&[0.0; 3], &bad).unwrap_err().to_string().contains("radius"));
         assert!(w.set_state(&[0.0; 3], &y[..3]).is_err(), "y without its slots");
+        // A fixed layout: the same circles in every episode.
+        let mut cfg = ReacherConfig::default();
+        cfg.obstacles.count = [2, 2];
+        cfg.obstacles.fixed = vec![[1.2, 1.2, 0.25], [-1.4, 0.6, 0.2]];
+        let mut f = ReacherWorld::kinematic(cfg.clone()).unwrap();
+        for seed in 0..20 {
+            f.reset(seed);
+            assert_eq!(f.obstacles().len(), 2);
+            assert_eq!(f.y()[3..], [1.2, 1.2, 0.25, 1.0, -1.4, 0.6, 0.2, 1.0]);
+        }
+        cfg.obstacles.count = [1, 2];
+        let e = ReacherWorld::kinematic(cfg.clone()).unwrap_err();
+        assert!(e.to_string().starts_with("reacher.obstacles.count"), "{e}");
+        cfg.obstacles.count = [2, 2];
+        cfg.obstacles.fixed[1][2] = -0.2;
+        let e = ReacherWorld::kinematic(cfg).unwrap_err();
+        assert!(e.to_string().starts_with("reacher.obstacles.fixed"), "{e}");
         // A range that leaves no free goal is refused when the world is built.
         let mut cfg = ReacherConfig::default();
         cfg.obstacles.count = [16, 16];
