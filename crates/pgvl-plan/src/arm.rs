@@ -7,8 +7,11 @@ use std::time::Instant;
 use pgvl_world::{Circle, PlanarArm, SplitMix64, derive_seed};
 use serde::{Deserialize, Serialize};
 
+pub use crate::arm_batch::{ArmBatchChecker, LANES, sin_cos_lanes};
 use crate::space::{BoxSpace, StateSpace, ValidityChecker, motion_valid};
-use crate::{PlanError, Result, RrtConnectConfig, rrt_connect, shortcut};
+use crate::{
+    PlanError, Result, RrtConnectConfig, rrt_connect, rrt_connect_batched, shortcut, shortcut_batched,
+};
 
 /// The validity of an arm configuration: within the joint limits and touching no circle.
 #[derive(Debug, Clone, Copy)]
@@ -98,9 +101,23 @@ impl Outcome {
 /// How `solve` shortens a found path: attempts in a row without gain before it stops.
 pub const SHORTCUT_PATIENCE: usize = 100;
 
+/// How [`solve_with`] checks motions. Both use [`ArmBatchChecker`] and check the same states
+/// with bit-identical answers, so they find the same paths; only the time differs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CheckerKind {
+    /// One state at a time ([`rrt_connect`], [`shortcut`], [`motion_valid`]).
+    Scalar,
+    /// [`LANES`] states at a time ([`rrt_connect_batched`], [`shortcut_batched`],
+    /// [`motion_valid_batched`](crate::motion_valid_batched)); the faster, so the default.
+    #[default]
+    Batched,
+}
+
 /// Solves `problem` for `arm` with motions checked at `cfg.resolution`: RRT-Connect, then (with
-/// `simplify`) [`shortcut`]. Problems that cannot be attempted (a malformed obstacle, a start or
-/// goal outside the limits or in collision) come back unsolved with `error` set; they never panic.
+/// `simplify`) [`shortcut`]; [`solve_with`] the default [`CheckerKind`]. Problems that cannot be
+/// attempted (a malformed arm or obstacle, a start or goal outside the limits or in collision)
+/// come back unsolved with `error` set; they never panic.
 pub fn solve(
     arm: &PlanarArm,
     problem: &ArmProblem,
@@ -108,21 +125,41 @@ pub fn solve(
     simplify: bool,
     seed: u64,
 ) -> Outcome {
+    solve_with(arm, problem, cfg, simplify, seed, CheckerKind::default())
+}
+
+/// [`solve`] with the given way of checking motions. The time reported covers building the
+/// checker, planning and shortcutting.
+pub fn solve_with(
+    arm: &PlanarArm,
+    problem: &ArmProblem,
+    cfg: &RrtConnectConfig,
+    simplify: bool,
+    seed: u64,
+    kind: CheckerKind,
+) -> Outcome {
     let t0 = Instant::now();
     let space = BoxSpace::new(&arm.joint_limits);
     let result = (|| -> Result<Option<(Vec<Vec<f64>>, f64)>> {
         let circles = problem.circles()?;
-        let checker = ArmChecker { arm, circles: &circles };
+        let checker = ArmBatchChecker::new(arm, &circles)?;
         let mut rng = SplitMix64::new(seed);
-        let Some(solution) = rrt_connect(&space, &checker, &problem.start, &problem.goal, cfg, &mut rng)?
-        else {
+        let (start, goal) = (&problem.start, &problem.goal);
+        let found = match kind {
+            CheckerKind::Scalar => rrt_connect(&space, &checker, start, goal, cfg, &mut rng)?,
+            CheckerKind::Batched => rrt_connect_batched(&space, &checker, start, goal, cfg, &mut rng)?,
+        };
+        let Some(solution) = found else {
             return Ok(None);
         };
         let mut path = solution.path;
-        let length = if simplify {
-            shortcut(&space, &checker, &mut path, cfg.resolution, SHORTCUT_PATIENCE, &mut rng)
-        } else {
-            crate::path_length(&space, &path)
+        let (res, patience) = (cfg.resolution, SHORTCUT_PATIENCE);
+        let length = match (simplify, kind) {
+            (false, _) => crate::path_length(&space, &path),
+            (true, CheckerKind::Scalar) => shortcut(&space, &checker, &mut path, res, patience, &mut rng),
+            (true, CheckerKind::Batched) => {
+                shortcut_batched(&space, &checker, &mut path, res, patience, &mut rng)
+            }
         };
         Ok(Some((path, length)))
     })();

@@ -10,9 +10,11 @@
 //!   circles.
 
 pub mod arm;
+mod arm_batch;
 mod astar;
 mod error;
 mod greedy;
+pub mod reference;
 mod rrt_connect;
 mod space;
 mod straight;
@@ -20,6 +22,11 @@ mod straight;
 pub use astar::GridAStar;
 pub use error::{PlanError, Result};
 pub use greedy::GreedyGridPlanner;
-pub use rrt_connect::{RrtConnectConfig, Solution, rrt_connect, shortcut};
-pub use space::{BoxSpace, StateSpace, ValidityChecker, motion_valid, path_length, path_valid};
+pub use rrt_connect::{
+    RrtConnectConfig, Solution, rrt_connect, rrt_connect_batched, shortcut, shortcut_batched,
+};
+pub use space::{
+    BatchValidityChecker, BoxSpace, StateSpace, ValidityChecker, motion_valid, motion_valid_batched,
+    path_length, path_valid,
+};
 pub use straight::StraightLinePlanner;

@@ -4,7 +4,9 @@ use std::time::{Duration, Instant};
 
 use pgvl_world::SplitMix64;
 
-use crate::space::{StateSpace, ValidityChecker, motion_valid, path_length};
+use crate::space::{
+    BatchValidityChecker, StateSpace, ValidityChecker, motion_valid, motion_valid_batched, path_length,
+};
 use crate::{PlanError, Result};
 
 /// Settings of [`rrt_connect`].
@@ -38,12 +40,18 @@ pub struct Solution {
     pub tree_states: usize,
 }
 
-/// A tree of states stored flat (`dim` values per state) with parent links.
+/// A tree of states stored flat (`dim` values per state) with parent links, and a copy by
+/// coordinate (`columns[j][i]` = coordinate `j` of state `i`) for vectorised nearest-neighbour
+/// scans.
 struct Tree {
     dim: usize,
     states: Vec<f64>,
+    columns: Vec<Vec<f64>>,
     parents: Vec<usize>,
 }
+
+/// States whose distances the Euclidean scan computes together.
+const SCAN_BLOCK: usize = 8;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Grow {
@@ -54,7 +62,19 @@ enum Grow {
 
 impl Tree {
     fn new(root: &[f64]) -> Self {
-        Self { dim: root.len(), states: root.to_vec(), parents: vec![usize::MAX] }
+        Self {
+            dim: root.len(),
+            states: root.to_vec(),
+            columns: root.iter().map(|&v| vec![v]).collect(),
+            parents: vec![usize::MAX],
+        }
+    }
+    fn push(&mut self, q: &[f64], parent: usize) {
+        self.states.extend_from_slice(q);
+        for (column, &v) in self.columns.iter_mut().zip(q) {
+            column.push(v);
+        }
+        self.parents.push(parent);
     }
     fn len(&self) -> usize {
         self.parents.len()
@@ -62,16 +82,36 @@ impl Tree {
     fn state(&self, i: usize) -> &[f64] {
         &self.states[i * self.dim..(i + 1) * self.dim]
     }
-    /// The state nearest `q` under the space's metric, and its distance (a linear scan).
+    /// The state nearest `q` under the space's metric, and its distance (a linear scan over
+    /// [`StateSpace::distance_sq`], one `distance` for the winner).
     fn nearest<S: StateSpace + ?Sized>(&self, space: &S, q: &[f64]) -> (usize, f64) {
+        let n = self.len();
         let mut best = (0, f64::INFINITY);
-        for (i, s) in self.states.chunks_exact(self.dim).enumerate() {
-            let d = space.distance(s, q);
+        let mut start = 0;
+        if space.is_euclidean() {
+            // Whole blocks by coordinate; each block's first least distance, as the scan below.
+            while start + SCAN_BLOCK <= n {
+                let mut d = [0.0; SCAN_BLOCK];
+                for (column, &qj) in self.columns.iter().zip(q) {
+                    let c: &[f64; SCAN_BLOCK] = column[start..start + SCAN_BLOCK].try_into().unwrap();
+                    for k in 0..SCAN_BLOCK {
+                        d[k] += (c[k] - qj) * (c[k] - qj);
+                    }
+                }
+                let least = d.iter().fold(f64::INFINITY, |m, &v| if v < m { v } else { m });
+                if least < best.1 {
+                    best = (start + d.iter().position(|&v| v == least).unwrap(), least);
+                }
+                start += SCAN_BLOCK;
+            }
+        }
+        for i in start..n {
+            let d = space.distance_sq(self.state(i), q);
             if d < best.1 {
                 best = (i, d);
             }
         }
-        best
+        (best.0, space.distance(self.state(best.0), q))
     }
     /// States from the root to node `i`.
     fn branch(&self, mut i: usize) -> Vec<Vec<f64>> {
@@ -82,6 +122,34 @@ impl Tree {
         }
         out.reverse();
         out
+    }
+}
+
+/// How the planner and the shortcutter check states and motions: one state at a time
+/// ([`motion_valid`]) or in batches ([`motion_valid_batched`]). Both check the same states.
+trait Motions {
+    fn state(&self, q: &[f64]) -> bool;
+    fn motion(&self, a: &[f64], b: &[f64], resolution: f64) -> bool;
+}
+
+struct Scalar<'a, S: ?Sized, V: ?Sized>(&'a S, &'a V);
+struct Batched<'a, S: ?Sized, V: ?Sized>(&'a S, &'a V);
+
+impl<S: StateSpace + ?Sized, V: ValidityChecker + ?Sized> Motions for Scalar<'_, S, V> {
+    fn state(&self, q: &[f64]) -> bool {
+        self.1.is_valid(q)
+    }
+    fn motion(&self, a: &[f64], b: &[f64], resolution: f64) -> bool {
+        motion_valid(self.0, self.1, a, b, resolution)
+    }
+}
+
+impl<S: StateSpace + ?Sized, V: BatchValidityChecker + ?Sized> Motions for Batched<'_, S, V> {
+    fn state(&self, q: &[f64]) -> bool {
+        self.1.is_valid(q)
+    }
+    fn motion(&self, a: &[f64], b: &[f64], resolution: f64) -> bool {
+        motion_valid_batched(self.0, self.1, a, b, resolution)
     }
 }
 
@@ -97,12 +165,38 @@ pub fn rrt_connect<S: StateSpace + ?Sized, V: ValidityChecker + ?Sized>(
     cfg: &RrtConnectConfig,
     rng: &mut SplitMix64,
 ) -> Result<Option<Solution>> {
+    plan(space, &Scalar(space, checker), start, goal, cfg, rng)
+}
+
+/// [`rrt_connect`] with motions checked in batches ([`motion_valid_batched`]): the same states
+/// get the same answers, so with a checker whose batched answers equal its one-by-one answers
+/// the search, the random numbers drawn and the path are those of [`rrt_connect`]; only the time
+/// differs.
+pub fn rrt_connect_batched<S: StateSpace + ?Sized, V: BatchValidityChecker + ?Sized>(
+    space: &S,
+    checker: &V,
+    start: &[f64],
+    goal: &[f64],
+    cfg: &RrtConnectConfig,
+    rng: &mut SplitMix64,
+) -> Result<Option<Solution>> {
+    plan(space, &Batched(space, checker), start, goal, cfg, rng)
+}
+
+fn plan<S: StateSpace + ?Sized, M: Motions>(
+    space: &S,
+    checker: &M,
+    start: &[f64],
+    goal: &[f64],
+    cfg: &RrtConnectConfig,
+    rng: &mut SplitMix64,
+) -> Result<Option<Solution>> {
     let dim = space.dim();
     for (what, q) in [("start", start), ("goal", goal)] {
         if q.len() != dim {
             return Err(PlanError::Dimension { what, expected: dim, got: q.len() });
         }
-        if !checker.is_valid(q) {
+        if !checker.state(q) {
             return Err(PlanError::InvalidState { what, state: q.to_vec() });
         }
     }
@@ -134,11 +228,10 @@ pub fn rrt_connect<S: StateSpace + ?Sized, V: ValidityChecker + ?Sized>(
         } else {
             space.interpolate(tree.state(near), target, range / d, step);
         }
-        if !motion_valid(space, checker, tree.state(near), step, cfg.resolution) {
+        if !checker.motion(tree.state(near), step, cfg.resolution) {
             return Grow::Trapped;
         }
-        tree.states.extend_from_slice(step);
-        tree.parents.push(near);
+        tree.push(step, near);
         if reached { Grow::Reached } else { Grow::Advanced }
     };
     let mut from_start = true;
@@ -151,10 +244,10 @@ pub fn rrt_connect<S: StateSpace + ?Sized, V: ValidityChecker + ?Sized>(
         let (ta, tb) = if from_start { (t_start, t_goal) } else { (t_goal, t_start) };
         if grow(ta, &sample, &mut step) != Grow::Trapped {
             let added = ta.len() - 1;
-            let target = ta.state(added).to_vec();
-            let mut g = grow(tb, &target, &mut step);
+            let target = ta.state(added);
+            let mut g = grow(tb, target, &mut step);
             while g == Grow::Advanced {
-                g = grow(tb, &target, &mut step);
+                g = grow(tb, target, &mut step);
             }
             if g == Grow::Reached {
                 let (i_start, i_goal) =
@@ -186,6 +279,30 @@ pub fn shortcut<S: StateSpace + ?Sized, V: ValidityChecker + ?Sized>(
     max_failures: usize,
     rng: &mut SplitMix64,
 ) -> f64 {
+    shorten(space, &Scalar(space, checker), path, resolution, max_failures, rng)
+}
+
+/// [`shortcut`] with motions checked in batches ([`motion_valid_batched`]); the same result for
+/// a checker whose batched answers equal its one-by-one answers.
+pub fn shortcut_batched<S: StateSpace + ?Sized, V: BatchValidityChecker + ?Sized>(
+    space: &S,
+    checker: &V,
+    path: &mut Vec<Vec<f64>>,
+    resolution: f64,
+    max_failures: usize,
+    rng: &mut SplitMix64,
+) -> f64 {
+    shorten(space, &Batched(space, checker), path, resolution, max_failures, rng)
+}
+
+fn shorten<S: StateSpace + ?Sized, M: Motions>(
+    space: &S,
+    checker: &M,
+    path: &mut Vec<Vec<f64>>,
+    resolution: f64,
+    max_failures: usize,
+    rng: &mut SplitMix64,
+) -> f64 {
     let dim = space.dim();
     let mut failures = 0;
     let (mut p, mut q) = (vec![0.0; dim], vec![0.0; dim]);
@@ -212,9 +329,9 @@ pub fn shortcut<S: StateSpace + ?Sized, V: ValidityChecker + ?Sized>(
         // The pieces kept from the old segments are rechecked too: they are checked at other
         // intermediate states than the whole segments were.
         if new + 1e-12 < old
-            && motion_valid(space, checker, &p, &q, resolution)
-            && motion_valid(space, checker, &path[s1], &p, resolution)
-            && motion_valid(space, checker, &q, &path[s2 + 1], resolution)
+            && checker.motion(&p, &q, resolution)
+            && checker.motion(&path[s1], &p, resolution)
+            && checker.motion(&q, &path[s2 + 1], resolution)
         {
             let tail = path.split_off(s2 + 1);
             path.truncate(s1 + 1);
@@ -236,7 +353,7 @@ pub fn shortcut<S: StateSpace + ?Sized, V: ValidityChecker + ?Sized>(
     // Drop vertices that their neighbours can bypass.
     let mut i = 1;
     while i + 1 < path.len() {
-        if motion_valid(space, checker, &path[i - 1], &path[i + 1], resolution) {
+        if checker.motion(&path[i - 1], &path[i + 1], resolution) {
             path.remove(i);
         } else {
             i += 1;

@@ -10,6 +10,19 @@ pub trait StateSpace {
     fn sample(&self, rng: &mut SplitMix64, out: &mut [f64]);
     /// The distance between two states.
     fn distance(&self, a: &[f64], b: &[f64]) -> f64;
+    /// A monotone function of [`distance`](Self::distance) that is cheaper to compute, for
+    /// comparisons only (nearest-neighbour scans): the square of the distance by default; spaces
+    /// with a Euclidean metric override it to skip the square root.
+    fn distance_sq(&self, a: &[f64], b: &[f64]) -> f64 {
+        let d = self.distance(a, b);
+        d * d
+    }
+    /// Whether [`distance_sq`](Self::distance_sq) is `Σ (a_i - b_i)²`, summed in coordinate
+    /// order from zero, and [`distance`](Self::distance) its square root. Planners then scan for
+    /// nearest neighbours in vectorised blocks, with the same results. `false` by default.
+    fn is_euclidean(&self) -> bool {
+        false
+    }
     /// The state a fraction `t` ∈ [0, 1] of the way from `a` to `b`, written into `out`.
     fn interpolate(&self, a: &[f64], b: &[f64], t: f64, out: &mut [f64]);
     /// The largest distance between two states of the space (OMPL's `getMaximumExtent`).
@@ -21,6 +34,20 @@ pub trait ValidityChecker {
     /// Whether `q` is within bounds and free of collision.
     fn is_valid(&self, q: &[f64]) -> bool;
 }
+
+/// A validity checker that tests many states in one call, so that an implementation can work on
+/// several states at once (structure-of-arrays lanes that the compiler vectorises). It must give
+/// each state the same answer as [`ValidityChecker::is_valid`].
+pub trait BatchValidityChecker: ValidityChecker {
+    /// The index of the first invalid state of `states` (`dim` values per state, one state after
+    /// another), or `None` when all are valid. Work may stop at the first invalid state.
+    fn first_invalid(&self, states: &[f64]) -> Option<usize>;
+}
+
+/// Where states are generated for [`motion_valid_batched`]: this many at a time.
+const MOTION_CHUNK: usize = 16;
+/// States of up to this many coordinates are batched on the stack, larger ones in a heap buffer.
+const STACK_DIM: usize = 8;
 
 /// A box of ℝⁿ with the Euclidean metric (OMPL's `RealVectorStateSpace`), e.g. joint angles
 /// within their limits.
@@ -49,7 +76,13 @@ impl StateSpace for BoxSpace {
         }
     }
     fn distance(&self, a: &[f64], b: &[f64]) -> f64 {
-        a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f64>().sqrt()
+        self.distance_sq(a, b).sqrt()
+    }
+    fn distance_sq(&self, a: &[f64], b: &[f64]) -> f64 {
+        a.iter().zip(b).fold(0.0, |acc, (x, y)| acc + (x - y) * (x - y))
+    }
+    fn is_euclidean(&self) -> bool {
+        true
     }
     fn interpolate(&self, a: &[f64], b: &[f64], t: f64, out: &mut [f64]) {
         for ((o, x), y) in out.iter_mut().zip(a).zip(b) {
@@ -81,19 +114,76 @@ pub fn motion_valid<S: StateSpace + ?Sized, V: ValidityChecker + ?Sized>(
     if n < 2 {
         return true;
     }
-    let mut q = vec![0.0; space.dim()];
-    // Index i is visited at the stride of its lowest set bit: each of 1..n exactly once.
+    let dim = space.dim();
+    let mut stack = [0.0; STACK_DIM];
+    let mut heap = Vec::new();
+    let q = if dim <= STACK_DIM {
+        &mut stack[..dim]
+    } else {
+        heap.resize(dim, 0.0);
+        &mut heap[..]
+    };
+    coarse_to_fine(n, |i| {
+        space.interpolate(a, b, i as f64 / n as f64, q);
+        checker.is_valid(q)
+    })
+}
+
+/// Calls `visit` on each of `1..n` once, coarse to fine (odd multiples of the largest
+/// power-of-two stride below `n` first, then of half that stride, ...), until it returns `false`;
+/// returns whether all were visited. Index `i` comes at the stride of its lowest set bit.
+fn coarse_to_fine(n: usize, mut visit: impl FnMut(usize) -> bool) -> bool {
+    if n < 2 {
+        return true;
+    }
     let mut stride = (n - 1).next_power_of_two();
     while stride >= 1 {
         for i in (stride..n).step_by(2 * stride) {
-            space.interpolate(a, b, i as f64 / n as f64, &mut q);
-            if !checker.is_valid(&q) {
+            if !visit(i) {
                 return false;
             }
         }
         stride /= 2;
     }
     true
+}
+
+/// [`motion_valid`] with a [`BatchValidityChecker`]: the same states (`b`, then the `n - 1`
+/// states between, coarse to fine), generated [`MOTION_CHUNK`] at a time and handed to
+/// [`BatchValidityChecker::first_invalid`]; the same answer. Work stops at the first chunk that
+/// holds an invalid state, so it may check a few states that the one-by-one walk would not.
+pub fn motion_valid_batched<S: StateSpace + ?Sized, V: BatchValidityChecker + ?Sized>(
+    space: &S,
+    checker: &V,
+    a: &[f64],
+    b: &[f64],
+    resolution: f64,
+) -> bool {
+    let dim = space.dim();
+    let n = (space.distance(a, b) / resolution).ceil() as usize;
+    let mut stack = [0.0; MOTION_CHUNK * STACK_DIM];
+    let mut heap = Vec::new();
+    let buf = if dim <= STACK_DIM {
+        &mut stack[..MOTION_CHUNK * dim]
+    } else {
+        heap.resize(MOTION_CHUNK * dim, 0.0);
+        &mut heap[..]
+    };
+    // `b` goes first, as in the one-by-one walk.
+    buf[..dim].copy_from_slice(b);
+    let mut filled = 1;
+    let all = coarse_to_fine(n, |i| {
+        if filled == MOTION_CHUNK {
+            if checker.first_invalid(buf).is_some() {
+                return false;
+            }
+            filled = 0;
+        }
+        space.interpolate(a, b, i as f64 / n as f64, &mut buf[filled * dim..(filled + 1) * dim]);
+        filled += 1;
+        true
+    });
+    all && checker.first_invalid(&buf[..filled * dim]).is_none()
 }
 
 /// The length of a path under the space's metric.

@@ -1,7 +1,7 @@
 //! RRT-Connect and shortcutting on a generated set of arm problems whose straight-line motion
 //! collides, every returned path checked by an independent, deliberately simple checker.
 
-use pgvl_plan::arm::{ArmProblem, ProblemSetConfig, random_problems, solve};
+use pgvl_plan::arm::{ArmProblem, CheckerKind, ProblemSetConfig, random_problems, solve, solve_with};
 use pgvl_plan::{BoxSpace, RrtConnectConfig, StateSpace, motion_valid, path_length};
 use pgvl_world::{Circle, PlanarArm};
 
@@ -71,9 +71,21 @@ fn solves_every_generated_problem_with_valid_shortcut_paths() {
             "problem {}: the straight line must collide",
             p.id
         );
+        // `solve` checks motions in batches; one by one, the same states get the same answers,
+        // so the paths are the same.
         let raw = solve(&arm, p, &cfg, false, p.id);
         let short = solve(&arm, p, &cfg, true, p.id);
-        for o in [&raw, &short] {
+        let scalar_raw = solve_with(&arm, p, &cfg, false, p.id, CheckerKind::Scalar);
+        assert_eq!(scalar_raw.path, raw.path, "problem {}: scalar and batched checks differ", p.id);
+        if p.id < 20 {
+            let scalar_short = solve_with(&arm, p, &cfg, true, p.id, CheckerKind::Scalar);
+            assert_eq!(
+                scalar_short.path, short.path,
+                "problem {}: scalar and batched shortcuts differ",
+                p.id
+            );
+        }
+        for o in [&raw, &short, &scalar_raw] {
             assert!(o.solved && o.error.is_none(), "problem {} unsolved: {o:?}", p.id);
             assert_eq!(o.path.first(), Some(&p.start), "problem {}", p.id);
             assert_eq!(o.path.last(), Some(&p.goal), "problem {}", p.id);

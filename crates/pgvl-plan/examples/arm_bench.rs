@@ -1,0 +1,64 @@
+//! Times RRT-Connect on a generated set of arm problems with each way of checking motions
+//! (`cargo run --release -p pgvl-plan --example arm_bench -- [COUNT] [REPEATS]`): the median over
+//! problems of the planning time, per repeat, for `ArmChecker` (the world's `PlanarArm::is_valid`),
+//! and `solve_with` scalar and batched. Runs interleave, so machine load hits them alike.
+
+use std::time::Instant;
+
+use pgvl_plan::arm::{ArmChecker, CheckerKind, ProblemSet, ProblemSetConfig, random_problems, solve_with};
+use pgvl_plan::{BoxSpace, RrtConnectConfig, rrt_connect};
+use pgvl_world::{PlanarArm, SplitMix64};
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn main() {
+    let mut args = std::env::args().skip(1).map(|a| a.parse::<usize>().expect("a number"));
+    let count = args.next().unwrap_or(200);
+    let repeats = args.next().unwrap_or(3);
+    let arm = PlanarArm::three_link();
+    // PROBLEMS=file.json reads a `pgvl problems` file instead of generating the set.
+    let set = match std::env::var("PROBLEMS") {
+        Ok(path) => serde_json::from_str::<ProblemSet>(&std::fs::read_to_string(path).unwrap()).unwrap(),
+        Err(_) => random_problems(&arm, &ProblemSetConfig { count, ..ProblemSetConfig::default() }).unwrap(),
+    };
+    let cfg = RrtConnectConfig { resolution: set.motion_resolution, ..RrtConnectConfig::default() };
+    let space = BoxSpace::new(&arm.joint_limits);
+    if std::env::var_os("ONLY_BATCHED").is_some() {
+        // For profiling: the batched raw planner only.
+        for r in 0..repeats as u64 {
+            let t: Vec<f64> = set
+                .problems
+                .iter()
+                .map(|p| solve_with(&arm, p, &cfg, false, r, CheckerKind::Batched).time_ms)
+                .collect();
+            println!("repeat {r}: Batched {:.4} ms", median(t));
+        }
+        return;
+    }
+    for r in 0..repeats as u64 {
+        let mut world = Vec::new();
+        for p in &set.problems {
+            let t0 = Instant::now();
+            let circles = p.circles().unwrap();
+            let checker = ArmChecker { arm: &arm, circles: &circles };
+            let mut rng = SplitMix64::new(r);
+            rrt_connect(&space, &checker, &p.start, &p.goal, &cfg, &mut rng).unwrap().unwrap();
+            world.push(t0.elapsed().as_secs_f64() * 1e3);
+        }
+        let mut line = format!("repeat {r}: ArmChecker {:.4} ms", median(world));
+        for kind in [CheckerKind::Scalar, CheckerKind::Batched] {
+            for simplify in [false, true] {
+                let t: Vec<f64> = set
+                    .problems
+                    .iter()
+                    .map(|p| solve_with(&arm, p, &cfg, simplify, r, kind).time_ms)
+                    .collect();
+                line += &format!(", {kind:?}{} {:.4} ms", if simplify { "+shortcut" } else { "" }, median(t));
+            }
+        }
+        println!("{line}");
+    }
+}

@@ -1,0 +1,488 @@
+//! A planar-arm validity checker that tests several configurations at once: fixed-size
+//! structure-of-arrays lanes that LLVM vectorises on baseline x86-64 (SSE2), a polynomial
+//! `sin`/`cos` that vectorises too, and per-link lists of the circles a link can reach at all.
+//! One configuration at a time it runs the very same arithmetic (lanes of one), so its batched
+//! and one-by-one answers are identical, bit for bit.
+
+use std::cmp::Ordering;
+
+use pgvl_world::{Circle, PlanarArm};
+
+use crate::Result;
+use crate::space::{BatchValidityChecker, ValidityChecker};
+
+/// Configurations checked together by [`ArmBatchChecker::first_invalid`].
+pub const LANES: usize = 8;
+
+/// Above this magnitude the polynomial's range reduction loses accuracy; such angles take the
+/// standard library's `sin_cos` (in every lane alike).
+const REDUCTION_LIMIT: f64 = 1e5;
+
+/// `N` lanes of `f64`. Every operation is one short loop over the lanes, which LLVM turns into
+/// packed instructions (two lanes per SSE2 instruction); with `N = 1` it is plain scalar code
+/// doing the same arithmetic.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct V<const N: usize>([f64; N]);
+
+// Indexing the lanes, not iterating, is what the vectoriser reads best.
+#[allow(clippy::needless_range_loop)]
+impl<const N: usize> V<N> {
+    #[inline(always)]
+    fn splat(v: f64) -> Self {
+        Self([v; N])
+    }
+    #[inline(always)]
+    fn zip(self, o: Self, f: impl Fn(f64, f64) -> f64) -> Self {
+        let mut r = [0.0; N];
+        for l in 0..N {
+            r[l] = f(self.0[l], o.0[l]);
+        }
+        Self(r)
+    }
+    /// `a` where `self < o`, else `b`.
+    #[inline(always)]
+    fn lt_select(self, o: Self, a: Self, b: Self) -> Self {
+        let mut r = [0.0; N];
+        for l in 0..N {
+            r[l] = if self.0[l] < o.0[l] { a.0[l] } else { b.0[l] };
+        }
+        Self(r)
+    }
+    /// `a` where `self != 0`, else `b`.
+    #[inline(always)]
+    fn nonzero_select(self, a: Self, b: Self) -> Self {
+        let mut r = [0.0; N];
+        for l in 0..N {
+            r[l] = if self.0[l] != 0.0 { a.0[l] } else { b.0[l] };
+        }
+        Self(r)
+    }
+    #[inline(always)]
+    fn min(self, o: Self) -> Self {
+        o.lt_select(self, o, self)
+    }
+}
+
+impl<const N: usize> std::ops::Add for V<N> {
+    type Output = Self;
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        self.zip(o, |a, b| a + b)
+    }
+}
+
+impl<const N: usize> std::ops::Sub for V<N> {
+    type Output = Self;
+    #[inline(always)]
+    fn sub(self, o: Self) -> Self {
+        self.zip(o, |a, b| a - b)
+    }
+}
+
+impl<const N: usize> std::ops::Mul for V<N> {
+    type Output = Self;
+    #[inline(always)]
+    fn mul(self, o: Self) -> Self {
+        self.zip(o, |a, b| a * b)
+    }
+}
+
+/// `sin` and `cos` of each lane: Cody-Waite reduction by π/2 (fdlibm's two-part constant), then
+/// fdlibm's kernel polynomials on [-π/4, π/4]. Within 1 ulp or so of the correctly rounded value
+/// for |x| < 1e5 (the tests compare it with the standard library); larger or non-finite lanes get
+/// [`f64::sin_cos`]. Only `+ - *` and comparisons, so each lane computes the same bits whatever
+/// `N` is.
+#[inline(always)]
+pub fn sin_cos_lanes<const N: usize>(x: [f64; N]) -> ([f64; N], [f64; N]) {
+    let (s, c) = sin_cos_v(V(x));
+    (s.0, c.0)
+}
+
+// fdlibm's constants, digit for digit.
+#[allow(clippy::excessive_precision)]
+#[inline(always)]
+fn sin_cos_v<const N: usize>(x: V<N>) -> (V<N>, V<N>) {
+    const INV_PIO2: f64 = std::f64::consts::FRAC_2_PI;
+    const PIO2_1: f64 = 1.570_796_326_734_125_614_17; // first 33 bits of π/2
+    const PIO2_1T: f64 = 6.077_100_506_506_192_249_32e-11; // π/2 - PIO2_1
+    const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 · 2⁵²: adding it rounds to an integer
+    const S: [f64; 6] = [
+        -1.666_666_666_666_663_243_48e-1,
+        8.333_333_333_322_489_461_24e-3,
+        -1.984_126_982_985_794_931_34e-4,
+        2.755_731_370_707_006_767_89e-6,
+        -2.505_076_025_340_686_341_95e-8,
+        1.589_690_995_211_550_102_21e-10,
+    ];
+    const C: [f64; 6] = [
+        4.166_666_666_666_660_190_37e-2,
+        -1.388_888_888_887_410_957_49e-3,
+        2.480_158_728_947_672_941_78e-5,
+        -2.755_731_435_139_066_330_35e-7,
+        2.087_572_321_298_174_827_90e-9,
+        -1.135_964_755_778_819_482_65e-11,
+    ];
+    let sp = V::<N>::splat;
+    let round = |v: V<N>| (v + sp(MAGIC)) - sp(MAGIC);
+    let k = round(x * sp(INV_PIO2));
+    let r = (x - k * sp(PIO2_1)) - k * sp(PIO2_1T);
+    let z = r * r;
+    let poly = |p: &[f64; 6]| {
+        let mut acc = sp(p[5]);
+        for &coef in p[..5].iter().rev() {
+            acc = sp(coef) + z * acc;
+        }
+        acc
+    };
+    let sr = r + z * r * poly(&S);
+    let hz = sp(0.5) * z;
+    let w = sp(1.0) - hz;
+    let cr = w + (((sp(1.0) - w) - hz) + z * z * poly(&C));
+    // k mod 2, and k mod 4 as one of -2..=2, by the same rounding.
+    let odd = k - sp(2.0) * round(k * sp(0.5));
+    let m4 = k - sp(4.0) * round(k * sp(0.25));
+    let sv = odd.nonzero_select(cr, sr);
+    let cv = odd.nonzero_select(sr, cr);
+    // sin is negative in quadrants 2 and 3 (m4 = ±2, -1), cos in 1 and 2 (m4 = 1, ±2).
+    let (neg, pos) = (sp(-1.0), sp(1.0));
+    let sign_s = m4.lt_select(sp(-0.5), neg, sp(1.5).lt_select(m4, neg, pos));
+    let sign_c = sp(0.5).lt_select(m4, neg, m4.lt_select(sp(-1.5), neg, pos));
+    let (mut s, mut c) = (sv * sign_s, cv * sign_c);
+    if x.0.iter().any(|v| v.abs().partial_cmp(&REDUCTION_LIMIT) != Some(Ordering::Less)) {
+        for l in 0..N {
+            if x.0[l].abs().partial_cmp(&REDUCTION_LIMIT) != Some(Ordering::Less) {
+                (s.0[l], c.0[l]) = x.0[l].sin_cos();
+            }
+        }
+    }
+    (s, c)
+}
+
+/// One link of an [`ArmBatchChecker`]: its length and the circles it can reach.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Link {
+    length: f64,
+    /// The range of [`ArmBatchChecker::circles`] this link is tested against.
+    circles: (usize, usize),
+}
+
+/// The validity of arm configurations (within the joint limits, no link capsule touching a
+/// circle), one at a time ([`ValidityChecker`]) or [`LANES`] at a time
+/// ([`BatchValidityChecker`]), with identical answers either way.
+///
+/// Compared with [`ArmChecker`](crate::arm::ArmChecker) (which calls
+/// [`PlanarArm::is_valid`]): each circle's `(radius + link_radius)²` is computed once; a link is
+/// only tested against circles that some configuration could bring it to (the link lies within
+/// an annulus around the base given by the link lengths); the distance from a circle's centre to
+/// a link is measured along and across the link's unit direction, which needs no division; and
+/// `sin`/`cos` are [`sin_cos_lanes`]. The verdict is the same test (distance at most the sum of
+/// radii counts as contact); it can differ from `ArmChecker`'s only within rounding of exact
+/// contact.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ArmBatchChecker {
+    base: [f64; 2],
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+    links: Vec<Link>,
+    /// `[cx, cy, (r + link_radius)²]`, grouped by link.
+    circles: Vec<[f64; 3]>,
+}
+
+impl ArmBatchChecker {
+    /// The checker of `arm` among `circles`; fails when the arm or a circle is malformed
+    /// ([`PlanarArm::validate`], [`Circle::validate`]).
+    pub fn new(arm: &PlanarArm, circles: &[Circle]) -> Result<Self> {
+        arm.validate()?;
+        for c in circles {
+            c.validate("obstacles")?;
+        }
+        let mut links = Vec::with_capacity(arm.dof());
+        let mut list = Vec::new();
+        // Every point of link j lies between `near` and `far` from the base.
+        let (mut joint_near, mut joint_far) = (0.0f64, 0.0f64);
+        for &length in &arm.link_lengths {
+            let near = (joint_near - length).max(0.0);
+            let far = joint_far + length;
+            let first = list.len();
+            for c in circles {
+                let reach = c.radius + arm.link_radius;
+                let d = (c.center[0] - arm.base[0]).hypot(c.center[1] - arm.base[1]);
+                // Skip only pairs that are clearly apart (a margin far above rounding).
+                let margin = 1e-9 * (1.0 + d + far + reach);
+                if d - far > reach + margin || near - d > reach + margin {
+                    continue;
+                }
+                list.push([c.center[0], c.center[1], reach * reach]);
+            }
+            links.push(Link { length, circles: (first, list.len()) });
+            joint_near = (joint_near - length).max(length - joint_far).max(0.0);
+            joint_far += length;
+        }
+        Ok(Self {
+            base: arm.base,
+            lo: arm.joint_limits.iter().map(|l| l[0]).collect(),
+            hi: arm.joint_limits.iter().map(|l| l[1]).collect(),
+            links,
+            circles: list,
+        })
+    }
+
+    /// Number of joints.
+    pub fn dof(&self) -> usize {
+        self.links.len()
+    }
+
+    /// Which of `N` configurations are invalid; `q(joint, lane)` reads them. The same
+    /// arithmetic in every lane whatever `N` is.
+    #[inline(always)]
+    fn invalid_lanes<const N: usize>(&self, q: impl Fn(usize, usize) -> f64) -> [bool; N] {
+        // `gap`: per lane, the least `distance² - reach²` so far, -1 outside the limits; a lane
+        // is invalid when it is <= 0 (for finite numbers `a - b <= 0` exactly when `a <= b`).
+        let mut gap = V::<N>::splat(f64::INFINITY);
+        let mut angle = V::<N>::splat(0.0);
+        let mut x = V::<N>::splat(self.base[0]);
+        let mut y = V::<N>::splat(self.base[1]);
+        let sp = V::<N>::splat;
+        for (j, link) in self.links.iter().enumerate() {
+            let mut v = [0.0; N];
+            for (l, v) in v.iter_mut().enumerate() {
+                *v = q(j, l);
+            }
+            let v = V(v);
+            // Below lo or above hi (or NaN): -1.
+            let inside =
+                v.lt_select(sp(self.lo[j]), sp(-1.0), sp(self.hi[j]).lt_select(v, sp(-1.0), sp(1.0)));
+            let inside = inside.zip(v, |i, v| if v.is_nan() { -1.0 } else { i });
+            gap = gap.min(inside);
+            angle = angle + v;
+            let (s, c) = sin_cos_v(angle);
+            let len = sp(link.length);
+            for circle in &self.circles[link.circles.0..link.circles.1] {
+                let (px, py) = (sp(circle[0]) - x, sp(circle[1]) - y);
+                // The centre in the link's frame: along it and across it.
+                let along = px * c + py * s;
+                let across = py * c - px * s;
+                let t = along.lt_select(sp(0.0), sp(0.0), along);
+                let t = len.lt_select(t, len, t);
+                let e = along - t;
+                gap = gap.min((e * e + across * across) - sp(circle[2]));
+            }
+            if gap.0.iter().all(|&g| g <= 0.0) {
+                break;
+            }
+            x = x + len * c;
+            y = y + len * s;
+        }
+        gap.0.map(|g| g.partial_cmp(&0.0) != Some(Ordering::Greater))
+    }
+}
+
+impl ValidityChecker for ArmBatchChecker {
+    fn is_valid(&self, q: &[f64]) -> bool {
+        q.len() == self.dof() && !self.invalid_lanes::<1>(|j, _| q[j])[0]
+    }
+}
+
+impl BatchValidityChecker for ArmBatchChecker {
+    /// # Panics
+    /// When `states.len()` is not a multiple of the arm's number of joints.
+    fn first_invalid(&self, states: &[f64]) -> Option<usize> {
+        let dof = self.dof();
+        assert!(states.len().is_multiple_of(dof), "{} values are not whole {dof}-joint states", states.len());
+        let count = states.len() / dof;
+        for group in (0..count).step_by(LANES) {
+            // A last, short group repeats its last state in the unused lanes.
+            let at = |l: usize| (group + l).min(count - 1) * dof;
+            let bad = self.invalid_lanes::<LANES>(|j, l| states[at(l) + j]);
+            if let Some(l) = (0..LANES).find(|&l| bad[l] && group + l < count) {
+                return Some(group + l);
+            }
+        }
+        None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use pgvl_world::SplitMix64;
+
+    use super::*;
+    use crate::arm::ArmChecker;
+    use crate::space::{BoxSpace, StateSpace, motion_valid, motion_valid_batched};
+
+    fn random_circles(arm: &PlanarArm, rng: &mut SplitMix64, n: usize) -> Vec<Circle> {
+        (0..n)
+            .map(|_| {
+                let d = 0.5 + 1.9 * rng.uniform();
+                let a = std::f64::consts::TAU * rng.uniform();
+                Circle {
+                    center: [arm.base[0] + d * a.cos(), arm.base[1] + d * a.sin()],
+                    radius: 0.3 * rng.uniform(),
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn polynomial_sin_cos_matches_the_standard_library() {
+        let mut rng = SplitMix64::new(1);
+        let mut worst = 0.0f64;
+        for i in 0..200_000 {
+            let scale = [1.0, 10.0, 1e3, 1e5][i % 4];
+            let x = scale * (2.0 * rng.uniform() - 1.0);
+            let ([s], [c]) = sin_cos_lanes([x]);
+            let (ws, wc) = x.sin_cos();
+            worst = worst.max((s - ws).abs()).max((c - wc).abs());
+        }
+        assert!(worst < 1e-15, "worst error {worst:e}");
+        // Multiples of π/2 and the quadrant boundaries, where the reduction switches.
+        for k in -40..=40 {
+            for x in [k as f64 * std::f64::consts::FRAC_PI_2, k as f64 * std::f64::consts::FRAC_PI_4] {
+                let ([s], [c]) = sin_cos_lanes([x]);
+                assert!((s - x.sin()).abs() < 1e-15 && (c - x.cos()).abs() < 1e-15, "{x}");
+            }
+        }
+        // Too large for the reduction, or not finite: the standard library's answer.
+        for x in [1e6, -3e7, 1e300, f64::INFINITY, f64::NAN] {
+            let ([s], [c]) = sin_cos_lanes([x]);
+            let (ws, wc) = x.sin_cos();
+            assert!(s.to_bits() == ws.to_bits() && c.to_bits() == wc.to_bits(), "{x}");
+        }
+        // Lanes do not depend on their neighbours.
+        let xs = [0.3, 1e6, -2.0, 7.5];
+        let (s4, c4) = sin_cos_lanes(xs);
+        for l in 0..4 {
+            let ([s], [c]) = sin_cos_lanes([xs[l]]);
+            assert!(s4[l].to_bits() == s.to_bits() && c4[l].to_bits() == c.to_bits());
+        }
+    }
+
+    #[test]
+    fn batches_agree_with_one_by_one_and_with_the_world_checker() {
+        let arm = PlanarArm::three_link();
+        let space = BoxSpace::new(&arm.joint_limits);
+        let mut rng = SplitMix64::new(2);
+        let mut q = vec![0.0; 3];
+        let (mut valid, mut invalid) = (0, 0);
+        for trial in 0..400 {
+            let circles = random_circles(&arm, &mut rng, 1 + trial % 6);
+            let fast = ArmBatchChecker::new(&arm, &circles).unwrap();
+            let world = ArmChecker { arm: &arm, circles: &circles };
+            let count = 1 + trial % 23;
+            let mut states = Vec::new();
+            for _ in 0..count {
+                space.sample(&mut rng, &mut q);
+                // Some states outside the limits.
+                if rng.uniform() < 0.05 {
+                    q[1] = 2.6;
+                }
+                states.extend_from_slice(&q);
+            }
+            let one_by_one: Vec<bool> = states.chunks(3).map(|s| fast.is_valid(s)).collect();
+            for (s, &v) in states.chunks(3).zip(&one_by_one) {
+                assert_eq!(v, world.is_valid(s), "{s:?} among {circles:?}");
+                if v { valid += 1 } else { invalid += 1 }
+            }
+            assert_eq!(fast.first_invalid(&states), one_by_one.iter().position(|v| !v));
+            // Every suffix, so that each state is first in some batch and the short last group
+            // is exercised at every length.
+            for k in 0..count {
+                assert_eq!(
+                    fast.first_invalid(&states[3 * k..]),
+                    one_by_one[k..].iter().position(|v| !v),
+                    "suffix {k}"
+                );
+            }
+        }
+        assert!(valid > 1000 && invalid > 1000, "{valid} valid, {invalid} invalid");
+    }
+
+    #[test]
+    fn near_contact_agrees_with_the_world_checker() {
+        // A circle placed at clearance `gap` from a point of a link (positive: just apart).
+        let arm = PlanarArm::three_link();
+        let space = BoxSpace::new(&arm.joint_limits);
+        let mut rng = SplitMix64::new(3);
+        let mut q = vec![0.0; 3];
+        let mut joints = Vec::new();
+        for _ in 0..5000 {
+            space.sample(&mut rng, &mut q);
+            arm.joints_into(&q, &mut joints);
+            let j = rng.below(3) as usize;
+            let (a, b) = (joints[j], joints[j + 1]);
+            // A point inside the segment, where the nearest point is the foot of the normal;
+            // or the far end of the last link, where it is the end itself.
+            let (u, normal) = if rng.uniform() < 0.8 {
+                let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+                let l = dx.hypot(dy);
+                (0.1 + 0.8 * rng.uniform(), [-dy / l, dx / l])
+            } else {
+                let t = std::f64::consts::TAU * rng.uniform();
+                (1.0, [t.cos(), t.sin()])
+            };
+            let p = [a[0] + u * (b[0] - a[0]), a[1] + u * (b[1] - a[1])];
+            let radius = 0.05 + 0.25 * rng.uniform();
+            for gap in [1e-3, 1e-6, 1e-9, 1e-12, -1e-12, -1e-9, -1e-6] {
+                let d = radius + arm.link_radius + gap;
+                let c = Circle { center: [p[0] + d * normal[0], p[1] + d * normal[1]], radius };
+                let fast = ArmBatchChecker::new(&arm, &[c]).unwrap();
+                let world = ArmChecker { arm: &arm, circles: &[c] };
+                let v = fast.is_valid(&q);
+                assert_eq!(v, world.is_valid(&q), "gap {gap:e}, q {q:?}, link {j}, u {u}");
+                assert_eq!(fast.first_invalid(&[q.clone(), q.clone()].concat()), (!v).then_some(0));
+                // An end touching a circle can only be apart for a positive gap, and a link
+                // overlapping it (negative gap) always collides.
+                if gap < 0.0 {
+                    assert!(!v, "gap {gap:e}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn batched_motions_agree_with_one_by_one_motions() {
+        let arm = PlanarArm::three_link();
+        let space = BoxSpace::new(&arm.joint_limits);
+        let mut rng = SplitMix64::new(4);
+        let (mut a, mut b) = (vec![0.0; 3], vec![0.0; 3]);
+        let (mut valid, mut invalid) = (0, 0);
+        for trial in 0..3000 {
+            let circles = random_circles(&arm, &mut rng, 1 + trial % 4);
+            let fast = ArmBatchChecker::new(&arm, &circles).unwrap();
+            let world = ArmChecker { arm: &arm, circles: &circles };
+            let mut draw = |q: &mut Vec<f64>| {
+                (0..10_000).any(|_| {
+                    space.sample(&mut rng, q);
+                    fast.is_valid(q)
+                })
+            };
+            if !(draw(&mut a) && draw(&mut b)) {
+                continue;
+            }
+            // Short motions too, down to a single step.
+            let t = [1.0, 0.3, 0.05, 0.01, 0.0][trial % 5];
+            let end: Vec<f64> = a.iter().zip(&b).map(|(x, y)| x + (y - x) * t).collect();
+            for res in [0.02, 0.2] {
+                let want = motion_valid(&space, &fast, &a, &end, res);
+                assert_eq!(motion_valid_batched(&space, &fast, &a, &end, res), want);
+                assert_eq!(motion_valid(&space, &world, &a, &end, res), want);
+                if want { valid += 1 } else { invalid += 1 }
+            }
+        }
+        assert!(valid > 500 && invalid > 500, "{valid} valid, {invalid} invalid");
+    }
+
+    #[test]
+    fn far_circles_are_not_tested_against_near_links() {
+        let arm = PlanarArm::three_link();
+        // 1.9 from the base: out of the first link's reach (1.0 + 0.05 + 0.1), within the others'.
+        let c = Circle { center: [0.0, 1.9], radius: 0.1 };
+        let fast = ArmBatchChecker::new(&arm, &[c]).unwrap();
+        let per_link: Vec<usize> = fast.links.iter().map(|l| l.circles.1 - l.circles.0).collect();
+        assert_eq!(per_link, [0, 1, 1]);
+        // Beyond the whole arm: no tests at all.
+        let far = Circle { center: [3.0, 0.0], radius: 0.1 };
+        assert!(ArmBatchChecker::new(&arm, &[far]).unwrap().circles.is_empty());
+        assert!(ArmBatchChecker::new(&arm, &[Circle { center: [0.0, 0.0], radius: -1.0 }]).is_err());
+    }
+}

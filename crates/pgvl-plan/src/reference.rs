@@ -1,0 +1,264 @@
+//! A reference for path quality: the shortest path that a large, planner-independent effort
+//! finds in a low-dimensional box. It is an **upper bound** of the true optimum (any valid path
+//! is), so a ratio `length / reference` understates how far a path is from optimal; how tight it
+//! is depends on the lattice spacing and the shortcutting budget.
+//!
+//! [`reference_path`] takes the shortest of:
+//! - a lattice search: Dijkstra over the joint-space grid of spacing about `spacing` (every axis
+//!   of the box cut into equal steps, all `3^d - 1` neighbours, each edge a motion checked at
+//!   `resolution`), with start and goal joined to the grid points within two steps; the path
+//!   found is then shortcut (with several seeds) — the lattice sees every homotopy class that is
+//!   wider than its spacing, which random trees may miss;
+//! - `seeds` runs of RRT-Connect, each shortcut;
+//!
+//! every shortcut with `patience` attempts in a row without gain, then its vertices dropped
+//! where their neighbours see each other.
+
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+
+use pgvl_world::{SplitMix64, derive_seed};
+
+use crate::space::{BatchValidityChecker, BoxSpace, StateSpace, motion_valid_batched, path_length};
+use crate::{RrtConnectConfig, rrt_connect_batched, shortcut_batched};
+
+/// Settings of [`reference_path`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReferenceConfig {
+    /// Motions are checked at states this far apart (as the planner's).
+    pub resolution: f64,
+    /// The lattice spacing aimed at (each axis gets the whole number of equal steps closest to
+    /// it); `None` skips the lattice.
+    pub spacing: Option<f64>,
+    /// RRT-Connect runs (seeds `0..seeds`), each shortcut; the lattice path is also shortcut from
+    /// this many seeds (at least one).
+    pub seeds: usize,
+    /// Shortcut attempts in a row without gain before a shortcut run stops.
+    pub patience: usize,
+    /// The RRT-Connect settings (its resolution is replaced by `resolution`).
+    pub rrt: RrtConnectConfig,
+}
+
+impl Default for ReferenceConfig {
+    fn default() -> Self {
+        Self {
+            resolution: 0.02,
+            spacing: Some(0.1),
+            seeds: 8,
+            patience: 2000,
+            rrt: RrtConnectConfig::default(),
+        }
+    }
+}
+
+/// The shortest valid path from `start` to `goal` that the searches of the module description
+/// find, or `None` when none finds one. `start` and `goal` must be valid states of `space`.
+pub fn reference_path<V: BatchValidityChecker + ?Sized>(
+    space: &BoxSpace,
+    checker: &V,
+    start: &[f64],
+    goal: &[f64],
+    cfg: &ReferenceConfig,
+) -> Option<Vec<Vec<f64>>> {
+    let mut best: Option<(f64, Vec<Vec<f64>>)> = None;
+    let mut keep = |path: Vec<Vec<f64>>| {
+        let len = path_length(space, &path);
+        if best.as_ref().is_none_or(|(b, _)| len < *b) {
+            best = Some((len, path));
+        }
+    };
+    let rrt = RrtConnectConfig { resolution: cfg.resolution, ..cfg.rrt.clone() };
+    for seed in 0..cfg.seeds as u64 {
+        let mut rng = SplitMix64::new(derive_seed(seed, 17));
+        if let Ok(Some(s)) = rrt_connect_batched(space, checker, start, goal, &rrt, &mut rng) {
+            let mut path = s.path;
+            shortcut_batched(space, checker, &mut path, cfg.resolution, cfg.patience, &mut rng);
+            keep(path);
+        }
+    }
+    if let Some(spacing) = cfg.spacing
+        && let Some(lattice) = lattice_path(space, checker, start, goal, spacing, cfg.resolution)
+    {
+        for seed in 0..cfg.seeds.max(1) as u64 {
+            let mut path = lattice.clone();
+            let mut rng = SplitMix64::new(derive_seed(seed, 23));
+            shortcut_batched(space, checker, &mut path, cfg.resolution, cfg.patience, &mut rng);
+            keep(path);
+        }
+    }
+    best.map(|(_, p)| p)
+}
+
+/// Dijkstra over the lattice of about `spacing` in `space`, start and goal joined to the grid
+/// points within two steps of them; the path found (start and goal included), or `None`.
+pub fn lattice_path<V: BatchValidityChecker + ?Sized>(
+    space: &BoxSpace,
+    checker: &V,
+    start: &[f64],
+    goal: &[f64],
+    spacing: f64,
+    resolution: f64,
+) -> Option<Vec<Vec<f64>>> {
+    let dim = space.dim();
+    let steps: Vec<usize> = space
+        .lo
+        .iter()
+        .zip(&space.hi)
+        .map(|(lo, hi)| (((hi - lo) / spacing).round() as usize).max(1))
+        .collect();
+    let sizes: Vec<usize> = steps.iter().map(|s| s + 1).collect();
+    let total: usize = sizes.iter().product();
+    let point = |mut index: usize, out: &mut [f64]| {
+        for i in 0..dim {
+            let k = index % sizes[i];
+            index /= sizes[i];
+            out[i] = space.lo[i] + (space.hi[i] - space.lo[i]) * k as f64 / steps[i] as f64;
+        }
+    };
+    let coords = |mut index: usize| -> Vec<usize> {
+        (0..dim)
+            .map(|i| {
+                let k = index % sizes[i];
+                index /= sizes[i];
+                k
+            })
+            .collect()
+    };
+    let flat = |c: &[i64]| -> Option<usize> {
+        let mut index = 0;
+        for i in (0..dim).rev() {
+            if c[i] < 0 || c[i] >= sizes[i] as i64 {
+                return None;
+            }
+            index = index * sizes[i] + c[i] as usize;
+        }
+        Some(index)
+    };
+    // Offsets within `reach` steps on every axis, except zero.
+    let offsets = |reach: i64| -> Vec<Vec<i64>> {
+        let width = (2 * reach + 1) as usize;
+        (0..width.pow(dim as u32))
+            .map(|mut k| {
+                (0..dim)
+                    .map(|_| {
+                        let o = (k % width) as i64 - reach;
+                        k /= width;
+                        o
+                    })
+                    .collect::<Vec<i64>>()
+            })
+            .filter(|o| o.iter().any(|&v| v != 0))
+            .collect()
+    };
+    // Grid points within two steps of the nearest grid point to `q`.
+    let near = |q: &[f64]| -> Vec<usize> {
+        let c: Vec<i64> = (0..dim)
+            .map(|i| ((q[i] - space.lo[i]) / (space.hi[i] - space.lo[i]) * steps[i] as f64).round() as i64)
+            .collect();
+        let mut out: Vec<usize> = flat(&c).into_iter().collect();
+        for o in offsets(2) {
+            let n: Vec<i64> = c.iter().zip(&o).map(|(a, b)| a + b).collect();
+            out.extend(flat(&n));
+        }
+        out
+    };
+    // Node `total` is the start, `total + 1` the goal.
+    let (s_node, g_node) = (total, total + 1);
+    let mut valid = vec![0u8; total]; // 0 unknown, 1 valid, 2 invalid
+    let mut state_valid = |i: usize, q: &[f64]| -> bool {
+        if valid[i] == 0 {
+            valid[i] = if checker.first_invalid(q).is_none() { 1 } else { 2 };
+        }
+        valid[i] == 1
+    };
+    let goal_links: Vec<usize> = near(goal);
+    let mut dist = vec![f64::INFINITY; total + 2];
+    let mut parent = vec![usize::MAX; total + 2];
+    let mut done = vec![false; total + 2];
+    let mut heap = BinaryHeap::new();
+    dist[s_node] = 0.0;
+    heap.push(Reverse((Ordered(0.0), s_node)));
+    let neighbours = offsets(1);
+    let (mut p, mut q) = (vec![0.0; dim], vec![0.0; dim]);
+    let state = |node: usize, out: &mut Vec<f64>| {
+        if node == s_node {
+            out.copy_from_slice(start);
+        } else if node == g_node {
+            out.copy_from_slice(goal);
+        } else {
+            point(node, out);
+        }
+    };
+    while let Some(Reverse((Ordered(d), u))) = heap.pop() {
+        if done[u] {
+            continue;
+        }
+        done[u] = true;
+        if u == g_node {
+            break;
+        }
+        state(u, &mut p);
+        let mut next: Vec<usize> = if u == s_node {
+            near(start)
+        } else {
+            let c: Vec<i64> = coords(u).into_iter().map(|v| v as i64).collect();
+            neighbours
+                .iter()
+                .filter_map(|o| flat(&c.iter().zip(o).map(|(a, b)| a + b).collect::<Vec<i64>>()))
+                .collect()
+        };
+        if u != s_node && goal_links.contains(&u) {
+            next.push(g_node);
+        }
+        for v in next {
+            if done[v] {
+                continue;
+            }
+            state(v, &mut q);
+            let nd = d + space.distance(&p, &q);
+            if nd >= dist[v] {
+                continue;
+            }
+            if v < total && !state_valid(v, &q) {
+                continue;
+            }
+            if !motion_valid_batched(space, checker, &p, &q, resolution) {
+                continue;
+            }
+            dist[v] = nd;
+            parent[v] = u;
+            heap.push(Reverse((Ordered(nd), v)));
+        }
+    }
+    if !done[g_node] {
+        return None;
+    }
+    let mut path = Vec::new();
+    let mut node = g_node;
+    while node != usize::MAX {
+        let mut s = vec![0.0; dim];
+        state(node, &mut s);
+        path.push(s);
+        node = parent[node];
+    }
+    path.reverse();
+    Some(path)
+}
+
+/// A total order on the non-NaN distances of the search.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Ordered(f64);
+
+impl Eq for Ordered {}
+
+impl PartialOrd for Ordered {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl Ord for Ordered {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        self.0.total_cmp(&other.0)
+    }
+}
