@@ -132,6 +132,11 @@ pub struct ArmPlannerConfig {
     pub margin: f64,
     /// Shortcut attempts in a row without gain before shortening stops (0: no shortcutting).
     pub shortcut_patience: usize,
+    /// Independent RRT-Connect + shortcut runs per episode; the shortest path is kept. Several
+    /// make the expert closer to a function of the state (one run picks a side of an obstacle at
+    /// random; the shortest of four usually picks the same side from nearby starts), which
+    /// behavioural cloning needs.
+    pub attempts: usize,
     /// RRT-Connect gives up after this many samples; the episode is then redrawn (its start
     /// may be cut off from the goal: joint 0 cannot pass an obstacle that its link sweeps).
     pub max_iterations: usize,
@@ -139,7 +144,7 @@ pub struct ArmPlannerConfig {
 
 impl Default for ArmPlannerConfig {
     fn default() -> Self {
-        Self { resolution: 0.02, margin: 0.02, shortcut_patience: 100, max_iterations: 20_000 }
+        Self { resolution: 0.02, margin: 0.05, attempts: 4, shortcut_patience: 100, max_iterations: 20_000 }
     }
 }
 
@@ -151,6 +156,9 @@ impl ArmPlannerConfig {
         }
         if !(self.margin.is_finite() && self.margin >= 0.0) {
             return Err(format!("planner.margin = {}: expected a number >= 0", self.margin));
+        }
+        if self.attempts == 0 {
+            return Err("planner.attempts = 0: expected at least 1".into());
         }
         if self.max_iterations == 0 {
             return Err("planner.max_iterations = 0: expected at least 1".into());
@@ -201,22 +209,31 @@ impl ArmPlannerExpert {
             max_time: std::time::Duration::from_secs(3600),
             ..RrtConnectConfig::default()
         };
-        let mut rng = SplitMix64::new(seed);
-        let solution = rrt_connect(&space, &checker, world.q(), world.goal(), &rrt, &mut rng)
-            .map_err(|e| format!("the planner refused the episode: {e}"))?
-            .ok_or_else(|| format!("RRT-Connect found no path in {} samples", self.planner.max_iterations))?;
-        let mut path = solution.path;
-        if self.planner.shortcut_patience > 0 {
-            shortcut(
-                &space,
-                &checker,
-                &mut path,
-                self.planner.resolution,
-                self.planner.shortcut_patience,
-                &mut rng,
-            );
+        let mut best: Option<(f64, Vec<Vec<f64>>)> = None;
+        for attempt in 0..self.planner.attempts {
+            let mut rng = SplitMix64::new(pgvl_world::derive_seed(seed, attempt as u64));
+            let Some(solution) = rrt_connect(&space, &checker, world.q(), world.goal(), &rrt, &mut rng)
+                .map_err(|e| format!("the planner refused the episode: {e}"))?
+            else {
+                continue;
+            };
+            let mut path = solution.path;
+            let length = if self.planner.shortcut_patience > 0 {
+                let (res, patience) = (self.planner.resolution, self.planner.shortcut_patience);
+                shortcut(&space, &checker, &mut path, res, patience, &mut rng)
+            } else {
+                pgvl_plan::path_length(&space, &path)
+            };
+            if best.as_ref().is_none_or(|(l, _)| length < *l) {
+                best = Some((length, path));
+            }
         }
-        Ok(path)
+        best.map(|(_, path)| path).ok_or_else(|| {
+            format!(
+                "RRT-Connect found no path in {} attempts of {} samples",
+                self.planner.attempts, self.planner.max_iterations
+            )
+        })
     }
 }
 
