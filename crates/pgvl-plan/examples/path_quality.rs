@@ -10,10 +10,12 @@
 
 use std::time::Instant;
 
-use pgvl_plan::arm::{ArmBatchChecker, ProblemSet, ProblemSetConfig, random_problems, solve};
+use pgvl_plan::arm::{
+    ArmBatchChecker, CheckerKind, ProblemSet, ProblemSetConfig, random_problems, solve_best_of,
+};
 use pgvl_plan::reference::{ReferenceConfig, reference_path};
-use pgvl_plan::{BoxSpace, RrtConnectConfig, path_length, path_valid};
-use pgvl_world::PlanarArm;
+use pgvl_plan::{BoxSpace, RrtConnectConfig, path_length, path_valid, rrt_connect_batched, shortcut_batched};
+use pgvl_world::{PlanarArm, SplitMix64};
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -37,6 +39,10 @@ fn main() {
         patience,
         rrt: cfg.clone(),
     };
+    // OURS_PATIENCE=n: our side shortcut with patience n instead of `solve`'s.
+    // OURS_RUNS=k: our side is `solve_best_of` with k runs (default 1, which is `solve`).
+    let runs: usize = std::env::var("OURS_RUNS").map_or(1, |v| v.parse().unwrap());
+    let ours_patience: Option<usize> = std::env::var("OURS_PATIENCE").ok().map(|v| v.parse().unwrap());
     let t0 = Instant::now();
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     let mut rows: Vec<(u64, f64, f64)> = Vec::new();
@@ -47,7 +53,24 @@ fn main() {
                 scope.spawn(move || {
                     let mut out = Vec::new();
                     for p in problems.iter().skip(t).step_by(threads) {
-                        let ours = solve(arm, p, cfg, true, p.id).path_length.expect("solved");
+                        let ours = match ours_patience {
+                            None => solve_best_of(arm, p, cfg, true, p.id, CheckerKind::Batched, runs)
+                                .path_length
+                                .expect("solved"),
+                            Some(patience) => {
+                                // `solve`'s steps with another shortcut patience.
+                                let circles = p.circles().unwrap();
+                                let checker = ArmBatchChecker::new(arm, &circles).unwrap();
+                                let mut rng = SplitMix64::new(p.id);
+                                let mut path =
+                                    rrt_connect_batched(space, &checker, &p.start, &p.goal, cfg, &mut rng)
+                                        .unwrap()
+                                        .unwrap()
+                                        .path;
+                                let res = cfg.resolution;
+                                shortcut_batched(space, &checker, &mut path, res, patience, &mut rng)
+                            }
+                        };
                         let circles = p.circles().unwrap();
                         let checker = ArmBatchChecker::new(arm, &circles).unwrap();
                         let best = reference_path(space, &checker, &p.start, &p.goal, reference)

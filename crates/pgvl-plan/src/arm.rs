@@ -173,6 +173,36 @@ pub fn solve_with(
     }
 }
 
+/// [`solve_with`] `runs` times (the first run with `seed` itself, run `k` with
+/// `derive_seed(seed, k)`), each with shortcutting when `simplify`, keeping the shortest path;
+/// `time_ms` is the time of all runs together. Independent runs find paths around different sides
+/// of the obstacles, which shortcutting cannot change: best of 4 comes within a few percent of a
+/// reference optimum on the generated problems (see `bench/ompl/README.md`), one run about 13 %
+/// above it. `runs = 1` is [`solve_with`].
+pub fn solve_best_of(
+    arm: &PlanarArm,
+    problem: &ArmProblem,
+    cfg: &RrtConnectConfig,
+    simplify: bool,
+    seed: u64,
+    kind: CheckerKind,
+    runs: usize,
+) -> Outcome {
+    let t0 = Instant::now();
+    let mut best = solve_with(arm, problem, cfg, simplify, seed, kind);
+    for k in 1..runs as u64 {
+        if best.error.is_some() {
+            break;
+        }
+        let o = solve_with(arm, problem, cfg, simplify, derive_seed(seed, k), kind);
+        if o.solved && (!best.solved || o.path_length < best.path_length) {
+            best = o;
+        }
+    }
+    best.time_ms = t0.elapsed().as_secs_f64() * 1e3;
+    best
+}
+
 /// Settings of [`random_problems`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]

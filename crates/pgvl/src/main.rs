@@ -249,6 +249,16 @@ struct PlanArgs {
     /// The longest tree step in joint space (default: 0.2 × the joint box's diagonal, as OMPL).
     #[arg(long)]
     range: Option<f64>,
+    /// How motions are checked: `batched` (several states at a time, vectorised; the faster) or
+    /// `scalar` (one state at a time). Both check the same states with the same answers, so the
+    /// paths are the same; only the time differs.
+    #[arg(long, value_enum, default_value = "batched")]
+    checker: plan::CheckerName,
+    /// Plan each problem this many times from independent seeds and keep the shortest path
+    /// (with --shortcut, 4 runs come within a few percent of a reference optimum; 1 run is about
+    /// 13 % above it). `time_ms` covers all runs.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+    runs: u64,
     /// Replace an existing output file.
     #[arg(long)]
     force: bool,

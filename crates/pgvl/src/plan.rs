@@ -7,9 +7,20 @@ use crate::output::{refuse_existing_file, write_atomic};
 use crate::{BadInput, PlanArgs, ProblemsArgs, config};
 use anyhow::Context;
 use pgvl_plan::RrtConnectConfig;
-use pgvl_plan::arm::{ArmProblem, Outcome, ProblemSet, ProblemSetConfig, random_problems, solve};
+use pgvl_plan::arm::{
+    ArmProblem, CheckerKind, Outcome, ProblemSet, ProblemSetConfig, random_problems, solve_best_of,
+};
 use pgvl_world::{PlanarArm, derive_seed};
 use rayon::prelude::*;
+
+/// `pgvl plan --checker`: how motions are checked ([`CheckerKind`]).
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub(crate) enum CheckerName {
+    /// One state at a time.
+    Scalar,
+    /// Several states at a time, vectorised.
+    Batched,
+}
 
 /// Runs `pgvl plan`.
 pub(crate) fn run(args: PlanArgs, quiet: bool) -> anyhow::Result<()> {
@@ -42,6 +53,10 @@ pub(crate) fn run(args: PlanArgs, quiet: bool) -> anyhow::Result<()> {
         max_time: Duration::from_secs_f64(args.time_limit),
         ..RrtConnectConfig::default()
     };
+    let kind = match args.checker {
+        CheckerName::Scalar => CheckerKind::Scalar,
+        CheckerName::Batched => CheckerKind::Batched,
+    };
     let bar = crate::progress::bar(quiet, "{msg:>8} [{bar:30}] {pos}/{len} problems eta {eta}");
     bar.set_message("planning");
     bar.set_length(set.problems.len() as u64);
@@ -52,7 +67,10 @@ pub(crate) fn run(args: PlanArgs, quiet: bool) -> anyhow::Result<()> {
         .enumerate()
         .map(|(i, raw)| {
             let o = match serde_json::from_value::<ArmProblem>(raw.clone()) {
-                Ok(p) => solve(&set.robot, &p, &cfg, args.shortcut, derive_seed(args.seed, p.id)),
+                Ok(p) => {
+                    let seed = derive_seed(args.seed, p.id);
+                    solve_best_of(&set.robot, &p, &cfg, args.shortcut, seed, kind, args.runs as usize)
+                }
                 Err(e) => Outcome::unsolved(
                     raw.get("id").and_then(serde_json::Value::as_u64).unwrap_or(i as u64),
                     0.0,

@@ -41,6 +41,47 @@ fn plans_a_generated_set_deterministically() {
     }
     assert_eq!(runs[0], runs[1], "same seed, same paths");
 
+    // One state at a time, the same states get the same answers: the same paths.
+    let scalar = tmp.path().join("scalar.jsonl");
+    let o = pgvl(&[
+        "plan",
+        "--problems",
+        p,
+        "--out",
+        scalar.to_str().unwrap(),
+        "--shortcut",
+        "--seed",
+        "3",
+        "--checker",
+        "scalar",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let l = lines(&scalar);
+    assert_eq!(l.iter().map(|r| r["path"].clone()).collect::<Vec<_>>(), runs[0], "scalar and batched differ");
+    // The best of several runs is never longer than the first run alone.
+    let best = tmp.path().join("best.jsonl");
+    let o = pgvl(&[
+        "plan",
+        "--problems",
+        p,
+        "--out",
+        best.to_str().unwrap(),
+        "--shortcut",
+        "--seed",
+        "3",
+        "--runs",
+        "3",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for (b, one) in lines(&best).iter().zip(&l) {
+        assert!(
+            b["path_length"].as_f64().unwrap() <= one["path_length"].as_f64().unwrap() + 1e-12,
+            "{b} vs {one}"
+        );
+    }
+    let o = pgvl(&["plan", "--problems", p, "--out", best.to_str().unwrap(), "--runs", "0", "--force"]);
+    assert_eq!(o.status.code(), Some(2), "--runs 0: {}", stderr(&o));
+
     // The output is not overwritten without --force.
     let a = tmp.path().join("a.jsonl");
     let o = pgvl(&["plan", "--problems", p, "--out", a.to_str().unwrap()]);
