@@ -54,10 +54,14 @@ echo "problems: $PROBLEMS; $REPEATS repeats; time limit $TIME_LIMIT s" >&2
 # Interleave the planners within each repeat so that machine load hits them alike.
 for r in $(seq 0 $((REPEATS - 1))); do
     "$PGVL" --threads 1 plan --problems "$PROBLEMS" --out "$OUT/pgvl-raw-$r.jsonl" \
-        --seed "$r" --time-limit "$TIME_LIMIT" --force --quiet
+        --seed "$r" --time-limit "$TIME_LIMIT" --checker scalar --force --quiet
     "$BIN" --problems "$PROBLEMS" --out "$OUT/ompl-raw-$r.jsonl" --seed $((r + 1)) --time-limit "$TIME_LIMIT"
+    "$PGVL" --threads 1 plan --problems "$PROBLEMS" --out "$OUT/pgvlb-raw-$r.jsonl" \
+        --seed "$r" --time-limit "$TIME_LIMIT" --checker batched --force --quiet
     "$PGVL" --threads 1 plan --problems "$PROBLEMS" --out "$OUT/pgvl-shortcut-$r.jsonl" \
-        --seed "$r" --time-limit "$TIME_LIMIT" --shortcut --force --quiet
+        --seed "$r" --time-limit "$TIME_LIMIT" --checker scalar --shortcut --force --quiet
+    "$PGVL" --threads 1 plan --problems "$PROBLEMS" --out "$OUT/pgvlb-shortcut-$r.jsonl" \
+        --seed "$r" --time-limit "$TIME_LIMIT" --checker batched --shortcut --force --quiet
     "$BIN" --problems "$PROBLEMS" --out "$OUT/ompl-shortcut-$r.jsonl" --seed $((r + 1)) \
         --time-limit "$TIME_LIMIT" --shortcut
     # Not OMPL's defaults: pgvl's linear-scan nearest neighbour and in-order motion checks.
@@ -66,7 +70,7 @@ for r in $(seq 0 $((REPEATS - 1))); do
 done
 
 # Every path, ours and OMPL's, re-checked with the C++ copy of the geometry.
-for f in "$OUT"/{pgvl,ompl}-{raw,shortcut}-*.jsonl "$OUT"/omplpg-raw-*.jsonl; do
+for f in "$OUT"/{pgvl,pgvlb,ompl}-{raw,shortcut}-*.jsonl "$OUT"/omplpg-raw-*.jsonl; do
     "$BIN" --problems "$PROBLEMS" --check "$f" | tee "${f%.jsonl}.check" >&2 || true
 done
 
@@ -82,8 +86,10 @@ def pct(xs, p):
     return xs[lo] + (xs[hi] - xs[lo]) * (k - lo)
 
 rows = {}
-for name, label in [("pgvl-raw", "pgvl RRT-Connect"), ("ompl-raw", "OMPL RRTConnect"),
-                    ("pgvl-shortcut", "pgvl RRT-Connect + shortcut"),
+for name, label in [("pgvl-raw", "pgvl RRT-Connect, scalar checker"),
+                    ("pgvlb-raw", "pgvl RRT-Connect, batched checker"), ("ompl-raw", "OMPL RRTConnect"),
+                    ("pgvl-shortcut", "pgvl RRT-Connect + shortcut, scalar"),
+                    ("pgvlb-shortcut", "pgvl RRT-Connect + shortcut, batched"),
                     ("ompl-shortcut", "OMPL RRTConnect + shortcutPath/reduceVertices"),
                     ("omplpg-raw", "OMPL RRTConnect, linear NN + in-order motion check")]:
     runs = []
@@ -107,9 +113,9 @@ print(f"\nmedian over {repeats} repeats of each run's median / p90 / max / mean;
       "paths that pass pgvl's motion check at the set's resolution, per repeat\n")
 print("| planner | solved/N | paths valid | median time_ms | range of medians | p90 | max | mean time_ms | mean path length | our median / OMPL median |")
 print("|---|---|---|---|---|---|---|---|---|---|")
-for name in ["pgvl-raw", "ompl-raw", "pgvl-shortcut", "ompl-shortcut", "omplpg-raw"]:
+for name in ["pgvl-raw", "pgvlb-raw", "ompl-raw", "pgvl-shortcut", "pgvlb-shortcut", "ompl-shortcut", "omplpg-raw"]:
     row = rows[name]
-    other = "ompl" + name[4:] if name.startswith("pgvl-") else None
+    other = "ompl-" + name.split("-", 1)[1] if name.startswith("pgvl") else None
     ratio = f"{row['med'] / rows[other]['med']:.2f}" if other else ""
     print(f"| {row['label']} | {row['solved']} | {row['valid']} | {row['med']:.3f} | {row['spread'][0]:.3f}-{row['spread'][1]:.3f} "
           f"| {row['p90']:.3f} | {row['max']:.2f} | {row['mean']:.3f} | {row['len']:.3f} | {ratio} |")
