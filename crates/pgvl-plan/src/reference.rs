@@ -262,3 +262,37 @@ impl Ord for Ordered {
         self.0.total_cmp(&other.0)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use pgvl_world::PlanarArm;
+
+    use super::*;
+    use crate::arm::{ArmBatchChecker, ProblemSetConfig, random_problems, solve};
+    use crate::space::path_valid;
+
+    #[test]
+    fn the_reference_is_valid_and_no_longer_than_a_planned_path() {
+        let arm = PlanarArm::three_link();
+        let set =
+            random_problems(&arm, &ProblemSetConfig { count: 3, seed: 5, ..ProblemSetConfig::default() })
+                .unwrap();
+        let space = BoxSpace::new(&arm.joint_limits);
+        let cfg =
+            ReferenceConfig { spacing: Some(0.3), seeds: 2, patience: 300, ..ReferenceConfig::default() };
+        for p in &set.problems {
+            let checker = ArmBatchChecker::new(&arm, &p.circles().unwrap()).unwrap();
+            let best = reference_path(&space, &checker, &p.start, &p.goal, &cfg).unwrap();
+            assert_eq!((best.first(), best.last()), (Some(&p.start), Some(&p.goal)));
+            assert!(path_valid(&space, &checker, &best, cfg.resolution), "problem {}", p.id);
+            let len = path_length(&space, &best);
+            assert!(len >= space.distance(&p.start, &p.goal) - 1e-9);
+            let raw = solve(&arm, p, &RrtConnectConfig::default(), false, p.id);
+            assert!(len <= raw.path_length.unwrap() + 1e-9, "problem {}: {len} vs {raw:?}", p.id);
+            // The lattice alone finds a valid path too, from start to goal.
+            let lattice = lattice_path(&space, &checker, &p.start, &p.goal, 0.3, cfg.resolution).unwrap();
+            assert!(path_valid(&space, &checker, &lattice, cfg.resolution), "problem {}", p.id);
+            assert_eq!((lattice.first(), lattice.last()), (Some(&p.start), Some(&p.goal)));
+        }
+    }
+}
