@@ -149,7 +149,7 @@ fn coarse_to_fine(n: usize, mut visit: impl FnMut(usize) -> bool) -> bool {
 }
 
 /// [`motion_valid`] with a [`BatchValidityChecker`]: the same states (`b`, then the `n - 1`
-/// states between, coarse to fine), generated [`MOTION_CHUNK`] at a time and handed to
+/// states between, coarse to fine), generated 16 at a time and handed to
 /// [`BatchValidityChecker::first_invalid`]; the same answer. Work stops at the first chunk that
 /// holds an invalid state, so it may check a few states that the one-by-one walk would not.
 pub fn motion_valid_batched<S: StateSpace + ?Sized, V: BatchValidityChecker + ?Sized>(
