@@ -530,9 +530,8 @@ mod tests {
     }
 
     fn obstacle_world() -> GridWorld {
-        let mut cfg = GridConfig::default();
-        cfg.obstacles = GridObstacleConfig { count: [1, 3], size: [3, 8], detour: true };
-        GridWorld::new(cfg).unwrap()
+        let obstacles = GridObstacleConfig { count: [1, 3], size: [3, 8], detour: true };
+        GridWorld::new(GridConfig { obstacles, ..GridConfig::default() }).unwrap()
     }
 
     #[test]
