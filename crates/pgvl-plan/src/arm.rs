@@ -176,9 +176,9 @@ pub fn solve_with(
 /// [`solve_with`] `runs` times (the first run with `seed` itself, run `k` with
 /// `derive_seed(seed, k)`), each with shortcutting when `simplify`, keeping the shortest path;
 /// `time_ms` is the time of all runs together. Independent runs find paths around different sides
-/// of the obstacles, which shortcutting cannot change: best of 4 comes within a few percent of a
-/// reference optimum on the generated problems (see `bench/ompl/README.md`), one run about 13 %
-/// above it. `runs = 1` is [`solve_with`].
+/// of the obstacles, which shortcutting cannot change: on the 200 generated problems best of 4
+/// averages 1.06 × a reference optimum (median 1.01), one run 1.22 × (median 1.06; see
+/// `bench/ompl/README.md`). `runs = 1` is [`solve_with`].
 pub fn solve_best_of(
     arm: &PlanarArm,
     problem: &ArmProblem,
