@@ -1,8 +1,6 @@
-use pgvl_plan::arm::ArmChecker;
-use pgvl_plan::{
-    BoxSpace, GreedyGridPlanner, GridAStar, RrtConnectConfig, StraightLinePlanner, rrt_connect, shortcut,
-};
-use pgvl_world::{Circle, GridWorld, PlanarArm, ReacherWorld, SplitMix64, World};
+use pgvl_plan::arm::{ArmProblem, CheckerKind, solve_best_of};
+use pgvl_plan::{GreedyGridPlanner, GridAStar, RrtConnectConfig, StraightLinePlanner};
+use pgvl_world::{GridWorld, PlanarArm, ReacherWorld, World};
 use serde::{Deserialize, Serialize};
 
 /// An expert that plans in the low-dimensional world (paper Section II-A), asked for one action
@@ -130,12 +128,13 @@ pub struct ArmPlannerConfig {
     /// The obstacles are inflated by this much while planning (length units), so that the
     /// executed steps, checked at other states than the planner's, keep clear of contact.
     pub margin: f64,
-    /// Shortcut attempts in a row without gain before shortening stops (0: no shortcutting).
-    pub shortcut_patience: usize,
-    /// Independent RRT-Connect + shortcut runs per episode; the shortest path is kept. Several
-    /// make the expert closer to a function of the state (one run picks a side of an obstacle at
-    /// random; the shortest of four usually picks the same side from nearby starts), which
-    /// behavioural cloning needs.
+    /// Whether each found path is shortened ([`pgvl_plan::shortcut`], until
+    /// [`pgvl_plan::arm::SHORTCUT_PATIENCE`] attempts in a row gain nothing).
+    pub shortcut: bool,
+    /// Independent RRT-Connect + shortcut runs per episode; the shortest path is kept. One run
+    /// picks a side of an obstacle at random; the shortest of several is closer to a function of
+    /// the state, which behavioural cloning needs (README, "Learning among obstacles": 4 against 1
+    /// halved π_mp's trajectory error on a fixed layout).
     pub attempts: usize,
     /// RRT-Connect gives up after this many samples; the episode is then redrawn (its start
     /// may be cut off from the goal: joint 0 cannot pass an obstacle that its link sweeps).
@@ -144,7 +143,7 @@ pub struct ArmPlannerConfig {
 
 impl Default for ArmPlannerConfig {
     fn default() -> Self {
-        Self { resolution: 0.02, margin: 0.05, attempts: 4, shortcut_patience: 100, max_iterations: 20_000 }
+        Self { resolution: 0.02, margin: 0.05, attempts: 4, shortcut: true, max_iterations: 20_000 }
     }
 }
 
@@ -167,9 +166,9 @@ impl ArmPlannerConfig {
     }
 }
 
-/// The obstacle reacher's expert: RRT-Connect ([`rrt_connect`], OMPL's semantics) from the
-/// episode's start to its goal among the obstacles inflated by `margin`, shortened by
-/// [`shortcut`], then followed waypoint by waypoint in straight joint-space steps of at most the
+/// The obstacle reacher's expert: RRT-Connect (OMPL's semantics) from the episode's start to its
+/// goal among the obstacles inflated by `margin`, shortened, the shortest of `attempts` runs
+/// ([`solve_best_of`]), then followed waypoint by waypoint in straight joint-space steps of at most the
 /// world's `max_step` ([`StraightLinePlanner`]'s rule), until every joint is within `tolerance`
 /// of the goal. Deterministic: the planner's random stream comes from the episode's seed.
 #[derive(Debug, Clone, PartialEq)]
@@ -196,44 +195,33 @@ pub struct ArmPlan {
 }
 
 impl ArmPlannerExpert {
-    /// Plans a path for `world`'s current episode (its start, goal and obstacles).
+    /// Plans a path for `world`'s current episode (its start, goal and obstacles) with
+    /// [`solve_best_of`]: `attempts` runs of RRT-Connect (plus shortcutting), the shortest kept.
     pub fn plan(&self, world: &ReacherWorld, seed: u64) -> Result<Vec<Vec<f64>>, String> {
         let cfg = world.config();
         let arm = PlanarArm { link_radius: cfg.arm.link_radius + self.planner.margin, ..cfg.arm.clone() };
-        let circles: Vec<Circle> = world.obstacles().to_vec();
-        let checker = ArmChecker { arm: &arm, circles: &circles };
-        let space = BoxSpace::new(&arm.joint_limits);
+        let problem = ArmProblem {
+            id: 0,
+            obstacles: world.obstacles().iter().map(|c| [c.center[0], c.center[1], c.radius]).collect(),
+            start: world.q().to_vec(),
+            goal: world.goal().to_vec(),
+        };
         let rrt = RrtConnectConfig {
             resolution: self.planner.resolution,
             max_iterations: self.planner.max_iterations,
             max_time: std::time::Duration::from_secs(3600),
             ..RrtConnectConfig::default()
         };
-        let mut best: Option<(f64, Vec<Vec<f64>>)> = None;
-        for attempt in 0..self.planner.attempts {
-            let mut rng = SplitMix64::new(pgvl_world::derive_seed(seed, attempt as u64));
-            let Some(solution) = rrt_connect(&space, &checker, world.q(), world.goal(), &rrt, &mut rng)
-                .map_err(|e| format!("the planner refused the episode: {e}"))?
-            else {
-                continue;
-            };
-            let mut path = solution.path;
-            let length = if self.planner.shortcut_patience > 0 {
-                let (res, patience) = (self.planner.resolution, self.planner.shortcut_patience);
-                shortcut(&space, &checker, &mut path, res, patience, &mut rng)
-            } else {
-                pgvl_plan::path_length(&space, &path)
-            };
-            if best.as_ref().is_none_or(|(l, _)| length < *l) {
-                best = Some((length, path));
-            }
+        let (shortcut, runs) = (self.planner.shortcut, self.planner.attempts);
+        let o = solve_best_of(&arm, &problem, &rrt, shortcut, seed, CheckerKind::Batched, runs);
+        match (o.solved, o.error) {
+            (true, _) => Ok(o.path),
+            (false, Some(e)) => Err(format!("the planner refused the episode: {e}")),
+            (false, None) => Err(format!(
+                "RRT-Connect found no path in {runs} attempts of {} samples",
+                self.planner.max_iterations
+            )),
         }
-        best.map(|(_, path)| path).ok_or_else(|| {
-            format!(
-                "RRT-Connect found no path in {} attempts of {} samples",
-                self.planner.attempts, self.planner.max_iterations
-            )
-        })
     }
 }
 

@@ -4,8 +4,8 @@
 //!
 //! Tensors of an episode split, N steps over E episodes (see `DESIGN.md`, "Datasets"):
 //! `x` f32 [N, dx], `u` f32 [N, du], `y` f32 [N, dy], `x_next` f32 [N, dx], `image` u8
-//! [N, H, W] (where the split has images), `episode_index` i64 [N], `frame_index` i64 [N],
-//! `episode_offsets` i64 [E + 1]. The autoencoder split holds `image` only.
+//! [N, H, W] (where the split has images), `episode_index` i64 `[N]`, `frame_index` i64 `[N]`,
+//! `episode_offsets` i64 `[E + 1]`. The autoencoder split holds `image` only.
 
 mod error;
 mod expert;

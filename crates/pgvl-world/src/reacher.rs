@@ -280,8 +280,9 @@ pub struct ReacherWorld {
     q: Vec<f64>,
     goal: Vec<f64>,
     obstacles: Vec<Circle>,
-    // Scratch for the simulator's target and result.
+    // Scratch for the simulator's target, and the state before the step (for its collision test).
     target: Vec<f64>,
+    prev: Vec<f64>,
 }
 
 fn f32_exact(v: f64) -> f64 {
@@ -308,8 +309,8 @@ impl ReacherWorld {
         }
         let canvas = ArmCanvas::new(&config.arm, config.image_size);
         let (q, goal) = (config.start.clone(), config.goal.clone());
-        let target = vec![0.0; q.len()];
-        let mut w = Self { config, dynamics, canvas, q, goal, obstacles: Vec::new(), target };
+        let (target, prev) = (vec![0.0; q.len()], vec![0.0; q.len()]);
+        let mut w = Self { config, dynamics, canvas, q, goal, obstacles: Vec::new(), target, prev };
         if w.config.obstacles.enabled() {
             // An obstacle range that leaves no free start and goal fails here, not in `reset`.
             let mut rng = SplitMix64::new(0);
@@ -599,13 +600,14 @@ impl World for ReacherWorld {
             refused |= t < lo || t > hi;
             self.target[i] = t.clamp(lo, hi);
         }
-        let mut reached = self.q.clone();
+        self.prev.copy_from_slice(&self.q);
+        let mut reached = std::mem::take(&mut self.q);
         self.dynamics.step(&self.target, &mut reached)?;
         for v in &mut reached {
             *v = f32_exact(*v);
         }
-        let collided = self.motion_collides(&self.q, &reached);
         self.q = reached;
+        let collided = self.motion_collides(&self.prev, &self.q);
         Ok(Step { x: self.x(), done: self.at_goal(), refused, collided })
     }
 
