@@ -58,10 +58,14 @@ for r in $(seq 0 $((REPEATS - 1))); do
     "$BIN" --problems "$PROBLEMS" --out "$OUT/ompl-raw-$r.jsonl" --seed $((r + 1)) --time-limit "$TIME_LIMIT"
     "$PGVL" --threads 1 plan --problems "$PROBLEMS" --out "$OUT/pgvlb-raw-$r.jsonl" \
         --seed "$r" --time-limit "$TIME_LIMIT" --checker batched --force --quiet
+    "$PGVL" --threads 1 plan --problems "$PROBLEMS" --out "$OUT/pgvlc-raw-$r.jsonl" \
+        --seed "$r" --time-limit "$TIME_LIMIT" --checker certified --force --quiet
     "$PGVL" --threads 1 plan --problems "$PROBLEMS" --out "$OUT/pgvl-shortcut-$r.jsonl" \
         --seed "$r" --time-limit "$TIME_LIMIT" --checker scalar --shortcut --force --quiet
     "$PGVL" --threads 1 plan --problems "$PROBLEMS" --out "$OUT/pgvlb-shortcut-$r.jsonl" \
         --seed "$r" --time-limit "$TIME_LIMIT" --checker batched --shortcut --force --quiet
+    "$PGVL" --threads 1 plan --problems "$PROBLEMS" --out "$OUT/pgvlc-shortcut-$r.jsonl" \
+        --seed "$r" --time-limit "$TIME_LIMIT" --checker certified --shortcut --force --quiet
     "$BIN" --problems "$PROBLEMS" --out "$OUT/ompl-shortcut-$r.jsonl" --seed $((r + 1)) \
         --time-limit "$TIME_LIMIT" --shortcut
     # Not OMPL's defaults: pgvl's linear-scan nearest neighbour and in-order motion checks.
@@ -70,7 +74,7 @@ for r in $(seq 0 $((REPEATS - 1))); do
 done
 
 # Every path, ours and OMPL's, re-checked with the C++ copy of the geometry.
-for f in "$OUT"/{pgvl,pgvlb,ompl}-{raw,shortcut}-*.jsonl "$OUT"/omplpg-raw-*.jsonl; do
+for f in "$OUT"/{pgvl,pgvlb,pgvlc,ompl}-{raw,shortcut}-*.jsonl "$OUT"/omplpg-raw-*.jsonl; do
     "$BIN" --problems "$PROBLEMS" --check "$f" | tee "${f%.jsonl}.check" >&2 || true
 done
 
@@ -87,9 +91,11 @@ def pct(xs, p):
 
 rows = {}
 for name, label in [("pgvl-raw", "pgvl RRT-Connect, scalar checker"),
-                    ("pgvlb-raw", "pgvl RRT-Connect, batched checker"), ("ompl-raw", "OMPL RRTConnect"),
+                    ("pgvlb-raw", "pgvl RRT-Connect, batched checker"),
+                    ("pgvlc-raw", "pgvl RRT-Connect, certified checker"), ("ompl-raw", "OMPL RRTConnect"),
                     ("pgvl-shortcut", "pgvl RRT-Connect + shortcut, scalar"),
                     ("pgvlb-shortcut", "pgvl RRT-Connect + shortcut, batched"),
+                    ("pgvlc-shortcut", "pgvl RRT-Connect + shortcut, certified"),
                     ("ompl-shortcut", "OMPL RRTConnect + shortcutPath/reduceVertices"),
                     ("omplpg-raw", "OMPL RRTConnect, linear NN + in-order motion check")]:
     runs = []
@@ -113,7 +119,8 @@ print(f"\nmedian over {repeats} repeats of each run's median / p90 / max / mean;
       "paths that pass pgvl's motion check at the set's resolution, per repeat\n")
 print("| planner | solved/N | paths valid | median time_ms | range of medians | p90 | max | mean time_ms | mean path length | our median / OMPL median |")
 print("|---|---|---|---|---|---|---|---|---|---|")
-for name in ["pgvl-raw", "pgvlb-raw", "ompl-raw", "pgvl-shortcut", "pgvlb-shortcut", "ompl-shortcut", "omplpg-raw"]:
+for name in ["pgvl-raw", "pgvlb-raw", "pgvlc-raw", "ompl-raw", "pgvl-shortcut", "pgvlb-shortcut", "pgvlc-shortcut",
+             "ompl-shortcut", "omplpg-raw"]:
     row = rows[name]
     other = "ompl-" + name.split("-", 1)[1] if name.startswith("pgvl") else None
     ratio = f"{row['med'] / rows[other]['med']:.2f}" if other else ""

@@ -213,7 +213,7 @@ impl ArmPlannerExpert {
             ..RrtConnectConfig::default()
         };
         let (shortcut, runs) = (self.planner.shortcut, self.planner.attempts);
-        let o = solve_best_of(&arm, &problem, &rrt, shortcut, seed, CheckerKind::Batched, runs);
+        let o = solve_best_of(&arm, &problem, &rrt, shortcut, seed, CheckerKind::Certified, runs);
         match (o.solved, o.error) {
             (true, _) => Ok(o.path),
             (false, Some(e)) => Err(format!("the planner refused the episode: {e}")),

@@ -26,16 +26,24 @@ fn main() {
     };
     let cfg = RrtConnectConfig { resolution: set.motion_resolution, ..RrtConnectConfig::default() };
     let space = BoxSpace::new(&arm.joint_limits);
-    if std::env::var_os("ONLY_BATCHED").is_some() {
-        // For profiling: the batched raw planner only.
-        for r in 0..repeats as u64 {
-            let t: Vec<f64> = set
-                .problems
-                .iter()
-                .map(|p| solve_with(&arm, p, &cfg, false, r, CheckerKind::Batched).time_ms)
-                .collect();
-            println!("repeat {r}: Batched {:.4} ms", median(t));
-        }
+    if let Ok(kind) = std::env::var("ONLY") {
+        // For profiling and A/B runs: one checker, the raw planner; each problem `repeats` times
+        // on seed 0 (the same work each time), its least time kept; the median over problems.
+        let kind = match kind.as_str() {
+            "scalar" => CheckerKind::Scalar,
+            "batched" => CheckerKind::Batched,
+            _ => CheckerKind::Certified,
+        };
+        let t: Vec<f64> = set
+            .problems
+            .iter()
+            .map(|p| {
+                (0..repeats)
+                    .map(|_| solve_with(&arm, p, &cfg, false, 0, kind).time_ms)
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .collect();
+        println!("{kind:?}: median over problems of the least of {repeats} runs {:.4} ms", median(t));
         return;
     }
     for r in 0..repeats as u64 {
@@ -49,7 +57,7 @@ fn main() {
             world.push(t0.elapsed().as_secs_f64() * 1e3);
         }
         let mut line = format!("repeat {r}: ArmChecker {:.4} ms", median(world));
-        for kind in [CheckerKind::Scalar, CheckerKind::Batched] {
+        for kind in [CheckerKind::Scalar, CheckerKind::Batched, CheckerKind::Certified] {
             for simplify in [false, true] {
                 let t: Vec<f64> = set
                     .problems

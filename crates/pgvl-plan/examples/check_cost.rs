@@ -7,7 +7,9 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use pgvl_plan::arm::{ArmBatchChecker, ArmChecker, ProblemSetConfig, random_problems};
-use pgvl_plan::{BatchValidityChecker, BoxSpace, RrtConnectConfig, StateSpace, ValidityChecker, rrt_connect};
+use pgvl_plan::{
+    BatchValidityChecker, BoxSpace, RrtConnectConfig, SpanChecker, StateSpace, ValidityChecker, rrt_connect,
+};
 use pgvl_world::{PlanarArm, SplitMix64};
 
 struct Counting<'a>(&'a ArmBatchChecker, Cell<usize>);
@@ -28,6 +30,8 @@ fn main() {
         space.sample(&mut rng, s);
     }
     let (mut t_world, mut t_fast, mut t_batch, mut n) = (0.0, 0.0, 0.0, 0usize);
+    let (mut t_span1, mut t_span2, mut t_span4) = (0.0, 0.0, 0.0);
+    let step = [0.012, -0.009, 0.011];
     let mut checks = Vec::new();
     for p in &set.problems {
         let circles = p.circles().unwrap();
@@ -45,7 +49,26 @@ fn main() {
             c += fast.first_invalid(black_box(chunk)).is_none() as usize;
         }
         t_batch += t0.elapsed().as_secs_f64();
-        black_box((a, b, c));
+        let t0 = Instant::now();
+        let mut d = 0.0;
+        for s in states.chunks(3) {
+            let [x] = fast.valid_spans([black_box(s)], &step);
+            d += x.unwrap_or(0.0);
+        }
+        t_span1 += t0.elapsed().as_secs_f64();
+        let t0 = Instant::now();
+        for s in states.chunks(6) {
+            let [x, y] = fast.valid_spans([black_box(&s[..3]), black_box(&s[3..])], &step);
+            d += x.unwrap_or(0.0) + y.unwrap_or(0.0);
+        }
+        t_span2 += t0.elapsed().as_secs_f64();
+        let t0 = Instant::now();
+        for s in states.chunks(12) {
+            let r = fast.valid_spans([black_box(&s[..3]), &s[3..6], &s[6..9], &s[9..]], &step);
+            d += r.iter().map(|x| x.unwrap_or(0.0)).sum::<f64>();
+        }
+        t_span4 += t0.elapsed().as_secs_f64();
+        black_box((a, b, c, d));
         n += states.len() / 3;
         let counting = Counting(&fast, Cell::new(0));
         let cfg = RrtConnectConfig::default();
@@ -54,6 +77,12 @@ fn main() {
         checks.push(counting.1.get());
     }
     checks.sort();
+    println!(
+        "ns per valid_spans call: one state {:.1}, two states {:.1}, four states {:.1}",
+        t_span1 / n as f64 * 1e9,
+        t_span2 / n as f64 * 2e9,
+        t_span4 / n as f64 * 4e9
+    );
     println!(
         "ns per state: ArmChecker {:.1}, ArmBatchChecker one by one {:.1}, first_invalid on groups of LANES {:.1}",
         t_world / n as f64 * 1e9,

@@ -11,7 +11,8 @@
 use std::time::Instant;
 
 use pgvl_plan::arm::{
-    ArmBatchChecker, CheckerKind, ProblemSet, ProblemSetConfig, random_problems, solve_best_of,
+    ArmBatchChecker, CheckerKind, ProblemSet, ProblemSetConfig, ShortestConfig, random_problems,
+    solve_best_of, solve_shortest,
 };
 use pgvl_plan::reference::{ReferenceConfig, reference_path};
 use pgvl_plan::{BoxSpace, RrtConnectConfig, path_length, path_valid, rrt_connect_batched, shortcut_batched};
@@ -42,19 +43,60 @@ fn main() {
     // OURS_PATIENCE=n: our side shortcut with patience n instead of `solve`'s.
     // OURS_RUNS=k: our side is `solve_best_of` with k runs (default 1, which is `solve`).
     let runs: usize = std::env::var("OURS_RUNS").map_or(1, |v| v.parse().unwrap());
+    // OURS_SHORTEST=1: our side is `solve_shortest` (what `pgvl plan --shortest` runs), its
+    // settings from OURS_RUNS (default 8), OURS_LATTICE (0.3,0.2; 0 for none), OURS_POLISH
+    // (500), OURS_LATTICE_SHORTCUTS (4).
+    let shortest = std::env::var_os("OURS_SHORTEST").map(|_| {
+        let var = |name: &str| std::env::var(name).ok().map(|v| v.parse::<f64>().unwrap());
+        let d = ShortestConfig::default();
+        ShortestConfig {
+            runs: var("OURS_RUNS").map_or(d.runs, |v| v as usize),
+            lattice: std::env::var("OURS_LATTICE").map_or(d.lattice.clone(), |v| {
+                v.split(',').map(|x| x.parse::<f64>().unwrap()).filter(|&x| x > 0.0).collect()
+            }),
+            polish: var("OURS_POLISH").map_or(d.polish, |v| v as usize),
+            lattice_shortcuts: var("OURS_LATTICE_SHORTCUTS").map_or(d.lattice_shortcuts, |v| v as usize),
+        }
+    });
+    let times = std::sync::Mutex::new(Vec::<f64>::new());
     let ours_patience: Option<usize> = std::env::var("OURS_PATIENCE").ok().map(|v| v.parse().unwrap());
+    // REFERENCE=file: the reference lengths are read from it when it exists (lines `id length`),
+    // else computed and written to it, so that several variants of ours share one reference.
+    let cache_path = std::env::var("REFERENCE").ok();
+    let cached: Option<std::collections::HashMap<u64, f64>> =
+        cache_path.as_ref().and_then(|p| std::fs::read_to_string(p).ok()).map(|text| {
+            text.lines()
+                .map(|l| {
+                    let mut it = l.split_whitespace();
+                    (it.next().unwrap().parse().unwrap(), it.next().unwrap().parse().unwrap())
+                })
+                .collect()
+        });
     let t0 = Instant::now();
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     let mut rows: Vec<(u64, f64, f64)> = Vec::new();
     std::thread::scope(|scope| {
         let handles: Vec<_> = (0..threads)
             .map(|t| {
-                let (arm, space, cfg, reference) = (&arm, &space, &cfg, &reference);
+                let (arm, space, cfg, reference, cached) = (&arm, &space, &cfg, &reference, &cached);
+                let (times, shortest) = (&times, &shortest);
                 scope.spawn(move || {
                     let mut out = Vec::new();
                     for p in problems.iter().skip(t).step_by(threads) {
                         let ours = match ours_patience {
-                            None => solve_best_of(arm, p, cfg, true, p.id, CheckerKind::Batched, runs)
+                            None if shortest.is_some() => {
+                                let o = solve_shortest(
+                                    arm,
+                                    p,
+                                    cfg,
+                                    p.id,
+                                    CheckerKind::Certified,
+                                    shortest.as_ref().unwrap(),
+                                );
+                                times.lock().unwrap().push(o.time_ms);
+                                o.path_length.expect("solved")
+                            }
+                            None => solve_best_of(arm, p, cfg, true, p.id, CheckerKind::Certified, runs)
                                 .path_length
                                 .expect("solved"),
                             Some(patience) => {
@@ -71,12 +113,18 @@ fn main() {
                                 shortcut_batched(space, &checker, &mut path, res, patience, &mut rng)
                             }
                         };
-                        let circles = p.circles().unwrap();
-                        let checker = ArmBatchChecker::new(arm, &circles).unwrap();
-                        let best = reference_path(space, &checker, &p.start, &p.goal, reference)
-                            .expect("a reference");
-                        assert!(path_valid(space, &checker, &best, reference.resolution));
-                        out.push((p.id, ours, path_length(space, &best)));
+                        let best = match cached.as_ref().and_then(|c| c.get(&p.id)) {
+                            Some(&len) => len,
+                            None => {
+                                let circles = p.circles().unwrap();
+                                let checker = ArmBatchChecker::new(arm, &circles).unwrap();
+                                let best = reference_path(space, &checker, &p.start, &p.goal, reference)
+                                    .expect("a reference");
+                                assert!(path_valid(space, &checker, &best, reference.resolution));
+                                path_length(space, &best)
+                            }
+                        };
+                        out.push((p.id, ours, best));
                     }
                     out
                 })
@@ -87,6 +135,10 @@ fn main() {
         }
     });
     rows.sort_by_key(|r| r.0);
+    if let (Some(path), None) = (&cache_path, &cached) {
+        let text: String = rows.iter().map(|(id, _, len)| format!("{id} {len:.17}\n")).collect();
+        std::fs::write(path, text).unwrap();
+    }
     let mut ratios: Vec<f64> = rows.iter().map(|&(_, ours, reference)| ours / reference).collect();
     let mean = ratios.iter().sum::<f64>() / ratios.len() as f64;
     let within = ratios.iter().filter(|&&r| r <= 1.10).count();
@@ -109,6 +161,15 @@ fn main() {
         rows.iter().map(|r| r.1).sum::<f64>() / rows.len() as f64,
         rows.iter().map(|r| r.2).sum::<f64>() / rows.len() as f64,
     );
+    let mut ms = times.into_inner().unwrap();
+    if !ms.is_empty() {
+        ms.sort_by(f64::total_cmp);
+        println!(
+            "our time_ms (two problems at a time): median {:.1}, max {:.1}",
+            ms[ms.len() / 2],
+            ms[ms.len() - 1]
+        );
+    }
     if std::env::var_os("ROWS").is_some() {
         for (id, ours, reference) in &rows {
             println!("{id} {ours:.4} {reference:.4} {:.4}", ours / reference);

@@ -7,10 +7,11 @@ use std::time::Instant;
 use pgvl_world::{Circle, PlanarArm, SplitMix64, derive_seed};
 use serde::{Deserialize, Serialize};
 
-pub use crate::arm_batch::{ArmBatchChecker, LANES, sin_cos_lanes};
+pub use crate::arm_batch::{ArmBatchChecker, LANES, SPAN_MARGIN, sin_cos_lanes};
 use crate::space::{BoxSpace, StateSpace, ValidityChecker, motion_valid};
 use crate::{
-    PlanError, Result, RrtConnectConfig, rrt_connect, rrt_connect_batched, shortcut, shortcut_batched,
+    PlanError, Result, RrtConnectConfig, rrt_connect, rrt_connect_batched, rrt_connect_certified, shortcut,
+    shortcut_batched, shortcut_certified,
 };
 
 /// The validity of an arm configuration: within the joint limits and touching no circle.
@@ -109,9 +110,14 @@ pub enum CheckerKind {
     /// One state at a time ([`rrt_connect`], [`shortcut`], [`motion_valid`]).
     Scalar,
     /// [`LANES`] states at a time ([`rrt_connect_batched`], [`shortcut_batched`],
-    /// [`motion_valid_batched`](crate::motion_valid_batched)); the faster, so the default.
-    #[default]
+    /// [`motion_valid_batched`](crate::motion_valid_batched)).
     Batched,
+    /// Each tested state also certifies its neighbours along the motion, by its clearance
+    /// ([`rrt_connect_certified`], [`shortcut_certified`],
+    /// [`motion_valid_certified`](crate::motion_valid_certified)): the same states get the same
+    /// answers, most of them without being tested. The fastest, so the default.
+    #[default]
+    Certified,
 }
 
 /// Solves `problem` for `arm` with motions checked at `cfg.resolution`: RRT-Connect, then (with
@@ -148,18 +154,16 @@ pub fn solve_with(
         let found = match kind {
             CheckerKind::Scalar => rrt_connect(&space, &checker, start, goal, cfg, &mut rng)?,
             CheckerKind::Batched => rrt_connect_batched(&space, &checker, start, goal, cfg, &mut rng)?,
+            CheckerKind::Certified => rrt_connect_certified(&space, &checker, start, goal, cfg, &mut rng)?,
         };
         let Some(solution) = found else {
             return Ok(None);
         };
         let mut path = solution.path;
-        let (res, patience) = (cfg.resolution, SHORTCUT_PATIENCE);
-        let length = match (simplify, kind) {
-            (false, _) => crate::path_length(&space, &path),
-            (true, CheckerKind::Scalar) => shortcut(&space, &checker, &mut path, res, patience, &mut rng),
-            (true, CheckerKind::Batched) => {
-                shortcut_batched(&space, &checker, &mut path, res, patience, &mut rng)
-            }
+        let length = if simplify {
+            shorten_with(kind, &space, &checker, &mut path, cfg.resolution, SHORTCUT_PATIENCE, &mut rng)
+        } else {
+            crate::path_length(&space, &path)
         };
         Ok(Some((path, length)))
     })();
@@ -197,6 +201,149 @@ pub fn solve_best_of(
         let o = solve_with(arm, problem, cfg, simplify, derive_seed(seed, k), kind);
         if o.solved && (!best.solved || o.path_length < best.path_length) {
             best = o;
+        }
+    }
+    best.time_ms = t0.elapsed().as_secs_f64() * 1e3;
+    best
+}
+
+/// [`shortcut`] with the given way of checking motions (the same result whichever).
+fn shorten_with(
+    kind: CheckerKind,
+    space: &BoxSpace,
+    checker: &ArmBatchChecker,
+    path: &mut Vec<Vec<f64>>,
+    resolution: f64,
+    patience: usize,
+    rng: &mut SplitMix64,
+) -> f64 {
+    match kind {
+        CheckerKind::Scalar => shortcut(space, checker, path, resolution, patience, rng),
+        CheckerKind::Batched => shortcut_batched(space, checker, path, resolution, patience, rng),
+        CheckerKind::Certified => shortcut_certified(space, checker, path, resolution, patience, rng),
+    }
+}
+
+/// Settings of [`solve_shortest`]; the default is what `pgvl plan --shortest` runs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ShortestConfig {
+    /// Independent RRT-Connect runs, each shortcut ([`solve_best_of`]).
+    pub runs: usize,
+    /// Also search the joint-space lattice of about each of these spacings in radians
+    /// ([`lattice_path`](crate::reference::lattice_path)) and shortcut its path: it finds the
+    /// way around the obstacles that random runs miss. Lattices of different spacings can prefer
+    /// different ways around (each stays above 1.10 × the reference on a problem or two of the
+    /// 200 that the other solves within 1.05 ×), so the default has two. Empty: none.
+    pub lattice: Vec<f64>,
+    /// Each lattice path is shortcut this many times from independent seeds, each a candidate.
+    pub lattice_shortcuts: usize,
+    /// The shortest candidate is shortcut once more, until this many attempts in a row gain
+    /// nothing (0: not at all).
+    pub polish: usize,
+}
+
+impl Default for ShortestConfig {
+    fn default() -> Self {
+        Self { runs: 8, lattice: vec![0.3, 0.2], lattice_shortcuts: 4, polish: 500 }
+    }
+}
+
+impl ShortestConfig {
+    /// Checks the lattice spacing against `arm`'s joint box: finite, > 0, and at most
+    /// [`MAX_LATTICE_POINTS`] points.
+    pub fn validate(&self, arm: &PlanarArm) -> Result<()> {
+        self.lattice.iter().try_for_each(|&spacing| Self::validate_spacing(arm, spacing))
+    }
+
+    fn validate_spacing(arm: &PlanarArm, spacing: f64) -> Result<()> {
+        let points: f64 =
+            arm.joint_limits.iter().map(|[lo, hi]| ((hi - lo) / spacing).round().max(1.0) + 1.0).product();
+        if !(spacing.is_finite() && spacing > 0.0 && points <= MAX_LATTICE_POINTS as f64) {
+            return Err(PlanError::InvalidConfig {
+                field: "lattice",
+                value: spacing.to_string(),
+                expected: "a spacing in radians > 0 that gives at most 4,000,000 lattice points",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// At most this many lattice points in [`solve_shortest`] (a spacing of 0.05 rad on the default
+/// arm's joint box is 2.6 million).
+pub const MAX_LATTICE_POINTS: usize = 4_000_000;
+
+/// Seed streams of [`solve_shortest`]'s own shortcuts, apart from the runs' streams.
+const LATTICE_STREAM: u64 = 1 << 40;
+const POLISH_STREAM: u64 = 1 << 41;
+
+/// The shortest path among `cfg.runs` RRT-Connect runs ([`solve_best_of`], each shortcut) and,
+/// with `cfg.lattice`, the shortcut path of a lattice search, then polished
+/// (`cfg.polish`). On the 200 generated problems the default settings come within 1.05 × a
+/// reference optimum on every problem (`bench/ompl/README.md`), at a median of ~70 ms each;
+/// [`solve_best_of`] alone stays above 1.10 × on a tenth of them, having gone around the
+/// wrong side of an obstacle in every run. `time_ms` covers everything; the problem counts as
+/// solved when any candidate is found.
+pub fn solve_shortest(
+    arm: &PlanarArm,
+    problem: &ArmProblem,
+    cfg: &RrtConnectConfig,
+    seed: u64,
+    kind: CheckerKind,
+    shortest: &ShortestConfig,
+) -> Outcome {
+    let t0 = Instant::now();
+    let mut best = solve_best_of(arm, problem, cfg, true, seed, kind, shortest.runs.max(1));
+    if best.error.is_none() {
+        let extra = (|| -> Result<Option<(Vec<Vec<f64>>, f64)>> {
+            let space = BoxSpace::new(&arm.joint_limits);
+            let circles = problem.circles()?;
+            let checker = ArmBatchChecker::new(arm, &circles)?;
+            let res = cfg.resolution;
+            let mut found =
+                best.solved.then(|| (best.path.clone(), best.path_length.unwrap_or(f64::INFINITY)));
+            shortest.validate(arm)?;
+            for (l, &spacing) in shortest.lattice.iter().enumerate() {
+                let lattice = crate::reference::lattice_path(
+                    &space,
+                    &checker,
+                    &problem.start,
+                    &problem.goal,
+                    spacing,
+                    res,
+                );
+                // Shortcut from several seeds: each run settles in its own local optimum.
+                for k in 0..shortest.lattice_shortcuts as u64 {
+                    let Some(mut path) = lattice.clone() else { break };
+                    let mut rng = SplitMix64::new(derive_seed(seed, LATTICE_STREAM + 64 * l as u64 + k));
+                    let len =
+                        shorten_with(kind, &space, &checker, &mut path, res, SHORTCUT_PATIENCE, &mut rng);
+                    if found.as_ref().is_none_or(|f| len < f.1) {
+                        found = Some((path, len));
+                    }
+                }
+            }
+            if let Some((path, len)) = &mut found
+                && shortest.polish > 0
+            {
+                let mut rng = SplitMix64::new(derive_seed(seed, POLISH_STREAM));
+                *len = shorten_with(kind, &space, &checker, path, res, shortest.polish, &mut rng);
+            }
+            Ok(found)
+        })();
+        match extra {
+            Ok(Some((path, len))) => {
+                best = Outcome {
+                    id: problem.id,
+                    solved: true,
+                    time_ms: 0.0,
+                    path,
+                    path_length: Some(len),
+                    error: None,
+                };
+            }
+            Ok(None) => {}
+            Err(e) => best = Outcome::unsolved(problem.id, 0.0, Some(e.to_string())),
         }
     }
     best.time_ms = t0.elapsed().as_secs_f64() * 1e3;

@@ -9,10 +9,20 @@ use std::cmp::Ordering;
 use pgvl_world::{Circle, PlanarArm};
 
 use crate::Result;
-use crate::space::{BatchValidityChecker, ValidityChecker};
+use crate::space::{BatchValidityChecker, SpanChecker, ValidityChecker};
 
 /// Configurations checked together by [`ArmBatchChecker::first_invalid`].
 pub const LANES: usize = 8;
+
+/// What [`ArmBatchChecker::valid_spans`] keeps back from a clearance (workspace units) or a
+/// joint-limit margin (radians) before it certifies states: far above the rounding of the
+/// interpolated states (~1e-15) and of the polynomial `sin`/`cos`, so that a certified state also
+/// passes the exact test.
+pub const SPAN_MARGIN: f64 = 1e-9;
+
+/// [`ArmBatchChecker::valid_spans`] computes the sines and cosines of all links ahead when the
+/// links times the states fit in this many lanes (plus the padding of the last group of four).
+const TRIG_AHEAD: usize = 20;
 
 /// Above this magnitude the polynomial's range reduction loses accuracy; such angles take the
 /// standard library's `sin_cos` (in every lane alike).
@@ -60,6 +70,10 @@ impl<const N: usize> V<N> {
     #[inline(always)]
     fn min(self, o: Self) -> Self {
         o.lt_select(self, o, self)
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        Self(self.0.map(f64::sqrt))
     }
 }
 
@@ -184,8 +198,8 @@ pub struct ArmBatchChecker {
     lo: Vec<f64>,
     hi: Vec<f64>,
     links: Vec<Link>,
-    /// `[cx, cy, (r + link_radius)²]`, grouped by link.
-    circles: Vec<[f64; 3]>,
+    /// `[cx, cy, (r + link_radius)², r + link_radius]`, grouped by link.
+    circles: Vec<[f64; 4]>,
 }
 
 impl ArmBatchChecker {
@@ -212,7 +226,7 @@ impl ArmBatchChecker {
                 if d - far > reach + margin || near - d > reach + margin {
                     continue;
                 }
-                list.push([c.center[0], c.center[1], reach * reach]);
+                list.push([c.center[0], c.center[1], reach * reach, reach]);
             }
             links.push(Link { length, circles: (first, list.len()) });
             joint_near = (joint_near - length).max(length - joint_far).max(0.0);
@@ -275,6 +289,153 @@ impl ArmBatchChecker {
         }
         gap.0.map(|g| g.partial_cmp(&0.0) != Some(Ordering::Greater))
     }
+
+    /// For each of `N` configurations (`q(joint, lane)`): a negative number when it is invalid
+    /// (exactly when [`invalid_lanes`](Self::invalid_lanes) says so: the same arithmetic decides),
+    /// else a span `s >= 0` such that every configuration `q + τ · step` with `|τ| <= s` is valid
+    /// too.
+    ///
+    /// Why that holds: along the line, the cumulative angle of link `k` moves by
+    /// `|τ| · |D_k|`, `D_k = step_0 + .. + step_k`, so a point of link `k` moves by at most
+    /// `|τ| · Σ_{m <= k} length_m · |D_m|` (a chord is no longer than its arc), and the link's
+    /// capsule stays clear of every circle it can reach while that is below its clearance (the
+    /// least `distance - (r + link_radius)` over those circles); each joint stays within its
+    /// limits while `|τ · step_j|` is below its margin to them. Both are shortened by
+    /// [`SPAN_MARGIN`] first, so that states computed by interpolation (within rounding of the
+    /// line) pass the exact test too.
+    ///
+    /// `record(lane, i, value)` receives each lane's certificate (see
+    /// [`SpanChecker::certify`]): `i < dof` the clearance of link `i`, `dof + j` the margin of
+    /// joint `j` to its nearer limit; only meaningful for valid lanes.
+    #[inline(always)]
+    fn span_lanes<const N: usize>(
+        &self,
+        q: impl Fn(usize, usize) -> f64,
+        step: &[f64],
+        mut record: impl FnMut(usize, usize, f64),
+    ) -> [f64; N] {
+        // Every link's cumulative angle first, and their sines and cosines four at a time: the
+        // polynomial's long chain of dependent operations then runs for all links at once
+        // instead of one link after another (each lane's bits are the same either way).
+        let dof = self.links.len();
+        let ahead = dof * N <= TRIG_AHEAD;
+        let (mut sin, mut cos) = ([0.0; TRIG_AHEAD], [0.0; TRIG_AHEAD]);
+        if ahead {
+            let mut angles = [0.0; TRIG_AHEAD];
+            for l in 0..N {
+                let mut a = 0.0;
+                for j in 0..dof {
+                    a += q(j, l);
+                    angles[j * N + l] = a;
+                }
+            }
+            for k in (0..dof * N).step_by(4) {
+                let (s, c) = sin_cos_v(V::<4>(angles[k..k + 4].try_into().unwrap()));
+                sin[k..k + 4].copy_from_slice(&s.0);
+                cos[k..k + 4].copy_from_slice(&c.0);
+            }
+        }
+        let mut gap = V::<N>::splat(f64::INFINITY);
+        let mut span = V::<N>::splat(f64::INFINITY);
+        let mut angle = V::<N>::splat(0.0);
+        let mut x = V::<N>::splat(self.base[0]);
+        let mut y = V::<N>::splat(self.base[1]);
+        let sp = V::<N>::splat;
+        // D_k and Σ length_m · |D_m| so far.
+        let (mut rate_angle, mut rate) = (0.0f64, 0.0f64);
+        for (j, link) in self.links.iter().enumerate() {
+            let mut v = [0.0; N];
+            for (l, v) in v.iter_mut().enumerate() {
+                *v = q(j, l);
+            }
+            let v = V(v);
+            let inside =
+                v.lt_select(sp(self.lo[j]), sp(-1.0), sp(self.hi[j]).lt_select(v, sp(-1.0), sp(1.0)));
+            let inside = inside.zip(v, |i, v| if v.is_nan() { -1.0 } else { i });
+            gap = gap.min(inside);
+            let margin = (v - sp(self.lo[j])).min(sp(self.hi[j]) - v);
+            for l in 0..N {
+                record(l, dof + j, margin.0[l]);
+            }
+            let s = step[j].abs();
+            if s > 0.0 {
+                span = span.min((margin - sp(SPAN_MARGIN)) * sp(1.0 / s));
+            }
+            let (s, c) = if ahead {
+                (V(std::array::from_fn(|l| sin[j * N + l])), V(std::array::from_fn(|l| cos[j * N + l])))
+            } else {
+                angle = angle + v;
+                sin_cos_v(angle)
+            };
+            let len = sp(link.length);
+            rate_angle += step[j];
+            rate += link.length * rate_angle.abs();
+            let mut clear = sp(f64::INFINITY);
+            for circle in &self.circles[link.circles.0..link.circles.1] {
+                let (px, py) = (sp(circle[0]) - x, sp(circle[1]) - y);
+                let along = px * c + py * s;
+                let across = py * c - px * s;
+                let t = along.lt_select(sp(0.0), sp(0.0), along);
+                let t = len.lt_select(t, len, t);
+                let e = along - t;
+                let d2 = e * e + across * across;
+                gap = gap.min(d2 - sp(circle[2]));
+                clear = clear.min(d2.sqrt() - sp(circle[3]));
+            }
+            for l in 0..N {
+                record(l, j, clear.0[l]);
+            }
+            if rate > 0.0 {
+                span = span.min((clear - sp(SPAN_MARGIN)) * sp(1.0 / rate));
+            }
+            if gap.0.iter().all(|&g| g <= 0.0) {
+                break;
+            }
+            x = x + len * c;
+            y = y + len * s;
+        }
+        std::array::from_fn(|l| {
+            if gap.0[l].partial_cmp(&0.0) != Some(Ordering::Greater) { -1.0 } else { span.0[l].max(0.0) }
+        })
+    }
+}
+
+impl SpanChecker for ArmBatchChecker {
+    fn valid_spans<const N: usize>(&self, states: [&[f64]; N], step: &[f64]) -> [Option<f64>; N] {
+        let spans = self.span_lanes::<N>(|j, l| states[l][j], step, |_, _, _| {});
+        spans.map(|s| (s >= 0.0).then_some(s))
+    }
+
+    /// `2 × dof` values: each link's clearance (the least `distance - (r + link_radius)` over the
+    /// circles it can reach; infinite when none), then each joint's margin to its nearer limit.
+    fn certificate_len(&self) -> usize {
+        2 * self.dof()
+    }
+
+    fn certify(&self, q: &[f64], step: &[f64], certificate: &mut [f64]) -> Option<f64> {
+        let [s] = self.span_lanes::<1>(|j, _| q[j], step, |_, i, v| certificate[i] = v);
+        (s >= 0.0).then_some(s)
+    }
+
+    /// The span that [`valid_spans`](SpanChecker::valid_spans) gives, from the clearances and
+    /// margins alone: the same bound (each link's rate `Σ_{m <= k} length_m · |D_m|`, each
+    /// joint's `|step_j|`), so no sine or cosine.
+    fn span_of(&self, certificate: &[f64], step: &[f64]) -> Option<f64> {
+        let dof = self.dof();
+        let (mut span, mut rate_angle, mut rate) = (f64::INFINITY, 0.0f64, 0.0f64);
+        for (j, link) in self.links.iter().enumerate() {
+            let s = step[j].abs();
+            if s > 0.0 {
+                span = span.min((certificate[dof + j] - SPAN_MARGIN) * (1.0 / s));
+            }
+            rate_angle += step[j];
+            rate += link.length * rate_angle.abs();
+            if rate > 0.0 {
+                span = span.min((certificate[j] - SPAN_MARGIN) * (1.0 / rate));
+            }
+        }
+        Some(span.max(0.0))
+    }
 }
 
 impl ValidityChecker for ArmBatchChecker {
@@ -308,7 +469,7 @@ mod tests {
 
     use super::*;
     use crate::arm::ArmChecker;
-    use crate::space::{BoxSpace, StateSpace, motion_valid, motion_valid_batched};
+    use crate::space::{BoxSpace, StateSpace, motion_valid, motion_valid_batched, motion_valid_certified};
 
     fn random_circles(arm: &PlanarArm, rng: &mut SplitMix64, n: usize) -> Vec<Circle> {
         (0..n)
@@ -466,6 +627,146 @@ mod tests {
                 let want = motion_valid(&space, &fast, &a, &end, res);
                 assert_eq!(motion_valid_batched(&space, &fast, &a, &end, res), want);
                 assert_eq!(motion_valid(&space, &world, &a, &end, res), want);
+                if want { valid += 1 } else { invalid += 1 }
+            }
+        }
+        assert!(valid > 500 && invalid > 500, "{valid} valid, {invalid} invalid");
+    }
+
+    /// A random step direction for spans: sometimes along one joint only, sometimes zero.
+    fn random_step(rng: &mut SplitMix64, dof: usize) -> Vec<f64> {
+        let scale = [0.02, 0.001, 0.2][rng.below(3) as usize];
+        let mut step: Vec<f64> = (0..dof).map(|_| scale * (2.0 * rng.uniform() - 1.0)).collect();
+        match rng.below(6) {
+            0 => step.iter_mut().skip(1).for_each(|v| *v = 0.0),
+            1 => step.iter_mut().take(dof - 1).for_each(|v| *v = 0.0),
+            2 if rng.below(4) == 0 => step.iter_mut().for_each(|v| *v = 0.0),
+            _ => {}
+        }
+        step
+    }
+
+    #[test]
+    fn spans_certify_every_state_they_cover() {
+        let arm = PlanarArm::three_link();
+        let space = BoxSpace::new(&arm.joint_limits);
+        let mut rng = SplitMix64::new(5);
+        let mut q = vec![0.0; 3];
+        let (mut covered, mut invalid, mut wide) = (0, 0, 0);
+        for trial in 0..3000 {
+            let circles = random_circles(&arm, &mut rng, 1 + trial % 6);
+            let fast = ArmBatchChecker::new(&arm, &circles).unwrap();
+            space.sample(&mut rng, &mut q);
+            // Some states right at a joint limit, or just outside.
+            match trial % 17 {
+                0 => q[1] = 2.5,
+                1 => q[2] = -2.5 - 1e-12,
+                _ => {}
+            }
+            let step = random_step(&mut rng, 3);
+            let [one] = fast.valid_spans([&q[..]], &step);
+            // Lanes do not depend on their neighbours.
+            let [with_other, _] = fast.valid_spans([&q[..], &[0.1, 2.0, -1.0][..]], &step);
+            assert_eq!(one.map(f64::to_bits), with_other.map(f64::to_bits));
+            assert_eq!(one.is_some(), fast.is_valid(&q), "{q:?} among {circles:?}");
+            let Some(s) = one else {
+                invalid += 1;
+                continue;
+            };
+            assert!(s >= 0.0);
+            if s >= 1.0 {
+                wide += 1;
+            }
+            // States across the span, its ends included, as interpolation computes them.
+            let s = s.min(1e6);
+            for k in 0..=20 {
+                let tau = -s + 2.0 * s * k as f64 / 20.0;
+                let p: Vec<f64> = q.iter().zip(&step).map(|(x, d)| x + d * tau).collect();
+                assert!(fast.is_valid(&p), "{p:?}: tau {tau} of span {s} from {q:?}, step {step:?}");
+                covered += 1;
+            }
+        }
+        assert!(invalid > 300 && wide > 1000 && covered > 40_000, "{invalid} invalid, {wide} wide spans");
+    }
+
+    #[test]
+    fn spans_near_contact_stay_within_the_gap() {
+        // A circle at clearance `gap` from a link: the span along any step cannot reach past it.
+        let arm = PlanarArm::three_link();
+        let space = BoxSpace::new(&arm.joint_limits);
+        let mut rng = SplitMix64::new(6);
+        let mut q = vec![0.0; 3];
+        let mut joints = Vec::new();
+        for _ in 0..3000 {
+            space.sample(&mut rng, &mut q);
+            arm.joints_into(&q, &mut joints);
+            let j = rng.below(3) as usize;
+            let (a, b) = (joints[j], joints[j + 1]);
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let l = dx.hypot(dy);
+            let u = 0.1 + 0.8 * rng.uniform();
+            let p = [a[0] + u * dx, a[1] + u * dy];
+            let radius = 0.05 + 0.25 * rng.uniform();
+            let step = random_step(&mut rng, 3);
+            for gap in [1e-2, 1e-4, 1e-8, 1e-10, 1e-13, -1e-13] {
+                let d = radius + arm.link_radius + gap;
+                let c = Circle { center: [p[0] - dy / l * d, p[1] + dx / l * d], radius };
+                let fast = ArmBatchChecker::new(&arm, &[c]).unwrap();
+                let [span] = fast.valid_spans([&q[..]], &step);
+                assert_eq!(span.is_some(), fast.is_valid(&q), "gap {gap:e}");
+                if let Some(s) = span {
+                    // Within the margin of contact nothing is certified, unless the step
+                    // leaves link `j` where it is.
+                    let mut cumulative = 0.0;
+                    let moves = (0..=j).any(|m| {
+                        cumulative += step[m];
+                        cumulative != 0.0
+                    });
+                    if gap <= SPAN_MARGIN && moves {
+                        assert_eq!(s, 0.0, "gap {gap:e}, step {step:?}");
+                    }
+                    let s = s.min(1e6);
+                    for tau in [-s, s] {
+                        let p: Vec<f64> = q.iter().zip(&step).map(|(x, d)| x + d * tau).collect();
+                        assert!(fast.is_valid(&p), "gap {gap:e}, tau {tau}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn certified_motions_agree_with_one_by_one_motions() {
+        let arm = PlanarArm::three_link();
+        let space = BoxSpace::new(&arm.joint_limits);
+        let mut rng = SplitMix64::new(7);
+        let (mut a, mut b) = (vec![0.0; 3], vec![0.0; 3]);
+        let (mut valid, mut invalid) = (0, 0);
+        for trial in 0..3000 {
+            let circles = random_circles(&arm, &mut rng, 1 + trial % 4);
+            let fast = ArmBatchChecker::new(&arm, &circles).unwrap();
+            let mut draw = |q: &mut Vec<f64>| {
+                (0..10_000).any(|_| {
+                    space.sample(&mut rng, q);
+                    fast.is_valid(q)
+                })
+            };
+            if !(draw(&mut a) && draw(&mut b)) {
+                continue;
+            }
+            // Motions that end on a joint limit, short motions, a single step, none at all.
+            if trial % 7 == 0 {
+                b[1] = 2.5;
+            }
+            let t = [1.0, 0.3, 0.05, 0.01, 0.0][trial % 5];
+            let end: Vec<f64> = a.iter().zip(&b).map(|(x, y)| x + (y - x) * t).collect();
+            for res in [0.02, 0.2, 0.002] {
+                let want = motion_valid(&space, &fast, &a, &end, res);
+                assert_eq!(
+                    motion_valid_certified(&space, &fast, &a, &end, res),
+                    want,
+                    "{a:?} → {end:?} at {res}"
+                );
                 if want { valid += 1 } else { invalid += 1 }
             }
         }

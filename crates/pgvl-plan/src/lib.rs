@@ -23,10 +23,11 @@ pub use astar::GridAStar;
 pub use error::{PlanError, Result};
 pub use greedy::GreedyGridPlanner;
 pub use rrt_connect::{
-    RrtConnectConfig, Solution, rrt_connect, rrt_connect_batched, shortcut, shortcut_batched,
+    RrtConnectConfig, Solution, rrt_connect, rrt_connect_batched, rrt_connect_certified, shortcut,
+    shortcut_batched, shortcut_certified,
 };
 pub use space::{
-    BatchValidityChecker, BoxSpace, StateSpace, ValidityChecker, motion_valid, motion_valid_batched,
-    path_length, path_valid,
+    BatchValidityChecker, BoxSpace, SpanChecker, StateSpace, ValidityChecker, motion_valid,
+    motion_valid_batched, motion_valid_certified, path_length, path_valid,
 };
 pub use straight::StraightLinePlanner;

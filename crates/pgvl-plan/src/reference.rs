@@ -19,8 +19,8 @@ use std::collections::BinaryHeap;
 
 use pgvl_world::{SplitMix64, derive_seed};
 
-use crate::space::{BatchValidityChecker, BoxSpace, StateSpace, motion_valid_batched, path_length};
-use crate::{RrtConnectConfig, rrt_connect_batched, shortcut_batched};
+use crate::space::{BoxSpace, SpanChecker, StateSpace, motion_valid_certified, path_length};
+use crate::{RrtConnectConfig, rrt_connect_certified, shortcut_certified};
 
 /// Settings of [`reference_path`].
 #[derive(Debug, Clone, PartialEq)]
@@ -53,7 +53,7 @@ impl Default for ReferenceConfig {
 
 /// The shortest valid path from `start` to `goal` that the searches of the module description
 /// find, or `None` when none finds one. `start` and `goal` must be valid states of `space`.
-pub fn reference_path<V: BatchValidityChecker + ?Sized>(
+pub fn reference_path<V: SpanChecker + ?Sized>(
     space: &BoxSpace,
     checker: &V,
     start: &[f64],
@@ -70,9 +70,9 @@ pub fn reference_path<V: BatchValidityChecker + ?Sized>(
     let rrt = RrtConnectConfig { resolution: cfg.resolution, ..cfg.rrt.clone() };
     for seed in 0..cfg.seeds as u64 {
         let mut rng = SplitMix64::new(derive_seed(seed, 17));
-        if let Ok(Some(s)) = rrt_connect_batched(space, checker, start, goal, &rrt, &mut rng) {
+        if let Ok(Some(s)) = rrt_connect_certified(space, checker, start, goal, &rrt, &mut rng) {
             let mut path = s.path;
-            shortcut_batched(space, checker, &mut path, cfg.resolution, cfg.patience, &mut rng);
+            shortcut_certified(space, checker, &mut path, cfg.resolution, cfg.patience, &mut rng);
             keep(path);
         }
     }
@@ -82,7 +82,7 @@ pub fn reference_path<V: BatchValidityChecker + ?Sized>(
         for seed in 0..cfg.seeds.max(1) as u64 {
             let mut path = lattice.clone();
             let mut rng = SplitMix64::new(derive_seed(seed, 23));
-            shortcut_batched(space, checker, &mut path, cfg.resolution, cfg.patience, &mut rng);
+            shortcut_certified(space, checker, &mut path, cfg.resolution, cfg.patience, &mut rng);
             keep(path);
         }
     }
@@ -91,7 +91,7 @@ pub fn reference_path<V: BatchValidityChecker + ?Sized>(
 
 /// Dijkstra over the lattice of about `spacing` in `space`, start and goal joined to the grid
 /// points within two steps of them; the path found (start and goal included), or `None`.
-pub fn lattice_path<V: BatchValidityChecker + ?Sized>(
+pub fn lattice_path<V: SpanChecker + ?Sized>(
     space: &BoxSpace,
     checker: &V,
     start: &[f64],
@@ -167,7 +167,7 @@ pub fn lattice_path<V: BatchValidityChecker + ?Sized>(
     let mut valid = vec![0u8; total]; // 0 unknown, 1 valid, 2 invalid
     let mut state_valid = |i: usize, q: &[f64]| -> bool {
         if valid[i] == 0 {
-            valid[i] = if checker.first_invalid(q).is_none() { 1 } else { 2 };
+            valid[i] = if checker.is_valid(q) { 1 } else { 2 };
         }
         valid[i] == 1
     };
@@ -222,7 +222,7 @@ pub fn lattice_path<V: BatchValidityChecker + ?Sized>(
             if v < total && !state_valid(v, &q) {
                 continue;
             }
-            if !motion_valid_batched(space, checker, &p, &q, resolution) {
+            if !motion_valid_certified(space, checker, &p, &q, resolution) {
                 continue;
             }
             dist[v] = nd;

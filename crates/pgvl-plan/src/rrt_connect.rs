@@ -5,9 +5,11 @@ use std::time::{Duration, Instant};
 use pgvl_world::SplitMix64;
 
 use crate::space::{
-    BatchValidityChecker, StateSpace, ValidityChecker, motion_valid, motion_valid_batched, path_length,
+    BatchValidityChecker, BoxSpace, SpanChecker, StateSpace, ValidityChecker, motion_valid,
+    motion_valid_batched, motion_valid_certified_in, path_length,
 };
 use crate::{PlanError, Result};
+use std::cell::RefCell;
 
 /// Settings of [`rrt_connect`].
 #[derive(Debug, Clone, PartialEq)]
@@ -48,6 +50,9 @@ struct Tree {
     states: Vec<f64>,
     columns: Vec<Vec<f64>>,
     parents: Vec<usize>,
+    /// The checker's certificate of each state ([`Motions::certificate_len`] values each).
+    certificates: Vec<f64>,
+    certificate_len: usize,
 }
 
 /// States whose distances the Euclidean scan computes together.
@@ -61,20 +66,26 @@ enum Grow {
 }
 
 impl Tree {
-    fn new(root: &[f64]) -> Self {
+    fn new(root: &[f64], certificate: &[f64]) -> Self {
         Self {
             dim: root.len(),
             states: root.to_vec(),
             columns: root.iter().map(|&v| vec![v]).collect(),
             parents: vec![usize::MAX],
+            certificates: certificate.to_vec(),
+            certificate_len: certificate.len(),
         }
     }
-    fn push(&mut self, q: &[f64], parent: usize) {
+    fn push(&mut self, q: &[f64], parent: usize, certificate: &[f64]) {
         self.states.extend_from_slice(q);
         for (column, &v) in self.columns.iter_mut().zip(q) {
             column.push(v);
         }
         self.parents.push(parent);
+        self.certificates.extend_from_slice(certificate);
+    }
+    fn certificate(&self, i: usize) -> &[f64] {
+        &self.certificates[i * self.certificate_len..(i + 1) * self.certificate_len]
     }
     fn len(&self) -> usize {
         self.parents.len()
@@ -130,10 +141,51 @@ impl Tree {
 trait Motions {
     fn state(&self, q: &[f64]) -> bool;
     fn motion(&self, a: &[f64], b: &[f64], resolution: f64) -> bool;
+    /// Values of the certificate kept with each tree state; none by default.
+    fn certificate_len(&self) -> usize {
+        0
+    }
+    /// The certificate of a valid root state.
+    fn root_certificate(&self, q: &[f64], out: &mut [f64]) {
+        let _ = (q, out);
+    }
+    /// [`motion`](Self::motion) from a tree state with its certificate; writes `b`'s when valid.
+    fn grow(&self, a: (&[f64], &[f64]), b: &[f64], resolution: f64, b_certificate: &mut [f64]) -> bool {
+        let _ = b_certificate;
+        self.motion(a.0, b, resolution)
+    }
 }
 
 struct Scalar<'a, S: ?Sized, V: ?Sized>(&'a S, &'a V);
 struct Batched<'a, S: ?Sized, V: ?Sized>(&'a S, &'a V);
+/// The space, the checker and a reused stack for [`motion_valid_certified_in`].
+struct Certified<'a, V: ?Sized>(&'a BoxSpace, &'a V, RefCell<Vec<(usize, usize)>>);
+
+impl<V: SpanChecker + ?Sized> Motions for Certified<'_, V> {
+    fn state(&self, q: &[f64]) -> bool {
+        self.1.is_valid(q)
+    }
+    fn motion(&self, a: &[f64], b: &[f64], resolution: f64) -> bool {
+        motion_valid_certified_in(self.0, self.1, (a, None), (b, None), resolution, &mut self.2.borrow_mut())
+    }
+    fn certificate_len(&self) -> usize {
+        self.1.certificate_len()
+    }
+    fn root_certificate(&self, q: &[f64], out: &mut [f64]) {
+        self.1.certify(q, &vec![0.0; q.len()], out);
+    }
+    fn grow(&self, a: (&[f64], &[f64]), b: &[f64], resolution: f64, b_certificate: &mut [f64]) -> bool {
+        let todo = &mut self.2.borrow_mut();
+        motion_valid_certified_in(
+            self.0,
+            self.1,
+            (a.0, Some(a.1)),
+            (b, Some(b_certificate)),
+            resolution,
+            todo,
+        )
+    }
+}
 
 impl<S: StateSpace + ?Sized, V: ValidityChecker + ?Sized> Motions for Scalar<'_, S, V> {
     fn state(&self, q: &[f64]) -> bool {
@@ -183,6 +235,20 @@ pub fn rrt_connect_batched<S: StateSpace + ?Sized, V: BatchValidityChecker + ?Si
     plan(space, &Batched(space, checker), start, goal, cfg, rng)
 }
 
+/// [`rrt_connect`] with motions checked by [`motion_valid_certified`](crate::motion_valid_certified): the same answers for every
+/// motion as [`motion_valid`] (for a checker whose spans hold), hence the same search and path;
+/// only the time differs.
+pub fn rrt_connect_certified<V: SpanChecker + ?Sized>(
+    space: &BoxSpace,
+    checker: &V,
+    start: &[f64],
+    goal: &[f64],
+    cfg: &RrtConnectConfig,
+    rng: &mut SplitMix64,
+) -> Result<Option<Solution>> {
+    plan(space, &Certified(space, checker, RefCell::default()), start, goal, cfg, rng)
+}
+
 fn plan<S: StateSpace + ?Sized, M: Motions>(
     space: &S,
     checker: &M,
@@ -216,11 +282,15 @@ fn plan<S: StateSpace + ?Sized, M: Motions>(
         });
     }
     let t0 = Instant::now();
-    let mut trees = [Tree::new(start), Tree::new(goal)];
+    let mut certificate = vec![0.0; checker.certificate_len()];
+    checker.root_certificate(start, &mut certificate);
+    let start_tree = Tree::new(start, &certificate);
+    checker.root_certificate(goal, &mut certificate);
+    let mut trees = [start_tree, Tree::new(goal, &certificate)];
     let mut sample = vec![0.0; dim];
     let mut step = vec![0.0; dim];
     // Grows `tree` from its nearest state towards `target` by at most `range`.
-    let grow = |tree: &mut Tree, target: &[f64], step: &mut [f64]| -> Grow {
+    let mut grow = |tree: &mut Tree, target: &[f64], step: &mut [f64]| -> Grow {
         let (near, d) = tree.nearest(space, target);
         let reached = d <= range;
         if reached {
@@ -228,15 +298,17 @@ fn plan<S: StateSpace + ?Sized, M: Motions>(
         } else {
             space.interpolate(tree.state(near), target, range / d, step);
         }
-        if !checker.motion(tree.state(near), step, cfg.resolution) {
+        let from = (tree.state(near), tree.certificate(near));
+        if !checker.grow(from, step, cfg.resolution, &mut certificate) {
             return Grow::Trapped;
         }
-        tree.push(step, near);
+        tree.push(step, near, &certificate);
         if reached { Grow::Reached } else { Grow::Advanced }
     };
     let mut from_start = true;
     for iteration in 1..=cfg.max_iterations {
-        if t0.elapsed() > cfg.max_time {
+        // The clock is read every 16 samples (a few microseconds apart).
+        if iteration % 16 == 1 && t0.elapsed() > cfg.max_time {
             break;
         }
         space.sample(rng, &mut sample);
@@ -293,6 +365,19 @@ pub fn shortcut_batched<S: StateSpace + ?Sized, V: BatchValidityChecker + ?Sized
     rng: &mut SplitMix64,
 ) -> f64 {
     shorten(space, &Batched(space, checker), path, resolution, max_failures, rng)
+}
+
+/// [`shortcut`] with motions checked by [`motion_valid_certified`](crate::motion_valid_certified);
+/// the same result.
+pub fn shortcut_certified<V: SpanChecker + ?Sized>(
+    space: &BoxSpace,
+    checker: &V,
+    path: &mut Vec<Vec<f64>>,
+    resolution: f64,
+    max_failures: usize,
+    rng: &mut SplitMix64,
+) -> f64 {
+    shorten(space, &Certified(space, checker, RefCell::default()), path, resolution, max_failures, rng)
 }
 
 fn shorten<S: StateSpace + ?Sized, M: Motions>(

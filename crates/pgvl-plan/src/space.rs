@@ -44,6 +44,46 @@ pub trait BatchValidityChecker: ValidityChecker {
     fn first_invalid(&self, states: &[f64]) -> Option<usize>;
 }
 
+/// A validity checker that also certifies the states around a valid one along a straight motion,
+/// from how far the state is from trouble (its clearance from the obstacles and its margin to the
+/// joint limits). [`motion_valid_certified`] then skips the certified states: it gives the same
+/// answer as [`motion_valid`] while testing a fraction of the states.
+pub trait SpanChecker: ValidityChecker {
+    /// For each of `N` states: `None` when it is invalid (exactly when
+    /// [`is_valid`](ValidityChecker::is_valid) says so), else `Some(s)` with `s >= 0` such that
+    /// every state `q + τ · step` with `|τ| <= s` is valid as well, also as computed by
+    /// interpolation (within rounding of that line).
+    fn valid_spans<const N: usize>(&self, states: [&[f64]; N], step: &[f64]) -> [Option<f64>; N];
+
+    /// How many values a certificate has ([`certify`](Self::certify)); 0, the default, for a
+    /// checker without certificates.
+    fn certificate_len(&self) -> usize {
+        0
+    }
+
+    /// [`valid_spans`](Self::valid_spans) of one state, also writing its certificate
+    /// ([`certificate_len`](Self::certificate_len) values) when it is valid: what
+    /// [`span_of`](Self::span_of) needs to give its span along any other step without testing
+    /// it again (a planner keeps one with each tree state).
+    fn certify(&self, q: &[f64], step: &[f64], certificate: &mut [f64]) -> Option<f64> {
+        let _ = certificate;
+        let [s] = self.valid_spans([q], step);
+        s
+    }
+
+    /// The span along `step` of a valid state whose certificate is `certificate`, as
+    /// [`valid_spans`](Self::valid_spans) would give it; `None` (the default) when the checker has
+    /// no certificates and the state must be tested instead.
+    fn span_of(&self, certificate: &[f64], step: &[f64]) -> Option<f64> {
+        let _ = (certificate, step);
+        None
+    }
+}
+
+/// [`motion_valid_certified`] tests up to this many states per call of
+/// [`SpanChecker::valid_spans`].
+const SPAN_GROUP: usize = 4;
+
 /// Where states are generated for [`motion_valid_batched`]: this many at a time.
 const MOTION_CHUNK: usize = 16;
 /// States of up to this many coordinates are batched on the stack, larger ones in a heap buffer.
@@ -184,6 +224,115 @@ pub fn motion_valid_batched<S: StateSpace + ?Sized, V: BatchValidityChecker + ?S
         true
     });
     all && checker.first_invalid(&buf[..filled * dim]).is_none()
+}
+
+/// [`motion_valid`] with a [`SpanChecker`], for a [`BoxSpace`] (whose interpolation is the
+/// straight line `a + (b - a) t`): the same answer (`b`, then the `n - 1` states between, each
+/// valid), but a state certified by a checked state's span is not tested itself. `b` and `a` go
+/// first (`a` is assumed valid, as in [`motion_valid`], and only lends its span); what they leave
+/// is cut into up to four stretches, and the stretches not yet certified are bisected depth
+/// first, the midpoints of up to four per call of [`SpanChecker::valid_spans`].
+pub fn motion_valid_certified<V: SpanChecker + ?Sized>(
+    space: &BoxSpace,
+    checker: &V,
+    a: &[f64],
+    b: &[f64],
+    resolution: f64,
+) -> bool {
+    motion_valid_certified_in(space, checker, (a, None), (b, None), resolution, &mut Vec::new())
+}
+
+/// [`motion_valid_certified`] with certificates ([`SpanChecker::certify`]): `a.1`, when given,
+/// is `a`'s certificate, so that `a` is not tested again; `b.1`, when given, receives `b`'s
+/// (written when the motion is valid). `todo` is the stack of stretches still to check (cleared
+/// first), so that a caller checking many motions reuses one allocation.
+pub(crate) fn motion_valid_certified_in<V: SpanChecker + ?Sized>(
+    space: &BoxSpace,
+    checker: &V,
+    (a, a_certificate): (&[f64], Option<&[f64]>),
+    (b, b_certificate): (&[f64], Option<&mut [f64]>),
+    resolution: f64,
+    todo: &mut Vec<(usize, usize)>,
+) -> bool {
+    let dim = space.dim();
+    let n = (space.distance(a, b) / resolution).ceil() as usize;
+    let mut stack_buf = [0.0; (1 + SPAN_GROUP) * STACK_DIM];
+    let mut heap = Vec::new();
+    let buf = if dim <= STACK_DIM {
+        &mut stack_buf[..(1 + SPAN_GROUP) * dim]
+    } else {
+        heap.resize((1 + SPAN_GROUP) * dim, 0.0);
+        &mut heap[..]
+    };
+    let (step, lanes) = buf.split_at_mut(dim);
+    for ((d, x), y) in step.iter_mut().zip(a).zip(b) {
+        *d = if n > 0 { (y - x) / n as f64 } else { 0.0 };
+    }
+    let step = &*step;
+    let known_a = a_certificate.and_then(|c| checker.span_of(c, step));
+    let (span_b, span_a) = match (known_a, b_certificate) {
+        (Some(span_a), Some(out)) => (checker.certify(b, step, out), Some(span_a)),
+        (Some(span_a), None) => (checker.valid_spans([b], step)[0], Some(span_a)),
+        (None, Some(out)) => (checker.certify(b, step, out), checker.valid_spans([a], step)[0]),
+        (None, None) => {
+            let [span_b, span_a] = checker.valid_spans([b, a], step);
+            (span_b, span_a)
+        }
+    };
+    let Some(span_b) = span_b else {
+        return false;
+    };
+    if n < 2 {
+        return true;
+    }
+    // States within `cover(s)` indices of a checked state are certified.
+    let cover = |s: f64| if s >= n as f64 { n } else { s as usize };
+    let (lo, hi) = (1 + span_a.map_or(0, cover), (n - 1).saturating_sub(cover(span_b)));
+    todo.clear();
+    if lo <= hi {
+        // Cut what is left into as many equal stretches (up to a group) as spans like those of
+        // `a` and `b` would take, so that the first group tests them all at once.
+        let reach = 2 * cover(span_b).min(span_a.map_or(0, cover)) + 1;
+        let pieces = (hi - lo + 1).div_ceil(reach).clamp(1, SPAN_GROUP);
+        let len = (hi - lo + 1) as f64 / pieces as f64;
+        for k in (0..pieces).rev() {
+            let (from, to) = (lo + (k as f64 * len) as usize, lo + ((k + 1) as f64 * len) as usize - 1);
+            todo.push((from, to.min(hi)));
+        }
+    }
+    while !todo.is_empty() {
+        // Up to a group of stretches; each one's midpoint is tested.
+        let k = todo.len().min(SPAN_GROUP);
+        let mut group = [(0usize, 0usize, 0usize); SPAN_GROUP];
+        for (g, slot) in group.iter_mut().enumerate().take(k) {
+            let (lo, hi) = todo.pop().expect("k <= len");
+            let m = lo + (hi - lo) / 2;
+            space.interpolate(a, b, m as f64 / n as f64, &mut lanes[g * dim..(g + 1) * dim]);
+            *slot = (lo, m, hi);
+        }
+        let lane = |g: usize| &lanes[g * dim..(g + 1) * dim];
+        let mut spans = [None; SPAN_GROUP];
+        match k {
+            1 => spans[..1].copy_from_slice(&checker.valid_spans([lane(0)], step)),
+            2 => spans[..2].copy_from_slice(&checker.valid_spans([lane(0), lane(1)], step)),
+            3 => spans[..3].copy_from_slice(&checker.valid_spans([lane(0), lane(1), lane(2)], step)),
+            _ => spans.copy_from_slice(&checker.valid_spans([lane(0), lane(1), lane(2), lane(3)], step)),
+        }
+        for (&(lo, m, hi), s) in group.iter().zip(spans).take(k) {
+            let Some(s) = s else {
+                return false;
+            };
+            let c = cover(s);
+            // The stretches on either side that the span leaves uncertified.
+            if m > lo + c {
+                todo.push((lo, m - c - 1));
+            }
+            if m + c < hi {
+                todo.push((m + c + 1, hi));
+            }
+        }
+    }
+    true
 }
 
 /// The length of a path under the space's metric.

@@ -1,7 +1,10 @@
 //! RRT-Connect and shortcutting on a generated set of arm problems whose straight-line motion
 //! collides, every returned path checked by an independent, deliberately simple checker.
 
-use pgvl_plan::arm::{ArmProblem, CheckerKind, ProblemSetConfig, random_problems, solve, solve_with};
+use pgvl_plan::arm::{
+    ArmProblem, CheckerKind, ProblemSetConfig, ShortestConfig, random_problems, solve, solve_best_of,
+    solve_shortest, solve_with,
+};
 use pgvl_plan::{BoxSpace, RrtConnectConfig, StateSpace, motion_valid, path_length};
 use pgvl_world::{Circle, PlanarArm};
 
@@ -71,19 +74,23 @@ fn solves_every_generated_problem_with_valid_shortcut_paths() {
             "problem {}: the straight line must collide",
             p.id
         );
-        // `solve` checks motions in batches; one by one, the same states get the same answers,
-        // so the paths are the same.
+        // `solve` checks motions with certified spans; in batches or one by one, the same
+        // states get the same answers, so the paths are the same.
         let raw = solve(&arm, p, &cfg, false, p.id);
         let short = solve(&arm, p, &cfg, true, p.id);
         let scalar_raw = solve_with(&arm, p, &cfg, false, p.id, CheckerKind::Scalar);
-        assert_eq!(scalar_raw.path, raw.path, "problem {}: scalar and batched checks differ", p.id);
+        assert_eq!(scalar_raw.path, raw.path, "problem {}: scalar and certified checks differ", p.id);
+        let batched_raw = solve_with(&arm, p, &cfg, false, p.id, CheckerKind::Batched);
+        assert_eq!(batched_raw.path, raw.path, "problem {}: batched and certified checks differ", p.id);
         if p.id < 20 {
-            let scalar_short = solve_with(&arm, p, &cfg, true, p.id, CheckerKind::Scalar);
-            assert_eq!(
-                scalar_short.path, short.path,
-                "problem {}: scalar and batched shortcuts differ",
-                p.id
-            );
+            for kind in [CheckerKind::Scalar, CheckerKind::Batched] {
+                let other = solve_with(&arm, p, &cfg, true, p.id, kind);
+                assert_eq!(
+                    other.path, short.path,
+                    "problem {}: {kind:?} and certified shortcuts differ",
+                    p.id
+                );
+            }
         }
         for o in [&raw, &short, &scalar_raw] {
             assert!(o.solved && o.error.is_none(), "problem {} unsolved: {o:?}", p.id);
@@ -148,4 +155,41 @@ fn problems_that_cannot_be_attempted_say_why() {
     assert!(short.error.as_deref().unwrap().contains("coordinates"), "{short:?}");
     let fine = solve(&arm, &p(vec![[5.0, 5.0, 0.5]], vec![0.0, 0.0, 0.0]), &cfg, true, 0);
     assert!(fine.solved && fine.error.is_none() && fine.path.len() == 2, "a free straight line: {fine:?}");
+}
+
+#[test]
+fn shortest_paths_are_valid_and_no_longer_than_the_best_run() {
+    let arm = PlanarArm::three_link();
+    let set = random_problems(&arm, &ProblemSetConfig { count: 12, seed: 5, ..ProblemSetConfig::default() })
+        .unwrap();
+    let cfg = RrtConnectConfig {
+        max_iterations: 20_000,
+        max_time: std::time::Duration::from_secs(600),
+        resolution: set.motion_resolution,
+        ..RrtConnectConfig::default()
+    };
+    let space = BoxSpace::new(&arm.joint_limits);
+    let shortest = ShortestConfig::default();
+    let (mut ours, mut runs_only) = (0.0, 0.0);
+    for p in &set.problems {
+        let o = solve_shortest(&arm, p, &cfg, p.id, CheckerKind::Certified, &shortest);
+        assert!(o.solved && o.error.is_none(), "problem {}: {o:?}", p.id);
+        assert_eq!(o.path.first(), Some(&p.start));
+        assert_eq!(o.path.last(), Some(&p.goal));
+        assert!(independently_valid_path(&arm, p, &o.path, set.motion_resolution), "problem {}", p.id);
+        assert!((o.path_length.unwrap() - path_length(&space, &o.path)).abs() < 1e-9);
+        // The runs' best path is one of the candidates, and polishing only shortens.
+        let best = solve_best_of(&arm, p, &cfg, true, p.id, CheckerKind::Certified, shortest.runs);
+        assert!(o.path_length.unwrap() <= best.path_length.unwrap() + 1e-12, "problem {}", p.id);
+        // Whichever checker: the same path.
+        let scalar = solve_shortest(&arm, p, &cfg, p.id, CheckerKind::Scalar, &shortest);
+        assert_eq!(scalar.path, o.path, "problem {}", p.id);
+        ours += o.path_length.unwrap();
+        runs_only += best.path_length.unwrap();
+    }
+    assert!(ours < runs_only, "the lattice candidates never helped: {ours} vs {runs_only}");
+    // A lattice too fine for memory is refused, per problem, with the setting named.
+    let fine = ShortestConfig { lattice: vec![0.001], ..ShortestConfig::default() };
+    let o = solve_shortest(&arm, &set.problems[0], &cfg, 0, CheckerKind::Certified, &fine);
+    assert!(!o.solved && o.error.as_deref().unwrap().contains("lattice"), "{o:?}");
 }

@@ -249,16 +249,31 @@ struct PlanArgs {
     /// The longest tree step in joint space (default: 0.2 × the joint box's diagonal, as OMPL).
     #[arg(long)]
     range: Option<f64>,
-    /// How motions are checked: `batched` (several states at a time, vectorised; the faster) or
-    /// `scalar` (one state at a time). Both check the same states with the same answers, so the
-    /// paths are the same; only the time differs.
-    #[arg(long, value_enum, default_value = "batched")]
+    /// How motions are checked: `certified` (each tested state's clearance certifies its
+    /// neighbours along the motion, so most states need no test; the fastest), `batched` (every
+    /// state, several at a time, vectorised) or `scalar` (every state, one at a time). All three
+    /// give every state the same answer, so the paths are the same; only the time differs.
+    #[arg(long, value_enum, default_value = "certified")]
     checker: plan::CheckerName,
     /// Plan each problem this many times from independent seeds and keep the shortest path
-    /// (with --shortcut, 4 runs come within a few percent of a reference optimum; 1 run is about
-    /// 13 % above it). `time_ms` covers all runs.
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
-    runs: u64,
+    /// (with --shortcut, 4 runs average 1.06 × a reference optimum, 1 run 1.22 ×; some problems
+    /// stay far above it, see --shortest). `time_ms` covers all runs.
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    runs: Option<u64>,
+    /// Near-shortest paths: --shortcut --runs 8 --lattice 0.3,0.2 --polish 500 (on the generated
+    /// problems within 1.10 × a reference optimum on every one, ~0.1 s each). --runs, --lattice
+    /// and --polish override its values.
+    #[arg(long)]
+    shortest: bool,
+    /// Also search a joint-space lattice of about each of these spacings (radians, comma
+    /// separated) and shortcut its path: candidates beside the runs' paths that find ways around
+    /// obstacles random runs miss (implies --shortcut).
+    #[arg(long, value_name = "RADIANS", value_delimiter = ',', num_args = 1..)]
+    lattice: Option<Vec<f64>>,
+    /// Shortcut the shortest candidate once more, until this many attempts in a row gain nothing
+    /// (implies --shortcut).
+    #[arg(long, value_name = "ATTEMPTS")]
+    polish: Option<usize>,
     /// Replace an existing output file.
     #[arg(long)]
     force: bool,

@@ -8,7 +8,8 @@ use crate::{BadInput, PlanArgs, ProblemsArgs, config};
 use anyhow::Context;
 use pgvl_plan::RrtConnectConfig;
 use pgvl_plan::arm::{
-    ArmProblem, CheckerKind, Outcome, ProblemSet, ProblemSetConfig, random_problems, solve_best_of,
+    ArmProblem, CheckerKind, Outcome, ProblemSet, ProblemSetConfig, ShortestConfig, random_problems,
+    solve_best_of, solve_shortest,
 };
 use pgvl_world::{PlanarArm, derive_seed};
 use rayon::prelude::*;
@@ -20,6 +21,9 @@ pub(crate) enum CheckerName {
     Scalar,
     /// Several states at a time, vectorised.
     Batched,
+    /// Each tested state certifies its neighbours along the motion by its clearance, so most
+    /// states are answered without a test; the same answers.
+    Certified,
 }
 
 /// Runs `pgvl plan`.
@@ -53,9 +57,27 @@ pub(crate) fn run(args: PlanArgs, quiet: bool) -> anyhow::Result<()> {
         max_time: Duration::from_secs_f64(args.time_limit),
         ..RrtConnectConfig::default()
     };
+    // --shortest and its parts; without any of them, `solve_best_of` as before.
+    let defaults = ShortestConfig::default();
+    let shortest =
+        (args.shortest || args.lattice.is_some() || args.polish.is_some()).then(|| ShortestConfig {
+            runs: args.runs.map_or(if args.shortest { defaults.runs } else { 1 }, |r| r as usize),
+            lattice: match &args.lattice {
+                Some(l) => l.clone(),
+                None if args.shortest => defaults.lattice.clone(),
+                None => vec![],
+            },
+            polish: args.polish.unwrap_or(if args.shortest { defaults.polish } else { 0 }),
+            lattice_shortcuts: defaults.lattice_shortcuts,
+        });
+    if let Some(sh) = &shortest {
+        sh.validate(&set.robot).map_err(|e| BadInput(format!("--lattice: {e}")))?;
+    }
+    let runs = args.runs.unwrap_or(1) as usize;
     let kind = match args.checker {
         CheckerName::Scalar => CheckerKind::Scalar,
         CheckerName::Batched => CheckerKind::Batched,
+        CheckerName::Certified => CheckerKind::Certified,
     };
     let bar = crate::progress::bar(quiet, "{msg:>8} [{bar:30}] {pos}/{len} problems eta {eta}");
     bar.set_message("planning");
@@ -69,7 +91,10 @@ pub(crate) fn run(args: PlanArgs, quiet: bool) -> anyhow::Result<()> {
             let o = match serde_json::from_value::<ArmProblem>(raw.clone()) {
                 Ok(p) => {
                     let seed = derive_seed(args.seed, p.id);
-                    solve_best_of(&set.robot, &p, &cfg, args.shortcut, seed, kind, args.runs as usize)
+                    match &shortest {
+                        Some(sh) => solve_shortest(&set.robot, &p, &cfg, seed, kind, sh),
+                        None => solve_best_of(&set.robot, &p, &cfg, args.shortcut, seed, kind, runs),
+                    }
                 }
                 Err(e) => Outcome::unsolved(
                     raw.get("id").and_then(serde_json::Value::as_u64).unwrap_or(i as u64),

@@ -57,7 +57,11 @@ fn plans_a_generated_set_deterministically() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let l = lines(&scalar);
-    assert_eq!(l.iter().map(|r| r["path"].clone()).collect::<Vec<_>>(), runs[0], "scalar and batched differ");
+    assert_eq!(
+        l.iter().map(|r| r["path"].clone()).collect::<Vec<_>>(),
+        runs[0],
+        "scalar and certified differ"
+    );
     // The best of several runs is never longer than the first run alone.
     let best = tmp.path().join("best.jsonl");
     let o = pgvl(&[
@@ -81,6 +85,38 @@ fn plans_a_generated_set_deterministically() {
     }
     let o = pgvl(&["plan", "--problems", p, "--out", best.to_str().unwrap(), "--runs", "0", "--force"]);
     assert_eq!(o.status.code(), Some(2), "--runs 0: {}", stderr(&o));
+    // --shortest (runs, lattices, polish): never longer than the best of its runs alone.
+    let shortest = tmp.path().join("shortest.jsonl");
+    let best8 = tmp.path().join("best8.jsonl");
+    for (out, extra) in [(&shortest, "--shortest"), (&best8, "--shortcut")] {
+        let o = pgvl(&[
+            "plan",
+            "--problems",
+            p,
+            "--out",
+            out.to_str().unwrap(),
+            extra,
+            "--seed",
+            "3",
+            "--runs",
+            "8",
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let (sh, b8) = (lines(&shortest), lines(&best8));
+    for (s, b) in sh.iter().zip(&b8) {
+        assert_eq!(s["solved"], true, "{s}");
+        assert!(
+            s["path_length"].as_f64().unwrap() <= b["path_length"].as_f64().unwrap() + 1e-12,
+            "{s} vs {b}"
+        );
+    }
+    for bad in [["--lattice", "0.001"], ["--lattice", "nan"]] {
+        let o =
+            pgvl(&["plan", "--problems", p, "--out", shortest.to_str().unwrap(), bad[0], bad[1], "--force"]);
+        assert_eq!(o.status.code(), Some(2), "{bad:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains("--lattice"), "{}", stderr(&o));
+    }
 
     // The output is not overwritten without --force.
     let a = tmp.path().join("a.jsonl");
