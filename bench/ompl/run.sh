@@ -66,6 +66,8 @@ for r in $(seq 0 $((REPEATS - 1))); do
         --seed "$r" --time-limit "$TIME_LIMIT" --checker batched --shortcut --force --quiet
     "$PGVL" --threads 1 plan --problems "$PROBLEMS" --out "$OUT/pgvlc-shortcut-$r.jsonl" \
         --seed "$r" --time-limit "$TIME_LIMIT" --checker certified --shortcut --force --quiet
+    "$PGVL" --threads 1 plan --problems "$PROBLEMS" --out "$OUT/pgvlc-shortest-$r.jsonl" \
+        --seed "$r" --time-limit "$TIME_LIMIT" --checker certified --shortest --force --quiet
     "$BIN" --problems "$PROBLEMS" --out "$OUT/ompl-shortcut-$r.jsonl" --seed $((r + 1)) \
         --time-limit "$TIME_LIMIT" --shortcut
     # Not OMPL's defaults: pgvl's linear-scan nearest neighbour and in-order motion checks.
@@ -74,7 +76,7 @@ for r in $(seq 0 $((REPEATS - 1))); do
 done
 
 # Every path, ours and OMPL's, re-checked with the C++ copy of the geometry.
-for f in "$OUT"/{pgvl,pgvlb,pgvlc,ompl}-{raw,shortcut}-*.jsonl "$OUT"/omplpg-raw-*.jsonl; do
+for f in "$OUT"/{pgvl,pgvlb,pgvlc,ompl}-{raw,shortcut}-*.jsonl "$OUT"/pgvlc-shortest-*.jsonl "$OUT"/omplpg-raw-*.jsonl; do
     "$BIN" --problems "$PROBLEMS" --check "$f" | tee "${f%.jsonl}.check" >&2 || true
 done
 
@@ -96,6 +98,7 @@ for name, label in [("pgvl-raw", "pgvl RRT-Connect, scalar checker"),
                     ("pgvl-shortcut", "pgvl RRT-Connect + shortcut, scalar"),
                     ("pgvlb-shortcut", "pgvl RRT-Connect + shortcut, batched"),
                     ("pgvlc-shortcut", "pgvl RRT-Connect + shortcut, certified"),
+                    ("pgvlc-shortest", "pgvl --shortest (8 runs + 2 lattices, certified)"),
                     ("ompl-shortcut", "OMPL RRTConnect + shortcutPath/reduceVertices"),
                     ("omplpg-raw", "OMPL RRTConnect, linear NN + in-order motion check")]:
     runs = []
@@ -120,9 +123,9 @@ print(f"\nmedian over {repeats} repeats of each run's median / p90 / max / mean;
 print("| planner | solved/N | paths valid | median time_ms | range of medians | p90 | max | mean time_ms | mean path length | our median / OMPL median |")
 print("|---|---|---|---|---|---|---|---|---|---|")
 for name in ["pgvl-raw", "pgvlb-raw", "pgvlc-raw", "ompl-raw", "pgvl-shortcut", "pgvlb-shortcut", "pgvlc-shortcut",
-             "ompl-shortcut", "omplpg-raw"]:
+             "pgvlc-shortest", "ompl-shortcut", "omplpg-raw"]:
     row = rows[name]
-    other = "ompl-" + name.split("-", 1)[1] if name.startswith("pgvl") else None
+    other = ("ompl-" + name.split("-", 1)[1]).replace("shortest", "shortcut") if name.startswith("pgvl") else None
     ratio = f"{row['med'] / rows[other]['med']:.2f}" if other else ""
     print(f"| {row['label']} | {row['solved']} | {row['valid']} | {row['med']:.3f} | {row['spread'][0]:.3f}-{row['spread'][1]:.3f} "
           f"| {row['p90']:.3f} | {row['max']:.2f} | {row['mean']:.3f} | {row['len']:.3f} | {ratio} |")

@@ -27,23 +27,19 @@ fn main() {
     let cfg = RrtConnectConfig { resolution: set.motion_resolution, ..RrtConnectConfig::default() };
     let space = BoxSpace::new(&arm.joint_limits);
     if let Ok(kind) = std::env::var("ONLY") {
-        // For profiling and A/B runs: one checker, the raw planner; each problem `repeats` times
-        // on seed 0 (the same work each time), its least time kept; the median over problems.
+        // For profiling and A/B runs: one checker, the raw planner; each problem on seeds
+        // 0..repeats (a problem planned twice on one seed lets the branch predictor learn it, which
+        // a benchmark must not), the median over all runs.
         let kind = match kind.as_str() {
             "scalar" => CheckerKind::Scalar,
             "batched" => CheckerKind::Batched,
             _ => CheckerKind::Certified,
         };
-        let t: Vec<f64> = set
-            .problems
-            .iter()
-            .map(|p| {
-                (0..repeats)
-                    .map(|_| solve_with(&arm, p, &cfg, false, 0, kind).time_ms)
-                    .fold(f64::INFINITY, f64::min)
-            })
+        let t: Vec<f64> = (0..repeats as u64)
+            .flat_map(|r| set.problems.iter().map(move |p| (r, p)))
+            .map(|(r, p)| solve_with(&arm, p, &cfg, false, r, kind).time_ms)
             .collect();
-        println!("{kind:?}: median over problems of the least of {repeats} runs {:.4} ms", median(t));
+        println!("{kind:?}: median over problems and {repeats} seeds {:.4} ms", median(t));
         return;
     }
     for r in 0..repeats as u64 {
