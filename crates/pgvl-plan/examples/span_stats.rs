@@ -40,6 +40,23 @@ impl SpanChecker for Counting<'_> {
         }
         out
     }
+    fn certificate_len(&self) -> usize {
+        self.inner.certificate_len()
+    }
+    fn certify(&self, q: &[f64], step: &[f64], certificate: &mut [f64]) -> Option<f64> {
+        self.calls.set(self.calls.get() + 1);
+        self.lanes.set(self.lanes.get() + 1);
+        self.motions.set(self.motions.get() + 1);
+        self.last_step.set([step[0].to_bits(), step[1].to_bits(), step[2].to_bits()]);
+        let out = self.inner.certify(q, step, certificate);
+        if out.is_none() {
+            self.first_invalid.set(self.first_invalid.get() + 1);
+        }
+        out
+    }
+    fn span_of(&self, certificate: &[f64], step: &[f64]) -> Option<f64> {
+        self.inner.span_of(certificate, step)
+    }
 }
 
 fn main() {

@@ -211,7 +211,7 @@ impl ArmBatchChecker {
             c.validate("obstacles")?;
         }
         let mut links = Vec::with_capacity(arm.dof());
-        let mut list = Vec::new();
+        let mut list = Vec::with_capacity(circles.len() * arm.dof());
         // Every point of link j lies between `near` and `far` from the base.
         let (mut joint_near, mut joint_far) = (0.0f64, 0.0f64);
         for &length in &arm.link_lengths {

@@ -55,6 +55,10 @@ struct Tree {
     certificate_len: usize,
 }
 
+/// States a tree has room for before its vectors grow (most searches of the generated arm
+/// problems stay below it).
+const TREE_CAPACITY: usize = 64;
+
 /// States whose distances the Euclidean scan computes together.
 const SCAN_BLOCK: usize = 8;
 
@@ -67,12 +71,20 @@ enum Grow {
 
 impl Tree {
     fn new(root: &[f64], certificate: &[f64]) -> Self {
+        // Room for the states of a typical search, so that the vectors rarely grow.
+        let with = |values: &[f64]| {
+            let mut v = Vec::with_capacity(TREE_CAPACITY * values.len());
+            v.extend_from_slice(values);
+            v
+        };
+        let mut parents = Vec::with_capacity(TREE_CAPACITY);
+        parents.push(usize::MAX);
         Self {
             dim: root.len(),
-            states: root.to_vec(),
-            columns: root.iter().map(|&v| vec![v]).collect(),
-            parents: vec![usize::MAX],
-            certificates: certificate.to_vec(),
+            states: with(root),
+            columns: root.iter().map(|v| with(std::slice::from_ref(v))).collect(),
+            parents,
+            certificates: with(certificate),
             certificate_len: certificate.len(),
         }
     }
@@ -246,7 +258,7 @@ pub fn rrt_connect_certified<V: SpanChecker + ?Sized>(
     cfg: &RrtConnectConfig,
     rng: &mut SplitMix64,
 ) -> Result<Option<Solution>> {
-    plan(space, &Certified(space, checker, RefCell::default()), start, goal, cfg, rng)
+    plan(space, &Certified(space, checker, RefCell::new(Vec::with_capacity(32))), start, goal, cfg, rng)
 }
 
 fn plan<S: StateSpace + ?Sized, M: Motions>(
@@ -377,7 +389,7 @@ pub fn shortcut_certified<V: SpanChecker + ?Sized>(
     max_failures: usize,
     rng: &mut SplitMix64,
 ) -> f64 {
-    shorten(space, &Certified(space, checker, RefCell::default()), path, resolution, max_failures, rng)
+    shorten(space, &Certified(space, checker, RefCell::new(Vec::with_capacity(32))), path, resolution, max_failures, rng)
 }
 
 fn shorten<S: StateSpace + ?Sized, M: Motions>(

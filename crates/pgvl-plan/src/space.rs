@@ -82,7 +82,7 @@ pub trait SpanChecker: ValidityChecker {
 
 /// [`motion_valid_certified`] tests up to this many states per call of
 /// [`SpanChecker::valid_spans`].
-const SPAN_GROUP: usize = 4;
+const SPAN_GROUP: usize = 2;
 
 /// Where states are generated for [`motion_valid_batched`]: this many at a time.
 const MOTION_CHUNK: usize = 16;
@@ -314,9 +314,7 @@ pub(crate) fn motion_valid_certified_in<V: SpanChecker + ?Sized>(
         let mut spans = [None; SPAN_GROUP];
         match k {
             1 => spans[..1].copy_from_slice(&checker.valid_spans([lane(0)], step)),
-            2 => spans[..2].copy_from_slice(&checker.valid_spans([lane(0), lane(1)], step)),
-            3 => spans[..3].copy_from_slice(&checker.valid_spans([lane(0), lane(1), lane(2)], step)),
-            _ => spans.copy_from_slice(&checker.valid_spans([lane(0), lane(1), lane(2), lane(3)], step)),
+            _ => spans.copy_from_slice(&checker.valid_spans([lane(0), lane(1)], step)),
         }
         for (&(lo, m, hi), s) in group.iter().zip(spans).take(k) {
             let Some(s) = s else {
