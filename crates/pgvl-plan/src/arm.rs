@@ -279,10 +279,11 @@ const POLISH_STREAM: u64 = 1 << 41;
 
 /// The shortest path among `cfg.runs` RRT-Connect runs ([`solve_best_of`], each shortcut) and,
 /// with `cfg.lattice`, the shortcut path of a lattice search, then polished
-/// (`cfg.polish`). On the 200 generated problems the default settings come within 1.05 × a
-/// reference optimum on every problem (`bench/ompl/README.md`), at a median of ~70 ms each;
-/// [`solve_best_of`] alone stays above 1.10 × on a tenth of them, having gone around the
-/// wrong side of an obstacle in every run. `time_ms` covers everything; the problem counts as
+/// (`cfg.polish`). On the 200 generated problems the default settings come within 1.10 × a
+/// reference optimum on every problem (worst 1.04-1.06 over seeds and references;
+/// `bench/ompl/README.md`), at a median of ~60 ms each; [`solve_best_of`] with its 8 runs alone
+/// stays above 1.10 × on a tenth of them, having gone around the wrong side of an obstacle in
+/// every run. `time_ms` covers everything; the problem counts as
 /// solved when any candidate is found.
 pub fn solve_shortest(
     arm: &PlanarArm,

@@ -389,7 +389,14 @@ pub fn shortcut_certified<V: SpanChecker + ?Sized>(
     max_failures: usize,
     rng: &mut SplitMix64,
 ) -> f64 {
-    shorten(space, &Certified(space, checker, RefCell::new(Vec::with_capacity(32))), path, resolution, max_failures, rng)
+    shorten(
+        space,
+        &Certified(space, checker, RefCell::new(Vec::with_capacity(32))),
+        path,
+        resolution,
+        max_failures,
+        rng,
+    )
 }
 
 fn shorten<S: StateSpace + ?Sized, M: Motions>(

@@ -261,7 +261,7 @@ struct PlanArgs {
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
     runs: Option<u64>,
     /// Near-shortest paths: --shortcut --runs 8 --lattice 0.3,0.2 --polish 500 (on the generated
-    /// problems within 1.10 × a reference optimum on every one, ~0.1 s each). --runs, --lattice
+    /// problems within 1.10 × a reference optimum on every one, worst 1.04-1.06; ~60 ms each). --runs, --lattice
     /// and --polish override its values.
     #[arg(long)]
     shortest: bool,
