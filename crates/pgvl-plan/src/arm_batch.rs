@@ -14,9 +14,10 @@ use crate::space::{BatchValidityChecker, SpanChecker, ValidityChecker};
 /// Configurations checked together by [`ArmBatchChecker::first_invalid`].
 pub const LANES: usize = 8;
 
-/// What [`ArmBatchChecker::valid_spans`] keeps back from a clearance (workspace units) or a
-/// joint-limit margin (radians) before it certifies states: far above the rounding of the
-/// interpolated states (~1e-15) and of the polynomial `sin`/`cos`, so that a certified state also
+/// What [`ArmBatchChecker::valid_spans`] keeps back from a clearance or a joint-limit margin
+/// before it certifies states, relative to the arm's size (times `1 + reach + |base|` for a
+/// clearance, `1 + the largest |limit|` for a joint): far above the rounding of the interpolated
+/// states (~1e-16 relative) and of the polynomial `sin`/`cos`, so that a certified state also
 /// passes the exact test.
 pub const SPAN_MARGIN: f64 = 1e-9;
 
@@ -200,6 +201,9 @@ pub struct ArmBatchChecker {
     links: Vec<Link>,
     /// `[cx, cy, (r + link_radius)², r + link_radius]`, grouped by link.
     circles: Vec<[f64; 4]>,
+    /// [`SPAN_MARGIN`] scaled to the arm: for clearances, and for joint-limit margins.
+    clear_margin: f64,
+    limit_margin: f64,
 }
 
 impl ArmBatchChecker {
@@ -232,7 +236,12 @@ impl ArmBatchChecker {
             joint_near = (joint_near - length).max(length - joint_far).max(0.0);
             joint_far += length;
         }
+        let reach: f64 = arm.link_lengths.iter().sum();
+        let base = arm.base[0].abs().max(arm.base[1].abs());
+        let limit = arm.joint_limits.iter().fold(0.0f64, |m, l| m.max(l[0].abs()).max(l[1].abs()));
         Ok(Self {
+            clear_margin: SPAN_MARGIN * (1.0 + reach + base),
+            limit_margin: SPAN_MARGIN * (1.0 + limit),
             base: arm.base,
             lo: arm.joint_limits.iter().map(|l| l[0]).collect(),
             hi: arm.joint_limits.iter().map(|l| l[1]).collect(),
@@ -301,7 +310,7 @@ impl ArmBatchChecker {
     /// capsule stays clear of every circle it can reach while that is below its clearance (the
     /// least `distance - (r + link_radius)` over those circles); each joint stays within its
     /// limits while `|τ · step_j|` is below its margin to them. Both are shortened by
-    /// [`SPAN_MARGIN`] first, so that states computed by interpolation (within rounding of the
+    /// [`SPAN_MARGIN`] (scaled to the arm) first, so that states computed by interpolation (within rounding of the
     /// line) pass the exact test too.
     ///
     /// `record(lane, i, value)` receives each lane's certificate (see
@@ -359,7 +368,7 @@ impl ArmBatchChecker {
             }
             let s = step[j].abs();
             if s > 0.0 {
-                span = span.min((margin - sp(SPAN_MARGIN)) * sp(1.0 / s));
+                span = span.min((margin - sp(self.limit_margin)) * sp(1.0 / s));
             }
             let (s, c) = if ahead {
                 (V(std::array::from_fn(|l| sin[j * N + l])), V(std::array::from_fn(|l| cos[j * N + l])))
@@ -386,7 +395,7 @@ impl ArmBatchChecker {
                 record(l, j, clear.0[l]);
             }
             if rate > 0.0 {
-                span = span.min((clear - sp(SPAN_MARGIN)) * sp(1.0 / rate));
+                span = span.min((clear - sp(self.clear_margin)) * sp(1.0 / rate));
             }
             if gap.0.iter().all(|&g| g <= 0.0) {
                 break;
@@ -426,12 +435,12 @@ impl SpanChecker for ArmBatchChecker {
         for (j, link) in self.links.iter().enumerate() {
             let s = step[j].abs();
             if s > 0.0 {
-                span = span.min((certificate[dof + j] - SPAN_MARGIN) * (1.0 / s));
+                span = span.min((certificate[dof + j] - self.limit_margin) * (1.0 / s));
             }
             rate_angle += step[j];
             rate += link.length * rate_angle.abs();
             if rate > 0.0 {
-                span = span.min((certificate[j] - SPAN_MARGIN) * (1.0 / rate));
+                span = span.min((certificate[j] - self.clear_margin) * (1.0 / rate));
             }
         }
         Some(span.max(0.0))
@@ -690,6 +699,39 @@ mod tests {
     }
 
     #[test]
+    fn spans_hold_for_a_large_arm_too() {
+        // The margin scales with the arm: the same world 10,000 times larger.
+        let small = PlanarArm::three_link();
+        let k = 1e4;
+        let arm = PlanarArm {
+            link_lengths: small.link_lengths.iter().map(|l| l * k).collect(),
+            link_radius: small.link_radius * k,
+            ..small.clone()
+        };
+        let space = BoxSpace::new(&arm.joint_limits);
+        let mut rng = SplitMix64::new(8);
+        let mut q = vec![0.0; 3];
+        let mut wide = 0;
+        for trial in 0..2000 {
+            let circles: Vec<Circle> = random_circles(&small, &mut rng, 1 + trial % 4)
+                .iter()
+                .map(|c| Circle { center: [c.center[0] * k, c.center[1] * k], radius: c.radius * k })
+                .collect();
+            let fast = ArmBatchChecker::new(&arm, &circles).unwrap();
+            space.sample(&mut rng, &mut q);
+            let step = random_step(&mut rng, 3);
+            let [Some(s)] = fast.valid_spans([&q[..]], &step) else { continue };
+            wide += (s >= 1.0) as usize;
+            let s = s.min(1e6);
+            for tau in [-s, -s / 2.0, s / 3.0, s] {
+                let p: Vec<f64> = q.iter().zip(&step).map(|(x, d)| x + d * tau).collect();
+                assert!(fast.is_valid(&p), "tau {tau} of span {s} from {q:?}, step {step:?}");
+            }
+        }
+        assert!(wide > 300, "{wide} wide spans");
+    }
+
+    #[test]
     fn spans_near_contact_stay_within_the_gap() {
         // A circle at clearance `gap` from a link: the span along any step cannot reach past it.
         let arm = PlanarArm::three_link();
@@ -722,7 +764,7 @@ mod tests {
                         cumulative += step[m];
                         cumulative != 0.0
                     });
-                    if gap <= SPAN_MARGIN && moves {
+                    if gap <= fast.clear_margin && moves {
                         assert_eq!(s, 0.0, "gap {gap:e}, step {step:?}");
                     }
                     let s = s.min(1e6);

@@ -293,11 +293,12 @@ pub(crate) fn motion_valid_certified_in<V: SpanChecker + ?Sized>(
         // Cut what is left into as many equal stretches (up to a group) as spans like those of
         // `a` and `b` would take, so that the first group tests them all at once.
         let reach = 2 * cover(span_b).min(span_a.map_or(0, cover)) + 1;
-        let pieces = (hi - lo + 1).div_ceil(reach).clamp(1, SPAN_GROUP);
-        let len = (hi - lo + 1) as f64 / pieces as f64;
+        let total = hi - lo + 1;
+        let pieces = total.div_ceil(reach).clamp(1, SPAN_GROUP);
+        // Piece `k` starts at `start(k)`; the pieces tile `lo..=hi` exactly.
+        let start = |k: usize| lo + k * total / pieces;
         for k in (0..pieces).rev() {
-            let (from, to) = (lo + (k as f64 * len) as usize, lo + ((k + 1) as f64 * len) as usize - 1);
-            todo.push((from, to.min(hi)));
+            todo.push((start(k), start(k + 1) - 1));
         }
     }
     while !todo.is_empty() {

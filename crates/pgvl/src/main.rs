@@ -261,8 +261,8 @@ struct PlanArgs {
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
     runs: Option<u64>,
     /// Near-shortest paths: --shortcut --runs 8 --lattice 0.3,0.2 --polish 500 (on the generated
-    /// problems within 1.10 × a reference optimum on every one, worst 1.04-1.06; ~60 ms each). --runs, --lattice
-    /// and --polish override its values.
+    /// problems within 1.10 × a reference optimum on every one, worst 1.04-1.06; ~60 ms each).
+    /// --runs, --lattice and --polish override its values.
     #[arg(long)]
     shortest: bool,
     /// Also search a joint-space lattice of about each of these spacings (radians, comma
