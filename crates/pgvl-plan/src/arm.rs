@@ -249,9 +249,24 @@ impl Default for ShortestConfig {
 }
 
 impl ShortestConfig {
-    /// Checks the lattice spacing against `arm`'s joint box: finite, > 0, and at most
-    /// [`MAX_LATTICE_POINTS`] points.
+    /// Checks the settings against `arm`: at least one run; each lattice spacing finite, > 0 and
+    /// giving at most [`MAX_LATTICE_POINTS`] points in the joint box; 1-64 shortcuts of each
+    /// lattice path when there is a lattice.
     pub fn validate(&self, arm: &PlanarArm) -> Result<()> {
+        if self.runs == 0 {
+            return Err(PlanError::InvalidConfig {
+                field: "runs",
+                value: "0".into(),
+                expected: "at least 1",
+            });
+        }
+        if !self.lattice.is_empty() && !(1..=64).contains(&self.lattice_shortcuts) {
+            return Err(PlanError::InvalidConfig {
+                field: "lattice_shortcuts",
+                value: self.lattice_shortcuts.to_string(),
+                expected: "1 to 64",
+            });
+        }
         self.lattice.iter().try_for_each(|&spacing| Self::validate_spacing(arm, spacing))
     }
 
@@ -278,8 +293,10 @@ const LATTICE_STREAM: u64 = 1 << 40;
 const POLISH_STREAM: u64 = 1 << 41;
 
 /// The shortest path among `cfg.runs` RRT-Connect runs ([`solve_best_of`], each shortcut) and,
-/// with `cfg.lattice`, the shortcut path of a lattice search, then polished
-/// (`cfg.polish`). On the 200 generated problems the default settings come within 1.10 × a
+/// for each spacing of `cfg.lattice`, the path of a lattice search shortcut from
+/// `cfg.lattice_shortcuts` seeds; the shortest candidate is then polished (`cfg.polish`).
+/// Settings that fail [`ShortestConfig::validate`] come back as an unsolved outcome with the
+/// error, before any planning. On the 200 generated problems the default settings come within 1.10 × a
 /// reference optimum on every problem (worst 1.04-1.06 over seeds and references;
 /// `bench/ompl/README.md`), at a median of ~60 ms each; [`solve_best_of`] with its 8 runs alone
 /// stays above 1.10 × on a tenth of them, having gone around the wrong side of an obstacle in
@@ -294,7 +311,10 @@ pub fn solve_shortest(
     shortest: &ShortestConfig,
 ) -> Outcome {
     let t0 = Instant::now();
-    let mut best = solve_best_of(arm, problem, cfg, true, seed, kind, shortest.runs.max(1));
+    if let Err(e) = shortest.validate(arm) {
+        return Outcome::unsolved(problem.id, 0.0, Some(e.to_string()));
+    }
+    let mut best = solve_best_of(arm, problem, cfg, true, seed, kind, shortest.runs);
     if best.error.is_none() {
         let extra = (|| -> Result<Option<(Vec<Vec<f64>>, f64)>> {
             let space = BoxSpace::new(&arm.joint_limits);
@@ -303,7 +323,6 @@ pub fn solve_shortest(
             let res = cfg.resolution;
             let mut found =
                 best.solved.then(|| (best.path.clone(), best.path_length.unwrap_or(f64::INFINITY)));
-            shortest.validate(arm)?;
             for (l, &spacing) in shortest.lattice.iter().enumerate() {
                 let lattice = crate::reference::lattice_path(
                     &space,

@@ -15,8 +15,9 @@ use crate::space::{BatchValidityChecker, SpanChecker, ValidityChecker};
 pub const LANES: usize = 8;
 
 /// What [`ArmBatchChecker::valid_spans`] keeps back from a clearance or a joint-limit margin
-/// before it certifies states, relative to the arm's size (times `1 + reach + |base|` for a
-/// clearance, `1 + the largest |limit|` for a joint): far above the rounding of the interpolated
+/// before it certifies states, relative to the sizes involved (times `1 + reach + |base| + the
+/// largest circle coordinate or radius + dof × the largest |limit| × reach` for a clearance,
+/// `1 + the largest |limit|` for a joint): far above the rounding of the interpolated
 /// states (~1e-16 relative) and of the polynomial `sin`/`cos`, so that a certified state also
 /// passes the exact test.
 pub const SPAN_MARGIN: f64 = 1e-9;
@@ -239,8 +240,12 @@ impl ArmBatchChecker {
         let reach: f64 = arm.link_lengths.iter().sum();
         let base = arm.base[0].abs().max(arm.base[1].abs());
         let limit = arm.joint_limits.iter().fold(0.0f64, |m, l| m.max(l[0].abs()).max(l[1].abs()));
+        // The rounding of a clearance grows with the coordinates involved: circle centres and
+        // radii, and the cumulative angles (up to dof × the largest limit) times the reach.
+        let far = list.iter().fold(0.0f64, |m, c| m.max(c[0].abs()).max(c[1].abs()).max(c[3]));
+        let angles = arm.dof() as f64 * limit * reach;
         Ok(Self {
-            clear_margin: SPAN_MARGIN * (1.0 + reach + base),
+            clear_margin: SPAN_MARGIN * (1.0 + reach + base + far + angles),
             limit_margin: SPAN_MARGIN * (1.0 + limit),
             base: arm.base,
             lo: arm.joint_limits.iter().map(|l| l[0]).collect(),

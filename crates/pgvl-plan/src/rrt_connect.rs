@@ -19,7 +19,8 @@ pub struct RrtConnectConfig {
     pub range: Option<f64>,
     /// Motions are checked at states this far apart (OMPL's longest valid segment).
     pub resolution: f64,
-    /// Give up after this much wall time.
+    /// Give up after this much wall time (the clock is read every 16 samples, so a run can go a
+    /// few samples past it).
     pub max_time: Duration,
     /// Give up after this many iterations (samples); bounds a run independently of the clock.
     pub max_iterations: usize,
@@ -249,8 +250,8 @@ pub fn rrt_connect_batched<S: StateSpace + ?Sized, V: BatchValidityChecker + ?Si
 
 /// [`rrt_connect`] with motions checked by
 /// [`motion_valid_certified`](crate::motion_valid_certified): the same answers for every motion
-/// as [`motion_valid`] (for a checker whose spans hold), hence the same search and path; only the
-/// time differs. Each tree state keeps its certificate ([`SpanChecker::certify`]), so a motion's
+/// as [`motion_valid`] (for a checker whose spans hold), hence the same search and path (unless
+/// `max_time` cuts a search short, where the faster checker gets further); only the time differs. Each tree state keeps its certificate ([`SpanChecker::certify`]), so a motion's
 /// start is not tested again.
 pub fn rrt_connect_certified<V: SpanChecker + ?Sized>(
     space: &BoxSpace,

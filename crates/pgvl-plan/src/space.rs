@@ -62,7 +62,8 @@ pub trait SpanChecker: ValidityChecker {
     }
 
     /// [`valid_spans`](Self::valid_spans) of one state, also writing its certificate
-    /// ([`certificate_len`](Self::certificate_len) values) when it is valid: what
+    /// ([`certificate_len`](Self::certificate_len) values; complete only when the state is
+    /// valid, so a caller keeps it only then): what
     /// [`span_of`](Self::span_of) needs to give its span along any other step without testing
     /// it again (a planner keeps one with each tree state).
     fn certify(&self, q: &[f64], step: &[f64], certificate: &mut [f64]) -> Option<f64> {
@@ -230,8 +231,8 @@ pub fn motion_valid_batched<S: StateSpace + ?Sized, V: BatchValidityChecker + ?S
 /// straight line `a + (b - a) t`): the same answer (`b`, then the `n - 1` states between, each
 /// valid), but a state certified by a checked state's span is not tested itself. `b` and `a` go
 /// first (`a` is assumed valid, as in [`motion_valid`], and only lends its span); what they leave
-/// is cut into up to four stretches, and the stretches not yet certified are bisected depth
-/// first, the midpoints of up to four per call of [`SpanChecker::valid_spans`].
+/// is cut into up to two stretches, and the stretches not yet certified are bisected depth
+/// first, the midpoints of up to two per call of [`SpanChecker::valid_spans`].
 pub fn motion_valid_certified<V: SpanChecker + ?Sized>(
     space: &BoxSpace,
     checker: &V,
@@ -244,7 +245,8 @@ pub fn motion_valid_certified<V: SpanChecker + ?Sized>(
 
 /// [`motion_valid_certified`] with certificates ([`SpanChecker::certify`]): `a.1`, when given,
 /// is `a`'s certificate, so that `a` is not tested again; `b.1`, when given, receives `b`'s
-/// (written when the motion is valid). `todo` is the stack of stretches still to check (cleared
+/// (written whenever `b` is tested, complete when `b` is valid; meaningful only when the motion
+/// is valid). `todo` is the stack of stretches still to check (cleared
 /// first), so that a caller checking many motions reuses one allocation.
 pub(crate) fn motion_valid_certified_in<V: SpanChecker + ?Sized>(
     space: &BoxSpace,

@@ -267,11 +267,13 @@ struct PlanArgs {
     shortest: bool,
     /// Also search a joint-space lattice of about each of these spacings (radians, comma
     /// separated) and shortcut its path: candidates beside the runs' paths that find ways around
-    /// obstacles random runs miss (implies --shortcut).
+    /// obstacles random runs miss (implies --shortcut; without --shortest: 1 run unless --runs,
+    /// no polish unless --polish).
     #[arg(long, value_name = "RADIANS", value_delimiter = ',', num_args = 1..)]
     lattice: Option<Vec<f64>>,
     /// Shortcut the shortest candidate once more, until this many attempts in a row gain nothing
-    /// (implies --shortcut).
+    /// (implies --shortcut; without --shortest: 1 run unless --runs, no lattice unless
+    /// --lattice).
     #[arg(long, value_name = "ATTEMPTS")]
     polish: Option<usize>,
     /// Replace an existing output file.
