@@ -2,8 +2,9 @@
 //! (`cargo run --release -p pgvl-plan --example path_quality -- [COUNT] [SPACING] [SEEDS] [PATIENCE]`;
 //! `PROBLEMS=file.json` reads a `pgvl problems` file instead of generating one with seed 0).
 //!
-//! For each problem: `solve(.., simplify = true, seed = id)` (what `pgvl plan --shortcut` does),
-//! and [`reference_path`]: the shortest of a lattice search (spacing `SPACING` rad, then
+//! For each problem: `solve(.., simplify = true, seed = id)` (what `pgvl plan --shortcut` does;
+//! `CLI_SEED=s` plans on `derive_seed(s, id)` instead, the seed of `pgvl plan --seed s`; `OURS_*`
+//! below pick other planners), and [`reference_path`]: the shortest of a lattice search (spacing `SPACING` rad, then
 //! shortcut) and `SEEDS` RRT-Connect runs, every shortcut run with `PATIENCE` failures in a row.
 //! The reference is an upper bound of the true optimum, so the ratios printed are lower bounds
 //! of the ratios to the optimum. Prints the mean, median, p90 and worst ratio.
@@ -16,7 +17,7 @@ use pgvl_plan::arm::{
 };
 use pgvl_plan::reference::{ReferenceConfig, reference_path};
 use pgvl_plan::{BoxSpace, RrtConnectConfig, path_length, path_valid, rrt_connect_batched, shortcut_batched};
-use pgvl_world::{PlanarArm, SplitMix64};
+use pgvl_world::{PlanarArm, SplitMix64, derive_seed};
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -59,6 +60,8 @@ fn main() {
         }
     });
     let times = std::sync::Mutex::new(Vec::<f64>::new());
+    let cli_seed: Option<u64> = std::env::var("CLI_SEED").ok().map(|v| v.parse().unwrap());
+    let seed_of = |id: u64| cli_seed.map_or(id, |s| derive_seed(s, id));
     let ours_patience: Option<usize> = std::env::var("OURS_PATIENCE").ok().map(|v| v.parse().unwrap());
     // REFERENCE=file: the reference lengths are read from it when it exists (lines `id length`),
     // else computed and written to it, so that several variants of ours share one reference.
@@ -79,7 +82,7 @@ fn main() {
         let handles: Vec<_> = (0..threads)
             .map(|t| {
                 let (arm, space, cfg, reference, cached) = (&arm, &space, &cfg, &reference, &cached);
-                let (times, shortest) = (&times, &shortest);
+                let (times, shortest, seed_of) = (&times, &shortest, &seed_of);
                 scope.spawn(move || {
                     let mut out = Vec::new();
                     for p in problems.iter().skip(t).step_by(threads) {
@@ -89,16 +92,18 @@ fn main() {
                                     arm,
                                     p,
                                     cfg,
-                                    p.id,
+                                    seed_of(p.id),
                                     CheckerKind::Certified,
                                     shortest.as_ref().unwrap(),
                                 );
                                 times.lock().unwrap().push(o.time_ms);
                                 o.path_length.expect("solved")
                             }
-                            None => solve_best_of(arm, p, cfg, true, p.id, CheckerKind::Certified, runs)
-                                .path_length
-                                .expect("solved"),
+                            None => {
+                                solve_best_of(arm, p, cfg, true, seed_of(p.id), CheckerKind::Certified, runs)
+                                    .path_length
+                                    .expect("solved")
+                            }
                             Some(patience) => {
                                 // `solve`'s steps with another shortcut patience.
                                 let circles = p.circles().unwrap();

@@ -232,8 +232,9 @@ pub struct ShortestConfig {
     /// Also search the joint-space lattice of about each of these spacings in radians
     /// ([`lattice_path`](crate::reference::lattice_path)) and shortcut its path: it finds the
     /// way around the obstacles that random runs miss. Lattices of different spacings can prefer
-    /// different ways around (each stays above 1.10 × the reference on a problem or two of the
-    /// 200 that the other solves within 1.05 ×), so the default has two. Empty: none.
+    /// different ways around: on the 200 generated problems 0.2 rad alone leaves two above
+    /// 1.10 × the reference and 0.3 rad alone comes within 1.096 ×, the two together within
+    /// 1.047 × (`bench/ompl/README.md`), so the default has both. Empty: none.
     pub lattice: Vec<f64>,
     /// Each lattice path is shortcut this many times from independent seeds, each a candidate.
     pub lattice_shortcuts: usize,
@@ -321,8 +322,9 @@ pub fn solve_shortest(
             let circles = problem.circles()?;
             let checker = ArmBatchChecker::new(arm, &circles)?;
             let res = cfg.resolution;
-            let mut found =
-                best.solved.then(|| (best.path.clone(), best.path_length.unwrap_or(f64::INFINITY)));
+            let mut found = best
+                .solved
+                .then(|| (std::mem::take(&mut best.path), best.path_length.unwrap_or(f64::INFINITY)));
             for (l, &spacing) in shortest.lattice.iter().enumerate() {
                 let lattice = crate::reference::lattice_path(
                     &space,

@@ -264,75 +264,27 @@ impl ArmBatchChecker {
     /// arithmetic in every lane whatever `N` is.
     #[inline(always)]
     fn invalid_lanes<const N: usize>(&self, q: impl Fn(usize, usize) -> f64) -> [bool; N] {
-        // `gap`: per lane, the least `distance² - reach²` so far, -1 outside the limits; a lane
-        // is invalid when it is <= 0 (for finite numbers `a - b <= 0` exactly when `a <= b`).
-        let mut gap = V::<N>::splat(f64::INFINITY);
-        let mut angle = V::<N>::splat(0.0);
-        let mut x = V::<N>::splat(self.base[0]);
-        let mut y = V::<N>::splat(self.base[1]);
-        let sp = V::<N>::splat;
-        for (j, link) in self.links.iter().enumerate() {
-            let mut v = [0.0; N];
-            for (l, v) in v.iter_mut().enumerate() {
-                *v = q(j, l);
-            }
-            let v = V(v);
-            // Below lo or above hi (or NaN): -1.
-            let inside =
-                v.lt_select(sp(self.lo[j]), sp(-1.0), sp(self.hi[j]).lt_select(v, sp(-1.0), sp(1.0)));
-            let inside = inside.zip(v, |i, v| if v.is_nan() { -1.0 } else { i });
-            gap = gap.min(inside);
-            angle = angle + v;
-            let (s, c) = sin_cos_v(angle);
-            let len = sp(link.length);
-            for circle in &self.circles[link.circles.0..link.circles.1] {
-                let (px, py) = (sp(circle[0]) - x, sp(circle[1]) - y);
-                // The centre in the link's frame: along it and across it.
-                let along = px * c + py * s;
-                let across = py * c - px * s;
-                let t = along.lt_select(sp(0.0), sp(0.0), along);
-                let t = len.lt_select(t, len, t);
-                let e = along - t;
-                gap = gap.min((e * e + across * across) - sp(circle[2]));
-            }
-            if gap.0.iter().all(|&g| g <= 0.0) {
-                break;
-            }
-            x = x + len * c;
-            y = y + len * s;
-        }
-        gap.0.map(|g| g.partial_cmp(&0.0) != Some(Ordering::Greater))
+        self.gap_lanes::<N, false>(q, |_, _, _| {}).0.map(|g| g.partial_cmp(&0.0) != Some(Ordering::Greater))
     }
 
-    /// For each of `N` configurations (`q(joint, lane)`): a negative number when it is invalid
-    /// (exactly when [`invalid_lanes`](Self::invalid_lanes) says so: the same arithmetic decides),
-    /// else a span `s >= 0` such that every configuration `q + τ · step` with `|τ| <= s` is valid
-    /// too.
-    ///
-    /// Why that holds: along the line, the cumulative angle of link `k` moves by
-    /// `|τ| · |D_k|`, `D_k = step_0 + .. + step_k`, so a point of link `k` moves by at most
-    /// `|τ| · Σ_{m <= k} length_m · |D_m|` (a chord is no longer than its arc), and the link's
-    /// capsule stays clear of every circle it can reach while that is below its clearance (the
-    /// least `distance - (r + link_radius)` over those circles); each joint stays within its
-    /// limits while `|τ · step_j|` is below its margin to them. Both are shortened by
-    /// [`SPAN_MARGIN`] (scaled to the arm) first, so that states computed by interpolation (within rounding of the
-    /// line) pass the exact test too.
-    ///
-    /// `record(lane, i, value)` receives each lane's certificate (see
-    /// [`SpanChecker::certify`]): `i < dof` the clearance of link `i`, `dof + j` the margin of
-    /// joint `j` to its nearer limit; only meaningful for valid lanes.
+    /// The verdict of `N` configurations (`q(joint, lane)`), the one arithmetic that both
+    /// [`invalid_lanes`](Self::invalid_lanes) and [`span_lanes`](Self::span_lanes) decide by:
+    /// per lane, the least `distance² - reach²` over the links and the circles they can reach,
+    /// -1 outside the limits; a lane is invalid when it is <= 0 (for finite numbers
+    /// `a - b <= 0` exactly when `a <= b`). With `CLEARANCE`, `link(j, margin, clearance)` is
+    /// also told, after each link `j`, the lanes' margin of joint `j` to its nearer limit and the
+    /// link's clearance (the least `distance - reach` over its circles; infinite when none), and
+    /// the sines and cosines of all links are computed ahead, four at a time, so that the
+    /// polynomial's long chain of dependent operations runs for all links at once (each lane's
+    /// bits are the same either way). The links are visited until every lane is invalid.
     #[inline(always)]
-    fn span_lanes<const N: usize>(
+    fn gap_lanes<const N: usize, const CLEARANCE: bool>(
         &self,
         q: impl Fn(usize, usize) -> f64,
-        step: &[f64],
-        mut record: impl FnMut(usize, usize, f64),
-    ) -> [f64; N] {
-        // Every link's cumulative angle first, and their sines and cosines four at a time: the
-        // polynomial's long chain of dependent operations then runs for all links at once
-        // instead of one link after another (each lane's bits are the same either way).
+        mut link: impl FnMut(usize, V<N>, V<N>),
+    ) -> V<N> {
         let dof = self.links.len();
-        let ahead = dof * N <= TRIG_AHEAD;
+        let ahead = CLEARANCE && dof * N <= TRIG_AHEAD;
         let (mut sin, mut cos) = ([0.0; TRIG_AHEAD], [0.0; TRIG_AHEAD]);
         if ahead {
             let mut angles = [0.0; TRIG_AHEAD];
@@ -350,43 +302,32 @@ impl ArmBatchChecker {
             }
         }
         let mut gap = V::<N>::splat(f64::INFINITY);
-        let mut span = V::<N>::splat(f64::INFINITY);
         let mut angle = V::<N>::splat(0.0);
         let mut x = V::<N>::splat(self.base[0]);
         let mut y = V::<N>::splat(self.base[1]);
         let sp = V::<N>::splat;
-        // D_k and Σ length_m · |D_m| so far.
-        let (mut rate_angle, mut rate) = (0.0f64, 0.0f64);
-        for (j, link) in self.links.iter().enumerate() {
+        for (j, spec) in self.links.iter().enumerate() {
             let mut v = [0.0; N];
             for (l, v) in v.iter_mut().enumerate() {
                 *v = q(j, l);
             }
             let v = V(v);
+            // Below lo or above hi (or NaN): -1.
             let inside =
                 v.lt_select(sp(self.lo[j]), sp(-1.0), sp(self.hi[j]).lt_select(v, sp(-1.0), sp(1.0)));
             let inside = inside.zip(v, |i, v| if v.is_nan() { -1.0 } else { i });
             gap = gap.min(inside);
-            let margin = (v - sp(self.lo[j])).min(sp(self.hi[j]) - v);
-            for l in 0..N {
-                record(l, dof + j, margin.0[l]);
-            }
-            let s = step[j].abs();
-            if s > 0.0 {
-                span = span.min((margin - sp(self.limit_margin)) * sp(1.0 / s));
-            }
             let (s, c) = if ahead {
                 (V(std::array::from_fn(|l| sin[j * N + l])), V(std::array::from_fn(|l| cos[j * N + l])))
             } else {
                 angle = angle + v;
                 sin_cos_v(angle)
             };
-            let len = sp(link.length);
-            rate_angle += step[j];
-            rate += link.length * rate_angle.abs();
+            let len = sp(spec.length);
             let mut clear = sp(f64::INFINITY);
-            for circle in &self.circles[link.circles.0..link.circles.1] {
+            for circle in &self.circles[spec.circles.0..spec.circles.1] {
                 let (px, py) = (sp(circle[0]) - x, sp(circle[1]) - y);
+                // The centre in the link's frame: along it and across it.
                 let along = px * c + py * s;
                 let across = py * c - px * s;
                 let t = along.lt_select(sp(0.0), sp(0.0), along);
@@ -394,13 +335,12 @@ impl ArmBatchChecker {
                 let e = along - t;
                 let d2 = e * e + across * across;
                 gap = gap.min(d2 - sp(circle[2]));
-                clear = clear.min(d2.sqrt() - sp(circle[3]));
+                if CLEARANCE {
+                    clear = clear.min(d2.sqrt() - sp(circle[3]));
+                }
             }
-            for l in 0..N {
-                record(l, j, clear.0[l]);
-            }
-            if rate > 0.0 {
-                span = span.min((clear - sp(self.clear_margin)) * sp(1.0 / rate));
+            if CLEARANCE {
+                link(j, (v - sp(self.lo[j])).min(sp(self.hi[j]) - v), clear);
             }
             if gap.0.iter().all(|&g| g <= 0.0) {
                 break;
@@ -408,9 +348,79 @@ impl ArmBatchChecker {
             x = x + len * c;
             y = y + len * s;
         }
+        gap
+    }
+
+    /// For each of `N` configurations (`q(joint, lane)`): a negative number when it is invalid
+    /// (exactly when [`invalid_lanes`](Self::invalid_lanes) says so: [`gap_lanes`](Self::gap_lanes)
+    /// decides both), else a span `s >= 0` such that every configuration `q + τ · step` with
+    /// `|τ| <= s` is valid too ([`SpanBound`] says why).
+    ///
+    /// `record(lane, i, value)` receives each lane's certificate (see
+    /// [`SpanChecker::certify`]): `i < dof` the clearance of link `i`, `dof + j` the margin of
+    /// joint `j` to its nearer limit; only meaningful for valid lanes.
+    #[inline(always)]
+    fn span_lanes<const N: usize>(
+        &self,
+        q: impl Fn(usize, usize) -> f64,
+        step: &[f64],
+        mut record: impl FnMut(usize, usize, f64),
+    ) -> [f64; N] {
+        let dof = self.dof();
+        let mut bound = SpanBound::<N>::new();
+        let gap = self.gap_lanes::<N, true>(q, |j, margin, clear| {
+            for l in 0..N {
+                record(l, j, clear.0[l]);
+                record(l, dof + j, margin.0[l]);
+            }
+            bound.add(self, j, step[j], margin, clear);
+        });
         std::array::from_fn(|l| {
-            if gap.0[l].partial_cmp(&0.0) != Some(Ordering::Greater) { -1.0 } else { span.0[l].max(0.0) }
+            if gap.0[l].partial_cmp(&0.0) != Some(Ordering::Greater) {
+                -1.0
+            } else {
+                bound.span.0[l].max(0.0)
+            }
         })
+    }
+}
+
+/// The span of `N` configurations built up link by link from each joint's margin to its limits
+/// and each link's clearance; [`ArmBatchChecker::span_lanes`] feeds it from the configurations,
+/// [`ArmBatchChecker::span_of`](SpanChecker::span_of) from a certificate.
+///
+/// Why the span holds: along the line `q + τ · step`, the cumulative angle of link `k` moves by
+/// `|τ| · |D_k|`, `D_k = step_0 + .. + step_k`, so a point of link `k` moves by at most
+/// `|τ| · Σ_{m <= k} length_m · |D_m|` (a chord is no longer than its arc), and the link's
+/// capsule stays clear of every circle it can reach while that is below its clearance; each
+/// joint stays within its limits while `|τ · step_j|` is below its margin to them. Both are
+/// shortened by [`SPAN_MARGIN`] (scaled to the arm) first, so that states computed by
+/// interpolation (within rounding of the line) pass the exact test too.
+struct SpanBound<const N: usize> {
+    span: V<N>,
+    /// `D_k` and `Σ_{m <= k} length_m · |D_m|` so far.
+    rate_angle: f64,
+    rate: f64,
+}
+
+impl<const N: usize> SpanBound<N> {
+    fn new() -> Self {
+        Self { span: V::splat(f64::INFINITY), rate_angle: 0.0, rate: 0.0 }
+    }
+
+    /// Link `j` (the links in order), moved by `step_j` per unit of `τ`.
+    #[inline(always)]
+    fn add(&mut self, checker: &ArmBatchChecker, j: usize, step_j: f64, margin: V<N>, clear: V<N>) {
+        let sp = V::<N>::splat;
+        let s = step_j.abs();
+        if s > 0.0 {
+            self.span = self.span.min((margin - sp(checker.limit_margin)) * sp(1.0 / s));
+        }
+        self.rate_angle += step_j;
+        self.rate += checker.links[j].length * self.rate_angle.abs();
+        if self.rate > 0.0 {
+            self.span = self.span.min((clear - sp(checker.clear_margin)) * sp(1.0 / self.rate));
+        }
     }
 }
 
@@ -432,23 +442,14 @@ impl SpanChecker for ArmBatchChecker {
     }
 
     /// The span that [`valid_spans`](SpanChecker::valid_spans) gives, from the clearances and
-    /// margins alone: the same bound (each link's rate `Σ_{m <= k} length_m · |D_m|`, each
-    /// joint's `|step_j|`), so no sine or cosine.
+    /// margins alone: the same [`SpanBound`], so no sine or cosine.
     fn span_of(&self, certificate: &[f64], step: &[f64]) -> Option<f64> {
         let dof = self.dof();
-        let (mut span, mut rate_angle, mut rate) = (f64::INFINITY, 0.0f64, 0.0f64);
-        for (j, link) in self.links.iter().enumerate() {
-            let s = step[j].abs();
-            if s > 0.0 {
-                span = span.min((certificate[dof + j] - self.limit_margin) * (1.0 / s));
-            }
-            rate_angle += step[j];
-            rate += link.length * rate_angle.abs();
-            if rate > 0.0 {
-                span = span.min((certificate[j] - self.clear_margin) * (1.0 / rate));
-            }
+        let mut bound = SpanBound::<1>::new();
+        for j in 0..dof {
+            bound.add(self, j, step[j], V([certificate[dof + j]]), V([certificate[j]]));
         }
-        Some(span.max(0.0))
+        Some(bound.span.0[0].max(0.0))
     }
 }
 
@@ -572,6 +573,43 @@ mod tests {
         assert!(valid > 1000 && invalid > 1000, "{valid} valid, {invalid} invalid");
     }
 
+    /// Where [`contact_site`] puts a circle: link `j`, the point `p` at fraction `u` along it, the
+    /// direction `normal` to the circle's centre, and the circle's radius.
+    struct Site {
+        j: usize,
+        u: f64,
+        p: [f64; 2],
+        normal: [f64; 2],
+        radius: f64,
+    }
+
+    /// A random configuration (into `q`) and a site on one of its links for a circle at a chosen
+    /// clearance: a point inside the segment, where the nearest point is the foot of the normal;
+    /// or, with probability `end_share`, the link's far end, where it is the end itself.
+    fn contact_site(
+        arm: &PlanarArm,
+        space: &BoxSpace,
+        rng: &mut SplitMix64,
+        q: &mut [f64],
+        end_share: f64,
+    ) -> Site {
+        let mut joints = Vec::new();
+        space.sample(rng, q);
+        arm.joints_into(q, &mut joints);
+        let j = rng.below(arm.dof() as u64) as usize;
+        let (a, b) = (joints[j], joints[j + 1]);
+        let (u, normal) = if end_share == 0.0 || rng.uniform() < 1.0 - end_share {
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let l = dx.hypot(dy);
+            (0.1 + 0.8 * rng.uniform(), [-dy / l, dx / l])
+        } else {
+            let t = std::f64::consts::TAU * rng.uniform();
+            (1.0, [t.cos(), t.sin()])
+        };
+        let p = [a[0] + u * (b[0] - a[0]), a[1] + u * (b[1] - a[1])];
+        Site { j, u, p, normal, radius: 0.05 + 0.25 * rng.uniform() }
+    }
+
     #[test]
     fn near_contact_agrees_with_the_world_checker() {
         // A circle placed at clearance `gap` from a point of a link (positive: just apart).
@@ -579,24 +617,8 @@ mod tests {
         let space = BoxSpace::new(&arm.joint_limits);
         let mut rng = SplitMix64::new(3);
         let mut q = vec![0.0; 3];
-        let mut joints = Vec::new();
         for _ in 0..5000 {
-            space.sample(&mut rng, &mut q);
-            arm.joints_into(&q, &mut joints);
-            let j = rng.below(3) as usize;
-            let (a, b) = (joints[j], joints[j + 1]);
-            // A point inside the segment, where the nearest point is the foot of the normal;
-            // or the far end of the last link, where it is the end itself.
-            let (u, normal) = if rng.uniform() < 0.8 {
-                let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-                let l = dx.hypot(dy);
-                (0.1 + 0.8 * rng.uniform(), [-dy / l, dx / l])
-            } else {
-                let t = std::f64::consts::TAU * rng.uniform();
-                (1.0, [t.cos(), t.sin()])
-            };
-            let p = [a[0] + u * (b[0] - a[0]), a[1] + u * (b[1] - a[1])];
-            let radius = 0.05 + 0.25 * rng.uniform();
+            let Site { j, u, p, normal, radius } = contact_site(&arm, &space, &mut rng, &mut q, 0.2);
             for gap in [1e-3, 1e-6, 1e-9, 1e-12, -1e-12, -1e-9, -1e-6] {
                 let d = radius + arm.link_radius + gap;
                 let c = Circle { center: [p[0] + d * normal[0], p[1] + d * normal[1]], radius };
@@ -743,21 +765,12 @@ mod tests {
         let space = BoxSpace::new(&arm.joint_limits);
         let mut rng = SplitMix64::new(6);
         let mut q = vec![0.0; 3];
-        let mut joints = Vec::new();
         for _ in 0..3000 {
-            space.sample(&mut rng, &mut q);
-            arm.joints_into(&q, &mut joints);
-            let j = rng.below(3) as usize;
-            let (a, b) = (joints[j], joints[j + 1]);
-            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-            let l = dx.hypot(dy);
-            let u = 0.1 + 0.8 * rng.uniform();
-            let p = [a[0] + u * dx, a[1] + u * dy];
-            let radius = 0.05 + 0.25 * rng.uniform();
+            let Site { j, p, normal, radius, .. } = contact_site(&arm, &space, &mut rng, &mut q, 0.0);
             let step = random_step(&mut rng, 3);
             for gap in [1e-2, 1e-4, 1e-8, 1e-10, 1e-13, -1e-13] {
                 let d = radius + arm.link_radius + gap;
-                let c = Circle { center: [p[0] - dy / l * d, p[1] + dx / l * d], radius };
+                let c = Circle { center: [p[0] + d * normal[0], p[1] + d * normal[1]], radius };
                 let fast = ArmBatchChecker::new(&arm, &[c]).unwrap();
                 let [span] = fast.valid_spans([&q[..]], &step);
                 assert_eq!(span.is_some(), fast.is_valid(&q), "gap {gap:e}");

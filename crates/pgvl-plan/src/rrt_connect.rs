@@ -251,8 +251,9 @@ pub fn rrt_connect_batched<S: StateSpace + ?Sized, V: BatchValidityChecker + ?Si
 /// [`rrt_connect`] with motions checked by
 /// [`motion_valid_certified`](crate::motion_valid_certified): the same answers for every motion
 /// as [`motion_valid`] (for a checker whose spans hold), hence the same search and path (unless
-/// `max_time` cuts a search short, where the faster checker gets further); only the time differs. Each tree state keeps its certificate ([`SpanChecker::certify`]), so a motion's
-/// start is not tested again.
+/// `max_time` cuts a search short, where the faster checker gets further); only the time
+/// differs. Each tree state keeps its certificate ([`SpanChecker::certify`]), so a motion's start
+/// is not tested again.
 pub fn rrt_connect_certified<V: SpanChecker + ?Sized>(
     space: &BoxSpace,
     checker: &V,

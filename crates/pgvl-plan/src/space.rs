@@ -156,18 +156,29 @@ pub fn motion_valid<S: StateSpace + ?Sized, V: ValidityChecker + ?Sized>(
         return true;
     }
     let dim = space.dim();
-    let mut stack = [0.0; STACK_DIM];
-    let mut heap = Vec::new();
-    let q = if dim <= STACK_DIM {
-        &mut stack[..dim]
-    } else {
-        heap.resize(dim, 0.0);
-        &mut heap[..]
-    };
+    let (mut stack, mut heap) = ([0.0; STACK_DIM], Vec::new());
+    let q = scratch(&mut stack, &mut heap, dim, 1);
     coarse_to_fine(n, |i| {
         space.interpolate(a, b, i as f64 / n as f64, q);
         checker.is_valid(q)
     })
+}
+
+/// Room for `states` states of `dim` coordinates: the front of `stack` (which has room for
+/// [`STACK_DIM`]-coordinate states) when they fit, else `heap`, grown to size. The motion checks
+/// take no heap memory for small states this way.
+fn scratch<'a, const K: usize>(
+    stack: &'a mut [f64; K],
+    heap: &'a mut Vec<f64>,
+    dim: usize,
+    states: usize,
+) -> &'a mut [f64] {
+    if dim <= STACK_DIM {
+        &mut stack[..states * dim]
+    } else {
+        heap.resize(states * dim, 0.0);
+        heap
+    }
 }
 
 /// Calls `visit` on each of `1..n` once, coarse to fine (odd multiples of the largest
@@ -202,14 +213,8 @@ pub fn motion_valid_batched<S: StateSpace + ?Sized, V: BatchValidityChecker + ?S
 ) -> bool {
     let dim = space.dim();
     let n = (space.distance(a, b) / resolution).ceil() as usize;
-    let mut stack = [0.0; MOTION_CHUNK * STACK_DIM];
-    let mut heap = Vec::new();
-    let buf = if dim <= STACK_DIM {
-        &mut stack[..MOTION_CHUNK * dim]
-    } else {
-        heap.resize(MOTION_CHUNK * dim, 0.0);
-        &mut heap[..]
-    };
+    let (mut stack, mut heap) = ([0.0; MOTION_CHUNK * STACK_DIM], Vec::new());
+    let buf = scratch(&mut stack, &mut heap, dim, MOTION_CHUNK);
     // `b` goes first, as in the one-by-one walk.
     buf[..dim].copy_from_slice(b);
     let mut filled = 1;
@@ -258,14 +263,8 @@ pub(crate) fn motion_valid_certified_in<V: SpanChecker + ?Sized>(
 ) -> bool {
     let dim = space.dim();
     let n = (space.distance(a, b) / resolution).ceil() as usize;
-    let mut stack_buf = [0.0; (1 + SPAN_GROUP) * STACK_DIM];
-    let mut heap = Vec::new();
-    let buf = if dim <= STACK_DIM {
-        &mut stack_buf[..(1 + SPAN_GROUP) * dim]
-    } else {
-        heap.resize((1 + SPAN_GROUP) * dim, 0.0);
-        &mut heap[..]
-    };
+    let (mut stack, mut heap) = ([0.0; (1 + SPAN_GROUP) * STACK_DIM], Vec::new());
+    let buf = scratch(&mut stack, &mut heap, dim, 1 + SPAN_GROUP);
     let (step, lanes) = buf.split_at_mut(dim);
     for ((d, x), y) in step.iter_mut().zip(a).zip(b) {
         *d = if n > 0 { (y - x) / n as f64 } else { 0.0 };
