@@ -2,11 +2,17 @@
 //! (`cargo run --release -p pgvl-plan --example arm_bench -- [COUNT] [REPEATS]`): the median over
 //! problems of the planning time, per repeat, for `ArmChecker` (the world's `PlanarArm::is_valid`),
 //! and `solve_with` scalar and batched. Runs interleave, so machine load hits them alike.
+//! `ONLY=scalar|batched|certified` times one checker; `ONLY=isa` the certified planner's portable
+//! build against the one picked for this CPU.
 
 use std::time::Instant;
 
-use pgvl_plan::arm::{ArmChecker, CheckerKind, ProblemSet, ProblemSetConfig, random_problems, solve_with};
-use pgvl_plan::{BoxSpace, RrtConnectConfig, rrt_connect};
+use pgvl_plan::arm::{
+    ArmBatchChecker, ArmChecker, CheckerKind, ProblemSet, ProblemSetConfig, random_problems, solve_with,
+};
+use pgvl_plan::{
+    BoxSpace, RrtConnectConfig, rrt_connect, rrt_connect_certified, rrt_connect_certified_portable,
+};
 use pgvl_world::{PlanarArm, SplitMix64};
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -26,6 +32,36 @@ fn main() {
     };
     let cfg = RrtConnectConfig { resolution: set.motion_resolution, ..RrtConnectConfig::default() };
     let space = BoxSpace::new(&arm.joint_limits);
+    if std::env::var("ONLY").as_deref() == Ok("isa") {
+        // The certified planner's portable build against the one `rrt_connect_certified` picks
+        // for this CPU (AVX2 where it has it), alternating problem by problem in one process, so
+        // that the machine's drifting speed hits both alike.
+        let (mut portable, mut dispatched) = (Vec::new(), Vec::new());
+        for r in 0..repeats as u64 {
+            for p in &set.problems {
+                let circles = p.circles().unwrap();
+                let checker = ArmBatchChecker::new(&arm, &circles).unwrap();
+                for first in [r % 2 == 0, r % 2 == 1] {
+                    let mut rng = SplitMix64::new(r);
+                    let t0 = Instant::now();
+                    let found = if first {
+                        rrt_connect_certified_portable(&space, &checker, &p.start, &p.goal, &cfg, &mut rng)
+                    } else {
+                        rrt_connect_certified(&space, &checker, &p.start, &p.goal, &cfg, &mut rng)
+                    };
+                    let t = t0.elapsed().as_secs_f64() * 1e3;
+                    found.unwrap().unwrap();
+                    if first { portable.push(t) } else { dispatched.push(t) }
+                }
+            }
+        }
+        let (a, b) = (median(portable), median(dispatched));
+        println!(
+            "certified planner, median over problems and {repeats} seeds: portable {a:.4} ms, dispatched {b:.4} ms ({:.3}x)",
+            b / a
+        );
+        return;
+    }
     if let Ok(kind) = std::env::var("ONLY") {
         // For profiling and A/B runs: one checker, the raw planner; each problem on seeds
         // 0..repeats (a problem planned twice on one seed lets the branch predictor learn it, which

@@ -225,7 +225,9 @@ impl ArmBatchChecker {
             let first = list.len();
             for c in circles {
                 let reach = c.radius + arm.link_radius;
-                let d = (c.center[0] - arm.base[0]).hypot(c.center[1] - arm.base[1]);
+                // (Not `hypot`, a library call: the margin below dwarfs the difference.)
+                let (dx, dy) = (c.center[0] - arm.base[0], c.center[1] - arm.base[1]);
+                let d = (dx * dx + dy * dy).sqrt();
                 // Skip only pairs that are clearly apart (a margin far above rounding).
                 let margin = 1e-9 * (1.0 + d + far + reach);
                 if d - far > reach + margin || near - d > reach + margin {
@@ -264,7 +266,7 @@ impl ArmBatchChecker {
     /// arithmetic in every lane whatever `N` is.
     #[inline(always)]
     fn invalid_lanes<const N: usize>(&self, q: impl Fn(usize, usize) -> f64) -> [bool; N] {
-        self.gap_lanes::<N, false>(q, |_, _, _| {}).0.map(|g| g.partial_cmp(&0.0) != Some(Ordering::Greater))
+        self.gap_lanes::<N, false>(q, &mut ()).0.map(|g| g.partial_cmp(&0.0) != Some(Ordering::Greater))
     }
 
     /// The verdict of `N` configurations (`q(joint, lane)`), the one arithmetic that both
@@ -281,7 +283,7 @@ impl ArmBatchChecker {
     fn gap_lanes<const N: usize, const CLEARANCE: bool>(
         &self,
         q: impl Fn(usize, usize) -> f64,
-        mut link: impl FnMut(usize, V<N>, V<N>),
+        link: &mut impl LinkSink<N>,
     ) -> V<N> {
         let dof = self.links.len();
         let ahead = CLEARANCE && dof * N <= TRIG_AHEAD;
@@ -340,7 +342,7 @@ impl ArmBatchChecker {
                 }
             }
             if CLEARANCE {
-                link(j, (v - sp(self.lo[j])).min(sp(self.hi[j]) - v), clear);
+                link.link(self, j, (v - sp(self.lo[j])).min(sp(self.hi[j]) - v), clear);
             }
             if gap.0.iter().all(|&g| g <= 0.0) {
                 break;
@@ -356,25 +358,19 @@ impl ArmBatchChecker {
     /// decides both), else a span `s >= 0` such that every configuration `q + τ · step` with
     /// `|τ| <= s` is valid too ([`SpanBound`] says why).
     ///
-    /// `record(lane, i, value)` receives each lane's certificate (see
+    /// `certificate`, when given, receives the first lane's certificate (see
     /// [`SpanChecker::certify`]): `i < dof` the clearance of link `i`, `dof + j` the margin of
-    /// joint `j` to its nearer limit; only meaningful for valid lanes.
+    /// joint `j` to its nearer limit; only meaningful for a valid lane.
     #[inline(always)]
     fn span_lanes<const N: usize>(
         &self,
         q: impl Fn(usize, usize) -> f64,
         step: &[f64],
-        mut record: impl FnMut(usize, usize, f64),
+        certificate: Option<&mut [f64]>,
     ) -> [f64; N] {
-        let dof = self.dof();
-        let mut bound = SpanBound::<N>::new();
-        let gap = self.gap_lanes::<N, true>(q, |j, margin, clear| {
-            for l in 0..N {
-                record(l, j, clear.0[l]);
-                record(l, dof + j, margin.0[l]);
-            }
-            bound.add(self, j, step[j], margin, clear);
-        });
+        let mut sink = SpanSink { bound: SpanBound::<N>::new(), step, certificate };
+        let gap = self.gap_lanes::<N, true>(q, &mut sink);
+        let bound = sink.bound;
         std::array::from_fn(|l| {
             if gap.0[l].partial_cmp(&0.0) != Some(Ordering::Greater) {
                 -1.0
@@ -382,6 +378,36 @@ impl ArmBatchChecker {
                 bound.span.0[l].max(0.0)
             }
         })
+    }
+}
+
+/// What [`ArmBatchChecker::gap_lanes`] tells of each link it visits (a trait rather than a
+/// closure, so that it inlines).
+trait LinkSink<const N: usize> {
+    /// Link `j` done: the lanes' margin of joint `j` to its nearer limit and the link's clearance.
+    fn link(&mut self, checker: &ArmBatchChecker, j: usize, margin: V<N>, clear: V<N>);
+}
+
+/// Nothing to tell.
+impl<const N: usize> LinkSink<N> for () {
+    #[inline(always)]
+    fn link(&mut self, _: &ArmBatchChecker, _: usize, _: V<N>, _: V<N>) {}
+}
+
+/// Builds the span along `step`, and writes the first lane's certificate when given one.
+struct SpanSink<'a, const N: usize> {
+    bound: SpanBound<N>,
+    step: &'a [f64],
+    certificate: Option<&'a mut [f64]>,
+}
+
+impl<const N: usize> LinkSink<N> for SpanSink<'_, N> {
+    #[inline(always)]
+    fn link(&mut self, checker: &ArmBatchChecker, j: usize, margin: V<N>, clear: V<N>) {
+        if let Some(c) = self.certificate.as_deref_mut() {
+            (c[j], c[checker.dof() + j]) = (clear.0[0], margin.0[0]);
+        }
+        self.bound.add(checker, j, self.step[j], margin, clear);
     }
 }
 
@@ -425,8 +451,9 @@ impl<const N: usize> SpanBound<N> {
 }
 
 impl SpanChecker for ArmBatchChecker {
+    #[inline(always)]
     fn valid_spans<const N: usize>(&self, states: [&[f64]; N], step: &[f64]) -> [Option<f64>; N] {
-        let spans = self.span_lanes::<N>(|j, l| states[l][j], step, |_, _, _| {});
+        let spans = self.span_lanes::<N>(|j, l| states[l][j], step, None);
         spans.map(|s| (s >= 0.0).then_some(s))
     }
 
@@ -436,13 +463,16 @@ impl SpanChecker for ArmBatchChecker {
         2 * self.dof()
     }
 
+    #[inline(always)]
     fn certify(&self, q: &[f64], step: &[f64], certificate: &mut [f64]) -> Option<f64> {
-        let [s] = self.span_lanes::<1>(|j, _| q[j], step, |_, i, v| certificate[i] = v);
+        let certificate = &mut certificate[..2 * self.dof()];
+        let [s] = self.span_lanes::<1>(|j, _| q[j], step, Some(certificate));
         (s >= 0.0).then_some(s)
     }
 
     /// The span that [`valid_spans`](SpanChecker::valid_spans) gives, from the clearances and
     /// margins alone: the same [`SpanBound`], so no sine or cosine.
+    #[inline(always)]
     fn span_of(&self, certificate: &[f64], step: &[f64]) -> Option<f64> {
         let dof = self.dof();
         let mut bound = SpanBound::<1>::new();

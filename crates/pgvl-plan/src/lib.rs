@@ -23,8 +23,9 @@ pub use astar::GridAStar;
 pub use error::{PlanError, Result};
 pub use greedy::GreedyGridPlanner;
 pub use rrt_connect::{
-    RrtConnectConfig, Solution, rrt_connect, rrt_connect_batched, rrt_connect_certified, shortcut,
-    shortcut_batched, shortcut_certified,
+    RrtConnectConfig, Solution, rrt_connect, rrt_connect_batched, rrt_connect_certified,
+    rrt_connect_certified_portable, shortcut, shortcut_batched, shortcut_certified,
+    shortcut_certified_portable,
 };
 pub use space::{
     BatchValidityChecker, BoxSpace, SpanChecker, StateSpace, ValidityChecker, motion_valid,

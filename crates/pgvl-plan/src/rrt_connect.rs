@@ -89,6 +89,7 @@ impl Tree {
             certificate_len: certificate.len(),
         }
     }
+    #[inline(always)]
     fn push(&mut self, q: &[f64], parent: usize, certificate: &[f64]) {
         self.states.extend_from_slice(q);
         for (column, &v) in self.columns.iter_mut().zip(q) {
@@ -97,23 +98,29 @@ impl Tree {
         self.parents.push(parent);
         self.certificates.extend_from_slice(certificate);
     }
+    #[inline]
     fn certificate(&self, i: usize) -> &[f64] {
         &self.certificates[i * self.certificate_len..(i + 1) * self.certificate_len]
     }
+    #[inline]
     fn len(&self) -> usize {
         self.parents.len()
     }
+    #[inline]
     fn state(&self, i: usize) -> &[f64] {
         &self.states[i * self.dim..(i + 1) * self.dim]
     }
     /// The state nearest `q` under the space's metric, and its distance (a linear scan over
     /// [`StateSpace::distance_sq`], one `distance` for the winner).
+    #[inline(always)]
     fn nearest<S: StateSpace + ?Sized>(&self, space: &S, q: &[f64]) -> (usize, f64) {
         let n = self.len();
         let mut best = (0, f64::INFINITY);
         let mut start = 0;
-        if space.is_euclidean() {
-            // Whole blocks by coordinate; each block's first least distance, as the scan below.
+        if space.is_euclidean() && n >= SCAN_BLOCK {
+            // Whole blocks by coordinate, each lane keeping its first least distance; then the
+            // least of the lanes, the first state among equals: what the scan below finds.
+            let (mut least, mut at) = ([f64::INFINITY; SCAN_BLOCK], [0usize; SCAN_BLOCK]);
             while start + SCAN_BLOCK <= n {
                 let mut d = [0.0; SCAN_BLOCK];
                 for (column, &qj) in self.columns.iter().zip(q) {
@@ -122,11 +129,17 @@ impl Tree {
                         d[k] += (c[k] - qj) * (c[k] - qj);
                     }
                 }
-                let least = d.iter().fold(f64::INFINITY, |m, &v| if v < m { v } else { m });
-                if least < best.1 {
-                    best = (start + d.iter().position(|&v| v == least).unwrap(), least);
+                for k in 0..SCAN_BLOCK {
+                    if d[k] < least[k] {
+                        (least[k], at[k]) = (d[k], start + k);
+                    }
                 }
                 start += SCAN_BLOCK;
+            }
+            for k in 0..SCAN_BLOCK {
+                if least[k] < best.1 || (least[k] == best.1 && at[k] < best.0) {
+                    best = (at[k], least[k]);
+                }
             }
         }
         for i in start..n {
@@ -171,32 +184,83 @@ trait Motions {
 
 struct Scalar<'a, S: ?Sized, V: ?Sized>(&'a S, &'a V);
 struct Batched<'a, S: ?Sized, V: ?Sized>(&'a S, &'a V);
-/// The space, the checker and a reused stack for [`motion_valid_certified_in`].
-struct Certified<'a, V: ?Sized>(&'a BoxSpace, &'a V, RefCell<Vec<(usize, usize)>>);
+/// The space, the checker and a reused stack for [`motion_valid_certified_in`], and whether to run
+/// the motion checks' AVX2 build.
+struct Certified<'a, V: ?Sized> {
+    space: &'a BoxSpace,
+    checker: &'a V,
+    todo: RefCell<Vec<(usize, usize)>>,
+    avx2: bool,
+}
+
+impl<'a, V: SpanChecker + ?Sized> Certified<'a, V> {
+    /// With the AVX2 build when `detect` and the CPU has AVX2.
+    fn new(space: &'a BoxSpace, checker: &'a V, detect: bool) -> Self {
+        #[cfg(target_arch = "x86_64")]
+        let avx2 = detect && std::arch::is_x86_feature_detected!("avx2");
+        #[cfg(not(target_arch = "x86_64"))]
+        let avx2 = {
+            let _ = detect;
+            false
+        };
+        Self { space, checker, todo: RefCell::new(Vec::with_capacity(32)), avx2 }
+    }
+
+    /// [`motion_valid_certified_in`] in the build chosen at construction.
+    fn check(&self, a: (&[f64], Option<&[f64]>), b: (&[f64], Option<&mut [f64]>), resolution: f64) -> bool {
+        let todo = &mut self.todo.borrow_mut();
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: `avx2` is set only when the CPU has AVX2, all that `check_avx2` needs.
+            return unsafe { check_avx2(self.space, self.checker, a, b, resolution, todo) };
+        }
+        check_portable(self.space, self.checker, a, b, resolution, todo)
+    }
+}
+
+/// [`motion_valid_certified_in`], one copy for the portable build.
+fn check_portable<V: SpanChecker + ?Sized>(
+    space: &BoxSpace,
+    checker: &V,
+    a: (&[f64], Option<&[f64]>),
+    b: (&[f64], Option<&mut [f64]>),
+    resolution: f64,
+    todo: &mut Vec<(usize, usize)>,
+) -> bool {
+    motion_valid_certified_in(space, checker, a, b, resolution, todo)
+}
+
+/// [`motion_valid_certified_in`] (and the checker, which inlines into it) compiled for AVX2: four
+/// lanes of `f64` per instruction and `roundsd` for `ceil`, but the same operations (no fused
+/// multiply-add), so the same bits and the same answers as [`check_portable`].
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn check_avx2<V: SpanChecker + ?Sized>(
+    space: &BoxSpace,
+    checker: &V,
+    a: (&[f64], Option<&[f64]>),
+    b: (&[f64], Option<&mut [f64]>),
+    resolution: f64,
+    todo: &mut Vec<(usize, usize)>,
+) -> bool {
+    motion_valid_certified_in(space, checker, a, b, resolution, todo)
+}
 
 impl<V: SpanChecker + ?Sized> Motions for Certified<'_, V> {
     fn state(&self, q: &[f64]) -> bool {
-        self.1.is_valid(q)
+        self.checker.is_valid(q)
     }
     fn motion(&self, a: &[f64], b: &[f64], resolution: f64) -> bool {
-        motion_valid_certified_in(self.0, self.1, (a, None), (b, None), resolution, &mut self.2.borrow_mut())
+        self.check((a, None), (b, None), resolution)
     }
     fn certificate_len(&self) -> usize {
-        self.1.certificate_len()
+        self.checker.certificate_len()
     }
     fn root_certificate(&self, q: &[f64], out: &mut [f64]) {
-        self.1.certify(q, &vec![0.0; q.len()], out);
+        self.checker.certify(q, &vec![0.0; q.len()], out);
     }
     fn grow(&self, a: (&[f64], &[f64]), b: &[f64], resolution: f64, b_certificate: &mut [f64]) -> bool {
-        let todo = &mut self.2.borrow_mut();
-        motion_valid_certified_in(
-            self.0,
-            self.1,
-            (a.0, Some(a.1)),
-            (b, Some(b_certificate)),
-            resolution,
-            todo,
-        )
+        self.check((a.0, Some(a.1)), (b, Some(b_certificate)), resolution)
     }
 }
 
@@ -253,7 +317,9 @@ pub fn rrt_connect_batched<S: StateSpace + ?Sized, V: BatchValidityChecker + ?Si
 /// as [`motion_valid`] (for a checker whose spans hold), hence the same search and path (unless
 /// `max_time` cuts a search short, where the faster checker gets further); only the time
 /// differs. Each tree state keeps its certificate ([`SpanChecker::certify`]), so a motion's start
-/// is not tested again.
+/// is not tested again. On an x86-64 CPU with AVX2 the motion checks run a build of themselves
+/// for AVX2 (chosen at run time), with the same arithmetic and so the same path as the portable
+/// build ([`rrt_connect_certified_portable`]).
 pub fn rrt_connect_certified<V: SpanChecker + ?Sized>(
     space: &BoxSpace,
     checker: &V,
@@ -262,7 +328,21 @@ pub fn rrt_connect_certified<V: SpanChecker + ?Sized>(
     cfg: &RrtConnectConfig,
     rng: &mut SplitMix64,
 ) -> Result<Option<Solution>> {
-    plan(space, &Certified(space, checker, RefCell::new(Vec::with_capacity(32))), start, goal, cfg, rng)
+    plan(space, &Certified::new(space, checker, true), start, goal, cfg, rng)
+}
+
+/// [`rrt_connect_certified`] without the AVX2 build: the portable code whatever the CPU, for the
+/// tests and benchmarks that compare the two.
+#[doc(hidden)]
+pub fn rrt_connect_certified_portable<V: SpanChecker + ?Sized>(
+    space: &BoxSpace,
+    checker: &V,
+    start: &[f64],
+    goal: &[f64],
+    cfg: &RrtConnectConfig,
+    rng: &mut SplitMix64,
+) -> Result<Option<Solution>> {
+    plan(space, &Certified::new(space, checker, false), start, goal, cfg, rng)
 }
 
 fn plan<S: StateSpace + ?Sized, M: Motions>(
@@ -305,22 +385,7 @@ fn plan<S: StateSpace + ?Sized, M: Motions>(
     let mut trees = [start_tree, Tree::new(goal, &certificate)];
     let mut sample = vec![0.0; dim];
     let mut step = vec![0.0; dim];
-    // Grows `tree` from its nearest state towards `target` by at most `range`.
-    let mut grow = |tree: &mut Tree, target: &[f64], step: &mut [f64]| -> Grow {
-        let (near, d) = tree.nearest(space, target);
-        let reached = d <= range;
-        if reached {
-            step.copy_from_slice(target);
-        } else {
-            space.interpolate(tree.state(near), target, range / d, step);
-        }
-        let from = (tree.state(near), tree.certificate(near));
-        if !checker.grow(from, step, cfg.resolution, &mut certificate) {
-            return Grow::Trapped;
-        }
-        tree.push(step, near, &certificate);
-        if reached { Grow::Reached } else { Grow::Advanced }
-    };
+    let grower = Grower { space, checker, range, resolution: cfg.resolution };
     let mut from_start = true;
     for iteration in 1..=cfg.max_iterations {
         // The clock is read every 16 samples (a few microseconds apart).
@@ -330,12 +395,12 @@ fn plan<S: StateSpace + ?Sized, M: Motions>(
         space.sample(rng, &mut sample);
         let [t_start, t_goal] = &mut trees;
         let (ta, tb) = if from_start { (t_start, t_goal) } else { (t_goal, t_start) };
-        if grow(ta, &sample, &mut step) != Grow::Trapped {
+        if grower.grow(ta, &sample, &mut step, &mut certificate) != Grow::Trapped {
             let added = ta.len() - 1;
             let target = ta.state(added);
-            let mut g = grow(tb, target, &mut step);
+            let mut g = grower.grow(tb, target, &mut step, &mut certificate);
             while g == Grow::Advanced {
-                g = grow(tb, target, &mut step);
+                g = grower.grow(tb, target, &mut step, &mut certificate);
             }
             if g == Grow::Reached {
                 let (i_start, i_goal) =
@@ -352,6 +417,35 @@ fn plan<S: StateSpace + ?Sized, M: Motions>(
         from_start = !from_start;
     }
     Ok(None)
+}
+
+/// What a tree grows by: the space, the motion checks, the step and the resolution.
+struct Grower<'a, S: ?Sized, M> {
+    space: &'a S,
+    checker: &'a M,
+    range: f64,
+    resolution: f64,
+}
+
+impl<S: StateSpace + ?Sized, M: Motions> Grower<'_, S, M> {
+    /// Grows `tree` from its nearest state towards `target` by at most the range; `step` and
+    /// `certificate` are scratch.
+    #[inline]
+    fn grow(&self, tree: &mut Tree, target: &[f64], step: &mut [f64], certificate: &mut [f64]) -> Grow {
+        let (near, d) = tree.nearest(self.space, target);
+        let reached = d <= self.range;
+        if reached {
+            step.copy_from_slice(target);
+        } else {
+            self.space.interpolate(tree.state(near), target, self.range / d, step);
+        }
+        let from = (tree.state(near), tree.certificate(near));
+        if !self.checker.grow(from, step, self.resolution, certificate) {
+            return Grow::Trapped;
+        }
+        tree.push(step, near, certificate);
+        if reached { Grow::Reached } else { Grow::Advanced }
+    }
 }
 
 /// Shortens a valid `path` in place and keeps it valid, as OMPL's `PathSimplifier` does in
@@ -393,14 +487,20 @@ pub fn shortcut_certified<V: SpanChecker + ?Sized>(
     max_failures: usize,
     rng: &mut SplitMix64,
 ) -> f64 {
-    shorten(
-        space,
-        &Certified(space, checker, RefCell::new(Vec::with_capacity(32))),
-        path,
-        resolution,
-        max_failures,
-        rng,
-    )
+    shorten(space, &Certified::new(space, checker, true), path, resolution, max_failures, rng)
+}
+
+/// [`shortcut_certified`] without the AVX2 build (see [`rrt_connect_certified_portable`]).
+#[doc(hidden)]
+pub fn shortcut_certified_portable<V: SpanChecker + ?Sized>(
+    space: &BoxSpace,
+    checker: &V,
+    path: &mut Vec<Vec<f64>>,
+    resolution: f64,
+    max_failures: usize,
+    rng: &mut SplitMix64,
+) -> f64 {
+    shorten(space, &Certified::new(space, checker, false), path, resolution, max_failures, rng)
 }
 
 fn shorten<S: StateSpace + ?Sized, M: Motions>(

@@ -107,24 +107,31 @@ impl BoxSpace {
     }
 }
 
+// Small and hot: `#[inline]` lets them inline into the planners across codegen units.
 impl StateSpace for BoxSpace {
+    #[inline]
     fn dim(&self) -> usize {
         self.lo.len()
     }
+    #[inline]
     fn sample(&self, rng: &mut SplitMix64, out: &mut [f64]) {
         for ((o, lo), hi) in out.iter_mut().zip(&self.lo).zip(&self.hi) {
             *o = lo + (hi - lo) * rng.uniform();
         }
     }
+    #[inline]
     fn distance(&self, a: &[f64], b: &[f64]) -> f64 {
         self.distance_sq(a, b).sqrt()
     }
+    #[inline]
     fn distance_sq(&self, a: &[f64], b: &[f64]) -> f64 {
         a.iter().zip(b).fold(0.0, |acc, (x, y)| acc + (x - y) * (x - y))
     }
+    #[inline]
     fn is_euclidean(&self) -> bool {
         true
     }
+    #[inline]
     fn interpolate(&self, a: &[f64], b: &[f64], t: f64, out: &mut [f64]) {
         for ((o, x), y) in out.iter_mut().zip(a).zip(b) {
             *o = x + (y - x) * t;
@@ -253,6 +260,7 @@ pub fn motion_valid_certified<V: SpanChecker + ?Sized>(
 /// (written whenever `b` is tested, complete when `b` is valid; meaningful only when the motion
 /// is valid). `todo` is the stack of stretches still to check (cleared
 /// first), so that a caller checking many motions reuses one allocation.
+#[inline(always)]
 pub(crate) fn motion_valid_certified_in<V: SpanChecker + ?Sized>(
     space: &BoxSpace,
     checker: &V,
@@ -293,13 +301,17 @@ pub(crate) fn motion_valid_certified_in<V: SpanChecker + ?Sized>(
     if lo <= hi {
         // Cut what is left into as many equal stretches (up to a group) as spans like those of
         // `a` and `b` would take, so that the first group tests them all at once.
+        // Two halves when one span like theirs (`reach` states) cannot cover it all: no
+        // division by a variable on this path, which every motion takes.
+        const { assert!(SPAN_GROUP == 2) };
         let reach = 2 * cover(span_b).min(span_a.map_or(0, cover)) + 1;
         let total = hi - lo + 1;
-        let pieces = total.div_ceil(reach).clamp(1, SPAN_GROUP);
-        // Piece `k` starts at `start(k)`; the pieces tile `lo..=hi` exactly.
-        let start = |k: usize| lo + k * total / pieces;
-        for k in (0..pieces).rev() {
-            todo.push((start(k), start(k + 1) - 1));
+        if total > reach {
+            let half = lo + total / 2;
+            todo.push((half, hi));
+            todo.push((lo, half - 1));
+        } else {
+            todo.push((lo, hi));
         }
     }
     while !todo.is_empty() {

@@ -2,11 +2,14 @@
 //! collides, every returned path checked by an independent, deliberately simple checker.
 
 use pgvl_plan::arm::{
-    ArmProblem, CheckerKind, ProblemSetConfig, ShortestConfig, random_problems, solve, solve_best_of,
-    solve_shortest, solve_with,
+    ArmBatchChecker, ArmProblem, CheckerKind, ProblemSetConfig, SHORTCUT_PATIENCE, ShortestConfig,
+    random_problems, solve, solve_best_of, solve_shortest, solve_with,
 };
-use pgvl_plan::{BoxSpace, RrtConnectConfig, StateSpace, motion_valid, path_length};
-use pgvl_world::{Circle, PlanarArm};
+use pgvl_plan::{
+    BoxSpace, RrtConnectConfig, StateSpace, motion_valid, path_length, rrt_connect_certified_portable,
+    shortcut_certified_portable,
+};
+use pgvl_world::{Circle, PlanarArm, SplitMix64};
 
 /// An independent collision test: 64 points along each link (not the exact segment distance
 /// the library uses), each against every circle. It can only miss contacts the exact test finds,
@@ -82,6 +85,16 @@ fn solves_every_generated_problem_with_valid_shortcut_paths() {
         assert_eq!(scalar_raw.path, raw.path, "problem {}: scalar and certified checks differ", p.id);
         let batched_raw = solve_with(&arm, p, &cfg, false, p.id, CheckerKind::Batched);
         assert_eq!(batched_raw.path, raw.path, "problem {}: batched and certified checks differ", p.id);
+        // The AVX2 build (where the CPU has it) and the portable build: the same arithmetic.
+        let fast = ArmBatchChecker::new(&arm, &circles).unwrap();
+        let mut rng = SplitMix64::new(p.id);
+        let portable = rrt_connect_certified_portable(&space, &fast, &p.start, &p.goal, &cfg, &mut rng)
+            .unwrap()
+            .unwrap();
+        assert_eq!(portable.path, raw.path, "problem {}: portable and dispatched builds differ", p.id);
+        let mut path = portable.path;
+        shortcut_certified_portable(&space, &fast, &mut path, cfg.resolution, SHORTCUT_PATIENCE, &mut rng);
+        assert_eq!(path, short.path, "problem {}: portable and dispatched shortcuts differ", p.id);
         if p.id < 20 {
             for kind in [CheckerKind::Scalar, CheckerKind::Batched] {
                 let other = solve_with(&arm, p, &cfg, true, p.id, kind);
