@@ -190,6 +190,7 @@ struct Certified<'a, V: ?Sized> {
     space: &'a BoxSpace,
     checker: &'a V,
     todo: RefCell<Vec<(usize, usize)>>,
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     avx2: bool,
 }
 
