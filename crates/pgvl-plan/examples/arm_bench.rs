@@ -41,17 +41,18 @@ fn main() {
             for p in &set.problems {
                 let circles = p.circles().unwrap();
                 let checker = ArmBatchChecker::new(&arm, &circles).unwrap();
-                for first in [r % 2 == 0, r % 2 == 1] {
+                // Which build goes first alternates with the seed.
+                for portable_run in [r % 2 == 0, r % 2 == 1] {
                     let mut rng = SplitMix64::new(r);
                     let t0 = Instant::now();
-                    let found = if first {
+                    let found = if portable_run {
                         rrt_connect_certified_portable(&space, &checker, &p.start, &p.goal, &cfg, &mut rng)
                     } else {
                         rrt_connect_certified(&space, &checker, &p.start, &p.goal, &cfg, &mut rng)
                     };
                     let t = t0.elapsed().as_secs_f64() * 1e3;
                     found.unwrap().unwrap();
-                    if first { portable.push(t) } else { dispatched.push(t) }
+                    if portable_run { portable.push(t) } else { dispatched.push(t) }
                 }
             }
         }

@@ -194,20 +194,25 @@ struct Certified<'a, V: ?Sized> {
     avx2: bool,
 }
 
+/// Whether the CPU runs AVX2 code (never, off x86-64).
+fn cpu_has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    return std::arch::is_x86_feature_detected!("avx2");
+    #[cfg(not(target_arch = "x86_64"))]
+    false
+}
+
 impl<'a, V: SpanChecker + ?Sized> Certified<'a, V> {
     /// With the AVX2 build when `detect` and the CPU has AVX2.
     fn new(space: &'a BoxSpace, checker: &'a V, detect: bool) -> Self {
-        #[cfg(target_arch = "x86_64")]
-        let avx2 = detect && std::arch::is_x86_feature_detected!("avx2");
-        #[cfg(not(target_arch = "x86_64"))]
-        let avx2 = {
-            let _ = detect;
-            false
-        };
+        let avx2 = detect && cpu_has_avx2();
         Self { space, checker, todo: RefCell::new(Vec::with_capacity(32)), avx2 }
     }
 
-    /// [`motion_valid_certified_in`] in the build chosen at construction.
+    /// [`motion_valid_certified_in`] in the build chosen at construction. Not inlined, so that
+    /// the motion check's portable copy exists once (here), however many call sites the planners
+    /// have.
+    #[inline(never)]
     fn check(&self, a: (&[f64], Option<&[f64]>), b: (&[f64], Option<&mut [f64]>), resolution: f64) -> bool {
         let todo = &mut self.todo.borrow_mut();
         #[cfg(target_arch = "x86_64")]
@@ -215,25 +220,14 @@ impl<'a, V: SpanChecker + ?Sized> Certified<'a, V> {
             // SAFETY: `avx2` is set only when the CPU has AVX2, all that `check_avx2` needs.
             return unsafe { check_avx2(self.space, self.checker, a, b, resolution, todo) };
         }
-        check_portable(self.space, self.checker, a, b, resolution, todo)
+        motion_valid_certified_in(self.space, self.checker, a, b, resolution, todo)
     }
-}
-
-/// [`motion_valid_certified_in`], one copy for the portable build.
-fn check_portable<V: SpanChecker + ?Sized>(
-    space: &BoxSpace,
-    checker: &V,
-    a: (&[f64], Option<&[f64]>),
-    b: (&[f64], Option<&mut [f64]>),
-    resolution: f64,
-    todo: &mut Vec<(usize, usize)>,
-) -> bool {
-    motion_valid_certified_in(space, checker, a, b, resolution, todo)
 }
 
 /// [`motion_valid_certified_in`] (and the checker, which inlines into it) compiled for AVX2: four
 /// lanes of `f64` per instruction and `roundsd` for `ceil`, but the same operations (no fused
-/// multiply-add), so the same bits and the same answers as [`check_portable`].
+/// multiply-add), so the same bits and the same answers as the portable copy in
+/// [`Certified::check`].
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn check_avx2<V: SpanChecker + ?Sized>(

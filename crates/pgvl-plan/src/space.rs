@@ -299,10 +299,9 @@ pub(crate) fn motion_valid_certified_in<V: SpanChecker + ?Sized>(
     let (lo, hi) = (1 + span_a.map_or(0, cover), (n - 1).saturating_sub(cover(span_b)));
     todo.clear();
     if lo <= hi {
-        // Cut what is left into as many equal stretches (up to a group) as spans like those of
-        // `a` and `b` would take, so that the first group tests them all at once.
-        // Two halves when one span like theirs (`reach` states) cannot cover it all: no
-        // division by a variable on this path, which every motion takes.
+        // What is left, as the first group tests it: two halves when one span like those of `a`
+        // and `b` (`reach` states) cannot cover it all, else whole (no division by a variable on
+        // this path, which every motion takes).
         const { assert!(SPAN_GROUP == 2) };
         let reach = 2 * cover(span_b).min(span_a.map_or(0, cover)) + 1;
         let total = hi - lo + 1;
