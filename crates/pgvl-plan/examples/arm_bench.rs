@@ -2,8 +2,8 @@
 //! (`cargo run --release -p pgvl-plan --example arm_bench -- [COUNT] [REPEATS]`): the median over
 //! problems of the planning time, per repeat, for `ArmChecker` (the world's `PlanarArm::is_valid`),
 //! and `solve_with` scalar and batched. Runs interleave, so machine load hits them alike.
-//! `ONLY=scalar|batched|certified` times one checker; `ONLY=isa` the certified planner's portable
-//! build against the one picked for this CPU.
+//! `ONLY=scalar|batched|certified` times one checker; `ONLY=isa` each planner's portable build
+//! against the one picked for this CPU.
 
 use std::time::Instant;
 
@@ -11,7 +11,8 @@ use pgvl_plan::arm::{
     ArmBatchChecker, ArmChecker, CheckerKind, ProblemSet, ProblemSetConfig, random_problems, solve_with,
 };
 use pgvl_plan::{
-    BoxSpace, RrtConnectConfig, rrt_connect, rrt_connect_certified, rrt_connect_certified_portable,
+    BoxSpace, RrtConnectConfig, rrt_connect, rrt_connect_batched, rrt_connect_certified,
+    rrt_connect_certified_portable,
 };
 use pgvl_world::{PlanarArm, SplitMix64};
 
@@ -33,34 +34,43 @@ fn main() {
     let cfg = RrtConnectConfig { resolution: set.motion_resolution, ..RrtConnectConfig::default() };
     let space = BoxSpace::new(&arm.joint_limits);
     if std::env::var("ONLY").as_deref() == Ok("isa") {
-        // The certified planner's portable build against the one `rrt_connect_certified` picks
-        // for this CPU (AVX2 where it has it), alternating problem by problem in one process, so
-        // that the machine's drifting speed hits both alike.
-        let (mut portable, mut dispatched) = (Vec::new(), Vec::new());
-        for r in 0..repeats as u64 {
-            for p in &set.problems {
-                let circles = p.circles().unwrap();
-                let checker = ArmBatchChecker::new(&arm, &circles).unwrap();
-                // Which build goes first alternates with the seed.
-                for portable_run in [r % 2 == 0, r % 2 == 1] {
-                    let mut rng = SplitMix64::new(r);
-                    let t0 = Instant::now();
-                    let found = if portable_run {
-                        rrt_connect_certified_portable(&space, &checker, &p.start, &p.goal, &cfg, &mut rng)
-                    } else {
-                        rrt_connect_certified(&space, &checker, &p.start, &p.goal, &cfg, &mut rng)
-                    };
-                    let t = t0.elapsed().as_secs_f64() * 1e3;
-                    found.unwrap().unwrap();
-                    if portable_run { portable.push(t) } else { dispatched.push(t) }
+        // Each planner's portable build against the one picked for this CPU (AVX2 where it has
+        // it: the checker's `is_valid` and `first_invalid`, the certified motion check),
+        // alternating problem by problem in one process, so that the machine's drifting speed
+        // hits both alike.
+        for kind in [CheckerKind::Scalar, CheckerKind::Batched, CheckerKind::Certified] {
+            let (mut portable, mut dispatched) = (Vec::new(), Vec::new());
+            for r in 0..repeats as u64 {
+                for p in &set.problems {
+                    let circles = p.circles().unwrap();
+                    let checker = ArmBatchChecker::new(&arm, &circles).unwrap();
+                    let portable_checker = checker.clone().portable();
+                    // Which build goes first alternates with the seed.
+                    for portable_run in [r % 2 == 0, r % 2 == 1] {
+                        let mut rng = SplitMix64::new(r);
+                        let (s, g) = (&p.start, &p.goal);
+                        let c = if portable_run { &portable_checker } else { &checker };
+                        let t0 = Instant::now();
+                        let found = match kind {
+                            CheckerKind::Scalar => rrt_connect(&space, c, s, g, &cfg, &mut rng),
+                            CheckerKind::Batched => rrt_connect_batched(&space, c, s, g, &cfg, &mut rng),
+                            _ if portable_run => {
+                                rrt_connect_certified_portable(&space, c, s, g, &cfg, &mut rng)
+                            }
+                            _ => rrt_connect_certified(&space, c, s, g, &cfg, &mut rng),
+                        };
+                        let t = t0.elapsed().as_secs_f64() * 1e3;
+                        found.unwrap().unwrap();
+                        if portable_run { portable.push(t) } else { dispatched.push(t) }
+                    }
                 }
             }
+            let (a, b) = (median(portable), median(dispatched));
+            println!(
+                "{kind:?} planner, median over problems and {repeats} seeds: portable {a:.4} ms, dispatched {b:.4} ms ({:.3}x)",
+                b / a
+            );
         }
-        let (a, b) = (median(portable), median(dispatched));
-        println!(
-            "certified planner, median over problems and {repeats} seeds: portable {a:.4} ms, dispatched {b:.4} ms ({:.3}x)",
-            b / a
-        );
         return;
     }
     if let Ok(kind) = std::env::var("ONLY") {

@@ -23,8 +23,9 @@ pub const LANES: usize = 8;
 pub const SPAN_MARGIN: f64 = 1e-9;
 
 /// [`ArmBatchChecker::valid_spans`] computes the sines and cosines of all links ahead when the
-/// links times the states fit in this many lanes (plus the padding of the last group of four).
-const TRIG_AHEAD: usize = 20;
+/// links times the states fit in this many lanes (in four, for one state): in one polynomial
+/// evaluation, whose long chain of dependent operations then runs once for all links.
+const TRIG_AHEAD: usize = 8;
 
 /// Above this magnitude the polynomial's range reduction loses accuracy; such angles take the
 /// standard library's `sin_cos` (in every lane alike).
@@ -205,6 +206,9 @@ pub struct ArmBatchChecker {
     /// [`SPAN_MARGIN`] scaled to the arm: for clearances, and for joint-limit margins.
     clear_margin: f64,
     limit_margin: f64,
+    /// Whether [`first_invalid`](BatchValidityChecker::first_invalid) runs its AVX2 build.
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+    avx2: bool,
 }
 
 impl ArmBatchChecker {
@@ -254,7 +258,17 @@ impl ArmBatchChecker {
             hi: arm.joint_limits.iter().map(|l| l[1]).collect(),
             links,
             circles: list,
+            avx2: crate::cpu_has_avx2(),
         })
+    }
+
+    /// The same checker with the portable build of
+    /// [`first_invalid`](BatchValidityChecker::first_invalid) whatever the CPU, for the tests and
+    /// benchmarks that compare it with the AVX2 build.
+    #[doc(hidden)]
+    pub fn portable(mut self) -> Self {
+        self.avx2 = false;
+        self
     }
 
     /// Number of joints.
@@ -276,9 +290,10 @@ impl ArmBatchChecker {
     /// `a - b <= 0` exactly when `a <= b`). With `CLEARANCE`, `link(j, margin, clearance)` is
     /// also told, after each link `j`, the lanes' margin of joint `j` to its nearer limit and the
     /// link's clearance (the least `distance - reach` over its circles; infinite when none), and
-    /// the sines and cosines of all links are computed ahead, four at a time, so that the
-    /// polynomial's long chain of dependent operations runs for all links at once (each lane's
-    /// bits are the same either way). The links are visited until every lane is invalid.
+    /// the sines and cosines of all links are computed ahead in one polynomial evaluation (four
+    /// lanes for one configuration, eight for more; up to [`TRIG_AHEAD`] values), so that its
+    /// long chain of dependent operations runs once for all links (each lane's bits are the same
+    /// either way). The links are visited until every lane is invalid.
     #[inline(always)]
     fn gap_lanes<const N: usize, const CLEARANCE: bool>(
         &self,
@@ -286,7 +301,10 @@ impl ArmBatchChecker {
         link: &mut impl LinkSink<N>,
     ) -> V<N> {
         let dof = self.links.len();
-        let ahead = CLEARANCE && dof * N <= TRIG_AHEAD;
+        // One polynomial of one width per instantiation: four lanes of angles for one state,
+        // eight for more.
+        let width = if N == 1 { 4 } else { TRIG_AHEAD };
+        let ahead = CLEARANCE && dof * N <= width;
         let (mut sin, mut cos) = ([0.0; TRIG_AHEAD], [0.0; TRIG_AHEAD]);
         if ahead {
             let mut angles = [0.0; TRIG_AHEAD];
@@ -297,10 +315,12 @@ impl ArmBatchChecker {
                     angles[j * N + l] = a;
                 }
             }
-            for k in (0..dof * N).step_by(4) {
-                let (s, c) = sin_cos_v(V::<4>(angles[k..k + 4].try_into().unwrap()));
-                sin[k..k + 4].copy_from_slice(&s.0);
-                cos[k..k + 4].copy_from_slice(&c.0);
+            if N == 1 {
+                let (s, c) = sin_cos_v(V::<4>([angles[0], angles[1], angles[2], angles[3]]));
+                sin[..4].copy_from_slice(&s.0);
+                cos[..4].copy_from_slice(&c.0);
+            } else {
+                (sin, cos) = sin_cos_lanes(angles);
             }
         }
         let mut gap = V::<N>::splat(f64::INFINITY);
@@ -483,16 +503,13 @@ impl SpanChecker for ArmBatchChecker {
     }
 }
 
-impl ValidityChecker for ArmBatchChecker {
-    fn is_valid(&self, q: &[f64]) -> bool {
-        q.len() == self.dof() && !self.invalid_lanes::<1>(|j, _| q[j])[0]
-    }
-}
-
-impl BatchValidityChecker for ArmBatchChecker {
-    /// # Panics
-    /// When `states.len()` is not a multiple of the arm's number of joints.
-    fn first_invalid(&self, states: &[f64]) -> Option<usize> {
+impl ArmBatchChecker {
+    /// The check of a batch, for the portable build (inlined into
+    /// [`first_invalid`](BatchValidityChecker::first_invalid)) and for the AVX2 build
+    /// ([`first_invalid_avx2`]): the same operations (no fused multiply-add), so the same bits
+    /// and answers.
+    #[inline(always)]
+    fn first_invalid_in(&self, states: &[f64]) -> Option<usize> {
         let dof = self.dof();
         assert!(states.len().is_multiple_of(dof), "{} values are not whole {dof}-joint states", states.len());
         let count = states.len() / dof;
@@ -505,6 +522,36 @@ impl BatchValidityChecker for ArmBatchChecker {
             }
         }
         None
+    }
+}
+
+/// [`ArmBatchChecker::first_invalid_in`] compiled for AVX2: four lanes of `f64` per instruction.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn first_invalid_avx2(checker: &ArmBatchChecker, states: &[f64]) -> Option<usize> {
+    checker.first_invalid_in(states)
+}
+
+impl ValidityChecker for ArmBatchChecker {
+    fn is_valid(&self, q: &[f64]) -> bool {
+        q.len() == self.dof() && !self.invalid_lanes::<1>(|j, _| q[j])[0]
+    }
+}
+
+impl BatchValidityChecker for ArmBatchChecker {
+    /// On an x86-64 CPU with AVX2, a build of the check for AVX2 (chosen when the checker is
+    /// made), with the same answers as the portable build.
+    ///
+    /// # Panics
+    /// When `states.len()` is not a multiple of the arm's number of joints.
+    fn first_invalid(&self, states: &[f64]) -> Option<usize> {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: `avx2` is set only when the CPU has AVX2, all that `first_invalid_avx2`
+            // needs.
+            return unsafe { first_invalid_avx2(self, states) };
+        }
+        self.first_invalid_in(states)
     }
 }
 
@@ -591,13 +638,13 @@ mod tests {
             }
             assert_eq!(fast.first_invalid(&states), one_by_one.iter().position(|v| !v));
             // Every suffix, so that each state is first in some batch and the short last group
-            // is exercised at every length.
+            // is exercised at every length; the portable build (the AVX2 one where the CPU has
+            // it) agrees.
+            let portable = fast.clone().portable();
             for k in 0..count {
-                assert_eq!(
-                    fast.first_invalid(&states[3 * k..]),
-                    one_by_one[k..].iter().position(|v| !v),
-                    "suffix {k}"
-                );
+                let want = one_by_one[k..].iter().position(|v| !v);
+                assert_eq!(fast.first_invalid(&states[3 * k..]), want, "suffix {k}");
+                assert_eq!(portable.first_invalid(&states[3 * k..]), want, "suffix {k}, portable");
             }
         }
         assert!(valid > 1000 && invalid > 1000, "{valid} valid, {invalid} invalid");

@@ -32,3 +32,12 @@ pub use space::{
     motion_valid_batched, motion_valid_certified, path_length, path_valid,
 };
 pub use straight::StraightLinePlanner;
+
+/// Whether the CPU runs AVX2 code (never, off x86-64): the motion and validity checks then run
+/// builds of themselves for AVX2.
+fn cpu_has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    return std::arch::is_x86_feature_detected!("avx2");
+    #[cfg(not(target_arch = "x86_64"))]
+    false
+}

@@ -194,18 +194,10 @@ struct Certified<'a, V: ?Sized> {
     avx2: bool,
 }
 
-/// Whether the CPU runs AVX2 code (never, off x86-64).
-fn cpu_has_avx2() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    return std::arch::is_x86_feature_detected!("avx2");
-    #[cfg(not(target_arch = "x86_64"))]
-    false
-}
-
 impl<'a, V: SpanChecker + ?Sized> Certified<'a, V> {
     /// With the AVX2 build when `detect` and the CPU has AVX2.
     fn new(space: &'a BoxSpace, checker: &'a V, detect: bool) -> Self {
-        let avx2 = detect && cpu_has_avx2();
+        let avx2 = detect && crate::cpu_has_avx2();
         Self { space, checker, todo: RefCell::new(Vec::with_capacity(32)), avx2 }
     }
 

@@ -6,8 +6,8 @@ use pgvl_plan::arm::{
     random_problems, solve, solve_best_of, solve_shortest, solve_with,
 };
 use pgvl_plan::{
-    BoxSpace, RrtConnectConfig, StateSpace, motion_valid, path_length, rrt_connect_certified_portable,
-    shortcut_certified_portable,
+    BoxSpace, RrtConnectConfig, StateSpace, motion_valid, path_length, rrt_connect_batched,
+    rrt_connect_certified_portable, shortcut_certified_portable,
 };
 use pgvl_world::{Circle, PlanarArm, SplitMix64};
 
@@ -92,6 +92,12 @@ fn solves_every_generated_problem_with_valid_shortcut_paths() {
             .unwrap()
             .unwrap();
         assert_eq!(portable.path, raw.path, "problem {}: portable and dispatched builds differ", p.id);
+        let mut rng_batched = SplitMix64::new(p.id);
+        let portable_batched =
+            rrt_connect_batched(&space, &fast.clone().portable(), &p.start, &p.goal, &cfg, &mut rng_batched)
+                .unwrap()
+                .unwrap();
+        assert_eq!(portable_batched.path, raw.path, "problem {}: portable batched build differs", p.id);
         let mut path = portable.path;
         shortcut_certified_portable(&space, &fast, &mut path, cfg.resolution, SHORTCUT_PATIENCE, &mut rng);
         assert_eq!(path, short.path, "problem {}: portable and dispatched shortcuts differ", p.id);
