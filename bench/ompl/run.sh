@@ -119,14 +119,19 @@ for name, label in [("pgvl-raw", "pgvl RRT-Connect, scalar checker"),
 
 print(f"\nmedian over {repeats} repeats of each run's median / p90 / max / mean; mean path length over solved "
       "problems, averaged over repeats; range = lowest and highest per-run median; paths valid = solved "
-      "paths that pass pgvl's motion check at the set's resolution, per repeat\n")
-print("| planner | solved/N | paths valid | median time_ms | range of medians | p90 | max | mean time_ms | mean path length | our median / OMPL median |")
-print("|---|---|---|---|---|---|---|---|---|---|")
+      "paths that pass pgvl's motion check at the set's resolution, per repeat; per repeat = our run's "
+      "median / the same repeat's OMPL median, each repeat (the median of them in bold)\n")
+print("| planner | solved/N | paths valid | median time_ms | range of medians | p90 | max | mean time_ms | mean path length | our median / OMPL median | per repeat |")
+print("|---|---|---|---|---|---|---|---|---|---|---|")
 for name in ["pgvl-raw", "pgvlb-raw", "pgvlc-raw", "ompl-raw", "pgvl-shortcut", "pgvlb-shortcut", "pgvlc-shortcut",
              "pgvlc-shortest", "ompl-shortcut", "omplpg-raw"]:
     row = rows[name]
     other = ("ompl-" + name.split("-", 1)[1]).replace("shortest", "shortcut") if name.startswith("pgvl") else None
     ratio = f"{row['med'] / rows[other]['med']:.2f}" if other else ""
+    per_repeat = ""
+    if other:
+        r = [a["med"] / b["med"] for a, b in zip(row["runs"], rows[other]["runs"])]
+        per_repeat = " ".join(f"{x:.3f}" for x in r) + f" (**{statistics.median(r):.3f}**)"
     print(f"| {row['label']} | {row['solved']} | {row['valid']} | {row['med']:.3f} | {row['spread'][0]:.3f}-{row['spread'][1]:.3f} "
-          f"| {row['p90']:.3f} | {row['max']:.2f} | {row['mean']:.3f} | {row['len']:.3f} | {ratio} |")
+          f"| {row['p90']:.3f} | {row['max']:.2f} | {row['mean']:.3f} | {row['len']:.3f} | {ratio} | {per_repeat} |")
 EOF

@@ -1,6 +1,7 @@
 //! Nanoseconds per state of each arm checker on random states of the generated problems
-//! (`cargo run --release -p pgvl-plan --example check_cost`), and how many states and motions
-//! RRT-Connect checks per problem.
+//! (`cargo run --release -p pgvl-plan --example check_cost`), the span checks also in their
+//! AVX2 build (on a CPU with AVX2), and how many states and motions RRT-Connect checks per
+//! problem.
 
 use std::cell::Cell;
 use std::hint::black_box;
@@ -11,6 +12,38 @@ use pgvl_plan::{
     BatchValidityChecker, BoxSpace, RrtConnectConfig, SpanChecker, StateSpace, ValidityChecker, rrt_connect,
 };
 use pgvl_world::{PlanarArm, SplitMix64};
+
+/// Seconds for `valid_spans` over `states` one, two and four at a time.
+#[inline(always)]
+fn span_times(fast: &ArmBatchChecker, states: &[f64], step: &[f64]) -> [f64; 3] {
+    let t0 = Instant::now();
+    let mut d = 0.0;
+    for s in states.chunks(3) {
+        let [x] = fast.valid_spans([black_box(s)], step);
+        d += x.unwrap_or(0.0);
+    }
+    let t1 = t0.elapsed().as_secs_f64();
+    let t0 = Instant::now();
+    for s in states.chunks(6) {
+        let [x, y] = fast.valid_spans([black_box(&s[..3]), black_box(&s[3..])], step);
+        d += x.unwrap_or(0.0) + y.unwrap_or(0.0);
+    }
+    let t2 = t0.elapsed().as_secs_f64();
+    let t0 = Instant::now();
+    for s in states.chunks(12) {
+        let r = fast.valid_spans([black_box(&s[..3]), &s[3..6], &s[6..9], &s[9..]], step);
+        d += r.iter().map(|x| x.unwrap_or(0.0)).sum::<f64>();
+    }
+    black_box(d);
+    [t1, t2, t0.elapsed().as_secs_f64()]
+}
+
+/// [`span_times`] compiled for AVX2, as the certified planner's motion checks are.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn span_times_avx2(fast: &ArmBatchChecker, states: &[f64], step: &[f64]) -> [f64; 3] {
+    span_times(fast, states, step)
+}
 
 struct Counting<'a>(&'a ArmBatchChecker, Cell<usize>);
 impl ValidityChecker for Counting<'_> {
@@ -30,7 +63,7 @@ fn main() {
         space.sample(&mut rng, s);
     }
     let (mut t_world, mut t_fast, mut t_batch, mut n) = (0.0, 0.0, 0.0, 0usize);
-    let (mut t_span1, mut t_span2, mut t_span4) = (0.0, 0.0, 0.0);
+    let (mut t_span, mut t_span_avx2) = ([0.0; 3], [0.0; 3]);
     let step = [0.012, -0.009, 0.011];
     let mut checks = Vec::new();
     for p in &set.problems {
@@ -49,26 +82,17 @@ fn main() {
             c += fast.first_invalid(black_box(chunk)).is_none() as usize;
         }
         t_batch += t0.elapsed().as_secs_f64();
-        let t0 = Instant::now();
-        let mut d = 0.0;
-        for s in states.chunks(3) {
-            let [x] = fast.valid_spans([black_box(s)], &step);
-            d += x.unwrap_or(0.0);
+        for (k, t) in span_times(&fast, &states, &step).iter().enumerate() {
+            t_span[k] += t;
         }
-        t_span1 += t0.elapsed().as_secs_f64();
-        let t0 = Instant::now();
-        for s in states.chunks(6) {
-            let [x, y] = fast.valid_spans([black_box(&s[..3]), black_box(&s[3..])], &step);
-            d += x.unwrap_or(0.0) + y.unwrap_or(0.0);
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2.
+            for (k, t) in unsafe { span_times_avx2(&fast, &states, &step) }.iter().enumerate() {
+                t_span_avx2[k] += t;
+            }
         }
-        t_span2 += t0.elapsed().as_secs_f64();
-        let t0 = Instant::now();
-        for s in states.chunks(12) {
-            let r = fast.valid_spans([black_box(&s[..3]), &s[3..6], &s[6..9], &s[9..]], &step);
-            d += r.iter().map(|x| x.unwrap_or(0.0)).sum::<f64>();
-        }
-        t_span4 += t0.elapsed().as_secs_f64();
-        black_box((a, b, c, d));
+        black_box((a, b, c));
         n += states.len() / 3;
         let counting = Counting(&fast, Cell::new(0));
         let cfg = RrtConnectConfig::default();
@@ -77,12 +101,16 @@ fn main() {
         checks.push(counting.1.get());
     }
     checks.sort();
-    println!(
-        "ns per valid_spans call: one state {:.1}, two states {:.1}, four states {:.1}",
-        t_span1 / n as f64 * 1e9,
-        t_span2 / n as f64 * 2e9,
-        t_span4 / n as f64 * 4e9
-    );
+    for (build, t) in [("portable", t_span), ("AVX2", t_span_avx2)] {
+        if t[0] > 0.0 {
+            println!(
+                "ns per valid_spans call ({build} build): one state {:.1}, two states {:.1}, four states {:.1}",
+                t[0] / n as f64 * 1e9,
+                t[1] / n as f64 * 2e9,
+                t[2] / n as f64 * 4e9
+            );
+        }
+    }
     println!(
         "ns per state: ArmChecker {:.1}, ArmBatchChecker one by one {:.1}, first_invalid on groups of LANES {:.1}",
         t_world / n as f64 * 1e9,

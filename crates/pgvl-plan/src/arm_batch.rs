@@ -307,12 +307,16 @@ impl ArmBatchChecker {
         let ahead = CLEARANCE && dof * N <= width;
         let (mut sin, mut cos) = ([0.0; TRIG_AHEAD], [0.0; TRIG_AHEAD]);
         if ahead {
+            // A loop of constant length (as many links as fit), so that the angles stay in
+            // registers: a vector load of values stored one by one waits on store forwarding.
             let mut angles = [0.0; TRIG_AHEAD];
-            for l in 0..N {
-                let mut a = 0.0;
-                for j in 0..dof {
-                    a += q(j, l);
-                    angles[j * N + l] = a;
+            let mut a = [0.0; N];
+            for j in 0..width / N {
+                if j < dof {
+                    for l in 0..N {
+                        a[l] += q(j, l);
+                        angles[j * N + l] = a[l];
+                    }
                 }
             }
             if N == 1 {

@@ -70,7 +70,68 @@ enum Grow {
     Reached,
 }
 
+thread_local! {
+    /// Trees of finished searches on this thread, whose vectors the next search reuses (most
+    /// searches are short, and their allocations were a few percent of their time).
+    static SPARE_TREES: RefCell<Vec<Tree>> = const { RefCell::new(Vec::new()) };
+}
+
+/// The two trees of a search, handed back to [`SPARE_TREES`] when the search ends.
+struct Trees([Tree; 2]);
+
+impl Drop for Trees {
+    fn drop(&mut self) {
+        SPARE_TREES.with(|s| {
+            let mut s = s.borrow_mut();
+            for t in &mut self.0 {
+                if s.len() < 2 {
+                    s.push(std::mem::replace(t, Tree::empty()));
+                }
+            }
+        });
+    }
+}
+
 impl Tree {
+    /// A tree of `root` alone, in the vectors of a spare tree when this thread has one.
+    fn take(root: &[f64], certificate: &[f64]) -> Self {
+        let spare = SPARE_TREES.with(|s| s.borrow_mut().pop());
+        Tree::reuse(spare, root, certificate)
+    }
+
+    /// A tree without states or room (a placeholder).
+    fn empty() -> Self {
+        Self {
+            dim: 0,
+            states: Vec::new(),
+            columns: Vec::new(),
+            parents: Vec::new(),
+            certificates: Vec::new(),
+            certificate_len: 0,
+        }
+    }
+
+    /// A tree of `root` alone, in `spare`'s vectors when given.
+    fn reuse(spare: Option<Tree>, root: &[f64], certificate: &[f64]) -> Self {
+        let Some(mut t) = spare else {
+            return Self::new(root, certificate);
+        };
+        t.dim = root.len();
+        t.states.clear();
+        t.states.extend_from_slice(root);
+        t.columns.resize_with(root.len(), Vec::new);
+        for (c, &v) in t.columns.iter_mut().zip(root) {
+            c.clear();
+            c.push(v);
+        }
+        t.parents.clear();
+        t.parents.push(usize::MAX);
+        t.certificates.clear();
+        t.certificates.extend_from_slice(certificate);
+        t.certificate_len = certificate.len();
+        t
+    }
+
     fn new(root: &[f64], certificate: &[f64]) -> Self {
         // Room for the states of a typical search, so that the vectors rarely grow.
         let with = |values: &[f64]| {
@@ -367,9 +428,10 @@ fn plan<S: StateSpace + ?Sized, M: Motions>(
     let t0 = Instant::now();
     let mut certificate = vec![0.0; checker.certificate_len()];
     checker.root_certificate(start, &mut certificate);
-    let start_tree = Tree::new(start, &certificate);
+    let start_tree = Tree::take(start, &certificate);
     checker.root_certificate(goal, &mut certificate);
-    let mut trees = [start_tree, Tree::new(goal, &certificate)];
+    let mut both = Trees([start_tree, Tree::take(goal, &certificate)]);
+    let trees = &mut both.0;
     let mut sample = vec![0.0; dim];
     let mut step = vec![0.0; dim];
     let grower = Grower { space, checker, range, resolution: cfg.resolution };
@@ -380,7 +442,7 @@ fn plan<S: StateSpace + ?Sized, M: Motions>(
             break;
         }
         space.sample(rng, &mut sample);
-        let [t_start, t_goal] = &mut trees;
+        let [t_start, t_goal] = &mut *trees;
         let (ta, tb) = if from_start { (t_start, t_goal) } else { (t_goal, t_start) };
         if grower.grow(ta, &sample, &mut step, &mut certificate) != Grow::Trapped {
             let added = ta.len() - 1;

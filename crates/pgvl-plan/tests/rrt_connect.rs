@@ -143,6 +143,9 @@ fn same_seed_same_path() {
         let a = solve(&arm, p, &cfg, true, 7);
         let b = solve(&arm, p, &cfg, true, 7);
         assert_eq!(a.path, b.path);
+        // A fresh thread (no trees of earlier searches to reuse) finds the same path.
+        let c = std::thread::scope(|s| s.spawn(|| solve(&arm, p, &cfg, true, 7)).join().unwrap());
+        assert_eq!(a.path, c.path);
     }
     // A prefix of a larger set is the smaller set.
     let more = random_problems(&arm, &ProblemSetConfig { count: 7, seed: 3, ..ProblemSetConfig::default() })
