@@ -2,8 +2,8 @@
 //! (`cargo run --release -p pgvl-plan --example arm_bench -- [COUNT] [REPEATS]`): the median over
 //! problems of the planning time, per repeat, for `ArmChecker` (the world's `PlanarArm::is_valid`),
 //! and `solve_with` scalar and batched. Runs interleave, so machine load hits them alike.
-//! `ONLY=scalar|batched|certified` times one checker; `ONLY=isa` each planner's portable build
-//! against the one picked for this CPU.
+//! `ONLY=scalar|batched|certified` times one checker; `ONLY=isa` the batched and certified
+//! planners' portable builds against the ones picked for this CPU.
 
 use std::time::Instant;
 
@@ -34,11 +34,11 @@ fn main() {
     let cfg = RrtConnectConfig { resolution: set.motion_resolution, ..RrtConnectConfig::default() };
     let space = BoxSpace::new(&arm.joint_limits);
     if std::env::var("ONLY").as_deref() == Ok("isa") {
-        // Each planner's portable build against the one picked for this CPU (AVX2 where it has
-        // it: the checker's `is_valid` and `first_invalid`, the certified motion check),
-        // alternating problem by problem in one process, so that the machine's drifting speed
-        // hits both alike.
-        for kind in [CheckerKind::Scalar, CheckerKind::Batched, CheckerKind::Certified] {
+        // The batched and the certified planner's portable builds against the ones picked for
+        // this CPU (AVX2 where it has it: the checker's `first_invalid`, the certified motion
+        // check; the scalar planner has one build), alternating problem by problem in one
+        // process, so that the machine's drifting speed hits both alike.
+        for kind in [CheckerKind::Batched, CheckerKind::Certified] {
             let (mut portable, mut dispatched) = (Vec::new(), Vec::new());
             for r in 0..repeats as u64 {
                 for p in &set.problems {
@@ -52,7 +52,6 @@ fn main() {
                         let c = if portable_run { &portable_checker } else { &checker };
                         let t0 = Instant::now();
                         let found = match kind {
-                            CheckerKind::Scalar => rrt_connect(&space, c, s, g, &cfg, &mut rng),
                             CheckerKind::Batched => rrt_connect_batched(&space, c, s, g, &cfg, &mut rng),
                             _ if portable_run => {
                                 rrt_connect_certified_portable(&space, c, s, g, &cfg, &mut rng)

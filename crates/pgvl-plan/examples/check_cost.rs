@@ -63,7 +63,9 @@ fn main() {
         space.sample(&mut rng, s);
     }
     let (mut t_world, mut t_fast, mut t_batch, mut n) = (0.0, 0.0, 0.0, 0usize);
-    let (mut t_span, mut t_span_avx2) = ([0.0; 3], [0.0; 3]);
+    let mut t_span = [0.0; 3];
+    #[cfg_attr(not(target_arch = "x86_64"), allow(unused_mut))]
+    let mut t_span_avx2 = [0.0; 3];
     let step = [0.012, -0.009, 0.011];
     let mut checks = Vec::new();
     for p in &set.problems {

@@ -2,7 +2,9 @@
 //! structure-of-arrays lanes that LLVM vectorises on baseline x86-64 (SSE2), a polynomial
 //! `sin`/`cos` that vectorises too, and per-link lists of the circles a link can reach at all.
 //! One configuration at a time it runs the very same arithmetic (lanes of one), so its batched
-//! and one-by-one answers are identical, bit for bit.
+//! and one-by-one answers are identical, bit for bit. On a CPU with AVX2 the batch check runs a
+//! copy of itself compiled for AVX2 (and the certified planner its motion checks, with the span
+//! checks inlined), with the same operations and so the same bits.
 
 use std::cmp::Ordering;
 
@@ -194,8 +196,9 @@ struct Link {
 /// a link is measured along and across the link's unit direction, which needs no division; and
 /// `sin`/`cos` are [`sin_cos_lanes`]. The verdict is the same test (distance at most the sum of
 /// radii counts as contact); it can differ from `ArmChecker`'s only within rounding of exact
-/// contact.
-#[derive(Debug, Clone, PartialEq)]
+/// contact. Two checkers are equal when they check the same arm among the same circles (whichever
+/// build they run).
+#[derive(Debug, Clone)]
 pub struct ArmBatchChecker {
     base: [f64; 2],
     lo: Vec<f64>,
@@ -209,6 +212,14 @@ pub struct ArmBatchChecker {
     /// Whether [`first_invalid`](BatchValidityChecker::first_invalid) runs its AVX2 build.
     #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     avx2: bool,
+}
+
+impl PartialEq for ArmBatchChecker {
+    fn eq(&self, o: &Self) -> bool {
+        let Self { base, lo, hi, links, circles, clear_margin, limit_margin, avx2: _ } = self;
+        (base, lo, hi, links, circles, clear_margin, limit_margin)
+            == (&o.base, &o.lo, &o.hi, &o.links, &o.circles, &o.clear_margin, &o.limit_margin)
+    }
 }
 
 impl ArmBatchChecker {
@@ -804,6 +815,50 @@ mod tests {
             }
         }
         assert!(invalid > 300 && wide > 1000 && covered > 40_000, "{invalid} invalid, {wide} wide spans");
+    }
+
+    #[test]
+    fn lanes_agree_for_longer_arms() {
+        // Four and five links: the sines and cosines are computed ahead for some lane counts
+        // (links × lanes up to 8, 4 for one lane) and link by link for others; same bits.
+        let (mut valid, mut invalid) = (0, 0);
+        for links in [4usize, 5] {
+            let arm = PlanarArm {
+                link_lengths: vec![0.6; links],
+                link_radius: 0.05,
+                base: [0.0, 0.0],
+                joint_limits: vec![[-2.5, 2.5]; links],
+            };
+            let space = BoxSpace::new(&arm.joint_limits);
+            let mut rng = SplitMix64::new(9 + links as u64);
+            for trial in 0..500 {
+                let circles = random_circles(&arm, &mut rng, 1 + trial % 4);
+                let fast = ArmBatchChecker::new(&arm, &circles).unwrap();
+                let qs: Vec<Vec<f64>> = (0..4)
+                    .map(|_| {
+                        let mut q = vec![0.0; links];
+                        space.sample(&mut rng, &mut q);
+                        q
+                    })
+                    .collect();
+                let step = random_step(&mut rng, links);
+                let bits = |s: Option<f64>| s.map(f64::to_bits);
+                let one: Vec<Option<f64>> = qs.iter().map(|q| fast.valid_spans([&q[..]], &step)[0]).collect();
+                let two = fast.valid_spans([&qs[0][..], &qs[1][..]], &step);
+                let four = fast.valid_spans([&qs[0][..], &qs[1][..], &qs[2][..], &qs[3][..]], &step);
+                for l in 0..4 {
+                    assert_eq!(bits(four[l]), bits(one[l]), "{links} links, lane {l} of 4");
+                    assert_eq!(one[l].is_some(), fast.is_valid(&qs[l]));
+                    if one[l].is_some() { valid += 1 } else { invalid += 1 }
+                }
+                for l in 0..2 {
+                    assert_eq!(bits(two[l]), bits(one[l]), "{links} links, lane {l} of 2");
+                }
+                let mut certificate = vec![0.0; fast.certificate_len()];
+                assert_eq!(bits(fast.certify(&qs[0], &step, &mut certificate)), bits(one[0]));
+            }
+        }
+        assert!(valid > 300 && invalid > 300, "{valid} valid, {invalid} invalid");
     }
 
     #[test]

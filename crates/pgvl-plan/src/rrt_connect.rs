@@ -72,19 +72,25 @@ enum Grow {
 
 thread_local! {
     /// Trees of finished searches on this thread, whose vectors the next search reuses (most
-    /// searches are short, and their allocations were a few percent of their time).
+    /// searches are short, and their allocations were a few percent of their time): at most two,
+    /// of at most [`SPARE_STATES`] states' room each.
     static SPARE_TREES: RefCell<Vec<Tree>> = const { RefCell::new(Vec::new()) };
 }
+
+/// A tree with room for more states than this is not kept for reuse (so a thread keeps at most
+/// a few hundred kilobytes after a long search).
+const SPARE_STATES: usize = 2048;
 
 /// The two trees of a search, handed back to [`SPARE_TREES`] when the search ends.
 struct Trees([Tree; 2]);
 
 impl Drop for Trees {
     fn drop(&mut self) {
-        SPARE_TREES.with(|s| {
-            let mut s = s.borrow_mut();
+        // (`try_with`: during the thread's teardown the trees are simply dropped.)
+        let _ = SPARE_TREES.try_with(|s| {
+            let Ok(mut s) = s.try_borrow_mut() else { return };
             for t in &mut self.0 {
-                if s.len() < 2 {
+                if s.len() < 2 && t.parents.capacity() <= SPARE_STATES {
                     s.push(std::mem::replace(t, Tree::empty()));
                 }
             }
@@ -95,7 +101,7 @@ impl Drop for Trees {
 impl Tree {
     /// A tree of `root` alone, in the vectors of a spare tree when this thread has one.
     fn take(root: &[f64], certificate: &[f64]) -> Self {
-        let spare = SPARE_TREES.with(|s| s.borrow_mut().pop());
+        let spare = SPARE_TREES.try_with(|s| s.try_borrow_mut().ok()?.pop()).ok().flatten();
         Tree::reuse(spare, root, certificate)
     }
 

@@ -147,6 +147,21 @@ fn same_seed_same_path() {
         let c = std::thread::scope(|s| s.spawn(|| solve(&arm, p, &cfg, true, 7)).join().unwrap());
         assert_eq!(a.path, c.path);
     }
+    // So does a search in another space after the arm's (its trees reused at another size).
+    struct Wall;
+    impl pgvl_plan::ValidityChecker for Wall {
+        fn is_valid(&self, q: &[f64]) -> bool {
+            !(q[0].abs() < 0.1 && q[1] < 0.8)
+        }
+    }
+    let plane = BoxSpace::new(&[[-1.0, 1.0], [-1.0, 1.0]]);
+    let (start, goal) = ([-0.5, -0.5], [0.5, -0.5]);
+    let plan_wall = || {
+        let mut rng = SplitMix64::new(1);
+        pgvl_plan::rrt_connect(&plane, &Wall, &start, &goal, &cfg, &mut rng).unwrap().unwrap().path
+    };
+    let here = plan_wall();
+    assert_eq!(here, std::thread::scope(|s| s.spawn(plan_wall).join().unwrap()));
     // A prefix of a larger set is the smaller set.
     let more = random_problems(&arm, &ProblemSetConfig { count: 7, seed: 3, ..ProblemSetConfig::default() })
         .unwrap();
