@@ -10,10 +10,7 @@ use std::time::Instant;
 use pgvl_plan::arm::{
     ArmBatchChecker, ArmChecker, CheckerKind, ProblemSet, ProblemSetConfig, random_problems, solve_with,
 };
-use pgvl_plan::{
-    BoxSpace, RrtConnectConfig, rrt_connect, rrt_connect_batched, rrt_connect_certified,
-    rrt_connect_certified_portable,
-};
+use pgvl_plan::{BoxSpace, RrtConnectConfig, rrt_connect, rrt_connect_batched, rrt_connect_certified};
 use pgvl_world::{PlanarArm, SplitMix64};
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -43,24 +40,26 @@ fn main() {
             for r in 0..repeats as u64 {
                 for p in &set.problems {
                     let circles = p.circles().unwrap();
-                    let checker = ArmBatchChecker::new(&arm, &circles).unwrap();
-                    let portable_checker = checker.clone().portable();
                     // Which build goes first alternates with the seed.
                     for portable_run in [r % 2 == 0, r % 2 == 1] {
-                        let mut rng = SplitMix64::new(r);
-                        let (s, g) = (&p.start, &p.goal);
-                        let c = if portable_run { &portable_checker } else { &checker };
-                        let t0 = Instant::now();
-                        let found = match kind {
-                            CheckerKind::Batched => rrt_connect_batched(&space, c, s, g, &cfg, &mut rng),
-                            _ if portable_run => {
-                                rrt_connect_certified_portable(&space, c, s, g, &cfg, &mut rng)
-                            }
-                            _ => rrt_connect_certified(&space, c, s, g, &cfg, &mut rng),
+                        let run = || {
+                            let c = ArmBatchChecker::new(&arm, &circles).unwrap();
+                            let mut rng = SplitMix64::new(r);
+                            let (s, g) = (&p.start, &p.goal);
+                            let t0 = Instant::now();
+                            let found = match kind {
+                                CheckerKind::Batched => rrt_connect_batched(&space, &c, s, g, &cfg, &mut rng),
+                                _ => rrt_connect_certified(&space, &c, s, g, &cfg, &mut rng),
+                            };
+                            let t = t0.elapsed().as_secs_f64() * 1e3;
+                            found.unwrap().unwrap();
+                            t
                         };
-                        let t = t0.elapsed().as_secs_f64() * 1e3;
-                        found.unwrap().unwrap();
-                        if portable_run { portable.push(t) } else { dispatched.push(t) }
+                        if portable_run {
+                            portable.push(pgvl_plan::with_portable_builds(run))
+                        } else {
+                            dispatched.push(run())
+                        }
                     }
                 }
             }

@@ -273,15 +273,6 @@ impl ArmBatchChecker {
         })
     }
 
-    /// The same checker with the portable build of
-    /// [`first_invalid`](BatchValidityChecker::first_invalid) whatever the CPU, for the tests and
-    /// benchmarks that compare it with the AVX2 build.
-    #[doc(hidden)]
-    pub fn portable(mut self) -> Self {
-        self.avx2 = false;
-        self
-    }
-
     /// Number of joints.
     pub fn dof(&self) -> usize {
         self.links.len()
@@ -655,7 +646,7 @@ mod tests {
             // Every suffix, so that each state is first in some batch and the short last group
             // is exercised at every length; the portable build (the AVX2 one where the CPU has
             // it) agrees.
-            let portable = fast.clone().portable();
+            let portable = crate::with_portable_builds(|| ArmBatchChecker::new(&arm, &circles).unwrap());
             for k in 0..count {
                 let want = one_by_one[k..].iter().position(|v| !v);
                 assert_eq!(fast.first_invalid(&states[3 * k..]), want, "suffix {k}");

@@ -23,9 +23,8 @@ pub use astar::GridAStar;
 pub use error::{PlanError, Result};
 pub use greedy::GreedyGridPlanner;
 pub use rrt_connect::{
-    RrtConnectConfig, Solution, rrt_connect, rrt_connect_batched, rrt_connect_certified,
-    rrt_connect_certified_portable, shortcut, shortcut_batched, shortcut_certified,
-    shortcut_certified_portable,
+    RrtConnectConfig, Solution, rrt_connect, rrt_connect_batched, rrt_connect_certified, shortcut,
+    shortcut_batched, shortcut_certified,
 };
 pub use space::{
     BatchValidityChecker, BoxSpace, SpanChecker, StateSpace, ValidityChecker, motion_valid,
@@ -33,11 +32,52 @@ pub use space::{
 };
 pub use straight::StraightLinePlanner;
 
-/// Whether the CPU runs AVX2 code (never, off x86-64): the motion and validity checks then run
-/// builds of themselves for AVX2.
+thread_local! {
+    /// Set by [`with_portable_builds`] while it runs.
+    static PORTABLE_ONLY: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Runs `f` with the portable builds of the checks whatever the CPU: the checkers made and the
+/// planners and shortcutters started inside `f`, on this thread, run none of their AVX2 copies.
+/// Their answers are the same bits either way; this is for the tests and benchmarks that compare
+/// the builds.
+#[doc(hidden)]
+pub fn with_portable_builds<R>(f: impl FnOnce() -> R) -> R {
+    /// Puts the previous setting back, also when `f` panics.
+    struct Restore(bool);
+    impl Drop for Restore {
+        fn drop(&mut self) {
+            PORTABLE_ONLY.with(|p| p.set(self.0));
+        }
+    }
+    let _restore = Restore(PORTABLE_ONLY.with(|p| p.replace(true)));
+    f()
+}
+
+/// Whether to run the AVX2 copies of the checks: the CPU has AVX2 (never, off x86-64) and
+/// [`with_portable_builds`] is not running on this thread.
 fn cpu_has_avx2() -> bool {
+    if PORTABLE_ONLY.with(std::cell::Cell::get) {
+        return false;
+    }
     #[cfg(target_arch = "x86_64")]
     return std::arch::is_x86_feature_detected!("avx2");
     #[cfg(not(target_arch = "x86_64"))]
     false
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn portable_builds_are_forced_within_and_restored_after() {
+        let detected = super::cpu_has_avx2();
+        super::with_portable_builds(|| {
+            assert!(!super::cpu_has_avx2());
+            super::with_portable_builds(|| assert!(!super::cpu_has_avx2()));
+            assert!(!super::cpu_has_avx2());
+        });
+        assert_eq!(super::cpu_has_avx2(), detected);
+        let _ = std::panic::catch_unwind(|| super::with_portable_builds(|| panic!("inside")));
+        assert_eq!(super::cpu_has_avx2(), detected);
+    }
 }

@@ -102,7 +102,9 @@ impl Tree {
     /// A tree of `root` alone, in the vectors of a spare tree when this thread has one.
     fn take(root: &[f64], certificate: &[f64]) -> Self {
         let spare = SPARE_TREES.try_with(|s| s.try_borrow_mut().ok()?.pop()).ok().flatten();
-        Tree::reuse(spare, root, certificate)
+        let mut tree = spare.unwrap_or_else(Tree::empty);
+        tree.reset(root, certificate);
+        tree
     }
 
     /// A tree without states or room (a placeholder).
@@ -117,44 +119,25 @@ impl Tree {
         }
     }
 
-    /// A tree of `root` alone, in `spare`'s vectors when given.
-    fn reuse(spare: Option<Tree>, root: &[f64], certificate: &[f64]) -> Self {
-        let Some(mut t) = spare else {
-            return Self::new(root, certificate);
-        };
-        t.dim = root.len();
-        t.states.clear();
-        t.states.extend_from_slice(root);
-        t.columns.resize_with(root.len(), Vec::new);
-        for (c, &v) in t.columns.iter_mut().zip(root) {
-            c.clear();
-            c.push(v);
-        }
-        t.parents.clear();
-        t.parents.push(usize::MAX);
-        t.certificates.clear();
-        t.certificates.extend_from_slice(certificate);
-        t.certificate_len = certificate.len();
-        t
-    }
-
-    fn new(root: &[f64], certificate: &[f64]) -> Self {
-        // Room for the states of a typical search, so that the vectors rarely grow.
-        let with = |values: &[f64]| {
-            let mut v = Vec::with_capacity(TREE_CAPACITY * values.len());
+    /// Makes this the tree of `root` alone, keeping its vectors, with room for the states of a
+    /// typical search so that they rarely grow.
+    fn reset(&mut self, root: &[f64], certificate: &[f64]) {
+        let refill = |v: &mut Vec<f64>, values: &[f64]| {
+            v.clear();
+            v.reserve(TREE_CAPACITY * values.len());
             v.extend_from_slice(values);
-            v
         };
-        let mut parents = Vec::with_capacity(TREE_CAPACITY);
-        parents.push(usize::MAX);
-        Self {
-            dim: root.len(),
-            states: with(root),
-            columns: root.iter().map(|v| with(std::slice::from_ref(v))).collect(),
-            parents,
-            certificates: with(certificate),
-            certificate_len: certificate.len(),
+        self.dim = root.len();
+        refill(&mut self.states, root);
+        self.columns.resize_with(root.len(), Vec::new);
+        for (c, v) in self.columns.iter_mut().zip(root) {
+            refill(c, std::slice::from_ref(v));
         }
+        self.parents.clear();
+        self.parents.reserve(TREE_CAPACITY);
+        self.parents.push(usize::MAX);
+        refill(&mut self.certificates, certificate);
+        self.certificate_len = certificate.len();
     }
     #[inline(always)]
     fn push(&mut self, q: &[f64], parent: usize, certificate: &[f64]) {
@@ -262,9 +245,9 @@ struct Certified<'a, V: ?Sized> {
 }
 
 impl<'a, V: SpanChecker + ?Sized> Certified<'a, V> {
-    /// With the AVX2 build when `detect` and the CPU has AVX2.
-    fn new(space: &'a BoxSpace, checker: &'a V, detect: bool) -> Self {
-        let avx2 = detect && crate::cpu_has_avx2();
+    /// With the AVX2 build where the CPU has AVX2 ([`crate::cpu_has_avx2`]).
+    fn new(space: &'a BoxSpace, checker: &'a V) -> Self {
+        let avx2 = crate::cpu_has_avx2();
         Self { space, checker, todo: RefCell::new(Vec::with_capacity(32)), avx2 }
     }
 
@@ -373,7 +356,7 @@ pub fn rrt_connect_batched<S: StateSpace + ?Sized, V: BatchValidityChecker + ?Si
 /// differs. Each tree state keeps its certificate ([`SpanChecker::certify`]), so a motion's start
 /// is not tested again. On an x86-64 CPU with AVX2 the motion checks run a build of themselves
 /// for AVX2 (chosen at run time), with the same arithmetic and so the same path as the portable
-/// build ([`rrt_connect_certified_portable`]).
+/// build (which `with_portable_builds` forces, for the tests).
 pub fn rrt_connect_certified<V: SpanChecker + ?Sized>(
     space: &BoxSpace,
     checker: &V,
@@ -382,21 +365,7 @@ pub fn rrt_connect_certified<V: SpanChecker + ?Sized>(
     cfg: &RrtConnectConfig,
     rng: &mut SplitMix64,
 ) -> Result<Option<Solution>> {
-    plan(space, &Certified::new(space, checker, true), start, goal, cfg, rng)
-}
-
-/// [`rrt_connect_certified`] without the AVX2 build: the portable code whatever the CPU, for the
-/// tests and benchmarks that compare the two.
-#[doc(hidden)]
-pub fn rrt_connect_certified_portable<V: SpanChecker + ?Sized>(
-    space: &BoxSpace,
-    checker: &V,
-    start: &[f64],
-    goal: &[f64],
-    cfg: &RrtConnectConfig,
-    rng: &mut SplitMix64,
-) -> Result<Option<Solution>> {
-    plan(space, &Certified::new(space, checker, false), start, goal, cfg, rng)
+    plan(space, &Certified::new(space, checker), start, goal, cfg, rng)
 }
 
 fn plan<S: StateSpace + ?Sized, M: Motions>(
@@ -542,20 +511,7 @@ pub fn shortcut_certified<V: SpanChecker + ?Sized>(
     max_failures: usize,
     rng: &mut SplitMix64,
 ) -> f64 {
-    shorten(space, &Certified::new(space, checker, true), path, resolution, max_failures, rng)
-}
-
-/// [`shortcut_certified`] without the AVX2 build (see [`rrt_connect_certified_portable`]).
-#[doc(hidden)]
-pub fn shortcut_certified_portable<V: SpanChecker + ?Sized>(
-    space: &BoxSpace,
-    checker: &V,
-    path: &mut Vec<Vec<f64>>,
-    resolution: f64,
-    max_failures: usize,
-    rng: &mut SplitMix64,
-) -> f64 {
-    shorten(space, &Certified::new(space, checker, false), path, resolution, max_failures, rng)
+    shorten(space, &Certified::new(space, checker), path, resolution, max_failures, rng)
 }
 
 fn shorten<S: StateSpace + ?Sized, M: Motions>(

@@ -7,7 +7,7 @@ use pgvl_plan::arm::{
 };
 use pgvl_plan::{
     BoxSpace, RrtConnectConfig, StateSpace, motion_valid, path_length, rrt_connect_batched,
-    rrt_connect_certified_portable, shortcut_certified_portable,
+    rrt_connect_certified, shortcut_certified, with_portable_builds,
 };
 use pgvl_world::{Circle, PlanarArm, SplitMix64};
 
@@ -86,20 +86,20 @@ fn solves_every_generated_problem_with_valid_shortcut_paths() {
         let batched_raw = solve_with(&arm, p, &cfg, false, p.id, CheckerKind::Batched);
         assert_eq!(batched_raw.path, raw.path, "problem {}: batched and certified checks differ", p.id);
         // The AVX2 build (where the CPU has it) and the portable build: the same arithmetic.
-        let fast = ArmBatchChecker::new(&arm, &circles).unwrap();
-        let mut rng = SplitMix64::new(p.id);
-        let portable = rrt_connect_certified_portable(&space, &fast, &p.start, &p.goal, &cfg, &mut rng)
-            .unwrap()
-            .unwrap();
+        let (portable, portable_batched, path) = with_portable_builds(|| {
+            let fast = ArmBatchChecker::new(&arm, &circles).unwrap();
+            let mut rng = SplitMix64::new(p.id);
+            let raw =
+                rrt_connect_certified(&space, &fast, &p.start, &p.goal, &cfg, &mut rng).unwrap().unwrap();
+            let mut path = raw.path.clone();
+            shortcut_certified(&space, &fast, &mut path, cfg.resolution, SHORTCUT_PATIENCE, &mut rng);
+            let mut rng = SplitMix64::new(p.id);
+            let batched =
+                rrt_connect_batched(&space, &fast, &p.start, &p.goal, &cfg, &mut rng).unwrap().unwrap();
+            (raw, batched, path)
+        });
         assert_eq!(portable.path, raw.path, "problem {}: portable and dispatched builds differ", p.id);
-        let mut rng_batched = SplitMix64::new(p.id);
-        let portable_batched =
-            rrt_connect_batched(&space, &fast.clone().portable(), &p.start, &p.goal, &cfg, &mut rng_batched)
-                .unwrap()
-                .unwrap();
         assert_eq!(portable_batched.path, raw.path, "problem {}: portable batched build differs", p.id);
-        let mut path = portable.path;
-        shortcut_certified_portable(&space, &fast, &mut path, cfg.resolution, SHORTCUT_PATIENCE, &mut rng);
         assert_eq!(path, short.path, "problem {}: portable and dispatched shortcuts differ", p.id);
         if p.id < 20 {
             for kind in [CheckerKind::Scalar, CheckerKind::Batched] {
