@@ -1,5 +1,5 @@
 //! A planar-arm validity checker that tests several configurations at once: fixed-size
-//! structure-of-arrays lanes that LLVM vectorises on baseline x86-64 (SSE2), a polynomial
+//! structure-of-arrays lanes that LLVM vectorises on baseline x86-64 (SSE2), a table-and-polynomial
 //! `sin`/`cos` that vectorises too, and per-link lists of the circles a link can reach at all.
 //! One configuration at a time it runs the very same arithmetic (lanes of one), so its batched
 //! and one-by-one answers are identical, bit for bit. On a CPU with AVX2 the batch check runs a
@@ -29,9 +29,9 @@ pub const SPAN_MARGIN: f64 = 1e-9;
 /// evaluation, whose long chain of dependent operations then runs once for all links.
 const TRIG_AHEAD: usize = 8;
 
-/// Above this magnitude the polynomial's range reduction loses accuracy; such angles take the
-/// standard library's `sin_cos` (in every lane alike).
-const REDUCTION_LIMIT: f64 = 1e5;
+/// Above this magnitude [`sin_cos_lanes`]' range reduction is no longer exact (it needs
+/// `|x| · 64/π < 2²⁰`); such angles take the standard library's `sin_cos` (in every lane alike).
+const REDUCTION_LIMIT: f64 = 4e4;
 
 /// `N` lanes of `f64`. Every operation is one short loop over the lanes, which LLVM turns into
 /// packed instructions (two lanes per SSE2 instruction); with `N = 1` it is plain scalar code
@@ -60,15 +60,6 @@ impl<const N: usize> V<N> {
         let mut r = [0.0; N];
         for l in 0..N {
             r[l] = if self.0[l] < o.0[l] { a.0[l] } else { b.0[l] };
-        }
-        Self(r)
-    }
-    /// `a` where `self != 0`, else `b`.
-    #[inline(always)]
-    fn nonzero_select(self, a: Self, b: Self) -> Self {
-        let mut r = [0.0; N];
-        for l in 0..N {
-            r[l] = if self.0[l] != 0.0 { a.0[l] } else { b.0[l] };
         }
         Self(r)
     }
@@ -106,67 +97,182 @@ impl<const N: usize> std::ops::Mul for V<N> {
     }
 }
 
-/// `sin` and `cos` of each lane: Cody-Waite reduction by π/2 (fdlibm's two-part constant), then
-/// fdlibm's kernel polynomials on [-π/4, π/4]. Within 1 ulp or so of the correctly rounded value
-/// for |x| < 1e5 (the tests compare it with the standard library); larger or non-finite lanes get
-/// [`f64::sin_cos`]. Only `+ - *` and comparisons, so each lane computes the same bits whatever
-/// `N` is.
+/// `sin` and `cos` of each lane: the nearest multiple `k · π/64` is taken out (Cody-Waite, with
+/// fdlibm's two-part π/2 scaled by 1/32), `sin` and `cos` of `k · π/64` come from a table of
+/// 128 correctly rounded values, those of the rest (|r| <= π/128) from short Taylor polynomials,
+/// and the angle-sum formulas put them together. Within 1 ulp or so of the correctly rounded
+/// value for |x| < [`REDUCTION_LIMIT`] (the tests compare it with the standard library); larger or
+/// non-finite lanes get [`f64::sin_cos`]. Only `+ - *`, comparisons and table reads, so each lane
+/// computes the same bits whatever `N` is.
 #[inline(always)]
 pub fn sin_cos_lanes<const N: usize>(x: [f64; N]) -> ([f64; N], [f64; N]) {
     let (s, c) = sin_cos_v(V(x));
     (s.0, c.0)
 }
 
+/// `[sin, cos]` of `i · π/64`, correctly rounded (from 60-digit arithmetic), for `i` in 0..128.
+#[allow(clippy::excessive_precision, clippy::approx_constant)]
+static TRIG_TABLE: [[f64; 2]; 128] = [
+    [0.0, 1.0],
+    [0.049067674327418015, 0.9987954562051724],
+    [0.0980171403295606, 0.9951847266721969],
+    [0.14673047445536175, 0.989176509964781],
+    [0.19509032201612828, 0.9807852804032304],
+    [0.2429801799032639, 0.970031253194544],
+    [0.2902846772544624, 0.9569403357322088],
+    [0.33688985339222005, 0.9415440651830208],
+    [0.3826834323650898, 0.9238795325112867],
+    [0.4275550934302821, 0.9039892931234433],
+    [0.47139673682599764, 0.881921264348355],
+    [0.5141027441932218, 0.8577286100002721],
+    [0.5555702330196022, 0.8314696123025452],
+    [0.5956993044924334, 0.8032075314806449],
+    [0.6343932841636455, 0.773010453362737],
+    [0.6715589548470184, 0.7409511253549591],
+    [0.7071067811865476, 0.7071067811865476],
+    [0.7409511253549591, 0.6715589548470184],
+    [0.773010453362737, 0.6343932841636455],
+    [0.8032075314806449, 0.5956993044924334],
+    [0.8314696123025452, 0.5555702330196022],
+    [0.8577286100002721, 0.5141027441932218],
+    [0.881921264348355, 0.47139673682599764],
+    [0.9039892931234433, 0.4275550934302821],
+    [0.9238795325112867, 0.3826834323650898],
+    [0.9415440651830208, 0.33688985339222005],
+    [0.9569403357322088, 0.2902846772544624],
+    [0.970031253194544, 0.2429801799032639],
+    [0.9807852804032304, 0.19509032201612828],
+    [0.989176509964781, 0.14673047445536175],
+    [0.9951847266721969, 0.0980171403295606],
+    [0.9987954562051724, 0.049067674327418015],
+    [1.0, 0.0],
+    [0.9987954562051724, -0.049067674327418015],
+    [0.9951847266721969, -0.0980171403295606],
+    [0.989176509964781, -0.14673047445536175],
+    [0.9807852804032304, -0.19509032201612828],
+    [0.970031253194544, -0.2429801799032639],
+    [0.9569403357322088, -0.2902846772544624],
+    [0.9415440651830208, -0.33688985339222005],
+    [0.9238795325112867, -0.3826834323650898],
+    [0.9039892931234433, -0.4275550934302821],
+    [0.881921264348355, -0.47139673682599764],
+    [0.8577286100002721, -0.5141027441932218],
+    [0.8314696123025452, -0.5555702330196022],
+    [0.8032075314806449, -0.5956993044924334],
+    [0.773010453362737, -0.6343932841636455],
+    [0.7409511253549591, -0.6715589548470184],
+    [0.7071067811865476, -0.7071067811865476],
+    [0.6715589548470184, -0.7409511253549591],
+    [0.6343932841636455, -0.773010453362737],
+    [0.5956993044924334, -0.8032075314806449],
+    [0.5555702330196022, -0.8314696123025452],
+    [0.5141027441932218, -0.8577286100002721],
+    [0.47139673682599764, -0.881921264348355],
+    [0.4275550934302821, -0.9039892931234433],
+    [0.3826834323650898, -0.9238795325112867],
+    [0.33688985339222005, -0.9415440651830208],
+    [0.2902846772544624, -0.9569403357322088],
+    [0.2429801799032639, -0.970031253194544],
+    [0.19509032201612828, -0.9807852804032304],
+    [0.14673047445536175, -0.989176509964781],
+    [0.0980171403295606, -0.9951847266721969],
+    [0.049067674327418015, -0.9987954562051724],
+    [0.0, -1.0],
+    [-0.049067674327418015, -0.9987954562051724],
+    [-0.0980171403295606, -0.9951847266721969],
+    [-0.14673047445536175, -0.989176509964781],
+    [-0.19509032201612828, -0.9807852804032304],
+    [-0.2429801799032639, -0.970031253194544],
+    [-0.2902846772544624, -0.9569403357322088],
+    [-0.33688985339222005, -0.9415440651830208],
+    [-0.3826834323650898, -0.9238795325112867],
+    [-0.4275550934302821, -0.9039892931234433],
+    [-0.47139673682599764, -0.881921264348355],
+    [-0.5141027441932218, -0.8577286100002721],
+    [-0.5555702330196022, -0.8314696123025452],
+    [-0.5956993044924334, -0.8032075314806449],
+    [-0.6343932841636455, -0.773010453362737],
+    [-0.6715589548470184, -0.7409511253549591],
+    [-0.7071067811865476, -0.7071067811865476],
+    [-0.7409511253549591, -0.6715589548470184],
+    [-0.773010453362737, -0.6343932841636455],
+    [-0.8032075314806449, -0.5956993044924334],
+    [-0.8314696123025452, -0.5555702330196022],
+    [-0.8577286100002721, -0.5141027441932218],
+    [-0.881921264348355, -0.47139673682599764],
+    [-0.9039892931234433, -0.4275550934302821],
+    [-0.9238795325112867, -0.3826834323650898],
+    [-0.9415440651830208, -0.33688985339222005],
+    [-0.9569403357322088, -0.2902846772544624],
+    [-0.970031253194544, -0.2429801799032639],
+    [-0.9807852804032304, -0.19509032201612828],
+    [-0.989176509964781, -0.14673047445536175],
+    [-0.9951847266721969, -0.0980171403295606],
+    [-0.9987954562051724, -0.049067674327418015],
+    [-1.0, 0.0],
+    [-0.9987954562051724, 0.049067674327418015],
+    [-0.9951847266721969, 0.0980171403295606],
+    [-0.989176509964781, 0.14673047445536175],
+    [-0.9807852804032304, 0.19509032201612828],
+    [-0.970031253194544, 0.2429801799032639],
+    [-0.9569403357322088, 0.2902846772544624],
+    [-0.9415440651830208, 0.33688985339222005],
+    [-0.9238795325112867, 0.3826834323650898],
+    [-0.9039892931234433, 0.4275550934302821],
+    [-0.881921264348355, 0.47139673682599764],
+    [-0.8577286100002721, 0.5141027441932218],
+    [-0.8314696123025452, 0.5555702330196022],
+    [-0.8032075314806449, 0.5956993044924334],
+    [-0.773010453362737, 0.6343932841636455],
+    [-0.7409511253549591, 0.6715589548470184],
+    [-0.7071067811865476, 0.7071067811865476],
+    [-0.6715589548470184, 0.7409511253549591],
+    [-0.6343932841636455, 0.773010453362737],
+    [-0.5956993044924334, 0.8032075314806449],
+    [-0.5555702330196022, 0.8314696123025452],
+    [-0.5141027441932218, 0.8577286100002721],
+    [-0.47139673682599764, 0.881921264348355],
+    [-0.4275550934302821, 0.9039892931234433],
+    [-0.3826834323650898, 0.9238795325112867],
+    [-0.33688985339222005, 0.9415440651830208],
+    [-0.2902846772544624, 0.9569403357322088],
+    [-0.2429801799032639, 0.970031253194544],
+    [-0.19509032201612828, 0.9807852804032304],
+    [-0.14673047445536175, 0.989176509964781],
+    [-0.0980171403295606, 0.9951847266721969],
+    [-0.049067674327418015, 0.9987954562051724],
+];
+
 // fdlibm's constants, digit for digit.
 #[allow(clippy::excessive_precision)]
 #[inline(always)]
 fn sin_cos_v<const N: usize>(x: V<N>) -> (V<N>, V<N>) {
-    const INV_PIO2: f64 = std::f64::consts::FRAC_2_PI;
-    const PIO2_1: f64 = 1.570_796_326_734_125_614_17; // first 33 bits of π/2
-    const PIO2_1T: f64 = 6.077_100_506_506_192_249_32e-11; // π/2 - PIO2_1
+    const INV_PIO64: f64 = 64.0 / std::f64::consts::PI;
+    // fdlibm's first 33 bits of π/2 and the rest, over 32: k · PIO64_1 is exact for |k| < 2²⁰.
+    const PIO64_1: f64 = 1.570_796_326_734_125_614_17 / 32.0;
+    const PIO64_1T: f64 = 6.077_100_506_506_192_249_32e-11 / 32.0;
     const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 · 2⁵²: adding it rounds to an integer
-    const S: [f64; 6] = [
-        -1.666_666_666_666_663_243_48e-1,
-        8.333_333_333_322_489_461_24e-3,
-        -1.984_126_982_985_794_931_34e-4,
-        2.755_731_370_707_006_767_89e-6,
-        -2.505_076_025_340_686_341_95e-8,
-        1.589_690_995_211_550_102_21e-10,
-    ];
-    const C: [f64; 6] = [
-        4.166_666_666_666_660_190_37e-2,
-        -1.388_888_888_887_410_957_49e-3,
-        2.480_158_728_947_672_941_78e-5,
-        -2.755_731_435_139_066_330_35e-7,
-        2.087_572_321_298_174_827_90e-9,
-        -1.135_964_755_778_819_482_65e-11,
-    ];
     let sp = V::<N>::splat;
-    let round = |v: V<N>| (v + sp(MAGIC)) - sp(MAGIC);
-    let k = round(x * sp(INV_PIO2));
-    let r = (x - k * sp(PIO2_1)) - k * sp(PIO2_1T);
+    // t = k + MAGIC: its low mantissa bits hold k (two's complement), so k mod 128 indexes the
+    // table directly.
+    let t = x * sp(INV_PIO64) + sp(MAGIC);
+    let k = t - sp(MAGIC);
+    let r = (x - k * sp(PIO64_1)) - k * sp(PIO64_1T);
     let z = r * r;
-    let poly = |p: &[f64; 6]| {
-        let mut acc = sp(p[5]);
-        for &coef in p[..5].iter().rev() {
-            acc = sp(coef) + z * acc;
-        }
-        acc
-    };
-    let sr = r + z * r * poly(&S);
-    let hz = sp(0.5) * z;
-    let w = sp(1.0) - hz;
-    let cr = w + (((sp(1.0) - w) - hz) + z * z * poly(&C));
-    // k mod 2, and k mod 4 as one of -2..=2, by the same rounding.
-    let odd = k - sp(2.0) * round(k * sp(0.5));
-    let m4 = k - sp(4.0) * round(k * sp(0.25));
-    let sv = odd.nonzero_select(cr, sr);
-    let cv = odd.nonzero_select(sr, cr);
-    // sin is negative in quadrants 2 and 3 (m4 = ±2, -1), cos in 1 and 2 (m4 = 1, ±2).
-    let (neg, pos) = (sp(-1.0), sp(1.0));
-    let sign_s = m4.lt_select(sp(-0.5), neg, sp(1.5).lt_select(m4, neg, pos));
-    let sign_c = sp(0.5).lt_select(m4, neg, m4.lt_select(sp(-1.5), neg, pos));
-    let (mut s, mut c) = (sv * sign_s, cv * sign_c);
+    // sin r = r + r·z·(-1/6 + z/120 - z²/5040), cos r - 1 = z·(-1/2 + z/24 - z²/720): on
+    // |r| <= π/128 the next terms are below 1e-17 (relative to r, and absolute).
+    let sr = r + (r * z) * (sp(-1.0 / 6.0) + z * (sp(1.0 / 120.0) + z * sp(-1.0 / 5040.0)));
+    let cm = z * (sp(-0.5) + z * (sp(1.0 / 24.0) + z * sp(-1.0 / 720.0)));
+    let (mut ts, mut tc) = ([0.0; N], [0.0; N]);
+    for l in 0..N {
+        let [s, c] = TRIG_TABLE[(t.0[l].to_bits() & 127) as usize];
+        (ts[l], tc[l]) = (s, c);
+    }
+    let (ts, tc) = (V(ts), V(tc));
+    // sin(a + r) = sin a + (sin a · (cos r - 1) + cos a · sin r), and alike for cos: the table's
+    // value plus a small correction.
+    let mut s = ts + (ts * cm + tc * sr);
+    let mut c = tc + (tc * cm - ts * sr);
     if x.0.iter().any(|v| v.abs().partial_cmp(&REDUCTION_LIMIT) != Some(Ordering::Less)) {
         for l in 0..N {
             if x.0[l].abs().partial_cmp(&REDUCTION_LIMIT) != Some(Ordering::Less) {
@@ -565,6 +671,8 @@ impl BatchValidityChecker for ArmBatchChecker {
 mod tests {
     use pgvl_world::SplitMix64;
 
+    use std::f64::consts::PI;
+
     use super::*;
     use crate::arm::ArmChecker;
     use crate::space::{BoxSpace, StateSpace, motion_valid, motion_valid_batched, motion_valid_certified};
@@ -583,23 +691,38 @@ mod tests {
     }
 
     #[test]
-    fn polynomial_sin_cos_matches_the_standard_library() {
+    fn sin_cos_lanes_match_the_standard_library() {
         let mut rng = SplitMix64::new(1);
         let mut worst = 0.0f64;
         for i in 0..200_000 {
-            let scale = [1.0, 10.0, 1e3, 1e5][i % 4];
+            let scale = [1.0, 10.0, 1e3, 4e4, 1e5][i % 5];
             let x = scale * (2.0 * rng.uniform() - 1.0);
             let ([s], [c]) = sin_cos_lanes([x]);
             let (ws, wc) = x.sin_cos();
             worst = worst.max((s - ws).abs()).max((c - wc).abs());
         }
         assert!(worst < 1e-15, "worst error {worst:e}");
-        // Multiples of π/2 and the quadrant boundaries, where the reduction switches.
-        for k in -40..=40 {
-            for x in [k as f64 * std::f64::consts::FRAC_PI_2, k as f64 * std::f64::consts::FRAC_PI_4] {
-                let ([s], [c]) = sin_cos_lanes([x]);
-                assert!((s - x.sin()).abs() < 1e-15 && (c - x.cos()).abs() < 1e-15, "{x}");
+        // Multiples of π/64 (the table's angles) and the points halfway between them, where the
+        // reduction switches, with neighbours a few ulps away.
+        for k in -1000..=1000 {
+            for x in [k as f64 * (PI / 64.0), (k as f64 + 0.5) * (PI / 64.0)] {
+                for x in [x, f64::from_bits(x.to_bits() + 3), f64::from_bits(x.to_bits().max(3) - 3)] {
+                    let ([s], [c]) = sin_cos_lanes([x]);
+                    assert!((s - x.sin()).abs() < 1e-15 && (c - x.cos()).abs() < 1e-15, "{x}");
+                }
             }
+        }
+        // Each table entry agrees with the standard library at its angle (rounded to f64, which
+        // moves it by up to 4.4e-16) and is a point of the unit circle.
+        for (i, &[s, c]) in TRIG_TABLE.iter().enumerate() {
+            let (ws, wc) = (i as f64 * (PI / 64.0)).sin_cos();
+            assert!((s - ws).abs() < 1e-15 && (c - wc).abs() < 1e-15, "entry {i}");
+            assert!((s * s + c * c - 1.0).abs() < 4.5e-16, "entry {i}");
+        }
+        // Near the reduction limit, on both sides.
+        for x in [REDUCTION_LIMIT * (1.0 - 1e-12), -REDUCTION_LIMIT * (1.0 - 1e-12), REDUCTION_LIMIT] {
+            let ([s], [c]) = sin_cos_lanes([x]);
+            assert!((s - x.sin()).abs() < 1e-15 && (c - x.cos()).abs() < 1e-15, "{x}");
         }
         // Too large for the reduction, or not finite: the standard library's answer.
         for x in [1e6, -3e7, 1e300, f64::INFINITY, f64::NAN] {
