@@ -38,6 +38,36 @@ fn span_times(fast: &ArmBatchChecker, states: &[f64], step: &[f64]) -> [f64; 3] 
     [t1, t2, t0.elapsed().as_secs_f64()]
 }
 
+/// Seconds for `valid_spans` over `states` one and two at a time, each call waiting for the
+/// last one's answer (as the calls of one motion check do): latency rather than throughput.
+#[inline(always)]
+fn span_latencies(fast: &ArmBatchChecker, states: &[f64], step: &[f64]) -> [f64; 2] {
+    // Adding 1e-300 × the last span changes no coordinate, but the CPU cannot know that.
+    let t0 = Instant::now();
+    let mut dep = 0.0;
+    for s in states.chunks(3) {
+        let q = [s[0] + dep, s[1], s[2]];
+        let [x] = fast.valid_spans([&q], step);
+        dep = x.unwrap_or(1.0) * 1e-300;
+    }
+    let t1 = t0.elapsed().as_secs_f64();
+    let t0 = Instant::now();
+    for s in states.chunks(6) {
+        let (q, r) = ([s[0] + dep, s[1], s[2]], [s[3] + dep, s[4], s[5]]);
+        let [x, y] = fast.valid_spans([&q, &r], step);
+        dep = (x.unwrap_or(1.0) + y.unwrap_or(1.0)) * 1e-300;
+    }
+    black_box(dep);
+    [t1, t0.elapsed().as_secs_f64()]
+}
+
+/// [`span_latencies`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn span_latencies_avx2(fast: &ArmBatchChecker, states: &[f64], step: &[f64]) -> [f64; 2] {
+    span_latencies(fast, states, step)
+}
+
 /// [`span_times`] compiled for AVX2, as the certified planner's motion checks are.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
@@ -66,6 +96,8 @@ fn main() {
     let mut t_span = [0.0; 3];
     #[cfg_attr(not(target_arch = "x86_64"), allow(unused_mut))]
     let mut t_span_avx2 = [0.0; 3];
+    #[cfg_attr(not(target_arch = "x86_64"), allow(unused_mut))]
+    let mut t_latency_avx2 = [0.0; 2];
     let step = [0.012, -0.009, 0.011];
     let mut checks = Vec::new();
     for p in &set.problems {
@@ -93,6 +125,10 @@ fn main() {
             for (k, t) in unsafe { span_times_avx2(&fast, &states, &step) }.iter().enumerate() {
                 t_span_avx2[k] += t;
             }
+            // SAFETY: the CPU has AVX2.
+            for (k, t) in unsafe { span_latencies_avx2(&fast, &states, &step) }.iter().enumerate() {
+                t_latency_avx2[k] += t;
+            }
         }
         black_box((a, b, c));
         n += states.len() / 3;
@@ -112,6 +148,13 @@ fn main() {
                 t[2] / n as f64 * 4e9
             );
         }
+    }
+    if t_latency_avx2[0] > 0.0 {
+        println!(
+            "ns per valid_spans call waiting for the last one (AVX2 build): one state {:.1}, two states {:.1}",
+            t_latency_avx2[0] / n as f64 * 1e9,
+            t_latency_avx2[1] / n as f64 * 2e9
+        );
     }
     println!(
         "ns per state: ArmChecker {:.1}, ArmBatchChecker one by one {:.1}, first_invalid on groups of LANES {:.1}",
