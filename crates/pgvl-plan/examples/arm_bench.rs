@@ -3,7 +3,9 @@
 //! problems of the planning time, per repeat, for `ArmChecker` (the world's `PlanarArm::is_valid`),
 //! and `solve_with` scalar and batched. Runs interleave, so machine load hits them alike.
 //! `ONLY=scalar|batched|certified` times one checker; `ONLY=isa` the batched and certified
-//! planners' portable builds against the ones picked for this CPU.
+//! planners' portable builds against the ones picked for this CPU. `PORTABLE=1` runs the portable
+//! builds only (valgrind 3.19 cannot decode some of the AVX2 build's instructions, so instruction
+//! counts with `cachegrind` need it).
 
 use std::time::Instant;
 
@@ -19,6 +21,14 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 fn main() {
+    if std::env::var("PORTABLE").is_ok_and(|v| v == "1") {
+        pgvl_plan::with_portable_builds(run)
+    } else {
+        run()
+    }
+}
+
+fn run() {
     let mut args = std::env::args().skip(1).map(|a| a.parse::<usize>().expect("a number"));
     let count = args.next().unwrap_or(200);
     let repeats = args.next().unwrap_or(3);
