@@ -4,7 +4,7 @@
 #   bench/ompl/run.sh [PROBLEMS.json]
 #
 # Environment: PGVL (default target/release/pgvl), COUNT (200) and SEED (0) for a generated
-# problem set, REPEATS (3), TIME_LIMIT (5 s per problem), OUT (target/ompl-bench).
+# problem set, REPEATS (5), TIME_LIMIT (5 s per problem), OUT (target/ompl-bench).
 # Installs nothing: needs libompl-dev, nlohmann-json3-dev, g++ and python3 (stdlib only).
 set -euo pipefail
 
@@ -12,7 +12,7 @@ cd "$(dirname "$0")/../.."
 PGVL=${PGVL:-target/release/pgvl}
 COUNT=${COUNT:-200}
 SEED=${SEED:-0}
-REPEATS=${REPEATS:-3}
+REPEATS=${REPEATS:-5}
 TIME_LIMIT=${TIME_LIMIT:-5}
 OUT=${OUT:-target/ompl-bench}
 SRC=bench/ompl/rrt_connect_ompl.cpp
