@@ -446,11 +446,10 @@ impl ArmBatchChecker {
                 *v = q(j, l);
             }
             let v = V(v);
-            // Below lo or above hi (or NaN): -1.
-            let inside =
-                v.lt_select(sp(self.lo[j]), sp(-1.0), sp(self.hi[j]).lt_select(v, sp(-1.0), sp(1.0)));
-            let inside = inside.zip(v, |i, v| if v.is_nan() { -1.0 } else { i });
-            gap = gap.min(inside);
+            // The margin to the nearer limit: negative below lo or above hi (the sign of a
+            // difference of doubles is exact), NaN for NaN; then -1 for those, +inf inside.
+            let margin = (v - sp(self.lo[j])).min(sp(self.hi[j]) - v);
+            gap = gap.min(V(margin.0.map(|m| if m >= 0.0 { f64::INFINITY } else { -1.0 })));
             let (s, c) = if ahead {
                 (V(std::array::from_fn(|l| sin[j * N + l])), V(std::array::from_fn(|l| cos[j * N + l])))
             } else {
@@ -474,7 +473,7 @@ impl ArmBatchChecker {
                 }
             }
             if CLEARANCE {
-                link.link(self, j, (v - sp(self.lo[j])).min(sp(self.hi[j]) - v), clear);
+                link.link(self, j, margin, clear);
             }
             if gap.0.iter().all(|&g| g <= 0.0) {
                 break;
