@@ -52,7 +52,7 @@ fn run() {
                     let circles = p.circles().unwrap();
                     // Which build goes first alternates with the seed.
                     for portable_run in [r % 2 == 0, r % 2 == 1] {
-                        let run = || {
+                        let time_one = || {
                             let c = ArmBatchChecker::new(&arm, &circles).unwrap();
                             let mut rng = SplitMix64::new(r);
                             let (s, g) = (&p.start, &p.goal);
@@ -66,9 +66,9 @@ fn run() {
                             t
                         };
                         if portable_run {
-                            portable.push(pgvl_plan::with_portable_builds(run))
+                            portable.push(pgvl_plan::with_portable_builds(time_one))
                         } else {
-                            dispatched.push(run())
+                            dispatched.push(time_one())
                         }
                     }
                 }

@@ -136,8 +136,7 @@ pub fn solve(
 
 /// [`solve`] with the given way of checking motions. The time reported covers planning and
 /// shortcutting, wall clock: not reading the problem's obstacles into the checker, as OMPL's
-/// timer in `bench/ompl` covers `solve()` and not the setup before it (building the checker
-/// takes a few percent of the median search on the generated problems).
+/// timer in `bench/ompl` covers `solve()` and not the setup before it.
 pub fn solve_with(
     arm: &PlanarArm,
     problem: &ArmProblem,

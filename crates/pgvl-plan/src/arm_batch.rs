@@ -99,10 +99,9 @@ impl<const N: usize> std::ops::Mul for V<N> {
 
 /// `sin` and `cos` of each lane: the nearest multiple `k · π/64` is taken out (Cody-Waite, with
 /// fdlibm's two-part π/2 scaled by 1/32), `sin` and `cos` of `k · π/64` come from a table of
-/// 128 correctly rounded values, those of the rest (|r| <= π/128) from short Taylor polynomials,
-/// and the angle-sum formulas put them together. Within 1 ulp or so of the correctly rounded
-/// value for |x| < [`REDUCTION_LIMIT`] (the tests compare it with the standard library); larger or
-/// non-finite lanes get [`f64::sin_cos`]. Only `+ - *`, comparisons and table reads, so each lane
+/// 128 values, those of the rest (|r| <= π/128) from short Taylor polynomials, and the
+/// angle-sum formulas put them together. Within 1e-15 of the standard library's value for
+/// |x| < [`REDUCTION_LIMIT`] (tested); larger or non-finite lanes get [`f64::sin_cos`]. Only `+ - *`, comparisons and table reads, so each lane
 /// computes the same bits whatever `N` is.
 #[inline(always)]
 pub fn sin_cos_lanes<const N: usize>(x: [f64; N]) -> ([f64; N], [f64; N]) {
@@ -110,7 +109,8 @@ pub fn sin_cos_lanes<const N: usize>(x: [f64; N]) -> ([f64; N], [f64; N]) {
     (s.0, c.0)
 }
 
-/// `[sin, cos]` of `i · π/64`, correctly rounded (from 60-digit arithmetic), for `i` in 0..128.
+/// `[sin, cos]` of `i · π/64` for `i` in 0..128, rounded from 60-digit values (a one-off
+/// computation; the tests check each entry against the standard library and the unit circle).
 #[allow(clippy::excessive_precision, clippy::approx_constant)]
 static TRIG_TABLE: [[f64; 2]; 128] = [
     [0.0, 1.0],
@@ -243,7 +243,7 @@ static TRIG_TABLE: [[f64; 2]; 128] = [
     [-0.049067674327418015, 0.9987954562051724],
 ];
 
-// fdlibm's constants, digit for digit.
+// fdlibm's two-part π/2, digit for digit (scaled below).
 #[allow(clippy::excessive_precision)]
 #[inline(always)]
 fn sin_cos_v<const N: usize>(x: V<N>) -> (V<N>, V<N>) {
