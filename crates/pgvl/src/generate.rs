@@ -11,7 +11,7 @@ use pgvl_world::{ArmObstacleConfig, GridConfig, GridObstacleConfig, GridWorld, R
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
-use crate::output::{Staging, write_atomic};
+use crate::output::{OutKind, OutPath, Staging, write_atomic};
 use crate::progress::Bar;
 use crate::{BadInput, GenerateArgs, WorldName, config};
 
@@ -314,7 +314,9 @@ fn run_world<C: WorldData>(args: GenerateArgs, quiet: bool) -> anyhow::Result<()
         print!("{}", toml::to_string(&cfg)?);
         return Ok(());
     }
-    let staging = Staging::new(&args.out, args.force)?;
+    let config_input = args.layers.config.as_deref().map(|c| ("--config", c));
+    let out = OutPath::claim("--out", &args.out, OutKind::Folder, config_input.as_slice(), args.force)?;
+    let staging = Staging::new(&out)?;
     let report = {
         let bar = Bar::new(quiet);
         cfg.generate(staging.path(), &bar)?

@@ -2,6 +2,7 @@
 
 use pgvl_data::{SafetensorsFile, SheetConfig, inspect, write_contact_sheet};
 
+use crate::output::{OutKind, OutPath};
 use crate::{BadInput, InspectArgs};
 
 /// Runs `pgvl inspect`.
@@ -19,6 +20,8 @@ pub(crate) fn run(args: InspectArgs) -> anyhow::Result<()> {
         if args.tiles == 0 {
             return Err(BadInput("--tiles 0: expected at least one tile".into()).into());
         }
+        let _claim =
+            OutPath::claim("--png", png, OutKind::File, &[("the inspected file", &args.file)], args.force)?;
         let tiles = write_contact_sheet(&file, png, &SheetConfig { tiles: args.tiles, ..Default::default() })
             .map_err(|e| match e {
                 pgvl_data::DataError::Io { .. } | pgvl_data::DataError::Png { .. } => {

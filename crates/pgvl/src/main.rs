@@ -127,7 +127,8 @@ impl SimName {
 struct GenerateArgs {
     /// Which world.
     world: WorldName,
-    /// Output folder; must not exist or be empty, unless --force.
+    /// Output folder; must not exist or be empty, unless --force (see "Errors" in the docs for
+    /// the paths that are always refused).
     #[arg(long)]
     out: PathBuf,
     #[command(flatten)]
@@ -138,7 +139,8 @@ struct GenerateArgs {
     /// Reacher only: the simulator (same as `--set reacher.sim.kind=...`).
     #[arg(long, value_enum)]
     sim: Option<SimName>,
-    /// Replace an existing output folder.
+    /// Replace an existing output folder (only one that a pgvl command wrote: it holds a
+    /// config.json).
     #[arg(long)]
     force: bool,
     /// Print the resolved config as TOML and exit without generating.
@@ -188,7 +190,8 @@ struct TrainArgs {
     /// Print the stage's resolved config as TOML and exit without training.
     #[arg(long)]
     print_config: bool,
-    /// Replace an existing output folder.
+    /// Replace an existing output folder (only one that a pgvl command wrote: it holds a
+    /// config.json).
     #[arg(long)]
     force: bool,
 }
@@ -334,6 +337,9 @@ struct InspectArgs {
     /// Print the report as JSON instead of a table.
     #[arg(long)]
     json: bool,
+    /// Replace an existing --png file.
+    #[arg(long)]
+    force: bool,
 }
 
 #[derive(Subcommand)]

@@ -3,7 +3,7 @@
 
 use std::time::Duration;
 
-use crate::output::{refuse_existing_file, write_atomic};
+use crate::output::{OutKind, OutPath, write_atomic};
 use crate::{BadInput, PlanArgs, ProblemsArgs, config};
 use anyhow::Context;
 use pgvl_plan::RrtConnectConfig;
@@ -50,7 +50,7 @@ pub(crate) fn run(args: PlanArgs, quiet: bool) -> anyhow::Result<()> {
     if !(args.time_limit.is_finite() && args.time_limit > 0.0) {
         return Err(BadInput(format!("--time-limit {}: expected seconds > 0", args.time_limit)).into());
     }
-    refuse_existing_file(&args.out, args.force)?;
+    let _claim = OutPath::claim("--out", &args.out, OutKind::File, &[("--problems", path)], args.force)?;
     let cfg = RrtConnectConfig {
         range: args.range,
         resolution: set.motion_resolution,
@@ -142,7 +142,8 @@ pub(crate) fn problems(args: ProblemsArgs) -> anyhow::Result<()> {
         print!("{}", toml::to_string(&cfg)?);
         return Ok(());
     }
-    refuse_existing_file(&args.out, args.force)?;
+    let config_input = args.layers.config.as_deref().map(|c| ("--config", c));
+    let _claim = OutPath::claim("--out", &args.out, OutKind::File, config_input.as_slice(), args.force)?;
     let set = random_problems(&PlanarArm::three_link(), &cfg)?;
     let text = serde_json::to_string_pretty(&set)? + "\n";
     write_atomic(&args.out, text.as_bytes()).with_context(|| format!("writing {}", args.out.display()))?;

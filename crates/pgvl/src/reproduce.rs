@@ -24,7 +24,7 @@ use crate::generate::{
     ArmObstaclesGenerateConfig, GridData, GridGenerateConfig, GridObstaclesGenerateConfig, Preset,
     ReacherData, ReacherGenerateConfig, WorldData,
 };
-use crate::output::write_atomic;
+use crate::output::{OutKind, OutPath, write_atomic};
 use crate::train::TrainBar;
 use crate::{BadInput, ReproduceArgs, WorldName, config};
 
@@ -384,6 +384,8 @@ fn run_world<D: WorldData>(
         print!("{}", toml::to_string(&cfg)?);
         return Ok(());
     }
+    let config_input = args.layers.config.as_deref().map(|c| ("--config", c));
+    let _claim = OutPath::claim("--out", &args.out, OutKind::Experiment, config_input.as_slice(), false)?;
     let dir = args.out.clone();
     std::fs::create_dir_all(&dir)
         .map_err(|e| BadInput(format!("--out {}: cannot create ({e})", dir.display())))?;

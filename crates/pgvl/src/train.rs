@@ -13,6 +13,7 @@ use pgvl_learn::{
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
+use crate::output::{OutKind, OutPath};
 use crate::{BadInput, StageName, TrainArgs, config};
 
 /// A progress bar over a stage's batches, with the last epoch's numbers as its message.
@@ -169,23 +170,15 @@ pub(crate) fn run(args: TrainArgs, quiet: bool) -> anyhow::Result<()> {
         .collect::<Result<_, _>>()?;
 
     // Everything that can be checked before training is checked before touching --out.
-    let out = &args.out;
-    if out.exists() && !args.force && std::fs::read_dir(out).map(|mut d| d.next().is_some()).unwrap_or(true) {
-        return Err(BadInput(format!(
-            "--out {}: already exists and is not empty (pass --force to replace it)",
-            out.display()
-        ))
-        .into());
-    }
+    let mut inputs: Vec<(&str, &Path)> = vec![("--data", &args.data)];
+    inputs.extend(args.init.iter().map(|d| ("--init", d.as_path())));
+    inputs.extend(args.layers.config.as_deref().map(|c| ("--config", c)));
+    let claim = OutPath::claim("--out", &args.out, OutKind::Folder, &inputs, args.force)?;
+    let out = claim.path();
     let work = crate::output::partial_dir(out);
     if work.exists() && !args.resume {
         std::fs::remove_dir_all(&work)
             .with_context(|| format!("removing the unfinished run {}", work.display()))?;
-    }
-    if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent).map_err(|e| {
-            BadInput(format!("--out {}: cannot create its parent folder ({e})", out.display()))
-        })?;
     }
     std::fs::create_dir_all(&work)
         .map_err(|e| BadInput(format!("--out {}: cannot write there ({e})", out.display())))?;
@@ -199,8 +192,8 @@ pub(crate) fn run(args: TrainArgs, quiet: bool) -> anyhow::Result<()> {
         StageName::ImageBc => "image-bc",
         StageName::EnvDecoder => "env-decoder",
     };
-    let result = (|| -> anyhow::Result<Checkpoint> {
-        Ok(match stage {
+    let result = (|| -> anyhow::Result<Option<f64>> {
+        match stage {
             StageName::Policy => {
                 let plan = EpisodeSet::load(&split_path(&args.data, "plan")?, false).map_err(bad)?;
                 let cfg: PolicyTrainConfig =
@@ -233,24 +226,29 @@ pub(crate) fn run(args: TrainArgs, quiet: bool) -> anyhow::Result<()> {
                 let demo = EpisodeSet::load(&split_path(&args.data, "demo")?, true).map_err(bad)?;
                 pgvl_learn::train_env_decoder(&demo, &policy, &cfg, &work, args.resume, &bar).map_err(bad)?
             }
-        })
+        };
+        // Scored before the checkpoint replaces anything at --out: a bad test split fails here.
+        test_accuracy(stage, &args.data, &work).context("scoring the test split")
     })();
     drop(bar);
-    if let Err(e) = result {
-        // Bad input found before any epoch: nothing worth resuming.
-        let resumable = work
-            .read_dir()
-            .map(|d| d.flatten().any(|e| e.file_name().to_string_lossy().starts_with("state-")))
-            .unwrap_or(false);
-        if !resumable {
-            let _ = std::fs::remove_dir_all(&work);
-            return Err(e);
+    let test = match result {
+        Ok(test) => test,
+        Err(e) => {
+            // Bad input found before any epoch: nothing worth resuming.
+            let resumable = work
+                .read_dir()
+                .map(|d| d.flatten().any(|e| e.file_name().to_string_lossy().starts_with("state-")))
+                .unwrap_or(false);
+            if !resumable {
+                let _ = std::fs::remove_dir_all(&work);
+                return Err(e);
+            }
+            return Err(e.context(format!(
+                "the unfinished run stays in {} (rerun with --resume to continue)",
+                work.display()
+            )));
         }
-        return Err(e.context(format!(
-            "the unfinished run stays in {} (rerun with --resume to continue)",
-            work.display()
-        )));
-    }
+    };
     crate::output::move_into_place(&work, out)
         .with_context(|| format!("moving the checkpoint to {}", out.display()))?;
 
@@ -262,7 +260,6 @@ pub(crate) fn run(args: TrainArgs, quiet: bool) -> anyhow::Result<()> {
         None => "no epochs".into(),
     };
     let seconds = t0.elapsed().as_secs_f64();
-    let test = test_accuracy(stage, &args.data, out).context("scoring the test split")?;
     let test = test.map(|a| format!("; test-split step accuracy {:.2}%", a * 100.0)).unwrap_or_default();
     println!("trained {name} in {seconds:.1} s into {}; {summary}{test}", out.display());
     Ok(())
