@@ -15,6 +15,7 @@
 mod backend;
 mod bench;
 mod checkpoint;
+mod conv;
 mod data;
 mod error;
 mod fit;

@@ -11,6 +11,7 @@ use pgvl_world::SplitMix64;
 use serde::{Deserialize, Serialize};
 
 use crate::checkpoint::{NamedTensor, WeightMap};
+use crate::conv::{ConvSpec, conv_nhwc};
 use crate::{LearnError, Result};
 
 // --- initialisation -----------------------------------------------------------------------
@@ -52,6 +53,30 @@ fn conv_up(c_in: usize, c_out: usize, rng: &mut SplitMix64, device: &Device) -> 
         Param::from_data(TensorData::new(uniform(rng, c_in * c_out * 16, b), [c_in, c_out, 4, 4]), device);
     c.bias = Some(Param::from_data(TensorData::new(uniform(rng, c_out, b), [c_out]), device));
     c
+}
+
+/// The encoder's convolutions: 3×3, stride 2, padding 1.
+const DOWN: ConvSpec = ConvSpec { transposed: false, k: 3, s: 2, p: 1 };
+/// The decoder's transposed convolutions: 4×4, stride 2, padding 1.
+const UP: ConvSpec = ConvSpec { transposed: true, k: 4, s: 2, p: 1 };
+
+/// One layer on channels-last activations: `[B, H, W, C_in] → [B, H', W', C_out]`.
+fn conv_layer(
+    x: Tensor<4>,
+    weight: &Param<Tensor<4>>,
+    bias: &Option<Param<Tensor<1>>>,
+    spec: ConvSpec,
+    relu: bool,
+) -> Tensor<4> {
+    let weight = weight.val();
+    let bias = match bias {
+        Some(b) => b.val(),
+        None => {
+            let c_out = weight.dims()[if spec.transposed { 1 } else { 0 }];
+            Tensor::zeros([c_out], &weight.device())
+        }
+    };
+    conv_nhwc(x, weight, bias, spec, relu)
 }
 
 // --- weight export / import with PyTorch names and layouts ----------------------------------
@@ -331,12 +356,15 @@ impl Encoder {
 
     /// `[B, 1, H, W]` (pixels scaled to [0, 1]) `→ [B, latent]`.
     pub fn forward(&self, image: Tensor<4>) -> Tensor<2> {
-        let mut h = image;
+        let [b, _, h, w] = image.dims();
+        // Channels last between the convolutions; one channel is the same memory either way.
+        let mut x = image.reshape([b, h, w, 1]);
         for conv in &self.convs {
-            h = relu(conv.forward(h)); // [B, c, H/2^i, W/2^i]
+            x = conv_layer(x, &conv.weight, &conv.bias, DOWN, true); // [B, H/2^i, W/2^i, c]
         }
-        let [b, c, fh, fw] = h.dims();
-        self.fc.forward(h.reshape([b, c * fh * fw])) // [B, latent]
+        let [b, fh, fw, c] = x.dims();
+        // Flattened in PyTorch's (c, h, w) order, as the exported fc weights expect.
+        self.fc.forward(x.permute([0, 3, 1, 2]).reshape([b, c * fh * fw])) // [B, latent]
     }
 }
 
@@ -398,15 +426,14 @@ impl Decoder {
     /// `[B, latent] → [B, 1, H, W]` (reconstructed pixels in [0, 1] scale).
     pub fn forward(&self, z: Tensor<2>) -> Tensor<4> {
         let b = z.dims()[0];
-        let mut h = relu(self.fc.forward(z)).reshape([b, self.c0, self.h0, self.w0]); // [B, c0, h0, w0]
+        let h = relu(self.fc.forward(z)).reshape([b, self.c0, self.h0, self.w0]); // [B, c0, h0, w0]
+        let mut x = h.permute([0, 2, 3, 1]); // [B, h0, w0, c0], channels last
         let last = self.deconvs.len() - 1;
         for (i, d) in self.deconvs.iter().enumerate() {
-            h = d.forward(h); // side doubles
-            if i < last {
-                h = relu(h);
-            }
+            x = conv_layer(x, &d.weight, &d.bias, UP, i < last); // side doubles
         }
-        h
+        let [b, h, w, c] = x.dims();
+        x.permute([0, 3, 1, 2]).reshape([b, c, h, w]) // one channel: [B, 1, H, W]
     }
 }
 

@@ -1,0 +1,197 @@
+//! The image networks' convolutions on channels-last (NHWC) activations.
+//!
+//! [`conv_nhwc`] is one convolution or transposed convolution with bias and an optional ReLU. On
+//! burn-flex (the CPU backend) it runs pgvl's own kernels ([`kernel`]) with their own backward pass
+//! ([`op`], a burn backend extension); on every other backend it is burn's `conv2d` /
+//! `conv_transpose2d` between two permutes, so the networks are the same code everywhere.
+
+use burn::tensor::Tensor;
+use burn::tensor::activation::relu as relu_op;
+use burn::tensor::module::{conv_transpose2d, conv2d};
+use burn::tensor::ops::{ConvOptions, ConvTransposeOptions};
+
+#[cfg(feature = "flex")]
+pub(crate) mod kernel;
+#[cfg(feature = "flex")]
+mod op;
+
+/// A square convolution's shape: kernel side, stride and padding on both axes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct ConvSpec {
+    /// A transposed convolution (weights `[c_in, c_out, k, k]`) rather than a convolution
+    /// (weights `[c_out, c_in, k, k]`).
+    pub(crate) transposed: bool,
+    /// Kernel side.
+    pub(crate) k: usize,
+    /// Stride.
+    pub(crate) s: usize,
+    /// Zero padding.
+    pub(crate) p: usize,
+}
+
+/// Whether `t` lives on burn-flex (with or without autodiff).
+#[cfg(feature = "flex")]
+fn on_flex<const D: usize>(t: &Tensor<D>) -> bool {
+    use burn::backend::DispatchDevice;
+    match t.device().as_dispatch() {
+        DispatchDevice::Flex(_) => true,
+        DispatchDevice::Autodiff(inner) => matches!(**inner, DispatchDevice::Flex(_)),
+        #[allow(unreachable_patterns)]
+        _ => false,
+    }
+}
+
+/// `x` `[B, H, W, C_in]` → `[B, H', W', C_out]` through the convolution `spec` with `weight` in
+/// PyTorch's layout and `bias` `[C_out]`, then a ReLU if `relu`.
+pub(crate) fn conv_nhwc(
+    x: Tensor<4>,
+    weight: Tensor<4>,
+    bias: Tensor<1>,
+    spec: ConvSpec,
+    relu: bool,
+) -> Tensor<4> {
+    #[cfg(feature = "flex")]
+    if on_flex(&x) {
+        use burn::backend::Dispatch;
+        use op::ConvNhwcBackend;
+        let ConvSpec { transposed, k, s, p } = spec;
+        return Tensor::from_dispatch(<Dispatch as ConvNhwcBackend>::conv_nhwc(
+            x.into_dispatch(),
+            weight.into_dispatch(),
+            bias.into_dispatch(),
+            transposed,
+            k,
+            s,
+            p,
+            relu,
+        ));
+    }
+    stock(x, weight, bias, spec, relu)
+}
+
+/// [`conv_nhwc`] with burn's own ops.
+fn stock(x: Tensor<4>, weight: Tensor<4>, bias: Tensor<1>, spec: ConvSpec, relu: bool) -> Tensor<4> {
+    let nchw = x.permute([0, 3, 1, 2]);
+    let (s, p) = ([spec.s; 2], [spec.p; 2]);
+    let y = if spec.transposed {
+        conv_transpose2d(nchw, weight, Some(bias), ConvTransposeOptions::new(s, p, [0, 0], [1, 1], 1))
+    } else {
+        conv2d(nchw, weight, Some(bias), ConvOptions::new(s, p, [1, 1], 1))
+    };
+    let y = if relu { relu_op(y) } else { y };
+    y.permute([0, 2, 3, 1])
+}
+
+#[cfg(all(test, feature = "flex"))]
+mod tests {
+    use super::*;
+    use burn::tensor::{Device, TensorData};
+    use pgvl_world::SplitMix64;
+
+    fn random<const D: usize>(shape: [usize; D], rng: &mut SplitMix64, device: &Device) -> Tensor<D> {
+        let n = shape.iter().product();
+        let v: Vec<f32> = (0..n).map(|_| (rng.uniform() * 2.0 - 1.0) as f32).collect();
+        Tensor::from_data(TensorData::new(v, shape), device)
+    }
+
+    fn vals<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+        t.into_data().convert::<f32>().try_to_vec::<f32>().unwrap()
+    }
+
+    fn max_diff(a: &[f32], b: &[f32]) -> f32 {
+        assert_eq!(a.len(), b.len());
+        a.iter().zip(b).map(|(x, y)| (x - y).abs() / (1.0 + y.abs())).fold(0.0, f32::max)
+    }
+
+    /// The output and the gradients of `Σ y · r` for x, the weights and the bias.
+    fn run(
+        f: fn(Tensor<4>, Tensor<4>, Tensor<1>, ConvSpec, bool) -> Tensor<4>,
+        x: &Tensor<4>,
+        w: &Tensor<4>,
+        b: &Tensor<1>,
+        r: &Tensor<4>,
+        spec: ConvSpec,
+        relu: bool,
+    ) -> [Vec<f32>; 4] {
+        let (x, w, b) = (x.clone().require_grad(), w.clone().require_grad(), b.clone().require_grad());
+        let y = f(x.clone(), w.clone(), b.clone(), spec, relu);
+        let grads = (y.clone() * r.clone()).sum().backward();
+        [vals(y), vals(x.grad(&grads).unwrap()), vals(w.grad(&grads).unwrap()), vals(b.grad(&grads).unwrap())]
+    }
+
+    #[test]
+    fn matches_burns_own_convolutions_and_their_gradients() {
+        let device = Device::default().autodiff();
+        let mut rng = SplitMix64::new(3);
+        // (transposed, k, s, p, batch, h, w, c_in, c_out)
+        let cases = [
+            (false, 3, 2, 1, 3, 9, 7, 3, 4),
+            (false, 3, 2, 1, 1, 32, 32, 1, 8),
+            (false, 3, 2, 1, 2, 16, 16, 8, 16),
+            (false, 3, 2, 1, 9, 8, 8, 16, 32),
+            (false, 3, 1, 1, 2, 5, 6, 3, 9),
+            (false, 5, 3, 2, 2, 11, 10, 2, 12),
+            (false, 1, 1, 0, 2, 4, 3, 9, 1),
+            (true, 4, 2, 1, 2, 4, 5, 8, 1),
+            (true, 4, 2, 1, 1, 3, 3, 3, 9),
+            (true, 4, 2, 1, 10, 4, 4, 32, 16),
+            (true, 4, 2, 1, 2, 16, 16, 8, 1),
+            (true, 3, 1, 1, 2, 5, 5, 8, 3),
+            (true, 5, 3, 1, 2, 4, 3, 9, 10),
+        ];
+        for (transposed, k, s, p, n, h, w, ci, co) in cases {
+            let spec = ConvSpec { transposed, k, s, p };
+            let x = random([n, h, w, ci], &mut rng, &device);
+            assert!(on_flex(&x), "the test runs pgvl's kernels");
+            let wshape = if transposed { [ci, co, k, k] } else { [co, ci, k, k] };
+            let wt = random(wshape, &mut rng, &device);
+            let b = random([co], &mut rng, &device);
+            for relu in [false, true] {
+                let y_dims = stock(x.clone(), wt.clone(), b.clone(), spec, relu).dims();
+                let r = random(y_dims, &mut rng, &device);
+                let ours = run(conv_nhwc, &x, &wt, &b, &r, spec, relu);
+                let theirs = run(stock, &x, &wt, &b, &r, spec, relu);
+                for (what, a, e) in [("y", 0, 1e-5), ("dx", 1, 1e-5), ("dw", 2, 1e-4), ("db", 3, 1e-4)] {
+                    let d = max_diff(&ours[a], &theirs[a]);
+                    assert!(d < e, "{spec:?} n{n} {h}x{w} {ci}->{co} relu {relu}: {what} differs by {d}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn gradients_match_finite_differences() {
+        let device = Device::default().autodiff();
+        let mut rng = SplitMix64::new(5);
+        for (transposed, k, ci, co) in [(false, 3, 3, 9), (true, 4, 9, 3)] {
+            let spec = ConvSpec { transposed, k, s: 2, p: 1 };
+            let x = random([2, 5, 6, ci], &mut rng, &device);
+            let wshape = if transposed { [ci, co, k, k] } else { [co, ci, k, k] };
+            let w = random(wshape, &mut rng, &device);
+            let b = random([co], &mut rng, &device);
+            let r = random(conv_nhwc(x.clone(), w.clone(), b.clone(), spec, false).dims(), &mut rng, &device);
+            let [_, dx, dw, _] = run(conv_nhwc, &x, &w, &b, &r, spec, false);
+            // Σ y·r in f64 from the f32 outputs, at shifted inputs.
+            let loss = |x: &Tensor<4>, w: &Tensor<4>| -> f64 {
+                let y = vals(conv_nhwc(x.clone(), w.clone(), b.clone(), spec, false));
+                y.iter().zip(vals(r.clone())).map(|(&a, b)| f64::from(a) * f64::from(b)).sum()
+            };
+            let eps = 1e-2f32;
+            let shifted = |t: &Tensor<4>, i: usize, d: f32| {
+                let mut v = vals(t.clone());
+                v[i] += d;
+                Tensor::<4>::from_data(TensorData::new(v, t.dims()), &device)
+            };
+            for i in (0..dx.len()).step_by(7) {
+                let fd = (loss(&shifted(&x, i, eps), &w) - loss(&shifted(&x, i, -eps), &w))
+                    / (2.0 * f64::from(eps));
+                assert!((fd - f64::from(dx[i])).abs() < 2e-3, "dx[{i}]: {} vs {fd}", dx[i]);
+            }
+            for i in (0..dw.len()).step_by(5) {
+                let fd = (loss(&x, &shifted(&w, i, eps)) - loss(&x, &shifted(&w, i, -eps)))
+                    / (2.0 * f64::from(eps));
+                assert!((fd - f64::from(dw[i])).abs() < 2e-3, "dw[{i}]: {} vs {fd}", dw[i]);
+            }
+        }
+    }
+}

@@ -1,0 +1,141 @@
+//! The channels-last convolution as a burn backend extension on burn-flex, with its own backward
+//! pass under autodiff.
+
+use burn::backend::autodiff::checkpoint::{base::Checkpointer, strategy::CheckpointStrategy};
+use burn::backend::autodiff::grads::Gradients;
+use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
+use burn::backend::flex::FlexTensor;
+use burn::backend::tensor::FloatTensor;
+use burn::backend::{Autodiff, Backend, Flex, TensorMetadata, backend_extension};
+use burn::tensor::TensorData;
+
+use super::kernel::{self, Geometry, Layer};
+
+/// A channels-last (NHWC) convolution or transposed convolution with bias and an optional ReLU.
+#[backend_extension(Flex, Autodiff)]
+pub(crate) trait ConvNhwcBackend: Backend {
+    /// `x` `[n, h, w, ci]`, `weight` in PyTorch's layout, `bias` `[co]` → `[n, oh, ow, co]`.
+    #[allow(clippy::too_many_arguments)]
+    fn conv_nhwc(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        bias: FloatTensor<Self>,
+        transposed: bool,
+        k: usize,
+        s: usize,
+        p: usize,
+        relu: bool,
+    ) -> FloatTensor<Self>;
+}
+
+/// The contiguous f32 values of a flex tensor (copied only if it is a strided view).
+fn values(t: &FlexTensor) -> std::borrow::Cow<'_, [f32]> {
+    match t.as_slice::<f32>() {
+        Some(s) if t.is_contiguous() => std::borrow::Cow::Borrowed(s),
+        _ => std::borrow::Cow::Owned(t.to_contiguous().as_slice::<f32>().expect("f32 tensor").to_vec()),
+    }
+}
+
+fn tensor(v: Vec<f32>, shape: Vec<usize>) -> FlexTensor {
+    FlexTensor::from_data(TensorData::new(v, shape))
+}
+
+/// The layer that `x` and `weight` describe.
+fn layer(x: &FlexTensor, weight: &FlexTensor, g: Geometry) -> Layer {
+    let xs = x.shape();
+    let ws = weight.shape();
+    let (ci, co) = if g.transposed { (ws[0], ws[1]) } else { (ws[1], ws[0]) };
+    Layer { g, n: xs[0], h: xs[1], w: xs[2], ci, co }
+}
+
+fn forward(x: &FlexTensor, weight: &FlexTensor, bias: &FlexTensor, g: Geometry, relu: bool) -> FlexTensor {
+    let l = layer(x, weight, g);
+    let y = kernel::forward(&l, &values(x), &values(weight), Some(&values(bias)), relu);
+    tensor(y, vec![l.n, l.oh(), l.ow(), l.co])
+}
+
+impl ConvNhwcBackend for Flex {
+    fn conv_nhwc(
+        x: FlexTensor,
+        weight: FlexTensor,
+        bias: FlexTensor,
+        transposed: bool,
+        k: usize,
+        s: usize,
+        p: usize,
+        relu: bool,
+    ) -> FlexTensor {
+        forward(&x, &weight, &bias, Geometry { transposed, k, s, p }, relu)
+    }
+}
+
+/// What the backward pass keeps of the forward one.
+#[derive(Debug, Clone)]
+struct State {
+    x: FlexTensor,
+    weight: FlexTensor,
+    /// The output, for the ReLU's mask.
+    y: Option<FlexTensor>,
+    g: Geometry,
+}
+
+#[derive(Debug)]
+struct ConvNhwcBackward;
+
+impl Backward<Flex, 3> for ConvNhwcBackward {
+    type State = State;
+
+    fn backward(self, ops: Ops<State, 3>, grads: &mut Gradients, _checkpointer: &mut Checkpointer) {
+        let [node_x, node_w, node_b] = ops.parents;
+        let dy = grads.consume::<Flex>(&ops.node);
+        let State { x, weight, y, g } = ops.state;
+        let l = layer(&x, &weight, g);
+        let ys = y.as_ref().map(values);
+        let relu = ys.is_some();
+        let r = kernel::backward(
+            &l,
+            &values(&x),
+            &values(&weight),
+            ys.as_deref().unwrap_or(&[]),
+            &values(&dy),
+            relu,
+            node_x.is_some(),
+        );
+        if let (Some(node), Some(dx)) = (node_x, r.x) {
+            grads.register::<Flex>(node.id, tensor(dx, vec![l.n, l.h, l.w, l.ci]));
+        }
+        if let Some(node) = node_w {
+            grads.register::<Flex>(node.id, tensor(r.weight, weight.shape().to_vec()));
+        }
+        if let Some(node) = node_b {
+            grads.register::<Flex>(node.id, tensor(r.bias, vec![l.co]));
+        }
+    }
+}
+
+impl<C: CheckpointStrategy> ConvNhwcBackend for Autodiff<Flex, C> {
+    fn conv_nhwc(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        bias: FloatTensor<Self>,
+        transposed: bool,
+        k: usize,
+        s: usize,
+        p: usize,
+        relu: bool,
+    ) -> FloatTensor<Self> {
+        let g = Geometry { transposed, k, s, p };
+        match ConvNhwcBackward.prepare::<C>([x.node(), weight.node(), bias.node()]).compute_bound().stateful()
+        {
+            OpsKind::Tracked(prep) => {
+                let (xp, wp) = (x.primitive().clone(), weight.primitive().clone());
+                let y = forward(&xp, &wp, bias.primitive(), g, relu);
+                let state = State { x: xp, weight: wp, y: relu.then(|| y.clone()), g };
+                prep.finish(state, y)
+            }
+            OpsKind::UnTracked(prep) => {
+                prep.finish(forward(x.primitive(), weight.primitive(), bias.primitive(), g, relu))
+            }
+        }
+    }
+}
