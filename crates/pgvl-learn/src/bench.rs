@@ -23,6 +23,10 @@ use crate::{
 /// One line of `pgvl bench train`.
 #[derive(Debug, Clone, Serialize)]
 pub struct BenchLine {
+    /// The dataset's world (its networks follow it: see [`bench_train`]).
+    pub world: String,
+    /// The image side in pixels.
+    pub image: usize,
     /// `policy`, `autoencoder` or `visuomotor`.
     pub model: &'static str,
     /// Threads the backend ran on.
@@ -33,6 +37,101 @@ pub struct BenchLine {
     pub framework: String,
     /// Batch size.
     pub batch: usize,
+    /// Floating-point operations of one training sample ([`TrainFlops`]).
+    pub flop_per_sample: u64,
+    /// `samples_per_s × flop_per_sample`, in GFLOP/s.
+    pub gflops: f64,
+    /// This CPU's nominal fp32 peak on `threads` cores, GFLOP/s ([`nominal_peak_gflops`]).
+    pub peak_gflops: Option<f64>,
+}
+
+/// The floating-point operations of one training sample of a network: for every convolution and
+/// linear layer, 2 × its forward multiply-adds for the forward pass, as many for the weight
+/// gradient and, unless the layer reads the data itself (an image or π_mp's inputs), as many for
+/// the input gradient. Activations, the loss and the optimiser are not counted. The same count
+/// serves `bench/pytorch_train.py`, whose networks are the same.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct TrainFlops(u64);
+
+impl TrainFlops {
+    /// Adds a layer of `macs` forward multiply-adds per sample.
+    fn layer(&mut self, macs: usize, input_grad: bool) {
+        self.0 += 2 * macs as u64 * if input_grad { 3 } else { 2 };
+    }
+
+    /// An MLP with widths `sizes`, its first layer's input needing a gradient or not.
+    fn mlp(&mut self, sizes: &[usize], input_grad: bool) {
+        for (i, w) in sizes.windows(2).enumerate() {
+            self.layer(w[0] * w[1], input_grad || i > 0);
+        }
+    }
+
+    /// g_enc on `side × side` images (its first convolution reads the image).
+    fn encoder(&mut self, cfg: &EncoderConfig, side: usize) {
+        let (mut s, mut c_in) = (side, 1);
+        for (i, &c) in cfg.channels.iter().enumerate() {
+            s /= 2;
+            self.layer(s * s * c * c_in * 9, i > 0);
+            c_in = c;
+        }
+        self.layer(c_in * s * s * cfg.latent, true);
+    }
+
+    /// g_dec to `side × side` images.
+    fn decoder(&mut self, cfg: &EncoderConfig, side: usize) {
+        let mut s = side >> cfg.channels.len();
+        let mut c_in = *cfg.channels.last().unwrap_or(&1);
+        self.layer(cfg.latent * c_in * s * s, true);
+        let outs = cfg.channels.iter().rev().skip(1).copied().chain([1]);
+        for c in outs {
+            self.layer(s * s * c_in * c * 16, true);
+            s *= 2;
+            c_in = c;
+        }
+    }
+}
+
+/// This CPU's nominal fp32 peak on `threads` cores, in GFLOP/s: two FMA units per core × the SIMD
+/// lanes (16 with AVX-512, 8 with AVX2 and FMA, 4 otherwise) × 2 FLOP per fused multiply-add ×
+/// the clock (the highest `cpu MHz` in Linux's `/proc/cpuinfo`). A core that boosts above that
+/// clock can beat it. `None` where the clock is not known.
+pub fn nominal_peak_gflops(threads: usize) -> Option<f64> {
+    let info = std::fs::read_to_string("/proc/cpuinfo").ok()?;
+    let mhz = info
+        .lines()
+        .filter(|l| l.starts_with("cpu MHz"))
+        .filter_map(|l| l.split(':').nth(1)?.trim().parse::<f64>().ok())
+        .fold(None, |m: Option<f64>, v| Some(m.map_or(v, |m| m.max(v))))?;
+    #[cfg(target_arch = "x86_64")]
+    let lanes = if std::is_x86_feature_detected!("avx512f") {
+        16.0
+    } else if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+        8.0
+    } else {
+        4.0
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let lanes = 4.0;
+    Some(threads as f64 * 2.0 * lanes * 2.0 * mhz / 1e3)
+}
+
+/// The encoder channels the benchmark uses for `side`-pixel images: the grid's 8/16/32, then 32
+/// for each further halving, down to a 4 × 4 feature map (the reacher's 8/16/32/32 at 64 px).
+fn bench_channels(side: usize) -> Result<Vec<usize>> {
+    let mut channels = Vec::new();
+    let mut s = side;
+    while s > 4 && s.is_multiple_of(2) {
+        channels.push([8, 16, 32].get(channels.len()).copied().unwrap_or(32));
+        s /= 2;
+    }
+    if s != 4 {
+        return Err(LearnError::InvalidConfig {
+            field: "--data".into(),
+            value: format!("{side}×{side} images"),
+            expected: "square images of 4 × 2^k pixels (32 for the grid, 64 for the reacher)".into(),
+        });
+    }
+    Ok(channels)
 }
 
 fn time_steps<M: Module>(
@@ -66,8 +165,11 @@ fn time_steps<M: Module>(
 }
 
 /// Measures training throughput of π_mp (on `plan.safetensors`), the autoencoder (on
-/// `auto.safetensors`) and the E2E visuomotor network (on `demo.safetensors`) of the grid
-/// dataset folder `data`, on `threads` threads.
+/// `auto.safetensors`) and the E2E visuomotor network (on `demo.safetensors`) of the dataset
+/// folder `data`, on `threads` threads. The networks follow the world, as in `pgvl reproduce`:
+/// π_mp 128/128 with a classification head for discrete actions (the grid), 256/256 with a
+/// regression head otherwise (the reacher); the encoder 8/16/32 channels and a further 32 per
+/// halving down to 4 × 4 (so 8/16/32/32 at 64 px), a 32-dimensional latent; f_latent 256/256.
 pub fn bench_train(data: &Path, threads: usize, warmup: usize, steps: usize) -> Result<Vec<BenchLine>> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| {
         LearnError::InvalidConfig {
@@ -79,64 +181,92 @@ pub fn bench_train(data: &Path, threads: usize, warmup: usize, steps: usize) -> 
     let plan = EpisodeSet::load(&data.join("plan.safetensors"), false)?;
     let demo = EpisodeSet::load(&data.join("demo.safetensors"), true)?;
     let auto = ImageSet::load(&data.join("auto.safetensors"))?;
+    let world = pgvl_world::AnyWorld::from_meta(&plan.world, &plan.world_config)
+        .map_err(|e| LearnError::DatasetMismatch { path: plan.path.clone(), reason: e.to_string() })?;
+    let discrete = pgvl_world::World::spec(&world).discrete_actions;
+    let side = auto.h;
+    let channels = bench_channels(side)?;
     let framework = format!("pgvl-{}", backend_name());
+    let peak = nominal_peak_gflops(threads);
+    let line = |model, sps: f64, batch, flops: TrainFlops| BenchLine {
+        world: plan.world.clone(),
+        image: side,
+        model,
+        threads,
+        samples_per_s: sps,
+        framework: framework.clone(),
+        batch,
+        flop_per_sample: flops.0,
+        gflops: sps * flops.0 as f64 / 1e9,
+        peak_gflops: peak,
+    };
     pool.install(|| {
         crate::flush_denormals();
         let device = crate::device();
         let mut rng = SplitMix64::new(0);
         let mut lines = Vec::new();
         let all = |n: usize| (0..n).collect::<Vec<_>>();
-        let discrete = plan.world == "grid";
 
-        let pcfg = PolicyConfig { hidden: vec![128, 128], head: Head::Classification };
+        let pcfg = if discrete {
+            PolicyConfig { hidden: vec![128, 128], head: Head::Classification }
+        } else {
+            PolicyConfig { hidden: vec![256, 256], head: Head::Regression }
+        };
         let norm = Normalization {
             x: Stats::of(&plan.x, plan.dx, &all(plan.steps())),
             y: Stats::of(&plan.y, plan.dy, &all(plan.steps())),
-            u: Stats::identity(plan.du),
+            u: if discrete {
+                Stats::identity(plan.du)
+            } else {
+                Stats::of(&plan.u, plan.du, &all(plan.steps()))
+            },
         };
         let actions = Actions { head: pcfg.head, du: plan.du, stats: norm.u.clone(), discrete };
         let task = bench_policy_task(&plan, all(plan.steps()), &norm, actions.clone());
         let model = PolicyNet::new(&pcfg, plan.dx, plan.dy, plan.du, &mut rng, &device);
         let sps = time_steps(model, &task, 256, warmup, steps, &device);
-        lines.push(BenchLine {
-            model: "policy",
-            threads,
-            samples_per_s: sps,
-            framework: framework.clone(),
-            batch: 256,
-        });
+        let mut flops = TrainFlops::default();
+        flops.mlp(&pcfg.sizes(plan.dx + plan.dy, plan.du), false);
+        lines.push(line("policy", sps, 256, flops));
 
-        let ecfg = EncoderConfig::default();
+        let ecfg = EncoderConfig { channels, latent: 32 };
         let model = Autoencoder {
             encoder: Encoder::new(&ecfg, auto.h, auto.w, &mut rng, &device)?,
             decoder: Decoder::new(&ecfg, auto.h, auto.w, &mut rng, &device)?,
         };
         let task = bench_auto_task(&auto, all(auto.len()));
         let sps = time_steps(model, &task, 128, warmup, steps, &device);
-        lines.push(BenchLine {
-            model: "autoencoder",
-            threads,
-            samples_per_s: sps,
-            framework: framework.clone(),
-            batch: 128,
-        });
+        let mut flops = TrainFlops::default();
+        flops.encoder(&ecfg, side);
+        flops.decoder(&ecfg, side);
+        lines.push(line("autoencoder", sps, 128, flops));
 
         let dnorm = Stats::of(&demo.x, demo.dx, &all(demo.steps()));
+        let latent_hidden = VisuomotorTrainConfig::default().latent_hidden;
         let model = Visuomotor {
             encoder: Encoder::new(&ecfg, demo.image_hw.0, demo.image_hw.1, &mut rng, &device)?,
-            latent: LatentMap::new(
-                ecfg.latent,
-                &VisuomotorTrainConfig::default().latent_hidden,
-                demo.dy,
-                &mut rng,
-                &device,
-            ),
+            latent: LatentMap::new(ecfg.latent, &latent_hidden, demo.dy, &mut rng, &device),
             policy: PolicyNet::new(&pcfg, demo.dx, demo.dy, demo.du, &mut rng, &device),
             xy: false,
         };
-        let task = bench_demo_task(&demo, all(demo.steps()), &dnorm, actions);
+        let dactions = Actions {
+            stats: if discrete {
+                Stats::identity(demo.du)
+            } else {
+                Stats::of(&demo.u, demo.du, &all(demo.steps()))
+            },
+            ..actions
+        };
+        let task = bench_demo_task(&demo, all(demo.steps()), &dnorm, dactions);
         let sps = time_steps(model, &task, 128, warmup, steps, &device);
-        lines.push(BenchLine { model: "visuomotor", threads, samples_per_s: sps, framework, batch: 128 });
+        let mut flops = TrainFlops::default();
+        flops.encoder(&ecfg, side);
+        let mut sizes = vec![ecfg.latent];
+        sizes.extend(&latent_hidden);
+        sizes.push(demo.dy);
+        flops.mlp(&sizes, true);
+        flops.mlp(&pcfg.sizes(demo.dx + demo.dy, demo.du), true);
+        lines.push(line("visuomotor", sps, 128, flops));
         Ok(lines)
     })
 }

@@ -24,7 +24,7 @@ mod nn;
 mod procedures;
 
 pub use backend::{backend_name, device, flush_denormals};
-pub use bench::{BenchLine, bench_train};
+pub use bench::{BenchLine, TrainFlops, bench_train, nominal_peak_gflops};
 pub use checkpoint::{Checkpoint, CheckpointKind, Normalization, Weights};
 pub use data::{EpisodeSet, ImageSet, Stats};
 pub use error::{LearnError, Result};

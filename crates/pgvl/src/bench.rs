@@ -173,36 +173,51 @@ fn generate_world<C: WorldData, W: World>(
     Ok(())
 }
 
-/// Runs `pgvl bench train`: one JSON line per network and thread count.
+/// Runs `pgvl bench train`: one JSON line per world, network and thread count. Without `--data`
+/// it generates a small grid and a small reacher dataset in a temporary folder and measures both.
 pub(crate) fn train(
     data: Option<PathBuf>,
     threads: Option<usize>,
     warmup: usize,
     steps: usize,
 ) -> anyhow::Result<()> {
-    let tmp;
-    let data = match data {
-        Some(d) => d,
+    let tmp = std::env::temp_dir().join(format!("pgvl-bench-train-{}", std::process::id()));
+    let folders = match data {
+        Some(d) => vec![d],
         None => {
-            tmp = std::env::temp_dir().join(format!("pgvl-bench-train-{}", std::process::id()));
-            std::fs::create_dir_all(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-            let mut cfg = GridGenerateConfig::default();
-            cfg.splits.plan.episodes = 2000;
-            cfg.splits.demo.episodes = 500;
-            cfg.splits.auto.images = 5000;
-            cfg.splits.test.episodes = 10;
-            cfg.generate(&tmp, &crate::progress::Bar::new(true))?;
-            tmp.clone()
+            let (grid, reacher) = (tmp.join("grid"), tmp.join("reacher"));
+            for dir in [&grid, &reacher] {
+                std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+            }
+            let mut g = GridGenerateConfig::default();
+            g.splits.plan.episodes = 2000;
+            g.splits.demo.episodes = 500;
+            g.splits.auto.images = 5000;
+            g.splits.test.episodes = 10;
+            g.generate(&grid, &crate::progress::Bar::new(true))?;
+            let mut r = ReacherGenerateConfig::default();
+            r.splits.plan.episodes = 300;
+            r.splits.demo.episodes = 200;
+            r.splits.auto.images = 3000;
+            r.splits.test.episodes = 10;
+            r.generate(&reacher, &crate::progress::Bar::new(true))?;
+            vec![grid, reacher]
         }
     };
     let counts = match threads {
         Some(n) => vec![n],
         None => vec![1, 2],
     };
-    for n in counts {
-        for line in pgvl_learn::bench_train(&data, n, warmup, steps.max(1))? {
-            println!("{}", serde_json::to_string(&line)?);
+    let result = (|| -> anyhow::Result<()> {
+        for data in &folders {
+            for &n in &counts {
+                for line in pgvl_learn::bench_train(data, n, warmup, steps.max(1))? {
+                    println!("{}", serde_json::to_string(&line)?);
+                }
+            }
         }
-    }
-    Ok(())
+        Ok(())
+    })();
+    let _ = std::fs::remove_dir_all(&tmp);
+    result
 }

@@ -356,9 +356,11 @@ enum BenchCommand {
         #[arg(long)]
         dir: Option<PathBuf>,
     },
-    /// Training samples per second of π_mp, the autoencoder and the visuomotor network (JSON lines).
+    /// Training samples per second and GFLOP/s of π_mp, the autoencoder and the visuomotor
+    /// network (JSON lines; compare with bench/pytorch_train.py).
     Train {
-        /// A grid dataset folder (default: a small one generated in a temporary folder).
+        /// A dataset folder (default: a small grid and a small reacher dataset, generated in a
+        /// temporary folder).
         #[arg(long)]
         data: Option<PathBuf>,
         /// Warm-up steps per network.

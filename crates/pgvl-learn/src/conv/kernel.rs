@@ -227,7 +227,7 @@ fn has_avx2_fma() -> bool {
 
 /// A zero-padded copy of an image: `top` rows and `left` columns of zeros before it, `rows ×
 /// cols` pixels in all.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 struct Pad {
     top: usize,
     left: usize,
@@ -235,15 +235,30 @@ struct Pad {
     cols: usize,
 }
 
-/// Copies the `h × w × c` image `src` into `dst` with padding `pad`.
-fn pad_into(src: &[f32], h: usize, w: usize, c: usize, pad: Pad, dst: &mut Vec<f32>) {
-    dst.clear();
-    dst.resize(pad.rows * pad.cols * c, 0.0);
-    let rows = h.min(pad.rows - pad.top);
-    let cols = w.min(pad.cols - pad.left);
-    for y in 0..rows {
-        let d = ((y + pad.top) * pad.cols + pad.left) * c;
-        dst[d..d + cols * c].copy_from_slice(&src[y * w * c..(y * w + cols) * c]);
+/// A buffer for zero-padded images: its border stays zero from one image to the next of the same
+/// layout, so that only the interior is copied.
+#[derive(Default)]
+struct PadBuf {
+    data: Vec<f32>,
+    /// The layout the buffer holds: the padding, the image's height, width and channels.
+    layout: Option<(Pad, usize, usize, usize)>,
+}
+
+impl PadBuf {
+    /// Holds the `h × w × c` image `src` with padding `pad`.
+    fn fill(&mut self, src: &[f32], h: usize, w: usize, c: usize, pad: Pad) -> Padded<'_> {
+        if self.layout != Some((pad, h, w, c)) {
+            self.data.clear();
+            self.data.resize(pad.rows * pad.cols * c, 0.0);
+            self.layout = Some((pad, h, w, c));
+        }
+        let rows = h.min(pad.rows - pad.top);
+        let cols = w.min(pad.cols - pad.left);
+        for y in 0..rows {
+            let d = ((y + pad.top) * pad.cols + pad.left) * c;
+            self.data[d..d + cols * c].copy_from_slice(&src[y * w * c..(y * w + cols) * c]);
+        }
+        Padded { data: &self.data, pad, c }
     }
 }
 
@@ -424,55 +439,102 @@ unsafe fn gather<S: Simd>(seg: &Seg<'_>, o: &GatherOut<'_>, out: *mut f32) {
     }
 }
 
-/// A gather with fewer than eight output channels: each a dot product over the source channels,
-/// eight at a time (the rest one by one), for eight pixels at once; `o.wt` is `[n][tap][kc]`.
+/// `R` pixels from `first` of a gather with fewer than eight output channels: each output a dot
+/// product over the source channels, eight at a time (the rest one by one); `o.wt` is
+/// `[n][tap][kc]`. The eight-lane sums are reduced together ([`Simd::hsum8`]).
+///
+/// # Safety
+/// As [`gather_block`].
 #[inline(always)]
-unsafe fn gather_narrow<S: Simd>(seg: &Seg<'_>, o: &GatherOut<'_>, out: *mut f32) {
-    let kv = seg.kc / L;
-    let len = seg.len();
-    let mut px = (0, 0);
-    let mut j = 0;
+unsafe fn narrow_block<S: Simd, const R: usize, const KV: usize>(
+    seg: &Seg<'_>,
+    o: &GatherOut<'_>,
+    out: *mut f32,
+    first: (usize, usize),
+) {
+    // KV > 0: exactly KV vectors of source channels, a loop of constant length and no tail.
+    let kv = if KV > 0 { KV } else { seg.kc / L };
+    let tail_from = if KV > 0 { seg.kc } else { kv * L };
     unsafe {
-        while j < len {
-            let r_n = (len - j).min(L);
-            let mut src = [seg.src.as_ptr(); L];
-            let mut dst = [out; L];
-            for r in 0..r_n {
-                let (so, oo) = seg.at(px);
-                src[r] = src[r].add(so);
-                dst[r] = dst[r].add(oo);
-                px = seg.next(px);
-            }
-            for c in 0..o.n {
-                let w = o.wt.as_ptr().add(c * o.chan_stride);
-                let mut acc = [S::zero(); L];
-                let mut tail = [0.0f32; L];
-                for &(so, wo) in seg.taps {
-                    let wt = w.add(wo);
-                    for b in 0..kv {
-                        let wv = S::load(wt.add(b * L));
-                        for r in 0..L {
-                            if r < r_n {
-                                acc[r] = S::fma(S::load(src[r].add(so + b * L)), wv, acc[r]);
-                            }
-                        }
-                    }
-                    for kk in kv * L..seg.kc {
-                        for r in 0..r_n {
-                            tail[r] = (*src[r].add(so + kk)).mul_add(*wt.add(kk), tail[r]);
-                        }
+        let mut src = [seg.src.as_ptr(); R];
+        let mut dst = [out; R];
+        let mut px = first;
+        for r in 0..R {
+            let (so, oo) = seg.at(px);
+            src[r] = src[r].add(so);
+            dst[r] = dst[r].add(oo);
+            px = seg.next(px);
+        }
+        for c in 0..o.n {
+            let w = o.wt.as_ptr().add(c * o.chan_stride);
+            let mut acc = [S::zero(); L];
+            let mut tail = [0.0f32; R];
+            for &(so, wo) in seg.taps {
+                let wt = w.add(wo);
+                for b in 0..kv {
+                    let wv = S::load(wt.add(b * L));
+                    for r in 0..R {
+                        acc[r] = S::fma(S::load(src[r].add(so + b * L)), wv, acc[r]);
                     }
                 }
-                let mut sums = [0.0f32; L];
-                S::store(sums.as_mut_ptr(), S::hsum8(&acc));
-                for r in 0..r_n {
-                    let v = sums[r] + tail[r] + o.bias[c];
-                    *dst[r].add(c) = if o.relu { v.max(0.0) } else { v };
+                for kk in tail_from..seg.kc {
+                    for r in 0..R {
+                        tail[r] = (*src[r].add(so + kk)).mul_add(*wt.add(kk), tail[r]);
+                    }
                 }
             }
-            j += r_n;
+            let mut sums = [0.0f32; L];
+            S::store(sums.as_mut_ptr(), S::hsum8(&acc));
+            for r in 0..R {
+                let v = sums[r] + tail[r] + o.bias[c];
+                *dst[r].add(c) = if o.relu { v.max(0.0) } else { v };
+            }
         }
     }
+}
+
+/// Every pixel of a gather with fewer than eight output channels, eight at a time.
+#[inline(always)]
+unsafe fn gather_narrow<S: Simd>(seg: &Seg<'_>, o: &GatherOut<'_>, out: *mut f32) {
+    // SAFETY: forwarded.
+    unsafe {
+        match seg.kc {
+            8 => narrow_pixels::<S, 1>(seg, o, out),
+            16 => narrow_pixels::<S, 2>(seg, o, out),
+            32 => narrow_pixels::<S, 4>(seg, o, out),
+            _ => narrow_pixels::<S, 0>(seg, o, out),
+        }
+    }
+}
+
+#[inline(always)]
+unsafe fn narrow_pixels<S: Simd, const KV: usize>(seg: &Seg<'_>, o: &GatherOut<'_>, out: *mut f32) {
+    let len = seg.len();
+    let mut j = 0;
+    let mut px = (0, 0);
+    macro_rules! step {
+        ($r:literal) => {{
+            // SAFETY: forwarded.
+            unsafe { narrow_block::<S, $r, KV>(seg, o, out, px) };
+            j += $r;
+            for _ in 0..$r {
+                px = seg.next(px);
+            }
+        }};
+    }
+    while j + L <= len {
+        step!(8);
+    }
+    if j + 4 <= len {
+        step!(4);
+    }
+    if j + 2 <= len {
+        step!(2);
+    }
+    if j < len {
+        step!(1);
+    }
+    debug_assert_eq!(j, len);
 }
 
 /// Panics unless every read and write of a gather over `seg` stays inside its slice.
@@ -674,7 +736,13 @@ unsafe fn correlate<S: Simd>(
     while v0 < nv {
         let vb = (nv - v0).min(2);
         let mut row = 0;
-        if vb == 1 {
+        if vb == 1 && rows.is_multiple_of(9) {
+            // A 3 × 3 kernel's rows come in nines.
+            while row < rows {
+                block!(9, 1, row, v0);
+                row += 9;
+            }
+        } else if vb == 1 {
             while row + 8 <= rows {
                 block!(8, 1, row, v0);
                 row += 8;
@@ -702,13 +770,42 @@ unsafe fn correlate<S: Simd>(
 /// Per-thread buffers, reused from call to call.
 #[derive(Default)]
 struct Scratch {
-    /// A padded source image.
-    padded: Vec<f32>,
+    /// A padded source image (x, or dy for a transposed convolution's gradients).
+    padded: PadBuf,
+    /// dy padded for a convolution's input gradient.
+    padded_dy: PadBuf,
     /// One image's output gradient through the ReLU.
     dy: Vec<f32>,
     /// The correlation's `d` with its channels padded to a multiple of eight.
     wide: Vec<f32>,
     taps: Vec<(usize, usize)>,
+    /// Partial sums of [`channel_sums`].
+    bias_part: Vec<f32>,
+}
+
+/// Adds to `sums` (`c` values) the sum over the pixels of `v` (pixels of `c` channels), in a
+/// fixed order: pixel `p` goes to row `p mod K` of `K ≥ 32 / c` rows of partial sums (so that
+/// the additions are independent and vectorise), then the rows one after another.
+#[inline(always)]
+fn channel_sums(v: &[f32], c: usize, sums: &mut [f32], part: &mut Vec<f32>) {
+    let rows = 32usize.div_ceil(c);
+    let width = rows * c;
+    part.clear();
+    part.resize(width, 0.0);
+    let mut blocks = v.chunks_exact(width);
+    for b in &mut blocks {
+        for (p, &x) in part.iter_mut().zip(b) {
+            *p += x;
+        }
+    }
+    for (p, &x) in part.iter_mut().zip(blocks.remainder()) {
+        *p += x;
+    }
+    for row in part.chunks_exact(c) {
+        for (s, &x) in sums.iter_mut().zip(row) {
+            *s += x;
+        }
+    }
 }
 
 thread_local! {
@@ -756,8 +853,7 @@ unsafe fn forward_images<S: Simd>(l: &Layer, x: &[f32], o: &GatherOut<'_>, y: &m
         strided_pad(l.g, l.h, l.w, grid.0, grid.1)
     };
     for (xb, yb) in x.chunks_exact(l.in_len()).zip(y.chunks_exact_mut(l.out_len())) {
-        pad_into(xb, l.h, l.w, l.ci, pad, &mut s.padded);
-        let src = Padded { data: &s.padded, pad, c: l.ci };
+        let src = s.padded.fill(xb, l.h, l.w, l.ci, pad);
         // SAFETY: forwarded.
         unsafe { gather_image::<S>(l.g, l.g.transposed, src, grid, o, yb, &mut s.taps) };
     }
@@ -779,11 +875,40 @@ pub(crate) fn forward(l: &Layer, x: &[f32], weight: &[f32], bias: Option<&[f32]>
     };
     let b = padded_bias(bias, l.co);
     let o = GatherOut { wt: &wt, npad, chan_stride: taps * l.ci, bias: &b, n: l.co, relu };
-    let mut y = vec![0.0f32; l.n * l.out_len()];
-    x.par_chunks(CHUNK * l.in_len())
-        .zip(y.par_chunks_mut(CHUNK * l.out_len()))
-        .for_each(|(xc, yc)| with_scratch(|s| forward_chunk(l, xc, &o, yc, s)));
+    let mut y = Vec::new();
+    par_filled(&mut y, l.n * l.out_len(), CHUNK * l.out_len(), |c, yc| {
+        let xc = &x[c * CHUNK * l.in_len()..][..yc.len() / l.out_len() * l.in_len()];
+        with_scratch(|s| forward_chunk(l, xc, &o, yc, s));
+    });
     y
+}
+
+/// Makes `v` `len` values long, zeroing and then filling each chunk of `chunk` values with
+/// `f(chunk index, chunk)` in parallel (the zeroing too: a large buffer zeroed up front would be
+/// one thread's work); returns what `f` returned for each chunk, in order.
+fn par_filled<T: Send>(
+    v: &mut Vec<f32>,
+    len: usize,
+    chunk: usize,
+    f: impl Fn(usize, &mut [f32]) -> T + Sync,
+) -> Vec<T> {
+    v.clear();
+    v.reserve_exact(len);
+    let out = v.spare_capacity_mut()[..len]
+        .par_chunks_mut(chunk.max(1))
+        .enumerate()
+        .map(|(i, c)| {
+            for x in c.iter_mut() {
+                x.write(0.0);
+            }
+            // SAFETY: every value of `c` was just initialised; MaybeUninit<f32> has f32's layout.
+            let c = unsafe { std::slice::from_raw_parts_mut(c.as_mut_ptr().cast::<f32>(), c.len()) };
+            f(i, c)
+        })
+        .collect();
+    // SAFETY: the chunks cover the first `len` values, each initialised above.
+    unsafe { v.set_len(len) };
+    out
 }
 
 /// The gradients of [`forward`].
@@ -822,7 +947,7 @@ unsafe fn backward_images<S: Simd>(
 ) {
     let l = &b.l;
     let (oh, ow) = (l.oh(), l.ow());
-    let Scratch { padded, dy, wide, taps } = s;
+    let Scratch { padded, padded_dy, dy, wide, taps, bias_part } = s;
     let widen = |v: &[f32], c: usize, out: &mut Vec<f32>| {
         out.clear();
         out.resize(v.len() / c * b.npad, 0.0);
@@ -841,17 +966,11 @@ unsafe fn backward_images<S: Simd>(
         } else {
             dy.extend_from_slice(dyb);
         }
-        for px in dy.chunks_exact(l.co) {
-            for (acc, &v) in db.iter_mut().zip(px) {
-                *acc += v;
-            }
-        }
+        channel_sums(dy, l.co, db, bias_part);
         if l.g.transposed {
             // dW[ci][co][t] = Σ_i x[i][ci] · dy[s·i + t − p][co]: the source is dy, d is x;
             // dx[i] = Σ_t dy[s·i + t − p] · W[·][·][t] is a strided gather of the same source.
-            let pad = strided_pad(l.g, oh, ow, l.h, l.w);
-            pad_into(dy, oh, ow, l.co, pad, padded);
-            let src = Padded { data: padded, pad, c: l.co };
+            let src = padded.fill(dy, oh, ow, l.co, strided_pad(l.g, oh, ow, l.h, l.w));
             let d = if b.npad == l.ci {
                 xb
             } else {
@@ -868,8 +987,7 @@ unsafe fn backward_images<S: Simd>(
         } else {
             // dW[co][ci][t] = Σ_m dy[m][co] · x[s·m + t − p][ci]: the source is x, d is dy;
             // dx is a fractional gather of dy.
-            let pad = strided_pad(l.g, l.h, l.w, oh, ow);
-            pad_into(xb, l.h, l.w, l.ci, pad, padded);
+            let src = padded.fill(xb, l.h, l.w, l.ci, strided_pad(l.g, l.h, l.w, oh, ow));
             let d = if b.npad == l.co {
                 &dy[..]
             } else {
@@ -877,11 +995,9 @@ unsafe fn backward_images<S: Simd>(
                 &wide[..]
             };
             // SAFETY: forwarded.
-            unsafe { correlate::<S>(l.g, Padded { data: padded, pad, c: l.ci }, d, (oh, ow), b.npad, dw) };
+            unsafe { correlate::<S>(l.g, src, d, (oh, ow), b.npad, dw) };
             if let Some(o) = &b.dx {
-                let pad = fractional_pad(l.g, oh, ow, l.h, l.w);
-                pad_into(dy, oh, ow, l.co, pad, padded);
-                let src = Padded { data: padded, pad, c: l.co };
+                let src = padded_dy.fill(dy, oh, ow, l.co, fractional_pad(l.g, oh, ow, l.h, l.w));
                 let dxb = &mut dx[i * l.in_len()..][..l.in_len()];
                 // SAFETY: forwarded.
                 unsafe { gather_image::<S>(l.g, true, src, (l.h, l.w), o, dxb, taps) };
@@ -936,14 +1052,8 @@ pub(crate) fn backward(
         npad,
     };
     let chunks = l.n.div_ceil(CHUNK);
-    let mut dx = vec![0.0f32; if need_x { l.n * l.in_len() } else { 0 }];
-    let mut parts = vec![(vec![0.0f32; taps * kc * npad], vec![0.0f32; l.co]); chunks];
-    let dx_chunks: Vec<&mut [f32]> = if need_x {
-        dx.chunks_mut(CHUNK * l.in_len()).collect()
-    } else {
-        (0..chunks).map(|_| &mut [][..]).collect()
-    };
-    parts.par_iter_mut().zip(dx_chunks).enumerate().for_each(|(c, ((dw, db), dxc))| {
+    // One chunk's (weight, bias) gradient sums, its part of dx written into `dxc`.
+    let run = |c: usize, dxc: &mut [f32]| {
         let (i0, i1) = (c * CHUNK, ((c + 1) * CHUNK).min(l.n));
         let part = BackIn {
             x: &x[i0 * l.in_len()..i1 * l.in_len()],
@@ -951,8 +1061,16 @@ pub(crate) fn backward(
             dy: &dy[i0 * l.out_len()..i1 * l.out_len()],
             ..back
         };
-        with_scratch(|s| backward_chunk(&part, dxc, dw, db, s));
-    });
+        let (mut dw, mut db) = (vec![0.0f32; taps * kc * npad], vec![0.0f32; l.co]);
+        with_scratch(|s| backward_chunk(&part, dxc, &mut dw, &mut db, s));
+        (dw, db)
+    };
+    let mut dx = Vec::new();
+    let parts: Vec<(Vec<f32>, Vec<f32>)> = if need_x {
+        par_filled(&mut dx, l.n * l.in_len(), CHUNK * l.in_len(), run)
+    } else {
+        (0..chunks).into_par_iter().map(|c| run(c, &mut [])).collect()
+    };
     // The chunks' sums, in chunk order.
     let mut acc = vec![0.0f32; taps * kc * npad];
     let mut bias = vec![0.0f32; l.co];

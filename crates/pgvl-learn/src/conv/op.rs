@@ -28,11 +28,26 @@ pub(crate) trait ConvNhwcBackend: Backend {
     ) -> FloatTensor<Self>;
 }
 
-/// The contiguous f32 values of a flex tensor (copied only if it is a strided view).
-fn values(t: &FlexTensor) -> std::borrow::Cow<'_, [f32]> {
+/// The f32 values of a flex tensor, borrowed, or from a contiguous copy if it is a strided view.
+enum Values<'a> {
+    Borrowed(&'a [f32]),
+    Copied(FlexTensor),
+}
+
+impl std::ops::Deref for Values<'_> {
+    type Target = [f32];
+    fn deref(&self) -> &[f32] {
+        match self {
+            Self::Borrowed(s) => s,
+            Self::Copied(t) => t.as_slice::<f32>().expect("a contiguous f32 tensor"),
+        }
+    }
+}
+
+fn values(t: &FlexTensor) -> Values<'_> {
     match t.as_slice::<f32>() {
-        Some(s) if t.is_contiguous() => std::borrow::Cow::Borrowed(s),
-        _ => std::borrow::Cow::Owned(t.to_contiguous().as_slice::<f32>().expect("f32 tensor").to_vec()),
+        Some(s) => Values::Borrowed(s),
+        None => Values::Copied(t.to_contiguous()),
     }
 }
 
@@ -96,7 +111,7 @@ impl Backward<Flex, 3> for ConvNhwcBackward {
             &l,
             &values(&x),
             &values(&weight),
-            ys.as_deref().unwrap_or(&[]),
+            ys.as_deref().unwrap_or_default(),
             &values(&dy),
             relu,
             node_x.is_some(),
