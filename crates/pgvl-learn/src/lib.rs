@@ -15,7 +15,7 @@
 mod backend;
 mod bench;
 mod checkpoint;
-mod conv;
+mod cpu;
 mod data;
 mod error;
 mod fit;

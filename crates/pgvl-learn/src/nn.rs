@@ -5,13 +5,12 @@
 use burn::module::{Module, Param, ParamId};
 use burn::nn::conv::{Conv2d, Conv2dConfig, ConvTranspose2d, ConvTranspose2dConfig};
 use burn::nn::{Linear, LinearConfig, PaddingConfig2d};
-use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor, TensorData};
 use pgvl_world::SplitMix64;
 use serde::{Deserialize, Serialize};
 
 use crate::checkpoint::{NamedTensor, WeightMap};
-use crate::conv::{ConvSpec, conv_nhwc};
+use crate::cpu::{ConvSpec, conv_nhwc, linear as linear_layer};
 use crate::{LearnError, Result};
 
 // --- initialisation -----------------------------------------------------------------------
@@ -175,10 +174,7 @@ impl Mlp {
     pub fn forward(&self, mut h: Tensor<2>) -> Tensor<2> {
         let last = self.layers.len().saturating_sub(1);
         for (i, layer) in self.layers.iter().enumerate() {
-            h = layer.forward(h);
-            if i < last {
-                h = relu(h);
-            }
+            h = linear_layer(h, layer, i < last); // [B, sizes[i + 1]]
         }
         h
     }
@@ -364,7 +360,7 @@ impl Encoder {
         }
         let [b, fh, fw, c] = x.dims();
         // Flattened in PyTorch's (c, h, w) order, as the exported fc weights expect.
-        self.fc.forward(x.permute([0, 3, 1, 2]).reshape([b, c * fh * fw])) // [B, latent]
+        linear_layer(x.permute([0, 3, 1, 2]).reshape([b, c * fh * fw]), &self.fc, false) // [B, latent]
     }
 }
 
@@ -426,7 +422,7 @@ impl Decoder {
     /// `[B, latent] → [B, 1, H, W]` (reconstructed pixels in [0, 1] scale).
     pub fn forward(&self, z: Tensor<2>) -> Tensor<4> {
         let b = z.dims()[0];
-        let h = relu(self.fc.forward(z)).reshape([b, self.c0, self.h0, self.w0]); // [B, c0, h0, w0]
+        let h = linear_layer(z, &self.fc, true).reshape([b, self.c0, self.h0, self.w0]); // [B, c0, h0, w0]
         let mut x = h.permute([0, 2, 3, 1]); // [B, h0, w0, c0], channels last
         let last = self.deconvs.len() - 1;
         for (i, d) in self.deconvs.iter().enumerate() {

@@ -1,5 +1,5 @@
-//! The channels-last convolution as a burn backend extension on burn-flex, with its own backward
-//! pass under autodiff.
+//! pgvl's CPU kernels as a burn backend extension on burn-flex: the channels-last convolution and
+//! the linear layer, each with its own backward pass under autodiff.
 
 use burn::backend::autodiff::checkpoint::{base::Checkpointer, strategy::CheckpointStrategy};
 use burn::backend::autodiff::grads::Gradients;
@@ -9,12 +9,14 @@ use burn::backend::tensor::FloatTensor;
 use burn::backend::{Autodiff, Backend, Flex, TensorMetadata, backend_extension};
 use burn::tensor::TensorData;
 
-use super::kernel::{self, Geometry, Layer};
+use super::conv::{self as kernel, Geometry, Layer};
+use super::dense::{self, Dense};
 
-/// A channels-last (NHWC) convolution or transposed convolution with bias and an optional ReLU.
+/// pgvl's own kernels for burn-flex.
 #[backend_extension(Flex, Autodiff)]
-pub(crate) trait ConvNhwcBackend: Backend {
-    /// `x` `[n, h, w, ci]`, `weight` in PyTorch's layout, `bias` `[co]` → `[n, oh, ow, co]`.
+pub(crate) trait CpuKernels: Backend {
+    /// A channels-last (NHWC) convolution or transposed convolution with bias and an optional
+    /// ReLU: `x` `[n, h, w, ci]`, `weight` in PyTorch's layout, `bias` `[co]` → `[n, oh, ow, co]`.
     #[allow(clippy::too_many_arguments)]
     fn conv_nhwc(
         x: FloatTensor<Self>,
@@ -24,6 +26,15 @@ pub(crate) trait ConvNhwcBackend: Backend {
         k: usize,
         s: usize,
         p: usize,
+        relu: bool,
+    ) -> FloatTensor<Self>;
+
+    /// `x` `[rows, d_in]`, `weight` `[d_in, d_out]`, `bias` `[d_out]` → `x · weight + bias`
+    /// `[rows, d_out]`, through a ReLU if `relu`.
+    fn linear_fused(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        bias: FloatTensor<Self>,
         relu: bool,
     ) -> FloatTensor<Self>;
 }
@@ -69,7 +80,19 @@ fn forward(x: &FlexTensor, weight: &FlexTensor, bias: &FlexTensor, g: Geometry, 
     tensor(y, vec![l.n, l.oh(), l.ow(), l.co])
 }
 
-impl ConvNhwcBackend for Flex {
+/// The linear layer that `x` and `weight` describe.
+fn dense_of(x: &FlexTensor, weight: &FlexTensor) -> Dense {
+    let (xs, ws) = (x.shape(), weight.shape());
+    Dense { rows: xs[0], d_in: ws[0], d_out: ws[1] }
+}
+
+fn linear_forward(x: &FlexTensor, weight: &FlexTensor, bias: &FlexTensor, relu: bool) -> FlexTensor {
+    let d = dense_of(x, weight);
+    let y = dense::forward(&d, &values(x), &values(weight), &values(bias), relu);
+    tensor(y, vec![d.rows, d.d_out])
+}
+
+impl CpuKernels for Flex {
     fn conv_nhwc(
         x: FlexTensor,
         weight: FlexTensor,
@@ -81,6 +104,10 @@ impl ConvNhwcBackend for Flex {
         relu: bool,
     ) -> FlexTensor {
         forward(&x, &weight, &bias, Geometry { transposed, k, s, p }, relu)
+    }
+
+    fn linear_fused(x: FlexTensor, weight: FlexTensor, bias: FlexTensor, relu: bool) -> FlexTensor {
+        linear_forward(&x, &weight, &bias, relu)
     }
 }
 
@@ -128,7 +155,68 @@ impl Backward<Flex, 3> for ConvNhwcBackward {
     }
 }
 
-impl<C: CheckpointStrategy> ConvNhwcBackend for Autodiff<Flex, C> {
+/// What the linear layer's backward pass keeps of the forward one.
+#[derive(Debug, Clone)]
+struct LinearState {
+    x: FlexTensor,
+    weight: FlexTensor,
+    /// The output, for the ReLU's mask.
+    y: Option<FlexTensor>,
+}
+
+#[derive(Debug)]
+struct LinearBackward;
+
+impl Backward<Flex, 3> for LinearBackward {
+    type State = LinearState;
+
+    fn backward(self, ops: Ops<LinearState, 3>, grads: &mut Gradients, _checkpointer: &mut Checkpointer) {
+        let [node_x, node_w, node_b] = ops.parents;
+        let dy = grads.consume::<Flex>(&ops.node);
+        let LinearState { x, weight, y } = ops.state;
+        let d = dense_of(&x, &weight);
+        let ys = y.as_ref().map(values);
+        let r = dense::backward(
+            &d,
+            &values(&x),
+            &values(&weight),
+            ys.as_deref().unwrap_or_default(),
+            &values(&dy),
+            ys.is_some(),
+            node_x.is_some(),
+        );
+        if let (Some(node), Some(dx)) = (node_x, r.x) {
+            grads.register::<Flex>(node.id, tensor(dx, vec![d.rows, d.d_in]));
+        }
+        if let Some(node) = node_w {
+            grads.register::<Flex>(node.id, tensor(r.weight, vec![d.d_in, d.d_out]));
+        }
+        if let Some(node) = node_b {
+            grads.register::<Flex>(node.id, tensor(r.bias, vec![d.d_out]));
+        }
+    }
+}
+
+impl<C: CheckpointStrategy> CpuKernels for Autodiff<Flex, C> {
+    fn linear_fused(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        bias: FloatTensor<Self>,
+        relu: bool,
+    ) -> FloatTensor<Self> {
+        match LinearBackward.prepare::<C>([x.node(), weight.node(), bias.node()]).compute_bound().stateful() {
+            OpsKind::Tracked(prep) => {
+                let (xp, wp) = (x.primitive().clone(), weight.primitive().clone());
+                let y = linear_forward(&xp, &wp, bias.primitive(), relu);
+                let state = LinearState { x: xp, weight: wp, y: relu.then(|| y.clone()) };
+                prep.finish(state, y)
+            }
+            OpsKind::UnTracked(prep) => {
+                prep.finish(linear_forward(x.primitive(), weight.primitive(), bias.primitive(), relu))
+            }
+        }
+    }
+
     fn conv_nhwc(
         x: FloatTensor<Self>,
         weight: FloatTensor<Self>,

@@ -1,17 +1,22 @@
-//! The image networks' convolutions on channels-last (NHWC) activations.
+//! The networks' layers on pgvl's own CPU kernels.
 //!
-//! [`conv_nhwc`] is one convolution or transposed convolution with bias and an optional ReLU. On
-//! burn-flex (the CPU backend) it runs pgvl's own kernels ([`kernel`]) with their own backward pass
-//! ([`op`], a burn backend extension); on every other backend it is burn's `conv2d` /
-//! `conv_transpose2d` between two permutes, so the networks are the same code everywhere.
+//! [`conv_nhwc`] is one convolution or transposed convolution with bias and an optional ReLU on
+//! channels-last (NHWC) activations, [`linear`] a linear layer with an optional ReLU. On
+//! burn-flex (the CPU backend) they run pgvl's kernels ([`conv`], [`dense`]), parallel over the
+//! batch with results that do not depend on the thread count, with their own backward passes
+//! ([`op`], a burn backend extension); on every other backend they are burn's own ops, so the
+//! networks are the same code everywhere.
 
+use burn::nn::Linear;
 use burn::tensor::Tensor;
 use burn::tensor::activation::relu as relu_op;
 use burn::tensor::module::{conv_transpose2d, conv2d};
 use burn::tensor::ops::{ConvOptions, ConvTransposeOptions};
 
 #[cfg(feature = "flex")]
-pub(crate) mod kernel;
+pub(crate) mod conv;
+#[cfg(feature = "flex")]
+pub(crate) mod dense;
 #[cfg(feature = "flex")]
 mod op;
 
@@ -53,9 +58,9 @@ pub(crate) fn conv_nhwc(
     #[cfg(feature = "flex")]
     if on_flex(&x) {
         use burn::backend::Dispatch;
-        use op::ConvNhwcBackend;
+        use op::CpuKernels;
         let ConvSpec { transposed, k, s, p } = spec;
-        return Tensor::from_dispatch(<Dispatch as ConvNhwcBackend>::conv_nhwc(
+        return Tensor::from_dispatch(<Dispatch as CpuKernels>::conv_nhwc(
             x.into_dispatch(),
             weight.into_dispatch(),
             bias.into_dispatch(),
@@ -67,6 +72,32 @@ pub(crate) fn conv_nhwc(
         ));
     }
     stock(x, weight, bias, spec, relu)
+}
+
+/// `x` `[B, d_in]` → `x · W + b` `[B, d_out]` through `layer` (burn's `Linear`, weights
+/// `[d_in, d_out]`), then a ReLU if `relu`.
+pub(crate) fn linear(x: Tensor<2>, layer: &Linear, relu: bool) -> Tensor<2> {
+    #[cfg(feature = "flex")]
+    if on_flex(&x) {
+        use burn::backend::Dispatch;
+        use op::CpuKernels;
+        let weight = layer.weight.val();
+        let [d_in, d_out] = weight.dims();
+        if d_in > 0 && d_out > 0 {
+            let bias = match &layer.bias {
+                Some(b) => b.val(),
+                None => Tensor::zeros([d_out], &weight.device()),
+            };
+            return Tensor::from_dispatch(<Dispatch as CpuKernels>::linear_fused(
+                x.into_dispatch(),
+                weight.into_dispatch(),
+                bias.into_dispatch(),
+                relu,
+            ));
+        }
+    }
+    let y = layer.forward(x);
+    if relu { relu_op(y) } else { y }
 }
 
 /// [`conv_nhwc`] with burn's own ops.
@@ -155,6 +186,42 @@ mod tests {
                     let d = max_diff(&ours[a], &theirs[a]);
                     assert!(d < e, "{spec:?} n{n} {h}x{w} {ci}->{co} relu {relu}: {what} differs by {d}");
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn linear_layers_match_burns_own_and_repeat_on_any_thread_count() {
+        let device = Device::default().autodiff();
+        let mut rng = SplitMix64::new(9);
+        for (rows, d_in, d_out) in [(1, 3, 5), (64, 8, 8), (130, 32, 256), (257, 256, 3), (7, 1, 1)] {
+            let mut layer = burn::nn::LinearConfig::new(d_in, d_out).init(&device);
+            layer.weight = burn::module::Param::from_tensor(random([d_in, d_out], &mut rng, &device));
+            layer.bias = Some(burn::module::Param::from_tensor(random([d_out], &mut rng, &device)));
+            let x = random([rows, d_in], &mut rng, &device);
+            let r = random([rows, d_out], &mut rng, &device);
+            for relu in [false, true] {
+                let run = |fast: bool| {
+                    let x = x.clone().require_grad();
+                    let y = if fast {
+                        linear(x.clone(), &layer, relu)
+                    } else {
+                        let y = layer.forward(x.clone());
+                        if relu { relu_op(y) } else { y }
+                    };
+                    let grads = (y.clone() * r.clone()).sum().backward();
+                    let w = layer.weight.val().grad(&grads).unwrap();
+                    let b = layer.bias.as_ref().unwrap().val().grad(&grads).unwrap();
+                    [vals(y), vals(x.grad(&grads).unwrap()), vals(w), vals(b)]
+                };
+                let (ours, theirs) = (run(true), run(false));
+                for (what, i) in [("y", 0), ("dx", 1), ("dw", 2), ("db", 3)] {
+                    let d = max_diff(&ours[i], &theirs[i]);
+                    assert!(d < 1e-4, "{rows}×{d_in}→{d_out} relu {relu}: {what} differs by {d}");
+                }
+                let on =
+                    |n| rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap().install(|| run(true));
+                assert_eq!(on(1), on(2), "{rows}×{d_in}→{d_out}: the same bits on one and two threads");
             }
         }
     }
