@@ -209,8 +209,9 @@ struct ReproduceArgs {
     /// Reacher only: the simulator (same as `--set data.reacher.sim.kind=...`).
     #[arg(long, value_enum)]
     sim: Option<SimName>,
-    /// Training stages run side by side, one thread each (default: the number of threads). Results
-    /// do not depend on it.
+    /// Training stages run side by side (default: the number of threads): π_mp and the
+    /// autoencoder, which the others wait for, on every thread, the others on one each. Results
+    /// do not depend on it, nor on --threads.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
     jobs: Option<u64>,
     /// Print the resolved config (for this --scale) as TOML and exit without running.

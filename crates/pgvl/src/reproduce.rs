@@ -102,7 +102,7 @@ impl<P: Preset> ReproduceConfig<ReacherData<P>> {
         let encoder = EncoderConfig { channels: vec![8, 16, 32, 32], latent: 32 };
         c.autoencoder.encoder = encoder.clone();
         c.baseline.encoder = encoder;
-        c.autoencoder.fit.epochs = 6;
+        c.autoencoder.fit.epochs = 50; // the paper's count
         c.visuomotor.latent.epochs = 30;
         c.visuomotor.e2e.epochs = 30;
         c.baseline.fit.epochs = 30;
@@ -183,8 +183,10 @@ struct Job<'a> {
 struct Pipeline {
     dir: PathBuf,
     quiet: bool,
-    /// Training stages run at once, one thread each.
+    /// Training stages run at once.
     jobs: usize,
+    /// Threads of the global pool (`--threads`).
+    threads: usize,
     bars: MultiProgress,
     stages: Vec<StageTime>,
 }
@@ -245,12 +247,15 @@ impl Pipeline {
         Ok(fp)
     }
 
-    /// Runs the jobs that are not already done, up to `self.jobs` at once, each on its own
-    /// one-thread pool (so that a stage computes the same bytes whatever else runs beside it),
-    /// a job starting once every job it comes `after` has finished. The burn CPU backend gains
-    /// little from a second thread inside one stage, so two stages side by side use two cores
-    /// about twice as well. Records the stages in list order. After a failure no new job
-    /// starts; the running ones finish (and stay reusable) and the first error is returned.
+    /// Runs the jobs that are not already done, up to `self.jobs` at once, a job starting once
+    /// every job it comes `after` has finished, each on a rayon pool of its own: all of
+    /// `self.threads` for a job that others wait for (π_mp and the autoencoder, so that the
+    /// critical path gets every core) or that starts with nothing else running or ready, one
+    /// thread otherwise (two stages on one thread each use two cores better than one stage on
+    /// two). A stage's bytes do not depend on its threads: pgvl's kernels give the same bits on
+    /// any thread count, and burn-flex's own ops run on the calling thread. Records the stages in
+    /// list order. After a failure no new job starts; the running ones finish (and stay
+    /// reusable) and the first error is returned.
     fn run_graph(&mut self, jobs: Vec<Job<'_>>) -> anyhow::Result<()> {
         let n = jobs.len();
         let names: Vec<String> = jobs.iter().map(|j| j.name.clone()).collect();
@@ -265,39 +270,53 @@ impl Pipeline {
         struct State<'a> {
             todo: Vec<(usize, Job<'a>)>,
             done: Vec<bool>,
+            running: usize,
             failed: bool,
             results: Vec<(usize, anyhow::Result<f64>)>,
         }
         let done = times.iter().map(Option::is_some).collect();
         let workers = self.jobs.clamp(1, todo.len().max(1));
-        let state = Mutex::new(State { todo, done, failed: false, results: Vec::new() });
+        let state = Mutex::new(State { todo, done, running: 0, failed: false, results: Vec::new() });
         let ready = Condvar::new();
         let started = std::sync::atomic::AtomicUsize::new(self.stages.len());
         let this = &*self;
         std::thread::scope(|s| {
             for _ in 0..workers {
                 s.spawn(|| {
-                    let pool = rayon::ThreadPoolBuilder::new()
-                        .num_threads(1)
-                        .start_handler(|_| pgvl_learn::flush_denormals())
-                        .build();
                     loop {
                         let mut st = state.lock().expect("scheduler lock");
+                        let ready_now = |st: &State<'_>| -> Vec<usize> {
+                            (0..st.todo.len())
+                                .filter(|&k| st.todo[k].1.after.iter().all(|&a| st.done[a]))
+                                .collect()
+                        };
                         let (i, job) = loop {
                             if st.failed || st.todo.is_empty() {
                                 return;
                             }
-                            let next = (0..st.todo.len())
-                                .filter(|&k| st.todo[k].1.after.iter().all(|&a| st.done[a]))
+                            let next = ready_now(&st)
+                                .into_iter()
                                 .max_by_key(|&k| (st.todo[k].1.priority, std::cmp::Reverse(k)));
                             match next {
                                 Some(k) => break st.todo.remove(k),
                                 None => st = ready.wait(st).expect("scheduler lock"),
                             }
                         };
+                        let upstream = st.todo.iter().any(|(_, j)| j.after.contains(&i));
+                        let alone = st.running == 0 && ready_now(&st).is_empty();
+                        let threads = if upstream || alone { this.threads } else { 1 };
+                        st.running += 1;
                         drop(st);
                         let k = started.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
-                        this.log(&format!("[{k}] {}", job.name));
+                        this.log(&format!(
+                            "[{k}] {} ({threads} thread{})",
+                            job.name,
+                            if threads > 1 { "s" } else { "" }
+                        ));
+                        let pool = rayon::ThreadPoolBuilder::new()
+                            .num_threads(threads)
+                            .start_handler(|_| pgvl_learn::flush_denormals())
+                            .build();
                         let result = match &pool {
                             Ok(pool) => pool.install(|| {
                                 let bar = TrainBar::in_multi(&this.bars, this.quiet);
@@ -307,6 +326,7 @@ impl Pipeline {
                         }
                         .with_context(|| format!("stage {}", job.name));
                         let mut st = state.lock().expect("scheduler lock");
+                        st.running -= 1;
                         match &result {
                             Ok(_) => st.done[i] = true,
                             Err(_) => st.failed = true,
@@ -393,7 +413,8 @@ fn run_world<D: WorldData>(
     write_atomic(&dir.join("config.json"), saved.as_bytes()).context("writing config.json")?;
     let bars = MultiProgress::with_draw_target(crate::progress::draw_target(quiet));
     let jobs = args.jobs.map_or_else(rayon::current_num_threads, |j| j as usize).max(1);
-    let mut p = Pipeline { dir: dir.clone(), quiet, jobs, bars, stages: Vec::new() };
+    let threads = rayon::current_num_threads();
+    let mut p = Pipeline { dir: dir.clone(), quiet, jobs, threads, bars, stages: Vec::new() };
     let ck = |name: &str| p_dir(&dir, name);
 
     // Datasets.

@@ -103,7 +103,8 @@ fn quick_reproduce_runs_every_method_and_resumes() {
     assert_eq!(redone, expected);
 }
 
-/// Stages run side by side (`--jobs 2`) compute the same weights and results as one at a time.
+/// Stages run side by side (`--jobs 2`) compute the same weights and results as one at a time,
+/// and one thread the same as two.
 #[test]
 fn parallel_stages_give_the_bytes_of_serial_ones() {
     let tmp = tempfile::tempdir().unwrap();
@@ -126,10 +127,10 @@ fn parallel_stages_give_the_bytes_of_serial_ones() {
         "baseline.fit.epochs=1",
     ];
     let mut weights = Vec::new();
-    for jobs in ["1", "2"] {
-        let dir = tmp.path().join(format!("jobs{jobs}"));
-        let mut args = vec!["reproduce", "grid", "--out", dir.to_str().unwrap(), "--scale", "quick", "-q"];
-        args.extend(["--jobs", jobs]);
+    for (threads, jobs) in [("2", "1"), ("2", "2"), ("1", "1")] {
+        let dir = tmp.path().join(format!("t{threads}-jobs{jobs}"));
+        let mut args = vec!["--threads", threads, "reproduce", "grid", "--out", dir.to_str().unwrap()];
+        args.extend(["--scale", "quick", "-q", "--jobs", jobs]);
         args.extend(tiny);
         let o = pgvl(&args);
         assert!(o.status.success(), "{}", stderr(&o));
@@ -141,6 +142,7 @@ fn parallel_stages_give_the_bytes_of_serial_ones() {
         weights.push(w);
     }
     assert!(weights[0] == weights[1], "--jobs 1 and --jobs 2 differ");
+    assert!(weights[0] == weights[2], "--threads 1 and --threads 2 differ");
 }
 
 /// `--print-config` shows the resolved config of the chosen scale, overrides applied, and runs nothing.
