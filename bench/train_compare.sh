@@ -39,14 +39,16 @@ for line in open(sys.argv[1]):
     rates[key + (fw,)].append(d["samples_per_s"])
     if fw == "pgvl":
         extra[key] = (d["flop_per_sample"], d.get("peak_gflops"))
-print("| world | network | threads | pgvl samples/s | PyTorch samples/s | ratio | pgvl GFLOP/s | share of peak |")
-print("|---|---|---|---|---|---|---|---|")
+print("| world | network | threads | pgvl samples/s | PyTorch samples/s | pgvl / PyTorch | pgvl 2 threads / 1 | pgvl GFLOP/s | share of peak |")
+print("|---|---|---|---|---|---|---|---|---|")
+med = lambda key, fw: statistics.median(rates[key + (fw,)])
 for key in sorted(extra):
     world, side, model, t = key
-    p = statistics.median(rates[key + ("pgvl",)])
-    q = statistics.median(rates[key + ("pytorch",)])
+    p, q = med(key, "pgvl"), med(key, "pytorch")
+    one = (world, side, model, 1)
+    scaling = f"{p / med(one, 'pgvl'):.2f}×" if t == 2 and one in extra else ""
     flop, peak = extra[key]
     g = p * flop / 1e9
     share = f"{100 * g / peak:.0f} %" if peak else "-"
-    print(f"| {world} {side}×{side} | {model} | {t} | {p:,.0f} | {q:,.0f} | {p / q:.2f}× | {g:.1f} | {share} |")
+    print(f"| {world} {side}×{side} | {model} | {t} | {p:,.0f} | {q:,.0f} | {p / q:.2f}× | {scaling} | {g:.1f} | {share} |")
 PY

@@ -56,7 +56,7 @@ pub(crate) fn conv_nhwc(
     relu: bool,
 ) -> Tensor<4> {
     #[cfg(feature = "flex")]
-    if on_flex(&x) {
+    if on_flex(&x) && conv_supported(&x, &weight, &bias, spec) {
         use burn::backend::Dispatch;
         use op::CpuKernels;
         let ConvSpec { transposed, k, s, p } = spec;
@@ -74,6 +74,33 @@ pub(crate) fn conv_nhwc(
     stock(x, weight, bias, spec, relu)
 }
 
+/// Whether pgvl's kernels take these shapes: a square kernel of side `spec.k` whose channels
+/// match `x`'s, a bias per output channel, stride ≥ 1, padding < kernel side, a non-empty output.
+/// Anything else goes to burn's own op, which reports what is wrong with it.
+#[cfg(feature = "flex")]
+fn conv_supported(x: &Tensor<4>, weight: &Tensor<4>, bias: &Tensor<1>, spec: ConvSpec) -> bool {
+    let [_, h, w, c] = x.dims();
+    let [a, b, kh, kw] = weight.dims();
+    let (c_in, c_out) = if spec.transposed { (a, b) } else { (b, a) };
+    let layer = conv::Layer {
+        g: conv::Geometry { transposed: spec.transposed, k: spec.k, s: spec.s, p: spec.p },
+        n: 1,
+        h,
+        w,
+        ci: c_in,
+        co: c_out,
+    };
+    c == c_in
+        && c_out > 0
+        && kh == spec.k
+        && kw == spec.k
+        && bias.dims()[0] == c_out
+        && spec.s > 0
+        && spec.p < spec.k
+        && layer.out_side(h).is_some()
+        && layer.out_side(w).is_some()
+}
+
 /// `x` `[B, d_in]` → `x · W + b` `[B, d_out]` through `layer` (burn's `Linear`, weights
 /// `[d_in, d_out]`), then a ReLU if `relu`.
 pub(crate) fn linear(x: Tensor<2>, layer: &Linear, relu: bool) -> Tensor<2> {
@@ -83,7 +110,8 @@ pub(crate) fn linear(x: Tensor<2>, layer: &Linear, relu: bool) -> Tensor<2> {
         use op::CpuKernels;
         let weight = layer.weight.val();
         let [d_in, d_out] = weight.dims();
-        if d_in > 0 && d_out > 0 {
+        let bias_fits = layer.bias.as_ref().is_none_or(|b| b.val().dims()[0] == d_out);
+        if d_in > 0 && d_out > 0 && x.dims()[1] == d_in && bias_fits {
             let bias = match &layer.bias {
                 Some(b) => b.val(),
                 None => Tensor::zeros([d_out], &weight.device()),
@@ -224,6 +252,23 @@ mod tests {
                 assert_eq!(on(1), on(2), "{rows}×{d_in}→{d_out}: the same bits on one and two threads");
             }
         }
+    }
+
+    #[test]
+    fn shapes_the_kernels_do_not_take_go_to_burns_ops() {
+        let device = Device::default().autodiff();
+        let mut rng = SplitMix64::new(2);
+        let x = random([2, 6, 6, 3], &mut rng, &device);
+        let b = random([4], &mut rng, &device);
+        // A 3 × 3 kernel with padding 3: burn's op computes it, ours declines.
+        let spec = ConvSpec { transposed: false, k: 3, s: 1, p: 3 };
+        let w = random([4, 3, 3, 3], &mut rng, &device);
+        assert!(!conv_supported(&x, &w, &b, spec));
+        let ours = vals(conv_nhwc(x.clone(), w.clone(), b.clone(), spec, false));
+        assert_eq!(ours, vals(stock(x.clone(), w, b.clone(), spec, false)));
+        // Weights for 5 input channels on a 3-channel image: declined, and burn's op refuses.
+        let w5 = random([4, 5, 3, 3], &mut rng, &device);
+        assert!(!conv_supported(&x, &w5, &b, ConvSpec { p: 1, ..spec }));
     }
 
     #[test]
