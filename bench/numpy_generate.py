@@ -3,7 +3,7 @@ and saved with safetensors, the same splits and sizes as `pgvl generate grid`'s 
 
     python3 bench/numpy_generate.py [--repeats 3] [--dir /tmp]
 
-Prints the median wall time; compare with `pgvl bench generate` run in the same session.
+Prints the median wall time; compare with `pgvl bench generate` run just before or after it.
 Not part of the program: a benchmark peer only.
 """
 

@@ -15,8 +15,8 @@ visuomotor) this runs W warm-up Adam steps, then times S steps and prints one JS
 samples_per_s = timed steps x batch size / wall seconds; flop_per_sample counts, for every
 convolution and linear layer, 2 x its forward multiply-adds for the forward pass, as many for the
 weight gradient and, unless the layer reads the data itself, as many for the input gradient
-(pgvl's `TrainFlops`). Compare with pgvl's own benchmark run in the same session at the same
-thread count. Not part of the program: a benchmark peer only, never a dependency of pgvl.
+(pgvl's `TrainFlops`). Compare with pgvl's own benchmark run just before or after it at the same
+thread count (bench/train_compare.sh alternates them). Not part of the program: a benchmark peer only, never a dependency of pgvl.
 """
 
 import argparse

@@ -2,7 +2,7 @@
 //! dataset `D_demo`, the autoencoder's unlabelled images `D_auto`, and a test split, each one
 //! safetensors file that Python reads with `safetensors.numpy.load_file` alone.
 //!
-//! Tensors of an episode split, N steps over E episodes (see `DESIGN.md`, "Datasets"):
+//! Tensors of an episode split, N steps over E episodes (`docs/datasets.md`):
 //! `x` f32 [N, dx], `u` f32 [N, du], `y` f32 [N, dy], `x_next` f32 [N, dx], `image` u8
 //! [N, H, W] (where the split has images), `episode_index` i64 `[N]`, `frame_index` i64 `[N]`,
 //! `episode_offsets` i64 `[E + 1]`. The autoencoder split holds `image` only.

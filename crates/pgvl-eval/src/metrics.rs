@@ -1,4 +1,4 @@
-//! The paper's metrics (Section III; `DESIGN.md`, "Evaluation"), per trajectory and per method.
+//! The paper's metrics (Section III; `docs/metrics.md`), per trajectory and per method.
 
 use serde::{Deserialize, Serialize};
 

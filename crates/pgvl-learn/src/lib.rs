@@ -24,6 +24,13 @@ mod nn;
 mod procedures;
 
 pub use backend::{backend_name, device, flush_denormals};
+/// pgvl's convolution kernels on plain slices, for the layer benchmark
+/// (`cargo bench -p pgvl-learn --bench conv_layers`); the networks reach them through burn.
+#[cfg(feature = "flex")]
+#[doc(hidden)]
+pub mod kernels {
+    pub use crate::cpu::conv::{Geometry, Grads, Layer, backward, forward};
+}
 pub use bench::{BenchLine, TrainFlops, bench_train, nominal_peak_gflops};
 pub use checkpoint::{Checkpoint, CheckpointKind, Normalization, Weights};
 pub use data::{EpisodeSet, ImageSet, Stats};

@@ -380,8 +380,8 @@ impl Named for Encoder {
 }
 
 /// g_dec(z) → I (paper Section II-C): a linear map, then stride-2 transposed convolutions with
-/// ReLU between them and a linear output (a sigmoid output collapsed to black on these sparse
-/// images, see `shared/notes/burn.md`).
+/// ReLU between them and a linear output (a sigmoid output trained with a squared error
+/// collapsed to all-black output on these sparse images, in every framework tried).
 #[derive(Module, Debug)]
 pub struct Decoder {
     /// z → the first feature map.

@@ -1,5 +1,5 @@
 //! A* on the grid world's eight-connected cells, around blocked cells (the expert of the grid
-//! with obstacles, issue 6). Built on the `pathfinding` crate's A*.
+//! with obstacles, beyond the paper). Built on the `pathfinding` crate's A*.
 
 use pathfinding::prelude::astar;
 

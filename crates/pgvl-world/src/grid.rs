@@ -13,7 +13,7 @@ pub const ROBOT: u8 = 255;
 /// Pixel value of blocked cells, under the goal and robot squares.
 pub const BLOCKED: u8 = 64;
 
-/// Rectangles of blocked cells (issue 6; the paper's grid has none). With `count = [0, 0]`
+/// Rectangles of blocked cells (beyond the paper, whose grid has none). With `count = [0, 0]`
 /// (the default) the world is the paper's and `y` is the goal alone; otherwise `y` is the goal
 /// followed by `count[1]` slots of `(column, row, width, height, present)` (the rectangle's
 /// lowest cell and its size in cells), the unused slots all zeros, so every `y` has the same

@@ -61,7 +61,7 @@ impl Default for SimConfig {
     }
 }
 
-/// Circular obstacles in the arm's plane (issue 6; the paper's reacher has none). With
+/// Circular obstacles in the arm's plane (beyond the paper, whose reacher has none). With
 /// `count = [0, 0]` (the default) the world is the paper's and `y` is the goal alone; otherwise
 /// `y` is the goal followed by `count[1]` obstacle slots of `(cx, cy, r, present)`, the unused
 /// slots all zeros (`present` = 0), so every `y` has the same length.

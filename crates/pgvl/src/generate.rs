@@ -16,7 +16,7 @@ use crate::progress::Bar;
 use crate::{BadInput, GenerateArgs, WorldName, config};
 
 /// Which of a world's two presets a config is: the paper's world, or the same world with
-/// obstacles by default (issue 6).
+/// obstacles by default (beyond the paper).
 pub(crate) trait Preset: std::fmt::Debug + Clone + Send + Sync + 'static {
     /// Whether obstacles are on by default.
     const OBSTACLES: bool;

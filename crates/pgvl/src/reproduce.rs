@@ -702,7 +702,7 @@ fn versus_paper(m: &MethodSummary) -> String {
     if short.is_empty() { "meets".into() } else { format!("**short**: {}", short.join(", ")) }
 }
 
-/// The reacher's table, shaped like the paper's Table III, with the collision rate (issue 6).
+/// The reacher's table, shaped like the paper's Table III, with the collision rate.
 /// `paper`: whether to compare with Table III (not for the reacher among obstacles).
 fn table_iii<'a>(s: &mut String, methods: impl Iterator<Item = &'a MethodSummary>, paper: bool) {
     let theirs =

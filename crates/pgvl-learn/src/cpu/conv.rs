@@ -32,38 +32,38 @@ pub(crate) const CHUNK: usize = 8;
 
 /// A convolution's geometry: square kernel `k`, stride `s` and zero padding `p` on both axes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub(crate) struct Geometry {
+pub struct Geometry {
     /// A transposed convolution (weights `[c_in, c_out, k, k]`) rather than a convolution
     /// (weights `[c_out, c_in, k, k]`).
-    pub(crate) transposed: bool,
+    pub transposed: bool,
     /// Kernel side.
-    pub(crate) k: usize,
+    pub k: usize,
     /// Stride.
-    pub(crate) s: usize,
+    pub s: usize,
     /// Padding.
-    pub(crate) p: usize,
+    pub p: usize,
 }
 
 /// One layer applied to a batch.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub(crate) struct Layer {
+pub struct Layer {
     /// The geometry.
-    pub(crate) g: Geometry,
+    pub g: Geometry,
     /// Images in the batch.
-    pub(crate) n: usize,
+    pub n: usize,
     /// Input height.
-    pub(crate) h: usize,
+    pub h: usize,
     /// Input width.
-    pub(crate) w: usize,
+    pub w: usize,
     /// Input channels.
-    pub(crate) ci: usize,
+    pub ci: usize,
     /// Output channels.
-    pub(crate) co: usize,
+    pub co: usize,
 }
 
 impl Layer {
     /// The output side for input side `x`, or `None` if the layer cannot take it.
-    pub(crate) fn out_side(&self, x: usize) -> Option<usize> {
+    pub fn out_side(&self, x: usize) -> Option<usize> {
         let Geometry { transposed, k, s, p } = self.g;
         if x == 0 || k == 0 || s == 0 {
             return None;
@@ -75,11 +75,11 @@ impl Layer {
         }
     }
     /// Output height.
-    pub(crate) fn oh(&self) -> usize {
+    pub fn oh(&self) -> usize {
         self.out_side(self.h).expect("validated")
     }
     /// Output width.
-    pub(crate) fn ow(&self) -> usize {
+    pub fn ow(&self) -> usize {
         self.out_side(self.w).expect("validated")
     }
     fn in_len(&self) -> usize {
@@ -863,7 +863,7 @@ with_simd!(fn forward_chunk(l: &Layer, x: &[f32], o: &GatherOut<'_>, y: &mut [f3
 
 /// The forward pass: `x` `[n, h, w, ci]` and `weight` in PyTorch's layout (`[co, ci, k, k]`,
 /// or `[ci, co, k, k]` transposed) → `[n, oh, ow, co]`, through a ReLU if `relu`.
-pub(crate) fn forward(l: &Layer, x: &[f32], weight: &[f32], bias: Option<&[f32]>, relu: bool) -> Vec<f32> {
+pub fn forward(l: &Layer, x: &[f32], weight: &[f32], bias: Option<&[f32]>, relu: bool) -> Vec<f32> {
     assert_eq!(x.len(), l.n * l.in_len(), "input size");
     assert_eq!(weight.len(), l.ci * l.co * l.g.k * l.g.k, "weight size");
     let taps = l.g.k * l.g.k;
@@ -912,13 +912,13 @@ fn par_filled<T: Send>(
 }
 
 /// The gradients of [`forward`].
-pub(crate) struct Grads {
+pub struct Grads {
     /// `[n, h, w, ci]`, if asked for.
-    pub(crate) x: Option<Vec<f32>>,
+    pub x: Option<Vec<f32>>,
     /// In PyTorch's layout.
-    pub(crate) weight: Vec<f32>,
+    pub weight: Vec<f32>,
     /// `[co]`.
-    pub(crate) bias: Vec<f32>,
+    pub bias: Vec<f32>,
 }
 
 /// What the backward pass of a chunk of images reads.
@@ -1010,7 +1010,7 @@ with_simd!(fn backward_chunk(b: &BackIn<'_>, dx: &mut [f32], dw: &mut [f32], db:
 
 /// The backward pass of [`forward`] for the output gradient `dy`, given the forward's output `y`
 /// (read only with `relu`); the input gradient only if `need_x`.
-pub(crate) fn backward(
+pub fn backward(
     l: &Layer,
     x: &[f32],
     weight: &[f32],
