@@ -57,7 +57,9 @@ fn main() {
         ("reacher deconv 16→8, 16 px", Layer { g: up, n, h: 16, w: 16, ci: 16, co: 8 }, true),
         ("reacher deconv 8→1, 32 px", Layer { g: up, n, h: 32, w: 32, ci: 8, co: 1 }, true),
     ];
-    println!("| layer, batch {n} | forward ms (GFLOP/s), 1 thread | backward ms (GFLOP/s), 1 thread | forward + backward, {threads} threads / 1 |");
+    println!(
+        "| layer, batch {n} | forward ms (GFLOP/s), 1 thread | backward ms (GFLOP/s), 1 thread | forward + backward, {threads} threads / 1 |"
+    );
     println!("|---|---|---|---|");
     let mut seed = 1;
     for (name, l, need_x) in layers {
@@ -73,7 +75,8 @@ fn main() {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build().expect("a thread pool");
             pool.install(|| {
                 let f = best_ms(reps, || drop(std::hint::black_box(forward(&l, &x, &w, Some(&b), true))));
-                let bw = best_ms(reps, || drop(std::hint::black_box(backward(&l, &x, &w, &y, &dy, true, need_x))));
+                let bw =
+                    best_ms(reps, || drop(std::hint::black_box(backward(&l, &x, &w, &y, &dy, true, need_x))));
                 (f, bw)
             })
         };

@@ -429,7 +429,11 @@ impl Decoder {
             x = conv_layer(x, &d.weight, &d.bias, UP, i < last); // side doubles
         }
         let [b, h, w, c] = x.dims();
-        x.permute([0, 3, 1, 2]).reshape([b, c, h, w]) // one channel: [B, 1, H, W]
+        if c == 1 {
+            x.reshape([b, 1, h, w]) // one channel: the same memory in either layout
+        } else {
+            x.permute([0, 3, 1, 2]) // [B, C, H, W]
+        }
     }
 }
 

@@ -335,8 +335,7 @@ impl Task<Autoencoder> for AutoTask<'_> {
     fn loss(&self, model: &Autoencoder, part: Part, rows: &[usize], device: &Device) -> Tensor<1> {
         let ids: Vec<usize> = rows.iter().map(|&r| self.rows[part as usize][r]).collect();
         let img = images(&self.set.images, (self.set.h, self.set.w), &ids, device); // [B, 1, H, W]
-        let diff = model.forward(img.clone()) - img;
-        (diff.clone() * diff).mean() // Eq. 2, per pixel
+        crate::cpu::mse(model.forward(img.clone()), img) // Eq. 2, per pixel
     }
 }
 

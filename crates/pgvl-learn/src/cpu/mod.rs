@@ -1,8 +1,9 @@
 //! The networks' layers on pgvl's own CPU kernels.
 //!
 //! [`conv_nhwc`] is one convolution or transposed convolution with bias and an optional ReLU on
-//! channels-last (NHWC) activations, [`linear`] a linear layer with an optional ReLU. On
-//! burn-flex (the CPU backend) they run pgvl's kernels ([`conv`], [`dense`]), parallel over the
+//! channels-last (NHWC) activations, [`linear`] a linear layer with an optional ReLU, [`mse`] the
+//! autoencoder's mean squared error. On
+//! burn-flex (the CPU backend) they run pgvl's kernels ([`conv`], [`dense`], `loss`), parallel over the
 //! batch with results that do not depend on the thread count, with their own backward passes
 //! ([`op`], a burn backend extension); on every other backend they are burn's own ops, so the
 //! networks are the same code everywhere.
@@ -17,6 +18,8 @@ use burn::tensor::ops::{ConvOptions, ConvTransposeOptions};
 pub(crate) mod conv;
 #[cfg(feature = "flex")]
 pub(crate) mod dense;
+#[cfg(feature = "flex")]
+mod loss;
 #[cfg(feature = "flex")]
 mod op;
 
@@ -126,6 +129,21 @@ pub(crate) fn linear(x: Tensor<2>, layer: &Linear, relu: bool) -> Tensor<2> {
     }
     let y = layer.forward(x);
     if relu { relu_op(y) } else { y }
+}
+
+/// `mean((pred − target)²)` over every element → `[1]`.
+pub(crate) fn mse<const D: usize>(pred: Tensor<D>, target: Tensor<D>) -> Tensor<1> {
+    #[cfg(feature = "flex")]
+    if on_flex(&pred) && pred.dims() == target.dims() {
+        use burn::backend::Dispatch;
+        use op::CpuKernels;
+        return Tensor::from_dispatch(<Dispatch as CpuKernels>::mse_loss(
+            pred.into_dispatch(),
+            target.into_dispatch(),
+        ));
+    }
+    let diff = pred - target;
+    (diff.clone() * diff).mean()
 }
 
 /// [`conv_nhwc`] with burn's own ops.
@@ -252,6 +270,30 @@ mod tests {
                 assert_eq!(on(1), on(2), "{rows}×{d_in}→{d_out}: the same bits on one and two threads");
             }
         }
+    }
+
+    #[test]
+    fn mse_matches_burns_and_repeats_on_any_thread_count() {
+        let device = Device::default().autodiff();
+        let mut rng = SplitMix64::new(4);
+        let p = random([3, 1, 70, 90], &mut rng, &device);
+        let t = random([3, 1, 70, 90], &mut rng, &device);
+        let run = |fast: bool| {
+            let p = p.clone().require_grad();
+            let l = if fast {
+                mse(p.clone(), t.clone())
+            } else {
+                let d = p.clone() - t.clone();
+                (d.clone() * d).mean()
+            };
+            let grads = (l.clone() * 3.0).backward();
+            [vals(l), vals(p.grad(&grads).unwrap())]
+        };
+        let (ours, theirs) = (run(true), run(false));
+        assert!(max_diff(&ours[0], &theirs[0]) < 1e-6, "loss {:?} vs {:?}", ours[0], theirs[0]);
+        assert!(max_diff(&ours[1], &theirs[1]) < 1e-6, "gradient");
+        let on = |n| rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap().install(|| run(true));
+        assert_eq!(on(1), on(2));
     }
 
     #[test]

@@ -11,6 +11,7 @@ use burn::tensor::TensorData;
 
 use super::conv::{self as kernel, Geometry, Layer};
 use super::dense::{self, Dense};
+use super::loss;
 
 /// pgvl's own kernels for burn-flex.
 #[backend_extension(Flex, Autodiff)]
@@ -37,6 +38,9 @@ pub(crate) trait CpuKernels: Backend {
         bias: FloatTensor<Self>,
         relu: bool,
     ) -> FloatTensor<Self>;
+
+    /// `mean((pred − target)²)` over every element, `[1]`.
+    fn mse_loss(pred: FloatTensor<Self>, target: FloatTensor<Self>) -> FloatTensor<Self>;
 }
 
 /// The f32 values of a flex tensor, borrowed, or from a contiguous copy if it is a strided view.
@@ -108,6 +112,10 @@ impl CpuKernels for Flex {
 
     fn linear_fused(x: FlexTensor, weight: FlexTensor, bias: FlexTensor, relu: bool) -> FlexTensor {
         linear_forward(&x, &weight, &bias, relu)
+    }
+
+    fn mse_loss(pred: FlexTensor, target: FlexTensor) -> FlexTensor {
+        tensor(vec![loss::mse(&values(&pred), &values(&target))], vec![1])
     }
 }
 
@@ -197,7 +205,42 @@ impl Backward<Flex, 3> for LinearBackward {
     }
 }
 
+#[derive(Debug)]
+struct MseBackward;
+
+impl Backward<Flex, 2> for MseBackward {
+    /// The prediction and the target.
+    type State = (FlexTensor, FlexTensor);
+
+    fn backward(self, ops: Ops<Self::State, 2>, grads: &mut Gradients, _checkpointer: &mut Checkpointer) {
+        let [node_p, node_t] = ops.parents;
+        let g = values(&grads.consume::<Flex>(&ops.node))[0];
+        let (p, t) = ops.state;
+        let shape = p.shape().to_vec();
+        let dp = loss::mse_grad(&values(&p), &values(&t), g);
+        if let Some(node) = node_t {
+            let dt = dp.iter().map(|v| -v).collect();
+            grads.register::<Flex>(node.id, tensor(dt, shape.clone()));
+        }
+        if let Some(node) = node_p {
+            grads.register::<Flex>(node.id, tensor(dp, shape));
+        }
+    }
+}
+
 impl<C: CheckpointStrategy> CpuKernels for Autodiff<Flex, C> {
+    fn mse_loss(pred: FloatTensor<Self>, target: FloatTensor<Self>) -> FloatTensor<Self> {
+        let value = |p: &FlexTensor, t: &FlexTensor| tensor(vec![loss::mse(&values(p), &values(t))], vec![1]);
+        match MseBackward.prepare::<C>([pred.node(), target.node()]).compute_bound().stateful() {
+            OpsKind::Tracked(prep) => {
+                let (p, t) = (pred.primitive().clone(), target.primitive().clone());
+                let out = value(&p, &t);
+                prep.finish((p, t), out)
+            }
+            OpsKind::UnTracked(prep) => prep.finish(value(pred.primitive(), target.primitive())),
+        }
+    }
+
     fn linear_fused(
         x: FloatTensor<Self>,
         weight: FloatTensor<Self>,
