@@ -67,6 +67,22 @@ pub enum DataError {
         /// What would have been accepted.
         expected: String,
     },
+    /// The splits would need more memory than the machine has.
+    #[error(
+        "split `{split}` needs at least {} of memory, more than the {} available (set by {keys})",
+        crate::memory::show_bytes(*needed),
+        crate::memory::show_bytes(*available)
+    )]
+    TooLarge {
+        /// The split.
+        split: &'static str,
+        /// The config keys that set its size.
+        keys: String,
+        /// The lower bound of its size in memory, in bytes.
+        needed: u128,
+        /// The memory available, in bytes.
+        available: u128,
+    },
     /// The world rejected a state, an action or its configuration.
     #[error(transparent)]
     World(#[from] pgvl_world::WorldError),

@@ -340,6 +340,39 @@ fn render_steps<W: World>(world: &W, x: &[f32], y: &[f32], images: &mut [u8]) ->
     )
 }
 
+/// Errors unless every split fits into the memory available (where known): a split is built in
+/// memory before it is written, and holds at least one step per episode and, with images, one
+/// image per step.
+fn check_memory(spec: &pgvl_world::WorldSpec, config: &DatasetConfig) -> Result<()> {
+    let available = crate::available_memory().unwrap_or(1 << 40);
+    let hw = spec.image_len() as u128;
+    let row = 4 * (2 * spec.state_dim + spec.action_dim + spec.env_dim) as u128 + 16;
+    let s = &config.splits;
+    let episodes = |name: &'static str, e: &EpisodeSplitConfig| {
+        let bytes = e.episodes as u128 * (row + if e.images { hw } else { 0 });
+        (
+            name,
+            format!("splits.{name}.episodes and the world's image size (grid.size, reacher.image_size)"),
+            bytes,
+        )
+    };
+    for (split, keys, needed) in [
+        episodes("plan", &s.plan),
+        episodes("demo", &s.demo),
+        episodes("test", &s.test),
+        (
+            "auto",
+            "splits.auto.images and the world's image size (grid.size, reacher.image_size)".to_string(),
+            s.auto.images as u128 * hw,
+        ),
+    ] {
+        if needed > available {
+            return Err(DataError::TooLarge { split, keys, needed, available });
+        }
+    }
+    Ok(())
+}
+
 /// Generates the four splits of `config` for `world` and its `expert` into the existing folder
 /// `dir`, one safetensors file per split. `world_meta` is recorded in each file's metadata
 /// (`world_config`, JSON), so a reader can rebuild the world. Same inputs ⇒ the same bytes.
@@ -354,6 +387,7 @@ pub fn generate_all<W: World, E: Expert<W>>(
     config.validate()?;
     let started = Instant::now();
     let spec = world.spec();
+    check_memory(&spec, config)?;
     let mut reports = Vec::new();
     for split in Split::ALL {
         let t0 = Instant::now();

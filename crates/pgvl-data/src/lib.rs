@@ -11,6 +11,7 @@ mod error;
 mod expert;
 mod generate;
 mod inspect;
+mod memory;
 mod sheet;
 mod store;
 
@@ -24,6 +25,7 @@ pub use generate::{
     SplitsConfig, generate_all,
 };
 pub use inspect::{InspectReport, TensorSummary, inspect};
+pub use memory::{available_memory, show_bytes};
 pub use sheet::{SheetConfig, write_contact_sheet};
 pub use store::{Dtype, SafetensorsFile, TensorInfo, TensorRef, write_safetensors};
 

@@ -4,9 +4,9 @@
 //! DIR/config.json          everything needed to rebuild the network and rerun the stage
 //! DIR/normalization.json   the input/target statistics (x, y, u)
 //! DIR/weights.safetensors  the best epoch's weights (lowest validation loss), PyTorch names
-//! DIR/last.safetensors     the last epoch's weights
 //! DIR/metrics.jsonl        one JSON line per epoch
-//! DIR/train_state.json     progress, for --resume
+//! DIR/last-<stage>.safetensors, optimizer-<stage>.bin, state-<stage>.json
+//!                          the last epoch's weights, Adam's state and progress, for --resume
 //! ```
 
 use std::collections::BTreeMap;
@@ -76,6 +76,11 @@ impl WeightMap {
         }
     }
 
+    /// The number of values in all tensors together.
+    pub fn total_values(&self) -> u128 {
+        self.tensors.values().map(|(_, v)| v.len() as u128).sum()
+    }
+
     /// Tensor names, sorted.
     pub fn names(&self) -> Vec<&str> {
         self.tensors.keys().map(String::as_str).collect()
@@ -138,6 +143,17 @@ impl CheckpointKind {
             Self::Visuomotor => "visuomotor",
             Self::ImageBc => "image-bc",
             Self::EnvDecoder => "env-decoder",
+        }
+    }
+
+    /// The `architecture` entries a checkpoint of this kind needs.
+    pub fn parts(self) -> &'static str {
+        match self {
+            Self::Policy => "policy",
+            Self::Autoencoder => "encoder",
+            Self::Visuomotor => "encoder, latent_hidden, xy, policy",
+            Self::ImageBc => "encoder, policy",
+            Self::EnvDecoder => "encoder, latent_hidden, policy",
         }
     }
 }
@@ -268,7 +284,79 @@ impl Checkpoint {
             return Err(LearnError::BadCheckpoint { path: wpath, reason: "missing".into() });
         }
         let weights = WeightMap::read(&wpath)?;
-        Ok(Self { dir: dir.to_path_buf(), config, normalization, weights })
+        let ckpt = Self { dir: dir.to_path_buf(), config, normalization, weights };
+        ckpt.validate()?;
+        Ok(ckpt)
+    }
+
+    /// Checks that the parts of the folder agree: the world of `config.json` exists and has the
+    /// checkpoint's dimensions, the normalisation has one finite entry per column, and the
+    /// architecture has every part its kind needs and no more parameters than the weights hold
+    /// (so that nothing downstream builds a network the file cannot fill).
+    fn validate(&self) -> Result<()> {
+        let c = &self.config;
+        let d = c.dims;
+        let bad = |reason: String| LearnError::BadCheckpoint { path: self.dir.clone(), reason };
+        // An autoencoder knows its world by name only (its images carry no world parameters).
+        if c.kind != CheckpointKind::Autoencoder {
+            use pgvl_world::World;
+            let spec = pgvl_world::AnyWorld::from_meta(&c.world, &c.world_config)
+                .map_err(|e| bad(format!("config.json `world`/`world_config`: {e}")))?
+                .spec();
+            for (name, found, expected) in
+                [("dx", d.dx, spec.state_dim), ("du", d.du, spec.action_dim), ("dy", d.dy, spec.env_dim)]
+            {
+                if found != expected {
+                    return Err(bad(format!(
+                        "config.json `dims.{name}` = {found}, but its `{}` world has {expected}",
+                        c.world
+                    )));
+                }
+            }
+            if c.kind != CheckpointKind::Policy && (d.h, d.w) != (spec.image_height, spec.image_width) {
+                return Err(bad(format!(
+                    "config.json `dims` has {}×{} images, but its `{}` world renders {}×{}",
+                    d.h, d.w, c.world, spec.image_height, spec.image_width
+                )));
+            }
+        }
+        let n = &self.normalization;
+        for (name, stats, dim) in [("x", &n.x, d.dx), ("y", &n.y, d.dy), ("u", &n.u, d.du)] {
+            if stats.mean.len() != dim || stats.std.len() != dim {
+                return Err(bad(format!(
+                    "normalization.json `{name}` has {} means and {} stds, expected {dim} each",
+                    stats.mean.len(),
+                    stats.std.len()
+                )));
+            }
+            if stats.mean.iter().any(|v| !v.is_finite())
+                || stats.std.iter().any(|v| !(v.is_finite() && *v > 0.0))
+            {
+                return Err(bad(format!(
+                    "normalization.json `{name}`: expected finite means and finite stds > 0"
+                )));
+            }
+        }
+        let cost = crate::size::Cost::of_checkpoint(c.kind, &c.architecture, &d).ok_or_else(|| {
+            bad(format!(
+                "config.json `architecture` lacks a part a `{}` network needs ({})",
+                c.kind.name(),
+                c.kind.parts()
+            ))
+        })?;
+        if let Some(e) = c.architecture.encoder.as_ref()
+            && let Err(err) = e.final_side(d.h, d.w)
+        {
+            return Err(bad(format!("config.json `architecture`: {err}")));
+        }
+        let held = self.weights.total_values();
+        if cost.params > held {
+            return Err(bad(format!(
+                "config.json `architecture` describes {} parameters, weights.safetensors holds {held} values",
+                cost.params
+            )));
+        }
+        Ok(())
     }
 
     /// Errors unless this checkpoint holds a network of `kind`.

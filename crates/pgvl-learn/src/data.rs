@@ -42,6 +42,24 @@ fn mismatch(path: &Path, reason: impl Into<String>) -> LearnError {
     LearnError::DatasetMismatch { path: path.to_path_buf(), reason: reason.into() }
 }
 
+/// The shapes of the world a file's metadata names, or an error naming the metadata key.
+fn world_spec(path: &Path, world: &str, world_config: &str) -> Result<pgvl_world::WorldSpec> {
+    use pgvl_world::World;
+    pgvl_world::AnyWorld::from_meta(world, world_config)
+        .map(|w| w.spec())
+        .map_err(|e| mismatch(path, format!("metadata `world`/`world_config`: {e}")))
+}
+
+/// The first few values of a list, for error messages.
+fn preview(v: &[i64]) -> String {
+    let head: Vec<String> = v.iter().take(6).map(i64::to_string).collect();
+    if v.len() > 6 {
+        format!("[{}, .. {} in all]", head.join(", "), v.len())
+    } else {
+        format!("[{}]", head.join(", "))
+    }
+}
+
 fn rows(path: &Path, name: &str, shape: &[usize]) -> Result<(usize, usize)> {
     match shape {
         [n, d] => Ok((*n, *d)),
@@ -62,13 +80,32 @@ impl EpisodeSet {
         if nu != n || ny != n {
             return Err(mismatch(path, format!("x, u and y have {n}, {nu} and {ny} rows")));
         }
-        let (_, offsets) = file.i64("episode_offsets")?;
-        let offsets: Vec<usize> = offsets.into_iter().map(|o| o.max(0) as usize).collect();
-        if offsets.first() != Some(&0)
-            || offsets.last() != Some(&n)
-            || offsets.windows(2).any(|w| w[1] < w[0])
+        let (os, offsets) = file.i64("episode_offsets")?;
+        if os.len() != 1 || offsets.len() < 2 {
+            return Err(mismatch(
+                path,
+                format!("episode_offsets has shape {os:?}, expected [E + 1] with E >= 1"),
+            ));
+        }
+        if offsets[0] != 0 || offsets.last() != Some(&(n as i64)) || offsets.windows(2).any(|w| w[1] <= w[0])
         {
-            return Err(mismatch(path, "episode_offsets do not run from 0 to the number of steps"));
+            return Err(mismatch(
+                path,
+                format!(
+                    "episode_offsets must rise strictly from 0 to the {n} steps (no empty episode), found {}",
+                    preview(&offsets)
+                ),
+            ));
+        }
+        let offsets: Vec<usize> = offsets.into_iter().map(|o| o as usize).collect();
+        for (name, v) in [("x", &x), ("u", &u), ("y", &y)] {
+            if let Some(i) = v.iter().position(|e| !e.is_finite()) {
+                let d = [dx, du, dy][["x", "u", "y"].iter().position(|&k| k == name).unwrap_or(0)].max(1);
+                return Err(mismatch(
+                    path,
+                    format!("tensor `{name}` holds {} at step {}, expected finite values", v[i], i / d),
+                ));
+            }
         }
         let (image, image_hw) = match file.info("image") {
             Some(_) => {
@@ -91,10 +128,34 @@ impl EpisodeSet {
             }
             None => (None, (0, 0)),
         };
+        let world = file.meta("world")?.to_string();
+        let world_config = file.meta("world_config")?.to_string();
+        let spec = world_spec(path, &world, &world_config)?;
+        for (name, found, expected) in
+            [("x", dx, spec.state_dim), ("u", du, spec.action_dim), ("y", dy, spec.env_dim)]
+        {
+            if found != expected {
+                return Err(mismatch(
+                    path,
+                    format!(
+                        "tensor `{name}` has {found} columns, but the `{world}` world of its metadata has {expected}"
+                    ),
+                ));
+            }
+        }
+        if image.is_some() && image_hw != (spec.image_height, spec.image_width) {
+            return Err(mismatch(
+                path,
+                format!(
+                    "images are {}×{}, but the `{world}` world of its metadata renders {}×{}",
+                    image_hw.0, image_hw.1, spec.image_height, spec.image_width
+                ),
+            ));
+        }
         Ok(Self {
             path: path.to_path_buf(),
-            world: file.meta("world")?.to_string(),
-            world_config: file.meta("world_config")?.to_string(),
+            world,
+            world_config,
             dx,
             du,
             dy,
@@ -196,13 +257,18 @@ impl ImageSet {
         let [_, h, w] = shape[..] else {
             return Err(mismatch(path, format!("image has shape {shape:?}, expected [N, H, W]")));
         };
-        Ok(Self {
-            path: path.to_path_buf(),
-            world: file.meta("world")?.to_string(),
-            h,
-            w,
-            images: data.to_vec(),
-        })
+        let world = file.meta("world")?.to_string();
+        let spec = world_spec(path, &world, file.meta("world_config")?)?;
+        if (h, w) != (spec.image_height, spec.image_width) {
+            return Err(mismatch(
+                path,
+                format!(
+                    "images are {h}×{w}, but the `{world}` world of its metadata renders {}×{}",
+                    spec.image_height, spec.image_width
+                ),
+            ));
+        }
+        Ok(Self { path: path.to_path_buf(), world, h, w, images: data.to_vec() })
     }
 
     /// Number of images.

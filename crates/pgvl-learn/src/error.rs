@@ -52,6 +52,38 @@ pub enum LearnError {
         /// What would have been accepted.
         expected: String,
     },
+    /// `--resume` was asked to continue a run with other inputs than it started with.
+    #[error(
+        "{}: `{key}` was {was} when this run started, now {now}; resume with the same data and \
+         config, or start afresh without --resume",
+        path.display()
+    )]
+    ResumeMismatch {
+        /// The file of the unfinished run that disagrees.
+        path: PathBuf,
+        /// The dotted key that differs.
+        key: String,
+        /// Its value in the unfinished run.
+        was: String,
+        /// Its value now.
+        now: String,
+    },
+    /// A network or data set would need more memory than the machine has.
+    #[error(
+        "{what} needs about {} of memory, more than the {} available (set by {keys})",
+        pgvl_data::show_bytes(*needed),
+        pgvl_data::show_bytes(*available)
+    )]
+    TooLarge {
+        /// What would be built.
+        what: String,
+        /// The config keys that set its size.
+        keys: String,
+        /// The estimate, in bytes.
+        needed: u128,
+        /// The memory available, in bytes.
+        available: u128,
+    },
     /// The loss became NaN or infinite.
     #[error("{stage}: the loss became {value} at epoch {epoch}, batch {batch} (try a lower learning rate)")]
     NonFiniteLoss {
@@ -88,7 +120,9 @@ impl LearnError {
             Self::DatasetMismatch { .. }
             | Self::BadCheckpoint { .. }
             | Self::ShapeMismatch { .. }
-            | Self::InvalidConfig { .. } => true,
+            | Self::InvalidConfig { .. }
+            | Self::TooLarge { .. }
+            | Self::ResumeMismatch { .. } => true,
             Self::NonFiniteLoss { .. } | Self::Io { .. } => false,
         }
     }

@@ -1,7 +1,7 @@
 //! The training loop shared by every stage: shuffled mini-batches, Adam, a validation pass per
 //! epoch, best and last checkpoints, JSON-lines metrics, early stopping and resuming.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use burn::module::Module;
@@ -183,6 +183,65 @@ struct StageState {
     epochs_since_best: usize,
     finished: bool,
     history: Vec<EpochRecord>,
+    /// Files of the last epoch written under scratch names, `(scratch, final)` in the folder,
+    /// still to be renamed: the state file is the commit point of an epoch, so a run killed
+    /// after writing it finishes the renames when resumed, and one killed before it resumes
+    /// from the previous epoch with the previous files.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pending: Vec<(String, String)>,
+}
+
+/// Adam's state as a burnpack file with its tensors in name order: burn writes them in the order
+/// of a hash map, which differs from run to run, so the same training would give other bytes.
+fn optimizer_bytes(optim: &ModuleOptimizer) -> std::result::Result<Vec<u8>, String> {
+    let bytes = optim.into_bytes().map_err(|e| e.to_string())?;
+    let reader = burn_pack::Reader::from_bytes(bytes).map_err(|e| e.to_string())?;
+    let (scalars, metadata) = (reader.scalars().clone(), reader.metadata().clone());
+    let mut tensors = reader.into_tensors().map_err(|e| e.to_string())?;
+    tensors.sort_by(|a, b| a.name.cmp(&b.name));
+    let mut writer = burn_pack::Writer::new(tensors);
+    for (k, v) in &metadata {
+        writer = writer.with_metadata(k, v);
+    }
+    for (k, v) in scalars {
+        writer = writer.with_scalar(&k, v);
+    }
+    Ok(writer.into_bytes().map_err(|e| e.to_string())?.to_vec())
+}
+
+/// The scratch name under which `path`'s file for `epoch` is written before its epoch commits.
+fn scratch(path: &Path, epoch: usize) -> PathBuf {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    path.with_file_name(format!(".{name}.epoch-{epoch}.tmp"))
+}
+
+/// Whether a file name is a scratch file of pgvl's writers or of burn's (`*.tmp`, `*.tmp-PID`).
+pub(crate) fn is_scratch(name: &str) -> bool {
+    name.ends_with(".tmp") || (name.starts_with('.') && name.contains(".tmp-"))
+}
+
+/// Renames the committed epoch's scratch files into place (those not renamed yet) and forgets
+/// them.
+fn apply_pending(dir: &Path, state: &mut StageState) -> Result<()> {
+    for (from, to) in state.pending.drain(..) {
+        let from = dir.join(from);
+        if from.exists() {
+            std::fs::rename(&from, dir.join(&to)).map_err(LearnError::io(&from))?;
+        }
+    }
+    Ok(())
+}
+
+/// Deletes the scratch files in `dir` (`*.tmp`, `.*.tmp-PID`): what a killed write left, and
+/// the files of an epoch that never committed.
+pub fn remove_scratch(dir: &Path) -> Result<()> {
+    for entry in std::fs::read_dir(dir).map_err(LearnError::io(dir))? {
+        let entry = entry.map_err(LearnError::io(dir))?;
+        if entry.file_name().to_str().is_some_and(is_scratch) {
+            std::fs::remove_file(entry.path()).map_err(LearnError::io(entry.path()))?;
+        }
+    }
+    Ok(())
 }
 
 fn file_stem(stage: &str) -> String {
@@ -217,6 +276,9 @@ pub(crate) fn fit<M: Module>(
     let mut state = StageState::default();
     if resume && state_path.exists() {
         state = read_json(&state_path)?;
+        apply_pending(dir, &mut state)?;
+        remove_scratch(dir)?;
+        write_json(&state_path, &state)?;
         model = saver.load(model, &last_path)?;
         if state.finished {
             return if best_path.exists() && state.best_val.is_some() {
@@ -277,10 +339,17 @@ pub(crate) fn fit<M: Module>(
             (Some(_), None) => true,
             (None, _) => true,
         };
+        let mut pending = Vec::new();
+        let mut stage_file = |path: &Path| -> PathBuf {
+            let tmp = scratch(path, epoch);
+            let name = |p: &Path| p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            pending.push((name(&tmp), name(path)));
+            tmp
+        };
         if best {
             state.best_val = val_loss;
             state.epochs_since_best = 0;
-            saver.save(&model, &best_path)?;
+            saver.save(&model, &stage_file(&best_path))?;
         } else {
             state.epochs_since_best += 1;
         }
@@ -300,11 +369,15 @@ pub(crate) fn fit<M: Module>(
         let stop = cfg.patience > 0 && state.epochs_since_best >= cfg.patience;
         state.finished = epoch == cfg.epochs || stop;
 
-        saver.save(&model, &last_path)?;
-        optim.save(&optim_path).map_err(|e| LearnError::Io {
-            path: optim_path.clone(),
-            source: std::io::Error::other(e.to_string()),
-        })?;
+        saver.save(&model, &stage_file(&last_path))?;
+        let optim_bytes = optimizer_bytes(&optim)
+            .map_err(|e| LearnError::Io { path: optim_path.clone(), source: std::io::Error::other(e) })?;
+        let tmp = stage_file(&optim_path);
+        std::fs::write(&tmp, optim_bytes).map_err(LearnError::io(&tmp))?;
+        state.pending = pending;
+        // The commit point: the epoch's files exist under their scratch names.
+        write_json(&state_path, &state)?;
+        apply_pending(dir, &mut state)?;
         write_json(&state_path, &state)?;
         write_metrics(dir)?;
         if stop {

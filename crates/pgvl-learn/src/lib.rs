@@ -22,6 +22,7 @@ mod fit;
 mod inference;
 mod nn;
 mod procedures;
+mod size;
 
 pub use backend::{backend_name, device, flush_denormals};
 /// pgvl's convolution kernels on plain slices, for the layer benchmark
@@ -32,10 +33,12 @@ pub mod kernels {
     pub use crate::cpu::conv::{Geometry, Grads, Layer, backward, forward};
 }
 pub use bench::{BenchLine, TrainFlops, bench_train, nominal_peak_gflops};
-pub use checkpoint::{Checkpoint, CheckpointKind, Normalization, Weights};
+pub use checkpoint::{
+    Architecture, Checkpoint, CheckpointConfig, CheckpointKind, Dims, Normalization, Weights,
+};
 pub use data::{EpisodeSet, ImageSet, Stats};
 pub use error::{LearnError, Result};
-pub use fit::{EpochRecord, FitConfig, Schedule, TrainProgress};
+pub use fit::{EpochRecord, FitConfig, Schedule, TrainProgress, remove_scratch};
 pub use inference::{ImagePolicyRunner, MpPolicy};
 pub use nn::{
     Decoder, Encoder, EncoderConfig, EnvDecoder, Head, ImageBc, LatentMap, Mlp, PolicyConfig, PolicyNet,
@@ -45,3 +48,4 @@ pub use procedures::{
     AutoencoderTrainConfig, BaselineTrainConfig, PolicyTrainConfig, Variant, VisuomotorTrainConfig,
     pgvl_algorithm_1, train_autoencoder, train_env_decoder, train_image_bc, train_policy, train_visuomotor,
 };
+pub use size::{Cost, check_fits};

@@ -17,6 +17,7 @@ use crate::nn::{
     Autoencoder, Decoder, Encoder, EncoderConfig, EnvDecoder, Head, ImageBc, LatentMap, Mlp, Named,
     PolicyConfig, PolicyNet, Visuomotor,
 };
+use crate::size::{Cost, check_fits};
 use crate::{
     Checkpoint, CheckpointKind, EpisodeSet, FitConfig, ImageSet, LearnError, Normalization, Result, Stats,
     TrainProgress,
@@ -184,11 +185,69 @@ fn freeze_latent(mut m: Visuomotor) -> Visuomotor {
     m
 }
 
-/// Writes `config.json` and `normalization.json` before training starts.
-fn write_head(dir: &Path, config: &CheckpointConfig, norm: &Normalization) -> Result<()> {
+/// Writes `config.json` and `normalization.json` before training starts. With `resume`, a
+/// folder that already holds them must hold the same ones (the same data, config, pgvl version
+/// and backend), or the run would continue one training with another's settings.
+fn write_head(dir: &Path, config: &CheckpointConfig, norm: &Normalization, resume: bool) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(LearnError::io(dir))?;
+    if resume {
+        // Through the text, as the files hold it (f32 values in their shortest form).
+        let reparse = |v: &dyn erased::Json| -> serde_json::Value {
+            serde_json::from_str(&v.text()).expect("pgvl's own JSON")
+        };
+        for (file, new) in [("config.json", reparse(config)), ("normalization.json", reparse(norm))] {
+            let path = dir.join(file);
+            if !path.exists() {
+                continue;
+            }
+            let old: serde_json::Value = crate::checkpoint::read_json(&path)?;
+            if let Some((key, was, now)) = first_difference(&old, &new, "") {
+                return Err(LearnError::ResumeMismatch { path, key, was, now });
+            }
+        }
+    }
     write_json(&dir.join("config.json"), config)?;
     write_json(&dir.join("normalization.json"), norm)
+}
+
+mod erased {
+    /// A value written as JSON text, for comparing it with a file through one code path.
+    pub(super) trait Json {
+        fn text(&self) -> String;
+    }
+    impl<T: serde::Serialize> Json for T {
+        fn text(&self) -> String {
+            serde_json::to_string(self).expect("serialisable")
+        }
+    }
+}
+
+/// The first key (dotted) whose value differs between two JSON documents, with both values.
+fn first_difference(
+    a: &serde_json::Value,
+    b: &serde_json::Value,
+    at: &str,
+) -> Option<(String, String, String)> {
+    use serde_json::Value;
+    let short = |v: Option<&Value>| v.map_or("(absent)".to_string(), |v| format!("{v:.60}"));
+    match (a, b) {
+        (Value::Object(x), Value::Object(y)) => {
+            let keys: std::collections::BTreeSet<&String> = x.keys().chain(y.keys()).collect();
+            keys.into_iter().find_map(|k| {
+                let key = if at.is_empty() { k.clone() } else { format!("{at}.{k}") };
+                match (x.get(k), y.get(k)) {
+                    (Some(p), Some(q)) => first_difference(p, q, &key),
+                    (p, q) => Some((key, short(p), short(q))),
+                }
+            })
+        }
+        _ if a == b => None,
+        _ => Some((
+            if at.is_empty() { "(whole file)".into() } else { at.to_string() },
+            short(Some(a)),
+            short(Some(b)),
+        )),
+    }
 }
 
 fn to_json(v: &impl Serialize) -> serde_json::Value {
@@ -263,6 +322,8 @@ pub fn train_policy(
 ) -> Result<Checkpoint> {
     cfg.fit.validate("fit")?;
     check_head(cfg.policy.head, &plan.world, "policy.head")?;
+    let cost = Cost::policy(&cfg.policy, plan.dx + plan.dy, plan.du);
+    check_fits("π_mp", "policy.hidden, fit.batch_size", cost.train_bytes(cfg.fit.batch_size))?;
     let device = crate::device();
     let (train, val) = plan.split_by_episode(cfg.fit.val_fraction, cfg.fit.seed);
     let norm = Normalization {
@@ -282,7 +343,7 @@ pub fn train_policy(
         to_json(cfg),
         &plan.path,
     );
-    write_head(dir, &config, &norm)?;
+    write_head(dir, &config, &norm, resume)?;
     let mut rng = SplitMix64::new(derive_seed(cfg.fit.seed, 101));
     let model = PolicyNet::new(&cfg.policy, plan.dx, plan.dy, plan.du, &mut rng, &device);
     let task = PolicyTask {
@@ -349,6 +410,12 @@ pub fn train_autoencoder(
 ) -> Result<Checkpoint> {
     cfg.fit.validate("fit")?;
     cfg.encoder.final_side(auto.h, auto.w)?;
+    let cost = Cost::encoder(&cfg.encoder, auto.h, auto.w) + Cost::decoder(&cfg.encoder, auto.h, auto.w);
+    check_fits(
+        "the autoencoder",
+        "encoder.channels, encoder.latent, fit.batch_size",
+        cost.train_bytes(cfg.fit.batch_size),
+    )?;
     let device = crate::device();
     let mut order: Vec<usize> = (0..auto.len()).collect();
     crate::data::shuffle(&mut order, derive_seed(cfg.fit.seed, 7));
@@ -364,7 +431,7 @@ pub fn train_autoencoder(
         to_json(cfg),
         &auto.path,
     );
-    write_head(dir, &config, &norm)?;
+    write_head(dir, &config, &norm, resume)?;
     let mut rng = SplitMix64::new(derive_seed(cfg.fit.seed, 102));
     let model = Autoencoder {
         encoder: Encoder::new(&cfg.encoder, auto.h, auto.w, &mut rng, &device)?,
@@ -671,6 +738,11 @@ pub fn train_visuomotor(
     let pcfg = policy.config.architecture.policy.clone().expect("checked by load_policy");
     let d = policy.config.dims;
     let out = if variant.xy() { d.dx + d.dy } else { d.dy };
+    let cost = Cost::encoder(&enc_cfg, ad.h, ad.w)
+        + Cost::mlp(&crate::size::widths(enc_cfg.latent, &cfg.latent_hidden, out))
+        + Cost::policy(&pcfg, d.dx + d.dy, d.du);
+    let batch = cfg.latent.batch_size.max(cfg.e2e.batch_size);
+    check_fits("π_img", "latent_hidden, latent.batch_size, e2e.batch_size", cost.train_bytes(batch))?;
     let mut rng = SplitMix64::new(derive_seed(cfg.e2e.seed, 103));
     let mut model = Visuomotor {
         encoder,
@@ -696,7 +768,7 @@ pub fn train_visuomotor(
             &demo.path,
         )
     };
-    write_head(dir, &config, &norm)?;
+    write_head(dir, &config, &norm, resume)?;
     let seed = if latent_phase { cfg.latent.seed } else { cfg.e2e.seed };
     let val_fraction = if latent_phase { cfg.latent.val_fraction } else { cfg.e2e.val_fraction };
     let (train, val) = demo.split_by_episode(val_fraction, seed);
@@ -810,7 +882,13 @@ pub fn train_image_bc(
         to_json(cfg),
         &demo.path,
     );
-    write_head(dir, &config, &norm)?;
+    write_head(dir, &config, &norm, resume)?;
+    let cost = Cost::encoder(&cfg.encoder, h, w) + Cost::policy(&pcfg, cfg.encoder.latent + demo.dx, demo.du);
+    check_fits(
+        "image BC",
+        "encoder.channels, encoder.latent, hidden, fit.batch_size",
+        cost.train_bytes(cfg.fit.batch_size),
+    )?;
     let mut rng = SplitMix64::new(derive_seed(cfg.fit.seed, 104));
     let encoder = Encoder::new(&cfg.encoder, h, w, &mut rng, &device)?;
     let head = Mlp::new(&pcfg.sizes(cfg.encoder.latent + demo.dx, demo.du), &mut rng, &device);
@@ -884,7 +962,10 @@ pub fn train_env_decoder(
     let device = crate::device();
     let (h, w) = demo.image_hw;
     let norm = policy.normalization.clone();
-    let pcfg = policy.config.architecture.policy.clone().expect("policy checkpoint");
+    let pcfg = policy.config.architecture.policy.clone().ok_or_else(|| LearnError::BadCheckpoint {
+        path: policy.dir.clone(),
+        reason: "config.json has no policy architecture".into(),
+    })?;
     let d = policy.config.dims;
     let config = CheckpointConfig {
         init: vec![policy.dir.display().to_string()],
@@ -903,7 +984,15 @@ pub fn train_env_decoder(
             &demo.path,
         )
     };
-    write_head(dir, &config, &norm)?;
+    write_head(dir, &config, &norm, resume)?;
+    let cost = Cost::encoder(&cfg.encoder, h, w)
+        + Cost::mlp(&crate::size::widths(cfg.encoder.latent, &cfg.hidden, d.dy))
+        + Cost::policy(&pcfg, d.dx + d.dy, d.du);
+    check_fits(
+        "the environment decoder",
+        "encoder.channels, encoder.latent, hidden, fit.batch_size",
+        cost.train_bytes(cfg.fit.batch_size),
+    )?;
     let (train, val) = demo.split_by_episode(cfg.fit.val_fraction, cfg.fit.seed);
     let mut rng = SplitMix64::new(derive_seed(cfg.fit.seed, 105));
     let encoder = Encoder::new(&cfg.encoder, h, w, &mut rng, &device)?;

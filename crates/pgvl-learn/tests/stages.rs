@@ -301,11 +301,18 @@ fn resume_continues_where_a_run_stopped() {
     let straight = train_policy(&plan, &cfg(4), &tmp.path().join("straight"), false, &()).unwrap();
     let dir = tmp.path().join("resumed");
     train_policy(&plan, &cfg(2), &dir, false, &()).unwrap();
-    // As if a 4-epoch run had been interrupted after its second epoch.
+    // As if a 4-epoch run had been interrupted after its second epoch (resuming checks that
+    // the config is the one the run started with).
     let state = dir.join("state-policy.json");
     let mut s: serde_json::Value = serde_json::from_slice(&std::fs::read(&state).unwrap()).unwrap();
     s["finished"] = false.into();
     std::fs::write(&state, serde_json::to_vec(&s).unwrap()).unwrap();
+    let config = dir.join("config.json");
+    let mut c: serde_json::Value = serde_json::from_slice(&std::fs::read(&config).unwrap()).unwrap();
+    c["train"]["fit"]["epochs"] = 4.into();
+    std::fs::write(&config, serde_json::to_vec(&c).unwrap()).unwrap();
+    let e = train_policy(&plan, &cfg(3), &dir, true, &()).unwrap_err();
+    assert!(matches!(&e, LearnError::ResumeMismatch { key, .. } if key == "train.fit.epochs"), "{e}");
     let resumed = train_policy(&plan, &cfg(4), &dir, true, &()).unwrap();
     assert_eq!(records(&resumed.dir).iter().map(|r| r.epoch).collect::<Vec<_>>(), [1, 2, 3, 4]);
     let bytes = |c: &Checkpoint, f: &str| std::fs::read(c.dir.join(f)).unwrap();

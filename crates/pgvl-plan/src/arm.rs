@@ -2,17 +2,15 @@
 //! problem sets whose straight-line motion collides, and solving one problem with RRT-Connect
 //! and shortcutting.
 
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use pgvl_world::{Circle, PlanarArm, SplitMix64, derive_seed};
 use serde::{Deserialize, Serialize};
 
 pub use crate::arm_batch::{ArmBatchChecker, LANES, SPAN_MARGIN, sin_cos_lanes};
-use crate::space::{BoxSpace, StateSpace, ValidityChecker, motion_valid};
-use crate::{
-    PlanError, Result, RrtConnectConfig, rrt_connect, rrt_connect_batched, rrt_connect_certified, shortcut,
-    shortcut_batched, shortcut_certified,
-};
+use crate::rrt_connect::{shortcut_batched_until, shortcut_certified_until, shortcut_until};
+use crate::space::{BoxSpace, StateSpace, ValidityChecker, check_resolution, motion_valid};
+use crate::{PlanError, Result, RrtConnectConfig, rrt_connect, rrt_connect_batched, rrt_connect_certified};
 
 /// The validity of an arm configuration: within the joint limits and touching no circle.
 #[derive(Debug, Clone, Copy)]
@@ -107,13 +105,14 @@ pub const SHORTCUT_PATIENCE: usize = 100;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum CheckerKind {
-    /// One state at a time ([`rrt_connect`], [`shortcut`], [`motion_valid`]).
+    /// One state at a time ([`rrt_connect`], [`shortcut`](crate::shortcut), [`motion_valid`]).
     Scalar,
-    /// [`LANES`] states at a time ([`rrt_connect_batched`], [`shortcut_batched`],
+    /// [`LANES`] states at a time ([`rrt_connect_batched`],
+    /// [`shortcut_batched`](crate::shortcut_batched),
     /// [`motion_valid_batched`](crate::motion_valid_batched)).
     Batched,
     /// Each tested state also certifies its neighbours along the motion, by its clearance
-    /// ([`rrt_connect_certified`], [`shortcut_certified`],
+    /// ([`rrt_connect_certified`], [`shortcut_certified`](crate::shortcut_certified),
     /// [`motion_valid_certified`](crate::motion_valid_certified)): the same states get the same
     /// answers, most of them without being tested. The fastest, so the default.
     #[default]
@@ -121,9 +120,9 @@ pub enum CheckerKind {
 }
 
 /// Solves `problem` for `arm` with motions checked at `cfg.resolution`: RRT-Connect, then (with
-/// `simplify`) [`shortcut`]; [`solve_with`] the default [`CheckerKind`]. Problems that cannot be
-/// attempted (a malformed arm or obstacle, a start or goal outside the limits or in collision)
-/// come back unsolved with `error` set; they never panic.
+/// `simplify`) [`shortcut`](crate::shortcut); [`solve_with`] the default [`CheckerKind`].
+/// Problems that cannot be attempted (a malformed arm or obstacle, a start or goal outside the
+/// limits or in collision) come back unsolved with `error` set; they never panic.
 pub fn solve(
     arm: &PlanarArm,
     problem: &ArmProblem,
@@ -136,7 +135,9 @@ pub fn solve(
 
 /// [`solve`] with the given way of checking motions. The time reported covers planning and
 /// shortcutting, wall clock: not reading the problem's obstacles into the checker, as OMPL's
-/// timer in `bench/ompl` covers `solve()` and not the setup before it.
+/// timer in `bench/ompl` covers `solve()` and not the setup before it. `cfg.max_time` bounds
+/// planning and shortcutting together: shortcutting stops when it is spent, keeping the
+/// (valid) path shortened so far.
 pub fn solve_with(
     arm: &PlanarArm,
     problem: &ArmProblem,
@@ -145,12 +146,45 @@ pub fn solve_with(
     seed: u64,
     kind: CheckerKind,
 ) -> Outcome {
+    attempt(arm, problem, cfg, simplify, seed, kind, None)
+}
+
+/// The time left until `deadline`, zero once it has passed.
+fn left(deadline: Instant) -> Duration {
+    deadline.saturating_duration_since(Instant::now())
+}
+
+/// Whether `deadline` has passed.
+fn passed(deadline: Option<Instant>) -> bool {
+    deadline.is_some_and(|d| Instant::now() >= d)
+}
+
+/// [`solve_with`] within `deadline` (when given; else `cfg.max_time` from the start of
+/// planning).
+fn attempt(
+    arm: &PlanarArm,
+    problem: &ArmProblem,
+    cfg: &RrtConnectConfig,
+    simplify: bool,
+    seed: u64,
+    kind: CheckerKind,
+    deadline: Option<Instant>,
+) -> Outcome {
     let mut t0 = Instant::now();
     let space = BoxSpace::new(&arm.joint_limits);
     let result = (|| -> Result<Option<(Vec<Vec<f64>>, f64)>> {
         let circles = problem.circles()?;
         let checker = ArmBatchChecker::new(arm, &circles)?;
         t0 = Instant::now();
+        let deadline = deadline.or_else(|| t0.checked_add(cfg.max_time));
+        let timed;
+        let cfg = match deadline {
+            Some(d) => {
+                timed = RrtConnectConfig { max_time: left(d).min(cfg.max_time), ..cfg.clone() };
+                &timed
+            }
+            None => cfg,
+        };
         let mut rng = SplitMix64::new(seed);
         let (start, goal) = (&problem.start, &problem.goal);
         let found = match kind {
@@ -163,7 +197,9 @@ pub fn solve_with(
         };
         let mut path = solution.path;
         let length = if simplify {
-            shorten_with(kind, &space, &checker, &mut path, cfg.resolution, SHORTCUT_PATIENCE, &mut rng)
+            let shortener =
+                Shortener { kind, space: &space, checker: &checker, resolution: cfg.resolution, deadline };
+            shortener.run(&mut path, SHORTCUT_PATIENCE, &mut rng)
         } else {
             crate::path_length(&space, &path)
         };
@@ -185,7 +221,8 @@ pub fn solve_with(
 /// of the obstacles, which shortcutting cannot change: on the 200 generated problems best of 4
 /// averages 1.06 × a reference optimum (median 1.01), one run 1.22 × (median 1.06; see
 /// `bench/ompl/README.md`). `time_ms` is the sum of the runs' times. `runs = 1` is
-/// [`solve_with`].
+/// [`solve_with`]. `cfg.max_time` bounds all runs together, from the call: no run starts once
+/// it is spent, and the one under way stops, keeping the shortest path found.
 pub fn solve_best_of(
     arm: &PlanarArm,
     problem: &ArmProblem,
@@ -195,13 +232,28 @@ pub fn solve_best_of(
     kind: CheckerKind,
     runs: usize,
 ) -> Outcome {
-    let mut best = solve_with(arm, problem, cfg, simplify, seed, kind);
+    best_of_until(arm, problem, cfg, simplify, seed, kind, runs, Instant::now().checked_add(cfg.max_time))
+}
+
+/// [`solve_best_of`] within `deadline`.
+#[allow(clippy::too_many_arguments)]
+fn best_of_until(
+    arm: &PlanarArm,
+    problem: &ArmProblem,
+    cfg: &RrtConnectConfig,
+    simplify: bool,
+    seed: u64,
+    kind: CheckerKind,
+    runs: usize,
+    deadline: Option<Instant>,
+) -> Outcome {
+    let mut best = attempt(arm, problem, cfg, simplify, seed, kind, deadline);
     let mut time_ms = best.time_ms;
     for k in 1..runs as u64 {
-        if best.error.is_some() {
+        if best.error.is_some() || passed(deadline) {
             break;
         }
-        let o = solve_with(arm, problem, cfg, simplify, derive_seed(seed, k), kind);
+        let o = attempt(arm, problem, cfg, simplify, derive_seed(seed, k), kind, deadline);
         time_ms += o.time_ms;
         if o.solved && (!best.solved || o.path_length < best.path_length) {
             best = o;
@@ -211,20 +263,30 @@ pub fn solve_best_of(
     best
 }
 
-/// [`shortcut`] with the given way of checking motions (the same result whichever).
-fn shorten_with(
+/// [`shortcut`](crate::shortcut) with a way of checking motions (the same result whichever),
+/// stopping at a deadline.
+struct Shortener<'a> {
     kind: CheckerKind,
-    space: &BoxSpace,
-    checker: &ArmBatchChecker,
-    path: &mut Vec<Vec<f64>>,
+    space: &'a BoxSpace,
+    checker: &'a ArmBatchChecker,
     resolution: f64,
-    patience: usize,
-    rng: &mut SplitMix64,
-) -> f64 {
-    match kind {
-        CheckerKind::Scalar => shortcut(space, checker, path, resolution, patience, rng),
-        CheckerKind::Batched => shortcut_batched(space, checker, path, resolution, patience, rng),
-        CheckerKind::Certified => shortcut_certified(space, checker, path, resolution, patience, rng),
+    deadline: Option<Instant>,
+}
+
+impl Shortener<'_> {
+    /// Shortcuts `path` until `patience` attempts in a row gain nothing or the deadline passes;
+    /// its new length.
+    fn run(&self, path: &mut Vec<Vec<f64>>, patience: usize, rng: &mut SplitMix64) -> f64 {
+        let Self { kind, space, checker, resolution: res, deadline } = *self;
+        match kind {
+            CheckerKind::Scalar => shortcut_until(space, checker, path, res, patience, rng, deadline),
+            CheckerKind::Batched => {
+                shortcut_batched_until(space, checker, path, res, patience, rng, deadline)
+            }
+            CheckerKind::Certified => {
+                shortcut_certified_until(space, checker, path, res, patience, rng, deadline)
+            }
+        }
     }
 }
 
@@ -256,7 +318,7 @@ impl Default for ShortestConfig {
 impl ShortestConfig {
     /// Checks the settings against `arm`: at least one run; each lattice spacing finite, > 0 and
     /// giving at most [`MAX_LATTICE_POINTS`] points in the joint box; 1-64 shortcuts of each
-    /// lattice path when there is a lattice.
+    /// lattice path and an arm of at most [`MAX_LATTICE_DOF`] joints when there is a lattice.
     pub fn validate(&self, arm: &PlanarArm) -> Result<()> {
         if self.runs == 0 {
             return Err(PlanError::InvalidConfig {
@@ -270,6 +332,14 @@ impl ShortestConfig {
                 field: "lattice_shortcuts",
                 value: self.lattice_shortcuts.to_string(),
                 expected: "1 to 64",
+            });
+        }
+        const { assert!(MAX_LATTICE_DOF == 6) };
+        if !self.lattice.is_empty() && arm.dof() > MAX_LATTICE_DOF {
+            return Err(PlanError::InvalidConfig {
+                field: "lattice",
+                value: format!("{:?} for an arm of {} joints", self.lattice, arm.dof()),
+                expected: "an arm of at most 6 joints (each lattice point has 3^joints - 1 neighbours)",
             });
         }
         self.lattice.iter().try_for_each(|&spacing| Self::validate_spacing(arm, spacing))
@@ -289,6 +359,10 @@ impl ShortestConfig {
     }
 }
 
+/// The lattice of [`solve_shortest`] is searched for arms of at most this many joints: each
+/// point has `3^joints - 1` neighbours, and start and goal join `5^joints - 1` points.
+pub const MAX_LATTICE_DOF: usize = 6;
+
 /// At most this many lattice points in [`solve_shortest`] (a spacing of 0.05 rad on the default
 /// arm's joint box is 2.6 million).
 pub const MAX_LATTICE_POINTS: usize = 4_000_000;
@@ -306,7 +380,9 @@ const POLISH_STREAM: u64 = 1 << 41;
 /// `bench/ompl/README.md`), at a median of ~60 ms each; [`solve_best_of`] with its 8 runs alone
 /// stays above 1.10 × on a tenth of them, having gone around the wrong side of an obstacle in
 /// every run. `time_ms` covers everything; the problem counts as
-/// solved when any candidate is found.
+/// solved when any candidate is found. `cfg.max_time` bounds everything together, from the
+/// call: the runs, the lattice searches and the shortcuts stop when it is spent, and the
+/// shortest candidate found by then is kept.
 pub fn solve_shortest(
     arm: &PlanarArm,
     problem: &ArmProblem,
@@ -319,31 +395,31 @@ pub fn solve_shortest(
     if let Err(e) = shortest.validate(arm) {
         return Outcome::unsolved(problem.id, 0.0, Some(e.to_string()));
     }
-    let mut best = solve_best_of(arm, problem, cfg, true, seed, kind, shortest.runs);
+    let deadline = t0.checked_add(cfg.max_time);
+    let mut best = best_of_until(arm, problem, cfg, true, seed, kind, shortest.runs, deadline);
     if best.error.is_none() {
         let extra = (|| -> Result<Option<(Vec<Vec<f64>>, f64)>> {
             let space = BoxSpace::new(&arm.joint_limits);
             let circles = problem.circles()?;
             let checker = ArmBatchChecker::new(arm, &circles)?;
             let res = cfg.resolution;
+            let shortener = Shortener { kind, space: &space, checker: &checker, resolution: res, deadline };
             let mut found = best
                 .solved
                 .then(|| (std::mem::take(&mut best.path), best.path_length.unwrap_or(f64::INFINITY)));
             for (l, &spacing) in shortest.lattice.iter().enumerate() {
-                let lattice = crate::reference::lattice_path(
-                    &space,
-                    &checker,
-                    &problem.start,
-                    &problem.goal,
-                    spacing,
-                    res,
+                if passed(deadline) {
+                    break;
+                }
+                let (start, goal) = (&problem.start, &problem.goal);
+                let lattice = crate::reference::lattice_path_until(
+                    &space, &checker, start, goal, spacing, res, deadline,
                 );
                 // Shortcut from several seeds: each run settles in its own local optimum.
                 for k in 0..shortest.lattice_shortcuts as u64 {
                     let Some(mut path) = lattice.clone() else { break };
                     let mut rng = SplitMix64::new(derive_seed(seed, LATTICE_STREAM + 64 * l as u64 + k));
-                    let len =
-                        shorten_with(kind, &space, &checker, &mut path, res, SHORTCUT_PATIENCE, &mut rng);
+                    let len = shortener.run(&mut path, SHORTCUT_PATIENCE, &mut rng);
                     if found.as_ref().is_none_or(|f| len < f.1) {
                         found = Some((path, len));
                     }
@@ -353,7 +429,7 @@ pub fn solve_shortest(
                 && shortest.polish > 0
             {
                 let mut rng = SplitMix64::new(derive_seed(seed, POLISH_STREAM));
-                *len = shorten_with(kind, &space, &checker, path, res, shortest.polish, &mut rng);
+                *len = shortener.run(path, shortest.polish, &mut rng);
             }
             Ok(found)
         })();
@@ -407,15 +483,33 @@ impl Default for ProblemSetConfig {
     }
 }
 
+/// At most this many problems in a set of [`random_problems`] (a million problems take about
+/// half a gigabyte as JSON).
+pub const MAX_PROBLEMS: usize = 1_000_000;
+
+/// At most this many circles per problem of [`random_problems`].
+pub const MAX_OBSTACLES: usize = 1000;
+
+/// [`random_problems`] draws a problem (circles, start, goal) at most this many times before it
+/// gives up on the settings; the default settings keep one in a few draws.
+pub const MAX_DRAWS: usize = 1000;
+
 impl ProblemSetConfig {
-    /// Checks the ranges.
+    /// Checks the ranges: at most [`MAX_PROBLEMS`] problems of at most [`MAX_OBSTACLES`] circles.
     pub fn validate(&self) -> Result<()> {
         let bad = |field, value: String, expected| Err(PlanError::InvalidConfig { field, value, expected });
-        if self.obstacles[0] > self.obstacles[1] || self.obstacles[1] == 0 {
+        if self.count > MAX_PROBLEMS {
+            return bad("count", self.count.to_string(), "at most 1,000,000 problems");
+        }
+        const { assert!(MAX_PROBLEMS == 1_000_000 && MAX_OBSTACLES == 1000) };
+        if self.obstacles[0] > self.obstacles[1]
+            || self.obstacles[1] == 0
+            || self.obstacles[1] > MAX_OBSTACLES
+        {
             return bad(
                 "obstacles",
                 format!("{:?}", self.obstacles),
-                "[min, max] with 0 <= min <= max, max >= 1",
+                "[min, max] with 0 <= min <= max, 1 <= max <= 1000",
             );
         }
         if !(self.radius[0] > 0.0 && self.radius[0] <= self.radius[1] && self.radius[1].is_finite()) {
@@ -434,12 +528,16 @@ impl ProblemSetConfig {
 /// A set of `cfg.count` problems for `arm` whose straight-line motion from start to goal
 /// collides, each solvable: kept only when RRT-Connect, given up to 20,000 samples on a
 /// separate seed stream, finds a path (so a planner that fails on the set fails on a problem
-/// known to have a solution).
+/// known to have a solution). Fails on settings that fail [`ProblemSetConfig::validate`], a
+/// motion resolution that fails [`check_resolution`] for the arm's joint box, and settings
+/// whose circles leave so little room that [`MAX_DRAWS`] draws of a problem keep none
+/// ([`PlanError::NoProblem`]).
 pub fn random_problems(arm: &PlanarArm, cfg: &ProblemSetConfig) -> Result<ProblemSet> {
     arm.validate()?;
     cfg.validate()?;
     let reach: f64 = arm.link_lengths.iter().sum();
     let space = BoxSpace::new(&arm.joint_limits);
+    check_resolution(&space, "motion_resolution", cfg.motion_resolution)?;
     let mut problems = Vec::with_capacity(cfg.count);
     let check = RrtConnectConfig {
         resolution: cfg.motion_resolution,
@@ -449,7 +547,18 @@ pub fn random_problems(arm: &PlanarArm, cfg: &ProblemSetConfig) -> Result<Proble
     };
     for i in 0..cfg.count {
         let mut rng = SplitMix64::new(derive_seed(cfg.seed, i as u64));
+        let mut draws = 0;
         let problem = loop {
+            if draws == MAX_DRAWS {
+                return Err(PlanError::NoProblem {
+                    index: i,
+                    draws,
+                    obstacles: cfg.obstacles,
+                    radius: cfg.radius,
+                    distance: cfg.distance,
+                });
+            }
+            draws += 1;
             let n = cfg.obstacles[0] + rng.below((cfg.obstacles[1] - cfg.obstacles[0] + 1) as u64) as usize;
             let obstacles: Vec<[f64; 3]> = (0..n)
                 .map(|_| {
@@ -485,4 +594,91 @@ pub fn random_problems(arm: &PlanarArm, cfg: &ProblemSetConfig) -> Result<Proble
         problems.push(problem);
     }
     Ok(ProblemSet { robot: arm.clone(), motion_resolution: cfg.motion_resolution, problems })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn set(count: usize) -> ProblemSet {
+        random_problems(&PlanarArm::three_link(), &ProblemSetConfig { count, seed: 1, ..Default::default() })
+            .unwrap()
+    }
+
+    #[test]
+    fn resolutions_too_fine_for_the_joint_box_are_refused() {
+        let arm = PlanarArm::three_link();
+        let space = BoxSpace::new(&arm.joint_limits);
+        let min = space.max_extent() / crate::MAX_MOTION_STATES as f64;
+        assert!(check_resolution(&space, "r", min).is_ok());
+        assert!(check_resolution(&space, "r", 0.02).is_ok());
+        for bad in [min / 2.0, 1e-300, 0.0, -1.0, f64::NAN, f64::INFINITY] {
+            let e = check_resolution(&space, "r", bad).unwrap_err();
+            assert!(matches!(e, PlanError::Resolution { field: "r", .. }), "{bad}: {e}");
+        }
+        let wide = BoxSpace::new(&[[-1e300, 1e300]; 3]);
+        assert!(matches!(check_resolution(&wide, "r", 0.02), Err(PlanError::InvalidConfig { .. })));
+        let p = &set(1).problems[0];
+        let cfg = RrtConnectConfig { resolution: 1e-300, ..RrtConnectConfig::default() };
+        let o = solve(&arm, p, &cfg, true, 0);
+        assert!(!o.solved && o.error.as_deref().unwrap().contains("resolution = 1e-300"), "{o:?}");
+        let cfg = ProblemSetConfig { count: 1, motion_resolution: 1e-300, ..Default::default() };
+        assert!(matches!(random_problems(&arm, &cfg), Err(PlanError::Resolution { .. })));
+    }
+
+    #[test]
+    fn many_runs_and_long_polish_stop_at_the_time_limit() {
+        let arm = PlanarArm::three_link();
+        let p = &set(1).problems[0];
+        let cfg = RrtConnectConfig { max_time: Duration::from_millis(200), ..RrtConnectConfig::default() };
+        let t0 = Instant::now();
+        let o = solve_best_of(&arm, p, &cfg, true, 3, CheckerKind::Certified, usize::MAX);
+        assert!(o.solved && t0.elapsed() < Duration::from_secs(5), "{:?}", t0.elapsed());
+        let shortest =
+            ShortestConfig { runs: 1, lattice: vec![0.3], polish: usize::MAX, ..Default::default() };
+        let t0 = Instant::now();
+        let o = solve_shortest(&arm, p, &cfg, 3, CheckerKind::Certified, &shortest);
+        assert!(o.solved && t0.elapsed() < Duration::from_secs(5), "{:?}", t0.elapsed());
+        let space = BoxSpace::new(&arm.joint_limits);
+        let checker = ArmBatchChecker::new(&arm, &p.circles().unwrap()).unwrap();
+        assert!(crate::path_valid(&space, &checker, &o.path, cfg.resolution));
+        // Without the limit in reach, the same paths as before: many runs still give the best.
+        let roomy = RrtConnectConfig::default();
+        let a = solve_best_of(&arm, p, &roomy, true, 3, CheckerKind::Certified, 4);
+        let b = solve_best_of(&arm, p, &roomy, true, 3, CheckerKind::Certified, 4);
+        assert_eq!(a.path, b.path);
+    }
+
+    #[test]
+    fn settings_that_leave_no_problem_fail_after_a_bounded_number_of_draws() {
+        let arm = PlanarArm::three_link();
+        let cfg = ProblemSetConfig { count: 2, obstacles: [5, 5], radius: [3.0, 3.0], ..Default::default() };
+        match random_problems(&arm, &cfg) {
+            Err(PlanError::NoProblem { index: 0, draws: MAX_DRAWS, obstacles: [5, 5], .. }) => {}
+            other => panic!("{other:?}"),
+        }
+        let beyond = ProblemSetConfig { count: 1, distance: [1.5, 2.0], ..Default::default() };
+        assert!(matches!(random_problems(&arm, &beyond), Err(PlanError::NoProblem { .. })));
+        for bad in [
+            ProblemSetConfig { count: MAX_PROBLEMS + 1, ..Default::default() },
+            ProblemSetConfig { obstacles: [1, MAX_OBSTACLES + 1], ..Default::default() },
+        ] {
+            assert!(matches!(bad.validate(), Err(PlanError::InvalidConfig { .. })), "{bad:?}");
+        }
+    }
+
+    #[test]
+    fn lattices_over_many_joints_are_refused() {
+        let arm = PlanarArm {
+            link_lengths: vec![0.1; MAX_LATTICE_DOF + 1],
+            joint_limits: vec![[-3.0, 3.0]; MAX_LATTICE_DOF + 1],
+            ..PlanarArm::three_link()
+        };
+        let sh = ShortestConfig { lattice: vec![100.0], ..Default::default() };
+        assert!(matches!(sh.validate(&arm), Err(PlanError::InvalidConfig { field: "lattice", .. })));
+        let space = BoxSpace::new(&arm.joint_limits);
+        let checker = ArmBatchChecker::new(&arm, &[]).unwrap();
+        let (a, b) = (vec![0.0; arm.dof()], vec![0.5; arm.dof()]);
+        assert_eq!(crate::reference::lattice_path(&space, &checker, &a, &b, 100.0, 0.02), None);
+    }
 }

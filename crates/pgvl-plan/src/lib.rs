@@ -27,8 +27,8 @@ pub use rrt_connect::{
     shortcut_batched, shortcut_certified,
 };
 pub use space::{
-    BatchValidityChecker, BoxSpace, SpanChecker, StateSpace, ValidityChecker, motion_valid,
-    motion_valid_batched, motion_valid_certified, path_length, path_valid,
+    BatchValidityChecker, BoxSpace, MAX_MOTION_STATES, SpanChecker, StateSpace, ValidityChecker,
+    check_resolution, motion_valid, motion_valid_batched, motion_valid_certified, path_length, path_valid,
 };
 pub use straight::StraightLinePlanner;
 

@@ -16,9 +16,11 @@
 
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
+use std::time::Instant;
 
 use pgvl_world::{SplitMix64, derive_seed};
 
+use crate::arm::{MAX_LATTICE_DOF, MAX_LATTICE_POINTS};
 use crate::space::{BoxSpace, SpanChecker, StateSpace, motion_valid_certified, path_length};
 use crate::{RrtConnectConfig, rrt_connect_certified, shortcut_certified};
 
@@ -90,7 +92,10 @@ pub fn reference_path<V: SpanChecker + ?Sized>(
 }
 
 /// Dijkstra over the lattice of about `spacing` in `space`, start and goal joined to the grid
-/// points within two steps of them; the path found (start and goal included), or `None`.
+/// points within two steps of them; the path found (start and goal included), or `None`. Also
+/// `None` for a space of more than [`MAX_LATTICE_DOF`] dimensions, a spacing that gives more
+/// than [`MAX_LATTICE_POINTS`] points, or a resolution that fails
+/// [`check_resolution`](crate::check_resolution).
 pub fn lattice_path<V: SpanChecker + ?Sized>(
     space: &BoxSpace,
     checker: &V,
@@ -99,7 +104,30 @@ pub fn lattice_path<V: SpanChecker + ?Sized>(
     spacing: f64,
     resolution: f64,
 ) -> Option<Vec<Vec<f64>>> {
+    lattice_path_until(space, checker, start, goal, spacing, resolution, None)
+}
+
+/// [`lattice_path`] that gives up (`None`) at `deadline`.
+pub(crate) fn lattice_path_until<V: SpanChecker + ?Sized>(
+    space: &BoxSpace,
+    checker: &V,
+    start: &[f64],
+    goal: &[f64],
+    spacing: f64,
+    resolution: f64,
+    deadline: Option<Instant>,
+) -> Option<Vec<Vec<f64>>> {
     let dim = space.dim();
+    let points: f64 =
+        space.lo.iter().zip(&space.hi).map(|(lo, hi)| ((hi - lo) / spacing).round().max(1.0) + 1.0).product();
+    if dim > MAX_LATTICE_DOF
+        || !(spacing.is_finite() && spacing > 0.0 && points <= MAX_LATTICE_POINTS as f64)
+        || crate::check_resolution(space, "resolution", resolution).is_err()
+        || start.len() != dim
+        || goal.len() != dim
+    {
+        return None;
+    }
     let steps: Vec<usize> = space
         .lo
         .iter()
@@ -192,6 +220,9 @@ pub fn lattice_path<V: SpanChecker + ?Sized>(
     while let Some(Reverse((Ordered(d), u))) = heap.pop() {
         if done[u] {
             continue;
+        }
+        if deadline.is_some_and(|t| Instant::now() >= t) {
+            return None;
         }
         done[u] = true;
         if u == g_node {

@@ -5,7 +5,7 @@ use std::time::{Duration, Instant};
 use pgvl_world::SplitMix64;
 
 use crate::space::{
-    BatchValidityChecker, BoxSpace, SpanChecker, StateSpace, ValidityChecker, motion_valid,
+    BatchValidityChecker, BoxSpace, SpanChecker, StateSpace, ValidityChecker, check_resolution, motion_valid,
     motion_valid_batched, motion_valid_certified_in, path_length,
 };
 use crate::{PlanError, Result};
@@ -19,8 +19,8 @@ pub struct RrtConnectConfig {
     pub range: Option<f64>,
     /// Motions are checked at states this far apart (OMPL's longest valid segment).
     pub resolution: f64,
-    /// Give up after this much wall time (the clock is read every 16 samples, so a run can go a
-    /// few samples past it).
+    /// Give up after this much wall time (the clock is read every 16 samples and every 64 steps
+    /// of a connection, so a run can go a little past it).
     pub max_time: Duration,
     /// Give up after this many iterations (samples); bounds a run independently of the clock.
     pub max_iterations: usize,
@@ -322,7 +322,9 @@ impl<S: StateSpace + ?Sized, V: BatchValidityChecker + ?Sized> Motions for Batch
 /// Plans a path from `start` to `goal` with RRT-Connect as OMPL runs it: the two trees take turns
 /// growing by at most `range` towards a uniform sample (no goal bias), and after each successful
 /// step the other tree tries to connect to the new state, step by step, until it reaches it or is
-/// trapped. Returns `Ok(None)` when the time or iteration budget ran out.
+/// trapped. Returns `Ok(None)` when the time or iteration budget ran out. Fails on a start or
+/// goal of the wrong length or invalid, a resolution that fails [`check_resolution`], or a range
+/// that is not a finite number > 0.
 pub fn rrt_connect<S: StateSpace + ?Sized, V: ValidityChecker + ?Sized>(
     space: &S,
     checker: &V,
@@ -385,13 +387,7 @@ fn plan<S: StateSpace + ?Sized, M: Motions>(
             return Err(PlanError::InvalidState { what, state: q.to_vec() });
         }
     }
-    if !(cfg.resolution.is_finite() && cfg.resolution > 0.0) {
-        return Err(PlanError::InvalidConfig {
-            field: "resolution",
-            value: cfg.resolution.to_string(),
-            expected: "a finite number > 0",
-        });
-    }
+    check_resolution(space, "resolution", cfg.resolution)?;
     let range = cfg.range.unwrap_or_else(|| 0.2 * space.max_extent());
     if !(range.is_finite() && range > 0.0) {
         return Err(PlanError::InvalidConfig {
@@ -423,7 +419,13 @@ fn plan<S: StateSpace + ?Sized, M: Motions>(
             let added = ta.len() - 1;
             let target = ta.state(added);
             let mut g = grower.grow(tb, target, &mut step, &mut certificate);
+            // A connection takes up to distance / range steps: the clock is read every 64.
+            let mut steps = 0u32;
             while g == Grow::Advanced {
+                steps = steps.wrapping_add(1);
+                if steps.is_multiple_of(64) && t0.elapsed() > cfg.max_time {
+                    return Ok(None);
+                }
                 g = grower.grow(tb, target, &mut step, &mut certificate);
             }
             if g == Grow::Reached {
@@ -476,7 +478,8 @@ impl<S: StateSpace + ?Sized, M: Motions> Grower<'_, S, M> {
 /// spirit: random shortcuts between two points anywhere on the path (on its segments, not only
 /// at its vertices), kept when the straight motion between them is valid and shorter, until
 /// `max_failures` attempts in a row gain nothing; then vertices whose neighbours see each other
-/// are dropped. Returns the new length.
+/// are dropped. Returns the new length. A `resolution` that fails [`check_resolution`] leaves
+/// the path as it is (its motions could not be checked in bounded time).
 pub fn shortcut<S: StateSpace + ?Sized, V: ValidityChecker + ?Sized>(
     space: &S,
     checker: &V,
@@ -485,7 +488,21 @@ pub fn shortcut<S: StateSpace + ?Sized, V: ValidityChecker + ?Sized>(
     max_failures: usize,
     rng: &mut SplitMix64,
 ) -> f64 {
-    shorten(space, &Scalar(space, checker), path, resolution, max_failures, rng)
+    shortcut_until(space, checker, path, resolution, max_failures, rng, None)
+}
+
+/// [`shortcut`] that also stops at `deadline` (the clock is read every 8 attempts), the path
+/// still valid; without a deadline the same result.
+pub(crate) fn shortcut_until<S: StateSpace + ?Sized, V: ValidityChecker + ?Sized>(
+    space: &S,
+    checker: &V,
+    path: &mut Vec<Vec<f64>>,
+    resolution: f64,
+    max_failures: usize,
+    rng: &mut SplitMix64,
+    deadline: Option<Instant>,
+) -> f64 {
+    shorten(space, &Scalar(space, checker), path, resolution, max_failures, rng, deadline)
 }
 
 /// [`shortcut`] with motions checked in batches ([`motion_valid_batched`]); the same result for
@@ -498,7 +515,20 @@ pub fn shortcut_batched<S: StateSpace + ?Sized, V: BatchValidityChecker + ?Sized
     max_failures: usize,
     rng: &mut SplitMix64,
 ) -> f64 {
-    shorten(space, &Batched(space, checker), path, resolution, max_failures, rng)
+    shortcut_batched_until(space, checker, path, resolution, max_failures, rng, None)
+}
+
+/// [`shortcut_batched`] that also stops at `deadline`, as [`shortcut_until`].
+pub(crate) fn shortcut_batched_until<S: StateSpace + ?Sized, V: BatchValidityChecker + ?Sized>(
+    space: &S,
+    checker: &V,
+    path: &mut Vec<Vec<f64>>,
+    resolution: f64,
+    max_failures: usize,
+    rng: &mut SplitMix64,
+    deadline: Option<Instant>,
+) -> f64 {
+    shorten(space, &Batched(space, checker), path, resolution, max_failures, rng, deadline)
 }
 
 /// [`shortcut`] with motions checked by [`motion_valid_certified`](crate::motion_valid_certified);
@@ -511,7 +541,26 @@ pub fn shortcut_certified<V: SpanChecker + ?Sized>(
     max_failures: usize,
     rng: &mut SplitMix64,
 ) -> f64 {
-    shorten(space, &Certified::new(space, checker), path, resolution, max_failures, rng)
+    shortcut_certified_until(space, checker, path, resolution, max_failures, rng, None)
+}
+
+/// [`shortcut_certified`] that also stops at `deadline`, as [`shortcut_until`].
+pub(crate) fn shortcut_certified_until<V: SpanChecker + ?Sized>(
+    space: &BoxSpace,
+    checker: &V,
+    path: &mut Vec<Vec<f64>>,
+    resolution: f64,
+    max_failures: usize,
+    rng: &mut SplitMix64,
+    deadline: Option<Instant>,
+) -> f64 {
+    shorten(space, &Certified::new(space, checker), path, resolution, max_failures, rng, deadline)
+}
+
+/// Whether `deadline` has passed, reading the clock on every eighth `tick` only.
+#[inline]
+fn past(deadline: Option<Instant>, tick: usize) -> bool {
+    tick.is_multiple_of(8) && deadline.is_some_and(|d| Instant::now() >= d)
 }
 
 fn shorten<S: StateSpace + ?Sized, M: Motions>(
@@ -521,11 +570,21 @@ fn shorten<S: StateSpace + ?Sized, M: Motions>(
     resolution: f64,
     max_failures: usize,
     rng: &mut SplitMix64,
+    deadline: Option<Instant>,
 ) -> f64 {
+    if check_resolution(space, "resolution", resolution).is_err() {
+        return path_length(space, path);
+    }
     let dim = space.dim();
     let mut failures = 0;
     let (mut p, mut q) = (vec![0.0; dim], vec![0.0; dim]);
+    let mut attempts = 0usize;
     while failures < max_failures && path.len() >= 3 {
+        attempts += 1;
+        if past(deadline, attempts) {
+            // Out of time: the path is valid as it stands.
+            return path_length(space, path);
+        }
         // Two points on the path: segment index and fraction along it.
         let segs = path.len() - 1;
         let mut s1 = rng.below(segs as u64) as usize;
@@ -572,6 +631,10 @@ fn shorten<S: StateSpace + ?Sized, M: Motions>(
     // Drop vertices that their neighbours can bypass.
     let mut i = 1;
     while i + 1 < path.len() {
+        attempts += 1;
+        if past(deadline, attempts) {
+            break;
+        }
         if checker.motion(&path[i - 1], &path[i + 1], resolution) {
             path.remove(i);
         } else {

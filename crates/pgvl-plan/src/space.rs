@@ -90,6 +90,35 @@ const MOTION_CHUNK: usize = 16;
 /// States of up to this many coordinates are batched on the stack, larger ones in a heap buffer.
 const STACK_DIM: usize = 8;
 
+/// The most states one motion check tests: a resolution finer than the space's
+/// [`max_extent`](StateSpace::max_extent) / `MAX_MOTION_STATES` fails [`check_resolution`]
+/// (a million states along a motion across the space; the default 0.02 rad gives under 500 on
+/// the default arm's joint box).
+pub const MAX_MOTION_STATES: usize = 1_000_000;
+
+/// Checks a motion-check `resolution` for `space`: a number > 0 with at most
+/// [`MAX_MOTION_STATES`] states along the longest motion (`field` names the setting in the
+/// error); also fails when the space's extent is not finite (its bounds cannot be sampled).
+pub fn check_resolution<S: StateSpace + ?Sized>(
+    space: &S,
+    field: &'static str,
+    resolution: f64,
+) -> crate::Result<()> {
+    let extent = space.max_extent();
+    if !extent.is_finite() {
+        return Err(crate::PlanError::InvalidConfig {
+            field: "bounds",
+            value: format!("a space of extent {extent}"),
+            expected: "finite bounds (the largest distance between two states overflows)",
+        });
+    }
+    let min = extent / MAX_MOTION_STATES as f64;
+    if !(resolution.is_finite() && resolution > 0.0 && resolution >= min) {
+        return Err(crate::PlanError::Resolution { field, value: resolution, min, extent });
+    }
+    Ok(())
+}
+
 /// A box of ℝⁿ with the Euclidean metric (OMPL's `RealVectorStateSpace`), e.g. joint angles
 /// within their limits.
 #[derive(Debug, Clone, PartialEq)]

@@ -100,14 +100,12 @@ impl GridConfig {
         if self.size > 4096 {
             return Err(bad("size", self.size, "expected at most 4096 cells".into()));
         }
-        if self.size < 2 * self.margin + 2 {
+        let least = self.margin.saturating_mul(2).saturating_add(2);
+        if self.size < least {
             return Err(bad(
                 "size",
                 self.size,
-                format!(
-                    "expected at least 2 * margin + 2 = {} so that start and goal can differ",
-                    2 * self.margin + 2
-                ),
+                format!("expected at least 2 * margin + 2 = {least} so that start and goal can differ"),
             ));
         }
         let o = &self.obstacles;

@@ -57,7 +57,17 @@ fn resolve_layers<C: Serialize + DeserializeOwned>(
             ),
         );
     }
-    Value::Table(table).try_into().map_err(|e: toml::de::Error| BadInput(format!("config: {}", e.message())))
+    serde_path_to_error::deserialize(Value::Table(table)).map_err(
+        |e: serde_path_to_error::Error<toml::de::Error>| {
+            let path = e.path().to_string();
+            let message = e.inner().message().trim().to_string();
+            if path.is_empty() || path == "." {
+                BadInput(format!("config: {message}"))
+            } else {
+                BadInput(format!("config key `{path}`: {message}"))
+            }
+        },
+    )
 }
 
 /// A `--set` value: TOML syntax where it parses (`3`, `1.5`, `true`, `"a"`), else a bare string.
@@ -191,5 +201,77 @@ mod tests {
         assert!(e.contains("expected an integer") && e.contains("\"abc\""), "{e}");
         let e = resolve::<Cfg>(None, &sets(&["inner.n"]), None).unwrap_err().0;
         assert!(e.contains("key=value"), "{e}");
+    }
+
+    /// Random `--set` layers and config files over real config types: every one resolves or
+    /// fails with an error, none panics (a bounded, seeded fuzzer).
+    #[test]
+    fn random_layers_resolve_or_fail_cleanly() {
+        let keys = [
+            "seed",
+            "fit",
+            "fit.lr",
+            "fit.epochs",
+            "fit.batch_size",
+            "fit.schedule",
+            "policy",
+            "policy.hidden",
+            "policy.head",
+            "splits.plan.episodes",
+            "splits",
+            "splits.auto",
+            "x.y.z",
+            "",
+            ".",
+            "fit..lr",
+            "stay_steps",
+        ];
+        let values = [
+            "1",
+            "-1",
+            "0",
+            "1e400",
+            "nan",
+            "inf",
+            r#""""#,
+            "[1, 2]",
+            "[[1]]",
+            "{a = 1}",
+            "true",
+            "18446744073709551616",
+            r#""cosine""#,
+            r#""x""#,
+            "",
+            "=",
+            "[",
+            "1.5",
+            "9223372036854775807",
+            "[100000000]",
+            "'''",
+        ];
+        let dir = std::env::temp_dir().join(format!("pgvl-config-fuzz-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut rng = pgvl_world::SplitMix64::new(3);
+        let mut pick = |n: usize| rng.below(n as u64) as usize;
+        for case in 0..3000u64 {
+            let layers: Vec<String> = (0..=pick(3))
+                .map(|_| format!("{}={}", keys[pick(keys.len())], values[pick(values.len())]))
+                .collect();
+            let file = case.is_multiple_of(3).then(|| {
+                let path = dir.join(if case.is_multiple_of(2) { "c.toml" } else { "c.json" });
+                let text: String = (0..=pick(3))
+                    .map(|_| format!("{} = {}\n", keys[pick(keys.len())], values[pick(values.len())]))
+                    .collect();
+                std::fs::write(&path, text).unwrap();
+                path
+            });
+            let run = std::panic::catch_unwind(|| {
+                let _ = resolve::<pgvl_learn::PolicyTrainConfig>(file.as_deref(), &layers, Some(case));
+                let _ = resolve::<pgvl_data::DatasetConfig>(file.as_deref(), &layers, None);
+                let _ = resolve::<Cfg>(file.as_deref(), &layers, None);
+            });
+            assert!(run.is_ok(), "case {case}: {layers:?} panicked");
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

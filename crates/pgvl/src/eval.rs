@@ -88,6 +88,9 @@ pub(crate) fn success_threshold(world: &AnyWorld) -> f64 {
     }
 }
 
+/// The longest rollout `--horizon` may ask for.
+pub(crate) const MAX_HORIZON: usize = 100_000;
+
 /// Everything `pgvl eval` writes.
 #[derive(Debug, Serialize)]
 pub(crate) struct EvalReport {
@@ -127,6 +130,20 @@ pub(crate) fn evaluate(
     }
     let world = crate::world::of_dataset(test)?;
     let d = ckpt.config.dims;
+    if (test.dx, test.du, test.dy) != (d.dx, d.du, d.dy) {
+        return Err(BadInput(format!(
+            "--data {}: x, u and y have {}, {} and {} columns, the checkpoint was trained on {}, {} and {} \
+             (a dataset of another world config, e.g. with obstacle slots?)",
+            test.path.display(),
+            test.dx,
+            test.du,
+            test.dy,
+            d.dx,
+            d.du,
+            d.dy
+        ))
+        .into());
+    }
     if ckpt.config.kind != CheckpointKind::Policy
         && (d.h, d.w) != (world.spec().image_height, world.spec().image_width)
     {
@@ -145,6 +162,12 @@ pub(crate) fn evaluate(
     let du = test.du;
     let longest = tests.iter().map(|t| t.len(du)).max().unwrap_or(0);
     let horizon = if cfg.horizon == 0 { longest + 10 } else { cfg.horizon };
+    if horizon > MAX_HORIZON {
+        return Err(BadInput(format!(
+            "--horizon {horizon}: expected at most {MAX_HORIZON} steps (every rollout keeps its whole trajectory)"
+        ))
+        .into());
+    }
     if horizon < longest {
         return Err(BadInput(format!(
             "--horizon {horizon}: shorter than the longest test trajectory ({longest} steps)"

@@ -255,6 +255,9 @@ impl<P: Preset> WorldData for ReacherData<P> {
             .into());
         }
         self.planner.validate().map_err(BadInput)?;
+        let space = pgvl_plan::BoxSpace::new(&self.reacher.arm.joint_limits);
+        pgvl_plan::check_resolution(&space, "planner.resolution", self.planner.resolution)
+            .map_err(|e| BadInput(e.to_string()))?;
         if self.reacher.obstacles.enabled() && self.planner.margin > self.reacher.obstacles.clearance {
             return Err(BadInput(format!(
                 "planner.margin = {}: expected at most reacher.obstacles.clearance = {} (the planner could not start)",

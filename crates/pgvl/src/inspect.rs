@@ -27,6 +27,9 @@ pub(crate) fn run(args: InspectArgs) -> anyhow::Result<()> {
                 pgvl_data::DataError::Io { .. } | pgvl_data::DataError::Png { .. } => {
                     BadInput(format!("--png {}: {e}", png.display()))
                 }
+                pgvl_data::DataError::InvalidConfig { field, value, expected } if field == "tiles" => {
+                    BadInput(format!("--tiles {value}: expected {expected}"))
+                }
                 other => bad(other),
             })?;
         println!("contact sheet  {} ({tiles} tiles)", png.display());

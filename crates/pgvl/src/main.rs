@@ -247,7 +247,8 @@ struct PlanArgs {
     /// The seed; problem `id` plans from its own stream, so results do not depend on the thread count.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Give up on a problem after this many seconds.
+    /// Give up on a problem after this many seconds (at most 86400): all its runs, lattice
+    /// searches and shortcutting stop then, and the shortest path found so far is kept.
     #[arg(long, default_value_t = 5.0, value_name = "SECONDS")]
     time_limit: f64,
     /// The longest tree step in joint space (default: 0.2 × the joint box's diagonal, as OMPL).
@@ -261,7 +262,7 @@ struct PlanArgs {
     checker: plan::CheckerName,
     /// Plan each problem this many times from independent seeds and keep the shortest path
     /// (with --shortcut, 4 runs average 1.06 × a reference optimum, 1 run 1.22 ×; some problems
-    /// stay far above it, see --shortest). `time_ms` covers all runs.
+    /// stay far above it, see --shortest). `time_ms` covers all runs; they stop at --time-limit.
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
     runs: Option<u64>,
     /// Near-shortest paths: --shortcut --runs 8 --lattice 0.3,0.2 --polish 500 (on the generated
@@ -277,7 +278,7 @@ struct PlanArgs {
     lattice: Option<Vec<f64>>,
     /// Shortcut the shortest candidate once more, until this many attempts in a row gain nothing
     /// (implies --shortcut; without --shortest: 1 run unless --runs, no lattice unless
-    /// --lattice).
+    /// --lattice). Stops at --time-limit.
     #[arg(long, value_name = "ATTEMPTS")]
     polish: Option<usize>,
     /// Replace an existing output file.

@@ -6,11 +6,11 @@ use std::time::Duration;
 use crate::output::{OutKind, OutPath, write_atomic};
 use crate::{BadInput, PlanArgs, ProblemsArgs, config};
 use anyhow::Context;
-use pgvl_plan::RrtConnectConfig;
 use pgvl_plan::arm::{
-    ArmProblem, CheckerKind, Outcome, ProblemSet, ProblemSetConfig, ShortestConfig, random_problems,
-    solve_best_of, solve_shortest,
+    ArmProblem, CheckerKind, MAX_PROBLEMS, Outcome, ProblemSet, ProblemSetConfig, ShortestConfig,
+    random_problems, solve_best_of, solve_shortest,
 };
+use pgvl_plan::{BoxSpace, RrtConnectConfig, StateSpace, check_resolution};
 use pgvl_world::{PlanarArm, derive_seed};
 use rayon::prelude::*;
 
@@ -26,8 +26,34 @@ pub(crate) enum CheckerName {
     Certified,
 }
 
+/// The longest `--time-limit` accepted, in seconds: a day.
+pub(crate) const MAX_TIME_LIMIT: f64 = 86_400.0;
+
+/// `v` as `Display` writes it, or in exponent notation where that would take dozens of digits.
+fn show(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-4..1e9).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        v.to_string()
+    }
+}
+
 /// Runs `pgvl plan`.
 pub(crate) fn run(args: PlanArgs, quiet: bool) -> anyhow::Result<()> {
+    if !(args.time_limit.is_finite() && args.time_limit > 0.0 && args.time_limit <= MAX_TIME_LIMIT) {
+        return Err(BadInput(format!(
+            "--time-limit {}: expected seconds > 0 and at most {MAX_TIME_LIMIT} (a day)",
+            show(args.time_limit)
+        ))
+        .into());
+    }
+    if let Some(range) = args.range
+        && !(range.is_finite() && range > 0.0)
+    {
+        return Err(
+            BadInput(format!("--range {}: expected a finite distance > 0 (radians)", show(range))).into()
+        );
+    }
     let path = &args.problems;
     let text = std::fs::read_to_string(path)
         .map_err(|e| BadInput(format!("--problems {}: cannot read ({e})", path.display())))?;
@@ -39,17 +65,18 @@ pub(crate) fn run(args: PlanArgs, quiet: bool) -> anyhow::Result<()> {
         ))
     })?;
     set.robot.validate().map_err(|e| BadInput(format!("--problems {}: robot.{e}", path.display())))?;
-    if !(set.motion_resolution.is_finite() && set.motion_resolution > 0.0) {
+    let space = BoxSpace::new(&set.robot.joint_limits);
+    if !space.max_extent().is_finite() {
         return Err(BadInput(format!(
-            "--problems {}: motion_resolution = {}: expected a number > 0",
+            "--problems {}: robot.joint_limits = {:?}: expected limits whose joint box has a finite diagonal",
             path.display(),
-            set.motion_resolution
+            set.robot.joint_limits
         ))
         .into());
     }
-    if !(args.time_limit.is_finite() && args.time_limit > 0.0) {
-        return Err(BadInput(format!("--time-limit {}: expected seconds > 0", args.time_limit)).into());
-    }
+    // Motions are checked at ceil(length / motion_resolution) states: a bound keeps each finite.
+    check_resolution(&space, "motion_resolution", set.motion_resolution)
+        .map_err(|e| BadInput(format!("--problems {}: {e}", path.display())))?;
     let _claim = OutPath::claim("--out", &args.out, OutKind::File, &[("--problems", path)], args.force)?;
     let cfg = RrtConnectConfig {
         range: args.range,
@@ -130,6 +157,11 @@ pub(crate) fn run(args: PlanArgs, quiet: bool) -> anyhow::Result<()> {
 /// Runs `pgvl problems`.
 pub(crate) fn problems(args: ProblemsArgs) -> anyhow::Result<()> {
     let mut sets = args.layers.sets.clone();
+    if let Some(n) = args.count
+        && n > MAX_PROBLEMS
+    {
+        return Err(BadInput(format!("--count {n}: expected at most {MAX_PROBLEMS} problems")).into());
+    }
     if let Some(n) = args.count {
         sets.push(format!("count={n}"));
     }

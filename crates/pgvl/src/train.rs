@@ -249,6 +249,7 @@ pub(crate) fn run(args: TrainArgs, quiet: bool) -> anyhow::Result<()> {
             )));
         }
     };
+    pgvl_learn::remove_scratch(&work).map_err(anyhow::Error::from)?;
     crate::output::move_into_place(&work, out)
         .with_context(|| format!("moving the checkpoint to {}", out.display()))?;
 

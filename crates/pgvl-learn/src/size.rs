@@ -1,0 +1,164 @@
+//! What a network costs before it is built: parameter counts from the architecture configs and a
+//! memory estimate for training, so that a config or a checkpoint asking for more than the
+//! machine has is refused with the estimate instead of aborting on allocation.
+
+use crate::nn::{EncoderConfig, PolicyConfig};
+use crate::{Architecture, CheckpointKind, Dims, LearnError, Result};
+
+/// Parameters and per-sample activations of a network, in f32 values.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Cost {
+    /// Trainable parameters.
+    pub params: u128,
+    /// Activation values one training sample keeps for the backward pass.
+    pub activations: u128,
+}
+
+impl std::ops::Add for Cost {
+    type Output = Cost;
+    fn add(self, o: Cost) -> Cost {
+        Cost { params: self.params + o.params, activations: self.activations + o.activations }
+    }
+}
+
+impl Cost {
+    /// An MLP with layer widths `sizes` (input first).
+    pub fn mlp(sizes: &[usize]) -> Self {
+        let params = sizes.windows(2).map(|w| (w[0] as u128 + 1) * w[1] as u128).sum();
+        let activations = sizes.iter().map(|&s| s as u128).sum();
+        Self { params, activations }
+    }
+
+    /// π_mp (or the image-BC head) from `d_in` inputs to `du` action components.
+    pub fn policy(cfg: &PolicyConfig, d_in: usize, du: usize) -> Self {
+        Self::mlp(&cfg.sizes(d_in, du))
+    }
+
+    /// The encoder g_enc on `h × w` images (3×3 stride-2 convolutions, then a linear layer to z).
+    pub fn encoder(cfg: &EncoderConfig, h: usize, w: usize) -> Self {
+        let mut c = Self::default();
+        let (mut c_in, mut side) = (1u128, h as u128 * w as u128);
+        c.activations += side;
+        for &ch in &cfg.channels {
+            let ch = ch as u128;
+            c.params += ch * c_in * 9 + ch;
+            side /= 4;
+            c.activations += ch * side.max(1);
+            c_in = ch;
+        }
+        c + Self::mlp(&[usize::try_from(c_in * side.max(1)).unwrap_or(usize::MAX), cfg.latent])
+    }
+
+    /// The decoder g_dec mirroring [`Cost::encoder`] (4×4 transposed convolutions).
+    pub fn decoder(cfg: &EncoderConfig, h: usize, w: usize) -> Self {
+        let mut c = Self::default();
+        let mut chans: Vec<u128> = cfg.channels.iter().rev().map(|&c| c as u128).collect();
+        chans.push(1);
+        let n = cfg.channels.len() as u32;
+        let mut side = (h as u128 * w as u128) >> (2 * n).min(127);
+        let first = chans[0] * side.max(1);
+        c.params += (cfg.latent as u128 + 1) * first;
+        c.activations += cfg.latent as u128 + first;
+        for pair in chans.windows(2) {
+            c.params += pair[0] * pair[1] * 16 + pair[1];
+            side *= 4;
+            c.activations += pair[1] * side;
+        }
+        c
+    }
+
+    /// The whole network a checkpoint of `kind` holds, for the dimensions `d`, or `None` where
+    /// the architecture lacks a part the kind needs.
+    pub fn of_checkpoint(kind: CheckpointKind, a: &Architecture, d: &Dims) -> Option<Self> {
+        let enc = || a.encoder.as_ref().map(|e| (e, Self::encoder(e, d.h, d.w)));
+        let policy = || a.policy.as_ref().map(|p| Self::policy(p, d.dx + d.dy, d.du));
+        let hidden = || a.latent_hidden.as_ref();
+        Some(match kind {
+            CheckpointKind::Policy => policy()?,
+            CheckpointKind::Autoencoder => {
+                let (e, c) = enc()?;
+                c + Self::decoder(e, d.h, d.w)
+            }
+            CheckpointKind::Visuomotor => {
+                let (e, c) = enc()?;
+                let out = if a.xy? { d.dx + d.dy } else { d.dy };
+                c + Self::mlp(&widths(e.latent, hidden()?, out)) + policy()?
+            }
+            CheckpointKind::ImageBc => {
+                let (e, c) = enc()?;
+                c + Self::policy(a.policy.as_ref()?, e.latent + d.dx, d.du)
+            }
+            CheckpointKind::EnvDecoder => {
+                let (e, c) = enc()?;
+                c + Self::mlp(&widths(e.latent, hidden()?, d.dy)) + policy()?
+            }
+        })
+    }
+
+    /// Bytes that training this network on batches of `batch` needs, roughly: the parameters,
+    /// their gradients and Adam's two moments, and the activations and their gradients of a
+    /// batch, with room for burn's temporaries.
+    pub fn train_bytes(&self, batch: usize) -> u128 {
+        4 * (4 * self.params + 4 * self.activations * batch as u128)
+    }
+}
+
+/// `[first, hidden.., last]`.
+pub(crate) fn widths(first: usize, hidden: &[usize], last: usize) -> Vec<usize> {
+    let mut s = vec![first];
+    s.extend_from_slice(hidden);
+    s.push(last);
+    s
+}
+
+/// Errors unless `bytes` fit into the memory available (where known; 1 TiB where not), naming
+/// `what` and the config keys that set the size.
+pub fn check_fits(what: &str, keys: &str, bytes: u128) -> Result<()> {
+    let available = pgvl_data::available_memory().unwrap_or(1 << 40);
+    if bytes > available {
+        return Err(LearnError::TooLarge { what: what.into(), keys: keys.into(), needed: bytes, available });
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nn::{Autoencoder, Decoder, Encoder, Head, Mlp, Named};
+    use pgvl_world::SplitMix64;
+
+    fn count<M: Named>(m: &M) -> u128 {
+        let mut out = Vec::new();
+        m.export("", &mut out);
+        out.iter().map(|t| t.values.len() as u128).sum()
+    }
+
+    #[test]
+    fn parameter_counts_match_the_networks() {
+        let device = crate::device().inner();
+        let mut rng = SplitMix64::new(0);
+        for (cfg, h, w) in [
+            (EncoderConfig::default(), 32, 32),
+            (EncoderConfig { channels: vec![16, 32, 64, 128], latent: 64 }, 64, 64),
+            (EncoderConfig { channels: vec![4], latent: 3 }, 8, 6),
+        ] {
+            let enc = Encoder::new(&cfg, h, w, &mut rng, &device).unwrap();
+            let dec = Decoder::new(&cfg, h, w, &mut rng, &device).unwrap();
+            assert_eq!(Cost::encoder(&cfg, h, w).params, count(&enc), "{cfg:?}");
+            assert_eq!(Cost::decoder(&cfg, h, w).params, count(&dec), "{cfg:?}");
+            let _ = Autoencoder { encoder: enc, decoder: dec };
+        }
+        let p = PolicyConfig { hidden: vec![7, 5], head: Head::Classification };
+        let m = Mlp::new(&p.sizes(4, 2), &mut rng, &device);
+        assert_eq!(Cost::policy(&p, 4, 2).params, count(&m));
+    }
+
+    #[test]
+    fn huge_widths_do_not_fit() {
+        let p = PolicyConfig { hidden: vec![100_000_000], head: Head::Regression };
+        let bytes = Cost::policy(&p, 4, 2).train_bytes(256);
+        assert!(bytes > 400_000_000_000, "{bytes}");
+        assert!(check_fits("π_mp", "policy.hidden", bytes).is_err());
+        assert!(check_fits("π_mp", "policy.hidden", 1 << 20).is_ok());
+    }
+}
