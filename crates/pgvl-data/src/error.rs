@@ -136,10 +136,14 @@ impl DataError {
     /// Whether the error comes from the caller's input (a malformed file or config) rather
     /// than from a failure while running; the CLI maps these to exit code 2.
     pub fn is_bad_input(&self) -> bool {
+        if let Self::Io { source, .. } = self {
+            // A path that names nothing, or something that is not a readable file of its size.
+            use std::io::ErrorKind as K;
+            return matches!(source.kind(), K::NotFound | K::InvalidInput | K::InvalidData | K::OutOfMemory);
+        }
         !matches!(
             self,
-            Self::Io { .. }
-                | Self::ExpertRefused { .. }
+            Self::ExpertRefused { .. }
                 | Self::ExpertStuck { .. }
                 | Self::ExpertFailed { .. }
                 | Self::Png { .. }

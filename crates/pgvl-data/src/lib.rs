@@ -25,7 +25,7 @@ pub use generate::{
     SplitsConfig, generate_all,
 };
 pub use inspect::{InspectReport, TensorSummary, inspect};
-pub use memory::{available_memory, show_bytes};
+pub use memory::{available_memory, read_file, read_text, show_bytes};
 pub use sheet::{SheetConfig, write_contact_sheet};
 pub use store::{Dtype, SafetensorsFile, TensorInfo, TensorRef, write_safetensors};
 

@@ -10,6 +10,35 @@ pub fn available_memory() -> Option<u128> {
     Some(kib * 1024)
 }
 
+/// Reads a whole file, refusing what is not a regular file (a device such as `/dev/zero` or a
+/// pipe would be read forever) and a file larger than the memory available.
+pub fn read_file(path: &std::path::Path) -> std::io::Result<Vec<u8>> {
+    use std::io::{Error, ErrorKind};
+    let meta = std::fs::metadata(path)?;
+    if !meta.is_file() {
+        return Err(Error::new(ErrorKind::InvalidInput, "not a regular file"));
+    }
+    if let Some(available) = available_memory()
+        && u128::from(meta.len()) > available
+    {
+        return Err(Error::new(
+            ErrorKind::OutOfMemory,
+            format!(
+                "{} long, more than the {} of memory available",
+                show_bytes(meta.len().into()),
+                show_bytes(available)
+            ),
+        ));
+    }
+    std::fs::read(path)
+}
+
+/// [`read_file`] as UTF-8 text.
+pub fn read_text(path: &std::path::Path) -> std::io::Result<String> {
+    String::from_utf8(read_file(path)?)
+        .map_err(|_| std::io::Error::new(std::io::ErrorKind::InvalidData, "not UTF-8 text"))
+}
+
 /// Bytes for people (`12.3 GB`, `640 MB`).
 pub fn show_bytes(b: u128) -> String {
     let b = b as f64;

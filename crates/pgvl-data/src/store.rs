@@ -163,7 +163,7 @@ pub struct SafetensorsFile {
 impl SafetensorsFile {
     /// Reads and validates `path`.
     pub fn open(path: &Path) -> Result<Self> {
-        let bytes = std::fs::read(path).map_err(DataError::io(path))?;
+        let bytes = crate::read_file(path).map_err(DataError::io(path))?;
         let (header_len, meta) = safetensors::SafeTensors::read_metadata(&bytes)
             .map_err(|e| DataError::NotSafetensors { path: path.to_path_buf(), reason: describe(&e) })?;
         let start = 8 + header_len;

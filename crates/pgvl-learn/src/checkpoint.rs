@@ -112,7 +112,7 @@ pub(crate) fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
 
 /// Reads a JSON file of a checkpoint folder.
 pub(crate) fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T> {
-    let text = std::fs::read_to_string(path)
+    let text = pgvl_data::read_text(path)
         .map_err(|e| LearnError::BadCheckpoint { path: path.to_path_buf(), reason: e.to_string() })?;
     serde_json::from_str(&text)
         .map_err(|e| LearnError::BadCheckpoint { path: path.to_path_buf(), reason: e.to_string() })

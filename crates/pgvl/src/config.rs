@@ -91,7 +91,7 @@ fn nested(key: &str, value: Value) -> Table {
 
 fn read_file(path: &Path) -> Result<Table, BadInput> {
     let text =
-        std::fs::read_to_string(path).map_err(|e| BadInput(format!("--config {}: {e}", path.display())))?;
+        pgvl_data::read_text(path).map_err(|e| BadInput(format!("--config {}: {e}", path.display())))?;
     if path.extension().is_some_and(|e| e == "json") {
         let json: serde_json::Value = serde_json::from_str(&text)
             .map_err(|e| BadInput(format!("{}: invalid JSON: {e}", path.display())))?;

@@ -386,6 +386,9 @@ fn is_bad_input(e: &anyhow::Error) -> bool {
     })
 }
 
+/// The most worker threads `--threads` may ask for.
+const MAX_THREADS: usize = 1024;
+
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
@@ -404,8 +407,8 @@ fn main() -> ExitCode {
         }
     };
     let quiet = cli.quiet;
-    if cli.threads == Some(0) {
-        eprintln!("error: --threads 0: expected at least 1");
+    if let Some(t) = cli.threads.filter(|&t| t == 0 || t > MAX_THREADS) {
+        eprintln!("error: --threads {t}: expected between 1 and {MAX_THREADS}");
         return ExitCode::from(2);
     }
     // Subnormal floats slow training several-fold on x86: flush them on every compute thread.

@@ -55,7 +55,7 @@ pub(crate) fn run(args: PlanArgs, quiet: bool) -> anyhow::Result<()> {
         );
     }
     let path = &args.problems;
-    let text = std::fs::read_to_string(path)
+    let text = pgvl_data::read_text(path)
         .map_err(|e| BadInput(format!("--problems {}: cannot read ({e})", path.display())))?;
     // Each problem stays raw JSON here, so that a malformed one becomes an error line of its own.
     let set: ProblemSet<serde_json::Value> = serde_json::from_str(&text).map_err(|e| {

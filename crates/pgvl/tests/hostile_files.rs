@@ -377,3 +377,24 @@ fn a_horizon_too_long_to_roll_out_is_refused() {
     );
     assert!(!out.exists());
 }
+
+#[test]
+fn devices_and_thread_counts_beyond_reason_are_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("o");
+    assert_bad(&["inspect", "/dev/zero"], &["/dev/zero", "not a regular file"]);
+    assert_bad(
+        &["train", "policy", "--data", "/dev/zero", "--out", s(&out)],
+        &["/dev/zero", "not a regular file"],
+    );
+    assert_bad(
+        &["generate", "grid", "--out", s(&out), "--config", "/dev/zero"],
+        &["--config /dev/zero", "not a regular file"],
+    );
+    assert_bad(
+        &["plan", "--problems", "/dev/zero", "--out", s(&out)],
+        &["--problems /dev/zero", "not a regular file"],
+    );
+    assert_bad(&["--threads", "100000", "generate", "grid", "--out", s(&out)], &["--threads 100000", "1024"]);
+    assert!(!out.exists());
+}
