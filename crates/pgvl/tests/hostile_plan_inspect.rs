@@ -430,3 +430,86 @@ fn contact_sheets_skip_coordinates_off_the_frame() {
     f.write(&plan);
     assert_bad(&["inspect", s(&plan), "--png", s(&png), "--force"], &["plan-far.safetensors", "`x`"]);
 }
+
+/// One random change to a JSON document: a leaf replaced by an extreme value, or a key removed.
+fn mutate_json(v: &mut Value, rng: &mut pgvl_world::SplitMix64) {
+    let extremes = [
+        Value::Null,
+        json!(0),
+        json!(-1),
+        json!(u64::MAX),
+        json!(1e300),
+        json!(-1e300),
+        json!(1e-300),
+        json!("NaN"),
+        json!([]),
+        json!([1e300, 1e300, 1e300]),
+        json!({}),
+        json!(true),
+    ];
+    let mut node = v;
+    loop {
+        let children = match node {
+            Value::Object(m) => m.len(),
+            Value::Array(a) => a.len(),
+            _ => 0,
+        };
+        if children == 0 || rng.below(4) == 0 {
+            *node = extremes[rng.below(extremes.len() as u64) as usize].clone();
+            return;
+        }
+        let k = rng.below(children as u64) as usize;
+        if rng.below(8) == 0
+            && let Value::Object(m) = node
+        {
+            let key = m.keys().nth(k).unwrap().clone();
+            m.remove(&key);
+            return;
+        }
+        node = match node {
+            Value::Object(m) => m.values_mut().nth(k).unwrap(),
+            Value::Array(a) => &mut a[k],
+            _ => unreachable!(),
+        };
+    }
+}
+
+/// A bounded, seeded fuzzer for problem files: each mutated file is planned (exit 0, with an
+/// `error` line for a problem that cannot be attempted) or refused (exit 2, one line), within
+/// the time limit; never a panic, an abort or a hang. `PGVL_FUZZ_CASES` raises the count.
+#[test]
+fn mutated_problem_files_plan_or_fail_cleanly() {
+    let cases: u64 = std::env::var("PGVL_FUZZ_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(120);
+    let tmp = tempfile::tempdir().unwrap();
+    let good = tmp.path().join("good.json");
+    let r = pgvl(&["problems", "--out", good.to_str().unwrap(), "--count", "3"]);
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    let original: Value = serde_json::from_str(&std::fs::read_to_string(&good).unwrap()).unwrap();
+    let mut rng = pgvl_world::SplitMix64::new(21);
+    for case in 0..cases {
+        let mut v = original.clone();
+        for _ in 0..=rng.below(3) {
+            mutate_json(&mut v, &mut rng);
+        }
+        let file = tmp.path().join(format!("p{case}.json"));
+        std::fs::write(&file, serde_json::to_vec(&v).unwrap()).unwrap();
+        let out = tmp.path().join(format!("p{case}.jsonl"));
+        let args = [
+            "plan",
+            "--problems",
+            file.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--time-limit",
+            "0.5",
+        ];
+        let r = pgvl(&args);
+        match r.code {
+            Some(0) => {}
+            Some(2) => assert_eq!(r.stderr.trim_end().lines().count(), 1, "case {case}: {}", r.stderr),
+            other => {
+                panic!("case {case}: exit {other:?}: {}\n{}", r.stderr, serde_json::to_string(&v).unwrap())
+            }
+        }
+    }
+}
