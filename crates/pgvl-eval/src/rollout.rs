@@ -65,6 +65,26 @@ impl TestTrajectory {
     pub fn is_empty(&self) -> bool {
         self.actions.is_empty()
     }
+
+    /// The trajectories of a dataset split's columns: states `x` `[N * dx]`, actions `u`
+    /// `[N * du]`, environment states `y` `[N * dy]`, episode boundaries `offsets` `[E + 1]`
+    /// (rising strictly from 0 to N). An episode's final state x*_T is x*_{T-1} + u*_{T-1},
+    /// the state its last action leads to (the worlds' actions are displacements of x).
+    pub fn from_columns(
+        (x, u, y): (&[f32], &[f32], &[f32]),
+        (dx, du, dy): (usize, usize, usize),
+        offsets: &[usize],
+    ) -> Vec<Self> {
+        offsets
+            .windows(2)
+            .map(|w| {
+                let (s, e) = (w[0], w[1]);
+                let mut states = x[s * dx..e * dx].to_vec();
+                states.extend((0..dx).map(|d| x[(e - 1) * dx + d] + u[(e - 1) * du + d]));
+                Self { y: y[s * dy..(s + 1) * dy].to_vec(), states, actions: u[s * du..e * du].to_vec() }
+            })
+            .collect()
+    }
 }
 
 /// Rollout settings.

@@ -263,6 +263,9 @@ pub struct Checkpoint {
     pub normalization: Normalization,
     /// Its best weights.
     pub weights: Weights,
+    /// Whether its world's actions are discrete (from the world `config.json` names; false for
+    /// an autoencoder).
+    pub discrete_actions: bool,
 }
 
 /// The weights of a checkpoint.
@@ -284,25 +287,29 @@ impl Checkpoint {
             return Err(LearnError::BadCheckpoint { path: wpath, reason: "missing".into() });
         }
         let weights = WeightMap::read(&wpath)?;
-        let ckpt = Self { dir: dir.to_path_buf(), config, normalization, weights };
-        ckpt.validate()?;
+        let mut ckpt =
+            Self { dir: dir.to_path_buf(), config, normalization, weights, discrete_actions: false };
+        ckpt.discrete_actions = ckpt.validate()?;
         Ok(ckpt)
     }
 
     /// Checks that the parts of the folder agree: the world of `config.json` exists and has the
     /// checkpoint's dimensions, the normalisation has one finite entry per column, and the
     /// architecture has every part its kind needs and no more parameters than the weights hold
-    /// (so that nothing downstream builds a network the file cannot fill).
-    fn validate(&self) -> Result<()> {
+    /// (so that nothing downstream builds a network the file cannot fill). Returns whether the
+    /// world's actions are discrete.
+    fn validate(&self) -> Result<bool> {
         let c = &self.config;
         let d = c.dims;
         let bad = |reason: String| LearnError::BadCheckpoint { path: self.dir.clone(), reason };
         // An autoencoder knows its world by name only (its images carry no world parameters).
+        let mut discrete = false;
         if c.kind != CheckpointKind::Autoencoder {
             use pgvl_world::World;
             let spec = pgvl_world::AnyWorld::from_meta(&c.world, &c.world_config)
                 .map_err(|e| bad(format!("config.json `world`/`world_config`: {e}")))?
                 .spec();
+            discrete = spec.discrete_actions;
             for (name, found, expected) in
                 [("dx", d.dx, spec.state_dim), ("du", d.du, spec.action_dim), ("dy", d.dy, spec.env_dim)]
             {
@@ -356,7 +363,7 @@ impl Checkpoint {
                 cost.params
             )));
         }
-        Ok(())
+        Ok(discrete)
     }
 
     /// Errors unless this checkpoint holds a network of `kind`.

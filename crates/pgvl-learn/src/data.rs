@@ -36,6 +36,8 @@ pub struct EpisodeSet {
     pub image_hw: (usize, usize),
     /// Episode boundaries, [E + 1].
     pub offsets: Vec<usize>,
+    /// Whether the world's actions are discrete (from its [`pgvl_world::WorldSpec`]).
+    pub discrete_actions: bool,
 }
 
 fn mismatch(path: &Path, reason: impl Into<String>) -> LearnError {
@@ -165,6 +167,7 @@ impl EpisodeSet {
             image,
             image_hw,
             offsets,
+            discrete_actions: spec.discrete_actions,
         })
     }
 

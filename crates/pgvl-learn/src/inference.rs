@@ -33,12 +33,8 @@ impl MpPolicy {
         let d = ckpt.config.dims;
         let head =
             ckpt.config.architecture.policy.as_ref().ok_or_else(|| bad(ckpt, "no policy architecture"))?.head;
-        let actions = Actions {
-            head,
-            du: d.du,
-            stats: ckpt.normalization.u.clone(),
-            discrete: ckpt.config.world == "grid",
-        };
+        let actions =
+            Actions { head, du: d.du, stats: ckpt.normalization.u.clone(), discrete: ckpt.discrete_actions };
         Ok(Self { net, actions, norm: ckpt.normalization.clone(), device, dx: d.dx, dy: d.dy })
     }
 
@@ -135,7 +131,7 @@ impl ImagePolicyRunner {
             head: pcfg.head,
             du: d.du,
             stats: ckpt.normalization.u.clone(),
-            discrete: c.world == "grid",
+            discrete: ckpt.discrete_actions,
         };
         Ok(Self { net, actions, norm: ckpt.normalization.clone(), device, dx: d.dx, hw: (d.h, d.w) })
     }

@@ -120,13 +120,8 @@ fn invalid(field: &str, value: impl ToString, expected: &str) -> LearnError {
     LearnError::InvalidConfig { field: field.into(), value: value.to_string(), expected: expected.into() }
 }
 
-/// Whether `world` has discrete actions.
-fn discrete_world(world: &str) -> bool {
-    world == "grid"
-}
-
-fn check_head(head: Head, world: &str, field: &str) -> Result<()> {
-    if head == Head::Classification && !discrete_world(world) {
+fn check_head(head: Head, discrete_actions: bool, field: &str) -> Result<()> {
+    if head == Head::Classification && !discrete_actions {
         return Err(invalid(
             field,
             "\"classification\"",
@@ -321,7 +316,7 @@ pub fn train_policy(
     progress: &dyn TrainProgress,
 ) -> Result<Checkpoint> {
     cfg.fit.validate("fit")?;
-    check_head(cfg.policy.head, &plan.world, "policy.head")?;
+    check_head(cfg.policy.head, plan.discrete_actions, "policy.head")?;
     let cost = Cost::policy(&cfg.policy, plan.dx + plan.dy, plan.du);
     check_fits("π_mp", "policy.hidden, fit.batch_size", cost.train_bytes(cfg.fit.batch_size))?;
     let device = crate::device();
@@ -354,7 +349,7 @@ pub fn train_policy(
             head: cfg.policy.head,
             du: plan.du,
             stats: norm.u.clone(),
-            discrete: discrete_world(&plan.world),
+            discrete: plan.discrete_actions,
         },
     };
     let saver =
@@ -773,7 +768,7 @@ pub fn train_visuomotor(
     let val_fraction = if latent_phase { cfg.latent.val_fraction } else { cfg.e2e.val_fraction };
     let (train, val) = demo.split_by_episode(val_fraction, seed);
     let actions =
-        Actions { head: pcfg.head, du: d.du, stats: norm.u.clone(), discrete: discrete_world(&demo.world) };
+        Actions { head: pcfg.head, du: d.du, stats: norm.u.clone(), discrete: demo.discrete_actions };
     let task = |latents| DemoTask {
         set: &demo,
         rows: [train.clone(), val.clone()],
@@ -846,7 +841,7 @@ pub fn train_image_bc(
     progress: &dyn TrainProgress,
 ) -> Result<Checkpoint> {
     cfg.fit.validate("fit")?;
-    check_head(cfg.head, &demo.world, "head")?;
+    check_head(cfg.head, demo.discrete_actions, "head")?;
     if demo.image.is_none() {
         return Err(LearnError::DatasetMismatch {
             path: demo.path.clone(),
@@ -894,7 +889,7 @@ pub fn train_image_bc(
     let head = Mlp::new(&pcfg.sizes(cfg.encoder.latent + demo.dx, demo.du), &mut rng, &device);
     let model = ImageBc { encoder, head };
     let actions =
-        Actions { head: cfg.head, du: demo.du, stats: norm.u.clone(), discrete: discrete_world(&demo.world) };
+        Actions { head: cfg.head, du: demo.du, stats: norm.u.clone(), discrete: demo.discrete_actions };
     let task =
         ImageTask(DemoTask { set: &demo, rows: [train, val], x_stats: &norm.x, actions, latents: None });
     let saver =
@@ -1003,7 +998,7 @@ pub fn train_env_decoder(
     let pi = load_policy(policy, "", &device.clone().inner())?;
     let policy_tensors = export_prefixed(&pi, "policy");
     let actions =
-        Actions { head: pcfg.head, du: d.du, stats: norm.u.clone(), discrete: discrete_world(&demo.world) };
+        Actions { head: pcfg.head, du: d.du, stats: norm.u.clone(), discrete: demo.discrete_actions };
     let task = EnvTask {
         demo: DemoTask { set: &demo, rows: [train, val], x_stats: &norm.x, actions, latents: None },
         y_stats: &norm.y,

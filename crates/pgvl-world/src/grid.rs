@@ -440,6 +440,10 @@ impl World for GridWorld {
         Ok(())
     }
 
+    fn success_threshold(&self) -> f64 {
+        0.5
+    }
+
     fn robot_pixel(&self, x: &[f32]) -> [f32; 2] {
         [x[0] + 0.5, x[1] + 0.5]
     }

@@ -622,6 +622,10 @@ impl World for ReacherWorld {
     }
 
     /// The end effector's pixel.
+    fn success_threshold(&self) -> f64 {
+        self.config.goal_tolerance
+    }
+
     fn robot_pixel(&self, x: &[f32]) -> [f32; 2] {
         let q: Vec<f64> = x.iter().map(|&v| f64::from(v)).collect();
         let p = self.canvas.to_pixel(self.end_effector(&q));

@@ -79,6 +79,11 @@ pub trait World: Clone + Send + Sync {
     /// Where robot state `x` appears in the image, as `(column, row)` pixel coordinates of its
     /// reference point (grid: the robot's centre cell), for drawing trajectories over frames.
     fn robot_pixel(&self, x: &[f32]) -> [f32; 2];
+
+    /// The largest goal deviation (the distance in `x` between a rollout's end and the planner's,
+    /// in the world's units) that counts as success: half a cell on the grid, the goal tolerance
+    /// on the reacher, as in the paper's code.
+    fn success_threshold(&self) -> f64;
 }
 
 /// Any of pgvl's worlds, for code that learns which one from a dataset's metadata.
@@ -159,5 +164,8 @@ impl World for AnyWorld {
     }
     fn robot_pixel(&self, x: &[f32]) -> [f32; 2] {
         each!(self, w => w.robot_pixel(x))
+    }
+    fn success_threshold(&self) -> f64 {
+        each!(self, w => w.success_threshold())
     }
 }

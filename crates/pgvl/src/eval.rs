@@ -61,31 +61,12 @@ pub(crate) fn method_name(ckpt: &Checkpoint) -> String {
 
 /// The test trajectories of an episode split.
 pub(crate) fn test_trajectories(set: &EpisodeSet) -> Vec<TestTrajectory> {
-    let (dx, du, dy) = (set.dx, set.du, set.dy);
-    set.offsets
-        .windows(2)
-        .map(|w| {
-            let (s, e) = (w[0], w[1]);
-            let mut states = set.x[s * dx..e * dx].to_vec();
-            // x*_T = x*_{T-1} + u*_{T-1}, the state the last action leads to.
-            let last: Vec<f32> = (0..dx).map(|d| set.x[(e - 1) * dx + d] + set.u[(e - 1) * du + d]).collect();
-            states.extend(last);
-            TestTrajectory {
-                y: set.y[s * dy..(s + 1) * dy].to_vec(),
-                states,
-                actions: set.u[s * du..e * du].to_vec(),
-            }
-        })
-        .collect()
+    TestTrajectory::from_columns((&set.x, &set.u, &set.y), (set.dx, set.du, set.dy), &set.offsets)
 }
 
-/// The goal deviation counted as success, as in the paper's code: half a cell on the grid, the
-/// reacher's goal tolerance (0.1 rad by default).
+/// The goal deviation counted as success ([`World::success_threshold`]).
 pub(crate) fn success_threshold(world: &AnyWorld) -> f64 {
-    match world {
-        AnyWorld::Grid(_) => 0.5,
-        AnyWorld::Reacher(w) => w.config().goal_tolerance,
-    }
+    world.success_threshold()
 }
 
 /// The longest rollout `--horizon` may ask for.

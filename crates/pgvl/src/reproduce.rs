@@ -8,7 +8,6 @@
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-use std::sync::{Condvar, Mutex};
 use std::time::Instant;
 
 use anyhow::Context;
@@ -27,6 +26,8 @@ use crate::generate::{
 use crate::output::{OutKind, OutPath, write_atomic};
 use crate::train::TrainBar;
 use crate::{BadInput, ReproduceArgs, WorldName, config};
+
+mod schedule;
 
 /// The size presets of `--scale`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -247,104 +248,44 @@ impl Pipeline {
         Ok(fp)
     }
 
-    /// Runs the jobs that are not already done, up to `self.jobs` at once, a job starting once
-    /// every job it comes `after` has finished, each on a rayon pool of its own: all of
-    /// `self.threads` for a job that others wait for (π_mp and the autoencoder, so that the
-    /// critical path gets every core) or that starts with nothing else running or ready, one
-    /// thread otherwise (two stages on one thread each use two cores better than one stage on
-    /// two). A stage's bytes do not depend on its threads: pgvl's kernels give the same bits on
-    /// any thread count, and burn-flex's own ops run on the calling thread. Records the stages in
-    /// list order. After a failure no new job starts; the running ones finish (and stay
-    /// reusable) and the first error is returned.
+    /// Runs the jobs that are not already done, up to `self.jobs` at once, with
+    /// [`schedule::run`]'s dependency, priority and thread rules. A stage's bytes do not depend
+    /// on its threads: pgvl's kernels give the same bits on any thread count, and burn-flex's
+    /// own ops run on the calling thread. Records the stages in list order; after a failure the
+    /// running stages finish (and stay reusable) and the first error by list order is returned.
     fn run_graph(&mut self, jobs: Vec<Job<'_>>) -> anyhow::Result<()> {
-        let n = jobs.len();
         let names: Vec<String> = jobs.iter().map(|j| j.name.clone()).collect();
-        let mut times: Vec<Option<(f64, bool)>> = vec![None; n];
-        let mut todo = Vec::new();
-        for (i, j) in jobs.into_iter().enumerate() {
-            match reused(&j.out, &j.fp) {
-                Some(s) => times[i] = Some((s, true)),
-                None => todo.push((i, j)),
-            }
-        }
-        struct State<'a> {
-            todo: Vec<(usize, Job<'a>)>,
-            done: Vec<bool>,
-            running: usize,
-            failed: bool,
-            results: Vec<(usize, anyhow::Result<f64>)>,
-        }
-        let done = times.iter().map(Option::is_some).collect();
-        let workers = self.jobs.clamp(1, todo.len().max(1));
-        let state = Mutex::new(State { todo, done, running: 0, failed: false, results: Vec::new() });
-        let ready = Condvar::new();
+        let mut times: Vec<Option<(f64, bool)>> = vec![None; jobs.len()];
         let started = std::sync::atomic::AtomicUsize::new(self.stages.len());
         let this = &*self;
-        std::thread::scope(|s| {
-            for _ in 0..workers {
-                s.spawn(|| {
-                    loop {
-                        let mut st = state.lock().expect("scheduler lock");
-                        let ready_now = |st: &State<'_>| -> Vec<usize> {
-                            (0..st.todo.len())
-                                .filter(|&k| st.todo[k].1.after.iter().all(|&a| st.done[a]))
-                                .collect()
-                        };
-                        let (i, job) = loop {
-                            if st.failed || st.todo.is_empty() {
-                                return;
-                            }
-                            let next = ready_now(&st)
-                                .into_iter()
-                                .max_by_key(|&k| (st.todo[k].1.priority, std::cmp::Reverse(k)));
-                            match next {
-                                Some(k) => break st.todo.remove(k),
-                                None => st = ready.wait(st).expect("scheduler lock"),
-                            }
-                        };
-                        let upstream = st.todo.iter().any(|(_, j)| j.after.contains(&i));
-                        let alone = st.running == 0 && ready_now(&st).is_empty();
-                        let threads = if upstream || alone { this.threads } else { 1 };
-                        st.running += 1;
-                        drop(st);
+        let tasks: Vec<_> = jobs
+            .into_iter()
+            .enumerate()
+            .map(|(i, job)| {
+                if let Some(seconds) = reused(&job.out, &job.fp) {
+                    times[i] = Some((seconds, true));
+                    return None;
+                }
+                let started = &started;
+                Some(schedule::Task {
+                    after: job.after,
+                    priority: job.priority,
+                    work: Box::new(move |threads: usize| {
                         let k = started.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
-                        this.log(&format!(
-                            "[{k}] {} ({threads} thread{})",
-                            job.name,
-                            if threads > 1 { "s" } else { "" }
-                        ));
-                        let pool = rayon::ThreadPoolBuilder::new()
-                            .num_threads(threads)
-                            .start_handler(|_| pgvl_learn::flush_denormals())
-                            .build();
-                        let result = match &pool {
-                            Ok(pool) => pool.install(|| {
-                                let bar = TrainBar::in_multi(&this.bars, this.quiet);
-                                execute(&job.out, &job.fp, |w| (job.work)(w, &bar))
-                            }),
-                            Err(e) => Err(anyhow::anyhow!("creating a worker thread pool: {e}")),
-                        }
-                        .with_context(|| format!("stage {}", job.name));
-                        let mut st = state.lock().expect("scheduler lock");
-                        st.running -= 1;
-                        match &result {
-                            Ok(_) => st.done[i] = true,
-                            Err(_) => st.failed = true,
-                        }
-                        st.results.push((i, result));
-                        drop(st);
-                        ready.notify_all();
-                    }
-                });
-            }
-        });
-        let st = state.into_inner().expect("scheduler lock");
-        let mut results = st.results;
-        results.sort_by_key(|(i, _)| *i);
-        for (i, r) in results {
+                        let plural = if threads > 1 { "s" } else { "" };
+                        this.log(&format!("[{k}] {} ({threads} thread{plural})", job.name));
+                        let bar = TrainBar::in_multi(&this.bars, this.quiet);
+                        execute(&job.out, &job.fp, |w| (job.work)(w, &bar))
+                            .with_context(|| format!("stage {}", job.name))
+                    }),
+                })
+            })
+            .collect();
+        for (i, r) in schedule::run(tasks, self.jobs, self.threads).into_iter().enumerate() {
             match r {
-                Ok(seconds) => times[i] = Some((seconds, false)),
-                Err(e) => return Err(e),
+                Some(Ok(seconds)) => times[i] = Some((seconds, false)),
+                Some(Err(e)) => return Err(e),
+                None => {}
             }
         }
         for (name, t) in names.into_iter().zip(times) {

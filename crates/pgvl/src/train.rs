@@ -111,9 +111,9 @@ fn resolve_with<C: Serialize + DeserializeOwned + Default>(
     Ok(config::resolve(args.layers.config.as_deref(), &sets, None)?)
 }
 
-/// Continuous actions (every world but the grid) default to a regression head at `key`.
+/// A world with continuous actions defaults to a regression head at `key`.
 fn head_default(set: &EpisodeSet, key: &str) -> Vec<String> {
-    if set.world == "grid" { Vec::new() } else { vec![format!("{key}=\"regression\"")] }
+    if set.discrete_actions { Vec::new() } else { vec![format!("{key}=\"regression\"")] }
 }
 
 /// The `--init` checkpoint of `kind`, or an error saying which flag is missing.
@@ -267,15 +267,16 @@ pub(crate) fn run(args: TrainArgs, quiet: bool) -> anyhow::Result<()> {
 }
 
 /// The share of the dataset's `test` split steps on which the trained policy's action equals
-/// the planner's in every component (discrete worlds), written to `test_metrics.json`.
-/// None for the autoencoder, continuous worlds, or a `--data` without a test split.
+/// the planner's in every component (worlds with discrete actions), written to
+/// `test_metrics.json`. None for the autoencoder, continuous actions, or a `--data` without a
+/// test split.
 fn test_accuracy(stage: StageName, data: &Path, ckpt_dir: &Path) -> anyhow::Result<Option<f64>> {
     let path = data.join("test.safetensors");
     if stage == StageName::Autoencoder || !data.is_dir() || !path.exists() {
         return Ok(None);
     }
     let ckpt = Checkpoint::open(ckpt_dir)?;
-    if ckpt.config.world != "grid" {
+    if !ckpt.discrete_actions {
         return Ok(None);
     }
     let test = EpisodeSet::load(&path, stage != StageName::Policy)?;
