@@ -9,99 +9,13 @@
 //!                          the last epoch's weights, Adam's state and progress, for --resume
 //! ```
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use pgvl_data::{SafetensorsFile, TensorRef, write_safetensors};
 use serde::{Deserialize, Serialize};
 
 use crate::nn::{EncoderConfig, PolicyConfig};
+use crate::weights::WeightMap;
 use crate::{LearnError, Result, Stats};
-
-/// One named parameter tensor, in PyTorch's layout.
-#[derive(Debug, Clone, PartialEq)]
-pub struct NamedTensor {
-    /// PyTorch-style name, e.g. `encoder.convs.0.weight`.
-    pub name: String,
-    /// Shape.
-    pub shape: Vec<usize>,
-    /// Values, row-major.
-    pub values: Vec<f32>,
-}
-
-impl NamedTensor {
-    /// A named tensor.
-    pub fn new(name: String, shape: Vec<usize>, values: Vec<f32>) -> Self {
-        Self { name, shape, values }
-    }
-}
-
-/// A weights file read into memory, by name.
-#[derive(Debug, Clone)]
-pub struct WeightMap {
-    path: PathBuf,
-    tensors: BTreeMap<String, (Vec<usize>, Vec<f32>)>,
-}
-
-impl WeightMap {
-    /// Reads a safetensors weights file.
-    pub fn read(path: &Path) -> Result<Self> {
-        let file = SafetensorsFile::open(path)?;
-        let mut tensors = BTreeMap::new();
-        for info in file.tensors() {
-            let (shape, v) = file.f32(&info.name)?;
-            tensors.insert(info.name.clone(), (shape, v));
-        }
-        Ok(Self { path: path.to_path_buf(), tensors })
-    }
-
-    /// Builds a map from exported tensors (no file).
-    pub fn from_tensors(tensors: Vec<NamedTensor>) -> Self {
-        Self {
-            path: PathBuf::from("<memory>"),
-            tensors: tensors.into_iter().map(|t| (t.name, (t.shape, t.values))).collect(),
-        }
-    }
-
-    /// The tensor `name` with exactly `shape`, or an error naming both.
-    pub(crate) fn take(&self, name: &str, shape: &[usize]) -> Result<Vec<f32>> {
-        match self.tensors.get(name) {
-            Some((s, v)) if s == shape => Ok(v.clone()),
-            other => Err(LearnError::ShapeMismatch {
-                path: self.path.clone(),
-                name: name.into(),
-                expected: shape.to_vec(),
-                found: other.map(|(s, _)| s.clone()).unwrap_or_default(),
-            }),
-        }
-    }
-
-    /// The number of values in all tensors together.
-    pub fn total_values(&self) -> u128 {
-        self.tensors.values().map(|(_, v)| v.len() as u128).sum()
-    }
-
-    /// Tensor names, sorted.
-    pub fn names(&self) -> Vec<&str> {
-        self.tensors.keys().map(String::as_str).collect()
-    }
-
-    /// The values of tensor `name`, if present.
-    pub fn get(&self, name: &str) -> Option<&[f32]> {
-        self.tensors.get(name).map(|(_, v)| v.as_slice())
-    }
-}
-
-/// Writes `tensors` as a safetensors file (atomically) with `metadata`.
-pub(crate) fn write_weights(
-    path: &Path,
-    tensors: &[NamedTensor],
-    metadata: &BTreeMap<String, String>,
-) -> Result<()> {
-    let refs: Vec<(&str, Vec<usize>, TensorRef<'_>)> =
-        tensors.iter().map(|t| (t.name.as_str(), t.shape.clone(), TensorRef::F32(&t.values))).collect();
-    Ok(write_safetensors(path, &refs, metadata)?)
-}
 
 /// Writes `value` as pretty JSON through a temporary file and a rename.
 pub(crate) fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {

@@ -12,8 +12,9 @@ use serde::{Deserialize, Serialize};
 
 use std::collections::BTreeMap;
 
-use crate::checkpoint::{NamedTensor, WeightMap, read_json, write_json, write_weights};
+use crate::checkpoint::{read_json, write_json};
 use crate::data::shuffle;
+use crate::weights::{NamedTensor, WeightMap, write_weights};
 use crate::{LearnError, Result};
 
 /// Optimisation settings of one stage.

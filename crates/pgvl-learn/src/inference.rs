@@ -2,8 +2,9 @@
 
 use burn::tensor::{Device, Tensor, TensorData};
 
-use crate::nn::{Encoder, EnvDecoder, ImageBc, LatentMap, Mlp, Named, PolicyNet, Visuomotor};
+use crate::nn::{Encoder, EnvDecoder, ImageBc, LatentMap, Mlp, PolicyNet, Visuomotor};
 use crate::procedures::{Actions, load_encoder, load_policy};
+use crate::weights::Named;
 use crate::{Checkpoint, CheckpointKind, LearnError, Normalization, Result};
 
 fn norm_rows(v: &[f32], dim: usize, stats: &crate::Stats) -> Vec<f32> {

@@ -23,6 +23,7 @@ mod inference;
 mod nn;
 mod procedures;
 mod size;
+mod weights;
 
 pub use backend::{backend_name, device, flush_denormals};
 /// pgvl's convolution kernels on plain slices, for the layer benchmark

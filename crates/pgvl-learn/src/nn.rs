@@ -2,15 +2,15 @@
 //! Weights are initialised from our own seeded generator with PyTorch's default bounds
 //! (uniform ±1/√fan_in), so a run is repeatable on every backend.
 
-use burn::module::{Module, Param, ParamId};
+use burn::module::{Module, Param};
 use burn::nn::conv::{Conv2d, Conv2dConfig, ConvTranspose2d, ConvTranspose2dConfig};
 use burn::nn::{Linear, LinearConfig, PaddingConfig2d};
 use burn::tensor::{Device, Tensor, TensorData};
 use pgvl_world::SplitMix64;
 use serde::{Deserialize, Serialize};
 
-use crate::checkpoint::{NamedTensor, WeightMap};
 use crate::cpu::{ConvSpec, conv_nhwc, linear as linear_layer};
+use crate::weights::{Named, NamedTensor, WeightMap, join, put_conv, put_linear, take_conv, take_linear};
 use crate::{LearnError, Result};
 
 // --- initialisation -----------------------------------------------------------------------
@@ -76,83 +76,6 @@ fn conv_layer(
         }
     };
     conv_nhwc(x, weight, bias, spec, relu)
-}
-
-// --- weight export / import with PyTorch names and layouts ----------------------------------
-
-fn join(prefix: &str, name: &str) -> String {
-    if prefix.is_empty() { name.to_string() } else { format!("{prefix}.{name}") }
-}
-
-fn values<const D: usize>(t: Tensor<D>) -> Vec<f32> {
-    t.into_data().convert::<f32>().try_to_vec::<f32>().expect("f32 tensor data")
-}
-
-/// A parameter whose id is a hash of its name, so that optimiser state saved by one process
-/// (keyed by parameter id) finds its parameters again in another (`--resume`).
-fn param<const D: usize>(name: &str, t: Tensor<D>) -> Param<Tensor<D>> {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325; // FNV-1a
-    for b in name.bytes() {
-        h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
-    }
-    let t = if t.is_autodiff() { t.set_require_grad(true) } else { t };
-    Param::initialized(ParamId::from(h), t)
-}
-
-fn put_linear(out: &mut Vec<NamedTensor>, name: &str, l: &Linear) {
-    // burn stores [d_in, d_out]; PyTorch's nn.Linear stores [d_out, d_in].
-    let w = l.weight.val().transpose();
-    out.push(NamedTensor::new(join(name, "weight"), w.dims().to_vec(), values(w)));
-    if let Some(b) = &l.bias {
-        out.push(NamedTensor::new(join(name, "bias"), b.val().dims().to_vec(), values(b.val())));
-    }
-}
-
-fn take_linear(src: &WeightMap, name: &str, l: &mut Linear, device: &Device) -> Result<()> {
-    let [d_in, d_out] = l.weight.val().dims();
-    let w = src.take(&join(name, "weight"), &[d_out, d_in])?;
-    let w = Tensor::<2>::from_data(TensorData::new(w, [d_out, d_in]), device).transpose();
-    l.weight = param(&join(name, "weight"), w);
-    let b = src.take(&join(name, "bias"), &[d_out])?;
-    l.bias = Some(param(&join(name, "bias"), Tensor::from_data(TensorData::new(b, [d_out]), device)));
-    Ok(())
-}
-
-fn put_conv<const D: usize>(
-    out: &mut Vec<NamedTensor>,
-    name: &str,
-    w: &Param<Tensor<D>>,
-    b: &Option<Param<Tensor<1>>>,
-) {
-    // Conv2d [out, in, k, k] and ConvTranspose2d [in, out, k, k] match PyTorch already.
-    out.push(NamedTensor::new(join(name, "weight"), w.val().dims().to_vec(), values(w.val())));
-    if let Some(b) = b {
-        out.push(NamedTensor::new(join(name, "bias"), b.val().dims().to_vec(), values(b.val())));
-    }
-}
-
-fn take_conv(
-    src: &WeightMap,
-    name: &str,
-    w: &mut Param<Tensor<4>>,
-    b: &mut Option<Param<Tensor<1>>>,
-    device: &Device,
-) -> Result<()> {
-    let dims = w.val().dims();
-    let wv = src.take(&join(name, "weight"), &dims)?;
-    *w = param(&join(name, "weight"), Tensor::from_data(TensorData::new(wv, dims), device));
-    let n = b.as_ref().map(|b| b.val().dims()[0]).unwrap_or(0);
-    let bv = src.take(&join(name, "bias"), &[n])?;
-    *b = Some(param(&join(name, "bias"), Tensor::from_data(TensorData::new(bv, [n]), device)));
-    Ok(())
-}
-
-/// A network whose parameters can be written as, and read from, PyTorch-style named tensors.
-pub(crate) trait Named {
-    /// Appends every parameter under `prefix`.
-    fn export(&self, prefix: &str, out: &mut Vec<NamedTensor>);
-    /// Replaces every parameter with the tensor of the same name in `src`.
-    fn import(&mut self, prefix: &str, src: &WeightMap, device: &Device) -> Result<()>;
 }
 
 // --- MLP ---------------------------------------------------------------------------------------

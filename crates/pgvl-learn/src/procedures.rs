@@ -11,13 +11,14 @@ use burn::tensor::{Device, Tensor, TensorData};
 use pgvl_world::{SplitMix64, derive_seed};
 use serde::{Deserialize, Serialize};
 
-use crate::checkpoint::{Architecture, CheckpointConfig, Dims, NamedTensor, WeightMap, write_json};
+use crate::checkpoint::{Architecture, CheckpointConfig, Dims, write_json};
 use crate::fit::{Part, Saver, Task, fit};
 use crate::nn::{
-    Autoencoder, Decoder, Encoder, EncoderConfig, EnvDecoder, Head, ImageBc, LatentMap, Mlp, Named,
-    PolicyConfig, PolicyNet, Visuomotor,
+    Autoencoder, Decoder, Encoder, EncoderConfig, EnvDecoder, Head, ImageBc, LatentMap, Mlp, PolicyConfig,
+    PolicyNet, Visuomotor,
 };
 use crate::size::{Cost, check_fits};
+use crate::weights::{Named, NamedTensor, WeightMap};
 use crate::{
     Checkpoint, CheckpointKind, EpisodeSet, FitConfig, ImageSet, LearnError, Normalization, Result, Stats,
     TrainProgress,

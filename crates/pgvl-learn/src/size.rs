@@ -124,7 +124,8 @@ pub fn check_fits(what: &str, keys: &str, bytes: u128) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::nn::{Autoencoder, Decoder, Encoder, Head, Mlp, Named};
+    use crate::nn::{Autoencoder, Decoder, Encoder, Head, Mlp};
+    use crate::weights::Named;
     use pgvl_world::SplitMix64;
 
     fn count<M: Named>(m: &M) -> u128 {
