@@ -27,4 +27,4 @@ pub use reacher::{
 };
 pub use render::{ARM, GHOST, GOAL_MARKER, GOAL_MARKER_RADIUS, OBSTACLE};
 pub use rng::{SplitMix64, derive_seed};
-pub use world::{AnyWorld, Step, World, WorldSpec};
+pub use world::{AnyWorld, DynWorld, Step, World, WorldBuilder, WorldSpec, register_world};

@@ -86,6 +86,108 @@ pub trait World: Clone + Send + Sync {
     fn success_threshold(&self) -> f64;
 }
 
+/// A [`World`] behind a pointer, for worlds defined outside this crate: every `World` that is
+/// `Debug + 'static` is one, and [`register_world`] makes [`AnyWorld::from_meta`] build it from a
+/// dataset's or a checkpoint's metadata. Its methods carry a `dyn_` prefix, so that code with
+/// both traits in scope calls a world's own methods unambiguously.
+pub trait DynWorld: Send + Sync + std::fmt::Debug {
+    /// [`World::spec`].
+    fn dyn_spec(&self) -> WorldSpec;
+    /// [`World::reset`].
+    fn dyn_reset(&mut self, seed: u64);
+    /// [`World::sample_scene`].
+    fn dyn_sample_scene(&mut self, seed: u64);
+    /// [`World::set_state`].
+    fn dyn_set_state(&mut self, x: &[f32], y: &[f32]) -> Result<()>;
+    /// [`World::x`].
+    fn dyn_x(&self) -> Vec<f32>;
+    /// [`World::y`].
+    fn dyn_y(&self) -> Vec<f32>;
+    /// [`World::step`].
+    fn dyn_step(&mut self, u: &[f32]) -> Result<Step>;
+    /// [`World::at_goal`].
+    fn dyn_at_goal(&self) -> bool;
+    /// [`World::render`].
+    fn dyn_render(&self, image: &mut [u8]) -> Result<()>;
+    /// [`World::robot_pixel`].
+    fn dyn_robot_pixel(&self, x: &[f32]) -> [f32; 2];
+    /// [`World::success_threshold`].
+    fn dyn_success_threshold(&self) -> f64;
+    /// A boxed copy.
+    fn box_clone(&self) -> Box<dyn DynWorld>;
+}
+
+impl<W: World + std::fmt::Debug + 'static> DynWorld for W {
+    fn dyn_spec(&self) -> WorldSpec {
+        World::spec(self)
+    }
+    fn dyn_reset(&mut self, seed: u64) {
+        World::reset(self, seed)
+    }
+    fn dyn_sample_scene(&mut self, seed: u64) {
+        World::sample_scene(self, seed)
+    }
+    fn dyn_set_state(&mut self, x: &[f32], y: &[f32]) -> Result<()> {
+        World::set_state(self, x, y)
+    }
+    fn dyn_x(&self) -> Vec<f32> {
+        World::x(self)
+    }
+    fn dyn_y(&self) -> Vec<f32> {
+        World::y(self)
+    }
+    fn dyn_step(&mut self, u: &[f32]) -> Result<Step> {
+        World::step(self, u)
+    }
+    fn dyn_at_goal(&self) -> bool {
+        World::at_goal(self)
+    }
+    fn dyn_render(&self, image: &mut [u8]) -> Result<()> {
+        World::render(self, image)
+    }
+    fn dyn_robot_pixel(&self, x: &[f32]) -> [f32; 2] {
+        World::robot_pixel(self, x)
+    }
+    fn dyn_success_threshold(&self) -> f64 {
+        World::success_threshold(self)
+    }
+    fn box_clone(&self) -> Box<dyn DynWorld> {
+        Box::new(self.clone())
+    }
+}
+
+impl Clone for Box<dyn DynWorld> {
+    fn clone(&self) -> Self {
+        self.box_clone()
+    }
+}
+
+/// Builds a registered world from its parameters as JSON (a dataset's `world_config`), or says
+/// why it cannot.
+pub type WorldBuilder = fn(&str) -> std::result::Result<Box<dyn DynWorld>, String>;
+
+static REGISTRY: std::sync::RwLock<Vec<(&'static str, WorldBuilder)>> = std::sync::RwLock::new(Vec::new());
+
+/// Registers a world defined outside this crate under `name` (its [`WorldSpec::name`]), so that
+/// [`AnyWorld::from_meta`] (and through it every dataset reader, checkpoint and evaluation)
+/// rebuilds it from metadata. Registering a name again replaces its builder; the built-in
+/// names (`grid`, `reacher`) cannot be taken.
+///
+/// ```ignore
+/// pgvl_world::register_world("line", |json| Ok(Box::new(LineWorld::new(serde_json::from_str(json).map_err(|e| e.to_string())?))));
+/// ```
+pub fn register_world(name: &'static str, build: WorldBuilder) {
+    if BUILT_IN.contains(&name) {
+        return;
+    }
+    let mut r = REGISTRY.write().unwrap_or_else(std::sync::PoisonError::into_inner);
+    r.retain(|(n, _)| *n != name);
+    r.push((name, build));
+}
+
+/// The worlds of this crate, which [`register_world`] leaves alone.
+const BUILT_IN: [&str; 2] = ["grid", "reacher"];
+
 /// Any of pgvl's worlds, for code that learns which one from a dataset's metadata.
 // The reacher is larger than the grid; worlds are few (one per rollout), so boxing buys nothing.
 #[allow(clippy::large_enum_variant)]
@@ -95,77 +197,92 @@ pub enum AnyWorld {
     Grid(crate::GridWorld),
     /// The reacher of the paper's second experiment.
     Reacher(crate::ReacherWorld),
+    /// A world registered with [`register_world`].
+    Other(Box<dyn DynWorld>),
 }
 
 impl AnyWorld {
-    /// Rebuilds the world that a dataset's metadata names: `name` (`grid`, `reacher`) and its
-    /// parameters as JSON (`world_config`). The reacher comes on the analytic kinematic arm;
-    /// swap in another simulator with [`crate::ReacherWorld::with_dynamics`].
+    /// Rebuilds the world that a dataset's metadata names: `name` (`grid`, `reacher`, or one
+    /// given to [`register_world`]) and its parameters as JSON (`world_config`). The reacher
+    /// comes on the analytic kinematic arm; swap in another simulator with
+    /// [`crate::ReacherWorld::with_dynamics`].
     pub fn from_meta(name: &str, config_json: &str) -> Result<Self> {
-        let parse_err = |e: serde_json::Error| crate::WorldError::InvalidConfig {
+        let parse_err = |e: String| crate::WorldError::InvalidConfig {
             world: "dataset",
             field: "world_config",
             value: format!("{config_json:.80}"),
             expected: format!("the `{name}` world's parameters as JSON ({e})"),
         };
+        let json = |e: serde_json::Error| parse_err(e.to_string());
         match name {
             "grid" => {
-                Ok(Self::Grid(crate::GridWorld::new(serde_json::from_str(config_json).map_err(parse_err)?)?))
+                Ok(Self::Grid(crate::GridWorld::new(serde_json::from_str(config_json).map_err(json)?)?))
             }
             "reacher" => Ok(Self::Reacher(crate::ReacherWorld::kinematic(
-                serde_json::from_str(config_json).map_err(parse_err)?,
+                serde_json::from_str(config_json).map_err(json)?,
             )?)),
-            other => Err(crate::WorldError::InvalidConfig {
-                world: "dataset",
-                field: "world",
-                value: other.to_string(),
-                expected: "one of grid, reacher".into(),
-            }),
+            other => {
+                let registry = REGISTRY.read().unwrap_or_else(std::sync::PoisonError::into_inner);
+                match registry.iter().find(|(n, _)| *n == other) {
+                    Some((_, build)) => Ok(Self::Other(build(config_json).map_err(parse_err)?)),
+                    None => {
+                        let mut names: Vec<&str> = BUILT_IN.to_vec();
+                        names.extend(registry.iter().map(|(n, _)| *n));
+                        Err(crate::WorldError::InvalidConfig {
+                            world: "dataset",
+                            field: "world",
+                            value: other.to_string(),
+                            expected: format!("one of {}", names.join(", ")),
+                        })
+                    }
+                }
+            }
         }
     }
 }
 
 macro_rules! each {
-    ($self:expr, $w:ident => $e:expr) => {
+    ($self:expr, $method:ident, $dyn_method:ident($($arg:expr),*)) => {
         match $self {
-            AnyWorld::Grid($w) => $e,
-            AnyWorld::Reacher($w) => $e,
+            AnyWorld::Grid(w) => w.$method($($arg),*),
+            AnyWorld::Reacher(w) => w.$method($($arg),*),
+            AnyWorld::Other(w) => w.$dyn_method($($arg),*),
         }
     };
 }
 
 impl World for AnyWorld {
     fn spec(&self) -> WorldSpec {
-        each!(self, w => w.spec())
+        each!(self, spec, dyn_spec())
     }
     fn reset(&mut self, seed: u64) {
-        each!(self, w => w.reset(seed))
+        each!(self, reset, dyn_reset(seed))
     }
     fn sample_scene(&mut self, seed: u64) {
-        each!(self, w => w.sample_scene(seed))
+        each!(self, sample_scene, dyn_sample_scene(seed))
     }
     fn set_state(&mut self, x: &[f32], y: &[f32]) -> Result<()> {
-        each!(self, w => w.set_state(x, y))
+        each!(self, set_state, dyn_set_state(x, y))
     }
     fn x(&self) -> Vec<f32> {
-        each!(self, w => w.x())
+        each!(self, x, dyn_x())
     }
     fn y(&self) -> Vec<f32> {
-        each!(self, w => w.y())
+        each!(self, y, dyn_y())
     }
     fn step(&mut self, u: &[f32]) -> Result<Step> {
-        each!(self, w => w.step(u))
+        each!(self, step, dyn_step(u))
     }
     fn at_goal(&self) -> bool {
-        each!(self, w => w.at_goal())
+        each!(self, at_goal, dyn_at_goal())
     }
     fn render(&self, image: &mut [u8]) -> Result<()> {
-        each!(self, w => w.render(image))
+        each!(self, render, dyn_render(image))
     }
     fn robot_pixel(&self, x: &[f32]) -> [f32; 2] {
-        each!(self, w => w.robot_pixel(x))
+        each!(self, robot_pixel, dyn_robot_pixel(x))
     }
     fn success_threshold(&self) -> f64 {
-        each!(self, w => w.success_threshold())
+        each!(self, success_threshold, dyn_success_threshold())
     }
 }
