@@ -4,79 +4,9 @@
 
 mod common;
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use common::{SMALL, generate_small, pgvl, stderr};
-use pgvl_data::{SafetensorsFile, TensorRef, write_safetensors};
-
-/// One tensor of a file, owned.
-enum Data {
-    F32(Vec<f32>),
-    I64(Vec<i64>),
-    U8(Vec<u8>),
-}
-
-/// A safetensors file in memory: tensors by name (with shapes) and metadata.
-struct File {
-    tensors: BTreeMap<String, (Vec<usize>, Data)>,
-    meta: BTreeMap<String, String>,
-}
-
-impl File {
-    fn read(path: &Path) -> Self {
-        let f = SafetensorsFile::open(path).unwrap();
-        let mut tensors = BTreeMap::new();
-        for info in f.tensors() {
-            let (shape, data) = match info.dtype.as_str() {
-                "F32" => {
-                    let (s, v) = f.f32(&info.name).unwrap();
-                    (s, Data::F32(v))
-                }
-                "I64" => {
-                    let (s, v) = f.i64(&info.name).unwrap();
-                    (s, Data::I64(v))
-                }
-                _ => {
-                    let (s, v) = f.u8(&info.name).unwrap();
-                    (s, Data::U8(v.to_vec()))
-                }
-            };
-            tensors.insert(info.name.clone(), (shape, data));
-        }
-        Self { tensors, meta: f.metadata().clone() }
-    }
-
-    fn write(&self, path: &Path) {
-        let refs: Vec<(&str, Vec<usize>, TensorRef<'_>)> = self
-            .tensors
-            .iter()
-            .map(|(n, (s, d))| {
-                let r = match d {
-                    Data::F32(v) => TensorRef::F32(v),
-                    Data::I64(v) => TensorRef::I64(v),
-                    Data::U8(v) => TensorRef::U8(v),
-                };
-                (n.as_str(), s.clone(), r)
-            })
-            .collect();
-        write_safetensors(path, &refs, &self.meta).unwrap();
-    }
-
-    fn f32_mut(&mut self, name: &str) -> (&mut Vec<usize>, &mut Vec<f32>) {
-        match self.tensors.get_mut(name).unwrap() {
-            (s, Data::F32(v)) => (s, v),
-            _ => panic!("{name} is not f32"),
-        }
-    }
-
-    fn i64_mut(&mut self, name: &str) -> (&mut Vec<usize>, &mut Vec<i64>) {
-        match self.tensors.get_mut(name).unwrap() {
-            (s, Data::I64(v)) => (s, v),
-            _ => panic!("{name} is not i64"),
-        }
-    }
-}
+use common::{SMALL, Tensors as File, generate_small, pgvl, stderr};
 
 /// A dataset folder copied from `src` with `test.safetensors` (or every split, with `all`)
 /// changed by `f`.

@@ -5,14 +5,16 @@
 //! in its output line), or is drawn or planned within its time limit; never a panic, an abort
 //! or a hang (each run is killed after [`GUARD`], failing the test).
 
-use std::collections::BTreeMap;
 use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use pgvl_data::{SafetensorsFile, TensorRef, write_safetensors};
 use serde_json::{Value, json};
+
+mod common;
+
+use common::{Data, Tensors};
 
 /// A run still going after this long counts as a hang.
 const GUARD: Duration = Duration::from_secs(20);
@@ -276,50 +278,7 @@ fn with_id(p: &Value, id: usize) -> Value {
     p
 }
 
-/// One tensor of a file, owned.
-enum Data {
-    F32(Vec<f32>),
-    I64(Vec<i64>),
-    U8(Vec<u8>),
-}
-
-/// A safetensors file in memory: tensors by name (with shapes) and metadata.
-struct Tensors {
-    tensors: BTreeMap<String, (Vec<usize>, Data)>,
-    meta: BTreeMap<String, String>,
-}
-
 impl Tensors {
-    fn read(path: &Path) -> Self {
-        let f = SafetensorsFile::open(path).unwrap();
-        let mut tensors = BTreeMap::new();
-        for info in f.tensors() {
-            let (shape, data) = match info.dtype.as_str() {
-                "F32" => f.f32(&info.name).map(|(s, v)| (s, Data::F32(v))).unwrap(),
-                "I64" => f.i64(&info.name).map(|(s, v)| (s, Data::I64(v))).unwrap(),
-                _ => f.u8(&info.name).map(|(s, v)| (s, Data::U8(v.to_vec()))).unwrap(),
-            };
-            tensors.insert(info.name.clone(), (shape, data));
-        }
-        Self { tensors, meta: f.metadata().clone() }
-    }
-
-    fn write(&self, path: &Path) {
-        let refs: Vec<(&str, Vec<usize>, TensorRef<'_>)> = self
-            .tensors
-            .iter()
-            .map(|(n, (s, d))| {
-                let r = match d {
-                    Data::F32(v) => TensorRef::F32(v),
-                    Data::I64(v) => TensorRef::I64(v),
-                    Data::U8(v) => TensorRef::U8(v),
-                };
-                (n.as_str(), s.clone(), r)
-            })
-            .collect();
-        write_safetensors(path, &refs, &self.meta).unwrap();
-    }
-
     /// Keeps the top-left `size` × `size` pixels of every image.
     fn crop_images(&mut self, size: usize) {
         let (shape, Data::U8(v)) = self.tensors.get_mut("image").unwrap() else { panic!("image is u8") };

@@ -1,8 +1,11 @@
 //! Helpers shared by the CLI's integration tests.
 #![allow(dead_code, unreachable_pub)]
 
+use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::{Command, Output};
+
+use pgvl_data::{SafetensorsFile, TensorRef, write_safetensors};
 
 /// Split sizes small enough for tests.
 pub const SMALL: [&str; 8] = [
@@ -46,4 +49,73 @@ pub fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
         .collect();
     v.sort();
     v
+}
+
+/// One tensor of a safetensors file, owned.
+pub enum Data {
+    /// f32 values.
+    F32(Vec<f32>),
+    /// i64 values.
+    I64(Vec<i64>),
+    /// Bytes.
+    U8(Vec<u8>),
+}
+
+/// A safetensors file in memory, to alter and write back: tensors by name (with shapes) and
+/// metadata.
+pub struct Tensors {
+    /// Tensors by name.
+    pub tensors: BTreeMap<String, (Vec<usize>, Data)>,
+    /// The `__metadata__` map.
+    pub meta: BTreeMap<String, String>,
+}
+
+impl Tensors {
+    /// Reads every tensor of `path`.
+    pub fn read(path: &Path) -> Self {
+        let f = SafetensorsFile::open(path).unwrap();
+        let mut tensors = BTreeMap::new();
+        for info in f.tensors() {
+            let (shape, data) = match info.dtype.as_str() {
+                "F32" => f.f32(&info.name).map(|(s, v)| (s, Data::F32(v))).unwrap(),
+                "I64" => f.i64(&info.name).map(|(s, v)| (s, Data::I64(v))).unwrap(),
+                _ => f.u8(&info.name).map(|(s, v)| (s, Data::U8(v.to_vec()))).unwrap(),
+            };
+            tensors.insert(info.name.clone(), (shape, data));
+        }
+        Self { tensors, meta: f.metadata().clone() }
+    }
+
+    /// Writes the tensors and metadata to `path`.
+    pub fn write(&self, path: &Path) {
+        let refs: Vec<(&str, Vec<usize>, TensorRef<'_>)> = self
+            .tensors
+            .iter()
+            .map(|(n, (s, d))| {
+                let r = match d {
+                    Data::F32(v) => TensorRef::F32(v),
+                    Data::I64(v) => TensorRef::I64(v),
+                    Data::U8(v) => TensorRef::U8(v),
+                };
+                (n.as_str(), s.clone(), r)
+            })
+            .collect();
+        write_safetensors(path, &refs, &self.meta).unwrap();
+    }
+
+    /// The f32 tensor `name` and its shape, to change.
+    pub fn f32_mut(&mut self, name: &str) -> (&mut Vec<usize>, &mut Vec<f32>) {
+        match self.tensors.get_mut(name).unwrap() {
+            (s, Data::F32(v)) => (s, v),
+            _ => panic!("{name} is not f32"),
+        }
+    }
+
+    /// The i64 tensor `name` and its shape, to change.
+    pub fn i64_mut(&mut self, name: &str) -> (&mut Vec<usize>, &mut Vec<i64>) {
+        match self.tensors.get_mut(name).unwrap() {
+            (s, Data::I64(v)) => (s, v),
+            _ => panic!("{name} is not i64"),
+        }
+    }
 }
