@@ -1,0 +1,266 @@
+//! The report of `pgvl reproduce`: the paper's Tables II and III, `results.csv` and
+//! `report.md`, each method set beside the paper's figures.
+
+use super::*;
+
+/// The paper's Table III, for the report: (method, goal loss avg, goal loss worst, trajectory
+/// loss avg, policy loss avg, success %).
+pub(super) const TABLE_III: [(&str, f64, f64, f64, f64, f64); 3] = [
+    ("image_bc", 0.030, 0.083, 0.061, 0.0092, 100.0),
+    ("e2e_y", 0.0051, 0.021, 0.055, 0.0093, 100.0),
+    ("e2e_xy", 0.016, 0.031, 0.079, 0.012, 100.0),
+];
+
+/// The paper's Table II, for the report: (method, accuracy avg %, goal deviation avg, worst, success %).
+pub(super) const TABLE_II: [(&str, f64, f64, f64, f64); 5] = [
+    ("env_decoder", 99.38, 0.025, 1.0, 96.0),
+    ("latent_y", 88.64, 0.90, 24.5, 60.8),
+    ("finetune_y", 99.18, 0.016, 1.0, 97.6),
+    ("latent_xy", 95.84, 0.12, 1.5, 79.2),
+    ("finetune_xy", 99.06, 0.013, 1.0, 98.6),
+];
+
+pub(super) fn opt(v: Option<f64>, scale: f64, digits: usize) -> String {
+    v.map(|v| format!("{:.*}", digits, v * scale)).unwrap_or_else(|| "-".into())
+}
+
+pub(super) fn csv(methods: &[MethodSummary]) -> String {
+    let mut s = String::from(
+        "name,rollout,success_rate,goal_deviation_avg,goal_deviation_worst,trajectory_error_avg,policy_error_avg,policy_accuracy_avg,policy_accuracy_worst,collision_rate\n",
+    );
+    for m in methods {
+        let kind = if m.rollout == RolloutKind::Exact { "exact" } else { "horizon" };
+        let _ = writeln!(
+            s,
+            "{},{kind},{},{},{},{},{},{},{},{}",
+            m.name,
+            m.success_rate,
+            m.goal_deviation_avg,
+            m.goal_deviation_worst,
+            m.trajectory_error_avg,
+            m.policy_error_avg,
+            opt(m.policy_accuracy_avg, 1.0, 6).replace('-', ""),
+            opt(m.policy_accuracy_worst, 1.0, 6).replace('-', ""),
+            m.collision_rate
+        );
+    }
+    s
+}
+
+/// How `m` compares with the paper's Table II row of the same method: `meets`, the metrics that
+/// fall short, or `-` for a method the paper does not report on the grid.
+pub(super) fn versus_paper(m: &MethodSummary) -> String {
+    let Some(&(_, acc, dev, worst, success)) = TABLE_II.iter().find(|p| p.0 == m.name) else {
+        return "-".into();
+    };
+    let mut short = Vec::new();
+    let ours_acc = m.policy_accuracy_avg.unwrap_or(0.0) * 100.0;
+    // Compared at the precision the tables print.
+    if (ours_acc * 100.0).round() < (acc * 100.0).round() {
+        short.push(format!("accuracy {ours_acc:.2} < {acc}"));
+    }
+    if (m.goal_deviation_avg * 1e4).round() > (dev * 1e4).round() {
+        short.push(format!("goal dev avg {:.4} > {dev}", m.goal_deviation_avg));
+    }
+    if (m.goal_deviation_worst * 100.0).round() > (worst * 100.0).round() {
+        short.push(format!("goal dev worst {:.2} > {worst}", m.goal_deviation_worst));
+    }
+    if (m.success_rate * 1000.0).round() < (success * 10.0).round() {
+        short.push(format!("success {:.1} < {success}", m.success_rate * 100.0));
+    }
+    if short.is_empty() { "meets".into() } else { format!("**short**: {}", short.join(", ")) }
+}
+
+/// The reacher's table, shaped like the paper's Table III, with the collision rate.
+/// `paper`: whether to compare with Table III (not for the reacher among obstacles).
+pub(super) fn table_iii<'a>(s: &mut String, methods: impl Iterator<Item = &'a MethodSummary>, paper: bool) {
+    let theirs =
+        if paper { " paper: goal avg / worst / trajectory / policy / success % | vs paper |" } else { "" };
+    let _ = writeln!(
+        s,
+        "| method | goal loss avg | goal loss worst | trajectory loss avg | policy loss avg | success % | collision % |{theirs}"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|{}", if paper { "---|---|" } else { "" });
+    for m in methods {
+        let _ = write!(
+            s,
+            "| {} | {:.2e} | {:.2e} | {:.2e} | {:.2e} | {:.1} | {:.1} |",
+            m.name,
+            m.goal_deviation_avg,
+            m.goal_deviation_worst,
+            m.trajectory_error_avg,
+            m.policy_error_avg,
+            m.success_rate * 100.0,
+            m.collision_rate * 100.0,
+        );
+        if paper {
+            let row = TABLE_III
+                .iter()
+                .find(|p| p.0 == m.name)
+                .map(|p| format!("{} / {} / {} / {} / {}", p.1, p.2, p.3, p.4, p.5))
+                .unwrap_or_else(|| "-".into());
+            let _ = write!(s, " {row} | {} |", versus_table_iii(m));
+        }
+        let _ = writeln!(s);
+    }
+    let _ = writeln!(s);
+}
+
+/// As [`versus_paper`], against Table III: losses compared at the two significant digits the
+/// paper prints (ours rounded the same way must not exceed it), success in whole percent.
+pub(super) fn versus_table_iii(m: &MethodSummary) -> String {
+    let Some(&(_, avg, worst, traj, policy, success)) = TABLE_III.iter().find(|p| p.0 == m.name) else {
+        return "-".into();
+    };
+    let two = |v: f64| format!("{v:.1e}").parse::<f64>().unwrap_or(v);
+    let mut short = Vec::new();
+    for (what, ours, theirs) in [
+        ("goal loss avg", m.goal_deviation_avg, avg),
+        ("goal loss worst", m.goal_deviation_worst, worst),
+        ("trajectory loss", m.trajectory_error_avg, traj),
+        ("policy loss", m.policy_error_avg, policy),
+    ] {
+        if two(ours) > theirs {
+            short.push(format!("{what} {ours:.2e} > {theirs}"));
+        }
+    }
+    if (m.success_rate * 100.0).round() < success {
+        short.push(format!("success {:.1} < {success}", m.success_rate * 100.0));
+    }
+    if short.is_empty() { "meets".into() } else { format!("**short**: {}", short.join(", ")) }
+}
+
+pub(super) fn report<D: WorldData>(
+    r: &Results,
+    cfg: &ReproduceConfig<D>,
+    seconds: f64,
+    jobs: usize,
+    best: &str,
+) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "# pgvl reproduce {} ({:?} scale)\n", D::NAME, r.scale);
+    let reused = r.stages.iter().filter(|s| s.reused).count();
+    let splits = cfg.data.dataset().splits;
+    let paper = if D::OBSTACLES && D::CONTINUOUS {
+        "Beyond the paper (which has no obstacles): Section III-B's reacher among circles. The expert is \
+         RRT-Connect with shortcutting, y holds the goal and every obstacle, and `collision %` is the share of \
+         rollouts whose path touched an obstacle. Compare the image policies with `pi_mp` (the true y) and \
+         `image_bc`; the paper's columns do not apply"
+    } else if D::OBSTACLES {
+        "Beyond the paper (which has no obstacles): Section III-A's grid with blocked rectangles. The expert is \
+         A* (shortest eight-connected paths, no corner cutting), y holds the goal and every rectangle, and \
+         `collision %` is the share of rollouts that entered a blocked cell. Compare the image policies with \
+         `pi_mp` (the true y) and `image_bc`; the paper's columns do not apply"
+    } else if D::CONTINUOUS {
+        "Paper Section III-B, Table III"
+    } else {
+        "Paper Section III-A, Table II"
+    };
+    let _ = writeln!(
+        s,
+        "{paper}. {} planner and {} demonstration trajectories, {} autoencoder images, {} test trajectories. \
+         This run took {seconds:.0} s of wall time; its stages' own times add up to {:.0} s (training {jobs} stages at a time{}).\n",
+        splits.plan.episodes,
+        splits.demo.episodes,
+        splits.auto.images,
+        splits.test.episodes,
+        r.stages.iter().map(|s| s.seconds).sum::<f64>(),
+        if reused > 0 { format!("; {reused} stages reused from an earlier run") } else { String::new() }
+    );
+    for kind in [RolloutKind::Exact, RolloutKind::Horizon] {
+        let title = if kind == RolloutKind::Exact {
+            "exactly the ground-truth length T"
+        } else {
+            "the fixed horizon H"
+        };
+        let _ = writeln!(s, "## Rollouts of {title}\n");
+        if D::CONTINUOUS {
+            table_iii(&mut s, r.methods.iter().filter(|m| m.rollout == kind), !D::OBSTACLES);
+            continue;
+        }
+        let paper = !D::OBSTACLES;
+        let theirs =
+            if paper { " paper: accuracy % / goal dev avg / worst / success % | vs paper |" } else { "" };
+        let _ = writeln!(
+            s,
+            "| method | accuracy % avg | accuracy % worst | trajectory error avg | goal deviation avg | goal deviation worst | success % | collision % |{theirs}"
+        );
+        let _ = writeln!(s, "|---|---|---|---|---|---|---|---|{}", if paper { "---|---|" } else { "" });
+        for m in r.methods.iter().filter(|m| m.rollout == kind) {
+            let _ = write!(
+                s,
+                "| {} | {} | {} | {:.4} | {:.4} | {:.2} | {:.1} | {:.1} |",
+                m.name,
+                opt(m.policy_accuracy_avg, 100.0, 2),
+                opt(m.policy_accuracy_worst, 100.0, 1),
+                m.trajectory_error_avg,
+                m.goal_deviation_avg,
+                m.goal_deviation_worst,
+                m.success_rate * 100.0,
+                m.collision_rate * 100.0,
+            );
+            if paper {
+                let row = TABLE_II
+                    .iter()
+                    .find(|p| p.0 == m.name)
+                    .map(|p| format!("{} / {} / {} / {}", p.1, p.2, p.3, p.4))
+                    .unwrap_or_else(|| "-".into());
+                let _ = write!(s, " {row} | {} |", versus_paper(m));
+            }
+            let _ = writeln!(s);
+        }
+        let _ = writeln!(s);
+    }
+    let _ = writeln!(s, "The paper does not say which rollout length its table used; both are shown.\n");
+    let _ = writeln!(s, "![goal deviation per method](goal_deviation.png)\n");
+    if D::CONTINUOUS {
+        let _ = writeln!(s, "![goal deviation per method, log scale](goal_deviation_log.png)\n");
+    }
+    let _ = writeln!(s, "![goal deviation per method, horizon](goal_deviation_horizon.png)\n");
+    let _ = writeln!(s, "![training losses](loss_curves.png)\n");
+    let _ = writeln!(
+        s,
+        "The best image policy by exact-length success, `{best}`, on its best and worst test trajectories \
+         (fixed-horizon rollouts; planner's path in green, the policy's in red):\n\n\
+         ![best rollout](rollout_best.gif) ![worst rollout](rollout_worst.gif)\n"
+    );
+    let _ = writeln!(s, "## Stages\n\n| stage | seconds | reused |\n|---|---|---|");
+    for st in &r.stages {
+        let _ = writeln!(s, "| {} | {:.1} | {} |", st.name, st.seconds, if st.reused { "yes" } else { "" });
+    }
+    let _ =
+        writeln!(s, "\n## Config\n\n```json\n{}\n```", serde_json::to_string_pretty(cfg).unwrap_or_default());
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn summary(name: &str, acc: f64, dev: f64, worst: f64, success: f64) -> MethodSummary {
+        MethodSummary {
+            name: name.into(),
+            rollout: RolloutKind::Exact,
+            success_rate: success,
+            goal_deviation_avg: dev,
+            goal_deviation_worst: worst,
+            trajectory_error_avg: 0.0,
+            policy_error_avg: 0.0,
+            policy_accuracy_avg: Some(acc),
+            policy_accuracy_worst: Some(0.0),
+            collision_rate: 0.0,
+        }
+    }
+
+    #[test]
+    fn the_report_names_what_falls_short_of_table_ii() {
+        // Finetune/y in the paper: 99.18 % / 0.016 / 1.0 / 97.6 %.
+        assert_eq!(versus_paper(&summary("finetune_y", 0.9918, 0.016, 1.0, 0.976)), "meets");
+        assert_eq!(versus_paper(&summary("finetune_y", 0.995, 0.002, 1.0, 0.998)), "meets");
+        assert_eq!(
+            versus_paper(&summary("finetune_y", 0.9917, 0.02, 1.41, 0.975)),
+            "**short**: accuracy 99.17 < 99.18, goal dev avg 0.0200 > 0.016, goal dev worst 1.41 > 1, success 97.5 < 97.6"
+        );
+        assert_eq!(versus_paper(&summary("image_bc", 0.5, 9.0, 9.0, 0.1)), "-");
+    }
+}
