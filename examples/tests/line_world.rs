@@ -133,11 +133,12 @@ impl Policy for PiMp {
 #[test]
 fn a_world_from_outside_the_library_goes_through_the_whole_pipeline() {
     // The one line that makes pgvl's readers, checkpoints and evaluation know the world.
-    pgvl_world::register_world("line", |json| {
+    let registered = pgvl_world::register_world("line", |json| {
         serde_json::from_str(json)
             .map(|c| Box::new(LineWorld::new(c)) as Box<dyn DynWorld>)
             .map_err(|e| e.to_string())
     });
+    assert!(registered);
 
     let dir = std::env::temp_dir().join(format!("pgvl-line-world-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();

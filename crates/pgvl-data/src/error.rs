@@ -139,7 +139,10 @@ impl DataError {
         if let Self::Io { source, .. } = self {
             // A path that names nothing, or something that is not a readable file of its size.
             use std::io::ErrorKind as K;
-            return matches!(source.kind(), K::NotFound | K::InvalidInput | K::InvalidData | K::OutOfMemory);
+            return matches!(
+                source.kind(),
+                K::NotFound | K::PermissionDenied | K::InvalidInput | K::InvalidData | K::OutOfMemory
+            );
         }
         !matches!(
             self,

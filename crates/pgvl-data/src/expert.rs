@@ -209,7 +209,8 @@ impl ArmPlannerExpert {
         let rrt = RrtConnectConfig {
             resolution: self.planner.resolution,
             max_iterations: self.planner.max_iterations,
-            max_time: std::time::Duration::from_secs(3600),
+            // No clock: the iteration cap bounds each run, so the datasets never depend on timing.
+            max_time: std::time::Duration::MAX,
             ..RrtConnectConfig::default()
         };
         let (shortcut, runs) = (self.planner.shortcut, self.planner.attempts);

@@ -69,7 +69,8 @@ impl TestTrajectory {
     /// The trajectories of a dataset split's columns: states `x` `[N * dx]`, actions `u`
     /// `[N * du]`, environment states `y` `[N * dy]`, episode boundaries `offsets` `[E + 1]`
     /// (rising strictly from 0 to N). An episode's final state x*_T is x*_{T-1} + u*_{T-1},
-    /// the state its last action leads to (the worlds' actions are displacements of x).
+    /// the state its last action leads to, where actions are displacements of x (`du == dx`,
+    /// as in pgvl's worlds); otherwise it is x*_{T-1}.
     pub fn from_columns(
         (x, u, y): (&[f32], &[f32], &[f32]),
         (dx, du, dy): (usize, usize, usize),
@@ -80,7 +81,8 @@ impl TestTrajectory {
             .map(|w| {
                 let (s, e) = (w[0], w[1]);
                 let mut states = x[s * dx..e * dx].to_vec();
-                states.extend((0..dx).map(|d| x[(e - 1) * dx + d] + u[(e - 1) * du + d]));
+                let displacement = |d: usize| if du == dx { u[(e - 1) * du + d] } else { 0.0 };
+                states.extend((0..dx).map(|d| x[(e - 1) * dx + d] + displacement(d)));
                 Self { y: y[s * dy..(s + 1) * dy].to_vec(), states, actions: u[s * du..e * du].to_vec() }
             })
             .collect()

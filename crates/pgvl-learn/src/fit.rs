@@ -222,15 +222,48 @@ pub(crate) fn is_scratch(name: &str) -> bool {
 }
 
 /// Renames the committed epoch's scratch files into place (those not renamed yet) and forgets
-/// them.
-fn apply_pending(dir: &Path, state: &mut StageState) -> Result<()> {
+/// them. The names must be plain file names in `dir`, a scratch name to a stage file's name;
+/// a file that is neither at its scratch name nor in place is an error (the epoch's files are
+/// gone).
+fn apply_pending(dir: &Path, state_path: &Path, state: &mut StageState) -> Result<()> {
+    let bad = |reason: String| LearnError::BadCheckpoint { path: state_path.to_path_buf(), reason };
+    let plain = |n: &str| !n.is_empty() && !n.contains(['/', '\\']) && n != "." && n != "..";
     for (from, to) in state.pending.drain(..) {
-        let from = dir.join(from);
+        let stage_file = to == "weights.safetensors"
+            || (to.starts_with("last-") && to.ends_with(".safetensors"))
+            || (to.starts_with("optimizer-") && to.ends_with(".bin"));
+        if !(plain(&from) && plain(&to) && is_scratch(&from) && stage_file) {
+            return Err(bad(format!(
+                "`pending` names {from:?} -> {to:?}, expected a scratch file and a stage file"
+            )));
+        }
+        let (from, to) = (dir.join(from), dir.join(to));
         if from.exists() {
-            std::fs::rename(&from, dir.join(&to)).map_err(LearnError::io(&from))?;
+            std::fs::rename(&from, &to).map_err(LearnError::io(&from))?;
+        } else if !to.exists() {
+            return Err(bad(format!("the committed epoch's {} is missing", to.display())));
         }
     }
     Ok(())
+}
+
+/// Brings a folder back to its last committed state after a kill: finishes the renames that
+/// every stage's state file (`state-*.json`) lists as pending, then deletes every other
+/// scratch file, and rewrites `metrics.jsonl` from the states.
+fn recover(dir: &Path) -> Result<()> {
+    for entry in std::fs::read_dir(dir).map_err(LearnError::io(dir))? {
+        let path = entry.map_err(LearnError::io(dir))?.path();
+        let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        if name.starts_with("state-") && name.ends_with(".json") {
+            let mut state: StageState = read_json(&path)?;
+            if !state.pending.is_empty() {
+                apply_pending(dir, &path, &mut state)?;
+                write_json(&path, &state)?;
+            }
+        }
+    }
+    remove_scratch(dir)?;
+    write_metrics(dir)
 }
 
 /// Deletes the scratch files in `dir` (`*.tmp`, `.*.tmp-PID`): what a killed write left, and
@@ -276,10 +309,8 @@ pub(crate) fn fit<M: Module>(
     let mut optim: ModuleOptimizer = AdamConfig::new().with_epsilon(1e-8).init();
     let mut state = StageState::default();
     if resume && state_path.exists() {
+        recover(dir)?;
         state = read_json(&state_path)?;
-        apply_pending(dir, &mut state)?;
-        remove_scratch(dir)?;
-        write_json(&state_path, &state)?;
         model = saver.load(model, &last_path)?;
         if state.finished {
             return if best_path.exists() && state.best_val.is_some() {
@@ -288,11 +319,18 @@ pub(crate) fn fit<M: Module>(
                 Ok(model)
             };
         }
-        if optim_path.exists() {
-            optim = optim
-                .load(&optim_path)
-                .map_err(|e| LearnError::BadCheckpoint { path: optim_path.clone(), reason: e.to_string() })?;
+        if !optim_path.exists() {
+            return Err(LearnError::BadCheckpoint {
+                path: optim_path,
+                reason: format!(
+                    "missing, though {} epochs are done (resume needs Adam's state)",
+                    state.epochs_done
+                ),
+            });
         }
+        optim = optim
+            .load(&optim_path)
+            .map_err(|e| LearnError::BadCheckpoint { path: optim_path.clone(), reason: e.to_string() })?;
     }
 
     let (n_train, n_val) = (task.rows(Part::Train), task.rows(Part::Val));
@@ -378,7 +416,7 @@ pub(crate) fn fit<M: Module>(
         state.pending = pending;
         // The commit point: the epoch's files exist under their scratch names.
         write_json(&state_path, &state)?;
-        apply_pending(dir, &mut state)?;
+        apply_pending(dir, &state_path, &mut state)?;
         write_json(&state_path, &state)?;
         write_metrics(dir)?;
         if stop {
@@ -414,7 +452,44 @@ fn stage_rank(stage: &str) -> (u8, &str) {
 
 #[cfg(test)]
 mod tests {
-    use super::Schedule;
+    use super::*;
+
+    /// A folder killed after stage `b` committed an epoch but before its renames, beside a
+    /// finished stage `a`: recovery (which any stage's resume runs first) finishes `b`'s renames
+    /// instead of deleting its files, and deletes stray scratch files.
+    #[test]
+    fn recovery_finishes_every_stage_s_pending_renames() {
+        let dir = std::env::temp_dir().join(format!("pgvl-recover-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let a = StageState { epochs_done: 2, finished: true, ..StageState::default() };
+        write_json(&dir.join("state-a.json"), &a).unwrap();
+        let scratch_name = ".last-b.safetensors.epoch-3.tmp";
+        std::fs::write(dir.join(scratch_name), b"epoch 3").unwrap();
+        std::fs::write(dir.join("last-b.safetensors"), b"epoch 2").unwrap();
+        std::fs::write(dir.join(".stray.json.tmp"), b"x").unwrap();
+        let b = StageState {
+            epochs_done: 3,
+            pending: vec![(scratch_name.into(), "last-b.safetensors".into())],
+            ..StageState::default()
+        };
+        write_json(&dir.join("state-b.json"), &b).unwrap();
+        recover(&dir).unwrap();
+        assert_eq!(std::fs::read(dir.join("last-b.safetensors")).unwrap(), b"epoch 3");
+        assert!(!dir.join(scratch_name).exists() && !dir.join(".stray.json.tmp").exists());
+        let b: StageState = read_json(&dir.join("state-b.json")).unwrap();
+        assert!(b.pending.is_empty());
+
+        // A state file naming paths outside the folder, or files that are gone, is refused.
+        for pending in [
+            vec![("../x.tmp".to_string(), "last-b.safetensors".to_string())],
+            vec![(".gone.epoch-4.tmp".to_string(), "optimizer-c.bin".to_string())],
+        ] {
+            let c = StageState { epochs_done: 4, pending, ..StageState::default() };
+            write_json(&dir.join("state-c.json"), &c).unwrap();
+            assert!(matches!(recover(&dir), Err(LearnError::BadCheckpoint { .. })));
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn cosine_schedule_falls_from_lr_to_zero() {

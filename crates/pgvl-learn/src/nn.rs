@@ -224,13 +224,21 @@ impl Default for EncoderConfig {
 impl EncoderConfig {
     /// The feature map side after the convolutions, or an error for images the network cannot take.
     pub fn final_side(&self, h: usize, w: usize) -> Result<(usize, usize)> {
-        let f = 1usize << self.channels.len();
-        if self.channels.is_empty() || !h.is_multiple_of(f) || !w.is_multiple_of(f) || h < f || w < f {
+        let f =
+            1usize.checked_shl(self.channels.len() as u32).filter(|_| self.channels.len() <= 16).unwrap_or(0);
+        if f == 0
+            || self.channels.is_empty()
+            || self.channels.contains(&0)
+            || !h.is_multiple_of(f)
+            || !w.is_multiple_of(f)
+            || h < f
+            || w < f
+        {
             return Err(LearnError::InvalidConfig {
                 field: "encoder.channels".into(),
                 value: format!("{:?}", self.channels),
                 expected: format!(
-                    "1 or more stride-2 layers whose total downsampling 2^n divides the {h}×{w} image (e.g. 3 layers for 32×32, 4 for 64×64)"
+                    "1 to 16 stride-2 layers of at least 1 channel whose total downsampling 2^n divides the {h}×{w} image (e.g. 3 layers for 32×32, 4 for 64×64)"
                 ),
             });
         }

@@ -225,7 +225,16 @@ fn first_difference(
     at: &str,
 ) -> Option<(String, String, String)> {
     use serde_json::Value;
-    let short = |v: Option<&Value>| v.map_or("(absent)".to_string(), |v| format!("{v:.60}"));
+    let short = |v: Option<&Value>| {
+        v.map_or("(absent)".to_string(), |v| {
+            let text = v.to_string();
+            if text.chars().count() > 60 {
+                format!("{}…", text.chars().take(60).collect::<String>())
+            } else {
+                text
+            }
+        })
+    };
     match (a, b) {
         (Value::Object(x), Value::Object(y)) => {
             let keys: std::collections::BTreeSet<&String> = x.keys().chain(y.keys()).collect();

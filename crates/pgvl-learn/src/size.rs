@@ -17,15 +17,20 @@ pub struct Cost {
 impl std::ops::Add for Cost {
     type Output = Cost;
     fn add(self, o: Cost) -> Cost {
-        Cost { params: self.params + o.params, activations: self.activations + o.activations }
+        Cost {
+            params: self.params.saturating_add(o.params),
+            activations: self.activations.saturating_add(o.activations),
+        }
     }
 }
 
 impl Cost {
     /// An MLP with layer widths `sizes` (input first).
     pub fn mlp(sizes: &[usize]) -> Self {
-        let params = sizes.windows(2).map(|w| (w[0] as u128 + 1) * w[1] as u128).sum();
-        let activations = sizes.iter().map(|&s| s as u128).sum();
+        let params = sizes
+            .windows(2)
+            .fold(0u128, |a, w| a.saturating_add((w[0] as u128 + 1).saturating_mul(w[1] as u128)));
+        let activations = sizes.iter().fold(0u128, |a, &s| a.saturating_add(s as u128));
         Self { params, activations }
     }
 
@@ -37,16 +42,16 @@ impl Cost {
     /// The encoder g_enc on `h × w` images (3×3 stride-2 convolutions, then a linear layer to z).
     pub fn encoder(cfg: &EncoderConfig, h: usize, w: usize) -> Self {
         let mut c = Self::default();
-        let (mut c_in, mut side) = (1u128, h as u128 * w as u128);
-        c.activations += side;
+        let (mut c_in, mut side) = (1u128, (h as u128).saturating_mul(w as u128));
+        c.activations = c.activations.saturating_add(side);
         for &ch in &cfg.channels {
             let ch = ch as u128;
-            c.params += ch * c_in * 9 + ch;
+            c.params = c.params.saturating_add(ch.saturating_mul(c_in).saturating_mul(9).saturating_add(ch));
             side /= 4;
-            c.activations += ch * side.max(1);
+            c.activations = c.activations.saturating_add(ch.saturating_mul(side.max(1)));
             c_in = ch;
         }
-        c + Self::mlp(&[usize::try_from(c_in * side.max(1)).unwrap_or(usize::MAX), cfg.latent])
+        c + Self::mlp(&[usize::try_from(c_in.saturating_mul(side.max(1))).unwrap_or(usize::MAX), cfg.latent])
     }
 
     /// The decoder g_dec mirroring [`Cost::encoder`] (4×4 transposed convolutions).
@@ -55,14 +60,16 @@ impl Cost {
         let mut chans: Vec<u128> = cfg.channels.iter().rev().map(|&c| c as u128).collect();
         chans.push(1);
         let n = cfg.channels.len() as u32;
-        let mut side = (h as u128 * w as u128) >> (2 * n).min(127);
-        let first = chans[0] * side.max(1);
-        c.params += (cfg.latent as u128 + 1) * first;
-        c.activations += cfg.latent as u128 + first;
+        let mut side = (h as u128).saturating_mul(w as u128) >> n.saturating_mul(2).min(127);
+        let first = chans[0].saturating_mul(side.max(1));
+        c.params = c.params.saturating_add((cfg.latent as u128 + 1).saturating_mul(first));
+        c.activations = c.activations.saturating_add((cfg.latent as u128).saturating_add(first));
         for pair in chans.windows(2) {
-            c.params += pair[0] * pair[1] * 16 + pair[1];
-            side *= 4;
-            c.activations += pair[1] * side;
+            c.params = c
+                .params
+                .saturating_add(pair[0].saturating_mul(pair[1]).saturating_mul(16).saturating_add(pair[1]));
+            side = side.saturating_mul(4);
+            c.activations = c.activations.saturating_add(pair[1].saturating_mul(side));
         }
         c
     }
@@ -99,7 +106,9 @@ impl Cost {
     /// their gradients and Adam's two moments, and the activations and their gradients of a
     /// batch, with room for burn's temporaries.
     pub fn train_bytes(&self, batch: usize) -> u128 {
-        4 * (4 * self.params + 4 * self.activations * batch as u128)
+        self.params
+            .saturating_mul(16)
+            .saturating_add(self.activations.saturating_mul(16).saturating_mul(batch as u128))
     }
 }
 
@@ -152,6 +161,16 @@ mod tests {
         let p = PolicyConfig { hidden: vec![7, 5], head: Head::Classification };
         let m = Mlp::new(&p.sizes(4, 2), &mut rng, &device);
         assert_eq!(Cost::policy(&p, 4, 2).params, count(&m));
+    }
+
+    #[test]
+    fn widths_near_the_integer_limit_saturate_instead_of_overflowing() {
+        let huge = usize::MAX / 2;
+        let e = EncoderConfig { channels: vec![huge, huge, huge], latent: huge };
+        let c = Cost::encoder(&e, 32, 32) + Cost::decoder(&e, 32, 32);
+        assert_eq!(c.train_bytes(usize::MAX), u128::MAX);
+        let p = PolicyConfig { hidden: vec![huge; 3], head: Head::Regression };
+        assert!(Cost::policy(&p, huge, huge).train_bytes(huge) > 1 << 100);
     }
 
     #[test]

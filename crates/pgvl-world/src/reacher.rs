@@ -621,11 +621,11 @@ impl World for ReacherWorld {
         self.canvas.draw(&self.config.arm, &self.q, &self.goal, goal, &self.obstacles, image)
     }
 
-    /// The end effector's pixel.
     fn success_threshold(&self) -> f64 {
         self.config.goal_tolerance
     }
 
+    /// The end effector's pixel.
     fn robot_pixel(&self, x: &[f32]) -> [f32; 2] {
         let q: Vec<f64> = x.iter().map(|&v| f64::from(v)).collect();
         let p = self.canvas.to_pixel(self.end_effector(&q));

@@ -170,19 +170,20 @@ static REGISTRY: std::sync::RwLock<Vec<(&'static str, WorldBuilder)>> = std::syn
 
 /// Registers a world defined outside this crate under `name` (its [`WorldSpec::name`]), so that
 /// [`AnyWorld::from_meta`] (and through it every dataset reader, checkpoint and evaluation)
-/// rebuilds it from metadata. Registering a name again replaces its builder; the built-in
-/// names (`grid`, `reacher`) cannot be taken.
+/// rebuilds it from metadata. Registering a name again replaces its builder. Returns false (and
+/// registers nothing) for the built-in names, `grid` and `reacher`.
 ///
 /// ```ignore
 /// pgvl_world::register_world("line", |json| Ok(Box::new(LineWorld::new(serde_json::from_str(json).map_err(|e| e.to_string())?))));
 /// ```
-pub fn register_world(name: &'static str, build: WorldBuilder) {
+pub fn register_world(name: &'static str, build: WorldBuilder) -> bool {
     if BUILT_IN.contains(&name) {
-        return;
+        return false;
     }
     let mut r = REGISTRY.write().unwrap_or_else(std::sync::PoisonError::into_inner);
     r.retain(|(n, _)| *n != name);
     r.push((name, build));
+    true
 }
 
 /// The worlds of this crate, which [`register_world`] leaves alone.
@@ -222,20 +223,29 @@ impl AnyWorld {
                 serde_json::from_str(config_json).map_err(json)?,
             )?)),
             other => {
-                let registry = REGISTRY.read().unwrap_or_else(std::sync::PoisonError::into_inner);
-                match registry.iter().find(|(n, _)| *n == other) {
-                    Some((_, build)) => Ok(Self::Other(build(config_json).map_err(parse_err)?)),
-                    None => {
-                        let mut names: Vec<&str> = BUILT_IN.to_vec();
-                        names.extend(registry.iter().map(|(n, _)| *n));
-                        Err(crate::WorldError::InvalidConfig {
-                            world: "dataset",
-                            field: "world",
-                            value: other.to_string(),
-                            expected: format!("one of {}", names.join(", ")),
-                        })
+                let (build, mut names) = {
+                    let registry = REGISTRY.read().unwrap_or_else(std::sync::PoisonError::into_inner);
+                    let build = registry.iter().find(|(n, _)| *n == other).map(|(_, b)| *b);
+                    (build, registry.iter().map(|(n, _)| *n).collect::<Vec<_>>())
+                };
+                // Called without the lock held, so that a builder may register worlds itself.
+                if let Some(build) = build {
+                    let world = build(config_json).map_err(parse_err)?;
+                    let built = world.dyn_spec().name;
+                    if built != other {
+                        return Err(parse_err(format!(
+                            "the builder registered as `{other}` made a world named `{built}`"
+                        )));
                     }
+                    return Ok(Self::Other(world));
                 }
+                names.splice(0..0, BUILT_IN);
+                Err(crate::WorldError::InvalidConfig {
+                    world: "dataset",
+                    field: "world",
+                    value: other.to_string(),
+                    expected: format!("one of {}", names.join(", ")),
+                })
             }
         }
     }

@@ -71,8 +71,12 @@ pub(crate) fn run<T: Send>(
                         .num_threads(pool_threads)
                         .start_handler(|_| pgvl_learn::flush_denormals())
                         .build();
+                    // A panicking task counts as failed, so that the waiting workers wake and end.
                     let result = match pool {
-                        Ok(pool) => pool.install(|| (task.work)(pool_threads)),
+                        Ok(pool) => std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                            pool.install(|| (task.work)(pool_threads))
+                        }))
+                        .unwrap_or_else(|_| Err(anyhow::anyhow!("a stage panicked"))),
                         Err(e) => Err(anyhow::anyhow!("creating a worker thread pool: {e}")),
                     };
                     let mut st = state.lock().expect("scheduler lock");
@@ -154,6 +158,14 @@ mod tests {
         let (a, b, c) = (seen(&r, 0), seen(&r, 1), seen(&r, 2));
         assert!(b.end <= c.start && c.end <= a.start, "order by priority: 1, 2, 0");
         assert_eq!(a.threads, 2, "the last task starts alone");
+    }
+
+    #[test]
+    fn a_panicking_task_fails_without_hanging_the_others() {
+        let mut tasks = vec![task(&[], 1, 5, false), task(&[], 1, 20, false)];
+        tasks.push(Some(Task { after: vec![], priority: 9, work: Box::new(|_| panic!("boom")) }));
+        let r = run(tasks, 2, 2);
+        assert!(matches!(r[2], Some(Err(_))), "the panic is an error");
     }
 
     #[test]
