@@ -1,0 +1,120 @@
+//! Eq. 1: π_mp cloned from the planner's trajectories.
+
+use super::*;
+
+/// Settings of Eq. 1's stage.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PolicyTrainConfig {
+    /// π_mp's architecture.
+    pub policy: PolicyConfig,
+    /// Optimisation.
+    pub fit: FitConfig,
+}
+
+impl Default for PolicyTrainConfig {
+    fn default() -> Self {
+        Self {
+            policy: PolicyConfig::default(),
+            fit: FitConfig { epochs: 30, batch_size: 256, ..FitConfig::default() },
+        }
+    }
+}
+
+struct PolicyTask<'a> {
+    set: &'a EpisodeSet,
+    rows: [Vec<usize>; 2],
+    norm: &'a Normalization,
+    actions: Actions,
+}
+
+impl PolicyTask<'_> {
+    fn batch(&self, part: Part, rows: &[usize], device: &Device) -> (Tensor<2>, Vec<f32>) {
+        let ids: Vec<usize> = rows.iter().map(|&r| self.rows[part as usize][r]).collect();
+        let (dx, dy, du) = (self.set.dx, self.set.dy, self.set.du);
+        let x = gather(&self.set.x, dx, &ids, &self.norm.x);
+        let y = gather(&self.set.y, dy, &ids, &self.norm.y);
+        let mut xy = Vec::with_capacity(ids.len() * (dx + dy));
+        for i in 0..ids.len() {
+            xy.extend_from_slice(&x[i * dx..(i + 1) * dx]);
+            xy.extend_from_slice(&y[i * dy..(i + 1) * dy]);
+        }
+        let u = ids.iter().flat_map(|&r| self.set.u[r * du..(r + 1) * du].iter().copied()).collect();
+        (tensor2(xy, ids.len(), dx + dy, device), u)
+    }
+}
+
+impl Task<PolicyNet> for PolicyTask<'_> {
+    fn rows(&self, part: Part) -> usize {
+        self.rows[part as usize].len()
+    }
+    fn loss(&self, model: &PolicyNet, part: Part, rows: &[usize], device: &Device) -> Tensor<1> {
+        let (xy, u) = self.batch(part, rows, device);
+        self.actions.loss(model.forward(xy), &u, device)
+    }
+    fn correct(&self, model: &PolicyNet, part: Part, rows: &[usize], device: &Device) -> Option<usize> {
+        let (xy, u) = self.batch(part, rows, device);
+        self.actions.correct(model.forward(xy), &u)
+    }
+}
+
+/// Eq. 1: trains π_mp(x, y) → u on the planner dataset into the checkpoint folder `dir`.
+pub fn train_policy(
+    plan: &EpisodeSet,
+    cfg: &PolicyTrainConfig,
+    dir: &Path,
+    resume: bool,
+    progress: &dyn TrainProgress,
+) -> Result<Checkpoint> {
+    cfg.fit.validate("fit")?;
+    check_head(cfg.policy.head, plan.discrete_actions, "policy.head")?;
+    let cost = Cost::policy(&cfg.policy, plan.dx + plan.dy, plan.du);
+    check_fits("π_mp", "policy.hidden, fit.batch_size", cost.train_bytes(cfg.fit.batch_size))?;
+    let device = crate::device();
+    let (train, val) = plan.split_by_episode(cfg.fit.val_fraction, cfg.fit.seed);
+    let norm = Normalization {
+        x: Stats::of(&plan.x, plan.dx, &train),
+        y: Stats::of(&plan.y, plan.dy, &train),
+        u: match cfg.policy.head {
+            Head::Classification => Stats::identity(plan.du),
+            Head::Regression => Stats::of(&plan.u, plan.du, &train),
+        },
+    };
+    let config = CheckpointConfig::new(
+        CheckpointKind::Policy,
+        &plan.world,
+        &plan.world_config,
+        Dims { dx: plan.dx, du: plan.du, dy: plan.dy, h: 0, w: 0 },
+        Architecture { policy: Some(cfg.policy.clone()), ..Architecture::default() },
+        to_json(cfg),
+        &plan.path,
+    );
+    write_head(dir, &config, &norm, resume)?;
+    let mut rng = SplitMix64::new(derive_seed(cfg.fit.seed, 101));
+    let model = PolicyNet::new(&cfg.policy, plan.dx, plan.dy, plan.du, &mut rng, &device);
+    let task = PolicyTask {
+        set: plan,
+        rows: [train, val],
+        norm: &norm,
+        actions: Actions {
+            head: cfg.policy.head,
+            du: plan.du,
+            stats: norm.u.clone(),
+            discrete: plan.discrete_actions,
+        },
+    };
+    let saver =
+        NamedSaver { device: device.clone(), meta: weight_meta(CheckpointKind::Policy), refreeze: false };
+    fit("policy", model, &task, &saver, &cfg.fit, &device, dir, resume, progress)?;
+    Checkpoint::open(dir)
+}
+
+/// π_mp's task on given training rows (benchmark).
+pub(crate) fn bench_policy_task<'a>(
+    set: &'a EpisodeSet,
+    rows: Vec<usize>,
+    norm: &'a Normalization,
+    actions: Actions,
+) -> impl Task<PolicyNet> + 'a {
+    PolicyTask { set, rows: [rows, vec![]], norm, actions }
+}
