@@ -100,9 +100,9 @@ impl EpisodeSet {
             ));
         }
         let offsets: Vec<usize> = offsets.into_iter().map(|o| o as usize).collect();
-        for (name, v) in [("x", &x), ("u", &u), ("y", &y)] {
+        for (name, v, d) in [("x", &x, dx), ("u", &u, du), ("y", &y, dy)] {
             if let Some(i) = v.iter().position(|e| !e.is_finite()) {
-                let d = [dx, du, dy][["x", "u", "y"].iter().position(|&k| k == name).unwrap_or(0)].max(1);
+                let d = d.max(1);
                 return Err(mismatch(
                     path,
                     format!("tensor `{name}` holds {} at step {}, expected finite values", v[i], i / d),

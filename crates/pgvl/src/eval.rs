@@ -5,7 +5,7 @@ use pgvl_eval::{
     trajectory_metrics,
 };
 use pgvl_learn::{Checkpoint, CheckpointKind, EpisodeSet, ImagePolicyRunner, MpPolicy};
-use pgvl_world::{AnyWorld, World};
+use pgvl_world::World;
 use serde::Serialize;
 
 use crate::output::{OutKind, OutPath};
@@ -62,11 +62,6 @@ pub(crate) fn method_name(ckpt: &Checkpoint) -> String {
 /// The test trajectories of an episode split.
 pub(crate) fn test_trajectories(set: &EpisodeSet) -> Vec<TestTrajectory> {
     TestTrajectory::from_columns((&set.x, &set.u, &set.y), (set.dx, set.du, set.dy), &set.offsets)
-}
-
-/// The goal deviation counted as success ([`World::success_threshold`]).
-pub(crate) fn success_threshold(world: &AnyWorld) -> f64 {
-    world.success_threshold()
 }
 
 /// The longest rollout `--horizon` may ask for.
@@ -155,7 +150,7 @@ pub(crate) fn evaluate(
         ))
         .into());
     }
-    let threshold = success_threshold(&world);
+    let threshold = world.success_threshold();
     let discrete = world.spec().discrete_actions;
     let exact = rollout_all(&world, &policy, &tests, &|i| tests[i].len(du), cfg)?;
     let long = rollout_all(&world, &policy, &tests, &|_| horizon, cfg)?;

@@ -205,11 +205,7 @@ fn freeze_latent(mut m: Visuomotor) -> Visuomotor {
 fn write_head(dir: &Path, config: &CheckpointConfig, norm: &Normalization, resume: bool) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(LearnError::io(dir))?;
     if resume {
-        // Through the text, as the files hold it (f32 values in their shortest form).
-        let reparse = |v: &dyn erased::Json| -> serde_json::Value {
-            serde_json::from_str(&v.text()).expect("pgvl's own JSON")
-        };
-        for (file, new) in [("config.json", reparse(config)), ("normalization.json", reparse(norm))] {
+        for (file, new) in [("config.json", as_written(config)), ("normalization.json", as_written(norm))] {
             let path = dir.join(file);
             if !path.exists() {
                 continue;
@@ -224,16 +220,10 @@ fn write_head(dir: &Path, config: &CheckpointConfig, norm: &Normalization, resum
     write_json(&dir.join("normalization.json"), norm)
 }
 
-mod erased {
-    /// A value written as JSON text, for comparing it with a file through one code path.
-    pub(super) trait Json {
-        fn text(&self) -> String;
-    }
-    impl<T: serde::Serialize> Json for T {
-        fn text(&self) -> String {
-            serde_json::to_string(self).expect("serialisable")
-        }
-    }
+/// `v` as its JSON file holds it: through the text, so that f32 values compare in their
+/// shortest form, as they were written.
+fn as_written(v: &impl Serialize) -> serde_json::Value {
+    serde_json::from_str(&serde_json::to_string(v).expect("serialisable")).expect("pgvl's own JSON")
 }
 
 /// The first key (dotted) whose value differs between two JSON documents, with both values.
