@@ -161,6 +161,9 @@ pub struct GridWorld {
 }
 
 impl GridWorld {
+    /// The world's name in datasets and checkpoints (`WorldSpec::name`).
+    pub const NAME: &'static str = "grid";
+
     /// A world with the given parameters, robot and goal at the lowest valid cell until reset.
     pub fn new(config: GridConfig) -> Result<Self> {
         config.validate()?;
@@ -292,7 +295,7 @@ impl GridWorld {
 impl World for GridWorld {
     fn spec(&self) -> WorldSpec {
         WorldSpec {
-            name: "grid",
+            name: Self::NAME,
             state_dim: 2,
             env_dim: self.config.env_dim(),
             action_dim: 2,

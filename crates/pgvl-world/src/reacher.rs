@@ -290,6 +290,9 @@ fn f32_exact(v: f64) -> f64 {
 }
 
 impl ReacherWorld {
+    /// The world's name in datasets and checkpoints (`WorldSpec::name`).
+    pub const NAME: &'static str = "reacher";
+
     /// A world on the analytic [`KinematicArm`], whatever `config.sim` says (rendering and
     /// geometry do not depend on the simulator).
     pub fn kinematic(config: ReacherConfig) -> Result<Self> {
@@ -481,7 +484,7 @@ impl World for ReacherWorld {
     fn spec(&self) -> WorldSpec {
         let n = self.config.arm.dof();
         WorldSpec {
-            name: "reacher",
+            name: Self::NAME,
             state_dim: n,
             env_dim: self.config.env_dim(),
             action_dim: n,

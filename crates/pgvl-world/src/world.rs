@@ -187,7 +187,7 @@ pub fn register_world(name: &'static str, build: WorldBuilder) -> bool {
 }
 
 /// The worlds of this crate, which [`register_world`] leaves alone.
-const BUILT_IN: [&str; 2] = ["grid", "reacher"];
+const BUILT_IN: [&str; 2] = [crate::GridWorld::NAME, crate::ReacherWorld::NAME];
 
 /// Any of pgvl's worlds, for code that learns which one from a dataset's metadata.
 // The reacher is larger than the grid; worlds are few (one per rollout), so boxing buys nothing.
@@ -216,10 +216,10 @@ impl AnyWorld {
         };
         let json = |e: serde_json::Error| parse_err(e.to_string());
         match name {
-            "grid" => {
+            crate::GridWorld::NAME => {
                 Ok(Self::Grid(crate::GridWorld::new(serde_json::from_str(config_json).map_err(json)?)?))
             }
-            "reacher" => Ok(Self::Reacher(crate::ReacherWorld::kinematic(
+            crate::ReacherWorld::NAME => Ok(Self::Reacher(crate::ReacherWorld::kinematic(
                 serde_json::from_str(config_json).map_err(json)?,
             )?)),
             other => {

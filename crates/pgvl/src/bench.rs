@@ -4,14 +4,9 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Context;
-use pgvl_world::{GridConfig, GridWorld, ReacherConfig, ReacherWorld, World};
+use pgvl_experiment::{GridGenerateConfig, ReacherGenerateConfig, WorldEntry, WorldVisitor};
+use pgvl_world::{ReacherConfig, World};
 use rayon::prelude::*;
-
-use crate::WorldName;
-use crate::generate::{
-    ArmObstaclesGenerateConfig, GridGenerateConfig, GridObstaclesGenerateConfig, ReacherGenerateConfig,
-    WorldData,
-};
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -51,61 +46,38 @@ fn render_rate<W: World>(world: &W, n: usize, threads_all: bool) -> anyhow::Resu
 
 /// Runs `pgvl bench generate`.
 pub(crate) fn generate(
-    world: WorldName,
+    world: String,
     repeats: usize,
     dir: Option<PathBuf>,
     quiet: bool,
 ) -> anyhow::Result<()> {
-    match world {
-        WorldName::Grid => {
-            let w = GridWorld::new(GridConfig::default())?;
-            generate_world::<GridGenerateConfig, _>(&w, "grid 32×32", 400_000, repeats, dir, quiet)
-        }
-        WorldName::Reacher => {
-            let w = ReacherWorld::kinematic(ReacherConfig::default())?;
-            generate_world::<ReacherGenerateConfig, _>(&w, "reacher 64×64", 100_000, repeats, dir, quiet)?;
-            println!("| simulator (1 thread, 2000 episodes × 50 control steps) | control steps/s |");
-            println!("|---|---|");
-            println!("| kinematic | {:.0} |", step_rate(&w, 2000, 50)?);
-            if pgvl_mujoco::AVAILABLE {
-                let mut cfg = ReacherConfig::default();
-                cfg.sim.kind = pgvl_world::SimKind::Mujoco;
-                let m = crate::world::reacher(&cfg)?;
-                println!(
-                    "| mujoco ({} physics steps each) | {:.0} |",
-                    cfg.sim.substeps,
-                    step_rate(&m, 2000, 50)?
-                );
-            } else {
-                println!("| mujoco | (build with --features mujoco) |");
-            }
-            Ok(())
-        }
-        WorldName::GridObstacles => {
-            let cfg = GridObstaclesGenerateConfig::default();
-            let w = GridWorld::new(cfg.grid)?;
-            generate_world::<GridObstaclesGenerateConfig, _>(
-                &w,
-                "grid 32×32 with rectangles",
-                400_000,
-                repeats,
-                dir,
-                quiet,
-            )
-        }
-        WorldName::ArmObstacles => {
-            let cfg = ArmObstaclesGenerateConfig::default();
-            let w = ReacherWorld::kinematic(cfg.reacher)?;
-            generate_world::<ArmObstaclesGenerateConfig, _>(
-                &w,
-                "reacher among circles 64×64",
-                100_000,
-                repeats,
-                dir,
-                quiet,
-            )
+    struct Run(usize, Option<PathBuf>, bool);
+    impl WorldVisitor for Run {
+        type Output = anyhow::Result<()>;
+        fn visit<W: WorldEntry>(self) -> Self::Output {
+            generate_world::<W>(self.0, self.1, self.2)?;
+            if W::SIM_KEY.is_some() { simulators() } else { Ok(()) }
         }
     }
+    pgvl_experiment::visit(&world, Run(repeats, dir, quiet))?
+}
+
+/// The reacher's simulators: control steps per second, one thread.
+fn simulators() -> anyhow::Result<()> {
+    let cfg = ReacherConfig::default();
+    let w = pgvl_experiment::worlds::reacher_world(&cfg)?;
+    println!("| simulator (1 thread, 2000 episodes × 50 control steps) | control steps/s |");
+    println!("|---|---|");
+    println!("| kinematic | {:.0} |", step_rate(&w, 2000, 50)?);
+    if pgvl_mujoco::AVAILABLE {
+        let mut cfg = cfg;
+        cfg.sim.kind = pgvl_world::SimKind::Mujoco;
+        let m = pgvl_experiment::worlds::reacher_world(&cfg)?;
+        println!("| mujoco ({} physics steps each) | {:.0} |", cfg.sim.substeps, step_rate(&m, 2000, 50)?);
+    } else {
+        println!("| mujoco | (build with --features mujoco) |");
+    }
+    Ok(())
 }
 
 /// Control steps per second of `world` on one thread: `episodes` random starts, each given
@@ -127,16 +99,11 @@ fn step_rate<W: World>(world: &W, episodes: usize, steps: usize) -> anyhow::Resu
     Ok((episodes * steps) as f64 / t0.elapsed().as_secs_f64())
 }
 
-fn generate_world<C: WorldData, W: World>(
-    world: &W,
-    what: &str,
-    images: usize,
-    repeats: usize,
-    dir: Option<PathBuf>,
-    quiet: bool,
-) -> anyhow::Result<()> {
+fn generate_world<C: WorldEntry>(repeats: usize, dir: Option<PathBuf>, quiet: bool) -> anyhow::Result<()> {
     let repeats = repeats.max(1);
     let cfg = C::default();
+    let world = cfg.world()?;
+    let side = cfg.image_side();
     let base = dir.unwrap_or_else(std::env::temp_dir).join(format!("pgvl-bench-{}", std::process::id()));
     let splits = cfg.dataset().splits;
     println!(
@@ -166,10 +133,11 @@ fn generate_world<C: WorldData, W: World>(
     if !quiet {
         eprintln!("measuring the renderer...");
     }
-    println!("| renderer ({what}) | images/s |");
+    let images = C::BENCH_IMAGES;
+    println!("| renderer ({} {side}×{side}) | images/s |", C::NAME);
     println!("|---|---|");
-    println!("| 1 thread | {:.0} |", render_rate(world, images, false)?);
-    println!("| {} threads | {:.0} |", rayon::current_num_threads(), render_rate(world, images, true)?);
+    println!("| 1 thread | {:.0} |", render_rate(&world, images, false)?);
+    println!("| {} threads | {:.0} |", rayon::current_num_threads(), render_rate(&world, images, true)?);
     Ok(())
 }
 

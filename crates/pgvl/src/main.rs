@@ -4,7 +4,6 @@
 //! running. Errors are one line on stderr.
 
 mod bench;
-mod config;
 mod eval;
 mod generate;
 mod inspect;
@@ -13,7 +12,8 @@ mod plan;
 mod progress;
 mod reproduce;
 mod train;
-mod world;
+
+use pgvl_experiment::config;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -92,17 +92,29 @@ struct ConfigArgs {
     sets: Vec<String>,
 }
 
-/// The worlds `generate` knows.
+/// The built-in worlds, as `generate`, `reproduce` and `bench generate` take them.
+fn world_names() -> clap::builder::PossibleValuesParser {
+    clap::builder::PossibleValuesParser::new(
+        pgvl_experiment::WORLDS.iter().map(|w| clap::builder::PossibleValue::new(w.name).help(w.about)),
+    )
+}
+
+/// The size presets of `reproduce --scale`.
 #[derive(Clone, Copy, ValueEnum)]
-enum WorldName {
-    /// The paper's 32×32 grid with a point robot (Section III-A).
-    Grid,
-    /// The paper's 3-joint planar reacher, 64×64 top-down images (Section III-B).
-    Reacher,
-    /// The grid with 1-3 blocked rectangles, its expert A* (beyond the paper).
-    GridObstacles,
-    /// The reacher among 1-3 circles, its expert RRT-Connect with shortcutting (beyond the paper).
-    ArmObstacles,
+enum ScaleName {
+    /// The paper's dataset sizes and our default epochs.
+    Paper,
+    /// The same pipeline on small data, in a few minutes.
+    Quick,
+}
+
+impl ScaleName {
+    fn scale(self) -> pgvl_experiment::reproduce::Scale {
+        match self {
+            Self::Paper => pgvl_experiment::reproduce::Scale::Paper,
+            Self::Quick => pgvl_experiment::reproduce::Scale::Quick,
+        }
+    }
 }
 
 /// The reacher's simulators.
@@ -126,7 +138,8 @@ impl SimName {
 #[derive(Args)]
 struct GenerateArgs {
     /// Which world.
-    world: WorldName,
+    #[arg(value_parser = world_names())]
+    world: String,
     /// Output folder; must not exist or be empty, unless --force (see "Errors" in the docs for
     /// the paths that are always refused).
     #[arg(long)]
@@ -199,13 +212,14 @@ struct TrainArgs {
 #[derive(Args)]
 struct ReproduceArgs {
     /// Which world.
-    world: WorldName,
+    #[arg(value_parser = world_names())]
+    world: String,
     /// The experiment folder; rerunning into it continues, skipping finished stages whose config is unchanged.
     #[arg(long)]
     out: PathBuf,
     /// `paper` (the paper's dataset sizes) or `quick` (the same pipeline, small, in minutes).
     #[arg(long, value_enum, default_value = "paper")]
-    scale: reproduce::Scale,
+    scale: ScaleName,
     /// Reacher only: the simulator (same as `--set data.reacher.sim.kind=...`).
     #[arg(long, value_enum)]
     sim: Option<SimName>,
@@ -349,8 +363,8 @@ enum BenchCommand {
     /// Paper-scale dataset generation (all four splits written) and renderer throughput.
     Generate {
         /// Which world.
-        #[arg(default_value = "grid")]
-        world: WorldName,
+        #[arg(default_value = "grid", value_parser = world_names())]
+        world: String,
         /// Timed repetitions; the table reports each and the median.
         #[arg(long, default_value_t = 3)]
         repeats: usize,
@@ -381,6 +395,7 @@ fn is_bad_input(e: &anyhow::Error) -> bool {
             || c.downcast_ref::<pgvl_data::DataError>().is_some_and(|d| d.is_bad_input())
             || c.is::<pgvl_world::WorldError>()
             || c.downcast_ref::<pgvl_learn::LearnError>().is_some_and(|d| d.is_bad_input())
+            || c.downcast_ref::<pgvl_experiment::ExperimentError>().is_some_and(|d| d.is_bad_input())
             || c.is::<serde_json::Error>()
             || c.is::<pgvl_plan::PlanError>()
     })

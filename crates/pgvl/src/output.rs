@@ -14,6 +14,7 @@ use std::fs::File;
 use std::path::{Component, Path, PathBuf};
 
 use crate::BadInput;
+pub(crate) use pgvl_experiment::fs::{move_into_place, partial_dir, write_atomic};
 
 /// What a command writes at its `--out`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -305,35 +306,5 @@ impl Drop for Staging {
         if !self.committed {
             let _ = std::fs::remove_dir_all(&self.tmp);
         }
-    }
-}
-
-/// Writes `bytes` to `path` through a temporary file and a rename.
-pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let tmp = path.with_file_name(format!(".{}.tmp-{}", file_name(path), std::process::id()));
-    std::fs::write(&tmp, bytes).and_then(|()| std::fs::rename(&tmp, path)).inspect_err(|_| {
-        let _ = std::fs::remove_file(&tmp);
-    })
-}
-
-/// The stable work folder of a resumable output `out`: `.<name>.partial` beside it.
-pub(crate) fn partial_dir(out: &Path) -> PathBuf {
-    out.with_file_name(format!(".{}.partial", file_name(out)))
-}
-
-/// Moves the finished folder `work` to `out`, replacing whatever was there: the old folder is
-/// renamed aside first and removed last, so a kill at any moment leaves `out` either old or new
-/// (the aside folder, `.<name>.partial-<pid>.old`, is removed by the next claim).
-pub(crate) fn move_into_place(work: &Path, out: &Path) -> std::io::Result<()> {
-    if out.exists() {
-        let aside = parent_of(out).join(format!(".{}.partial-{}.old", file_name(out), std::process::id()));
-        if aside.exists() {
-            std::fs::remove_dir_all(&aside)?;
-        }
-        std::fs::rename(out, &aside)?;
-        std::fs::rename(work, out)?;
-        std::fs::remove_dir_all(&aside)
-    } else {
-        std::fs::rename(work, out)
     }
 }

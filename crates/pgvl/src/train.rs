@@ -280,7 +280,7 @@ fn test_accuracy(stage: StageName, data: &Path, ckpt_dir: &Path) -> anyhow::Resu
         return Ok(None);
     }
     let test = EpisodeSet::load(&path, stage != StageName::Policy)?;
-    let policy = crate::eval::Trained::load(&ckpt)?;
+    let policy = pgvl_experiment::Trained::load(&ckpt)?;
     let (h, w) = (ckpt.config.dims.h, ckpt.config.dims.w);
     if stage != StageName::Policy && test.image_hw != (h, w) {
         return Ok(None);

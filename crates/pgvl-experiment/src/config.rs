@@ -8,23 +8,23 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 use toml::{Table, Value};
 
-use crate::BadInput;
+use crate::ExperimentError;
 
 /// Resolves a config of type `C` from its defaults, an optional file and `--set` overrides.
-pub(crate) fn resolve<C: Serialize + DeserializeOwned + Default>(
+pub fn resolve<C: Serialize + DeserializeOwned + Default>(
     file: Option<&Path>,
     sets: &[String],
     seed: Option<u64>,
-) -> Result<C, BadInput> {
+) -> Result<C, ExperimentError> {
     resolve_layers(C::default(), file, sets, seed)
 }
 
 /// As [`resolve`], from the given defaults (e.g. a `--scale` preset) rather than `C::default()`.
-pub(crate) fn resolve_from<C: Serialize + DeserializeOwned>(
+pub fn resolve_from<C: Serialize + DeserializeOwned>(
     defaults: C,
     file: Option<&Path>,
     sets: &[String],
-) -> Result<C, BadInput> {
+) -> Result<C, ExperimentError> {
     resolve_layers(defaults, file, sets, None)
 }
 
@@ -33,28 +33,37 @@ fn resolve_layers<C: Serialize + DeserializeOwned>(
     file: Option<&Path>,
     sets: &[String],
     seed: Option<u64>,
-) -> Result<C, BadInput> {
+) -> Result<C, ExperimentError> {
     let Value::Table(mut table) = Value::try_from(defaults).expect("defaults serialise to TOML") else {
         unreachable!("a config is a table")
     };
     if let Some(path) = file {
         let over = read_file(path)?;
-        merge(&mut table, over, "", &|key, msg| BadInput(format!("{}: key `{key}`: {msg}", path.display())))?;
+        merge(&mut table, over, "", &|key, message| ExperimentError::ConfigKey {
+            origin: format!("{}: ", path.display()),
+            key: key.into(),
+            message,
+        })?;
     }
     for set in sets {
         let (key, raw) = set.split_once('=').ok_or_else(|| {
-            BadInput(format!("--set {set}: expected key=value, e.g. --set splits.plan.episodes=100"))
+            ExperimentError::input(format!(
+                "--set {set}: expected key=value, e.g. --set splits.plan.episodes=100"
+            ))
         })?;
         let over = nested(key.trim(), parse_value(raw.trim()));
-        merge(&mut table, over, "", &|k, msg| BadInput(format!("--set {set}: key `{k}`: {msg}")))?;
+        merge(&mut table, over, "", &|key, message| ExperimentError::ConfigKey {
+            origin: format!("--set {set}: "),
+            key: key.into(),
+            message,
+        })?;
     }
     if let Some(seed) = seed {
         table.insert(
             "seed".into(),
-            Value::Integer(
-                i64::try_from(seed)
-                    .map_err(|_| BadInput(format!("--seed {seed}: expected an integer below 2^63")))?,
-            ),
+            Value::Integer(i64::try_from(seed).map_err(|_| {
+                ExperimentError::input(format!("--seed {seed}: expected an integer below 2^63"))
+            })?),
         );
     }
     serde_path_to_error::deserialize(Value::Table(table)).map_err(
@@ -62,9 +71,9 @@ fn resolve_layers<C: Serialize + DeserializeOwned>(
             let path = e.path().to_string();
             let message = e.inner().message().trim().to_string();
             if path.is_empty() || path == "." {
-                BadInput(format!("config: {message}"))
+                ExperimentError::input(format!("config: {message}"))
             } else {
-                BadInput(format!("config key `{path}`: {message}"))
+                ExperimentError::ConfigKey { origin: "config ".into(), key: path, message }
             }
         },
     )
@@ -89,21 +98,24 @@ fn nested(key: &str, value: Value) -> Table {
     table
 }
 
-fn read_file(path: &Path) -> Result<Table, BadInput> {
-    let text =
-        pgvl_data::read_text(path).map_err(|e| BadInput(format!("--config {}: {e}", path.display())))?;
+fn read_file(path: &Path) -> Result<Table, ExperimentError> {
+    let text = pgvl_data::read_text(path)
+        .map_err(|e| ExperimentError::input(format!("--config {}: {e}", path.display())))?;
     if path.extension().is_some_and(|e| e == "json") {
         let json: serde_json::Value = serde_json::from_str(&text)
-            .map_err(|e| BadInput(format!("{}: invalid JSON: {e}", path.display())))?;
+            .map_err(|e| ExperimentError::input(format!("{}: invalid JSON: {e}", path.display())))?;
         return match Value::try_from(json) {
             Ok(Value::Table(t)) => Ok(t),
-            _ => Err(BadInput(format!("{}: expected a JSON object of config keys", path.display()))),
+            _ => Err(ExperimentError::input(format!(
+                "{}: expected a JSON object of config keys",
+                path.display()
+            ))),
         };
     }
     toml::from_str::<Table>(&text).map_err(|e| {
         let line = e.span().map(|s| text[..s.start.min(text.len())].lines().count().max(1));
         let at = line.map(|l| format!(" at line {l}")).unwrap_or_default();
-        BadInput(format!("{}: invalid TOML{at}: {}", path.display(), e.message().trim()))
+        ExperimentError::input(format!("{}: invalid TOML{at}: {}", path.display(), e.message().trim()))
     })
 }
 
@@ -125,8 +137,8 @@ fn merge(
     base: &mut Table,
     over: Table,
     prefix: &str,
-    err: &dyn Fn(&str, String) -> BadInput,
-) -> Result<(), BadInput> {
+    err: &dyn Fn(&str, String) -> ExperimentError,
+) -> Result<(), ExperimentError> {
     for (key, value) in over {
         let full = if prefix.is_empty() { key.clone() } else { format!("{prefix}.{key}") };
         let Some(slot) = base.get_mut(&key) else {
@@ -193,13 +205,13 @@ mod tests {
 
     #[test]
     fn bad_overrides_name_the_key() {
-        let e = resolve::<Cfg>(None, &sets(&["inner.m=1"]), None).unwrap_err().0;
+        let e = resolve::<Cfg>(None, &sets(&["inner.m=1"]), None).unwrap_err().to_string();
         assert!(e.contains("inner.m") && e.contains("unknown key") && e.contains("rate"), "{e}");
-        let e = resolve::<Cfg>(None, &sets(&["inner.n=-3"]), None).unwrap_err().0;
+        let e = resolve::<Cfg>(None, &sets(&["inner.n=-3"]), None).unwrap_err().to_string();
         assert!(e.contains("non-negative") && e.contains("-3"), "{e}");
-        let e = resolve::<Cfg>(None, &sets(&["inner.n=abc"]), None).unwrap_err().0;
+        let e = resolve::<Cfg>(None, &sets(&["inner.n=abc"]), None).unwrap_err().to_string();
         assert!(e.contains("expected an integer") && e.contains("\"abc\""), "{e}");
-        let e = resolve::<Cfg>(None, &sets(&["inner.n"]), None).unwrap_err().0;
+        let e = resolve::<Cfg>(None, &sets(&["inner.n"]), None).unwrap_err().to_string();
         assert!(e.contains("key=value"), "{e}");
     }
 

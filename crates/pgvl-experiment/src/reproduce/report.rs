@@ -130,7 +130,7 @@ pub(super) fn versus_table_iii(m: &MethodSummary) -> String {
     if short.is_empty() { "meets".into() } else { format!("**short**: {}", short.join(", ")) }
 }
 
-pub(super) fn report<D: WorldData>(
+pub(super) fn report<D: WorldEntry>(
     r: &Results,
     cfg: &ReproduceConfig<D>,
     seconds: f64,

@@ -23,10 +23,13 @@ pub(super) fn fingerprint(parts: &[&str]) -> String {
 
 /// One stage's timing, for results.json.
 #[derive(Debug, Clone, Serialize)]
-pub(super) struct StageTime {
-    pub(super) name: String,
-    pub(super) seconds: f64,
-    pub(super) reused: bool,
+pub struct StageTime {
+    /// The stage (`generate`, `train pi_mp`, `eval pi_mp`, ...).
+    pub name: String,
+    /// The seconds it took (when it ran, in the run that ran it).
+    pub seconds: f64,
+    /// Whether this run reused it.
+    pub reused: bool,
 }
 
 /// The seconds a finished stage took, if `out/stage.json` holds fingerprint `fp`.
@@ -38,22 +41,16 @@ pub(super) fn reused(out: &Path, fp: &str) -> Option<f64> {
 
 /// Runs `work` in a fresh `.out.partial` folder, records `fp` there and moves it into place as
 /// `out`; returns the seconds it took.
-pub(super) fn execute(
-    out: &Path,
-    fp: &str,
-    work: impl FnOnce(&Path) -> anyhow::Result<()>,
-) -> anyhow::Result<f64> {
+pub(super) fn execute(out: &Path, fp: &str, work: impl FnOnce(&Path) -> Result<()>) -> Result<f64> {
     let t0 = Instant::now();
-    let work_dir = crate::output::partial_dir(out);
+    let work_dir = crate::fs::partial_dir(out);
     if work_dir.exists() {
-        std::fs::remove_dir_all(&work_dir).with_context(|| format!("removing {}", work_dir.display()))?;
+        std::fs::remove_dir_all(&work_dir).map_err(ExperimentError::io("removing", &work_dir))?;
     }
-    std::fs::create_dir_all(&work_dir).with_context(|| format!("creating {}", work_dir.display()))?;
+    std::fs::create_dir_all(&work_dir).map_err(ExperimentError::io("creating", &work_dir))?;
     work(&work_dir)?;
     let seconds = t0.elapsed().as_secs_f64();
-    let text = serde_json::to_string_pretty(&StageRecord { fingerprint: fp.into(), seconds })? + "\n";
-    write_atomic(&work_dir.join("stage.json"), text.as_bytes())?;
-    crate::output::move_into_place(&work_dir, out)
-        .with_context(|| format!("moving {} into place", out.display()))?;
+    write_json(&work_dir.join("stage.json"), &StageRecord { fingerprint: fp.into(), seconds })?;
+    crate::fs::move_into_place(&work_dir, out).map_err(ExperimentError::io("moving into place", out))?;
     Ok(seconds)
 }

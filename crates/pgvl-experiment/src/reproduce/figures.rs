@@ -7,7 +7,7 @@ use super::*;
 /// `loss_curves.svg` (every stage's training loss per epoch).
 /// `continuous`: the reacher's deviations, in radians and spanning decades (a log-axis plot too);
 /// otherwise grid cells.
-pub(super) fn write_figures(dir: &Path, methods: &[String], continuous: bool) -> anyhow::Result<()> {
+pub(super) fn write_figures(dir: &Path, methods: &[String], continuous: bool) -> Result<()> {
     let unit = if continuous { "rad" } else { "cells" };
     for (kind, file, title) in [
         ("exact", "goal_deviation.svg", "Goal deviation per method, rollouts of the ground-truth length"),
@@ -15,8 +15,10 @@ pub(super) fn write_figures(dir: &Path, methods: &[String], continuous: bool) ->
     ] {
         let mut series = Vec::new();
         for name in methods {
-            let text = std::fs::read_to_string(dir.join("eval").join(name).join("results.json"))?;
-            let r: serde_json::Value = serde_json::from_str(&text)?;
+            let path = dir.join("eval").join(name).join("results.json");
+            let text = pgvl_data::read_text(&path).map_err(ExperimentError::io("reading", &path))?;
+            let r: serde_json::Value =
+                serde_json::from_str(&text).map_err(ExperimentError::json(path.display().to_string()))?;
             let v: Vec<f64> = r["per_trajectory"]
                 .as_array()
                 .map(|a| a.iter().filter_map(|t| t[kind]["goal_deviation"].as_f64()).collect())
@@ -32,7 +34,8 @@ pub(super) fn write_figures(dir: &Path, methods: &[String], continuous: bool) ->
     }
     let mut curves = Vec::new();
     for name in std::iter::once("autoencoder").chain(methods.iter().map(String::as_str)) {
-        let text = std::fs::read_to_string(p_dir(dir, name).join("metrics.jsonl")).unwrap_or_default();
+        let text =
+            std::fs::read_to_string(checkpoint_dir(dir, name).join("metrics.jsonl")).unwrap_or_default();
         let mut by_stage: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
         for line in text.lines() {
             let Ok(r) = serde_json::from_str::<pgvl_learn::EpochRecord>(line) else { continue };
@@ -52,10 +55,13 @@ pub(super) fn write_figures(dir: &Path, methods: &[String], continuous: bool) ->
 }
 
 /// Writes `file` (SVG) and the same figure as PNG beside it.
-pub(super) fn write_figure(dir: &Path, file: &str, svg: &str) -> anyhow::Result<()> {
-    write_atomic(&dir.join(file), svg.as_bytes())?;
-    let png = pgvl_eval::svg_to_png(svg).map_err(|e| anyhow::anyhow!("rendering {file}: {e}"))?;
-    write_atomic(&dir.join(file.replace(".svg", ".png")), &png)?;
+pub(super) fn write_figure(dir: &Path, file: &str, svg: &str) -> Result<()> {
+    let path = dir.join(file);
+    write_atomic(&path, svg.as_bytes()).map_err(ExperimentError::io("writing", &path))?;
+    let png = pgvl_eval::svg_to_png(svg)
+        .map_err(|message| ExperimentError::Render { file: file.to_string(), message })?;
+    let path = dir.join(file.replace(".svg", ".png"));
+    write_atomic(&path, &png).map_err(ExperimentError::io("writing", &path))?;
     Ok(())
 }
 
@@ -65,7 +71,7 @@ pub(super) fn write_gifs(
     summaries: &[MethodSummary],
     test: &EpisodeSet,
     eval: &RolloutConfig,
-) -> anyhow::Result<String> {
+) -> Result<String> {
     let exact = |m: &&MethodSummary| m.rollout == RolloutKind::Exact && m.name != "pi_mp";
     let best = summaries
         .iter()
@@ -78,9 +84,11 @@ pub(super) fn write_gifs(
             key(a).partial_cmp(&key(b)).unwrap_or(std::cmp::Ordering::Equal)
         })
         .map(|m| m.name.clone())
-        .context("no image policy was evaluated")?;
-    let text = std::fs::read_to_string(dir.join("eval").join(&best).join("results.json"))?;
-    let r: serde_json::Value = serde_json::from_str(&text)?;
+        .ok_or_else(|| ExperimentError::Missing { what: "no image policy was evaluated".into() })?;
+    let path = dir.join("eval").join(&best).join("results.json");
+    let text = pgvl_data::read_text(&path).map_err(ExperimentError::io("reading", &path))?;
+    let r: serde_json::Value =
+        serde_json::from_str(&text).map_err(ExperimentError::json(path.display().to_string()))?;
     let per = r["per_trajectory"].as_array().cloned().unwrap_or_default();
     let dev = |i: usize| per[i]["exact"]["goal_deviation"].as_f64().unwrap_or(0.0);
     let len = |i: usize| per[i]["length"].as_u64().unwrap_or(0);
@@ -89,15 +97,16 @@ pub(super) fn write_gifs(
     let b =
         idx.iter().copied().min_by(|&i, &j| dev(i).total_cmp(&dev(j)).then(len(j).cmp(&len(i)))).unwrap_or(0);
     let w = idx.iter().copied().max_by(|&i, &j| dev(i).total_cmp(&dev(j))).unwrap_or(0);
-    let tests = crate::eval::test_trajectories(test);
+    let tests = crate::evaluate::test_trajectories(test);
     let horizon = r["horizon"].as_u64().unwrap_or(0) as usize;
-    let world = crate::world::of_dataset(test)?;
-    let policy = crate::eval::Trained::load(&Checkpoint::open(&p_dir(dir, &best))?)?;
+    let world = crate::worlds::of_dataset(test)?;
+    let policy = crate::evaluate::Trained::load(&Checkpoint::open(&checkpoint_dir(dir, &best))?)?;
     for (i, file) in [(b, "rollout_best.gif"), (w, "rollout_worst.gif")] {
         let t = &tests[i..=i];
         let rollout = pgvl_eval::rollout_all(&world, &policy, t, &|_| horizon, eval)?;
         let bytes = pgvl_eval::rollout_gif(&world, &t[0], &rollout[0], 8)?;
-        write_atomic(&dir.join(file), &bytes)?;
+        let path = dir.join(file);
+        write_atomic(&path, &bytes).map_err(ExperimentError::io("writing", &path))?;
     }
     Ok(best)
 }

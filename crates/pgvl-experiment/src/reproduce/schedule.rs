@@ -4,6 +4,8 @@
 
 use std::sync::{Condvar, Mutex};
 
+use crate::{ExperimentError, Result};
+
 /// One task: the tasks it waits for, its rank among ready tasks, and its work, which is given
 /// the number of threads of the rayon pool it runs on.
 pub(crate) struct Task<'a, T> {
@@ -12,7 +14,7 @@ pub(crate) struct Task<'a, T> {
     /// Among the tasks ready to start, the highest goes first (ties: the lower index).
     pub(crate) priority: u32,
     /// The work; its argument is the size of the pool it runs on.
-    pub(crate) work: Box<dyn FnOnce(usize) -> anyhow::Result<T> + Send + 'a>,
+    pub(crate) work: Box<dyn FnOnce(usize) -> Result<T> + Send + 'a>,
 }
 
 /// Runs the tasks that are `Some` (a `None` is already done and counts as finished), up to
@@ -26,13 +28,13 @@ pub(crate) fn run<T: Send>(
     tasks: Vec<Option<Task<'_, T>>>,
     workers: usize,
     threads: usize,
-) -> Vec<Option<anyhow::Result<T>>> {
+) -> Vec<Option<Result<T>>> {
     struct State<'a, T> {
         todo: Vec<(usize, Task<'a, T>)>,
         done: Vec<bool>,
         running: usize,
         failed: bool,
-        results: Vec<Option<anyhow::Result<T>>>,
+        results: Vec<Option<Result<T>>>,
     }
     let n = tasks.len();
     let done = tasks.iter().map(Option::is_none).collect();
@@ -76,8 +78,8 @@ pub(crate) fn run<T: Send>(
                         Ok(pool) => std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
                             pool.install(|| (task.work)(pool_threads))
                         }))
-                        .unwrap_or_else(|_| Err(anyhow::anyhow!("a stage panicked"))),
-                        Err(e) => Err(anyhow::anyhow!("creating a worker thread pool: {e}")),
+                        .unwrap_or_else(|_| Err(ExperimentError::Panicked)),
+                        Err(e) => Err(ExperimentError::ThreadPool { message: e.to_string() }),
                     };
                     let mut st = state.lock().expect("scheduler lock");
                     st.running -= 1;
@@ -117,14 +119,14 @@ mod tests {
                 let start = Instant::now();
                 std::thread::sleep(Duration::from_millis(ms));
                 if fail {
-                    anyhow::bail!("task failed");
+                    return Err(ExperimentError::input("task failed"));
                 }
                 Ok(Seen { start, end: Instant::now(), threads, rayon: rayon::current_num_threads() })
             }),
         })
     }
 
-    fn seen(r: &[Option<anyhow::Result<Seen>>], i: usize) -> Seen {
+    fn seen(r: &[Option<Result<Seen>>], i: usize) -> Seen {
         *r[i].as_ref().expect("ran").as_ref().expect("succeeded")
     }
 

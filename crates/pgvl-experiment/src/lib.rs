@@ -1,0 +1,31 @@
+//! pgvl's worlds as experiments: one entry per world ([`WorldEntry`]: its `generate` config and
+//! expert, its `reproduce` presets, how its report reads), evaluation by rollouts
+//! ([`evaluate`]), layered configs ([`config`]) and the whole `reproduce` pipeline
+//! ([`reproduce::run`]), so that a Rust program runs what the `pgvl` command line runs.
+//!
+//! ```no_run
+//! use pgvl_experiment::{GridGenerateConfig, WorldEntry};
+//!
+//! // The paper's grid datasets, smaller.
+//! let mut cfg = GridGenerateConfig::default();
+//! cfg.splits.plan.episodes = 200;
+//! cfg.validate()?;
+//! std::fs::create_dir_all("runs/grid").unwrap();
+//! let report = cfg.generate("runs/grid".as_ref(), &())?;
+//! println!("{} splits in {:.1} s", report.splits.len(), report.seconds);
+//! # Ok::<(), pgvl_experiment::ExperimentError>(())
+//! ```
+
+pub mod config;
+mod error;
+pub mod evaluate;
+pub mod fs;
+pub mod reproduce;
+pub mod worlds;
+
+pub use error::{ExperimentError, Result};
+pub use evaluate::{EvalReport, Trained, evaluate, summary_line};
+pub use worlds::{
+    ArmObstaclesGenerateConfig, GridGenerateConfig, GridObstaclesGenerateConfig, ReacherGenerateConfig,
+    WORLDS, WorldEntry, WorldInfo, WorldVisitor, visit,
+};

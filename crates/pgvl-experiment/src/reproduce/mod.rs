@@ -1,0 +1,383 @@
+//! `pgvl reproduce <world>`: the paper's whole experiment (Section III, Tables II and III) as
+//! one pipeline: generate, train π_mp, the autoencoder, the six variants and both baselines,
+//! evaluate each, and write `results.json`, `results.csv` and `report.md`.
+//!
+//! Every stage writes its outputs atomically and records a fingerprint of its config and its
+//! inputs (`stage.json`); a rerun into the same folder skips stages whose fingerprint matches
+//! and redoes those whose config (or whose inputs) changed.
+//!
+//! ```no_run
+//! use pgvl_experiment::{GridGenerateConfig, WorldEntry, reproduce};
+//!
+//! let mut cfg = GridGenerateConfig::reproduce_defaults(reproduce::Scale::Quick);
+//! cfg.policy.fit.epochs = 2;
+//! cfg.validate()?;
+//! let results = reproduce::run(&cfg, reproduce::Scale::Quick, "runs/quick".as_ref(), None, &())?;
+//! for m in &results.methods {
+//!     println!("{} {:.1} %", m.name, m.success_rate * 100.0);
+//! }
+//! # Ok::<(), pgvl_experiment::ExperimentError>(())
+//! ```
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use pgvl_eval::{MethodSummary, RolloutConfig, RolloutKind};
+use pgvl_learn::{
+    AutoencoderTrainConfig, BaselineTrainConfig, Checkpoint, EpisodeSet, ImageSet, PolicyTrainConfig,
+    TrainProgress, Variant, VisuomotorTrainConfig,
+};
+use serde::{Deserialize, Serialize};
+
+use crate::fs::write_atomic;
+use crate::worlds::WorldEntry;
+use crate::{ExperimentError, Result};
+
+mod figures;
+mod report;
+mod schedule;
+mod stages;
+
+use figures::{write_figures, write_gifs};
+use report::{csv, report};
+pub use stages::StageTime;
+use stages::{execute, fingerprint, reused};
+
+/// The size presets of `pgvl reproduce --scale`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Scale {
+    /// The paper's dataset sizes and our default epochs.
+    Paper,
+    /// The same pipeline on small data, in a few minutes.
+    Quick,
+}
+
+/// The full config of `pgvl reproduce <world>`, saved as `DIR/config.json`; `D` is the world's
+/// `generate` config.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ReproduceConfig<D> {
+    /// The datasets.
+    pub data: D,
+    /// π_mp (Eq. 1).
+    pub policy: PolicyTrainConfig,
+    /// The autoencoder (Eq. 2).
+    pub autoencoder: AutoencoderTrainConfig,
+    /// The six variants (Eq. 4).
+    pub visuomotor: VisuomotorTrainConfig,
+    /// Both baselines.
+    pub baseline: BaselineTrainConfig,
+    /// Rollouts.
+    pub eval: RolloutConfig,
+}
+
+impl<D: WorldEntry> ReproduceConfig<D> {
+    /// The config at `scale` (the world's preset) with a file's and `--set`'s keys over it, checked.
+    pub fn resolve(scale: Scale, file: Option<&Path>, sets: &[String]) -> Result<Self> {
+        let cfg: Self = crate::config::resolve_from(D::reproduce_defaults(scale), file, sets)?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Checks the datasets' config, and that both encoders take the world's images, before
+    /// anything is generated.
+    pub fn validate(&self) -> Result<()> {
+        self.data.validate()?;
+        let side = self.data.image_side();
+        for (key, encoder) in
+            [("autoencoder", &self.autoencoder.encoder), ("baseline", &self.baseline.encoder)]
+        {
+            encoder.final_side(side, side).map_err(|e| ExperimentError::input(format!("{key}.{e}")))?;
+        }
+        Ok(())
+    }
+}
+
+/// What a running pipeline tells its caller: log lines and progress. `()` tells nothing.
+pub trait Observer: Sync {
+    /// A line about the pipeline (a stage starting).
+    fn log(&self, line: &str);
+    /// Progress of dataset generation.
+    fn generation(&self) -> Box<dyn pgvl_data::Progress + '_>;
+    /// Progress of one training stage (called on the stage's thread; several may be alive).
+    fn training(&self) -> Box<dyn TrainProgress + '_>;
+}
+
+impl Observer for () {
+    fn log(&self, _line: &str) {}
+    fn generation(&self) -> Box<dyn pgvl_data::Progress + '_> {
+        Box::new(())
+    }
+    fn training(&self) -> Box<dyn TrainProgress + '_> {
+        Box::new(())
+    }
+}
+
+/// The work of a stage: fills the given folder, reporting training progress.
+type Work<'a> = Box<dyn FnOnce(&Path, &dyn TrainProgress) -> Result<()> + Send + 'a>;
+
+/// A training stage for [`Pipeline::run_graph`].
+struct Job<'a> {
+    name: String,
+    out: PathBuf,
+    fp: String,
+    /// Indices (into the same job list) of the stages whose outputs this one reads.
+    after: Vec<usize>,
+    /// Among the jobs ready to start, the highest goes first: longest first, so that the last
+    /// stage to start is a short one.
+    priority: u32,
+    work: Work<'a>,
+}
+
+struct Pipeline<'o> {
+    observer: &'o dyn Observer,
+    /// Training stages run at once.
+    jobs: usize,
+    /// Threads of the global pool.
+    threads: usize,
+    stages: Vec<StageTime>,
+}
+
+/// Wraps a stage's error with its name.
+fn in_stage(name: &str) -> impl FnOnce(ExperimentError) -> ExperimentError + '_ {
+    move |e| ExperimentError::Stage { stage: name.to_string(), source: Box::new(e) }
+}
+
+impl Pipeline<'_> {
+    /// Runs `work` into `out` unless `out/stage.json` holds `fp`; returns the fingerprint.
+    fn stage(
+        &mut self,
+        name: &str,
+        out: &Path,
+        fp: String,
+        work: impl FnOnce(&Path) -> Result<()>,
+    ) -> Result<String> {
+        if let Some(seconds) = reused(out, &fp) {
+            self.stages.push(StageTime { name: name.into(), seconds, reused: true });
+            return Ok(fp);
+        }
+        self.observer.log(&format!("[{}] {name}", self.stages.len() + 1));
+        let seconds = execute(out, &fp, work).map_err(in_stage(name))?;
+        self.stages.push(StageTime { name: name.into(), seconds, reused: false });
+        Ok(fp)
+    }
+
+    /// Runs the jobs that are not already done, up to `self.jobs` at once, with
+    /// [`schedule::run`]'s dependency, priority and thread rules. A stage's bytes do not depend
+    /// on its threads: pgvl's kernels give the same bits on any thread count, and burn-flex's
+    /// own ops run on the calling thread. Records the stages in list order; after a failure the
+    /// running stages finish (and stay reusable) and the first error by list order is returned.
+    fn run_graph(&mut self, jobs: Vec<Job<'_>>) -> Result<()> {
+        let names: Vec<String> = jobs.iter().map(|j| j.name.clone()).collect();
+        let mut times: Vec<Option<(f64, bool)>> = vec![None; jobs.len()];
+        let started = std::sync::atomic::AtomicUsize::new(self.stages.len());
+        let observer = self.observer;
+        let tasks: Vec<_> = jobs
+            .into_iter()
+            .enumerate()
+            .map(|(i, job)| {
+                if let Some(seconds) = reused(&job.out, &job.fp) {
+                    times[i] = Some((seconds, true));
+                    return None;
+                }
+                let started = &started;
+                Some(schedule::Task {
+                    after: job.after,
+                    priority: job.priority,
+                    work: Box::new(move |threads: usize| {
+                        let k = started.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
+                        let plural = if threads > 1 { "s" } else { "" };
+                        observer.log(&format!("[{k}] {} ({threads} thread{plural})", job.name));
+                        let bar = observer.training();
+                        execute(&job.out, &job.fp, |w| (job.work)(w, &*bar)).map_err(in_stage(&job.name))
+                    }),
+                })
+            })
+            .collect();
+        for (i, r) in schedule::run(tasks, self.jobs, self.threads).into_iter().enumerate() {
+            match r {
+                Some(Ok(seconds)) => times[i] = Some((seconds, false)),
+                Some(Err(e)) => return Err(e),
+                None => {}
+            }
+        }
+        for (name, t) in names.into_iter().zip(times) {
+            let (seconds, reused) =
+                t.ok_or_else(|| ExperimentError::Missing { what: format!("stage {name} was left unrun") })?;
+            self.stages.push(StageTime { name, seconds, reused });
+        }
+        Ok(())
+    }
+}
+
+/// Serialises a config for a fingerprint.
+fn json(v: &impl Serialize) -> String {
+    serde_json::to_string(v).expect("configs serialise")
+}
+
+/// Writes `v` as pretty JSON and a newline to `path`, atomically.
+fn write_json(path: &Path, v: &impl Serialize) -> Result<()> {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let text = serde_json::to_string_pretty(v).map_err(ExperimentError::json(name))? + "\n";
+    write_atomic(path, text.as_bytes()).map_err(ExperimentError::io("writing", path))
+}
+
+/// What `pgvl reproduce` found: `results.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Results {
+    /// The world's name.
+    pub world: &'static str,
+    /// The size preset.
+    pub scale: Scale,
+    /// Each method's summary, `exact` and `horizon` rollouts.
+    pub methods: Vec<MethodSummary>,
+    /// Each stage's time, and whether it was reused from an earlier run.
+    pub stages: Vec<StageTime>,
+}
+
+/// The folder of method `name`'s checkpoint.
+pub fn checkpoint_dir(dir: &Path, name: &str) -> PathBuf {
+    dir.join("checkpoints").join(name)
+}
+
+/// Runs the whole experiment `cfg` (checked with [`ReproduceConfig::validate`]) into `dir`, with
+/// at most `jobs` training stages at once (default: rayon's threads), and returns what
+/// `results.json` holds. `dir` is created if missing; stages already done there with the same
+/// fingerprint are reused. The caller guards `dir` (the CLI refuses folders it did not make).
+pub fn run<D: WorldEntry>(
+    cfg: &ReproduceConfig<D>,
+    scale: Scale,
+    dir: &Path,
+    jobs: Option<usize>,
+    observer: &dyn Observer,
+) -> Result<Results> {
+    let t0 = Instant::now();
+    std::fs::create_dir_all(dir)
+        .map_err(|e| ExperimentError::input(format!("--out {}: cannot create ({e})", dir.display())))?;
+    write_json(&dir.join("config.json"), &serde_json::json!({ "scale": scale, "config": cfg }))?;
+    let jobs = jobs.unwrap_or_else(rayon::current_num_threads).max(1);
+    let threads = rayon::current_num_threads();
+    let mut p = Pipeline { observer, jobs, threads, stages: Vec::new() };
+    let ck = |name: &str| checkpoint_dir(dir, name);
+
+    // Datasets.
+    let data_dir = dir.join("data");
+    let data_fp = p.stage("generate", &data_dir, fingerprint(&[&json(&cfg.data)]), |w| {
+        cfg.data.generate(w, &*observer.generation())?;
+        write_json(&w.join("config.json"), &cfg.data)
+    })?;
+    let load =
+        |split: &str, images: bool| EpisodeSet::load(&data_dir.join(format!("{split}.safetensors")), images);
+
+    // Training: π_mp and the autoencoder, then the six variants and the two baselines (image BC
+    // needs neither), as many at once as `jobs` allows.
+    let demo = load("demo", true)?;
+    let policy_fp = fingerprint(&[&data_fp, &json(&cfg.policy)]);
+    let ae_fp = fingerprint(&[&data_fp, &json(&cfg.autoencoder)]);
+    let (demo_, data_dir) = (&demo, &data_dir);
+    let open = move |name: &str| Checkpoint::open(&checkpoint_dir(dir, name));
+    // The first two jobs, by index, for the others' `after`.
+    const PI_MP: usize = 0;
+    const AUTOENCODER: usize = 1;
+    let mut jobs: Vec<Job<'_>> = vec![
+        Job {
+            name: "train pi_mp".into(),
+            out: ck("pi_mp"),
+            fp: policy_fp.clone(),
+            after: vec![],
+            priority: 6, // short, and every stage but image BC waits for it
+            work: Box::new(move |w, bar| {
+                let plan = EpisodeSet::load(&data_dir.join("plan.safetensors"), false)?;
+                pgvl_learn::train_policy(&plan, &cfg.policy, w, false, bar)?;
+                Ok(())
+            }),
+        },
+        Job {
+            name: "train autoencoder".into(),
+            out: ck("autoencoder"),
+            fp: ae_fp.clone(),
+            after: vec![],
+            priority: 5,
+            work: Box::new(move |w, bar| {
+                let auto = ImageSet::load(&data_dir.join("auto.safetensors"))?;
+                pgvl_learn::train_autoencoder(&auto, &cfg.autoencoder, w, false, bar)?;
+                Ok(())
+            }),
+        },
+    ];
+    let mut methods: Vec<(String, String)> = vec![("pi_mp".into(), policy_fp.clone())];
+    let mut method_jobs = vec![("env_decoder".to_string(), None)];
+    method_jobs.extend(Variant::ALL.map(|v| (v.name().replace('/', "_"), Some(v))));
+    method_jobs.push(("image_bc".into(), None));
+    for (name, variant) in method_jobs {
+        // Rough relative cost: the Finetune variants train twice, the Latent ones on cached latents.
+        let priority = match variant {
+            Some(Variant::FinetuneY | Variant::FinetuneXy) => 4,
+            Some(Variant::E2eY | Variant::E2eXy) => 3,
+            Some(Variant::LatentY | Variant::LatentXy) => 1,
+            None => 2,
+        };
+        let (fp, after, work): (String, Vec<usize>, Work<'_>) = match (name.as_str(), variant) {
+            (_, Some(v)) => (
+                fingerprint(&[&data_fp, &policy_fp, &ae_fp, v.name(), &json(&cfg.visuomotor)]),
+                vec![PI_MP, AUTOENCODER],
+                Box::new(move |w, bar| {
+                    let (policy, ae) = (open("pi_mp")?, open("autoencoder")?);
+                    pgvl_learn::train_visuomotor(demo_, &policy, &ae, v, &cfg.visuomotor, w, false, bar)?;
+                    Ok(())
+                }),
+            ),
+            ("env_decoder", None) => (
+                fingerprint(&[&data_fp, &policy_fp, &json(&cfg.baseline)]),
+                vec![PI_MP],
+                Box::new(move |w, bar| {
+                    pgvl_learn::train_env_decoder(demo_, &open("pi_mp")?, &cfg.baseline, w, false, bar)?;
+                    Ok(())
+                }),
+            ),
+            _ => (
+                fingerprint(&[&data_fp, &json(&cfg.baseline)]),
+                vec![],
+                Box::new(move |w, bar| {
+                    pgvl_learn::train_image_bc(demo_, &cfg.baseline, w, false, bar)?;
+                    Ok(())
+                }),
+            ),
+        };
+        methods.push((name.clone(), fp.clone()));
+        jobs.push(Job { name: format!("train {name}"), out: ck(&name), fp, after, priority, work });
+    }
+    p.run_graph(jobs)?;
+
+    // Evaluation.
+    let test = load("test", false)?;
+    let mut summaries = Vec::new();
+    for (name, fp) in &methods {
+        let out = dir.join("eval").join(name);
+        p.stage(&format!("eval {name}"), &out, fingerprint(&[fp, &json(&cfg.eval)]), |w| {
+            let report = crate::evaluate::evaluate(&Checkpoint::open(&ck(name))?, &test, &cfg.eval)?;
+            write_json(&w.join("results.json"), &report)
+        })?;
+        let path = out.join("results.json");
+        let text = pgvl_data::read_text(&path).map_err(ExperimentError::io("reading", &path))?;
+        let what = || path.display().to_string();
+        let report: serde_json::Value = serde_json::from_str(&text).map_err(ExperimentError::json(what()))?;
+        for m in report["methods"].as_array().cloned().unwrap_or_default() {
+            summaries
+                .push(serde_json::from_value::<MethodSummary>(m).map_err(ExperimentError::json(what()))?);
+        }
+    }
+
+    write_figures(dir, &methods.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>(), D::CONTINUOUS)?;
+    let best = write_gifs(dir, &summaries, &test, &cfg.eval)?;
+    let results = Results { world: D::NAME, scale, methods: summaries, stages: p.stages.clone() };
+    write_json(&dir.join("results.json"), &results)?;
+    let path = dir.join("results.csv");
+    write_atomic(&path, csv(&results.methods).as_bytes()).map_err(ExperimentError::io("writing", &path))?;
+    let path = dir.join("report.md");
+    let text = report(&results, cfg, t0.elapsed().as_secs_f64(), p.jobs, &best);
+    write_atomic(&path, text.as_bytes()).map_err(ExperimentError::io("writing", &path))?;
+    Ok(results)
+}

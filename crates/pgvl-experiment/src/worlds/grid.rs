@@ -1,0 +1,122 @@
+//! The grid (Section III-A, Table II) and the grid among rectangles.
+
+use std::path::Path;
+
+use pgvl_data::{
+    DatasetConfig, GenerateReport, GreedyGridExpert, GridAStarExpert, SplitsConfig, generate_all,
+};
+use pgvl_world::{AnyWorld, GridConfig, GridObstacleConfig, GridWorld};
+use serde::{Deserialize, Serialize};
+
+use super::{Paper, Preset, WithObstacles, WorldEntry};
+use crate::reproduce::{ReproduceConfig, Scale};
+use crate::{ExperimentError, Result};
+
+/// The full, resolved configuration of `pgvl generate grid` (`OBSTACLES = false`) and of
+/// `pgvl generate grid-obstacles` (`true`: the same grid with blocked rectangles by default),
+/// saved as `config.json`. The expert is the paper's greedy planner on a free grid and A* when
+/// the grid has obstacles (both give shortest paths; the greedy one keeps the paper's datasets).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields, bound = "")]
+pub struct GridData<P: Preset> {
+    /// Always the world's name (`grid`, `grid-obstacles`), so that a saved `config.json` says
+    /// what it configures.
+    pub world: String,
+    /// The master seed.
+    pub seed: u64,
+    /// "Stay" steps appended at the goal to every trajectory (see `DatasetConfig::stay_steps`).
+    pub stay_steps: usize,
+    /// The world's parameters (`grid.obstacles`: the blocked rectangles).
+    pub grid: GridConfig,
+    /// The split sizes.
+    pub splits: SplitsConfig,
+    #[serde(skip)]
+    preset: std::marker::PhantomData<P>,
+}
+
+/// `pgvl generate grid`'s config: the paper's grid.
+pub type GridGenerateConfig = GridData<Paper>;
+/// `pgvl generate grid-obstacles`'s config: 1-3 blocked rectangles, every straight path blocked.
+pub type GridObstaclesGenerateConfig = GridData<WithObstacles>;
+
+impl<P: Preset> Default for GridData<P> {
+    fn default() -> Self {
+        let obstacles = if P::OBSTACLES {
+            GridObstacleConfig { count: [1, 3], size: [3, 8], detour: true }
+        } else {
+            GridObstacleConfig::default()
+        };
+        Self {
+            world: Self::NAME.into(),
+            seed: 0,
+            stay_steps: 0,
+            grid: GridConfig { obstacles, ..GridConfig::default() },
+            splits: SplitsConfig::default(),
+            preset: std::marker::PhantomData,
+        }
+    }
+}
+
+impl<P: Preset> WorldEntry for GridData<P> {
+    const NAME: &'static str = if P::OBSTACLES { "grid-obstacles" } else { "grid" };
+    const ABOUT: &'static str = if P::OBSTACLES {
+        "The grid with 1-3 blocked rectangles, its expert A* (beyond the paper)"
+    } else {
+        "The paper's 32×32 grid with a point robot (Section III-A)"
+    };
+    const CONTINUOUS: bool = false;
+    const SIM_KEY: Option<&'static str> = None;
+    const OBSTACLES: bool = P::OBSTACLES;
+    const BENCH_IMAGES: usize = 400_000;
+
+    fn world_key(&self) -> &str {
+        &self.world
+    }
+    fn validate_world(&self) -> Result<()> {
+        // Building the world also checks that its obstacle ranges leave free starts and goals.
+        GridWorld::new(self.grid.clone())?;
+        Ok(())
+    }
+    fn image_side(&self) -> usize {
+        self.grid.size
+    }
+    fn dataset(&self) -> DatasetConfig {
+        DatasetConfig { seed: self.seed, stay_steps: self.stay_steps, splits: self.splits.clone() }
+    }
+    fn splits_mut(&mut self) -> &mut SplitsConfig {
+        &mut self.splits
+    }
+    fn world(&self) -> Result<AnyWorld> {
+        Ok(AnyWorld::Grid(GridWorld::new(self.grid.clone())?))
+    }
+    fn generate(&self, dir: &Path, progress: &dyn pgvl_data::Progress) -> Result<GenerateReport> {
+        let world = GridWorld::new(self.grid.clone())?;
+        let world_meta = serde_json::to_string(&self.grid).map_err(ExperimentError::json("world_config"))?;
+        let d = self.dataset();
+        Ok(if self.grid.obstacles.enabled() {
+            generate_all(&world, &GridAStarExpert, &world_meta, &d, dir, progress)?
+        } else {
+            generate_all(&world, &GreedyGridExpert, &world_meta, &d, dir, progress)?
+        })
+    }
+
+    fn reproduce_defaults(scale: Scale) -> ReproduceConfig<Self> {
+        let mut c = ReproduceConfig::<Self>::default();
+        // One "stay" step at the goal per trajectory: without it no policy ever sees the robot
+        // on its goal, and the fixed-horizon rollouts wander off it (π_mp on ground-truth y:
+        // 56 % horizon success without, 100 % with). The paper's 130,000 steps become 140,000.
+        c.data.stay_steps = 1;
+        if scale == Scale::Quick {
+            c.data.splits.plan.episodes = 2000;
+            c.data.splits.demo.episodes = 1000;
+            c.data.splits.auto.images = 5000;
+            c.data.splits.test.episodes = 100;
+            c.policy.fit.epochs = 15;
+            c.autoencoder.fit.epochs = 15; // it leaves the mean-image plateau after ~300 steps
+            c.visuomotor.latent.epochs = 10;
+            c.visuomotor.e2e.epochs = 4;
+            c.baseline.fit.epochs = 4;
+        }
+        c
+    }
+}

@@ -1,0 +1,170 @@
+//! One entry per world: its `generate` config (saved as `config.json`), its expert, its
+//! `reproduce` presets, and how its report reads. [`WORLDS`] lists them and [`visit`] runs
+//! generic code on the one a name picks: the one place where world names are matched.
+
+use std::path::Path;
+
+use pgvl_data::{DatasetConfig, GenerateReport, SplitsConfig};
+use pgvl_world::AnyWorld;
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+
+use crate::reproduce::{ReproduceConfig, Scale};
+use crate::{ExperimentError, Result};
+
+mod grid;
+mod reacher;
+mod sim;
+
+pub use grid::{GridData, GridGenerateConfig, GridObstaclesGenerateConfig};
+pub use reacher::{ArmObstaclesGenerateConfig, ReacherData, ReacherGenerateConfig};
+pub use sim::{of_dataset, reacher as reacher_world};
+
+/// Which of a world's two presets a config is: the paper's world, or the same world with
+/// obstacles by default (beyond the paper).
+pub trait Preset: std::fmt::Debug + Clone + Send + Sync + 'static {
+    /// Whether obstacles are on by default.
+    const OBSTACLES: bool;
+}
+
+/// The paper's world, no obstacles.
+#[derive(Debug, Clone)]
+pub struct Paper;
+impl Preset for Paper {
+    const OBSTACLES: bool = false;
+}
+
+/// The world with obstacles.
+#[derive(Debug, Clone)]
+pub struct WithObstacles;
+impl Preset for WithObstacles {
+    const OBSTACLES: bool = true;
+}
+
+/// A world as an experiment: what `pgvl generate <world>` and `pgvl reproduce <world>` need.
+/// The value is the world's full `generate` config; its `Default` is the paper's settings.
+pub trait WorldEntry: Serialize + DeserializeOwned + Default + Clone + Send + Sync + 'static {
+    /// The world's name on the command line and in configs.
+    const NAME: &'static str;
+    /// One line for `--help`.
+    const ABOUT: &'static str;
+    /// Whether the world's actions and goal deviations are continuous (the reacher: Table III,
+    /// radians) rather than grid moves and cells (Table II).
+    const CONTINUOUS: bool;
+    /// The config key that `--sim` sets, for worlds with a choice of simulator.
+    const SIM_KEY: Option<&'static str>;
+    /// Whether the world has obstacles (reports then lead with the collision rate).
+    const OBSTACLES: bool = false;
+    /// Images `pgvl bench generate` renders to time the renderer.
+    const BENCH_IMAGES: usize = 100_000;
+
+    /// The `world` key of the config.
+    fn world_key(&self) -> &str;
+    /// Checks the world's own parameters.
+    fn validate_world(&self) -> Result<()>;
+    /// The dataset part of the config.
+    fn dataset(&self) -> DatasetConfig;
+    /// The split sizes, to change them.
+    fn splits_mut(&mut self) -> &mut SplitsConfig;
+    /// The side of the world's square images, in pixels.
+    fn image_side(&self) -> usize;
+    /// The world the config describes.
+    fn world(&self) -> Result<AnyWorld>;
+    /// Generates every split into `dir` (which must exist) with the world's expert.
+    fn generate(&self, dir: &Path, progress: &dyn pgvl_data::Progress) -> Result<GenerateReport>;
+    /// `pgvl reproduce`'s settings at `scale`: the paper's sizes and our epochs, or a small run.
+    fn reproduce_defaults(scale: Scale) -> ReproduceConfig<Self>;
+
+    /// `--sim`'s `key=value` override under `prefix` (`""` or `"data."`), or an error for a
+    /// world without a choice of simulator.
+    fn sim_set(sim: &str, prefix: &str) -> Result<String> {
+        match Self::SIM_KEY {
+            Some(key) => Ok(format!("{prefix}{key}=\"{sim}\"")),
+            None => Err(ExperimentError::input(format!(
+                "--sim: only the reacher has a choice of simulator, not `{}`",
+                Self::NAME
+            ))),
+        }
+    }
+
+    /// Resolves and validates the config from its layers: the defaults, a file, `--set`
+    /// overrides and a seed (see [`crate::config`]).
+    fn resolve(file: Option<&Path>, sets: &[String], seed: Option<u64>) -> Result<Self> {
+        let cfg: Self = crate::config::resolve(file, sets, seed)?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Checks the `world` key, the world and the dataset sizes.
+    fn validate(&self) -> Result<()> {
+        if self.world_key() != Self::NAME {
+            return Err(ExperimentError::input(format!(
+                "config key `world` = \"{}\": expected \"{}\" for `pgvl generate {}`",
+                self.world_key(),
+                Self::NAME,
+                Self::NAME
+            )));
+        }
+        self.validate_world()?;
+        self.dataset().validate()?;
+        Ok(())
+    }
+}
+
+/// Generic code to run on the world a name picks (see [`visit`]).
+pub trait WorldVisitor {
+    /// What the code returns.
+    type Output;
+    /// Runs on world `W`.
+    fn visit<W: WorldEntry>(self) -> Self::Output;
+}
+
+/// A world's name and its `--help` line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct WorldInfo {
+    /// The name (`grid`).
+    pub name: &'static str,
+    /// One line about it.
+    pub about: &'static str,
+}
+
+macro_rules! worlds {
+    ($($entry:ty),* $(,)?) => {
+        /// Every built-in world, in `--help` order.
+        pub const WORLDS: &[WorldInfo] =
+            &[$(WorldInfo { name: <$entry>::NAME, about: <$entry>::ABOUT }),*];
+
+        /// Runs `visitor` on the built-in world named `name`.
+        pub fn visit<V: WorldVisitor>(name: &str, visitor: V) -> Result<V::Output> {
+            $(if name == <$entry>::NAME {
+                return Ok(visitor.visit::<$entry>());
+            })*
+            let names: Vec<&str> = WORLDS.iter().map(|w| w.name).collect();
+            Err(ExperimentError::input(format!("world `{name}`: expected one of {}", names.join(", "))))
+        }
+    };
+}
+
+worlds!(GridGenerateConfig, ReacherGenerateConfig, GridObstaclesGenerateConfig, ArmObstaclesGenerateConfig);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    struct Name;
+    impl WorldVisitor for Name {
+        type Output = (&'static str, bool);
+        fn visit<W: WorldEntry>(self) -> Self::Output {
+            (W::NAME, W::default().world_key() == W::NAME)
+        }
+    }
+
+    #[test]
+    fn every_listed_world_visits_itself_and_names_its_config() {
+        for w in WORLDS {
+            assert_eq!(visit(w.name, Name).unwrap(), (w.name, true));
+        }
+        let e = visit("mars", Name).unwrap_err().to_string();
+        assert!(e.contains("mars") && e.contains("grid-obstacles"), "{e}");
+    }
+}

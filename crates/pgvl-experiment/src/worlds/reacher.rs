@@ -1,0 +1,173 @@
+//! The reacher (Section III-B, Table III) and the reacher among circles.
+
+use std::path::Path;
+
+use pgvl_data::{
+    ArmPlannerConfig, ArmPlannerExpert, DatasetConfig, EpisodeSplitConfig, GenerateReport, ImageSplitConfig,
+    SplitsConfig, StraightLineExpert, generate_all,
+};
+use pgvl_learn::{EncoderConfig, Head};
+use pgvl_world::{AnyWorld, ArmObstacleConfig, ReacherConfig};
+use serde::{Deserialize, Serialize};
+
+use super::{Paper, Preset, WithObstacles, WorldEntry};
+use crate::reproduce::{ReproduceConfig, Scale};
+use crate::{ExperimentError, Result};
+
+/// The full, resolved configuration of `pgvl generate reacher` (`OBSTACLES = false`) and of
+/// `pgvl generate arm-obstacles` (`true`: the reacher among circles by default), saved as
+/// `config.json`. The expert is the paper's straight-line planner when the arm has no obstacles
+/// and RRT-Connect with shortcutting (`planner`) when it has.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields, bound = "")]
+pub struct ReacherData<P: Preset> {
+    /// Always the world's name (`reacher`, `arm-obstacles`), so that a saved `config.json` says
+    /// what it configures.
+    pub world: String,
+    /// The master seed.
+    pub seed: u64,
+    /// "Stay" steps appended at the goal to every trajectory (see `DatasetConfig::stay_steps`).
+    pub stay_steps: usize,
+    /// The world's parameters, the dataset variant (`reacher.task`), the simulator and the
+    /// obstacles (`reacher.obstacles`).
+    pub reacher: ReacherConfig,
+    /// The expert's planner among obstacles (unused without them).
+    pub planner: ArmPlannerConfig,
+    /// The expert stops once every joint is within this many radians of the goal (and counts a
+    /// waypoint of its path as reached the same way).
+    pub expert_tolerance: f64,
+    /// The split sizes. Default: the paper's 900 plan and demo trajectories, 100,000
+    /// autoencoder images and 100 test trajectories (Section III-B); among obstacles 10,000
+    /// planner trajectories (planning is cheap and π_mp sees no images: PGVL's point).
+    pub splits: SplitsConfig,
+    #[serde(skip)]
+    preset: std::marker::PhantomData<P>,
+}
+
+/// `pgvl generate reacher`'s config: the paper's reacher.
+pub type ReacherGenerateConfig = ReacherData<Paper>;
+/// `pgvl generate arm-obstacles`'s config: the reacher among 1-3 circles, every straight motion
+/// blocked.
+pub type ArmObstaclesGenerateConfig = ReacherData<WithObstacles>;
+
+impl<P: Preset> Default for ReacherData<P> {
+    fn default() -> Self {
+        let obstacles = if P::OBSTACLES {
+            ArmObstacleConfig { count: [1, 3], detour: true, ..ArmObstacleConfig::default() }
+        } else {
+            ArmObstacleConfig::default()
+        };
+        Self {
+            world: Self::NAME.into(),
+            seed: 0,
+            stay_steps: 0,
+            reacher: ReacherConfig { obstacles, ..ReacherConfig::default() },
+            planner: ArmPlannerConfig::default(),
+            expert_tolerance: StraightLineExpert::default().tolerance,
+            splits: SplitsConfig {
+                plan: EpisodeSplitConfig { episodes: if P::OBSTACLES { 10_000 } else { 900 }, images: false },
+                demo: EpisodeSplitConfig { episodes: 900, images: true },
+                auto: ImageSplitConfig { images: 100_000 },
+                test: EpisodeSplitConfig { episodes: 100, images: true },
+            },
+            preset: std::marker::PhantomData,
+        }
+    }
+}
+
+impl<P: Preset> WorldEntry for ReacherData<P> {
+    const NAME: &'static str = if P::OBSTACLES { "arm-obstacles" } else { "reacher" };
+    const ABOUT: &'static str = if P::OBSTACLES {
+        "The reacher among 1-3 circles, its expert RRT-Connect with shortcutting (beyond the paper)"
+    } else {
+        "The paper's 3-joint planar reacher, 64×64 top-down images (Section III-B)"
+    };
+    const CONTINUOUS: bool = true;
+    const SIM_KEY: Option<&'static str> = Some("reacher.sim.kind");
+    const OBSTACLES: bool = P::OBSTACLES;
+
+    fn world_key(&self) -> &str {
+        &self.world
+    }
+    fn image_side(&self) -> usize {
+        self.reacher.image_size
+    }
+    fn validate_world(&self) -> Result<()> {
+        self.reacher.validate()?;
+        // Builds the simulator once: a missing or malformed MJCF, or MuJoCo asked of a build
+        // without it, fails here, before anything is written.
+        super::sim::reacher(&self.reacher)?;
+        if !(self.expert_tolerance.is_finite() && self.expert_tolerance > 0.0) {
+            return Err(ExperimentError::input(format!(
+                "config key `expert_tolerance` = {}: expected a finite tolerance > 0 (radians)",
+                self.expert_tolerance
+            )));
+        }
+        self.planner.validate().map_err(ExperimentError::input)?;
+        let space = pgvl_plan::BoxSpace::new(&self.reacher.arm.joint_limits);
+        pgvl_plan::check_resolution(&space, "planner.resolution", self.planner.resolution)
+            .map_err(|e| ExperimentError::input(e.to_string()))?;
+        if self.reacher.obstacles.enabled() && self.planner.margin > self.reacher.obstacles.clearance {
+            return Err(ExperimentError::input(format!(
+                "planner.margin = {}: expected at most reacher.obstacles.clearance = {} (the planner could not start)",
+                self.planner.margin, self.reacher.obstacles.clearance
+            )));
+        }
+        Ok(())
+    }
+    fn dataset(&self) -> DatasetConfig {
+        DatasetConfig { seed: self.seed, stay_steps: self.stay_steps, splits: self.splits.clone() }
+    }
+    fn splits_mut(&mut self) -> &mut SplitsConfig {
+        &mut self.splits
+    }
+    fn world(&self) -> Result<AnyWorld> {
+        Ok(AnyWorld::Reacher(super::sim::reacher(&self.reacher)?))
+    }
+    fn generate(&self, dir: &Path, progress: &dyn pgvl_data::Progress) -> Result<GenerateReport> {
+        let world = super::sim::reacher(&self.reacher)?;
+        let world_meta =
+            serde_json::to_string(&self.reacher).map_err(ExperimentError::json("world_config"))?;
+        let d = self.dataset();
+        let tolerance = self.expert_tolerance;
+        Ok(if self.reacher.obstacles.enabled() {
+            let expert = ArmPlannerExpert { planner: self.planner.clone(), tolerance };
+            generate_all(&world, &expert, &world_meta, &d, dir, progress)?
+        } else {
+            generate_all(&world, &StraightLineExpert { tolerance }, &world_meta, &d, dir, progress)?
+        })
+    }
+
+    fn reproduce_defaults(scale: Scale) -> ReproduceConfig<Self> {
+        let mut c = ReproduceConfig::<Self>::default();
+        // As on the grid: one "stay" step shows the policies the goal state.
+        c.data.stay_steps = 1;
+        // Continuous actions: every policy head regresses u (Eq. 1 and 4 as squared errors).
+        c.policy.policy.head = Head::Regression;
+        c.policy.policy.hidden = vec![256, 256];
+        // As the paper (Section III-B); 900 trajectories are cheap. Among obstacles there are
+        // ten times as many: 30 epochs take three times the steps.
+        c.policy.fit.epochs = if P::OBSTACLES { 30 } else { 100 };
+        c.baseline.head = Head::Regression;
+        // 64×64 images: a fourth stride-2 layer keeps the flattened features at 4×4×32.
+        let encoder = EncoderConfig { channels: vec![8, 16, 32, 32], latent: 32 };
+        c.autoencoder.encoder = encoder.clone();
+        c.baseline.encoder = encoder;
+        c.autoencoder.fit.epochs = 50; // the paper's count
+        c.visuomotor.latent.epochs = 30;
+        c.visuomotor.e2e.epochs = 30;
+        c.baseline.fit.epochs = 30;
+        if scale == Scale::Quick {
+            c.data.splits.plan.episodes = if P::OBSTACLES { 500 } else { 300 };
+            c.data.splits.demo.episodes = 200;
+            c.data.splits.auto.images = 3000;
+            c.data.splits.test.episodes = 20;
+            c.policy.fit.epochs = if P::OBSTACLES { 20 } else { 30 };
+            c.autoencoder.fit.epochs = 4;
+            c.visuomotor.latent.epochs = 5;
+            c.visuomotor.e2e.epochs = 3;
+            c.baseline.fit.epochs = 3;
+        }
+        c
+    }
+}
