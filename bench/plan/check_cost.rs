@@ -1,5 +1,5 @@
 //! Nanoseconds per state of each arm checker on random states of the generated problems
-//! (`cargo run --release -p pgvl-plan --example check_cost`), the span checks also in their
+//! (`cargo run --release -p pgvl-plan-bench --bin check_cost`), the span checks also in their
 //! AVX2 build (on a CPU with AVX2), and how many states and motions RRT-Connect checks per
 //! problem.
 

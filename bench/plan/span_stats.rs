@@ -1,5 +1,5 @@
 //! How many states `motion_valid_certified` tests per motion, against the states it answers for
-//! (`cargo run --release -p pgvl-plan --example span_stats -- [PROBLEMS.json]`): RRT-Connect on
+//! (`cargo run --release -p pgvl-plan-bench --bin span_stats -- [PROBLEMS.json]`): RRT-Connect on
 //! every problem of the set, with a counting wrapper around the arm's checker.
 
 use std::cell::Cell;

@@ -1,5 +1,5 @@
 //! Times RRT-Connect on a generated set of arm problems with each way of checking motions
-//! (`cargo run --release -p pgvl-plan --example arm_bench -- [COUNT] [REPEATS]`): the median over
+//! (`cargo run --release -p pgvl-plan-bench --bin arm_bench -- [COUNT] [REPEATS]`): the median over
 //! problems of the planning time, per repeat, for `ArmChecker` (the world's `PlanarArm::is_valid`),
 //! and `solve_with` scalar and batched. Runs interleave, so machine load hits them alike.
 //! `ONLY=scalar|batched|certified` times one checker; `ONLY=isa` the batched and certified

@@ -1,5 +1,5 @@
 //! Alternates two builds of `arm_bench` (say, one per commit) in many short runs and prints each
-//! one's median and the median of the paired ratios (`cargo run --release -p pgvl-plan --example
+//! one's median and the median of the paired ratios (`cargo run --release -p pgvl-plan-bench --bin
 //! ab -- OLD NEW [ROUNDS]`): the machine's drifting speed hits both alike, which two separate
 //! runs cannot promise. Each run is `ONLY=$ONLY` (default `certified`) on `$PROBLEMS` (default
 //! `target/ompl-bench/problems-n200-s0.json`) with `$REPEATS` (default 3) seeds.

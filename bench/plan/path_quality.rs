@@ -1,5 +1,5 @@
 //! Path length after shortcutting against a reference optimum
-//! (`cargo run --release -p pgvl-plan --example path_quality -- [COUNT] [SPACING] [SEEDS] [PATIENCE]`;
+//! (`cargo run --release -p pgvl-plan-bench --bin path_quality -- [COUNT] [SPACING] [SEEDS] [PATIENCE]`;
 //! `PROBLEMS=file.json` reads a `pgvl problems` file instead of generating one with seed 0).
 //!
 //! For each problem: `solve(.., simplify = true, seed = id)` (what `pgvl plan --shortcut` does;
