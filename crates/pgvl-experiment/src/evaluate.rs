@@ -34,7 +34,7 @@ impl Policy for Trained {
 impl Trained {
     /// Loads any policy checkpoint.
     pub fn load(ckpt: &Checkpoint) -> Result<Self> {
-        Ok(match ckpt.config.kind {
+        Ok(match ckpt.config.kind() {
             CheckpointKind::Policy => Self::Mp(Box::new(MpPolicy::load(ckpt)?)),
             CheckpointKind::Autoencoder => {
                 return Err(ExperimentError::input(format!(
@@ -49,7 +49,7 @@ impl Trained {
 
 /// The method name of a checkpoint in results (`pi_mp`, `finetune_y`, `image_bc`, ...).
 pub fn method_name(ckpt: &Checkpoint) -> String {
-    match ckpt.config.kind {
+    match ckpt.config.kind() {
         CheckpointKind::Policy => "pi_mp".into(),
         CheckpointKind::EnvDecoder => "env_decoder".into(),
         CheckpointKind::ImageBc => "image_bc".into(),
@@ -123,7 +123,7 @@ pub fn evaluate(ckpt: &Checkpoint, test: &EpisodeSet, cfg: &RolloutConfig) -> Re
             d.dy
         )));
     }
-    if ckpt.config.kind != CheckpointKind::Policy
+    if ckpt.config.kind() != CheckpointKind::Policy
         && (d.h, d.w) != (world.spec().image_height, world.spec().image_width)
     {
         return Err(ExperimentError::input(format!(

@@ -87,17 +87,143 @@ pub struct Dims {
     pub w: usize,
 }
 
-/// The architecture of a checkpoint's network.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub struct Architecture {
-    /// π_mp's (or the image-BC head's) architecture.
-    pub policy: Option<PolicyConfig>,
-    /// The image encoder's architecture.
-    pub encoder: Option<EncoderConfig>,
+/// The architecture of a checkpoint's network: one variant per [`CheckpointKind`], each with
+/// every part that kind needs, so a `config.json` that lacks one fails when it is read.
+///
+/// In `config.json` it is the object `architecture` beside `kind`, with every part named and
+/// `null` where the kind has none: `{"policy": ..., "encoder": ..., "latent_hidden": ...,
+/// "xy": ...}`.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Architecture {
+    /// π_mp.
+    Policy {
+        /// Its MLP and head.
+        policy: PolicyConfig,
+    },
+    /// g_enc and g_dec (the decoder mirrors the encoder).
+    Autoencoder {
+        /// The encoder.
+        encoder: EncoderConfig,
+    },
+    /// π_img: g_enc, f_latent and the π_mp inside.
+    Visuomotor {
+        /// The encoder.
+        encoder: EncoderConfig,
+        /// f_latent's hidden widths.
+        latent_hidden: Vec<usize>,
+        /// Whether f_latent predicts (x, y) (the /xy variants).
+        xy: bool,
+        /// π_mp's architecture.
+        policy: PolicyConfig,
+    },
+    /// Behavioural cloning from images: an encoder and a policy head on (latent, x).
+    ImageBc {
+        /// The encoder.
+        encoder: EncoderConfig,
+        /// The head's MLP.
+        policy: PolicyConfig,
+    },
+    /// The environment decoder: an encoder and a head predicting y, and the frozen π_mp.
+    EnvDecoder {
+        /// The encoder.
+        encoder: EncoderConfig,
+        /// The head's hidden widths.
+        latent_hidden: Vec<usize>,
+        /// π_mp's architecture.
+        policy: PolicyConfig,
+    },
+}
+
+impl Architecture {
+    /// The kind of network this is.
+    pub fn kind(&self) -> CheckpointKind {
+        match self {
+            Self::Policy { .. } => CheckpointKind::Policy,
+            Self::Autoencoder { .. } => CheckpointKind::Autoencoder,
+            Self::Visuomotor { .. } => CheckpointKind::Visuomotor,
+            Self::ImageBc { .. } => CheckpointKind::ImageBc,
+            Self::EnvDecoder { .. } => CheckpointKind::EnvDecoder,
+        }
+    }
+
+    /// π_mp's (or the image-BC head's) architecture; every kind but the autoencoder has one.
+    pub fn policy(&self) -> Option<&PolicyConfig> {
+        match self {
+            Self::Policy { policy }
+            | Self::Visuomotor { policy, .. }
+            | Self::ImageBc { policy, .. }
+            | Self::EnvDecoder { policy, .. } => Some(policy),
+            Self::Autoencoder { .. } => None,
+        }
+    }
+
+    /// The image encoder's architecture; every kind but π_mp has one.
+    pub fn encoder(&self) -> Option<&EncoderConfig> {
+        match self {
+            Self::Policy { .. } => None,
+            Self::Autoencoder { encoder }
+            | Self::Visuomotor { encoder, .. }
+            | Self::ImageBc { encoder, .. }
+            | Self::EnvDecoder { encoder, .. } => Some(encoder),
+        }
+    }
+
     /// Hidden widths of f_latent or of the environment decoder's head.
-    pub latent_hidden: Option<Vec<usize>>,
-    /// Whether f_latent predicts (x, y) (the /xy variants).
-    pub xy: Option<bool>,
+    pub fn latent_hidden(&self) -> Option<&[usize]> {
+        match self {
+            Self::Visuomotor { latent_hidden, .. } | Self::EnvDecoder { latent_hidden, .. } => {
+                Some(latent_hidden)
+            }
+            _ => None,
+        }
+    }
+
+    /// The parts as `config.json` writes them.
+    fn to_file(&self) -> ArchitectureFile {
+        ArchitectureFile {
+            policy: self.policy().cloned(),
+            encoder: self.encoder().cloned(),
+            latent_hidden: self.latent_hidden().map(<[usize]>::to_vec),
+            xy: match self {
+                Self::Visuomotor { xy, .. } => Some(*xy),
+                _ => None,
+            },
+        }
+    }
+
+    /// The architecture of a `kind` network from `config.json`'s parts, or the parts it lacks.
+    fn from_file(kind: CheckpointKind, f: ArchitectureFile) -> std::result::Result<Self, String> {
+        let lacks =
+            || format!("`architecture` lacks a part a `{}` network needs ({})", kind.name(), kind.parts());
+        let ArchitectureFile { policy, encoder, latent_hidden, xy } = f;
+        Ok(match kind {
+            CheckpointKind::Policy => Self::Policy { policy: policy.ok_or_else(lacks)? },
+            CheckpointKind::Autoencoder => Self::Autoencoder { encoder: encoder.ok_or_else(lacks)? },
+            CheckpointKind::Visuomotor => Self::Visuomotor {
+                encoder: encoder.ok_or_else(lacks)?,
+                latent_hidden: latent_hidden.ok_or_else(lacks)?,
+                xy: xy.ok_or_else(lacks)?,
+                policy: policy.ok_or_else(lacks)?,
+            },
+            CheckpointKind::ImageBc => {
+                Self::ImageBc { encoder: encoder.ok_or_else(lacks)?, policy: policy.ok_or_else(lacks)? }
+            }
+            CheckpointKind::EnvDecoder => Self::EnvDecoder {
+                encoder: encoder.ok_or_else(lacks)?,
+                latent_hidden: latent_hidden.ok_or_else(lacks)?,
+                policy: policy.ok_or_else(lacks)?,
+            },
+        })
+    }
+}
+
+/// `config.json`'s `architecture` object: every part, `null` where the kind has none.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct ArchitectureFile {
+    policy: Option<PolicyConfig>,
+    encoder: Option<EncoderConfig>,
+    latent_hidden: Option<Vec<usize>>,
+    xy: Option<bool>,
 }
 
 /// Normalisation statistics saved beside the weights.
@@ -111,11 +237,11 @@ pub struct Normalization {
     pub u: Stats,
 }
 
-/// `config.json` of a checkpoint folder.
+/// `config.json` of a checkpoint folder. Its `kind` is the architecture's
+/// ([`CheckpointConfig::kind`]).
 #[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(try_from = "ConfigFile", into = "ConfigFile")]
 pub struct CheckpointConfig {
-    /// Which network.
-    pub kind: CheckpointKind,
     /// The pgvl version that wrote it.
     pub pgvl_version: String,
     /// The world's name.
@@ -124,7 +250,7 @@ pub struct CheckpointConfig {
     pub world_config: String,
     /// Dataset dimensions.
     pub dims: Dims,
-    /// The architecture.
+    /// Which network, and its architecture.
     pub architecture: Architecture,
     /// The visuomotor variant (`latent/y`, ...), where applicable.
     pub variant: Option<String>,
@@ -138,11 +264,67 @@ pub struct CheckpointConfig {
     pub backend: String,
 }
 
+/// `config.json` as written: `kind` first, the architecture's parts as optional fields.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct ConfigFile {
+    kind: CheckpointKind,
+    pgvl_version: String,
+    world: String,
+    world_config: String,
+    dims: Dims,
+    architecture: ArchitectureFile,
+    variant: Option<String>,
+    train: serde_json::Value,
+    data: String,
+    init: Vec<String>,
+    backend: String,
+}
+
+impl TryFrom<ConfigFile> for CheckpointConfig {
+    type Error = String;
+    fn try_from(f: ConfigFile) -> std::result::Result<Self, String> {
+        Ok(Self {
+            architecture: Architecture::from_file(f.kind, f.architecture)?,
+            pgvl_version: f.pgvl_version,
+            world: f.world,
+            world_config: f.world_config,
+            dims: f.dims,
+            variant: f.variant,
+            train: f.train,
+            data: f.data,
+            init: f.init,
+            backend: f.backend,
+        })
+    }
+}
+
+impl From<CheckpointConfig> for ConfigFile {
+    fn from(c: CheckpointConfig) -> Self {
+        Self {
+            kind: c.kind(),
+            architecture: c.architecture.to_file(),
+            pgvl_version: c.pgvl_version,
+            world: c.world,
+            world_config: c.world_config,
+            dims: c.dims,
+            variant: c.variant,
+            train: c.train,
+            data: c.data,
+            init: c.init,
+            backend: c.backend,
+        }
+    }
+}
+
 impl CheckpointConfig {
-    /// The config of a `kind` network trained on `data` (a file of `world`) with `train` settings,
-    /// by this build's pgvl and backend; no variant and no `--init` checkpoints.
+    /// Which network this is.
+    pub fn kind(&self) -> CheckpointKind {
+        self.architecture.kind()
+    }
+
+    /// The config of an `architecture` network trained on `data` (a file of `world`) with
+    /// `train` settings, by this build's pgvl and backend; no variant and no `--init` checkpoints.
     pub(crate) fn new(
-        kind: CheckpointKind,
         world: &str,
         world_config: &str,
         dims: Dims,
@@ -151,7 +333,6 @@ impl CheckpointConfig {
         data: &Path,
     ) -> Self {
         Self {
-            kind,
             pgvl_version: env!("CARGO_PKG_VERSION").into(),
             world: world.into(),
             world_config: world_config.into(),
@@ -218,7 +399,7 @@ impl Checkpoint {
         let bad = |reason: String| LearnError::BadCheckpoint { path: self.dir.clone(), reason };
         // An autoencoder knows its world by name only (its images carry no world parameters).
         let mut discrete = false;
-        if c.kind != CheckpointKind::Autoencoder {
+        if c.kind() != CheckpointKind::Autoencoder {
             use pgvl_world::World;
             let spec = pgvl_world::AnyWorld::from_meta(&c.world, &c.world_config)
                 .map_err(|e| bad(format!("config.json `world`/`world_config`: {e}")))?
@@ -234,7 +415,7 @@ impl Checkpoint {
                     )));
                 }
             }
-            if c.kind != CheckpointKind::Policy && (d.h, d.w) != (spec.image_height, spec.image_width) {
+            if c.kind() != CheckpointKind::Policy && (d.h, d.w) != (spec.image_height, spec.image_width) {
                 return Err(bad(format!(
                     "config.json `dims` has {}×{} images, but its `{}` world renders {}×{}",
                     d.h, d.w, c.world, spec.image_height, spec.image_width
@@ -258,14 +439,8 @@ impl Checkpoint {
                 )));
             }
         }
-        let cost = crate::size::Cost::of_checkpoint(c.kind, &c.architecture, &d).ok_or_else(|| {
-            bad(format!(
-                "config.json `architecture` lacks a part a `{}` network needs ({})",
-                c.kind.name(),
-                c.kind.parts()
-            ))
-        })?;
-        if let Some(e) = c.architecture.encoder.as_ref()
+        let cost = crate::size::Cost::of_architecture(&c.architecture, &d);
+        if let Some(e) = c.architecture.encoder()
             && let Err(err) = e.final_side(d.h, d.w)
         {
             return Err(bad(format!("config.json `architecture`: {err}")));
@@ -282,14 +457,14 @@ impl Checkpoint {
 
     /// Errors unless this checkpoint holds a network of `kind`.
     pub fn expect_kind(&self, kind: CheckpointKind, flag: &str) -> Result<()> {
-        if self.config.kind == kind {
+        if self.config.kind() == kind {
             Ok(())
         } else {
             Err(LearnError::BadCheckpoint {
                 path: self.dir.clone(),
                 reason: format!(
                     "{flag}: holds a `{}` network, expected `{}`",
-                    self.config.kind.name(),
+                    self.config.kind().name(),
                     kind.name()
                 ),
             })

@@ -5,7 +5,7 @@ use burn::tensor::{Device, Tensor, TensorData};
 use crate::nn::{Encoder, EnvDecoder, ImageBc, LatentMap, Mlp, PolicyNet, Visuomotor};
 use crate::procedures::{Actions, load_encoder, load_policy};
 use crate::weights::Named;
-use crate::{Checkpoint, CheckpointKind, LearnError, Normalization, Result};
+use crate::{Architecture, Checkpoint, CheckpointKind, LearnError, Normalization, Result};
 
 fn norm_rows(v: &[f32], dim: usize, stats: &crate::Stats) -> Vec<f32> {
     v.iter().enumerate().map(|(i, &e)| stats.norm(i % dim, e)).collect()
@@ -32,8 +32,7 @@ impl MpPolicy {
         let device = crate::device().inner();
         let net = load_policy(ckpt, "", &device)?;
         let d = ckpt.config.dims;
-        let head =
-            ckpt.config.architecture.policy.as_ref().ok_or_else(|| bad(ckpt, "no policy architecture"))?.head;
+        let head = ckpt.config.architecture.policy().ok_or_else(|| bad(ckpt, "no policy architecture"))?.head;
         let actions =
             Actions { head, du: d.du, stats: ckpt.normalization.u.clone(), discrete: ckpt.discrete_actions };
         Ok(Self { net, actions, norm: ckpt.normalization.clone(), device, dx: d.dx, dy: d.dy })
@@ -83,49 +82,38 @@ impl ImagePolicyRunner {
         let device = crate::device().inner();
         let c = &ckpt.config;
         let d = c.dims;
-        let pcfg = c.architecture.policy.clone().ok_or_else(|| bad(ckpt, "no policy architecture"))?;
         let mut rng = pgvl_world::SplitMix64::new(0);
-        let net = match c.kind {
-            CheckpointKind::Visuomotor => {
+        let (net, pcfg) = match &c.architecture {
+            Architecture::Visuomotor { latent_hidden, xy, policy, .. } => {
                 let (encoder, ecfg) = load_encoder(ckpt, "encoder", &device)?;
-                let xy = c.architecture.xy.unwrap_or(false);
-                let hidden = c.architecture.latent_hidden.clone().unwrap_or_default();
-                let mut latent = LatentMap::new(
-                    ecfg.latent,
-                    &hidden,
-                    if xy { d.dx + d.dy } else { d.dy },
-                    &mut rng,
-                    &device,
-                );
+                let out = if *xy { d.dx + d.dy } else { d.dy };
+                let mut latent = LatentMap::new(ecfg.latent, latent_hidden, out, &mut rng, &device);
                 latent.mlp.import("latent", &ckpt.weights, &device)?;
-                ImageNet::Visuomotor(Visuomotor {
-                    encoder,
-                    latent,
-                    policy: load_policy(ckpt, "policy", &device)?,
-                    xy,
-                })
+                let policy_net = load_policy(ckpt, "policy", &device)?;
+                (ImageNet::Visuomotor(Visuomotor { encoder, latent, policy: policy_net, xy: *xy }), policy)
             }
-            CheckpointKind::ImageBc => {
+            Architecture::ImageBc { policy, .. } => {
                 let (encoder, ecfg) = load_encoder(ckpt, "encoder", &device)?;
-                let mut head = Mlp::new(&pcfg.sizes(ecfg.latent + d.dx, d.du), &mut rng, &device);
+                let mut head = Mlp::new(&policy.sizes(ecfg.latent + d.dx, d.du), &mut rng, &device);
                 head.import("head", &ckpt.weights, &device)?;
-                ImageNet::ImageBc(ImageBc { encoder, head })
+                (ImageNet::ImageBc(ImageBc { encoder, head }), policy)
             }
-            CheckpointKind::EnvDecoder => {
-                let ecfg =
-                    c.architecture.encoder.clone().ok_or_else(|| bad(ckpt, "no encoder architecture"))?;
+            Architecture::EnvDecoder { encoder: ecfg, latent_hidden, policy } => {
                 let mut sizes = vec![ecfg.latent];
-                sizes.extend(c.architecture.latent_hidden.clone().unwrap_or_default());
+                sizes.extend(latent_hidden);
                 sizes.push(d.dy);
                 let mut m = EnvDecoder {
-                    encoder: Encoder::new(&ecfg, d.h, d.w, &mut rng, &device)?,
+                    encoder: Encoder::new(ecfg, d.h, d.w, &mut rng, &device)?,
                     head: Mlp::new(&sizes, &mut rng, &device),
                 };
                 m.import("env_decoder", &ckpt.weights, &device)?;
-                ImageNet::EnvDecoder(m, load_policy(ckpt, "policy", &device)?)
+                (ImageNet::EnvDecoder(m, load_policy(ckpt, "policy", &device)?), policy)
             }
             other => {
-                return Err(bad(ckpt, &format!("holds a `{}` network, not an image policy", other.name())));
+                return Err(bad(
+                    ckpt,
+                    &format!("holds a `{}` network, not an image policy", other.kind().name()),
+                ));
             }
         };
         let actions = Actions {

@@ -3,7 +3,7 @@
 //! machine has is refused with the estimate instead of aborting on allocation.
 
 use crate::nn::{EncoderConfig, PolicyConfig};
-use crate::{Architecture, CheckpointKind, Dims, LearnError, Result};
+use crate::{Architecture, Dims, LearnError, Result};
 
 /// Parameters and per-sample activations of a network, in f32 values.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -74,32 +74,25 @@ impl Cost {
         c
     }
 
-    /// The whole network a checkpoint of `kind` holds, for the dimensions `d`, or `None` where
-    /// the architecture lacks a part the kind needs.
-    pub fn of_checkpoint(kind: CheckpointKind, a: &Architecture, d: &Dims) -> Option<Self> {
-        let enc = || a.encoder.as_ref().map(|e| (e, Self::encoder(e, d.h, d.w)));
-        let policy = || a.policy.as_ref().map(|p| Self::policy(p, d.dx + d.dy, d.du));
-        let hidden = || a.latent_hidden.as_ref();
-        Some(match kind {
-            CheckpointKind::Policy => policy()?,
-            CheckpointKind::Autoencoder => {
-                let (e, c) = enc()?;
-                c + Self::decoder(e, d.h, d.w)
+    /// The whole network of architecture `a`, for the dimensions `d`.
+    pub fn of_architecture(a: &Architecture, d: &Dims) -> Self {
+        let policy = |p: &PolicyConfig| Self::policy(p, d.dx + d.dy, d.du);
+        match a {
+            Architecture::Policy { policy: p } => policy(p),
+            Architecture::Autoencoder { encoder: e } => {
+                Self::encoder(e, d.h, d.w) + Self::decoder(e, d.h, d.w)
             }
-            CheckpointKind::Visuomotor => {
-                let (e, c) = enc()?;
-                let out = if a.xy? { d.dx + d.dy } else { d.dy };
-                c + Self::mlp(&widths(e.latent, hidden()?, out)) + policy()?
+            Architecture::Visuomotor { encoder: e, latent_hidden, xy, policy: p } => {
+                let out = if *xy { d.dx + d.dy } else { d.dy };
+                Self::encoder(e, d.h, d.w) + Self::mlp(&widths(e.latent, latent_hidden, out)) + policy(p)
             }
-            CheckpointKind::ImageBc => {
-                let (e, c) = enc()?;
-                c + Self::policy(a.policy.as_ref()?, e.latent + d.dx, d.du)
+            Architecture::ImageBc { encoder: e, policy: p } => {
+                Self::encoder(e, d.h, d.w) + Self::policy(p, e.latent + d.dx, d.du)
             }
-            CheckpointKind::EnvDecoder => {
-                let (e, c) = enc()?;
-                c + Self::mlp(&widths(e.latent, hidden()?, d.dy)) + policy()?
+            Architecture::EnvDecoder { encoder: e, latent_hidden, policy: p } => {
+                Self::encoder(e, d.h, d.w) + Self::mlp(&widths(e.latent, latent_hidden, d.dy)) + policy(p)
             }
-        })
+        }
     }
 
     /// Bytes that training this network on batches of `batch` needs, roughly: the parameters,

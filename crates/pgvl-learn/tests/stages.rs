@@ -248,7 +248,8 @@ fn all_stages_train_freeze_and_round_trip() {
     .unwrap_err();
     assert!(e.is_bad_input() && e.to_string().contains("16×16"), "{e}");
     let mut other = f.policy.clone();
-    other.config.architecture.policy = Some(PolicyConfig { hidden: vec![8], head: Head::Classification });
+    other.config.architecture =
+        Architecture::Policy { policy: PolicyConfig { hidden: vec![8], head: Head::Classification } };
     let e = train_visuomotor(
         &demo,
         &other,
@@ -348,7 +349,7 @@ fn algorithm_1_runs_end_to_end() {
         &(),
     )
     .unwrap();
-    assert_eq!(pi_img.config.kind, CheckpointKind::Visuomotor);
+    assert_eq!(pi_img.config.kind(), CheckpointKind::Visuomotor);
     assert_eq!(pi_img.config.variant.as_deref(), Some("finetune/xy"));
     for stage in ["policy", "autoencoder", "visuomotor"] {
         assert!(out.join(stage).join("weights.safetensors").exists(), "{stage}");

@@ -118,7 +118,7 @@ fn head_default(set: &EpisodeSet, key: &str) -> Vec<String> {
 
 /// The `--init` checkpoint of `kind`, or an error saying which flag is missing.
 fn init_of(inits: &[Checkpoint], kind: CheckpointKind, stage: &str) -> Result<Checkpoint, BadInput> {
-    inits.iter().find(|c| c.config.kind == kind).cloned().ok_or_else(|| {
+    inits.iter().find(|c| c.config.kind() == kind).cloned().ok_or_else(|| {
         BadInput(format!("train {stage}: needs --init with a `{}` checkpoint folder", kind.name()))
     })
 }

@@ -60,11 +60,10 @@ pub fn train_autoencoder(
     let (val, train) = order.split_at(n_val.min(auto.len().saturating_sub(1)));
     let norm = Normalization { x: Stats::identity(0), y: Stats::identity(0), u: Stats::identity(0) };
     let config = CheckpointConfig::new(
-        CheckpointKind::Autoencoder,
         &auto.world,
         "",
         Dims { dx: 0, du: 0, dy: 0, h: auto.h, w: auto.w },
-        Architecture { encoder: Some(cfg.encoder.clone()), ..Architecture::default() },
+        Architecture::Autoencoder { encoder: cfg.encoder.clone() },
         to_json(cfg),
         &auto.path,
     );

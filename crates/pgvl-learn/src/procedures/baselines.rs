@@ -65,15 +65,10 @@ pub fn train_image_bc(
     };
     let pcfg = PolicyConfig { hidden: cfg.hidden.clone(), head: cfg.head };
     let config = CheckpointConfig::new(
-        CheckpointKind::ImageBc,
         &demo.world,
         &demo.world_config,
         Dims { dx: demo.dx, du: demo.du, dy: demo.dy, h, w },
-        Architecture {
-            policy: Some(pcfg.clone()),
-            encoder: Some(cfg.encoder.clone()),
-            ..Architecture::default()
-        },
+        Architecture::ImageBc { encoder: cfg.encoder.clone(), policy: pcfg.clone() },
         to_json(cfg),
         &demo.path,
     );
@@ -157,7 +152,7 @@ pub fn train_env_decoder(
     let device = crate::device();
     let (h, w) = demo.image_hw;
     let norm = policy.normalization.clone();
-    let pcfg = policy.config.architecture.policy.clone().ok_or_else(|| LearnError::BadCheckpoint {
+    let pcfg = policy.config.architecture.policy().cloned().ok_or_else(|| LearnError::BadCheckpoint {
         path: policy.dir.clone(),
         reason: "config.json has no policy architecture".into(),
     })?;
@@ -165,15 +160,13 @@ pub fn train_env_decoder(
     let config = CheckpointConfig {
         init: vec![policy.dir.display().to_string()],
         ..CheckpointConfig::new(
-            CheckpointKind::EnvDecoder,
             &demo.world,
             &demo.world_config,
             Dims { dx: d.dx, du: d.du, dy: d.dy, h, w },
-            Architecture {
-                policy: Some(pcfg.clone()),
-                encoder: Some(cfg.encoder.clone()),
-                latent_hidden: Some(cfg.hidden.clone()),
-                ..Architecture::default()
+            Architecture::EnvDecoder {
+                encoder: cfg.encoder.clone(),
+                latent_hidden: cfg.hidden.clone(),
+                policy: pcfg.clone(),
             },
             to_json(cfg),
             &demo.path,

@@ -368,7 +368,7 @@ fn check_demo(demo: &EpisodeSet, policy: &Checkpoint, image_hw: Option<(usize, u
 
 /// Rebuilds a checkpoint's π_mp.
 pub(crate) fn load_policy(ckpt: &Checkpoint, prefix: &str, device: &Device) -> Result<PolicyNet> {
-    let cfg = ckpt.config.architecture.policy.clone().ok_or_else(|| LearnError::BadCheckpoint {
+    let cfg = ckpt.config.architecture.policy().cloned().ok_or_else(|| LearnError::BadCheckpoint {
         path: ckpt.dir.clone(),
         reason: "config.json has no policy architecture".into(),
     })?;
@@ -384,7 +384,7 @@ pub(crate) fn load_encoder(
     prefix: &str,
     device: &Device,
 ) -> Result<(Encoder, EncoderConfig)> {
-    let cfg = ckpt.config.architecture.encoder.clone().ok_or_else(|| LearnError::BadCheckpoint {
+    let cfg = ckpt.config.architecture.encoder().cloned().ok_or_else(|| LearnError::BadCheckpoint {
         path: ckpt.dir.clone(),
         reason: "config.json has no encoder architecture".into(),
     })?;

@@ -81,11 +81,10 @@ pub fn train_policy(
         },
     };
     let config = CheckpointConfig::new(
-        CheckpointKind::Policy,
         &plan.world,
         &plan.world_config,
         Dims { dx: plan.dx, du: plan.du, dy: plan.dy, h: 0, w: 0 },
-        Architecture { policy: Some(cfg.policy.clone()), ..Architecture::default() },
+        Architecture::Policy { policy: cfg.policy.clone() },
         to_json(cfg),
         &plan.path,
     );

@@ -164,7 +164,10 @@ pub fn train_visuomotor(
     let norm = policy.normalization.clone();
     let (encoder, enc_cfg) = load_encoder(autoencoder, "encoder", &device)?;
     let pi = load_policy(policy, "", &device)?;
-    let pcfg = policy.config.architecture.policy.clone().expect("checked by load_policy");
+    let pcfg = policy.config.architecture.policy().cloned().ok_or_else(|| LearnError::BadCheckpoint {
+        path: policy.dir.clone(),
+        reason: "config.json has no policy architecture".into(),
+    })?;
     let d = policy.config.dims;
     let out = if variant.xy() { d.dx + d.dy } else { d.dy };
     let cost = Cost::encoder(&enc_cfg, ad.h, ad.w)
@@ -183,15 +186,14 @@ pub fn train_visuomotor(
         variant: Some(variant.name().into()),
         init: vec![policy.dir.display().to_string(), autoencoder.dir.display().to_string()],
         ..CheckpointConfig::new(
-            CheckpointKind::Visuomotor,
             &demo.world,
             &demo.world_config,
             Dims { dx: d.dx, du: d.du, dy: d.dy, h: ad.h, w: ad.w },
-            Architecture {
-                policy: Some(pcfg.clone()),
-                encoder: Some(enc_cfg),
-                latent_hidden: Some(cfg.latent_hidden.clone()),
-                xy: Some(variant.xy()),
+            Architecture::Visuomotor {
+                encoder: enc_cfg,
+                latent_hidden: cfg.latent_hidden.clone(),
+                xy: variant.xy(),
+                policy: pcfg.clone(),
             },
             to_json(cfg),
             &demo.path,
