@@ -10,7 +10,7 @@ use pgvl_data::{
 use pgvl_eval::{
     Policy, RolloutConfig, RolloutKind, TestTrajectory, rollout_all, summarise, trajectory_metrics,
 };
-use pgvl_learn::{EpisodeSet, MpPolicy, PolicyTrainConfig, train_policy};
+use pgvl_learn::{EpisodeSet, MpPolicy, PolicyTrainConfig, StageDir, train_policy};
 use pgvl_world::{GridConfig, GridWorld, World};
 
 /// π_mp behind the rollout engine's `Policy` trait: it sees the true environment state y.
@@ -50,7 +50,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
     // 2. π_mp cloned from the planner's trajectories, with the default config.
     let plan = EpisodeSet::load(&dir.join("plan.safetensors"), false)?;
-    let checkpoint = train_policy(&plan, &PolicyTrainConfig::default(), &dir.join("policy"), false, &())?;
+    let checkpoint = train_policy(&plan, &PolicyTrainConfig::default(), StageDir::new(&dir.join("policy")))?;
     let policy = PiMp(MpPolicy::load(&checkpoint)?);
 
     // 3. Rollouts from every test trajectory's start, as long as the planner's trajectory.

@@ -6,7 +6,7 @@ use pgvl_data::{DatasetConfig, EpisodeSplitConfig, Expert, ImageSplitConfig, Spl
 use pgvl_eval::{
     Policy, RolloutConfig, RolloutKind, TestTrajectory, rollout_all, summarise, trajectory_metrics,
 };
-use pgvl_learn::{Checkpoint, EpisodeSet, MpPolicy, PolicyTrainConfig, train_policy};
+use pgvl_learn::{Checkpoint, EpisodeSet, MpPolicy, PolicyTrainConfig, StageDir, train_policy};
 use pgvl_world::{AnyWorld, DynWorld, SplitMix64, Step, World, WorldError, WorldSpec};
 use serde::{Deserialize, Serialize};
 
@@ -158,7 +158,7 @@ fn a_world_from_outside_the_library_goes_through_the_whole_pipeline() {
     let plan = EpisodeSet::load(&dir.join("plan.safetensors"), false).unwrap();
     assert!(plan.discrete_actions);
     let trained =
-        train_policy(&plan, &PolicyTrainConfig::default(), &dir.join("policy"), false, &()).unwrap();
+        train_policy(&plan, &PolicyTrainConfig::default(), StageDir::new(&dir.join("policy"))).unwrap();
     let checkpoint = Checkpoint::open(&trained.dir).unwrap();
     let policy = PiMp(MpPolicy::load(&checkpoint).unwrap());
 

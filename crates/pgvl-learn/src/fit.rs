@@ -139,6 +139,47 @@ impl TrainProgress for () {
     fn epoch(&self, _: &EpochRecord) {}
 }
 
+/// Where a training stage writes and how: its checkpoint folder, whether it continues an
+/// unfinished run found there (`--resume`), and where its progress goes.
+///
+/// `StageDir::new(dir)` starts afresh and reports nothing; `.resume(true)` and
+/// `.progress(&bar)` change that.
+#[derive(Clone, Copy)]
+pub struct StageDir<'a> {
+    /// The checkpoint folder (created if missing).
+    pub dir: &'a Path,
+    /// Continue after the last completed epoch of an unfinished run in `dir`.
+    pub resume: bool,
+    /// Receives the stage's progress.
+    pub progress: &'a dyn TrainProgress,
+}
+
+impl<'a> StageDir<'a> {
+    /// A fresh run into `dir`, reporting nothing.
+    pub fn new(dir: &'a Path) -> Self {
+        Self { dir, resume: false, progress: &() }
+    }
+
+    /// Whether to continue an unfinished run in the folder.
+    pub fn resume(self, resume: bool) -> Self {
+        Self { resume, ..self }
+    }
+
+    /// Where the progress goes.
+    pub fn progress(self, progress: &'a dyn TrainProgress) -> Self {
+        Self { progress, ..self }
+    }
+}
+
+impl std::fmt::Debug for StageDir<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("StageDir")
+            .field("dir", &self.dir)
+            .field("resume", &self.resume)
+            .finish_non_exhaustive()
+    }
+}
+
 /// Train or validation rows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Part {
@@ -287,7 +328,6 @@ fn file_stem(stage: &str) -> String {
 /// `last-<stage>.safetensors`, `state-<stage>.json` and `metrics.jsonl`. With `resume`, a
 /// stage that `dir` shows unfinished continues after its last completed epoch, and a finished
 /// one is loaded instead of retrained.
-#[allow(clippy::too_many_arguments)]
 pub(crate) fn fit<M: Module>(
     stage: &str,
     mut model: M,
@@ -295,10 +335,9 @@ pub(crate) fn fit<M: Module>(
     saver: &dyn Saver<M>,
     cfg: &FitConfig,
     device: &Device,
-    dir: &Path,
-    resume: bool,
-    progress: &dyn TrainProgress,
+    out: StageDir<'_>,
 ) -> Result<M> {
+    let StageDir { dir, resume, progress } = out;
     let state_path = dir.join(format!("state-{}.json", file_stem(stage)));
     let last_path = dir.join(format!("last-{}.safetensors", file_stem(stage)));
     let best_path = dir.join("weights.safetensors");

@@ -39,14 +39,15 @@ pub use checkpoint::{
 };
 pub use data::{EpisodeSet, ImageSet, Stats};
 pub use error::{LearnError, Result};
-pub use fit::{EpochRecord, FitConfig, Schedule, TrainProgress, remove_scratch};
+pub use fit::{EpochRecord, FitConfig, Schedule, StageDir, TrainProgress, remove_scratch};
 pub use inference::{ImagePolicyRunner, MpPolicy};
 pub use nn::{
     Decoder, Encoder, EncoderConfig, EnvDecoder, Head, ImageBc, LatentMap, Mlp, PolicyConfig, PolicyNet,
     Visuomotor,
 };
 pub use procedures::{
-    AutoencoderTrainConfig, BaselineTrainConfig, PolicyTrainConfig, Variant, VisuomotorTrainConfig,
-    pgvl_algorithm_1, train_autoencoder, train_env_decoder, train_image_bc, train_policy, train_visuomotor,
+    Algorithm1Config, AutoencoderTrainConfig, BaselineTrainConfig, PolicyTrainConfig, Variant,
+    VisuomotorTrainConfig, pgvl_algorithm_1, train_autoencoder, train_env_decoder, train_image_bc,
+    train_policy, train_visuomotor,
 };
 pub use size::{Cost, check_fits};

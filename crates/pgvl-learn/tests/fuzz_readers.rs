@@ -171,7 +171,7 @@ fn mutated_checkpoints_open_and_act_or_fail_cleanly() {
         policy: PolicyConfig { hidden: vec![8], head: Head::Classification },
         fit: FitConfig { epochs: 1, ..FitConfig::default() },
     };
-    let good = train_policy(&plan, &cfg, &tmp.path().join("policy"), false, &()).unwrap().dir;
+    let good = train_policy(&plan, &cfg, StageDir::new(&tmp.path().join("policy"))).unwrap().dir;
     let mut rng = SplitMix64::new(12);
     let files = ["config.json", "normalization.json", "weights.safetensors"];
     for case in 0..cases() {

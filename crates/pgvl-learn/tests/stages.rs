@@ -85,10 +85,10 @@ fn fixture() -> Fixture {
         policy: PolicyConfig { hidden: vec![64, 64], head: Head::Classification },
         fit: fit(8, 64, 3e-3),
     };
-    let policy = train_policy(&plan, &pcfg, &root.join("policy"), false, &()).unwrap();
+    let policy = train_policy(&plan, &pcfg, StageDir::new(&root.join("policy"))).unwrap();
     let auto = ImageSet::load(&data.join("auto.safetensors")).unwrap();
     let acfg = AutoencoderTrainConfig { encoder: tiny_encoder(), fit: fit(10, 32, 3e-3) };
-    let autoencoder = train_autoencoder(&auto, &acfg, &root.join("ae"), false, &()).unwrap();
+    let autoencoder = train_autoencoder(&auto, &acfg, StageDir::new(&root.join("ae"))).unwrap();
     Fixture { _tmp: tmp, root, data, policy, autoencoder }
 }
 
@@ -135,9 +135,7 @@ fn all_stages_train_freeze_and_round_trip() {
         &f.autoencoder,
         Variant::LatentY,
         &visuomotor_cfg(),
-        &f.root.join("latent"),
-        false,
-        &(),
+        StageDir::new(&f.root.join("latent")),
     )
     .unwrap();
     let (ae_w, pi_w) =
@@ -164,9 +162,7 @@ fn all_stages_train_freeze_and_round_trip() {
         &f.autoencoder,
         Variant::E2eXy,
         &visuomotor_cfg(),
-        &f.root.join("e2e"),
-        false,
-        &(),
+        StageDir::new(&f.root.join("e2e")),
     )
     .unwrap();
     let encoder_changed = ae_w
@@ -189,9 +185,7 @@ fn all_stages_train_freeze_and_round_trip() {
         &f.autoencoder,
         Variant::FinetuneY,
         &visuomotor_cfg(),
-        &f.root.join("ft"),
-        false,
-        &(),
+        StageDir::new(&f.root.join("ft")),
     )
     .unwrap();
     let stages: Vec<String> = records(&ft.dir).iter().map(|r| r.stage.clone()).collect();
@@ -211,9 +205,9 @@ fn all_stages_train_freeze_and_round_trip() {
         fit: fit(8, 32, 3e-3),
         demo_episodes: 0,
     };
-    let bc = train_image_bc(&demo, &bcfg, &f.root.join("bc"), false, &()).unwrap();
+    let bc = train_image_bc(&demo, &bcfg, StageDir::new(&f.root.join("bc"))).unwrap();
     assert_falls(&bc.dir, 0.8);
-    let env = train_env_decoder(&demo, &f.policy, &bcfg, &f.root.join("env"), false, &()).unwrap();
+    let env = train_env_decoder(&demo, &f.policy, &bcfg, StageDir::new(&f.root.join("env"))).unwrap();
     assert_falls(&env.dir, 0.8);
     assert!(
         env.weights.names().iter().any(|n| n.starts_with("policy."))
@@ -227,9 +221,7 @@ fn all_stages_train_freeze_and_round_trip() {
         &f.autoencoder,
         Variant::E2eY,
         &visuomotor_cfg(),
-        &f.root.join("bad1"),
-        false,
-        &(),
+        StageDir::new(&f.root.join("bad1")),
     )
     .unwrap_err();
     assert!(e.is_bad_input() && e.to_string().contains("expected `policy`"), "{e}");
@@ -241,9 +233,7 @@ fn all_stages_train_freeze_and_round_trip() {
         &f.autoencoder,
         Variant::E2eY,
         &visuomotor_cfg(),
-        &f.root.join("bad2"),
-        false,
-        &(),
+        StageDir::new(&f.root.join("bad2")),
     )
     .unwrap_err();
     assert!(e.is_bad_input() && e.to_string().contains("16×16"), "{e}");
@@ -256,14 +246,12 @@ fn all_stages_train_freeze_and_round_trip() {
         &f.autoencoder,
         Variant::E2eY,
         &visuomotor_cfg(),
-        &f.root.join("bad3"),
-        false,
-        &(),
+        StageDir::new(&f.root.join("bad3")),
     )
     .unwrap_err();
     assert!(matches!(e, LearnError::ShapeMismatch { .. }), "{e}");
     let plan = EpisodeSet::load(&f.data.join("plan.safetensors"), false).unwrap();
-    let e = train_image_bc(&plan, &bcfg, &f.root.join("bad4"), false, &()).unwrap_err();
+    let e = train_image_bc(&plan, &bcfg, StageDir::new(&f.root.join("bad4"))).unwrap_err();
     assert!(e.to_string().contains("image"), "{e}");
 }
 
@@ -276,15 +264,15 @@ fn same_seed_same_weights_and_nan_is_an_error() {
         policy: PolicyConfig { hidden: vec![16], head: Head::Regression },
         fit: fit(2, 64, 1e-3),
     };
-    let a = train_policy(&plan, &cfg, &tmp.path().join("a"), false, &()).unwrap();
-    let b = train_policy(&plan, &cfg, &tmp.path().join("b"), false, &()).unwrap();
+    let a = train_policy(&plan, &cfg, StageDir::new(&tmp.path().join("a"))).unwrap();
+    let b = train_policy(&plan, &cfg, StageDir::new(&tmp.path().join("b"))).unwrap();
     let bytes = |c: &Checkpoint| std::fs::read(c.dir.join("weights.safetensors")).unwrap();
     assert_eq!(bytes(&a), bytes(&b), "same config and seed ⇒ same weights");
 
     let mut bad = cfg.clone();
     bad.fit.lr = 1e30;
     bad.fit.epochs = 5;
-    let e = train_policy(&plan, &bad, &tmp.path().join("nan"), false, &()).unwrap_err();
+    let e = train_policy(&plan, &bad, StageDir::new(&tmp.path().join("nan"))).unwrap_err();
     assert!(matches!(e, LearnError::NonFiniteLoss { .. }), "{e}");
 }
 
@@ -299,9 +287,9 @@ fn resume_continues_where_a_run_stopped() {
         policy: PolicyConfig { hidden: vec![16], head: Head::Classification },
         fit: FitConfig { schedule: Schedule::Constant, ..fit(epochs, 64, 1e-3) },
     };
-    let straight = train_policy(&plan, &cfg(4), &tmp.path().join("straight"), false, &()).unwrap();
+    let straight = train_policy(&plan, &cfg(4), StageDir::new(&tmp.path().join("straight"))).unwrap();
     let dir = tmp.path().join("resumed");
-    train_policy(&plan, &cfg(2), &dir, false, &()).unwrap();
+    train_policy(&plan, &cfg(2), StageDir::new(&dir)).unwrap();
     // As if a 4-epoch run had been interrupted after its second epoch (resuming checks that
     // the config is the one the run started with).
     let state = dir.join("state-policy.json");
@@ -312,9 +300,9 @@ fn resume_continues_where_a_run_stopped() {
     let mut c: serde_json::Value = serde_json::from_slice(&std::fs::read(&config).unwrap()).unwrap();
     c["train"]["fit"]["epochs"] = 4.into();
     std::fs::write(&config, serde_json::to_vec(&c).unwrap()).unwrap();
-    let e = train_policy(&plan, &cfg(3), &dir, true, &()).unwrap_err();
+    let e = train_policy(&plan, &cfg(3), StageDir::new(&dir).resume(true)).unwrap_err();
     assert!(matches!(&e, LearnError::ResumeMismatch { key, .. } if key == "train.fit.epochs"), "{e}");
-    let resumed = train_policy(&plan, &cfg(4), &dir, true, &()).unwrap();
+    let resumed = train_policy(&plan, &cfg(4), StageDir::new(&dir).resume(true)).unwrap();
     assert_eq!(records(&resumed.dir).iter().map(|r| r.epoch).collect::<Vec<_>>(), [1, 2, 3, 4]);
     let bytes = |c: &Checkpoint, f: &str| std::fs::read(c.dir.join(f)).unwrap();
     assert_eq!(
@@ -337,18 +325,13 @@ fn algorithm_1_runs_end_to_end() {
     };
     let acfg = AutoencoderTrainConfig { encoder: tiny_encoder(), fit: fit(1, 64, 3e-3) };
     let out = tmp.path().join("alg1");
-    let pi_img = pgvl_algorithm_1(
-        &plan,
-        &demo,
-        &auto,
-        &pcfg,
-        &acfg,
-        &visuomotor_cfg(),
-        Variant::FinetuneXy,
-        &out,
-        &(),
-    )
-    .unwrap();
+    let cfg = Algorithm1Config {
+        policy: pcfg,
+        autoencoder: acfg,
+        visuomotor: visuomotor_cfg(),
+        variant: Variant::FinetuneXy,
+    };
+    let pi_img = pgvl_algorithm_1(&plan, &demo, &auto, &cfg, &out, &()).unwrap();
     assert_eq!(pi_img.config.kind(), CheckpointKind::Visuomotor);
     assert_eq!(pi_img.config.variant.as_deref(), Some("finetune/xy"));
     for stage in ["policy", "autoencoder", "visuomotor"] {

@@ -8,7 +8,7 @@ use anyhow::Context;
 use indicatif::ProgressBar;
 use pgvl_learn::{
     AutoencoderTrainConfig, BaselineTrainConfig, Checkpoint, CheckpointKind, EpisodeSet, EpochRecord,
-    ImageSet, PolicyTrainConfig, TrainProgress, Variant, VisuomotorTrainConfig,
+    ImageSet, PolicyTrainConfig, StageDir, TrainProgress, Variant, VisuomotorTrainConfig,
 };
 use serde::Serialize;
 use serde::de::DeserializeOwned;
@@ -198,12 +198,18 @@ pub(crate) fn run(args: TrainArgs, quiet: bool) -> anyhow::Result<()> {
                 let plan = EpisodeSet::load(&split_path(&args.data, "plan")?, false).map_err(bad)?;
                 let cfg: PolicyTrainConfig =
                     resolve_with(&args, &["fit.seed"], head_default(&plan, "policy.head"))?;
-                pgvl_learn::train_policy(&plan, &cfg, &work, args.resume, &bar).map_err(bad)?
+                pgvl_learn::train_policy(&plan, &cfg, StageDir::new(&work).resume(args.resume).progress(&bar))
+                    .map_err(bad)?
             }
             StageName::Autoencoder => {
                 let cfg: AutoencoderTrainConfig = resolve(&args, &["fit.seed"])?;
                 let auto = ImageSet::load(&split_path(&args.data, "auto")?).map_err(bad)?;
-                pgvl_learn::train_autoencoder(&auto, &cfg, &work, args.resume, &bar).map_err(bad)?
+                pgvl_learn::train_autoencoder(
+                    &auto,
+                    &cfg,
+                    StageDir::new(&work).resume(args.resume).progress(&bar),
+                )
+                .map_err(bad)?
             }
             StageName::Visuomotor => {
                 let cfg: VisuomotorTrainConfig = resolve(&args, &["latent.seed", "e2e.seed"])?;
@@ -211,20 +217,38 @@ pub(crate) fn run(args: TrainArgs, quiet: bool) -> anyhow::Result<()> {
                 let ae = init_of(&inits, CheckpointKind::Autoencoder, name)?;
                 let demo = EpisodeSet::load(&split_path(&args.data, "demo")?, true).map_err(bad)?;
                 let v = variant.expect("checked above");
-                pgvl_learn::train_visuomotor(&demo, &policy, &ae, v, &cfg, &work, args.resume, &bar)
-                    .map_err(bad)?
+                pgvl_learn::train_visuomotor(
+                    &demo,
+                    &policy,
+                    &ae,
+                    v,
+                    &cfg,
+                    StageDir::new(&work).resume(args.resume).progress(&bar),
+                )
+                .map_err(bad)?
             }
             StageName::ImageBc => {
                 let demo = EpisodeSet::load(&split_path(&args.data, "demo")?, true).map_err(bad)?;
                 let cfg: BaselineTrainConfig =
                     resolve_with(&args, &["fit.seed"], head_default(&demo, "head"))?;
-                pgvl_learn::train_image_bc(&demo, &cfg, &work, args.resume, &bar).map_err(bad)?
+                pgvl_learn::train_image_bc(
+                    &demo,
+                    &cfg,
+                    StageDir::new(&work).resume(args.resume).progress(&bar),
+                )
+                .map_err(bad)?
             }
             StageName::EnvDecoder => {
                 let cfg: BaselineTrainConfig = resolve(&args, &["fit.seed"])?;
                 let policy = init_of(&inits, CheckpointKind::Policy, name)?;
                 let demo = EpisodeSet::load(&split_path(&args.data, "demo")?, true).map_err(bad)?;
-                pgvl_learn::train_env_decoder(&demo, &policy, &cfg, &work, args.resume, &bar).map_err(bad)?
+                pgvl_learn::train_env_decoder(
+                    &demo,
+                    &policy,
+                    &cfg,
+                    StageDir::new(&work).resume(args.resume).progress(&bar),
+                )
+                .map_err(bad)?
             }
         };
         // Scored before the checkpoint replaces anything at --out: a bad test split fails here.

@@ -26,7 +26,7 @@ use std::time::Instant;
 use pgvl_eval::{MethodSummary, RolloutConfig, RolloutKind};
 use pgvl_learn::{
     AutoencoderTrainConfig, BaselineTrainConfig, Checkpoint, EpisodeSet, ImageSet, PolicyTrainConfig,
-    TrainProgress, Variant, VisuomotorTrainConfig,
+    StageDir, TrainProgress, Variant, VisuomotorTrainConfig,
 };
 use serde::{Deserialize, Serialize};
 
@@ -290,7 +290,7 @@ pub fn run<D: WorldEntry>(
             priority: 6, // short, and every stage but image BC waits for it
             work: Box::new(move |w, bar| {
                 let plan = EpisodeSet::load(&data_dir.join("plan.safetensors"), false)?;
-                pgvl_learn::train_policy(&plan, &cfg.policy, w, false, bar)?;
+                pgvl_learn::train_policy(&plan, &cfg.policy, StageDir::new(w).progress(bar))?;
                 Ok(())
             }),
         },
@@ -302,7 +302,7 @@ pub fn run<D: WorldEntry>(
             priority: 5,
             work: Box::new(move |w, bar| {
                 let auto = ImageSet::load(&data_dir.join("auto.safetensors"))?;
-                pgvl_learn::train_autoencoder(&auto, &cfg.autoencoder, w, false, bar)?;
+                pgvl_learn::train_autoencoder(&auto, &cfg.autoencoder, StageDir::new(w).progress(bar))?;
                 Ok(())
             }),
         },
@@ -325,7 +325,14 @@ pub fn run<D: WorldEntry>(
                 vec![PI_MP, AUTOENCODER],
                 Box::new(move |w, bar| {
                     let (policy, ae) = (open("pi_mp")?, open("autoencoder")?);
-                    pgvl_learn::train_visuomotor(demo_, &policy, &ae, v, &cfg.visuomotor, w, false, bar)?;
+                    pgvl_learn::train_visuomotor(
+                        demo_,
+                        &policy,
+                        &ae,
+                        v,
+                        &cfg.visuomotor,
+                        StageDir::new(w).progress(bar),
+                    )?;
                     Ok(())
                 }),
             ),
@@ -333,7 +340,12 @@ pub fn run<D: WorldEntry>(
                 fingerprint(&[&data_fp, &policy_fp, &json(&cfg.baseline)]),
                 vec![PI_MP],
                 Box::new(move |w, bar| {
-                    pgvl_learn::train_env_decoder(demo_, &open("pi_mp")?, &cfg.baseline, w, false, bar)?;
+                    pgvl_learn::train_env_decoder(
+                        demo_,
+                        &open("pi_mp")?,
+                        &cfg.baseline,
+                        StageDir::new(w).progress(bar),
+                    )?;
                     Ok(())
                 }),
             ),
@@ -341,7 +353,7 @@ pub fn run<D: WorldEntry>(
                 fingerprint(&[&data_fp, &json(&cfg.baseline)]),
                 vec![],
                 Box::new(move |w, bar| {
-                    pgvl_learn::train_image_bc(demo_, &cfg.baseline, w, false, bar)?;
+                    pgvl_learn::train_image_bc(demo_, &cfg.baseline, StageDir::new(w).progress(bar))?;
                     Ok(())
                 }),
             ),

@@ -37,13 +37,11 @@ impl Task<Autoencoder> for AutoTask<'_> {
     }
 }
 
-/// Eq. 2: trains g_enc and g_dec on unlabelled images into `dir`.
+/// Eq. 2: trains g_enc and g_dec on unlabelled images into `out.dir`.
 pub fn train_autoencoder(
     auto: &ImageSet,
     cfg: &AutoencoderTrainConfig,
-    dir: &Path,
-    resume: bool,
-    progress: &dyn TrainProgress,
+    out: StageDir<'_>,
 ) -> Result<Checkpoint> {
     cfg.fit.validate("fit")?;
     cfg.encoder.final_side(auto.h, auto.w)?;
@@ -67,7 +65,7 @@ pub fn train_autoencoder(
         to_json(cfg),
         &auto.path,
     );
-    write_head(dir, &config, &norm, resume)?;
+    let stage = Stage::begin(out, &config, &norm)?;
     let mut rng = SplitMix64::new(derive_seed(cfg.fit.seed, 102));
     let model = Autoencoder {
         encoder: Encoder::new(&cfg.encoder, auto.h, auto.w, &mut rng, &device)?,
@@ -79,8 +77,8 @@ pub fn train_autoencoder(
         meta: weight_meta(CheckpointKind::Autoencoder),
         refreeze: false,
     };
-    fit("autoencoder", model, &task, &saver, &cfg.fit, &device, dir, resume, progress)?;
-    Checkpoint::open(dir)
+    stage.fit("autoencoder", model, &task, &saver, &cfg.fit, &device)?;
+    stage.finish()
 }
 
 /// The autoencoder's task on given training rows (benchmark).

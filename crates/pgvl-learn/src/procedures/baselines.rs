@@ -32,14 +32,8 @@ impl Default for BaselineTrainConfig {
 }
 
 /// Behavioural cloning from images (baseline): a conv net from (x, I) straight to u, on the
-/// demonstrations, into `dir`.
-pub fn train_image_bc(
-    demo: &EpisodeSet,
-    cfg: &BaselineTrainConfig,
-    dir: &Path,
-    resume: bool,
-    progress: &dyn TrainProgress,
-) -> Result<Checkpoint> {
+/// demonstrations, into `out.dir`.
+pub fn train_image_bc(demo: &EpisodeSet, cfg: &BaselineTrainConfig, out: StageDir<'_>) -> Result<Checkpoint> {
     cfg.fit.validate("fit")?;
     check_head(cfg.head, demo.discrete_actions, "head")?;
     if demo.image.is_none() {
@@ -72,7 +66,7 @@ pub fn train_image_bc(
         to_json(cfg),
         &demo.path,
     );
-    write_head(dir, &config, &norm, resume)?;
+    let stage = Stage::begin(out, &config, &norm)?;
     let cost = Cost::encoder(&cfg.encoder, h, w) + Cost::policy(&pcfg, cfg.encoder.latent + demo.dx, demo.du);
     check_fits(
         "image BC",
@@ -89,8 +83,8 @@ pub fn train_image_bc(
         ImageTask(DemoTask { set: &demo, rows: [train, val], x_stats: &norm.x, actions, latents: None });
     let saver =
         NamedSaver { device: device.clone(), meta: weight_meta(CheckpointKind::ImageBc), refreeze: false };
-    fit("image-bc", model, &task, &saver, &cfg.fit, &device, dir, resume, progress)?;
-    Checkpoint::open(dir)
+    stage.fit("image-bc", model, &task, &saver, &cfg.fit, &device)?;
+    stage.finish()
 }
 
 struct EnvTask<'a> {
@@ -133,15 +127,13 @@ impl Task<EnvDecoder> for EnvTask<'_> {
 }
 
 /// The environment decoder (baseline): I → y trained on the demonstrations' labelled (I, y),
-/// to be composed with the frozen π_mp of `policy`; writes both into `dir` (π_mp's weights
+/// to be composed with the frozen π_mp of `policy`; writes both into `out.dir` (π_mp's weights
 /// under `policy.`), so the checkpoint is a complete image policy.
 pub fn train_env_decoder(
     demo: &EpisodeSet,
     policy: &Checkpoint,
     cfg: &BaselineTrainConfig,
-    dir: &Path,
-    resume: bool,
-    progress: &dyn TrainProgress,
+    out: StageDir<'_>,
 ) -> Result<Checkpoint> {
     cfg.fit.validate("fit")?;
     check_demo(demo, policy, None)?;
@@ -172,7 +164,7 @@ pub fn train_env_decoder(
             &demo.path,
         )
     };
-    write_head(dir, &config, &norm, resume)?;
+    let stage = Stage::begin(out, &config, &norm)?;
     let cost = Cost::encoder(&cfg.encoder, h, w)
         + Cost::mlp(&crate::size::widths(cfg.encoder.latent, &cfg.hidden, d.dy))
         + Cost::policy(&pcfg, d.dx + d.dy, d.du);
@@ -205,8 +197,8 @@ pub fn train_env_decoder(
         },
         policy: policy_tensors,
     };
-    fit("env-decoder", model, &task, &saver, &cfg.fit, &device, dir, resume, progress)?;
-    Checkpoint::open(dir)
+    stage.fit("env-decoder", model, &task, &saver, &cfg.fit, &device)?;
+    stage.finish()
 }
 
 /// Saves the environment decoder under `env_decoder.` together with π_mp under `policy.`.

@@ -12,7 +12,7 @@ use pgvl_world::{SplitMix64, derive_seed};
 use serde::{Deserialize, Serialize};
 
 use crate::checkpoint::{Architecture, CheckpointConfig, Dims, write_json};
-use crate::fit::{Part, Saver, Task, fit};
+use crate::fit::{Part, Saver, StageDir, Task, fit};
 use crate::nn::{
     Autoencoder, Decoder, Encoder, EncoderConfig, EnvDecoder, Head, ImageBc, LatentMap, Mlp, PolicyConfig,
     PolicyNet, Visuomotor,
@@ -197,6 +197,41 @@ fn freeze_latent(mut m: Visuomotor) -> Visuomotor {
     m.encoder = m.encoder.no_grad();
     m.policy = m.policy.no_grad();
     m
+}
+
+/// The skeleton every training procedure shares, after it has built its checkpoint config, its
+/// normalisation and its network: `begin` writes `config.json` and `normalization.json` (or,
+/// resuming, refuses a folder whose files differ), `fit` trains one phase, `finish` reads the
+/// checkpoint back.
+pub(crate) struct Stage<'a> {
+    out: StageDir<'a>,
+}
+
+impl<'a> Stage<'a> {
+    /// Starts the stage in `out.dir`.
+    pub(crate) fn begin(out: StageDir<'a>, config: &CheckpointConfig, norm: &Normalization) -> Result<Self> {
+        write_head(out.dir, config, norm, out.resume)?;
+        Ok(Self { out })
+    }
+
+    /// Trains `model` on `task` as phase `phase` (`policy`, `finetune/latent`, ...) and returns
+    /// the best epoch's model.
+    pub(crate) fn fit<M: Module>(
+        &self,
+        phase: &str,
+        model: M,
+        task: &dyn Task<M>,
+        saver: &dyn Saver<M>,
+        cfg: &FitConfig,
+        device: &Device,
+    ) -> Result<M> {
+        fit(phase, model, task, saver, cfg, device, self.out)
+    }
+
+    /// The finished checkpoint, read back.
+    pub(crate) fn finish(self) -> Result<Checkpoint> {
+        Checkpoint::open(self.out.dir)
+    }
 }
 
 /// Writes `config.json` and `normalization.json` before training starts. With `resume`, a
@@ -396,34 +431,44 @@ pub(crate) fn load_encoder(
 
 // --- Algorithm 1 -------------------------------------------------------------------------------------------
 
+/// The settings of [`pgvl_algorithm_1`]: each stage's training config and the variant.
+#[derive(Debug, Clone)]
+pub struct Algorithm1Config {
+    /// π_mp (Eq. 1).
+    pub policy: PolicyTrainConfig,
+    /// The autoencoder (Eq. 2).
+    pub autoencoder: AutoencoderTrainConfig,
+    /// π_img (Eq. 4).
+    pub visuomotor: VisuomotorTrainConfig,
+    /// Which of the six variants π_img is.
+    pub variant: Variant,
+}
+
 /// Algorithm 1 (Planner Guided Visual Learning), line by line, into `dir/policy`,
 /// `dir/autoencoder` and `dir/visuomotor`. Returns the visual policy π_img's checkpoint.
-#[allow(clippy::too_many_arguments)]
 pub fn pgvl_algorithm_1(
     d_plan: &EpisodeSet,
     d_demo: &EpisodeSet,
     d_auto: &ImageSet,
-    policy_cfg: &PolicyTrainConfig,
-    auto_cfg: &AutoencoderTrainConfig,
-    visuomotor_cfg: &VisuomotorTrainConfig,
-    variant: Variant,
+    cfg: &Algorithm1Config,
     dir: &Path,
     progress: &dyn TrainProgress,
 ) -> Result<Checkpoint> {
+    let at = |name: &str| dir.join(name);
     // Train π_mp with D_plan on L_mp(θ) (Equation 1)
-    let pi_mp = train_policy(d_plan, policy_cfg, &dir.join("policy"), false, progress)?;
+    let pi_mp = train_policy(d_plan, &cfg.policy, StageDir::new(&at("policy")).progress(progress))?;
     // Train autoencoder models g_enc and g_dec with D_auto on L_auto(ρ, φ) (Equation 2)
-    let autoencoder = train_autoencoder(d_auto, auto_cfg, &dir.join("autoencoder"), false, progress)?;
+    let autoencoder =
+        train_autoencoder(d_auto, &cfg.autoencoder, StageDir::new(&at("autoencoder")).progress(progress))?;
     // Initialize π_img with g_enc and π_mp (Equation 3); fine-tune π_img with D_demo on L_img (Equation 4)
+    let out = at("visuomotor");
     train_visuomotor(
         d_demo,
         &pi_mp,
         &autoencoder,
-        variant,
-        visuomotor_cfg,
-        &dir.join("visuomotor"),
-        false,
-        progress,
+        cfg.variant,
+        &cfg.visuomotor,
+        StageDir::new(&out).progress(progress),
     )
 }
 

@@ -58,14 +58,8 @@ impl Task<PolicyNet> for PolicyTask<'_> {
     }
 }
 
-/// Eq. 1: trains π_mp(x, y) → u on the planner dataset into the checkpoint folder `dir`.
-pub fn train_policy(
-    plan: &EpisodeSet,
-    cfg: &PolicyTrainConfig,
-    dir: &Path,
-    resume: bool,
-    progress: &dyn TrainProgress,
-) -> Result<Checkpoint> {
+/// Eq. 1: trains π_mp(x, y) → u on the planner dataset into the checkpoint folder `out.dir`.
+pub fn train_policy(plan: &EpisodeSet, cfg: &PolicyTrainConfig, out: StageDir<'_>) -> Result<Checkpoint> {
     cfg.fit.validate("fit")?;
     check_head(cfg.policy.head, plan.discrete_actions, "policy.head")?;
     let cost = Cost::policy(&cfg.policy, plan.dx + plan.dy, plan.du);
@@ -88,7 +82,7 @@ pub fn train_policy(
         to_json(cfg),
         &plan.path,
     );
-    write_head(dir, &config, &norm, resume)?;
+    let stage = Stage::begin(out, &config, &norm)?;
     let mut rng = SplitMix64::new(derive_seed(cfg.fit.seed, 101));
     let model = PolicyNet::new(&cfg.policy, plan.dx, plan.dy, plan.du, &mut rng, &device);
     let task = PolicyTask {
@@ -104,8 +98,8 @@ pub fn train_policy(
     };
     let saver =
         NamedSaver { device: device.clone(), meta: weight_meta(CheckpointKind::Policy), refreeze: false };
-    fit("policy", model, &task, &saver, &cfg.fit, &device, dir, resume, progress)?;
-    Checkpoint::open(dir)
+    stage.fit("policy", model, &task, &saver, &cfg.fit, &device)?;
+    stage.finish()
 }
 
 /// π_mp's task on given training rows (benchmark).

@@ -133,18 +133,15 @@ fn encode_all(encoder: &Encoder, set: &EpisodeSet, device: &Device) -> Vec<f32> 
     z
 }
 
-#[allow(clippy::too_many_arguments)]
 /// Eq. 4: builds π_img (Eq. 3) from the pre-trained π_mp and autoencoder checkpoints and trains
-/// it on the demonstrations in `variant` into `dir`.
+/// it on the demonstrations in `variant` into `out.dir`.
 pub fn train_visuomotor(
     demo: &EpisodeSet,
     policy: &Checkpoint,
     autoencoder: &Checkpoint,
     variant: Variant,
     cfg: &VisuomotorTrainConfig,
-    dir: &Path,
-    resume: bool,
-    progress: &dyn TrainProgress,
+    out: StageDir<'_>,
 ) -> Result<Checkpoint> {
     let (latent_phase, e2e_phase) = variant.phases();
     if latent_phase {
@@ -169,16 +166,16 @@ pub fn train_visuomotor(
         reason: "config.json has no policy architecture".into(),
     })?;
     let d = policy.config.dims;
-    let out = if variant.xy() { d.dx + d.dy } else { d.dy };
+    let f_out = if variant.xy() { d.dx + d.dy } else { d.dy };
     let cost = Cost::encoder(&enc_cfg, ad.h, ad.w)
-        + Cost::mlp(&crate::size::widths(enc_cfg.latent, &cfg.latent_hidden, out))
+        + Cost::mlp(&crate::size::widths(enc_cfg.latent, &cfg.latent_hidden, f_out))
         + Cost::policy(&pcfg, d.dx + d.dy, d.du);
     let batch = cfg.latent.batch_size.max(cfg.e2e.batch_size);
     check_fits("π_img", "latent_hidden, latent.batch_size, e2e.batch_size", cost.train_bytes(batch))?;
     let mut rng = SplitMix64::new(derive_seed(cfg.e2e.seed, 103));
     let mut model = Visuomotor {
         encoder,
-        latent: LatentMap::new(enc_cfg.latent, &cfg.latent_hidden, out, &mut rng, &device),
+        latent: LatentMap::new(enc_cfg.latent, &cfg.latent_hidden, f_out, &mut rng, &device),
         policy: pi,
         xy: variant.xy(),
     };
@@ -199,7 +196,7 @@ pub fn train_visuomotor(
             &demo.path,
         )
     };
-    write_head(dir, &config, &norm, resume)?;
+    let stage = Stage::begin(out, &config, &norm)?;
     let seed = if latent_phase { cfg.latent.seed } else { cfg.e2e.seed };
     let val_fraction = if latent_phase { cfg.latent.val_fraction } else { cfg.e2e.val_fraction };
     let (train, val) = demo.split_by_episode(val_fraction, seed);
@@ -218,19 +215,19 @@ pub fn train_visuomotor(
         model = freeze_latent(model);
         let z = encode_all(&model.encoder, &demo, &device);
         let saver = NamedSaver { device: device.clone(), meta: meta.clone(), refreeze: true };
-        let stage = if e2e_phase { format!("{base}/latent") } else { base.to_string() };
+        let phase = if e2e_phase { format!("{base}/latent") } else { base.to_string() };
         let t = LatentTask(task(Some((z, enc_latent(&model)))));
-        model = fit(&stage, model, &t, &saver, &cfg.latent, &device, dir, resume, progress)?;
+        model = stage.fit(&phase, model, &t, &saver, &cfg.latent, &device)?;
     }
     if e2e_phase {
         // Everything trainable: a freshly loaded (or never frozen) model has no frozen parameters.
         let saver = NamedSaver { device: device.clone(), meta, refreeze: false };
-        let stage = if latent_phase { format!("{base}/e2e") } else { base.to_string() };
+        let phase = if latent_phase { format!("{base}/e2e") } else { base.to_string() };
         let t = ImageTask(task(None));
-        model = fit(&stage, model, &t, &saver, &cfg.e2e, &device, dir, resume, progress)?;
+        model = stage.fit(&phase, model, &t, &saver, &cfg.e2e, &device)?;
     }
     drop(model);
-    Checkpoint::open(dir)
+    stage.finish()
 }
 
 fn enc_latent(m: &Visuomotor) -> usize {
