@@ -283,11 +283,12 @@ fn episodes<W: World, E: Expert<W>>(
     world: &W,
     expert: &E,
     split_seed: u64,
-    count: usize,
+    range: std::ops::Range<usize>,
     stay_steps: usize,
     progress: &dyn Progress,
 ) -> Result<EpisodeColumns> {
-    let eps: Vec<Episode> = (0..count)
+    let (first, count) = (range.start, range.len());
+    let eps: Vec<Episode> = range
         .into_par_iter()
         .with_min_len(64)
         .map_init(
@@ -313,8 +314,8 @@ fn episodes<W: World, E: Expert<W>>(
         redraws: 0,
     };
     c.episode_offsets.push(0);
-    for (i, ep) in eps.into_iter().enumerate() {
-        let len = ep.x.len() / dx;
+    for (k, ep) in eps.into_iter().enumerate() {
+        let (i, len) = (first + k, ep.x.len() / dx);
         c.x.extend(ep.x);
         c.u.extend(ep.u);
         c.y.extend(ep.y);
@@ -384,6 +385,22 @@ pub fn generate_all<W: World, E: Expert<W>>(
     dir: &Path,
     progress: &dyn Progress,
 ) -> Result<GenerateReport> {
+    generate_shard(world, expert, world_meta, config, crate::Shard::WHOLE, dir, progress)
+}
+
+/// As [`generate_all`], only the episodes (and autoencoder images) of `shard`: each split's
+/// episodes `shard.range(episodes)`, with the same seeds, episode indices and bytes per episode
+/// as in an unsharded run. [`crate::merge_shards`] joins the `N` shards' folders into files
+/// byte-identical to [`generate_all`]'s. `Shard::WHOLE` is [`generate_all`].
+pub fn generate_shard<W: World, E: Expert<W>>(
+    world: &W,
+    expert: &E,
+    world_meta: &str,
+    config: &DatasetConfig,
+    shard: crate::Shard,
+    dir: &Path,
+    progress: &dyn Progress,
+) -> Result<GenerateReport> {
     config.validate()?;
     let started = Instant::now();
     let spec = world.spec();
@@ -402,17 +419,20 @@ pub fn generate_all<W: World, E: Expert<W>>(
             ("seed".into(), config.seed.to_string()),
             ("split_seed".into(), split_seed.to_string()),
         ]);
+        shard.annotate(&mut meta);
         let path = dir.join(split.file_name());
         let (hw, (h, w)) = (spec.image_len(), (spec.image_height, spec.image_width));
         let (episodes_n, steps, collisions, redraws) = match split {
             Split::Auto => {
-                let n = config.splits.auto.images;
+                let range = shard.range(config.splits.auto.images);
+                let (first, n) = (range.start, range.len());
+                shard.annotate_first(&mut meta, first);
                 progress.start(split, n as u64);
                 let mut images = vec![0u8; n * hw];
                 images.par_chunks_mut(hw).enumerate().with_min_len(256).try_for_each_init(
                     || world.clone(),
-                    |wd, (i, img)| {
-                        wd.sample_scene(derive_seed(split_seed, i as u64));
+                    |wd, (k, img)| {
+                        wd.sample_scene(derive_seed(split_seed, (first + k) as u64));
                         progress.advance(1);
                         wd.render(img)
                     },
@@ -427,8 +447,11 @@ pub fn generate_all<W: World, E: Expert<W>>(
                     Split::Demo => &config.splits.demo,
                     _ => &config.splits.test,
                 };
-                progress.start(split, cfg.episodes as u64);
-                let c = episodes(world, expert, split_seed, cfg.episodes, config.stay_steps, progress)?;
+                let range = shard.range(cfg.episodes);
+                let count = range.len();
+                shard.annotate_first(&mut meta, range.start);
+                progress.start(split, count as u64);
+                let c = episodes(world, expert, split_seed, range, config.stay_steps, progress)?;
                 let n = c.episode_index.len();
                 let images = if cfg.images {
                     let mut images = vec![0u8; n * hw];
@@ -439,7 +462,7 @@ pub fn generate_all<W: World, E: Expert<W>>(
                 };
                 meta.insert("expert".into(), expert.name().into());
                 meta.insert("stay_steps".into(), config.stay_steps.to_string());
-                meta.insert("episodes".into(), cfg.episodes.to_string());
+                meta.insert("episodes".into(), count.to_string());
                 meta.insert("steps".into(), n.to_string());
                 // Only where it happened, so that datasets of worlds without obstacles keep their bytes.
                 if c.collisions > 0 {
@@ -456,13 +479,13 @@ pub fn generate_all<W: World, E: Expert<W>>(
                     ("x_next", vec![n, dx], TensorRef::F32(&c.x_next)),
                     ("episode_index", vec![n], TensorRef::I64(&c.episode_index)),
                     ("frame_index", vec![n], TensorRef::I64(&c.frame_index)),
-                    ("episode_offsets", vec![cfg.episodes + 1], TensorRef::I64(&c.episode_offsets)),
+                    ("episode_offsets", vec![count + 1], TensorRef::I64(&c.episode_offsets)),
                 ];
                 if let Some(images) = &images {
                     tensors.push(("image", vec![n, h, w], TensorRef::U8(images)));
                 }
                 write_safetensors(&path, &tensors, &meta)?;
-                (cfg.episodes, n, c.collisions, c.redraws)
+                (count, n, c.collisions, c.redraws)
             }
         };
         progress.finish();

@@ -12,6 +12,7 @@ mod expert;
 mod generate;
 mod inspect;
 mod memory;
+mod shard;
 mod sheet;
 mod store;
 
@@ -22,10 +23,11 @@ pub use expert::{
 };
 pub use generate::{
     DatasetConfig, EpisodeSplitConfig, GenerateReport, ImageSplitConfig, Progress, Split, SplitReport,
-    SplitsConfig, generate_all,
+    SplitsConfig, generate_all, generate_shard,
 };
 pub use inspect::{InspectReport, TensorSummary, inspect};
 pub use memory::{available_memory, read_file, read_text, show_bytes};
+pub use shard::{MAX_SHARDS, MergeReport, SHARD, Shard, merge_shards};
 pub use sheet::{SheetConfig, write_contact_sheet};
 pub use store::{Dtype, SafetensorsFile, TensorInfo, TensorRef, write_safetensors};
 

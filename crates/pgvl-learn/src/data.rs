@@ -69,10 +69,26 @@ fn rows(path: &Path, name: &str, shape: &[usize]) -> Result<(usize, usize)> {
     }
 }
 
+/// Opens a split file, refusing one shard of a sharded generation (it holds only some episodes).
+fn open_whole(path: &Path) -> Result<SafetensorsFile> {
+    let file = SafetensorsFile::open(path)?;
+    if let Some(shard) = file.metadata().get(pgvl_data::SHARD) {
+        return Err(pgvl_data::DataError::BadMetadata {
+            path: path.to_path_buf(),
+            key: pgvl_data::SHARD.into(),
+            reason: format!(
+                "`{shard}`: one shard of a sharded generation; join the shards with `pgvl merge` first"
+            ),
+        }
+        .into());
+    }
+    Ok(file)
+}
+
 impl EpisodeSet {
     /// Loads an episode split; `need_images` makes a missing `image` tensor an error.
     pub fn load(path: &Path, need_images: bool) -> Result<Self> {
-        let file = SafetensorsFile::open(path)?;
+        let file = open_whole(path)?;
         let (xs, x) = file.f32("x")?;
         let (us, u) = file.f32("u")?;
         let (ys, y) = file.f32("y")?;
@@ -255,7 +271,7 @@ pub struct ImageSet {
 impl ImageSet {
     /// Loads the `image` tensor of any split.
     pub fn load(path: &Path) -> Result<Self> {
-        let file = SafetensorsFile::open(path)?;
+        let file = open_whole(path)?;
         let (shape, data) = file.u8("image")?;
         let [_, h, w] = shape[..] else {
             return Err(mismatch(path, format!("image has shape {shape:?}, expected [N, H, W]")));

@@ -4,9 +4,9 @@ use anyhow::Context;
 use pgvl_experiment::fs::write_atomic;
 use pgvl_experiment::{WorldEntry, WorldVisitor};
 
-use crate::GenerateArgs;
 use crate::output::{OutKind, OutPath, Staging};
 use crate::progress::Bar;
+use crate::{BadInput, GenerateArgs, MergeArgs};
 
 /// What is worth saying about a split beyond its sizes: expert steps that touched an obstacle,
 /// episodes redrawn because the planner found no path.
@@ -47,9 +47,10 @@ fn run_world<C: WorldEntry>(args: GenerateArgs, quiet: bool) -> anyhow::Result<(
     let config_input = args.layers.config.as_deref().map(|c| ("--config", c));
     let out = OutPath::claim("--out", &args.out, OutKind::Folder, config_input.as_slice(), args.force)?;
     let staging = Staging::new(&out)?;
+    let shard = args.shard.unwrap_or(pgvl_data::Shard::WHOLE);
     let report = {
         let bar = Bar::new(quiet);
-        cfg.generate(staging.path(), &bar)?
+        cfg.generate_shard(staging.path(), shard, &bar)?
     };
     let json = serde_json::to_string_pretty(&cfg)? + "\n";
     write_atomic(&staging.path().join("config.json"), json.as_bytes()).context("writing config.json")?;
@@ -73,13 +74,57 @@ fn run_world<C: WorldEntry>(args: GenerateArgs, quiet: bool) -> anyhow::Result<(
     let steps: usize = report.splits.iter().filter(|s| s.episodes > 0).map(|s| s.steps).sum();
     let images: usize = report.splits.iter().filter(|s| s.episodes == 0).map(|s| s.steps).sum();
     let bytes: u64 = report.splits.iter().map(|s| s.bytes).sum();
+    let what = if shard.is_part() { format!("shard {shard} of the ") } else { String::new() };
     println!(
-        "generated {} datasets in {}: {episodes} episodes, {steps} steps, {images} autoencoder images; {} files ({:.1} MB) in {:.2} s",
+        "generated {what}{} datasets in {}: {episodes} episodes, {steps} steps, {images} autoencoder images; {} files ({:.1} MB) in {:.2} s",
         C::NAME,
         args.out.display(),
         report.splits.len() + 1,
         bytes as f64 / 1e6,
         report.seconds
+    );
+    Ok(())
+}
+
+/// Runs `pgvl merge`: the shards' split files joined, and their (identical) `config.json`.
+pub(crate) fn merge(args: MergeArgs) -> anyhow::Result<()> {
+    let mut config: Option<(Vec<u8>, &std::path::Path)> = None;
+    for dir in &args.shards {
+        let path = dir.join("config.json");
+        let bytes = pgvl_data::read_file(&path).map_err(|e| {
+            BadInput(format!(
+                "{}: {e} (expected a folder made by `pgvl generate ... --shard I/N`)",
+                path.display()
+            ))
+        })?;
+        match &config {
+            None => config = Some((bytes, dir)),
+            Some((first, first_dir)) if *first != bytes => {
+                return Err(BadInput(format!(
+                    "{}: config.json differs from {}'s: shards of different runs",
+                    dir.display(),
+                    first_dir.display()
+                ))
+                .into());
+            }
+            Some(_) => {}
+        }
+    }
+    let Some((config, _)) = config else { unreachable!("clap requires a shard folder") };
+    let inputs: Vec<(&str, &std::path::Path)> =
+        args.shards.iter().map(|d| ("SHARD_DIR", d.as_path())).collect();
+    let out = OutPath::claim("--out", &args.out, OutKind::Folder, &inputs, args.force)?;
+    let staging = Staging::new(&out)?;
+    let report = pgvl_data::merge_shards(&args.shards, staging.path())?;
+    write_atomic(&staging.path().join("config.json"), &config).context("writing config.json")?;
+    staging.commit().with_context(|| format!("moving the outputs into {}", args.out.display()))?;
+    let episodes: usize = report.splits.iter().map(|s| s.2).sum();
+    let steps: usize = report.splits.iter().filter(|s| s.2 > 0).map(|s| s.3).sum();
+    println!(
+        "merged {} shards into {}: {episodes} episodes, {steps} steps, {} files",
+        args.shards.len(),
+        args.out.display(),
+        report.splits.len() + 1
     );
     Ok(())
 }

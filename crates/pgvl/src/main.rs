@@ -62,6 +62,8 @@ struct Cli {
 enum Command {
     /// Generate a world's datasets: plan, demo, auto and test splits as safetensors files.
     Generate(GenerateArgs),
+    /// Join the shard folders of a sharded `generate --shard I/N` into one dataset, byte-identical to an unsharded run.
+    Merge(MergeArgs),
     /// Train one stage: π_mp, the autoencoder, a visuomotor variant, or a baseline.
     Train(TrainArgs),
     /// Run a whole experiment: generate, train every method, evaluate, report (Table II or III).
@@ -159,6 +161,28 @@ struct GenerateArgs {
     /// Print the resolved config as TOML and exit without generating.
     #[arg(long)]
     print_config: bool,
+    /// Generate only shard I of N (0 <= I < N): a block of each split's episodes and images,
+    /// with the seeds of an unsharded run; `pgvl merge` joins the N folders into the unsharded
+    /// files. For job arrays: `--shard "$SLURM_ARRAY_TASK_ID/N"`, `--shard "$JOB_COMPLETION_INDEX/N"`.
+    #[arg(long, value_name = "I/N", value_parser = parse_shard)]
+    shard: Option<pgvl_data::Shard>,
+}
+
+fn parse_shard(text: &str) -> Result<pgvl_data::Shard, String> {
+    pgvl_data::Shard::parse(text)
+}
+
+#[derive(Args)]
+struct MergeArgs {
+    /// The shard folders of one sharded `pgvl generate` (every shard once, any order).
+    #[arg(required = true, value_name = "SHARD_DIR")]
+    shards: Vec<PathBuf>,
+    /// Output folder for the joined dataset; must not exist or be empty, unless --force.
+    #[arg(long)]
+    out: PathBuf,
+    /// Replace an existing output folder (only one that a pgvl command wrote).
+    #[arg(long)]
+    force: bool,
 }
 
 /// The training stages.
@@ -435,6 +459,7 @@ fn main() -> ExitCode {
     let threads = cli.threads;
     let result = match cli.command {
         Command::Generate(args) => generate::run(args, quiet),
+        Command::Merge(args) => generate::merge(args),
         Command::Train(args) => train::run(args, quiet),
         Command::Inspect(args) => inspect::run(args),
         Command::Eval(args) => eval::run(args),

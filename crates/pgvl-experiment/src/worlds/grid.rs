@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use pgvl_data::{
-    DatasetConfig, GenerateReport, GreedyGridExpert, GridAStarExpert, SplitsConfig, generate_all,
+    DatasetConfig, GenerateReport, GreedyGridExpert, GridAStarExpert, SplitsConfig, generate_shard,
 };
 use pgvl_world::{AnyWorld, GridConfig, GridObstacleConfig, GridWorld};
 use serde::{Deserialize, Serialize};
@@ -89,14 +89,19 @@ impl<P: Preset> WorldEntry for GridData<P> {
     fn world(&self) -> Result<AnyWorld> {
         Ok(AnyWorld::Grid(GridWorld::new(self.grid.clone())?))
     }
-    fn generate(&self, dir: &Path, progress: &dyn pgvl_data::Progress) -> Result<GenerateReport> {
+    fn generate_shard(
+        &self,
+        dir: &Path,
+        shard: pgvl_data::Shard,
+        progress: &dyn pgvl_data::Progress,
+    ) -> Result<GenerateReport> {
         let world = GridWorld::new(self.grid.clone())?;
         let world_meta = serde_json::to_string(&self.grid).map_err(ExperimentError::json("world_config"))?;
         let d = self.dataset();
         Ok(if self.grid.obstacles.enabled() {
-            generate_all(&world, &GridAStarExpert, &world_meta, &d, dir, progress)?
+            generate_shard(&world, &GridAStarExpert, &world_meta, &d, shard, dir, progress)?
         } else {
-            generate_all(&world, &GreedyGridExpert, &world_meta, &d, dir, progress)?
+            generate_shard(&world, &GreedyGridExpert, &world_meta, &d, shard, dir, progress)?
         })
     }
 

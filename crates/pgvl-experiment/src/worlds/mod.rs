@@ -70,8 +70,14 @@ pub trait WorldEntry: Serialize + DeserializeOwned + Default + Clone + Send + Sy
     fn image_side(&self) -> usize;
     /// The world the config describes.
     fn world(&self) -> Result<AnyWorld>;
-    /// Generates every split into `dir` (which must exist) with the world's expert.
-    fn generate(&self, dir: &Path, progress: &dyn pgvl_data::Progress) -> Result<GenerateReport>;
+    /// Generates shard `shard` of every split into `dir` (which must exist) with the world's
+    /// expert (see `pgvl_data::generate_shard`).
+    fn generate_shard(
+        &self,
+        dir: &Path,
+        shard: pgvl_data::Shard,
+        progress: &dyn pgvl_data::Progress,
+    ) -> Result<GenerateReport>;
     /// `pgvl reproduce`'s settings at `scale`: the paper's sizes and our epochs, or a small run.
     fn reproduce_defaults(scale: Scale) -> ReproduceConfig<Self>;
 
@@ -85,6 +91,11 @@ pub trait WorldEntry: Serialize + DeserializeOwned + Default + Clone + Send + Sy
                 Self::NAME
             ))),
         }
+    }
+
+    /// Generates every split into `dir` (which must exist) with the world's expert.
+    fn generate(&self, dir: &Path, progress: &dyn pgvl_data::Progress) -> Result<GenerateReport> {
+        self.generate_shard(dir, pgvl_data::Shard::WHOLE, progress)
     }
 
     /// Resolves and validates the config from its layers: the defaults, a file, `--set`

@@ -4,7 +4,7 @@ use std::path::Path;
 
 use pgvl_data::{
     ArmPlannerConfig, ArmPlannerExpert, DatasetConfig, EpisodeSplitConfig, GenerateReport, ImageSplitConfig,
-    SplitsConfig, StraightLineExpert, generate_all,
+    SplitsConfig, StraightLineExpert, generate_shard,
 };
 use pgvl_learn::{EncoderConfig, Head};
 use pgvl_world::{AnyWorld, ArmObstacleConfig, ReacherConfig};
@@ -124,7 +124,12 @@ impl<P: Preset> WorldEntry for ReacherData<P> {
     fn world(&self) -> Result<AnyWorld> {
         Ok(AnyWorld::Reacher(super::sim::reacher(&self.reacher)?))
     }
-    fn generate(&self, dir: &Path, progress: &dyn pgvl_data::Progress) -> Result<GenerateReport> {
+    fn generate_shard(
+        &self,
+        dir: &Path,
+        shard: pgvl_data::Shard,
+        progress: &dyn pgvl_data::Progress,
+    ) -> Result<GenerateReport> {
         let world = super::sim::reacher(&self.reacher)?;
         let world_meta =
             serde_json::to_string(&self.reacher).map_err(ExperimentError::json("world_config"))?;
@@ -132,9 +137,9 @@ impl<P: Preset> WorldEntry for ReacherData<P> {
         let tolerance = self.expert_tolerance;
         Ok(if self.reacher.obstacles.enabled() {
             let expert = ArmPlannerExpert { planner: self.planner.clone(), tolerance };
-            generate_all(&world, &expert, &world_meta, &d, dir, progress)?
+            generate_shard(&world, &expert, &world_meta, &d, shard, dir, progress)?
         } else {
-            generate_all(&world, &StraightLineExpert { tolerance }, &world_meta, &d, dir, progress)?
+            generate_shard(&world, &StraightLineExpert { tolerance }, &world_meta, &d, shard, dir, progress)?
         })
     }
 
