@@ -5,6 +5,7 @@
 
 mod bench;
 mod eval;
+mod export;
 mod generate;
 mod inspect;
 mod output;
@@ -76,6 +77,8 @@ enum Command {
     Problems(ProblemsArgs),
     /// Print a dataset file's tensors, statistics, metadata and episodes; optionally draw them.
     Inspect(InspectArgs),
+    /// Write a dataset split in a format other tools read: a LeRobot v3.0 dataset (parquet).
+    Export(ExportArgs),
     /// Measure speed and print a table.
     Bench {
         #[command(subcommand)]
@@ -364,6 +367,38 @@ struct EvalArgs {
     force: bool,
 }
 
+/// The formats `export` writes.
+#[derive(Clone, Copy, ValueEnum)]
+enum ExportFormat {
+    /// A LeRobot v3.0 dataset (LeRobot 0.4 and later): parquet data and episodes, meta/info.json,
+    /// meta/stats.json, meta/tasks.parquet; images embedded as PNG.
+    Lerobot,
+}
+
+#[derive(Args)]
+struct ExportArgs {
+    /// The format.
+    format: ExportFormat,
+    /// A dataset folder made by `pgvl generate` (or one split's .safetensors file).
+    #[arg(long)]
+    data: PathBuf,
+    /// Which split of the folder: `demo` (images, the default), `test` or `plan`.
+    #[arg(long, default_value = "demo", value_parser = ["plan", "demo", "test"])]
+    split: String,
+    /// Output folder; must not exist or be empty, unless --force.
+    #[arg(long)]
+    out: PathBuf,
+    /// Frames per second of the exported episodes (`timestamp = frame_index / fps`).
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..=1000))]
+    fps: u32,
+    /// The task every episode performs, in words (default: "reach the goal in the WORLD world").
+    #[arg(long)]
+    task: Option<String>,
+    /// Replace an existing output folder (only one that a pgvl command wrote).
+    #[arg(long)]
+    force: bool,
+}
+
 #[derive(Args)]
 struct InspectArgs {
     /// A dataset file (`*.safetensors`).
@@ -420,6 +455,7 @@ fn is_bad_input(e: &anyhow::Error) -> bool {
             || c.is::<pgvl_world::WorldError>()
             || c.downcast_ref::<pgvl_learn::LearnError>().is_some_and(|d| d.is_bad_input())
             || c.downcast_ref::<pgvl_experiment::ExperimentError>().is_some_and(|d| d.is_bad_input())
+            || c.downcast_ref::<pgvl_export::ExportError>().is_some_and(|d| d.is_bad_input())
             || c.is::<serde_json::Error>()
             || c.is::<pgvl_plan::PlanError>()
     })
@@ -462,6 +498,7 @@ fn main() -> ExitCode {
         Command::Merge(args) => generate::merge(args),
         Command::Train(args) => train::run(args, quiet),
         Command::Inspect(args) => inspect::run(args),
+        Command::Export(args) => export::run(args),
         Command::Eval(args) => eval::run(args),
         Command::Plan(args) => {
             let PlannerName::RrtConnect = args.planner;
