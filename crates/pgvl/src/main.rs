@@ -255,6 +255,10 @@ struct ReproduceArgs {
     /// do not depend on it, nor on --threads.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
     jobs: Option<u64>,
+    /// Run the whole experiment for N seeds (run k adds k to every seed: data, initialisation,
+    /// shuffling) into OUT/seed-K, and report each metric's mean and 95 % t-interval over seeds.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=100))]
+    seeds: Option<u64>,
     /// Print the resolved config (for this --scale) as TOML and exit without running.
     #[arg(long)]
     print_config: bool,

@@ -66,6 +66,27 @@ fn run_world<D: WorldEntry>(args: ReproduceArgs, quiet: bool) -> anyhow::Result<
     let _claim = OutPath::claim("--out", &args.out, OutKind::Experiment, config_input.as_slice(), false)?;
     let bars = Bars { bars: MultiProgress::with_draw_target(crate::progress::draw_target(quiet)), quiet };
     let jobs = args.jobs.map(|j| j as usize);
+    if let Some(seeds) = args.seeds {
+        let r = pgvl_experiment::reproduce::run_seeds(&cfg, scale, &args.out, seeds as usize, jobs, &bars)?;
+        for row in r.rows.iter().filter(|x| x.metric == "success_pct") {
+            println!(
+                "{:<12} {:<7} success {:6.2}% [{:.2}, {:.2}] over {seeds} seeds{}",
+                row.name,
+                if row.rollout == pgvl_eval::RolloutKind::Exact { "exact" } else { "horizon" },
+                row.mean,
+                row.low,
+                row.high,
+                row.paper.map(|p| format!(" (paper {p}: {})", row.paper_vs_interval)).unwrap_or_default()
+            );
+        }
+        println!(
+            "reproduce {} ({scale:?}, {seeds} seeds) in {:.1} s: {}",
+            D::NAME,
+            t0.elapsed().as_secs_f64(),
+            args.out.join("report.md").display()
+        );
+        return Ok(());
+    }
     let results = pgvl_experiment::reproduce::run(&cfg, scale, &args.out, jobs, &bars)?;
     for m in &results.methods {
         println!("{}", pgvl_experiment::summary_line(m));

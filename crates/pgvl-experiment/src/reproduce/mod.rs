@@ -37,10 +37,12 @@ use crate::{ExperimentError, Result};
 mod figures;
 mod report;
 mod schedule;
+mod seeds;
 mod stages;
 
 use figures::{write_figures, write_gifs};
 use report::{csv, report};
+pub use seeds::{MAX_SEEDS, SeedResults, SeedRow, run_seeds, seeded, t_interval};
 pub use stages::StageTime;
 use stages::{execute, fingerprint, reused};
 

@@ -86,6 +86,9 @@ impl<P: Preset> WorldEntry for GridData<P> {
     fn splits_mut(&mut self) -> &mut SplitsConfig {
         &mut self.splits
     }
+    fn seed_mut(&mut self) -> &mut u64 {
+        &mut self.seed
+    }
     fn world(&self) -> Result<AnyWorld> {
         Ok(AnyWorld::Grid(GridWorld::new(self.grid.clone())?))
     }

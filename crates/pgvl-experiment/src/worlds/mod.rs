@@ -66,6 +66,8 @@ pub trait WorldEntry: Serialize + DeserializeOwned + Default + Clone + Send + Sy
     fn dataset(&self) -> DatasetConfig;
     /// The split sizes, to change them.
     fn splits_mut(&mut self) -> &mut SplitsConfig;
+    /// The master seed, to change it.
+    fn seed_mut(&mut self) -> &mut u64;
     /// The side of the world's square images, in pixels.
     fn image_side(&self) -> usize;
     /// The world the config describes.

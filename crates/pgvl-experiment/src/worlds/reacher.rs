@@ -121,6 +121,9 @@ impl<P: Preset> WorldEntry for ReacherData<P> {
     fn splits_mut(&mut self) -> &mut SplitsConfig {
         &mut self.splits
     }
+    fn seed_mut(&mut self) -> &mut u64 {
+        &mut self.seed
+    }
     fn world(&self) -> Result<AnyWorld> {
         Ok(AnyWorld::Reacher(super::sim::reacher(&self.reacher)?))
     }
