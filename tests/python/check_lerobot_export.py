@@ -157,6 +157,8 @@ def main(root, source):
     if "image" in src:
         s = stats["observation.image"]
         check("image stats shape", np.asarray(s["mean"]).shape == (1, 1, 1), np.asarray(s["mean"]).shape)
+        check("image stats count", s["count"] == [n], s["count"])
+        check("image stats q50", np.allclose(np.asarray(s["q50"]).ravel(), [np.quantile(src["image"] / 255.0, 0.5)], atol=1e-9))
         check("image stats mean", np.allclose(np.asarray(s["mean"]).ravel(), [src["image"].mean() / 255.0], atol=1e-9))
     print(f"{passed} passed, {failed} failed")
     sys.exit(1 if failed else 0)

@@ -404,7 +404,13 @@ pub fn generate_shard<W: World, E: Expert<W>>(
     config.validate()?;
     let started = Instant::now();
     let spec = world.spec();
-    check_memory(&spec, config)?;
+    // A shard needs memory for its own block only.
+    let mut block = config.clone();
+    for e in [&mut block.splits.plan, &mut block.splits.demo, &mut block.splits.test] {
+        e.episodes = shard.range(e.episodes).len();
+    }
+    block.splits.auto.images = shard.range(block.splits.auto.images).len();
+    check_memory(&spec, &block)?;
     let mut reports = Vec::new();
     for split in Split::ALL {
         let t0 = Instant::now();

@@ -27,7 +27,7 @@ pub use generate::{
 };
 pub use inspect::{InspectReport, TensorSummary, inspect};
 pub use memory::{available_memory, read_file, read_text, show_bytes};
-pub use shard::{MAX_SHARDS, MergeReport, SHARD, Shard, merge_shards};
+pub use shard::{MAX_SHARDS, MergeReport, MergedSplit, SHARD, Shard, merge_shards};
 pub use sheet::{SheetConfig, write_contact_sheet};
 pub use store::{Dtype, SafetensorsFile, TensorInfo, TensorRef, write_safetensors};
 

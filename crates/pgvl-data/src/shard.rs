@@ -81,11 +81,55 @@ const SHARD_FIRST: &str = "shard_first";
 const PER_SHARD: [&str; 7] =
     [SHARD, SHARD_FIRST, "episodes", "images", "steps", "expert_collision_steps", "expert_redraws"];
 
-/// What [`merge_shards`] wrote: per split, its file, episodes (0 for images) and steps or images.
+/// One split [`merge_shards`] wrote.
+#[derive(Debug, Clone)]
+pub struct MergedSplit {
+    /// The split.
+    pub split: Split,
+    /// Its file.
+    pub path: PathBuf,
+    /// Its episodes (0 for the autoencoder's images).
+    pub episodes: usize,
+    /// Its steps, or images for the autoencoder split.
+    pub rows: usize,
+}
+
+/// What [`merge_shards`] wrote.
 #[derive(Debug, Clone)]
 pub struct MergeReport {
-    /// `(split, file, episodes, steps or images)`.
-    pub splits: Vec<(Split, PathBuf, usize, usize)>,
+    /// Every split, in [`Split::ALL`] order.
+    pub splits: Vec<MergedSplit>,
+}
+
+fn bad_tensor(file: &SafetensorsFile, name: &str, expected: String, found: String) -> DataError {
+    DataError::BadTensor { path: file.path().to_path_buf(), name: name.into(), expected, found }
+}
+
+/// The shape of tensor `name`, which must have `dims` dimensions; `rows` and `tail` (where given)
+/// must match.
+fn shape_of(
+    file: &SafetensorsFile,
+    name: &str,
+    dims: usize,
+    rows: Option<usize>,
+    tail: Option<&[usize]>,
+) -> Result<Vec<usize>> {
+    let info = file
+        .info(name)
+        .ok_or_else(|| DataError::MissingTensor { path: file.path().to_path_buf(), name: name.into() })?;
+    let s = info.shape.clone();
+    let ok = s.len() == dims && rows.is_none_or(|r| s[0] == r) && tail.is_none_or(|t| s[1..] == *t);
+    if !ok {
+        let mut expected = format!("{dims} dimensions");
+        if let Some(r) = rows {
+            expected += &format!(", {r} rows");
+        }
+        if let Some(t) = tail {
+            expected += &format!(", then {t:?} (as the other shards)");
+        }
+        return Err(bad_tensor(file, name, expected, format!("shape {s:?}")));
+    }
+    Ok(s)
 }
 
 fn bad(path: &Path, key: &str, reason: String) -> DataError {
@@ -129,6 +173,19 @@ pub fn merge_shards(dirs: &[PathBuf], out: &Path) -> Result<MergeReport> {
         };
         let base = common(head);
         for (k, (shard, _, file)) in files.iter().enumerate() {
+            let own = common(file);
+            if let Some(key) = base.keys().chain(own.keys()).find(|key| base.get(*key) != own.get(*key)) {
+                return Err(bad(
+                    file.path(),
+                    key,
+                    format!(
+                        "{:?}, but {} has {:?}: shards of different runs",
+                        own.get(key),
+                        head.path().display(),
+                        base.get(key)
+                    ),
+                ));
+            }
             if shard.count != count {
                 return Err(bad(
                     file.path(),
@@ -166,16 +223,18 @@ pub fn merge_shards(dirs: &[PathBuf], out: &Path) -> Result<MergeReport> {
         let path = out.join(split.file_name());
         let mut meta = base;
         let entry = if split == Split::Auto {
-            let (mut images, mut shape) = (Vec::new(), vec![0usize, 0, 0]);
+            let (mut images, mut total, mut hw) = (Vec::new(), 0usize, None::<Vec<usize>>);
             for (shard, first, file) in &files {
-                let (s, data) = file.u8("image")?;
-                check_first(file, *shard, *first, images.len() / s[1..].iter().product::<usize>().max(1))?;
-                shape = vec![shape[0] + s[0], s[1], s[2]];
-                images.extend_from_slice(data);
+                let s = shape_of(file, "image", 3, Some(count_meta(file, "images")?), hw.as_deref())?;
+                check_first(file, *shard, *first, total)?;
+                images.extend_from_slice(file.u8("image")?.1);
+                total += s[0];
+                hw = Some(s[1..].to_vec());
             }
-            meta.insert("images".into(), shape[0].to_string());
-            write_safetensors(&path, &[("image", shape.clone(), TensorRef::U8(&images))], &meta)?;
-            (split, path, 0, shape[0])
+            let hw = hw.unwrap_or_else(|| vec![0, 0]);
+            meta.insert("images".into(), total.to_string());
+            write_safetensors(&path, &[("image", vec![total, hw[0], hw[1]], TensorRef::U8(&images))], &meta)?;
+            MergedSplit { split, path, episodes: 0, rows: total }
         } else {
             merge_episodes(split, &files, &mut meta, &path)?
         };
@@ -205,17 +264,49 @@ fn merge_episodes(
     files: &[(Shard, usize, SafetensorsFile)],
     meta: &mut BTreeMap<String, String>,
     path: &Path,
-) -> Result<(Split, PathBuf, usize, usize)> {
+) -> Result<MergedSplit> {
     let (mut x, mut u, mut y, mut x_next) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let (mut episode_index, mut frame_index, mut offsets) = (Vec::new(), Vec::new(), vec![0i64]);
     let mut images: Option<(Vec<u8>, [usize; 2])> = None;
-    let (mut dims, mut episodes, mut collisions, mut redraws) = ([0usize; 3], 0usize, 0usize, 0usize);
-    for (k, (shard, first, file)) in files.iter().enumerate() {
+    let (mut dims, mut episodes, mut collisions, mut redraws) = (None::<[usize; 3]>, 0usize, 0usize, 0usize);
+    let with_images = files.first().is_some_and(|f| f.2.info("image").is_some());
+    for (shard, first, file) in files {
         check_first(file, *shard, *first, episodes)?;
-        let cols = [file.f32("x")?, file.f32("u")?, file.f32("y")?, file.f32("x_next")?];
-        for (d, (shape, _)) in dims.iter_mut().zip(&cols) {
-            *d = shape.get(1).copied().unwrap_or(0);
+        // Every shape checked before anything is joined: a malformed shard is an error naming
+        // its file, never a wrong merged file.
+        let own_episodes = count_meta(file, "episodes")?;
+        let own_offsets = file.i64("episode_offsets")?.1;
+        let rows = own_offsets.last().copied().unwrap_or(0);
+        if own_offsets.len() != own_episodes + 1
+            || own_offsets[0] != 0
+            || own_offsets.windows(2).any(|w| w[1] < w[0])
+        {
+            return Err(bad_tensor(
+                file,
+                "episode_offsets",
+                format!("{} offsets rising from 0 (metadata `episodes` = {own_episodes})", own_episodes + 1),
+                format!("{} offsets", own_offsets.len()),
+            ));
         }
+        let rows = usize::try_from(rows).unwrap_or(usize::MAX);
+        let mut own = [0usize; 3];
+        for (i, name) in ["x", "u", "y"].into_iter().enumerate() {
+            let tail = dims.map(|ds| [ds[i]]);
+            own[i] = shape_of(file, name, 2, Some(rows), tail.as_ref().map(|t| &t[..]))?[1];
+        }
+        shape_of(file, "x_next", 2, Some(rows), Some(&[own[0]]))?;
+        shape_of(file, "episode_index", 1, Some(rows), None)?;
+        shape_of(file, "frame_index", 1, Some(rows), None)?;
+        dims = Some(own);
+        if file.info("image").is_some() != with_images {
+            return Err(bad_tensor(
+                file,
+                "image",
+                format!("{} as in the first shard", if with_images { "present" } else { "absent" }),
+                if with_images { "absent".into() } else { "present".into() },
+            ));
+        }
+        let cols = [file.f32("x")?, file.f32("u")?, file.f32("y")?, file.f32("x_next")?];
         let [cx, cu, cy, cn] = cols;
         x.extend(cx.1);
         u.extend(cu.1);
@@ -224,16 +315,14 @@ fn merge_episodes(
         episode_index.extend(file.i64("episode_index")?.1);
         frame_index.extend(file.i64("frame_index")?.1);
         let base = *offsets.last().unwrap_or(&0);
-        offsets.extend(file.i64("episode_offsets")?.1.into_iter().skip(1).map(|o| base + o));
-        if file.info("image").is_some() {
-            let (s, data) = file.u8("image")?;
-            let (buf, hw) = images.get_or_insert_with(|| (Vec::new(), [s[1], s[2]]));
-            *hw = [s[1], s[2]];
-            buf.extend_from_slice(data);
-        } else if k > 0 && images.is_some() {
-            return Err(bad(file.path(), "image", "missing, the other shards have images".into()));
+        offsets.extend(own_offsets.into_iter().skip(1).map(|o| base + o));
+        if with_images {
+            let tail = images.as_ref().map(|(_, hw)| hw.to_vec());
+            let s = shape_of(file, "image", 3, Some(rows), tail.as_deref())?;
+            let (buf, _) = images.get_or_insert_with(|| (Vec::new(), [s[1], s[2]]));
+            buf.extend_from_slice(file.u8("image")?.1);
         }
-        episodes += count_meta(file, "episodes")?;
+        episodes += own_episodes;
         collisions += file
             .meta("expert_collision_steps")
             .map_or(Ok(0), |_| count_meta(file, "expert_collision_steps"))?;
@@ -248,7 +337,7 @@ fn merge_episodes(
     if redraws > 0 {
         meta.insert("expert_redraws".into(), redraws.to_string());
     }
-    let [dx, du, dy] = dims;
+    let [dx, du, dy] = dims.unwrap_or_default();
     let mut tensors = vec![
         ("x", vec![n, dx], TensorRef::F32(&x)),
         ("u", vec![n, du], TensorRef::F32(&u)),
@@ -262,7 +351,7 @@ fn merge_episodes(
         tensors.push(("image", vec![n, *h, *w], TensorRef::U8(buf)));
     }
     write_safetensors(path, &tensors, meta)?;
-    Ok((split, path.to_path_buf(), episodes, n))
+    Ok(MergedSplit { split, path: path.to_path_buf(), episodes, rows: n })
 }
 
 #[cfg(test)]

@@ -84,22 +84,7 @@ pub fn write_lerobot(src: &Episodes<'_>, cfg: &ExportConfig, out: &Path) -> Resu
             json!({ "dtype": "image", "shape": [h, w, 1], "names": ["height", "width", "channels"] }),
         );
         columns.push(("observation.image".into(), png_column(pixels, h, w, n)?));
-        // As LeRobot's image statistics: per channel, on values scaled to [0, 1], shaped [C, 1, 1].
-        let s = column_stats(pixels.iter().map(|&p| f64::from(p) / 255.0), 1, pixels.len());
-        let nested = s
-            .as_object()
-            .map(|m| {
-                m.iter()
-                    .map(|(k, v)| {
-                        (
-                            k.clone(),
-                            json!(v.as_array().map(|a| a.iter().map(|x| json!([[x]])).collect::<Vec<_>>())),
-                        )
-                    })
-                    .collect::<serde_json::Map<_, _>>()
-            })
-            .unwrap_or_default();
-        stats.insert("observation.image".into(), Value::Object(nested));
+        stats.insert("observation.image".into(), image_stats(pixels, n));
     }
     features.insert("timestamp".into(), json!({ "dtype": "float32", "shape": [1], "names": null }));
     columns.push(("timestamp".into(), Arc::new(Float32Array::from(timestamp.clone()))));
@@ -235,7 +220,7 @@ fn check(src: &Episodes<'_>, cfg: &ExportConfig, n: usize) -> Result<()> {
     }
     if cfg.fps == 0 {
         return Err(ExportError::InvalidConfig {
-            field: "--fps",
+            field: "fps",
             value: "0".into(),
             expected: "expected at least 1",
         });
@@ -334,6 +319,52 @@ fn column_stats(values: impl Iterator<Item = f64>, d: usize, rows: usize) -> Val
     Value::Object(out)
 }
 
+/// LeRobot's image statistics: per channel (one, grey) on values scaled to [0, 1], each shaped
+/// `[C, 1, 1]`, and `count` the number of images; from a histogram of the 256 grey levels, so the
+/// quantiles are exact (numpy's linear interpolation) in constant memory.
+fn image_stats(pixels: &[u8], images: usize) -> Value {
+    let mut hist = [0u64; 256];
+    for &p in pixels {
+        hist[p as usize] += 1;
+    }
+    let total: u64 = hist.iter().sum();
+    let level = |v: usize| v as f64 / 255.0;
+    // The k-th smallest value (0-based).
+    let nth = |k: u64| {
+        let mut seen = 0;
+        for (v, &c) in hist.iter().enumerate() {
+            seen += c;
+            if seen > k {
+                return level(v);
+            }
+        }
+        level(255)
+    };
+    let nested = |v: f64| json!([[[v]]]);
+    let mut out = serde_json::Map::new();
+    if total == 0 {
+        for key in ["min", "max", "mean", "std"].into_iter().chain(QUANTILES.map(|q| q.0)) {
+            out.insert(key.into(), nested(0.0));
+        }
+    } else {
+        let mean = hist.iter().enumerate().map(|(v, &c)| level(v) * c as f64).sum::<f64>() / total as f64;
+        let var = hist.iter().enumerate().map(|(v, &c)| (level(v) - mean).powi(2) * c as f64).sum::<f64>()
+            / total as f64;
+        out.insert("min".into(), nested(nth(0)));
+        out.insert("max".into(), nested(nth(total - 1)));
+        out.insert("mean".into(), nested(mean));
+        out.insert("std".into(), nested(var.sqrt()));
+        for (name, q) in QUANTILES {
+            let h = (total - 1) as f64 * q;
+            let lo = h.floor() as u64;
+            let (a, b) = (nth(lo), nth((lo + 1).min(total - 1)));
+            out.insert(name.into(), nested(a + (h - lo as f64) * (b - a)));
+        }
+    }
+    out.insert("count".into(), json!([images]));
+    Value::Object(out)
+}
+
 /// Writes `columns` as one parquet file at `path` (its folder created), with `metadata` on the
 /// schema.
 fn write_parquet(
@@ -377,5 +408,17 @@ mod tests {
         assert!((s["std"][0].as_f64().unwrap() - 1.118033988749895).abs() < 1e-12);
         assert!((s["q10"][0].as_f64().unwrap() - 1.3).abs() < 1e-12);
         assert_eq!(s["count"], json!([4]));
+    }
+
+    #[test]
+    fn image_statistics_from_the_histogram_equal_the_sorted_values() {
+        let pixels: Vec<u8> = (0..1000u32).map(|i| ((i * 37) % 251) as u8).collect();
+        let h = image_stats(&pixels, 10);
+        let s = column_stats(pixels.iter().map(|&p| f64::from(p) / 255.0), 1, pixels.len());
+        for key in ["min", "max", "mean", "std", "q01", "q10", "q50", "q90", "q99"] {
+            let (a, b) = (h[key][0][0][0].as_f64().unwrap(), s[key][0].as_f64().unwrap());
+            assert!((a - b).abs() < 1e-12, "{key}: {a} vs {b}");
+        }
+        assert_eq!(h["count"], json!([10]));
     }
 }

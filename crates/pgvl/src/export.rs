@@ -46,7 +46,11 @@ pub(crate) fn run(args: ExportArgs) -> anyhow::Result<()> {
         "format": "lerobot",
         "codebase_version": pgvl_export::CODEBASE_VERSION,
         "data": path.display().to_string(),
-        "split": args.split,
+        "split": if args.data.is_dir() {
+            args.split.clone()
+        } else {
+            set.path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
+        },
         "world": set.world,
         "world_config": set.world_config,
         "fps": args.fps,

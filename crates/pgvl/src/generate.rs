@@ -63,7 +63,7 @@ fn run_world<C: WorldEntry>(args: GenerateArgs, quiet: bool) -> anyhow::Result<(
                 s.split,
                 s.episodes,
                 s.steps,
-                if s.episodes == 0 { "images" } else { "steps " },
+                if s.split == "auto" { "images" } else { "steps " },
                 s.bytes as f64 / 1e6,
                 s.seconds,
                 split_notes(s)
@@ -71,8 +71,8 @@ fn run_world<C: WorldEntry>(args: GenerateArgs, quiet: bool) -> anyhow::Result<(
         }
     }
     let episodes: usize = report.splits.iter().map(|s| s.episodes).sum();
-    let steps: usize = report.splits.iter().filter(|s| s.episodes > 0).map(|s| s.steps).sum();
-    let images: usize = report.splits.iter().filter(|s| s.episodes == 0).map(|s| s.steps).sum();
+    let steps: usize = report.splits.iter().filter(|s| s.split != "auto").map(|s| s.steps).sum();
+    let images: usize = report.splits.iter().filter(|s| s.split == "auto").map(|s| s.steps).sum();
     let bytes: u64 = report.splits.iter().map(|s| s.bytes).sum();
     let what = if shard.is_part() { format!("shard {shard} of the ") } else { String::new() };
     println!(
@@ -118,8 +118,9 @@ pub(crate) fn merge(args: MergeArgs) -> anyhow::Result<()> {
     let report = pgvl_data::merge_shards(&args.shards, staging.path())?;
     write_atomic(&staging.path().join("config.json"), &config).context("writing config.json")?;
     staging.commit().with_context(|| format!("moving the outputs into {}", args.out.display()))?;
-    let episodes: usize = report.splits.iter().map(|s| s.2).sum();
-    let steps: usize = report.splits.iter().filter(|s| s.2 > 0).map(|s| s.3).sum();
+    let episodes: usize = report.splits.iter().map(|s| s.episodes).sum();
+    let steps: usize =
+        report.splits.iter().filter(|s| s.split != pgvl_data::Split::Auto).map(|s| s.rows).sum();
     println!(
         "merged {} shards into {}: {episodes} episodes, {steps} steps, {} files",
         args.shards.len(),

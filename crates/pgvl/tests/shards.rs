@@ -5,7 +5,7 @@ mod common;
 
 use std::path::Path;
 
-use common::{SMALL, files, pgvl, stderr};
+use common::{SMALL, Tensors, files, pgvl, stderr};
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
@@ -100,4 +100,89 @@ fn bad_shard_specs_and_shard_sets_exit_2() {
         &["one shard of a sharded generation", "pgvl merge"],
         &out,
     );
+}
+
+/// Hand-altered shard files: every one an error naming the file (exit 2), never a panic or a
+/// wrong merged file.
+#[test]
+fn malformed_shards_are_refused_not_merged() {
+    let tmp = tempfile::tempdir().unwrap();
+    let shards: Vec<_> = (0..2).map(|i| tmp.path().join(format!("s{i}"))).collect();
+    for (i, dir) in shards.iter().enumerate() {
+        generate("grid", dir, &["--shard", &format!("{i}/2")]);
+    }
+    type Edit = fn(&mut Tensors);
+    let edits: [(&str, &str, Edit, &str); 6] = [
+        (
+            "plan",
+            "fewer-x-rows",
+            |t| {
+                let (s, v) = t.f32_mut("x");
+                s[0] -= 1;
+                v.truncate(v.len() - s[1]);
+            },
+            "`x`",
+        ),
+        (
+            "plan",
+            "wider-u",
+            |t| {
+                let (s, v) = t.f32_mut("u");
+                let rows = s[0];
+                *s = vec![rows, 1];
+                v.truncate(rows);
+            },
+            "`u`",
+        ),
+        (
+            "plan",
+            "episodes-meta",
+            |t| {
+                t.meta.insert("episodes".into(), "3".into());
+            },
+            "episode_offsets",
+        ),
+        (
+            "demo",
+            "flat-image",
+            |t| {
+                let (shape, _) = t.tensors.get_mut("image").unwrap();
+                *shape = vec![shape[0], shape[1] * shape[2]];
+            },
+            "`image`",
+        ),
+        (
+            "demo",
+            "no-image",
+            |t| {
+                t.tensors.remove("image");
+            },
+            "image",
+        ),
+        (
+            "auto",
+            "image-count",
+            |t| {
+                t.meta.insert("images".into(), "1".into());
+            },
+            "`image`",
+        ),
+    ];
+    let out = tmp.path().join("out");
+    for (split, name, edit, needle) in edits {
+        let bad = tmp.path().join(name);
+        std::fs::create_dir_all(&bad).unwrap();
+        for (f, bytes) in files(&shards[1]) {
+            std::fs::write(bad.join(f), bytes).unwrap();
+        }
+        let path = bad.join(format!("{split}.safetensors"));
+        let mut t = Tensors::read(&path);
+        edit(&mut t);
+        t.write(&path);
+        assert_bad(&["merge", "--out", s(&out), s(&shards[0]), s(&bad)], &[name_of(&path), needle], &out);
+    }
+}
+
+fn name_of(p: &Path) -> &str {
+    p.to_str().unwrap()
 }
