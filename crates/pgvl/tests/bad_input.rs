@@ -3,24 +3,7 @@
 
 mod common;
 
-use std::path::Path;
-
-use common::{SMALL, generate_small, pgvl, stderr};
-
-/// Asserts exit code 2, a single-line error containing every one of `needles`, and that
-/// `out` (if given) does not exist afterwards.
-fn assert_bad(args: &[&str], needles: &[&str], out: Option<&Path>) {
-    let o = pgvl(args);
-    let err = stderr(&o);
-    assert_eq!(o.status.code(), Some(2), "pgvl {args:?}: expected exit 2, stderr: {err}");
-    assert_eq!(err.trim_end().lines().count(), 1, "one line expected, got: {err}");
-    for n in needles {
-        assert!(err.contains(n), "stderr of {args:?} should mention `{n}`: {err}");
-    }
-    if let Some(out) = out {
-        assert!(!out.exists(), "{} must not exist after a failed run", out.display());
-    }
-}
+use common::{SMALL, assert_bad_at, generate_small, pgvl, stderr};
 
 fn generate_args<'a>(out: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
     let mut v = vec!["generate", "grid", "--out", out];
@@ -33,7 +16,7 @@ fn generate_args<'a>(out: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
 fn unknown_world() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("o");
-    assert_bad(&["generate", "moon", "--out", out.to_str().unwrap()], &["moon", "grid"], Some(&out));
+    assert_bad_at(&["generate", "moon", "--out", out.to_str().unwrap()], &["moon", "grid"], Some(&out));
 }
 
 #[test]
@@ -41,13 +24,17 @@ fn unknown_set_key() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("o");
     let o = out.to_str().unwrap();
-    assert_bad(
+    assert_bad_at(
         &generate_args(o, &["--set", "splits.plan.episodez=5"]),
         &["splits.plan.episodez", "unknown key", "episodes"],
         Some(&out),
     );
-    assert_bad(&generate_args(o, &["--set", "grid.colour=3"]), &["grid.colour", "unknown key"], Some(&out));
-    assert_bad(&generate_args(o, &["--set", "novalue"]), &["--set novalue", "key=value"], Some(&out));
+    assert_bad_at(
+        &generate_args(o, &["--set", "grid.colour=3"]),
+        &["grid.colour", "unknown key"],
+        Some(&out),
+    );
+    assert_bad_at(&generate_args(o, &["--set", "novalue"]), &["--set novalue", "key=value"], Some(&out));
 }
 
 #[test]
@@ -55,24 +42,24 @@ fn negative_or_non_numeric_sizes() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("o");
     let o = out.to_str().unwrap();
-    assert_bad(
+    assert_bad_at(
         &generate_args(o, &["--set", "splits.plan.episodes=-5"]),
         &["splits.plan.episodes", "non-negative", "-5"],
         Some(&out),
     );
-    assert_bad(
+    assert_bad_at(
         &generate_args(o, &["--set", "splits.auto.images=many"]),
         &["splits.auto.images", "integer", "many"],
         Some(&out),
     );
-    assert_bad(
+    assert_bad_at(
         &generate_args(o, &["--set", "splits.test.episodes=0"]),
         &["splits.test.episodes", "between 1"],
         Some(&out),
     );
-    assert_bad(&generate_args(o, &["--set", "grid.square=4"]), &["grid.square", "odd"], Some(&out));
-    assert_bad(&["generate", "grid", "--out", o, "--seed=-1"], &["--seed", "-1"], Some(&out));
-    assert_bad(&["generate", "grid", "--out", o, "--seed", "x"], &["--seed", "x"], Some(&out));
+    assert_bad_at(&generate_args(o, &["--set", "grid.square=4"]), &["grid.square", "odd"], Some(&out));
+    assert_bad_at(&["generate", "grid", "--out", o, "--seed=-1"], &["--seed", "-1"], Some(&out));
+    assert_bad_at(&["generate", "grid", "--out", o, "--seed", "x"], &["--seed", "x"], Some(&out));
 }
 
 #[test]
@@ -82,18 +69,18 @@ fn bad_config_file() {
     let cfg = tmp.path().join("bad.toml");
     std::fs::write(&cfg, "seed = 1\n[splits.plan]\nepisodes = \n").unwrap();
     let (o, c) = (out.to_str().unwrap(), cfg.to_str().unwrap());
-    assert_bad(
+    assert_bad_at(
         &["generate", "grid", "--out", o, "--config", c],
         &["bad.toml", "invalid TOML", "line 3"],
         Some(&out),
     );
     std::fs::write(&cfg, "[grid]\nsize = 32\nwalls = 3\n").unwrap();
-    assert_bad(
+    assert_bad_at(
         &["generate", "grid", "--out", o, "--config", c],
         &["bad.toml", "grid.walls", "unknown key"],
         Some(&out),
     );
-    assert_bad(
+    assert_bad_at(
         &["generate", "grid", "--out", o, "--config", "/nonexistent/x.toml"],
         &["/nonexistent/x.toml"],
         Some(&out),
@@ -106,8 +93,8 @@ fn unwritable_out() {
     let file = tmp.path().join("a-file");
     std::fs::write(&file, b"x").unwrap();
     let out = file.join("sub");
-    assert_bad(&generate_args(out.to_str().unwrap(), &[]), &["--out", "sub"], Some(&out));
-    assert_bad(&generate_args(file.to_str().unwrap(), &[]), &["--out", "not a folder"], None);
+    assert_bad_at(&generate_args(out.to_str().unwrap(), &[]), &["--out", "sub"], Some(&out));
+    assert_bad_at(&generate_args(file.to_str().unwrap(), &[]), &["--out", "not a folder"], None);
     assert_eq!(std::fs::read(&file).unwrap(), b"x", "the existing file is untouched");
 }
 
@@ -117,7 +104,11 @@ fn existing_output_without_force() {
     let out = tmp.path().join("run");
     generate_small(&out, &[]);
     let before = common::files(&out);
-    assert_bad(&generate_args(out.to_str().unwrap(), &["--seed", "9"]), &["already exists", "--force"], None);
+    assert_bad_at(
+        &generate_args(out.to_str().unwrap(), &["--seed", "9"]),
+        &["already exists", "--force"],
+        None,
+    );
     assert_eq!(common::files(&out), before, "the existing output is untouched");
 }
 
@@ -129,17 +120,21 @@ fn inspect_truncated_or_foreign_files() {
     let plan = std::fs::read(out.join("plan.safetensors")).unwrap();
     let cut = tmp.path().join("cut.safetensors");
     std::fs::write(&cut, &plan[..plan.len() / 2]).unwrap();
-    assert_bad(&["inspect", cut.to_str().unwrap()], &["cut.safetensors", "truncated"], None);
+    assert_bad_at(&["inspect", cut.to_str().unwrap()], &["cut.safetensors", "truncated"], None);
     let tiny = tmp.path().join("tiny.safetensors");
     std::fs::write(&tiny, &plan[..5]).unwrap();
-    assert_bad(&["inspect", tiny.to_str().unwrap()], &["tiny.safetensors", "not a valid safetensors"], None);
+    assert_bad_at(
+        &["inspect", tiny.to_str().unwrap()],
+        &["tiny.safetensors", "not a valid safetensors"],
+        None,
+    );
     let text = tmp.path().join("notes.txt");
     std::fs::write(&text, "hello, these are not tensors at all").unwrap();
-    assert_bad(&["inspect", text.to_str().unwrap()], &["notes.txt", "not a valid safetensors"], None);
-    assert_bad(&["inspect", "/nonexistent/file.safetensors"], &["/nonexistent/file.safetensors"], None);
+    assert_bad_at(&["inspect", text.to_str().unwrap()], &["notes.txt", "not a valid safetensors"], None);
+    assert_bad_at(&["inspect", "/nonexistent/file.safetensors"], &["/nonexistent/file.safetensors"], None);
     let png = tmp.path().join("sheet.png");
     let bad_png = tmp.path().join("nope").join("sheet.png");
-    assert_bad(
+    assert_bad_at(
         &["inspect", out.join("demo.safetensors").to_str().unwrap(), "--png", bad_png.to_str().unwrap()],
         &["--png", "sheet.png"],
         Some(&bad_png),
@@ -154,38 +149,38 @@ fn train_bad_input() {
     generate_small(&data, &[]);
     let (d, out) = (data.to_str().unwrap(), tmp.path().join("ckpt"));
     let o = out.to_str().unwrap();
-    assert_bad(&["train", "visuomotor", "--data", d, "--out", o], &["--variant", "required"], Some(&out));
-    assert_bad(
+    assert_bad_at(&["train", "visuomotor", "--data", d, "--out", o], &["--variant", "required"], Some(&out));
+    assert_bad_at(
         &["train", "visuomotor", "--data", d, "--out", o, "--variant", "sideways/y"],
         &["sideways/y", "finetune/xy"],
         Some(&out),
     );
-    assert_bad(
+    assert_bad_at(
         &["train", "visuomotor", "--data", d, "--out", o, "--variant", "e2e/y"],
         &["--init", "policy"],
         Some(&out),
     );
-    assert_bad(
+    assert_bad_at(
         &["train", "policy", "--data", d, "--out", o, "--init", d],
         &["--init", "config.json"],
         Some(&out),
     );
-    assert_bad(
+    assert_bad_at(
         &["train", "policy", "--data", tmp.path().to_str().unwrap(), "--out", o],
         &["--data", "plan.safetensors"],
         Some(&out),
     );
-    assert_bad(
+    assert_bad_at(
         &["train", "policy", "--data", d, "--out", o, "--set", "fit.epochs=0"],
         &["fit.epochs", "at least 1"],
         Some(&out),
     );
-    assert_bad(
+    assert_bad_at(
         &["train", "policy", "--data", d, "--out", o, "--set", "fit.lr=fast"],
         &["fit.lr", "fast"],
         Some(&out),
     );
-    assert_bad(
+    assert_bad_at(
         &["train", "autoencoder", "--data", d, "--out", o, "--set", "encoder.channels=[4, 4, 4, 4, 4, 4]"],
         &["encoder.channels", "32×32"],
         Some(&out),
@@ -203,7 +198,7 @@ fn a_failed_training_run_leaves_the_old_checkpoint_alone() {
     let ok = pgvl(&["train", "policy", "--data", d, "--out", o, "--set", "fit.epochs=1", "-q"]);
     assert!(ok.status.success(), "{}", stderr(&ok));
     let before = common::files(&out);
-    assert_bad(
+    assert_bad_at(
         &["train", "policy", "--data", d, "--out", o, "--set", "fit.epochs=1"],
         &["already exists", "--force"],
         None,

@@ -6,7 +6,7 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use common::{SMALL, Tensors as File, generate_small, pgvl, stderr};
+use common::{SMALL, Tensors as File, assert_bad, generate_small, pgvl, stderr};
 
 /// A dataset folder copied from `src` with `test.safetensors` (or every split, with `all`)
 /// changed by `f`.
@@ -42,17 +42,6 @@ fn altered_checkpoint(
     std::fs::write(dst.join("config.json"), serde_json::to_string_pretty(&config).unwrap()).unwrap();
     std::fs::write(dst.join("normalization.json"), serde_json::to_string_pretty(&norm).unwrap()).unwrap();
     dst.to_path_buf()
-}
-
-/// Asserts exit code 2 and one line of stderr holding every one of `needles`.
-fn assert_bad(args: &[&str], needles: &[&str]) {
-    let o = pgvl(args);
-    let err = stderr(&o);
-    assert_eq!(o.status.code(), Some(2), "pgvl {args:?}: expected exit 2, stderr: {err}");
-    assert_eq!(err.trim_end().lines().count(), 1, "one line expected, got: {err}");
-    for n in needles {
-        assert!(err.contains(n), "stderr of {args:?} should mention `{n}`: {err}");
-    }
 }
 
 /// A small grid dataset and a π_mp trained on it (one epoch), in `dir`.

@@ -14,7 +14,7 @@ use serde_json::{Value, json};
 
 mod common;
 
-use common::{Data, Tensors};
+use common::{Data, Tensors, assert_bad};
 
 /// A run still going after this long counts as a hang.
 const GUARD: Duration = Duration::from_secs(20);
@@ -59,16 +59,6 @@ fn pgvl(args: &[&str]) -> Run {
         std::thread::sleep(Duration::from_millis(20));
     };
     Run { code: status.code(), stdout: out.join().unwrap(), stderr: err.join().unwrap(), took: t0.elapsed() }
-}
-
-/// Asserts exit code 2 and a single-line error containing every one of `needles`.
-fn assert_bad(args: &[&str], needles: &[&str]) {
-    let r = pgvl(args);
-    assert_eq!(r.code, Some(2), "pgvl {args:?}: expected exit 2, stderr: {}", r.stderr);
-    assert_eq!(r.stderr.trim_end().lines().count(), 1, "one line expected, got: {}", r.stderr);
-    for n in needles {
-        assert!(r.stderr.contains(n), "stderr of {args:?} should mention `{n}`: {}", r.stderr);
-    }
 }
 
 /// Asserts success; returns the run.

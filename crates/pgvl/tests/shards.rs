@@ -5,7 +5,7 @@ mod common;
 
 use std::path::Path;
 
-use common::{SMALL, Tensors, files, pgvl, stderr};
+use common::{SMALL, Tensors, assert_bad_at, files, pgvl, stderr};
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
@@ -17,17 +17,6 @@ fn generate(world: &str, out: &Path, extra: &[&str]) {
     args.extend_from_slice(extra);
     let o = pgvl(&args);
     assert!(o.status.success(), "pgvl {args:?}: {}", stderr(&o));
-}
-
-fn assert_bad(args: &[&str], needles: &[&str], out: &Path) {
-    let o = pgvl(args);
-    let err = stderr(&o);
-    assert_eq!(o.status.code(), Some(2), "pgvl {args:?}: expected exit 2, stderr: {err}");
-    assert_eq!(err.trim_end().lines().count(), 1, "one line expected, got: {err}");
-    for n in needles {
-        assert!(err.contains(n), "stderr of {args:?} should mention `{n}`: {err}");
-    }
-    assert!(!out.exists(), "{} must not exist after a failed run", out.display());
 }
 
 #[test]
@@ -72,7 +61,7 @@ fn bad_shard_specs_and_shard_sets_exit_2() {
         let flag = format!("--shard={spec}");
         let mut args = vec!["generate", "grid", "--out", s(&out), &flag];
         args.extend_from_slice(&SMALL);
-        assert_bad(&args, &["--shard", spec], &out);
+        assert_bad_at(&args, &["--shard", spec], Some(&out));
     }
     let shard = |i: usize, n: usize| {
         let dir = tmp.path().join(format!("s{i}of{n}"));
@@ -85,20 +74,24 @@ fn bad_shard_specs_and_shard_sets_exit_2() {
     let other = shard(1, 2);
     let whole = tmp.path().join("whole");
     generate("grid", &whole, &[]);
-    assert_bad(&["merge", "--out", s(&out), s(&a), s(&b), s(&b), s(&c)], &["given twice"], &out);
-    assert_bad(&["merge", "--out", s(&out), s(&a), s(&c)], &["1/3 is missing"], &out);
-    assert_bad(&["merge", "--out", s(&out), s(&a), s(&other), s(&c)], &["different runs"], &out);
-    assert_bad(&["merge", "--out", s(&out), s(&whole)], &["not a shard"], &out);
-    assert_bad(&["merge", "--out", s(&a), s(&a), s(&b), s(&c)], &["--out"], &tmp.path().join("nothing"));
+    assert_bad_at(&["merge", "--out", s(&out), s(&a), s(&b), s(&b), s(&c)], &["given twice"], Some(&out));
+    assert_bad_at(&["merge", "--out", s(&out), s(&a), s(&c)], &["1/3 is missing"], Some(&out));
+    assert_bad_at(&["merge", "--out", s(&out), s(&a), s(&other), s(&c)], &["different runs"], Some(&out));
+    assert_bad_at(&["merge", "--out", s(&out), s(&whole)], &["not a shard"], Some(&out));
+    assert_bad_at(
+        &["merge", "--out", s(&a), s(&a), s(&b), s(&c)],
+        &["--out"],
+        Some(&tmp.path().join("nothing")),
+    );
     // Another seed: the same shard layout, another run.
     let seeded = tmp.path().join("seeded");
     generate("grid", &seeded, &["--shard", "1/3", "--seed", "5"]);
-    assert_bad(&["merge", "--out", s(&out), s(&a), s(&seeded), s(&c)], &["different runs"], &out);
+    assert_bad_at(&["merge", "--out", s(&out), s(&a), s(&seeded), s(&c)], &["different runs"], Some(&out));
     // A shard is not a dataset.
-    assert_bad(
+    assert_bad_at(
         &["train", "policy", "--data", s(&a), "--out", s(&out)],
         &["one shard of a sharded generation", "pgvl merge"],
-        &out,
+        Some(&out),
     );
 }
 
@@ -179,7 +172,11 @@ fn malformed_shards_are_refused_not_merged() {
         let mut t = Tensors::read(&path);
         edit(&mut t);
         t.write(&path);
-        assert_bad(&["merge", "--out", s(&out), s(&shards[0]), s(&bad)], &[name_of(&path), needle], &out);
+        assert_bad_at(
+            &["merge", "--out", s(&out), s(&shards[0]), s(&bad)],
+            &[name_of(&path), needle],
+            Some(&out),
+        );
     }
 }
 

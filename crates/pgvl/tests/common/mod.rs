@@ -33,6 +33,25 @@ pub fn generate_small(out: &Path, extra: &[&str]) {
     assert!(o.status.success(), "pgvl {args:?} failed: {}", String::from_utf8_lossy(&o.stderr));
 }
 
+/// Asserts exit code 2 and one line of stderr holding every one of `needles`.
+pub fn assert_bad(args: &[&str], needles: &[&str]) {
+    assert_bad_at(args, needles, None);
+}
+
+/// As [`assert_bad`], and that `out` (where given) was not created.
+pub fn assert_bad_at(args: &[&str], needles: &[&str], out: Option<&Path>) {
+    let o = pgvl(args);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "pgvl {args:?}: expected exit 2, stderr: {err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "one line expected, got: {err}");
+    for n in needles {
+        assert!(err.contains(n), "stderr of {args:?} should mention `{n}`: {err}");
+    }
+    if let Some(out) = out {
+        assert!(!out.exists(), "{} must not exist after a failed run", out.display());
+    }
+}
+
 /// stderr as text.
 pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
