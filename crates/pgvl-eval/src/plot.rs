@@ -216,6 +216,117 @@ pub fn line_plot_svg(
     s
 }
 
+/// One curve of [`band_plot_svg`]: a name and `(x, mean, low, high)` points.
+pub type BandSeries = (String, Vec<(f64, f64, f64, f64)>);
+
+/// A line plot of means with a shaded band between each point's `low` and `high`, on a log10
+/// x axis (a tick per decade and at each point's x); `reference` lines (a name and a y) are drawn
+/// dashed across the whole plot.
+pub fn band_plot_svg(
+    series: &[BandSeries],
+    reference: &[(String, f64)],
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+) -> String {
+    let pts = || series.iter().flat_map(|(_, p)| p.iter());
+    let xs: Vec<f64> = pts().map(|p| p.0).filter(|&x| x > 0.0).collect();
+    let (x_lo, x_hi) = xs.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+    let (x_lo, x_hi) = if x_lo.is_finite() && x_hi > x_lo {
+        (x_lo.log10(), x_hi.log10())
+    } else if x_lo.is_finite() {
+        (x_lo.log10() - 0.5, x_lo.log10() + 0.5)
+    } else {
+        (0.0, 1.0)
+    };
+    let ys =
+        pts().flat_map(|p| [p.1, p.2, p.3]).chain(reference.iter().map(|r| r.1)).filter(|y| y.is_finite());
+    let (y_lo, y_hi) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| (a.min(y), b.max(y)));
+    let (y_lo, y_hi) = if y_lo.is_finite() && y_hi > y_lo {
+        let pad = 0.05 * (y_hi - y_lo);
+        (y_lo - pad, y_hi + pad)
+    } else if y_lo.is_finite() {
+        (y_lo - 1.0, y_lo + 1.0)
+    } else {
+        (0.0, 1.0)
+    };
+    let y = |v: f64| TOP + (H - TOP - BOTTOM) * (1.0 - (v.clamp(y_lo, y_hi) - y_lo) / (y_hi - y_lo));
+    let span = W - LEFT - RIGHT - LEGEND;
+    let x = |v: f64| LEFT + 10.0 + (span - 20.0) * ((v.max(1e-12).log10() - x_lo) / (x_hi - x_lo));
+    let mut s = String::new();
+    header(&mut s, title);
+    y_axis(&mut s, y_lo, y_hi, y_label, &y);
+    let b = H - BOTTOM;
+    let _ = write!(
+        s,
+        r#"<line x1="{LEFT}" y1="{b}" x2="{}" y2="{b}" stroke="black"/><text x="{}" y="{}" text-anchor="middle">{} (log scale)</text>"#,
+        LEFT + span,
+        LEFT + span / 2.0,
+        H - BOTTOM + 34.0,
+        escape(x_label),
+    );
+    let mut ticks: Vec<f64> = xs.clone();
+    ticks.sort_by(f64::total_cmp);
+    ticks.dedup();
+    for v in ticks {
+        let _ = write!(
+            s,
+            r#"<line x1="{xx:.1}" y1="{b}" x2="{xx:.1}" y2="{}" stroke="black"/><text x="{xx:.1}" y="{:.1}" text-anchor="middle">{v}</text>"#,
+            b + 4.0,
+            H - BOTTOM + 16.0,
+            xx = x(v),
+        );
+    }
+    let mut legend = 0usize;
+    let mut entry = |s: &mut String, c: &str, dash: &str, name: &str| {
+        let ly = TOP + 16.0 * legend as f64;
+        legend += 1;
+        let _ = write!(
+            s,
+            r#"<line x1="{:.1}" y1="{ly:.1}" x2="{:.1}" y2="{ly:.1}" stroke="{c}" stroke-width="3"{dash}/><text x="{:.1}" y="{:.1}">{}</text>"#,
+            W - LEGEND + 10.0,
+            W - LEGEND + 30.0,
+            W - LEGEND + 36.0,
+            ly + 4.0,
+            escape(name)
+        );
+    };
+    for (i, (name, p)) in series.iter().enumerate() {
+        let c = COLORS[i % COLORS.len()];
+        let mut band: Vec<String> =
+            p.iter().map(|&(a, _, _, hi)| format!("{:.1},{:.1}", x(a), y(hi))).collect();
+        band.extend(p.iter().rev().map(|&(a, _, lo, _)| format!("{:.1},{:.1}", x(a), y(lo))));
+        let _ = write!(
+            s,
+            r#"<polygon points="{}" fill="{c}" fill-opacity="0.18" stroke="none"/>"#,
+            band.join(" ")
+        );
+        let line: Vec<String> = p.iter().map(|&(a, m, _, _)| format!("{:.1},{:.1}", x(a), y(m))).collect();
+        let _ = write!(
+            s,
+            r#"<polyline points="{}" fill="none" stroke="{c}" stroke-width="1.8"/>"#,
+            line.join(" ")
+        );
+        for &(a, m, _, _) in p {
+            let _ = write!(s, r#"<circle cx="{:.1}" cy="{:.1}" r="2.5" fill="{c}"/>"#, x(a), y(m));
+        }
+        entry(&mut s, c, "", name);
+    }
+    for (j, (name, v)) in reference.iter().enumerate() {
+        let c = COLORS[(series.len() + j) % COLORS.len()];
+        let dash = r#" stroke-dasharray="6 3""#;
+        let _ = write!(
+            s,
+            r#"<line x1="{LEFT}" y1="{yy:.1}" x2="{:.1}" y2="{yy:.1}" stroke="{c}" stroke-width="1.5"{dash}/>"#,
+            LEFT + span,
+            yy = y(*v)
+        );
+        entry(&mut s, c, dash, name);
+    }
+    s.push_str("</svg>\n");
+    s
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -235,6 +346,15 @@ mod tests {
         assert!(svg.contains("<circle"), "30 is an outlier");
         let svg = line_plot_svg(&[("x".into(), vec![(1.0, 1.0), (2.0, 0.1)])], "t", "epoch", "loss", true);
         assert_eq!(svg.matches("<polyline").count(), 1);
+        let curve = vec![(30.0, 50.0, 40.0, 60.0), (300.0, 70.0, 65.0, 75.0), (3000.0, 90.0, 88.0, 92.0)];
+        let svg = band_plot_svg(&[("a".into(), curve)], &[("ref".into(), 95.0)], "t", "demos", "success");
+        assert_eq!((svg.matches("<polygon").count(), svg.matches("<polyline").count()), (1, 1));
+        assert_eq!(svg.matches("<circle").count(), 3, "a marker per point");
+        assert!(
+            svg.contains(">3000</text>") && svg.contains("stroke-dasharray"),
+            "x ticks and the reference"
+        );
+        assert!(svg.contains("(log scale)"));
     }
 }
 

@@ -259,6 +259,12 @@ struct ReproduceArgs {
     /// shuffling) into OUT/seed-K, and report each metric's mean and 95 % t-interval over seeds.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=100))]
     seeds: Option<u64>,
+    /// The demonstration-count study: train Finetune/y, E2E/y, Latent/y, the environment decoder
+    /// and image BC on the first N trajectories of the demonstration split for each count (π_mp and
+    /// the autoencoder once per seed), and plot success and goal deviation against N with
+    /// 95 % intervals over --seeds (default 1). E.g. `--demos 30,100,300,1000,3000,10000`.
+    #[arg(long, value_name = "N,N,...", value_delimiter = ',', value_parser = clap::value_parser!(u64).range(2..))]
+    demos: Vec<u64>,
     /// Print the resolved config (for this --scale) as TOML and exit without running.
     #[arg(long)]
     print_config: bool,

@@ -62,10 +62,35 @@ fn run_world<D: WorldEntry>(args: ReproduceArgs, quiet: bool) -> anyhow::Result<
         print!("{}", toml::to_string(&cfg)?);
         return Ok(());
     }
+    let counts: Vec<usize> = args.demos.iter().map(|&n| n as usize).collect();
+    if !counts.is_empty() {
+        // Before the output folder is claimed: a bad count leaves nothing behind.
+        pgvl_experiment::reproduce::check_counts(&counts, cfg.data.dataset().splits.demo.episodes)?;
+    }
     let config_input = args.layers.config.as_deref().map(|c| ("--config", c));
     let _claim = OutPath::claim("--out", &args.out, OutKind::Experiment, config_input.as_slice(), false)?;
     let bars = Bars { bars: MultiProgress::with_draw_target(crate::progress::draw_target(quiet)), quiet };
     let jobs = args.jobs.map(|j| j as usize);
+    if !counts.is_empty() {
+        let seeds = args.seeds.unwrap_or(1) as usize;
+        let r = pgvl_experiment::reproduce::run_demos(&cfg, scale, &args.out, &counts, seeds, jobs, &bars)?;
+        for p in r
+            .points
+            .iter()
+            .filter(|p| p.metric == "success_pct" && p.rollout == pgvl_eval::RolloutKind::Exact)
+        {
+            let demos = p.demos.map(|n| format!("{n} demos")).unwrap_or_else(|| "true y".into());
+            println!("{:<12} {demos:>13}  success {:6.2}% [{:.2}, {:.2}]", p.name, p.mean, p.low, p.high);
+        }
+        println!(
+            "reproduce {} --demos ({scale:?}, {seeds} seed{}) in {:.1} s: {}",
+            D::NAME,
+            if seeds == 1 { "" } else { "s" },
+            t0.elapsed().as_secs_f64(),
+            args.out.join("report.md").display()
+        );
+        return Ok(());
+    }
     if let Some(seeds) = args.seeds {
         let r = pgvl_experiment::reproduce::run_seeds(&cfg, scale, &args.out, seeds as usize, jobs, &bars)?;
         for row in r.rows.iter().filter(|x| x.metric == "success_pct") {

@@ -34,12 +34,17 @@ use crate::fs::write_atomic;
 use crate::worlds::WorldEntry;
 use crate::{ExperimentError, Result};
 
+mod demos;
 mod figures;
 mod report;
 mod schedule;
 mod seeds;
 mod stages;
 
+pub use demos::{
+    DemoPoint, DemoResults, DemoRun, DemoSummary, MAX_COUNTS, MAX_EPOCH_FACTOR, STUDY_METHODS, check_counts,
+    run_demos, study_epochs,
+};
 use figures::{write_figures, write_gifs};
 use report::{csv, report};
 pub use seeds::{MAX_SEEDS, SeedResults, SeedRow, run_seeds, seeded, t_interval};
@@ -166,6 +171,34 @@ impl Pipeline<'_> {
         Ok(fp)
     }
 
+    /// Evaluates the checkpoint in `checkpoint` on `test` as stage `label` into `out` (reused when
+    /// `out/stage.json` holds the fingerprint of `fp` and `eval`); returns its summaries.
+    fn evaluate(
+        &mut self,
+        label: &str,
+        checkpoint: &Path,
+        out: &Path,
+        fp: &str,
+        test: &EpisodeSet,
+        eval: &RolloutConfig,
+    ) -> Result<Vec<MethodSummary>> {
+        self.stage(label, out, fingerprint(&[fp, &json(eval)]), |w| {
+            let report = crate::evaluate::evaluate(&Checkpoint::open(checkpoint)?, test, eval)?;
+            write_json(&w.join("results.json"), &report)
+        })?;
+        let path = out.join("results.json");
+        let text = pgvl_data::read_text(&path).map_err(ExperimentError::io("reading", &path))?;
+        let what = || path.display().to_string();
+        let report: serde_json::Value = serde_json::from_str(&text).map_err(ExperimentError::json(what()))?;
+        report["methods"]
+            .as_array()
+            .cloned()
+            .unwrap_or_default()
+            .into_iter()
+            .map(|m| serde_json::from_value::<MethodSummary>(m).map_err(ExperimentError::json(what())))
+            .collect()
+    }
+
     /// Runs the jobs that are not already done, up to `self.jobs` at once, with
     /// [`schedule::run`]'s dependency, priority and thread rules. A stage's bytes do not depend
     /// on its threads: pgvl's kernels give the same bits on any thread count, and burn-flex's
@@ -212,6 +245,127 @@ impl Pipeline<'_> {
         }
         Ok(())
     }
+}
+
+/// The fingerprints that the stages trained on demonstrations depend on.
+struct Upstream {
+    data: String,
+    policy: String,
+    autoencoder: String,
+}
+
+/// Indices of π_mp's and the autoencoder's jobs in [`upstream_jobs`]'s list, for the others'
+/// `after`.
+const PI_MP: usize = 0;
+const AUTOENCODER: usize = 1;
+
+/// The jobs that depend on no demonstrations: π_mp on the planner data and the autoencoder on
+/// the unlabelled images, into `dir/checkpoints/{pi_mp,autoencoder}`.
+fn upstream_jobs<'a, D: WorldEntry>(
+    cfg: &'a ReproduceConfig<D>,
+    dir: &Path,
+    data_dir: &'a Path,
+    data_fp: &str,
+) -> (Vec<Job<'a>>, Upstream) {
+    let up = Upstream {
+        data: data_fp.to_string(),
+        policy: fingerprint(&[data_fp, &json(&cfg.policy)]),
+        autoencoder: fingerprint(&[data_fp, &json(&cfg.autoencoder)]),
+    };
+    let jobs = vec![
+        Job {
+            name: "train pi_mp".into(),
+            out: checkpoint_dir(dir, "pi_mp"),
+            fp: up.policy.clone(),
+            after: vec![],
+            priority: 6, // short, and every stage but image BC waits for it
+            work: Box::new(move |w, bar| {
+                let plan = EpisodeSet::load(&data_dir.join("plan.safetensors"), false)?;
+                pgvl_learn::train_policy(&plan, &cfg.policy, StageDir::new(w).progress(bar))?;
+                Ok(())
+            }),
+        },
+        Job {
+            name: "train autoencoder".into(),
+            out: checkpoint_dir(dir, "autoencoder"),
+            fp: up.autoencoder.clone(),
+            after: vec![],
+            priority: 5,
+            work: Box::new(move |w, bar| {
+                let auto = ImageSet::load(&data_dir.join("auto.safetensors"))?;
+                pgvl_learn::train_autoencoder(&auto, &cfg.autoencoder, StageDir::new(w).progress(bar))?;
+                Ok(())
+            }),
+        },
+    ];
+    (jobs, up)
+}
+
+/// The methods trained on the demonstrations, in report order: the environment decoder, the six
+/// variants (by checkpoint name, `finetune_y`, ...), image BC.
+fn demo_methods() -> Vec<(String, Option<Variant>)> {
+    let mut m = vec![("env_decoder".to_string(), None)];
+    m.extend(Variant::ALL.map(|v| (v.name().replace('/', "_"), Some(v))));
+    m.push(("image_bc".into(), None));
+    m
+}
+
+/// What the methods trained on demonstrations read: the demonstrations and the two configs.
+#[derive(Clone, Copy)]
+struct OnDemos<'a> {
+    demo: &'a EpisodeSet,
+    vis: &'a VisuomotorTrainConfig,
+    base: &'a BaselineTrainConfig,
+}
+
+/// The training job of `name` (a variant, `env_decoder` or `image_bc`) on `demo` into `out`,
+/// reading π_mp and the autoencoder from `root`'s checkpoints; its fingerprint covers the configs
+/// it reads (the demonstration count and epochs among them) and its inputs' fingerprints.
+fn method_job<'a>(
+    name: &str,
+    variant: Option<Variant>,
+    on: OnDemos<'a>,
+    root: &'a Path,
+    up: &Upstream,
+    out: PathBuf,
+) -> Job<'a> {
+    let OnDemos { demo, vis, base } = on;
+    let open = move |name: &str| Checkpoint::open(&checkpoint_dir(root, name));
+    // Rough relative cost: the Finetune variants train twice, the Latent ones on cached latents.
+    let priority = match variant {
+        Some(Variant::FinetuneY | Variant::FinetuneXy) => 4,
+        Some(Variant::E2eY | Variant::E2eXy) => 3,
+        Some(Variant::LatentY | Variant::LatentXy) => 1,
+        None => 2,
+    };
+    let (fp, after, work): (String, Vec<usize>, Work<'_>) = match (name, variant) {
+        (_, Some(v)) => (
+            fingerprint(&[&up.data, &up.policy, &up.autoencoder, v.name(), &json(vis)]),
+            vec![PI_MP, AUTOENCODER],
+            Box::new(move |w, bar| {
+                let (policy, ae) = (open("pi_mp")?, open("autoencoder")?);
+                pgvl_learn::train_visuomotor(demo, &policy, &ae, v, vis, StageDir::new(w).progress(bar))?;
+                Ok(())
+            }),
+        ),
+        ("env_decoder", None) => (
+            fingerprint(&[&up.data, &up.policy, &json(base)]),
+            vec![PI_MP],
+            Box::new(move |w, bar| {
+                pgvl_learn::train_env_decoder(demo, &open("pi_mp")?, base, StageDir::new(w).progress(bar))?;
+                Ok(())
+            }),
+        ),
+        _ => (
+            fingerprint(&[&up.data, &json(base)]),
+            vec![],
+            Box::new(move |w, bar| {
+                pgvl_learn::train_image_bc(demo, base, StageDir::new(w).progress(bar))?;
+                Ok(())
+            }),
+        ),
+    };
+    Job { name: format!("train {name}"), out, fp, after, priority, work }
 }
 
 /// Serialises a config for a fingerprint.
@@ -276,92 +430,13 @@ pub fn run<D: WorldEntry>(
     // Training: π_mp and the autoencoder, then the six variants and the two baselines (image BC
     // needs neither), as many at once as `jobs` allows.
     let demo = load("demo", true)?;
-    let policy_fp = fingerprint(&[&data_fp, &json(&cfg.policy)]);
-    let ae_fp = fingerprint(&[&data_fp, &json(&cfg.autoencoder)]);
-    let (demo_, data_dir) = (&demo, &data_dir);
-    let open = move |name: &str| Checkpoint::open(&checkpoint_dir(dir, name));
-    // The first two jobs, by index, for the others' `after`.
-    const PI_MP: usize = 0;
-    const AUTOENCODER: usize = 1;
-    let mut jobs: Vec<Job<'_>> = vec![
-        Job {
-            name: "train pi_mp".into(),
-            out: ck("pi_mp"),
-            fp: policy_fp.clone(),
-            after: vec![],
-            priority: 6, // short, and every stage but image BC waits for it
-            work: Box::new(move |w, bar| {
-                let plan = EpisodeSet::load(&data_dir.join("plan.safetensors"), false)?;
-                pgvl_learn::train_policy(&plan, &cfg.policy, StageDir::new(w).progress(bar))?;
-                Ok(())
-            }),
-        },
-        Job {
-            name: "train autoencoder".into(),
-            out: ck("autoencoder"),
-            fp: ae_fp.clone(),
-            after: vec![],
-            priority: 5,
-            work: Box::new(move |w, bar| {
-                let auto = ImageSet::load(&data_dir.join("auto.safetensors"))?;
-                pgvl_learn::train_autoencoder(&auto, &cfg.autoencoder, StageDir::new(w).progress(bar))?;
-                Ok(())
-            }),
-        },
-    ];
-    let mut methods: Vec<(String, String)> = vec![("pi_mp".into(), policy_fp.clone())];
-    let mut method_jobs = vec![("env_decoder".to_string(), None)];
-    method_jobs.extend(Variant::ALL.map(|v| (v.name().replace('/', "_"), Some(v))));
-    method_jobs.push(("image_bc".into(), None));
-    for (name, variant) in method_jobs {
-        // Rough relative cost: the Finetune variants train twice, the Latent ones on cached latents.
-        let priority = match variant {
-            Some(Variant::FinetuneY | Variant::FinetuneXy) => 4,
-            Some(Variant::E2eY | Variant::E2eXy) => 3,
-            Some(Variant::LatentY | Variant::LatentXy) => 1,
-            None => 2,
-        };
-        let (fp, after, work): (String, Vec<usize>, Work<'_>) = match (name.as_str(), variant) {
-            (_, Some(v)) => (
-                fingerprint(&[&data_fp, &policy_fp, &ae_fp, v.name(), &json(&cfg.visuomotor)]),
-                vec![PI_MP, AUTOENCODER],
-                Box::new(move |w, bar| {
-                    let (policy, ae) = (open("pi_mp")?, open("autoencoder")?);
-                    pgvl_learn::train_visuomotor(
-                        demo_,
-                        &policy,
-                        &ae,
-                        v,
-                        &cfg.visuomotor,
-                        StageDir::new(w).progress(bar),
-                    )?;
-                    Ok(())
-                }),
-            ),
-            ("env_decoder", None) => (
-                fingerprint(&[&data_fp, &policy_fp, &json(&cfg.baseline)]),
-                vec![PI_MP],
-                Box::new(move |w, bar| {
-                    pgvl_learn::train_env_decoder(
-                        demo_,
-                        &open("pi_mp")?,
-                        &cfg.baseline,
-                        StageDir::new(w).progress(bar),
-                    )?;
-                    Ok(())
-                }),
-            ),
-            _ => (
-                fingerprint(&[&data_fp, &json(&cfg.baseline)]),
-                vec![],
-                Box::new(move |w, bar| {
-                    pgvl_learn::train_image_bc(demo_, &cfg.baseline, StageDir::new(w).progress(bar))?;
-                    Ok(())
-                }),
-            ),
-        };
-        methods.push((name.clone(), fp.clone()));
-        jobs.push(Job { name: format!("train {name}"), out: ck(&name), fp, after, priority, work });
+    let (mut jobs, inputs) = upstream_jobs(cfg, dir, &data_dir, &data_fp);
+    let mut methods: Vec<(String, String)> = vec![("pi_mp".into(), inputs.policy.clone())];
+    for (name, variant) in demo_methods() {
+        let on = OnDemos { demo: &demo, vis: &cfg.visuomotor, base: &cfg.baseline };
+        let job = method_job(&name, variant, on, dir, &inputs, ck(&name));
+        methods.push((name, job.fp.clone()));
+        jobs.push(job);
     }
     p.run_graph(jobs)?;
 
@@ -370,18 +445,7 @@ pub fn run<D: WorldEntry>(
     let mut summaries = Vec::new();
     for (name, fp) in &methods {
         let out = dir.join("eval").join(name);
-        p.stage(&format!("eval {name}"), &out, fingerprint(&[fp, &json(&cfg.eval)]), |w| {
-            let report = crate::evaluate::evaluate(&Checkpoint::open(&ck(name))?, &test, &cfg.eval)?;
-            write_json(&w.join("results.json"), &report)
-        })?;
-        let path = out.join("results.json");
-        let text = pgvl_data::read_text(&path).map_err(ExperimentError::io("reading", &path))?;
-        let what = || path.display().to_string();
-        let report: serde_json::Value = serde_json::from_str(&text).map_err(ExperimentError::json(what()))?;
-        for m in report["methods"].as_array().cloned().unwrap_or_default() {
-            summaries
-                .push(serde_json::from_value::<MethodSummary>(m).map_err(ExperimentError::json(what()))?);
-        }
+        summaries.extend(p.evaluate(&format!("eval {name}"), &ck(name), &out, fp, &test, &cfg.eval)?);
     }
 
     write_figures(dir, &methods.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>(), D::CONTINUOUS)?;

@@ -214,7 +214,7 @@ fn summarise_seeds<D: WorldEntry>(runs: &[Results]) -> Vec<SeedRow> {
     rows
 }
 
-fn kind_name(k: RolloutKind) -> &'static str {
+pub(super) fn kind_name(k: RolloutKind) -> &'static str {
     if k == RolloutKind::Exact { "exact" } else { "horizon" }
 }
 
