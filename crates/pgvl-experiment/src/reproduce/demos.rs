@@ -430,7 +430,8 @@ fn demos_report<D: WorldEntry>(r: &DemoResults, figures: &[String]) -> String {
     let _ = writeln!(
         s,
         "The best PGVL variant by mean success (Finetune/y, E2E/y or Latent/y) against image BC at each \
-         count: `beats` or `loses` where the two intervals do not overlap, `overlaps` where they do.\n"
+         count: `beats` or `loses` where the two intervals do not overlap, `overlaps` where they do{}.\n",
+        if r.seeds == 1 { " (one seed: the means alone, no interval)" } else { "" }
     );
     let _ = writeln!(s, "| demonstrations | best PGVL | its success | image BC | verdict |");
     let _ = writeln!(s, "|---|---|---|---|---|");
