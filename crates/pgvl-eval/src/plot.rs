@@ -220,8 +220,9 @@ pub fn line_plot_svg(
 pub type BandSeries = (String, Vec<(f64, f64, f64, f64)>);
 
 /// A line plot of means with a shaded band between each point's `low` and `high`, on a log10
-/// x axis (a tick per decade and at each point's x); `reference` lines (a name and a y) are drawn
-/// dashed across the whole plot.
+/// x axis (a tick at each point's x); `reference` lines (a name and a y) are drawn dashed across
+/// the whole plot. Points with a non-finite value or an x ≤ 0 are left out, and so are
+/// non-finite references.
 pub fn band_plot_svg(
     series: &[BandSeries],
     reference: &[(String, f64)],
@@ -229,8 +230,12 @@ pub fn band_plot_svg(
     x_label: &str,
     y_label: &str,
 ) -> String {
+    let keep = |p: &&(f64, f64, f64, f64)| p.0 > 0.0 && [p.0, p.1, p.2, p.3].iter().all(|v| v.is_finite());
+    let series: Vec<BandSeries> =
+        series.iter().map(|(n, p)| (n.clone(), p.iter().filter(keep).copied().collect())).collect();
+    let reference: Vec<&(String, f64)> = reference.iter().filter(|r| r.1.is_finite()).collect();
     let pts = || series.iter().flat_map(|(_, p)| p.iter());
-    let xs: Vec<f64> = pts().map(|p| p.0).filter(|&x| x > 0.0).collect();
+    let xs: Vec<f64> = pts().map(|p| p.0).collect();
     let (x_lo, x_hi) = xs.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
     let (x_lo, x_hi) = if x_lo.is_finite() && x_hi > x_lo {
         (x_lo.log10(), x_hi.log10())
@@ -265,7 +270,7 @@ pub fn band_plot_svg(
         H - BOTTOM + 34.0,
         escape(x_label),
     );
-    let mut ticks: Vec<f64> = xs.clone();
+    let mut ticks = xs;
     ticks.sort_by(f64::total_cmp);
     ticks.dedup();
     for v in ticks {
@@ -293,6 +298,10 @@ pub fn band_plot_svg(
     };
     for (i, (name, p)) in series.iter().enumerate() {
         let c = COLORS[i % COLORS.len()];
+        entry(&mut s, c, "", name);
+        if p.is_empty() {
+            continue;
+        }
         let mut band: Vec<String> =
             p.iter().map(|&(a, _, _, hi)| format!("{:.1},{:.1}", x(a), y(hi))).collect();
         band.extend(p.iter().rev().map(|&(a, _, lo, _)| format!("{:.1},{:.1}", x(a), y(lo))));
@@ -310,7 +319,6 @@ pub fn band_plot_svg(
         for &(a, m, _, _) in p {
             let _ = write!(s, r#"<circle cx="{:.1}" cy="{:.1}" r="2.5" fill="{c}"/>"#, x(a), y(m));
         }
-        entry(&mut s, c, "", name);
     }
     for (j, (name, v)) in reference.iter().enumerate() {
         let c = COLORS[(series.len() + j) % COLORS.len()];
@@ -347,9 +355,20 @@ mod tests {
         let svg = line_plot_svg(&[("x".into(), vec![(1.0, 1.0), (2.0, 0.1)])], "t", "epoch", "loss", true);
         assert_eq!(svg.matches("<polyline").count(), 1);
         let curve = vec![(30.0, 50.0, 40.0, 60.0), (300.0, 70.0, 65.0, 75.0), (3000.0, 90.0, 88.0, 92.0)];
-        let svg = band_plot_svg(&[("a".into(), curve)], &[("ref".into(), 95.0)], "t", "demos", "success");
+        let mut with_nan = curve.clone();
+        with_nan.push((10_000.0, f64::NAN, 0.0, 1.0));
+        with_nan.push((0.0, 1.0, 0.0, 2.0));
+        let series = [("a".into(), with_nan), ("empty".into(), vec![])];
+        let svg = band_plot_svg(
+            &series,
+            &[("ref".into(), 95.0), ("nan".into(), f64::NAN)],
+            "t",
+            "demos",
+            "success",
+        );
+        assert!(!svg.contains("NaN") && !svg.contains("inf"), "non-finite points are left out");
         assert_eq!((svg.matches("<polygon").count(), svg.matches("<polyline").count()), (1, 1));
-        assert_eq!(svg.matches("<circle").count(), 3, "a marker per point");
+        assert_eq!(svg.matches("<circle").count(), 3, "a marker per kept point");
         assert!(
             svg.contains(">3000</text>") && svg.contains("stroke-dasharray"),
             "x ticks and the reference"

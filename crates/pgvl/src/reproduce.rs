@@ -65,7 +65,7 @@ fn run_world<D: WorldEntry>(args: ReproduceArgs, quiet: bool) -> anyhow::Result<
     let counts: Vec<usize> = args.demos.iter().map(|&n| n as usize).collect();
     if !counts.is_empty() {
         // Before the output folder is claimed: a bad count leaves nothing behind.
-        pgvl_experiment::reproduce::check_counts(&counts, cfg.data.dataset().splits.demo.episodes)?;
+        pgvl_experiment::reproduce::check_demos(&cfg, &counts)?;
     }
     let config_input = args.layers.config.as_deref().map(|c| ("--config", c));
     let _claim = OutPath::claim("--out", &args.out, OutKind::Experiment, config_input.as_slice(), false)?;

@@ -127,6 +127,20 @@ fn the_study_trains_every_method_at_every_count_and_plots_each_curve() {
         weights(&study.join("seed-0/demos-40/checkpoints/e2e_y"))
     );
 
+    // Another kind of run into either folder is refused before anything is touched.
+    let before = std::fs::read(study.join("results.json")).unwrap();
+    for (dir, extra, holds) in [
+        (&study, vec!["--seeds", "2"], "a --demos study"),
+        (&study, vec![], "a --demos study"),
+        (&single, vec!["--demos", "10,20"], "a single-seed run"),
+    ] {
+        let mut args = vec!["reproduce", "grid", "--scale", "quick", "--out", dir.to_str().unwrap()];
+        args.extend_from_slice(&TINY);
+        args.extend_from_slice(&extra);
+        common::assert_bad(&args, &["--out", holds, "a folder of its own"]);
+    }
+    assert_eq!(std::fs::read(study.join("results.json")).unwrap(), before);
+
     // A rerun reuses every stage.
     reproduce(&study, &["--demos", "10,20,40", "--seeds", "2"]);
     let r2 = json(&study.join("results.json"));
@@ -148,6 +162,22 @@ fn bad_counts_exit_2_and_write_nothing() {
     assert_bad_at(
         &["reproduce", "grid", "--scale", "quick", "--out", o, "--demos", "30,5000"],
         &["--demos", "5000", "data.splits.demo.episodes", "1000"],
+        Some(&out),
+    );
+    assert_bad_at(
+        &[
+            "reproduce",
+            "grid",
+            "--scale",
+            "quick",
+            "--out",
+            o,
+            "--demos",
+            "30",
+            "--set",
+            "baseline.demo_episodes=5",
+        ],
+        &["baseline.demo_episodes", "--demos"],
         Some(&out),
     );
 }

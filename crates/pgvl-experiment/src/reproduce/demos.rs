@@ -8,6 +8,8 @@
 //! subsets), into `DIR/seed-K/demos-N`, and evaluated on the same test trajectories. Each count
 //! trains for as many optimiser steps as the configured epochs give on the whole split (epochs
 //! scaled by split / `n`), but for at most [`MAX_EPOCH_FACTOR`] times the configured epochs.
+//! (`patience`, which counts epochs, is not scaled.) The study sets `visuomotor.demo_episodes` and
+//! `baseline.demo_episodes` itself and refuses a config that sets them.
 //! Every metric is reported per method and count as the mean over seeds with a 95 % Student-t
 //! interval (as `--seeds`); π_mp on the true `y` is the reference line. `DIR/results.json`,
 //! `DIR/results.csv`, `DIR/report.md` and the figures `DIR/demos_*.{svg,png}` hold the summary.
@@ -109,7 +111,7 @@ pub fn check_counts(counts: &[usize], split: usize) -> Result<Vec<usize>> {
         return bad(format!("{} counts; expected at most {MAX_COUNTS}", c.len()));
     }
     if c[0] < 2 {
-        return bad(format!("{}: expected counts of at least 2 trajectories (one is held out)", c[0]));
+        return bad(format!("{}: expected counts of at least 2 trajectories", c[0]));
     }
     let last = c[c.len() - 1];
     if last > split {
@@ -119,6 +121,24 @@ pub fn check_counts(counts: &[usize], split: usize) -> Result<Vec<usize>> {
         ));
     }
     Ok(c)
+}
+
+/// Checks a study before it runs: the counts (as [`check_counts`], against the config's
+/// demonstration split) and that the config leaves the stages' `demo_episodes` to the study.
+/// Returns the counts, ascending.
+pub fn check_demos<D: WorldEntry>(cfg: &ReproduceConfig<D>, counts: &[usize]) -> Result<Vec<usize>> {
+    let counts = check_counts(counts, cfg.data.dataset().splits.demo.episodes)?;
+    for (key, n) in [
+        ("visuomotor.demo_episodes", cfg.visuomotor.demo_episodes),
+        ("baseline.demo_episodes", cfg.baseline.demo_episodes),
+    ] {
+        if n != 0 {
+            return Err(ExperimentError::input(format!(
+                "config key `{key}` = {n}: --demos sets the demonstration count of every stage; leave it 0"
+            )));
+        }
+    }
+    Ok(counts)
 }
 
 /// Runs the study of `cfg` (checked with [`ReproduceConfig::validate`]) at `counts` for `seeds`
@@ -137,7 +157,8 @@ pub fn run_demos<D: WorldEntry>(
         return Err(ExperimentError::input(format!("--seeds {seeds}: expected between 1 and {MAX_SEEDS}")));
     }
     let split = cfg.data.dataset().splits.demo.episodes;
-    let counts = check_counts(counts, split)?;
+    let counts = check_demos(cfg, counts)?;
+    check_mode(dir, Mode::Demos)?;
     let configs: Vec<_> = (0..seeds as u64).map(|k| seeded(cfg, k)).collect::<Result<_>>()?;
     std::fs::create_dir_all(dir)
         .map_err(|e| ExperimentError::input(format!("--out {}: cannot create ({e})", dir.display())))?;
@@ -219,9 +240,14 @@ fn run_seed<D: WorldEntry>(
         })
         .collect();
     let (mut graph, up) = upstream_jobs(cfg, dir, &data_dir, &data_fp);
-    // (count, checkpoint, eval folder, fingerprint) of every method to evaluate.
-    let mut methods =
-        vec![(None, checkpoint_dir(dir, "pi_mp"), dir.join("eval").join("pi_mp"), up.policy.clone())];
+    // (count, name, checkpoint, eval folder, fingerprint) of every method to evaluate.
+    let mut methods = vec![(
+        None,
+        "pi_mp".to_string(),
+        checkpoint_dir(dir, "pi_mp"),
+        dir.join("eval").join("pi_mp"),
+        up.policy.clone(),
+    )];
     for (n, vis, base) in &per {
         let sub = dir.join(format!("demos-{n}"));
         for (name, variant) in demo_methods().into_iter().filter(|(m, _)| STUDY_METHODS.contains(&m.as_str()))
@@ -229,15 +255,20 @@ fn run_seed<D: WorldEntry>(
             let on = OnDemos { demo: &demo, vis, base };
             let mut job = method_job(&name, variant, on, dir, &up, checkpoint_dir(&sub, &name));
             job.name = format!("train {name} on {n} demonstrations");
-            methods.push((Some(*n), job.out.clone(), sub.join("eval").join(&name), job.fp.clone()));
+            methods.push((
+                Some(*n),
+                name.clone(),
+                job.out.clone(),
+                sub.join("eval").join(&name),
+                job.fp.clone(),
+            ));
             graph.push(job);
         }
     }
     p.run_graph(graph)?;
     let test = load("test", false)?;
     let mut summaries = Vec::new();
-    for (n, ck, out, fp) in &methods {
-        let name = ck.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
+    for (n, name, ck, out, fp) in &methods {
         let label = match n {
             Some(n) => format!("eval {name} on {n} demonstrations"),
             None => format!("eval {name}"),

@@ -43,7 +43,7 @@ mod stages;
 
 pub use demos::{
     DemoPoint, DemoResults, DemoRun, DemoSummary, MAX_COUNTS, MAX_EPOCH_FACTOR, STUDY_METHODS, check_counts,
-    run_demos, study_epochs,
+    check_demos, run_demos, study_epochs,
 };
 use figures::{write_figures, write_gifs};
 use report::{csv, report};
@@ -356,7 +356,7 @@ fn method_job<'a>(
                 Ok(())
             }),
         ),
-        _ => (
+        ("image_bc", None) => (
             fingerprint(&[&up.data, &json(base)]),
             vec![],
             Box::new(move |w, bar| {
@@ -364,8 +364,49 @@ fn method_job<'a>(
                 Ok(())
             }),
         ),
+        (other, None) => unreachable!("demo_methods names no method `{other}`"),
     };
     Job { name: format!("train {name}"), out, fp, after, priority, work }
+}
+
+/// The kind of run a `reproduce` folder holds, read off its `config.json`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Mode {
+    /// [`run`]: one seed.
+    Single,
+    /// [`run_seeds`].
+    Seeds,
+    /// [`run_demos`].
+    Demos,
+}
+
+/// Refuses `dir` when its `config.json` is that of another kind of run than `mode`, whose
+/// summary files the new run would replace; a rerun of the same kind continues it.
+fn check_mode(dir: &Path, mode: Mode) -> Result<()> {
+    let path = dir.join("config.json");
+    let Ok(text) = std::fs::read_to_string(&path) else { return Ok(()) };
+    let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else { return Ok(()) };
+    let found = if v.get("demos").is_some() {
+        Mode::Demos
+    } else if v.get("seeds").is_some() {
+        Mode::Seeds
+    } else {
+        Mode::Single
+    };
+    let what = |m: Mode| match m {
+        Mode::Single => "a single-seed run",
+        Mode::Seeds => "a --seeds run",
+        Mode::Demos => "a --demos study",
+    };
+    if found != mode {
+        return Err(ExperimentError::input(format!(
+            "--out {}: holds {} (its config.json); {} needs a folder of its own",
+            dir.display(),
+            what(found),
+            what(mode)
+        )));
+    }
+    Ok(())
 }
 
 /// Serialises a config for a fingerprint.
@@ -410,6 +451,7 @@ pub fn run<D: WorldEntry>(
     observer: &dyn Observer,
 ) -> Result<Results> {
     let t0 = Instant::now();
+    check_mode(dir, Mode::Single)?;
     std::fs::create_dir_all(dir)
         .map_err(|e| ExperimentError::input(format!("--out {}: cannot create ({e})", dir.display())))?;
     write_json(&dir.join("config.json"), &serde_json::json!({ "scale": scale, "config": cfg }))?;
@@ -432,8 +474,8 @@ pub fn run<D: WorldEntry>(
     let demo = load("demo", true)?;
     let (mut jobs, inputs) = upstream_jobs(cfg, dir, &data_dir, &data_fp);
     let mut methods: Vec<(String, String)> = vec![("pi_mp".into(), inputs.policy.clone())];
+    let on = OnDemos { demo: &demo, vis: &cfg.visuomotor, base: &cfg.baseline };
     for (name, variant) in demo_methods() {
-        let on = OnDemos { demo: &demo, vis: &cfg.visuomotor, base: &cfg.baseline };
         let job = method_job(&name, variant, on, dir, &inputs, ck(&name));
         methods.push((name, job.fp.clone()));
         jobs.push(job);

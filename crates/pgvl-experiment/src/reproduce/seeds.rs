@@ -84,6 +84,7 @@ pub fn run_seeds<D: WorldEntry>(
         return Err(ExperimentError::input(format!("--seeds {seeds}: expected between 1 and {MAX_SEEDS}")));
     }
     let configs: Vec<_> = (0..seeds as u64).map(|k| seeded(cfg, k)).collect::<Result<_>>()?;
+    check_mode(dir, Mode::Seeds)?;
     std::fs::create_dir_all(dir)
         .map_err(|e| ExperimentError::input(format!("--out {}: cannot create ({e})", dir.display())))?;
     write_json(
