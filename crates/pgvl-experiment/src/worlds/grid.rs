@@ -114,6 +114,9 @@ impl<P: Preset> WorldEntry for GridData<P> {
         // on its goal, and the fixed-horizon rollouts wander off it (π_mp on ground-truth y:
         // 56 % horizon success without, 100 % with). The paper's 130,000 steps become 140,000.
         c.data.stay_steps = 1;
+        // The Latent variants read the frozen autoencoder's latent alone: at 30 epochs (the
+        // loss still falling) Latent/y reaches ~60 % success, at 100 ~90 % (docs/results.md).
+        c.autoencoder.fit.epochs = 100;
         if scale == Scale::Quick {
             c.data.splits.plan.episodes = 2000;
             c.data.splits.demo.episodes = 1000;
