@@ -201,19 +201,24 @@ pub fn line_plot_svg(
         for &(a, b) in p {
             let _ = write!(s, r#"<circle cx="{:.1}" cy="{:.1}" r="2" fill="{c}"/>"#, x(a), y(tf(b)));
         }
-        let ly = TOP + 16.0 * i as f64;
-        let _ = write!(
-            s,
-            r#"<line x1="{:.1}" y1="{ly:.1}" x2="{:.1}" y2="{ly:.1}" stroke="{c}" stroke-width="3"{dash}/><text x="{:.1}" y="{:.1}">{}</text>"#,
-            W - LEGEND + 10.0,
-            W - LEGEND + 30.0,
-            W - LEGEND + 36.0,
-            ly + 4.0,
-            escape(name)
-        );
+        legend_entry(&mut s, i, c, dash, name);
     }
     s.push_str("</svg>\n");
     s
+}
+
+/// The `i`-th entry of a line plot's legend: a short line in colour `c` (and `dash`) and `name`.
+fn legend_entry(s: &mut String, i: usize, c: &str, dash: &str, name: &str) {
+    let ly = TOP + 16.0 * i as f64;
+    let _ = write!(
+        s,
+        r#"<line x1="{:.1}" y1="{ly:.1}" x2="{:.1}" y2="{ly:.1}" stroke="{c}" stroke-width="3"{dash}/><text x="{:.1}" y="{:.1}">{}</text>"#,
+        W - LEGEND + 10.0,
+        W - LEGEND + 30.0,
+        W - LEGEND + 36.0,
+        ly + 4.0,
+        escape(name)
+    );
 }
 
 /// One curve of [`band_plot_svg`]: a name and `(x, mean, low, high)` points.
@@ -282,23 +287,9 @@ pub fn band_plot_svg(
             xx = x(v),
         );
     }
-    let mut legend = 0usize;
-    let mut entry = |s: &mut String, c: &str, dash: &str, name: &str| {
-        let ly = TOP + 16.0 * legend as f64;
-        legend += 1;
-        let _ = write!(
-            s,
-            r#"<line x1="{:.1}" y1="{ly:.1}" x2="{:.1}" y2="{ly:.1}" stroke="{c}" stroke-width="3"{dash}/><text x="{:.1}" y="{:.1}">{}</text>"#,
-            W - LEGEND + 10.0,
-            W - LEGEND + 30.0,
-            W - LEGEND + 36.0,
-            ly + 4.0,
-            escape(name)
-        );
-    };
     for (i, (name, p)) in series.iter().enumerate() {
         let c = COLORS[i % COLORS.len()];
-        entry(&mut s, c, "", name);
+        legend_entry(&mut s, i, c, "", name);
         if p.is_empty() {
             continue;
         }
@@ -329,7 +320,7 @@ pub fn band_plot_svg(
             LEFT + span,
             yy = y(*v)
         );
-        entry(&mut s, c, dash, name);
+        legend_entry(&mut s, series.len() + j, c, dash, name);
     }
     s.push_str("</svg>\n");
     s

@@ -5,36 +5,7 @@ mod common;
 
 use std::path::Path;
 
-use common::{assert_bad_at, pgvl, stderr};
-
-const TINY: [&str; 18] = [
-    "--set",
-    "data.splits.plan.episodes=200",
-    "--set",
-    "data.splits.demo.episodes=40",
-    "--set",
-    "data.splits.auto.images=200",
-    "--set",
-    "data.splits.test.episodes=6",
-    "--set",
-    "policy.fit.epochs=2",
-    "--set",
-    "autoencoder.fit.epochs=1",
-    "--set",
-    "visuomotor.latent.epochs=1",
-    "--set",
-    "visuomotor.e2e.epochs=1",
-    "--set",
-    "baseline.fit.epochs=1",
-];
-
-fn reproduce(out: &Path, extra: &[&str]) {
-    let mut args = vec!["reproduce", "grid", "--scale", "quick", "--out", out.to_str().unwrap()];
-    args.extend_from_slice(&TINY);
-    args.extend_from_slice(extra);
-    let o = pgvl(&args);
-    assert!(o.status.success(), "{}", stderr(&o));
-}
+use common::{TINY, assert_bad_at, pgvl, reproduce_tiny as reproduce, stderr};
 
 fn json(path: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()

@@ -5,36 +5,7 @@ mod common;
 
 use std::path::Path;
 
-use common::{pgvl, stderr};
-
-const TINY: [&str; 18] = [
-    "--set",
-    "data.splits.plan.episodes=200",
-    "--set",
-    "data.splits.demo.episodes=40",
-    "--set",
-    "data.splits.auto.images=200",
-    "--set",
-    "data.splits.test.episodes=6",
-    "--set",
-    "policy.fit.epochs=2",
-    "--set",
-    "autoencoder.fit.epochs=1",
-    "--set",
-    "visuomotor.latent.epochs=1",
-    "--set",
-    "visuomotor.e2e.epochs=1",
-    "--set",
-    "baseline.fit.epochs=1",
-];
-
-fn reproduce(out: &Path, extra: &[&str]) {
-    let mut args = vec!["reproduce", "grid", "--scale", "quick", "--out", out.to_str().unwrap()];
-    args.extend_from_slice(&TINY);
-    args.extend_from_slice(extra);
-    let o = pgvl(&args);
-    assert!(o.status.success(), "{}", stderr(&o));
-}
+use common::{pgvl, reproduce_tiny as reproduce, stderr};
 
 #[test]
 fn seeds_run_independently_and_are_summarised_with_intervals() {

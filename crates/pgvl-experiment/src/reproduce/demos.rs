@@ -211,10 +211,7 @@ fn run_seed<D: WorldEntry>(
     let jobs = jobs.unwrap_or_else(rayon::current_num_threads).max(1);
     let mut p = Pipeline { observer, jobs, threads: rayon::current_num_threads(), stages: Vec::new() };
     let data_dir = dir.join("data");
-    let data_fp = p.stage("generate", &data_dir, fingerprint(&[&json(&cfg.data)]), |w| {
-        cfg.data.generate(w, &*observer.generation())?;
-        write_json(&w.join("config.json"), &cfg.data)
-    })?;
+    let data_fp = p.generate(&cfg.data, &data_dir)?;
     let load =
         |split: &str, images: bool| EpisodeSet::load(&data_dir.join(format!("{split}.safetensors")), images);
     let demo = load("demo", true)?;

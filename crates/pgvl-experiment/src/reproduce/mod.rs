@@ -171,6 +171,15 @@ impl Pipeline<'_> {
         Ok(fp)
     }
 
+    /// Generates the datasets of `data` into `out` (the stage `generate`); returns its fingerprint.
+    fn generate<D: WorldEntry>(&mut self, data: &D, out: &Path) -> Result<String> {
+        let observer = self.observer;
+        self.stage("generate", out, fingerprint(&[&json(data)]), |w| {
+            data.generate(w, &*observer.generation())?;
+            write_json(&w.join("config.json"), data)
+        })
+    }
+
     /// Evaluates the checkpoint in `checkpoint` on `test` as stage `label` into `out` (reused when
     /// `out/stage.json` holds the fingerprint of `fp` and `eval`); returns its summaries.
     fn evaluate(
@@ -462,10 +471,7 @@ pub fn run<D: WorldEntry>(
 
     // Datasets.
     let data_dir = dir.join("data");
-    let data_fp = p.stage("generate", &data_dir, fingerprint(&[&json(&cfg.data)]), |w| {
-        cfg.data.generate(w, &*observer.generation())?;
-        write_json(&w.join("config.json"), &cfg.data)
-    })?;
+    let data_fp = p.generate(&cfg.data, &data_dir)?;
     let load =
         |split: &str, images: bool| EpisodeSet::load(&data_dir.join(format!("{split}.safetensors")), images);
 

@@ -19,6 +19,37 @@ pub const SMALL: [&str; 8] = [
     "splits.test.episodes=20",
 ];
 
+/// A grid experiment small enough for tests: `--set` pairs over `--scale quick`.
+pub const TINY: [&str; 18] = [
+    "--set",
+    "data.splits.plan.episodes=200",
+    "--set",
+    "data.splits.demo.episodes=40",
+    "--set",
+    "data.splits.auto.images=200",
+    "--set",
+    "data.splits.test.episodes=6",
+    "--set",
+    "policy.fit.epochs=2",
+    "--set",
+    "autoencoder.fit.epochs=1",
+    "--set",
+    "visuomotor.latent.epochs=1",
+    "--set",
+    "visuomotor.e2e.epochs=1",
+    "--set",
+    "baseline.fit.epochs=1",
+];
+
+/// Runs `pgvl reproduce grid --scale quick` with [`TINY`] and `extra` into `out`; asserts success.
+pub fn reproduce_tiny(out: &Path, extra: &[&str]) {
+    let mut args = vec!["reproduce", "grid", "--scale", "quick", "--out", out.to_str().unwrap()];
+    args.extend_from_slice(&TINY);
+    args.extend_from_slice(extra);
+    let o = pgvl(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
 /// Runs the `pgvl` binary with `args`.
 pub fn pgvl(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_pgvl")).args(args).output().expect("run pgvl")
