@@ -225,6 +225,30 @@ const MAX_REDRAWS: usize = 50;
 /// Most steps an expert may take in one episode before generation fails.
 const MAX_EPISODE_STEPS: usize = 10_000;
 
+/// Starts the episode of `seed` as dataset generation does: `world.reset(seed)`, then the
+/// expert's [`Expert::begin`] with the episode's expert seed. A planner that finds no path (the
+/// start may be cut off from the goal by obstacles) gets a fresh episode drawn from the next seed
+/// of this episode's own stream, up to 50 times. Returns the expert's plan and the number of
+/// redraws, or why no episode could be started. An expert run from here reproduces the dataset
+/// episode of the same seed step for step.
+pub fn start_episode<W: World, E: Expert<W>>(
+    world: &mut W,
+    expert: &E,
+    seed: u64,
+) -> std::result::Result<(E::Episode, usize), String> {
+    let mut redraws = 0;
+    loop {
+        world.reset(if redraws == 0 { seed } else { derive_seed(seed, REDRAW_STREAM + redraws as u64) });
+        match expert.begin(world, derive_seed(seed, EXPERT_STREAM + redraws as u64)) {
+            Ok(plan) => return Ok((plan, redraws)),
+            Err(_) if redraws < MAX_REDRAWS => redraws += 1,
+            Err(reason) => {
+                return Err(format!("{reason}; {MAX_REDRAWS} episodes redrawn in a row, none solved"));
+            }
+        }
+    }
+}
+
 /// Runs the expert from episode `index`'s start, asking it for each action from the state
 /// reached (paper Section II-A), recording `(x_t, u_t, y_t, x_{t+1})` until it declares the
 /// goal reached; then `stay_steps` "stay" actions (zeros) at the goal.
@@ -236,20 +260,8 @@ fn run_episode<W: World, E: Expert<W>>(
     stay_steps: usize,
 ) -> Result<Episode> {
     let spec = world.spec();
-    // A planner that finds no path (the start may be cut off from the goal by obstacles) gets a
-    // fresh episode drawn from the next seed of this episode's own stream; try 0 is `seed`.
-    let mut redraws = 0;
-    let mut plan = loop {
-        world.reset(if redraws == 0 { seed } else { derive_seed(seed, REDRAW_STREAM + redraws as u64) });
-        match expert.begin(world, derive_seed(seed, EXPERT_STREAM + redraws as u64)) {
-            Ok(plan) => break plan,
-            Err(_) if redraws < MAX_REDRAWS => redraws += 1,
-            Err(reason) => {
-                let reason = format!("{reason}; {MAX_REDRAWS} episodes redrawn in a row, none solved");
-                return Err(DataError::ExpertFailed { expert: expert.name(), episode: index, reason });
-            }
-        }
-    };
+    let (mut plan, redraws) = start_episode(world, expert, seed)
+        .map_err(|reason| DataError::ExpertFailed { expert: expert.name(), episode: index, reason })?;
     let y = world.y();
     let mut ep =
         Episode { x: Vec::new(), u: Vec::new(), y: Vec::new(), x_next: Vec::new(), collisions: 0, redraws };

@@ -28,6 +28,25 @@ pub fn resolve_from<C: Serialize + DeserializeOwned>(
     resolve_layers(defaults, file, sets, None)
 }
 
+/// As [`resolve_from`], with the overrides given as one table of keys (nested tables for dotted
+/// keys, e.g. from a program's keyword arguments) rather than a file and `--set`s; `origin`
+/// starts each error message (`pgvl.make("grid"): `). Every key is checked as `--set`'s are.
+pub fn resolve_table<C: Serialize + DeserializeOwned>(
+    defaults: C,
+    over: Table,
+    origin: &str,
+) -> Result<C, ExperimentError> {
+    let Value::Table(mut table) = Value::try_from(defaults).expect("defaults serialise to TOML") else {
+        unreachable!("a config is a table")
+    };
+    merge(&mut table, over, "", &|key, message| ExperimentError::ConfigKey {
+        origin: origin.to_string(),
+        key: key.into(),
+        message,
+    })?;
+    deserialize(table)
+}
+
 fn resolve_layers<C: Serialize + DeserializeOwned>(
     defaults: C,
     file: Option<&Path>,
@@ -66,6 +85,11 @@ fn resolve_layers<C: Serialize + DeserializeOwned>(
             })?),
         );
     }
+    deserialize(table)
+}
+
+/// The config of a merged table, naming the key whose value does not fit.
+fn deserialize<C: DeserializeOwned>(table: Table) -> Result<C, ExperimentError> {
     serde_path_to_error::deserialize(Value::Table(table)).map_err(
         |e: serde_path_to_error::Error<toml::de::Error>| {
             let path = e.path().to_string();

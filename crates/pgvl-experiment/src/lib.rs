@@ -27,5 +27,5 @@ pub use error::{ExperimentError, Result};
 pub use evaluate::{EvalReport, Trained, evaluate, summary_line};
 pub use worlds::{
     ArmObstaclesGenerateConfig, GridGenerateConfig, GridObstaclesGenerateConfig, ReacherGenerateConfig,
-    WORLDS, WorldEntry, WorldInfo, WorldVisitor, visit,
+    WORLDS, WorldEntry, WorldExpert, WorldInfo, WorldVisitor, visit,
 };

@@ -45,6 +45,23 @@ pub struct ProblemSet<P = ArmProblem> {
     pub problems: Vec<P>,
 }
 
+impl<P> ProblemSet<P> {
+    /// Checks the arm and the motion resolution (the problems are checked as each is solved):
+    /// the message names the field (`robot.link_lengths`, `motion_resolution`).
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        self.robot.validate().map_err(|e| format!("robot.{e}"))?;
+        let space = BoxSpace::new(&self.robot.joint_limits);
+        if !space.max_extent().is_finite() {
+            return Err(format!(
+                "robot.joint_limits = {:?}: expected limits whose joint box has a finite diagonal",
+                self.robot.joint_limits
+            ));
+        }
+        // Motions are checked at ceil(length / motion_resolution) states: a bound keeps each finite.
+        check_resolution(&space, "motion_resolution", self.motion_resolution).map_err(|e| e.to_string())
+    }
+}
+
 /// One planning query.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ArmProblem {

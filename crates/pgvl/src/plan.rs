@@ -6,11 +6,11 @@ use std::time::Duration;
 use crate::output::{OutKind, OutPath, write_atomic};
 use crate::{BadInput, PlanArgs, ProblemsArgs, config};
 use anyhow::Context;
+use pgvl_plan::RrtConnectConfig;
 use pgvl_plan::arm::{
     ArmProblem, CheckerKind, MAX_PROBLEMS, Outcome, ProblemSet, ProblemSetConfig, ShortestConfig,
     random_problems, solve_best_of, solve_shortest,
 };
-use pgvl_plan::{BoxSpace, RrtConnectConfig, StateSpace, check_resolution};
 use pgvl_world::{PlanarArm, derive_seed};
 use rayon::prelude::*;
 
@@ -64,19 +64,7 @@ pub(crate) fn run(args: PlanArgs, quiet: bool) -> anyhow::Result<()> {
             path.display()
         ))
     })?;
-    set.robot.validate().map_err(|e| BadInput(format!("--problems {}: robot.{e}", path.display())))?;
-    let space = BoxSpace::new(&set.robot.joint_limits);
-    if !space.max_extent().is_finite() {
-        return Err(BadInput(format!(
-            "--problems {}: robot.joint_limits = {:?}: expected limits whose joint box has a finite diagonal",
-            path.display(),
-            set.robot.joint_limits
-        ))
-        .into());
-    }
-    // Motions are checked at ceil(length / motion_resolution) states: a bound keeps each finite.
-    check_resolution(&space, "motion_resolution", set.motion_resolution)
-        .map_err(|e| BadInput(format!("--problems {}: {e}", path.display())))?;
+    set.validate().map_err(|e| BadInput(format!("--problems {}: {e}", path.display())))?;
     let _claim = OutPath::claim("--out", &args.out, OutKind::File, &[("--problems", path)], args.force)?;
     let cfg = RrtConnectConfig {
         range: args.range,

@@ -8,7 +8,7 @@ use pgvl_data::{
 use pgvl_world::{AnyWorld, GridConfig, GridObstacleConfig, GridWorld};
 use serde::{Deserialize, Serialize};
 
-use super::{Paper, Preset, WithObstacles, WorldEntry};
+use super::{Paper, Preset, WithObstacles, WorldEntry, WorldExpert};
 use crate::reproduce::{ReproduceConfig, Scale};
 use crate::{ExperimentError, Result};
 
@@ -64,6 +64,7 @@ impl<P: Preset> WorldEntry for GridData<P> {
     } else {
         "The paper's 32×32 grid with a point robot (Section III-A)"
     };
+    const PARAMS: &'static str = "grid";
     const CONTINUOUS: bool = false;
     const SIM_KEY: Option<&'static str> = None;
     const OBSTACLES: bool = P::OBSTACLES;
@@ -92,20 +93,29 @@ impl<P: Preset> WorldEntry for GridData<P> {
     fn world(&self) -> Result<AnyWorld> {
         Ok(AnyWorld::Grid(GridWorld::new(self.grid.clone())?))
     }
+    fn expert(&self) -> WorldExpert {
+        if self.grid.obstacles.enabled() {
+            WorldExpert::AStar(GridAStarExpert)
+        } else {
+            WorldExpert::Greedy(GreedyGridExpert)
+        }
+    }
     fn generate_shard(
         &self,
         dir: &Path,
         shard: pgvl_data::Shard,
         progress: &dyn pgvl_data::Progress,
     ) -> Result<GenerateReport> {
-        let world = GridWorld::new(self.grid.clone())?;
         let world_meta = serde_json::to_string(&self.grid).map_err(ExperimentError::json("world_config"))?;
-        let d = self.dataset();
-        Ok(if self.grid.obstacles.enabled() {
-            generate_shard(&world, &GridAStarExpert, &world_meta, &d, shard, dir, progress)?
-        } else {
-            generate_shard(&world, &GreedyGridExpert, &world_meta, &d, shard, dir, progress)?
-        })
+        Ok(generate_shard(
+            &self.world()?,
+            &self.expert(),
+            &world_meta,
+            &self.dataset(),
+            shard,
+            dir,
+            progress,
+        )?)
     }
 
     fn reproduce_defaults(scale: Scale) -> ReproduceConfig<Self> {

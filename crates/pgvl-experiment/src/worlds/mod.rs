@@ -12,9 +12,12 @@ use serde::de::DeserializeOwned;
 use crate::reproduce::{ReproduceConfig, Scale};
 use crate::{ExperimentError, Result};
 
+mod expert;
 mod grid;
 mod reacher;
 mod sim;
+
+pub use expert::{ExpertEpisode, WorldExpert};
 
 pub use grid::{GridData, GridGenerateConfig, GridObstaclesGenerateConfig};
 pub use reacher::{ArmObstaclesGenerateConfig, ReacherData, ReacherGenerateConfig};
@@ -51,6 +54,9 @@ pub trait WorldEntry: Serialize + DeserializeOwned + Default + Clone + Send + Sy
     /// Whether the world's actions and goal deviations are continuous (the reacher: Table III,
     /// radians) rather than grid moves and cells (Table II).
     const CONTINUOUS: bool;
+    /// The config table of the world's own parameters (`grid`, `reacher`): what a program's
+    /// world keywords (the Python package's environments) set.
+    const PARAMS: &'static str;
     /// The config key that `--sim` sets, for worlds with a choice of simulator.
     const SIM_KEY: Option<&'static str>;
     /// Whether the world has obstacles (reports then lead with the collision rate).
@@ -72,6 +78,9 @@ pub trait WorldEntry: Serialize + DeserializeOwned + Default + Clone + Send + Sy
     fn image_side(&self) -> usize;
     /// The world the config describes.
     fn world(&self) -> Result<AnyWorld>;
+    /// The expert that labels the world's datasets: the paper's planners without obstacles, A*
+    /// or RRT-Connect among them, with the config's planner settings.
+    fn expert(&self) -> WorldExpert;
     /// Generates shard `shard` of every split into `dir` (which must exist) with the world's
     /// expert (see `pgvl_data::generate_shard`).
     fn generate_shard(
@@ -104,6 +113,36 @@ pub trait WorldEntry: Serialize + DeserializeOwned + Default + Clone + Send + Sy
     /// overrides and a seed (see [`crate::config`]).
     fn resolve(file: Option<&Path>, sets: &[String], seed: Option<u64>) -> Result<Self> {
         let cfg: Self = crate::config::resolve(file, sets, seed)?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Resolves and validates the config from keywords, as a program passes them (the Python
+    /// package's `make(world, **kwargs)` and `generate`): a key of the world's own parameters
+    /// ([`WorldEntry::PARAMS`], e.g. `size` for `grid.size`) goes there, any other top-level key
+    /// (`seed`, `splits`, `planner`) to the top, every key checked as `--set`'s are. `origin`
+    /// starts each error message.
+    fn resolve_keywords(keywords: toml::Table, origin: &str) -> Result<Self> {
+        let defaults = toml::Table::try_from(Self::default()).expect("a config serialises to TOML");
+        let params = defaults.get(Self::PARAMS).and_then(toml::Value::as_table);
+        let (mut top, mut world) = (toml::Table::new(), toml::Table::new());
+        for (key, value) in keywords {
+            if defaults.contains_key(&key) && params.is_none_or(|p| !p.contains_key(&key)) {
+                top.insert(key, value);
+            } else {
+                world.insert(key, value);
+            }
+        }
+        if !world.is_empty() {
+            if top.contains_key(Self::PARAMS) {
+                return Err(ExperimentError::input(format!(
+                    "{origin}the world's parameters come as keywords or as `{}=`, not both",
+                    Self::PARAMS
+                )));
+            }
+            top.insert(Self::PARAMS.into(), toml::Value::Table(world));
+        }
+        let cfg: Self = crate::config::resolve_table(Self::default(), top, origin)?;
         cfg.validate()?;
         Ok(cfg)
     }
@@ -170,6 +209,35 @@ mod tests {
         fn visit<W: WorldEntry>(self) -> Self::Output {
             (W::NAME, W::default().world_key() == W::NAME)
         }
+    }
+
+    fn keywords(json: &str) -> toml::Table {
+        toml::Table::try_from(serde_json::from_str::<serde_json::Value>(json).unwrap()).unwrap()
+    }
+
+    #[test]
+    fn keywords_go_to_the_world_or_the_top_and_bad_ones_are_named() {
+        let c =
+            GridGenerateConfig::resolve_keywords(keywords(r#"{"size": 16, "seed": 3}"#), "make: ").unwrap();
+        assert_eq!((c.grid.size, c.seed), (16, 3));
+        let c =
+            GridGenerateConfig::resolve_keywords(keywords(r#"{"grid": {"size": 24}}"#), "make: ").unwrap();
+        assert_eq!(c.grid.size, 24);
+        let c = ArmObstaclesGenerateConfig::resolve_keywords(
+            keywords(r#"{"max_step": 0.05, "planner": {"attempts": 2}}"#),
+            "",
+        )
+        .unwrap();
+        assert_eq!((c.reacher.max_step, c.planner.attempts), (0.05, 2));
+        let e =
+            GridGenerateConfig::resolve_keywords(keywords(r#"{"sise": 16}"#), "make(grid): ").unwrap_err();
+        let text = e.to_string();
+        assert!(e.is_bad_input() && text.starts_with("make(grid): ") && text.contains("grid.sise"), "{text}");
+        let e = GridGenerateConfig::resolve_keywords(keywords(r#"{"size": "big"}"#), "").unwrap_err();
+        assert!(e.to_string().contains("grid.size"), "{e}");
+        let e =
+            GridGenerateConfig::resolve_keywords(keywords(r#"{"size": 16, "grid": {}}"#), "").unwrap_err();
+        assert!(e.to_string().contains("not both"), "{e}");
     }
 
     #[test]

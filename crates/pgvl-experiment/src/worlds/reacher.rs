@@ -10,7 +10,7 @@ use pgvl_learn::{EncoderConfig, Head};
 use pgvl_world::{AnyWorld, ArmObstacleConfig, ReacherConfig};
 use serde::{Deserialize, Serialize};
 
-use super::{Paper, Preset, WithObstacles, WorldEntry};
+use super::{Paper, Preset, WithObstacles, WorldEntry, WorldExpert};
 use crate::reproduce::{ReproduceConfig, Scale};
 use crate::{ExperimentError, Result};
 
@@ -82,6 +82,7 @@ impl<P: Preset> WorldEntry for ReacherData<P> {
     } else {
         "The paper's 3-joint planar reacher, 64×64 top-down images (Section III-B)"
     };
+    const PARAMS: &'static str = "reacher";
     const CONTINUOUS: bool = true;
     const SIM_KEY: Option<&'static str> = Some("reacher.sim.kind");
     const OBSTACLES: bool = P::OBSTACLES;
@@ -127,23 +128,31 @@ impl<P: Preset> WorldEntry for ReacherData<P> {
     fn world(&self) -> Result<AnyWorld> {
         Ok(AnyWorld::Reacher(super::sim::reacher(&self.reacher)?))
     }
+    fn expert(&self) -> WorldExpert {
+        let tolerance = self.expert_tolerance;
+        if self.reacher.obstacles.enabled() {
+            WorldExpert::Arm(ArmPlannerExpert { planner: self.planner.clone(), tolerance })
+        } else {
+            WorldExpert::StraightLine(StraightLineExpert { tolerance })
+        }
+    }
     fn generate_shard(
         &self,
         dir: &Path,
         shard: pgvl_data::Shard,
         progress: &dyn pgvl_data::Progress,
     ) -> Result<GenerateReport> {
-        let world = super::sim::reacher(&self.reacher)?;
         let world_meta =
             serde_json::to_string(&self.reacher).map_err(ExperimentError::json("world_config"))?;
-        let d = self.dataset();
-        let tolerance = self.expert_tolerance;
-        Ok(if self.reacher.obstacles.enabled() {
-            let expert = ArmPlannerExpert { planner: self.planner.clone(), tolerance };
-            generate_shard(&world, &expert, &world_meta, &d, shard, dir, progress)?
-        } else {
-            generate_shard(&world, &StraightLineExpert { tolerance }, &world_meta, &d, shard, dir, progress)?
-        })
+        Ok(generate_shard(
+            &self.world()?,
+            &self.expert(),
+            &world_meta,
+            &self.dataset(),
+            shard,
+            dir,
+            progress,
+        )?)
     }
 
     fn reproduce_defaults(scale: Scale) -> ReproduceConfig<Self> {

@@ -1,0 +1,205 @@
+//! Datasets and planning from Python: `generate`, `load`, `plan`, `problems`.
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use pgvl_data::SafetensorsFile;
+use pgvl_experiment::fs::write_atomic;
+use pgvl_experiment::{WorldEntry, WorldVisitor};
+use pgvl_plan::RrtConnectConfig;
+use pgvl_plan::arm::{
+    ArmProblem, CheckerKind, Outcome, ProblemSet, ProblemSetConfig, random_problems, solve_best_of,
+};
+use pgvl_world::{PlanarArm, derive_seed};
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyByteArray, PyDict};
+use rayon::prelude::*;
+
+use crate::{keywords, py_err};
+
+/// A folder `generate` may write: absent, or an empty folder.
+fn check_out(out: &Path) -> PyResult<()> {
+    match std::fs::read_dir(out) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
+        Err(_) if out.is_file() => Err(PyValueError::new_err(format!(
+            "out {}: a file is there; expected a new or empty folder",
+            out.display()
+        ))),
+        Err(e) => Err(PyValueError::new_err(format!("out {}: cannot read ({e})", out.display()))),
+        Ok(mut entries) => match entries.next() {
+            Some(_) => Err(PyValueError::new_err(format!(
+                "out {}: the folder is not empty; expected a new or empty folder (nothing was written)",
+                out.display()
+            ))),
+            None => Ok(()),
+        },
+    }
+}
+
+/// Generates the world's datasets into the folder `out` (new or empty) from the defaults of
+/// `pgvl generate <world>` and the keywords (JSON text, keys as for the environments, plus
+/// `seed`, `splits`, `stay_steps`). Writes the split files and `config.json` into a staging
+/// folder beside `out`, renamed into place at the end; returns the report as JSON text.
+#[pyfunction]
+pub(crate) fn generate(py: Python<'_>, world: &str, out: PathBuf, keywords_json: &str) -> PyResult<String> {
+    struct Run(toml::Table, String, PathBuf);
+    impl WorldVisitor for Run {
+        type Output = PyResult<String>;
+        fn visit<W: WorldEntry>(self) -> Self::Output {
+            let cfg = W::resolve_keywords(self.0, &self.1).map_err(py_err)?;
+            generate_into(&cfg, &self.2)
+        }
+    }
+    let origin = format!("pgvl.generate(\"{world}\"): ");
+    let table = keywords(keywords_json, &origin)?;
+    check_out(&out)?;
+    py.detach(|| pgvl_experiment::visit(world, Run(table, origin, out)).map_err(py_err)?)
+}
+
+fn generate_into<W: WorldEntry>(cfg: &W, out: &Path) -> PyResult<String> {
+    let name = out.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
+    let staging = out.with_file_name(format!(".{name}.generate-{}", std::process::id()));
+    let io = |what: &str, e: std::io::Error| PyRuntimeError::new_err(format!("{what}: {e}"));
+    if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).map_err(|e| io(&parent.display().to_string(), e))?;
+    }
+    let _ = std::fs::remove_dir_all(&staging);
+    std::fs::create_dir(&staging).map_err(|e| io(&staging.display().to_string(), e))?;
+    let result = (|| -> PyResult<String> {
+        let report = cfg.generate(&staging, &()).map_err(py_err)?;
+        let json =
+            serde_json::to_string_pretty(cfg).map_err(|e| PyRuntimeError::new_err(e.to_string()))? + "\n";
+        write_atomic(&staging.join("config.json"), json.as_bytes()).map_err(|e| io("config.json", e))?;
+        if out.is_dir() {
+            // Checked empty before generating; `remove_dir` refuses a folder filled meanwhile.
+            std::fs::remove_dir(out).map_err(|e| io(&out.display().to_string(), e))?;
+        }
+        std::fs::rename(&staging, out).map_err(|e| io(&out.display().to_string(), e))?;
+        serde_json::to_string(&report).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_dir_all(&staging);
+    }
+    result
+}
+
+/// One tensor of a file: name, numpy dtype, shape, bytes.
+type Tensor<'py> = (String, String, Vec<usize>, Bound<'py, PyByteArray>);
+
+/// Reads a safetensors file (a dataset split or a checkpoint's weights) with pgvl's validating
+/// reader: `(metadata, tensors)`, each tensor `(name, dtype, shape, bytearray)` in the file's
+/// order, the dtype as numpy spells it (`float32`, `uint8`, `int64`).
+#[pyfunction]
+pub(crate) fn load<'py>(py: Python<'py>, path: PathBuf) -> PyResult<(Bound<'py, PyDict>, Vec<Tensor<'py>>)> {
+    let file = py.detach(|| SafetensorsFile::open(&path)).map_err(|e| {
+        if e.is_bad_input() {
+            PyValueError::new_err(e.to_string())
+        } else {
+            PyRuntimeError::new_err(e.to_string())
+        }
+    })?;
+    let meta = PyDict::new(py);
+    for (k, v) in file.metadata() {
+        meta.set_item(k, v)?;
+    }
+    let tensors = file
+        .tensors()
+        .iter()
+        .map(|t| {
+            let dtype = match t.dtype.as_str() {
+                "F32" => "float32",
+                "F64" => "float64",
+                "U8" => "uint8",
+                "I64" => "int64",
+                "I32" => "int32",
+                other => other,
+            };
+            (t.name.clone(), dtype.to_string(), t.shape.clone(), PyByteArray::new(py, file.raw(t)))
+        })
+        .collect();
+    Ok((meta, tensors))
+}
+
+/// Plans every problem of `set_json` (the problem-file format of `pgvl plan`: `robot`,
+/// `motion_resolution`, `problems`; a missing `robot` is the reacher's three-link arm) with
+/// RRT-Connect, in parallel; problem `id` plans from its own stream of `seed`. Returns one
+/// outcome per problem as JSON text (`id`, `solved`, `time_ms`, `path`, `path_length`, `error`).
+#[pyfunction]
+#[pyo3(signature = (set_json, seed = 0, shortcut = true, runs = 1, time_limit = 5.0))]
+pub(crate) fn plan(
+    py: Python<'_>,
+    set_json: &str,
+    seed: u64,
+    shortcut: bool,
+    runs: usize,
+    time_limit: f64,
+) -> PyResult<String> {
+    let bad = |m: String| PyValueError::new_err(format!("pgvl.plan: {m}"));
+    let mut value: serde_json::Value = serde_json::from_str(set_json).map_err(|e| bad(e.to_string()))?;
+    if let Some(obj) = value.as_object_mut()
+        && !obj.contains_key("robot")
+    {
+        let arm = serde_json::to_value(PlanarArm::three_link()).map_err(|e| bad(e.to_string()))?;
+        obj.insert("robot".into(), arm);
+    }
+    let set: ProblemSet<serde_json::Value> = serde_json::from_value(value).map_err(|e| {
+        bad(format!("{e} (expected {{\"robot\", \"motion_resolution\", \"problems\": [{{\"id\", \"obstacles\", \"start\", \"goal\"}}]}})"))
+    })?;
+    set.validate().map_err(bad)?;
+    if runs == 0 {
+        return Err(bad("runs = 0: expected at least 1".into()));
+    }
+    if !(time_limit.is_finite() && time_limit > 0.0 && time_limit <= 86_400.0) {
+        return Err(bad(format!("time_limit = {time_limit}: expected seconds > 0 and at most 86400")));
+    }
+    let cfg = RrtConnectConfig {
+        resolution: set.motion_resolution,
+        max_time: Duration::from_secs_f64(time_limit),
+        ..RrtConnectConfig::default()
+    };
+    let outcomes: Vec<Outcome> = py.detach(|| {
+        set.problems
+            .par_iter()
+            .enumerate()
+            .map(|(i, raw)| match serde_json::from_value::<ArmProblem>(raw.clone()) {
+                Ok(p) => solve_best_of(
+                    &set.robot,
+                    &p,
+                    &cfg,
+                    shortcut,
+                    derive_seed(seed, p.id),
+                    CheckerKind::Certified,
+                    runs,
+                ),
+                Err(e) => Outcome::unsolved(
+                    raw.get("id").and_then(serde_json::Value::as_u64).unwrap_or(i as u64),
+                    0.0,
+                    Some(format!("problems[{i}]: {e}")),
+                ),
+            })
+            .collect()
+    });
+    serde_json::to_string(&outcomes).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+}
+
+/// A random problem set for the reacher's arm (`pgvl problems`): keywords `count`, `obstacles`,
+/// `radius`, `distance`, `motion_resolution`, `seed` as JSON text; returns the set as JSON text.
+#[pyfunction]
+pub(crate) fn problems(keywords_json: &str) -> PyResult<String> {
+    let origin = "pgvl.problems: ";
+    let table = keywords(keywords_json, origin)?;
+    let cfg: ProblemSetConfig =
+        pgvl_experiment::config::resolve_table(ProblemSetConfig::default(), table, origin).map_err(py_err)?;
+    cfg.validate().map_err(|e| PyValueError::new_err(format!("{origin}{e}")))?;
+    if cfg.count > pgvl_plan::arm::MAX_PROBLEMS {
+        return Err(PyValueError::new_err(format!(
+            "{origin}count = {}: expected at most {}",
+            cfg.count,
+            pgvl_plan::arm::MAX_PROBLEMS
+        )));
+    }
+    let set = random_problems(&PlanarArm::three_link(), &cfg)
+        .map_err(|e| PyValueError::new_err(format!("{origin}{e}")))?;
+    serde_json::to_string(&set).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+}
