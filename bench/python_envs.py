@@ -10,7 +10,8 @@ the image, and autoreset at the goal.
     pip install ./crates/pgvl-py && python bench/python_envs.py [--envs 64] [--steps 2000] [--repeats 3]
 
 Each repeat times pgvl and the peer back to back, alternating which goes first; the table gives
-the median steps per second (sub-environment steps) and the ratio.
+the median steps per second (sub-environment steps) and the median and range of the repeats'
+ratios.
 """
 
 from __future__ import annotations
@@ -207,14 +208,14 @@ def main() -> None:
             pair = [(ours, a), (peer, b)] if r % 2 == 0 else [(peer, b), (ours, a)]
             for env, out in pair:
                 out.append(rate(env, args.steps, seed=r))
-        ra, rb = statistics.median(a), statistics.median(b)
-        rows.append((world, ra, rb, ra / rb))
+        ratios = sorted(x / y for x, y in zip(a, b))
+        rows.append((world, statistics.median(a), statistics.median(b), statistics.median(ratios), ratios[0], ratios[-1]))
         print(f"{world}: pgvl {[round(v) for v in a]}  numpy {[round(v) for v in b]}", flush=True)
     print(f"\n{args.envs} sub-environments, {args.steps} steps, {args.repeats} repeats; {platform.processor() or platform.machine()}")
-    print("| world | pgvl steps/s | numpy steps/s | ratio |")
-    print("|---|---:|---:|---:|")
-    for world, ra, rb, q in rows:
-        print(f"| {world} | {ra:,.0f} | {rb:,.0f} | {q:.1f}× |")
+    print("| world | pgvl steps/s | numpy steps/s | ratio (median of pairs) | range |")
+    print("|---|---:|---:|---:|---:|")
+    for world, ra, rb, q, lo, hi in rows:
+        print(f"| {world} | {ra:,.0f} | {rb:,.0f} | {q:.1f}× | {lo:.1f}-{hi:.1f}× |")
 
 
 if __name__ == "__main__":
