@@ -116,11 +116,9 @@ pub struct Rollout {
     pub collisions: usize,
 }
 
-/// Discrete worlds take each action component in {-1, 0, 1}: round and clamp what the policy
-/// returned (a regression head's output) to the nearest valid move.
 /// What a rollout does to a policy's actions before the world takes them: in a world of
-/// discrete actions each value is rounded to the nearest of -1, 0, 1 (a value that is not finite
-/// becomes 0); continuous actions pass unchanged.
+/// discrete actions each value (a regression head's output, say) is rounded to the nearest of -1,
+/// 0, 1 (a value that is not finite becomes 0); continuous actions pass unchanged.
 pub fn sanitise(u: &mut [f32], discrete: bool) {
     if discrete {
         for v in u {
