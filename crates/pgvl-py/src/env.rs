@@ -249,6 +249,9 @@ pub(crate) struct VecWorld {
     config: String,
 }
 
+/// The most sub-worlds one vector environment holds (their images alone: 256 MiB at 64×64).
+const MAX_SUB_WORLDS: usize = 65_536;
+
 /// Sub-worlds per parallel task: small worlds step in microseconds.
 const MIN_PER_TASK: usize = 4;
 
@@ -290,8 +293,10 @@ fn to_py<'py>(py: Python<'py>, (x, y, i): (Vec<u8>, Vec<u8>, Vec<u8>)) -> Observ
 impl VecWorld {
     #[new]
     fn new(name: &str, keywords_json: &str, n: usize) -> PyResult<Self> {
-        if n == 0 {
-            return Err(PyValueError::new_err("num_envs = 0: expected at least one sub-environment"));
+        if n == 0 || n > MAX_SUB_WORLDS {
+            return Err(PyValueError::new_err(format!(
+                "num_envs = {n}: expected 1 to {MAX_SUB_WORLDS} sub-environments"
+            )));
         }
         let b = build(name, keywords_json)?;
         let sim = Sim { world: b.world, expert: b.expert, plan: None, asked: None };

@@ -136,8 +136,9 @@ def test_bad_input_raises_value_error_naming_it():
         arm.step(np.zeros(2, dtype=np.float32))
     with pytest.raises(ValueError):
         arm.set_state([0.0, 0.0], [0.0, 0.0, 0.0])
-    with pytest.raises(ValueError, match="num_envs"):
-        gym.make_vec("pgvl/Grid-v0", num_envs=0)
+    for n in (0, -3, 10**9):
+        with pytest.raises(ValueError, match="num_envs"):
+            gym.make_vec("pgvl/Grid-v0", num_envs=n)
     vec = gym.make_vec("pgvl/Grid-v0", num_envs=4)
     vec.reset(seed=0)
     with pytest.raises(ValueError, match="actions"):
