@@ -197,8 +197,8 @@ class PgvlEnv(gym.Env):
         """The planner's action from the current state (the expert that labels the world's datasets).
 
         While the episode follows the expert, this is the next step of its plan; after any other
-        action it plans again from the state reached, seeded by that state, so a state is always
-        labelled the same way. At the goal it is the stay action.
+        action it plans again from the state reached, seeded by that state, so a state reached off
+        the plan is labelled the same way whenever it is asked. At the goal it is the stay action.
         """
         u = self._core.expert_action()
         if u is None:
