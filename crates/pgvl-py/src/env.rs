@@ -261,23 +261,30 @@ impl VecWorld {
         (s.state_dim, s.env_dim, s.action_dim, s.image_len())
     }
 
-    /// `(x, y, images)` of every sub-world as bytes.
-    fn observe(&self) -> PyResult<(Vec<u8>, Vec<u8>, Vec<u8>)> {
-        let (dx, dy, _, hw) = self.dims();
+    /// `(x, y)` of every sub-world as bytes.
+    fn states(&self) -> (Vec<u8>, Vec<u8>) {
+        let (dx, dy, _, _) = self.dims();
         let n = self.sims.len();
         let (mut x, mut y) = (Vec::with_capacity(n * dx), Vec::with_capacity(n * dy));
         for s in &self.sims {
             x.extend(s.world.x());
             y.extend(s.world.y());
         }
-        let mut images = vec![0u8; n * hw];
+        (f32_bytes(&x), f32_bytes(&y))
+    }
+
+    /// `(x, y, images)` of every sub-world as bytes.
+    fn observe(&self) -> PyResult<(Vec<u8>, Vec<u8>, Vec<u8>)> {
+        let hw = self.dims().3;
+        let mut images = vec![0u8; self.sims.len() * hw];
         self.sims
             .par_iter()
             .zip(images.par_chunks_mut(hw.max(1)))
             .with_min_len(MIN_PER_TASK)
             .try_for_each(|(s, img)| s.world.render(img))
             .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
-        Ok((f32_bytes(&x), f32_bytes(&y), images))
+        let (x, y) = self.states();
+        Ok((x, y, images))
     }
 }
 
@@ -360,26 +367,33 @@ impl VecWorld {
                 PyValueError::new_err(format!("resets: index {i} of {n} sub-environments"))
             })? = Some(seed);
         }
+        let hw = self.dims().3;
         let (obs, flags) = py.detach(|| -> PyResult<_> {
             let mut flags = vec![0u8; 3 * n];
+            let mut images = vec![0u8; n * hw];
+            // One parallel pass: each sub-world steps (or resets) and renders its image.
             self.sims
                 .par_iter_mut()
                 .zip(u.par_chunks(du.max(1)))
                 .zip(reset.par_iter())
                 .zip(flags.par_chunks_mut(3))
+                .zip(images.par_chunks_mut(hw.max(1)))
                 .with_min_len(MIN_PER_TASK)
                 .enumerate()
-                .try_for_each(|(i, (((s, u), reset), f))| match reset {
-                    Some(seed) => s.reset(*seed).map_err(PyRuntimeError::new_err),
-                    None => {
-                        let st = s
-                            .step(u)
-                            .map_err(|e| PyValueError::new_err(format!("sub-environment {i}: {e}")))?;
-                        f.copy_from_slice(&[u8::from(st.done), u8::from(st.refused), u8::from(st.collided)]);
-                        Ok(())
+                .try_for_each(|(i, ((((s, u), reset), f), img))| {
+                    match reset {
+                        Some(seed) => s.reset(*seed).map_err(PyRuntimeError::new_err)?,
+                        None => {
+                            let st = s
+                                .step(u)
+                                .map_err(|e| PyValueError::new_err(format!("sub-environment {i}: {e}")))?;
+                            f.copy_from_slice(&[u8::from(st.done), u8::from(st.refused), u8::from(st.collided)]);
+                        }
                     }
+                    s.world.render(img).map_err(|e| PyRuntimeError::new_err(e.to_string()))
                 })?;
-            Ok((self.observe()?, flags))
+            let (x, y) = self.states();
+            Ok(((x, y, images), flags))
         })?;
         let (x, y, i) = to_py(py, obs);
         Ok((x, y, i, PyBytes::new(py, &flags)))

@@ -301,7 +301,7 @@ class PgvlVectorEnv(VectorEnv):
         resets = [(int(i), self._episode_seed(int(i), None)) for i in np.flatnonzero(self._autoreset)]
         xb, yb, ib, fb = self._core.step(u.tobytes(), resets)
         obs = self._observation(xb, yb, ib)
-        flags = np.frombuffer(fb, dtype=np.uint8).reshape(n, 3).astype(bool)
+        flags = np.frombuffer(fb, dtype=np.bool_).reshape(n, 3)  # bytes 0 or 1
         terminated, refused, collided = flags[:, 0].copy(), flags[:, 1].copy(), flags[:, 2].copy()
         self._elapsed += 1
         self._elapsed[self._autoreset] = 0
