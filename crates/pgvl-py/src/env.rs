@@ -387,7 +387,11 @@ impl VecWorld {
                             let st = s
                                 .step(u)
                                 .map_err(|e| PyValueError::new_err(format!("sub-environment {i}: {e}")))?;
-                            f.copy_from_slice(&[u8::from(st.done), u8::from(st.refused), u8::from(st.collided)]);
+                            f.copy_from_slice(&[
+                                u8::from(st.done),
+                                u8::from(st.refused),
+                                u8::from(st.collided),
+                            ]);
                         }
                     }
                     s.world.render(img).map_err(|e| PyRuntimeError::new_err(e.to_string()))
