@@ -32,10 +32,29 @@ import pgvl
 MOVES = pgvl.GRID_MOVES.astype(np.int64)
 
 
-class NumpyGridVec(VectorEnv):
-    """The paper's grid in numpy: x, goal in [margin, size-1-margin]², 5×5 squares."""
+class _NumpyVec(VectorEnv):
+    """What both numpy peers share: seeded resets and next-step autoreset at the goal. A peer
+    sets `num_envs` and `autoreset` and defines `_new(mask)` (new episodes), `_obs()` and
+    `_done()` (which sub-environments are at their goals)."""
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def reset(self, *, seed=None, options=None):
+        self.rng = np.random.default_rng(seed)
+        self._new(np.ones(self.num_envs, bool))
+        self.autoreset[:] = False
+        return self._obs(), {}
+
+    def _finish_step(self):
+        """Starts new episodes where the last step ended one; the step's results."""
+        self._new(self.autoreset)
+        done = self._done() & ~self.autoreset
+        self.autoreset = done
+        return self._obs(), done.astype(np.float64), done, np.zeros(self.num_envs, bool), {"success": done}
+
+
+class NumpyGridVec(_NumpyVec):
+    """The paper's grid in numpy: x, goal in [margin, size-1-margin]², 5×5 squares."""
 
     def __init__(self, num_envs: int, size: int = 32, square: int = 5, margin: int = 2) -> None:
         self.num_envs, self.size, self.half, self.margin = num_envs, size, square // 2, margin
@@ -77,27 +96,19 @@ class NumpyGridVec(VectorEnv):
         goal[same, 0] = np.where(goal[same, 0] < hi, goal[same, 0] + 1, goal[same, 0] - 1)
         self.goal[mask] = goal
 
-    def reset(self, *, seed=None, options=None):
-        self.rng = np.random.default_rng(seed)
-        self._new(np.ones(self.num_envs, bool))
-        self.autoreset[:] = False
-        return self._obs(), {}
+    def _done(self) -> np.ndarray:
+        return np.all(self.robot == self.goal, axis=1)
 
     def step(self, actions):
         nxt = self.robot + MOVES[np.asarray(actions)]
         lo, hi = self.margin, self.size - 1 - self.margin
         ok = np.all((nxt >= lo) & (nxt <= hi), axis=1) & ~self.autoreset
         self.robot[ok] = nxt[ok]
-        self._new(self.autoreset)
-        done = np.all(self.robot == self.goal, axis=1) & ~self.autoreset
-        self.autoreset = done
-        return self._obs(), done.astype(np.float64), done, np.zeros(self.num_envs, bool), {"success": done}
+        return self._finish_step()
 
 
-class NumpyReacherVec(VectorEnv):
+class NumpyReacherVec(_NumpyVec):
     """The reacher on the kinematic arm in numpy, 64×64 images of anti-aliased capsules."""
-
-    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP}
 
     def __init__(self, num_envs: int, config: dict) -> None:
         r = config["reacher"]
@@ -167,20 +178,14 @@ class NumpyReacherVec(VectorEnv):
         self.q[mask] = self.rng.uniform(lo, hi, (k, len(lo)))
         self.goal[mask] = self.rng.uniform(lo, hi, (k, len(lo)))
 
-    def reset(self, *, seed=None, options=None):
-        self.rng = np.random.default_rng(seed)
-        self._new(np.ones(self.num_envs, bool))
-        self.autoreset[:] = False
-        return self._obs(), {}
+    def _done(self) -> np.ndarray:
+        return np.linalg.norm(self.q - self.goal, axis=1) <= self.tol
 
     def step(self, actions):
         u = np.clip(np.asarray(actions, dtype=np.float64), -self.max_step, self.max_step)
         live = ~self.autoreset
         self.q[live] = np.clip(self.q[live] + u[live], self.limits[:, 0], self.limits[:, 1])
-        self._new(self.autoreset)
-        done = (np.linalg.norm(self.q - self.goal, axis=1) <= self.tol) & live
-        self.autoreset = done
-        return self._obs(), done.astype(np.float64), done, np.zeros(self.num_envs, bool), {"success": done}
+        return self._finish_step()
 
 
 def rate(env, steps: int, seed: int) -> float:

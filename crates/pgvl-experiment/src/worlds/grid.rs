@@ -1,10 +1,6 @@
 //! The grid (Section III-A, Table II) and the grid among rectangles.
 
-use std::path::Path;
-
-use pgvl_data::{
-    DatasetConfig, GenerateReport, GreedyGridExpert, GridAStarExpert, SplitsConfig, generate_shard,
-};
+use pgvl_data::{DatasetConfig, GreedyGridExpert, GridAStarExpert, SplitsConfig};
 use pgvl_world::{AnyWorld, GridConfig, GridObstacleConfig, GridWorld};
 use serde::{Deserialize, Serialize};
 
@@ -100,22 +96,8 @@ impl<P: Preset> WorldEntry for GridData<P> {
             WorldExpert::Greedy(GreedyGridExpert)
         }
     }
-    fn generate_shard(
-        &self,
-        dir: &Path,
-        shard: pgvl_data::Shard,
-        progress: &dyn pgvl_data::Progress,
-    ) -> Result<GenerateReport> {
-        let world_meta = serde_json::to_string(&self.grid).map_err(ExperimentError::json("world_config"))?;
-        Ok(generate_shard(
-            &self.world()?,
-            &self.expert(),
-            &world_meta,
-            &self.dataset(),
-            shard,
-            dir,
-            progress,
-        )?)
+    fn world_config_json(&self) -> Result<String> {
+        serde_json::to_string(&self.grid).map_err(ExperimentError::json("world_config"))
     }
 
     fn reproduce_defaults(scale: Scale) -> ReproduceConfig<Self> {

@@ -81,6 +81,9 @@ pub trait WorldEntry: Serialize + DeserializeOwned + Default + Clone + Send + Sy
     /// The expert that labels the world's datasets: the paper's planners without obstacles, A*
     /// or RRT-Connect among them, with the config's planner settings.
     fn expert(&self) -> WorldExpert;
+    /// The world's own parameters (the [`WorldEntry::PARAMS`] table) as JSON, the datasets'
+    /// `world_config` metadata that [`AnyWorld::from_meta`] rebuilds the world from.
+    fn world_config_json(&self) -> Result<String>;
     /// Generates shard `shard` of every split into `dir` (which must exist) with the world's
     /// expert (see `pgvl_data::generate_shard`).
     fn generate_shard(
@@ -88,7 +91,10 @@ pub trait WorldEntry: Serialize + DeserializeOwned + Default + Clone + Send + Sy
         dir: &Path,
         shard: pgvl_data::Shard,
         progress: &dyn pgvl_data::Progress,
-    ) -> Result<GenerateReport>;
+    ) -> Result<GenerateReport> {
+        let (world, expert, meta) = (self.world()?, self.expert(), self.world_config_json()?);
+        Ok(pgvl_data::generate_shard(&world, &expert, &meta, &self.dataset(), shard, dir, progress)?)
+    }
     /// `pgvl reproduce`'s settings at `scale`: the paper's sizes and our epochs, or a small run.
     fn reproduce_defaults(scale: Scale) -> ReproduceConfig<Self>;
 

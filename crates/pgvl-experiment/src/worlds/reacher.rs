@@ -1,10 +1,8 @@
 //! The reacher (Section III-B, Table III) and the reacher among circles.
 
-use std::path::Path;
-
 use pgvl_data::{
-    ArmPlannerConfig, ArmPlannerExpert, DatasetConfig, EpisodeSplitConfig, GenerateReport, ImageSplitConfig,
-    SplitsConfig, StraightLineExpert, generate_shard,
+    ArmPlannerConfig, ArmPlannerExpert, DatasetConfig, EpisodeSplitConfig, ImageSplitConfig, SplitsConfig,
+    StraightLineExpert,
 };
 use pgvl_learn::{EncoderConfig, Head};
 use pgvl_world::{AnyWorld, ArmObstacleConfig, ReacherConfig};
@@ -136,23 +134,8 @@ impl<P: Preset> WorldEntry for ReacherData<P> {
             WorldExpert::StraightLine(StraightLineExpert { tolerance })
         }
     }
-    fn generate_shard(
-        &self,
-        dir: &Path,
-        shard: pgvl_data::Shard,
-        progress: &dyn pgvl_data::Progress,
-    ) -> Result<GenerateReport> {
-        let world_meta =
-            serde_json::to_string(&self.reacher).map_err(ExperimentError::json("world_config"))?;
-        Ok(generate_shard(
-            &self.world()?,
-            &self.expert(),
-            &world_meta,
-            &self.dataset(),
-            shard,
-            dir,
-            progress,
-        )?)
+    fn world_config_json(&self) -> Result<String> {
+        serde_json::to_string(&self.reacher).map_err(ExperimentError::json("world_config"))
     }
 
     fn reproduce_defaults(scale: Scale) -> ReproduceConfig<Self> {
