@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Training throughput of pgvl against PyTorch on the same networks and data, both worlds, one and
 # two threads, the two frameworks alternated ROUNDS times (this machine's speed drifts); prints
-# the median samples/s of each, their ratio, pgvl's GFLOP/s and its share of the nominal peak.
+# the median samples/s of each, their ratio, pgvl's two-thread gain (the median and range over the
+# rounds of each round's two-thread rate over its one-thread rate), pgvl's GFLOP/s and its share
+# of the nominal peak.
 #
 #   cargo build --release && pip install torch && ROUNDS=3 bench/train_compare.sh
 #
@@ -46,7 +48,12 @@ for key in sorted(extra):
     world, side, model, t = key
     p, q = med(key, "pgvl"), med(key, "pytorch")
     one = (world, side, model, 1)
-    scaling = f"{p / med(one, 'pgvl'):.2f}×" if t == 2 and one in extra else ""
+    scaling = ""
+    if t == 2 and one in extra:
+        # Each round's two-thread rate over the same round's one-thread rate (the two runs are
+        # adjacent, so the machine's drift between rounds cancels), then their median and range.
+        per_round = [b / a for a, b in zip(rates[one + ("pgvl",)], rates[key + ("pgvl",)])]
+        scaling = f"{statistics.median(per_round):.2f}× ({min(per_round):.2f}-{max(per_round):.2f})"
     flop, peak = extra[key]
     g = p * flop / 1e9
     share = f"{100 * g / peak:.0f} %" if peak else "-"

@@ -6,7 +6,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use burn::module::Module;
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::tensor::Device;
 use pgvl_world::SplitMix64;
 use serde::Serialize;
@@ -142,7 +142,7 @@ fn time_steps<M: Module>(
     steps: usize,
     device: &Device,
 ) -> f64 {
-    let mut optim: ModuleOptimizer = AdamConfig::new().with_epsilon(1e-8).init();
+    let mut optim: ModuleOptimizer = crate::cpu::adam();
     let n = task.rows(Part::Train);
     let mut order: Vec<usize> = (0..n).collect();
     crate::data::shuffle(&mut order, 0);

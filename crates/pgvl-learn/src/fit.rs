@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use burn::module::Module;
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::tensor::{Device, Tensor};
 use pgvl_world::derive_seed;
 use serde::{Deserialize, Serialize};
@@ -345,7 +345,7 @@ pub(crate) fn fit<M: Module>(
     // Re-create every parameter with its name-derived id, so saved optimiser state matches.
     let weights = WeightMap::from_tensors(saver.export(&model));
     model = saver.import(model, &weights)?;
-    let mut optim: ModuleOptimizer = AdamConfig::new().with_epsilon(1e-8).init();
+    let mut optim: ModuleOptimizer = crate::cpu::adam();
     let mut state = StageState::default();
     if resume && state_path.exists() {
         recover(dir)?;

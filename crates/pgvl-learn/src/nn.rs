@@ -289,9 +289,8 @@ impl Encoder {
         for conv in &self.convs {
             x = conv_layer(x, &conv.weight, &conv.bias, DOWN, true); // [B, H/2^i, W/2^i, c]
         }
-        let [b, fh, fw, c] = x.dims();
         // Flattened in PyTorch's (c, h, w) order, as the exported fc weights expect.
-        linear_layer(x.permute([0, 3, 1, 2]).reshape([b, c * fh * fw]), &self.fc, false) // [B, latent]
+        linear_layer(crate::cpu::flatten_chw(x), &self.fc, false) // [B, fh·fw·c] → [B, latent]
     }
 }
 

@@ -219,7 +219,7 @@ impl Simd for Avx2 {
 
 /// Whether this CPU runs the AVX2 + FMA build.
 #[cfg(target_arch = "x86_64")]
-fn has_avx2_fma() -> bool {
+pub(crate) fn has_avx2_fma() -> bool {
     std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
 }
 
@@ -886,7 +886,7 @@ pub fn forward(l: &Layer, x: &[f32], weight: &[f32], bias: Option<&[f32]>, relu:
 /// Makes `v` `len` values long, zeroing and then filling each chunk of `chunk` values with
 /// `f(chunk index, chunk)` in parallel (the zeroing too: a large buffer zeroed up front would be
 /// one thread's work); returns what `f` returned for each chunk, in order.
-fn par_filled<T: Send>(
+pub(crate) fn par_filled<T: Send>(
     v: &mut Vec<f32>,
     len: usize,
     chunk: usize,
@@ -908,6 +908,21 @@ fn par_filled<T: Send>(
         .collect();
     // SAFETY: the chunks cover the first `len` values, each initialised above.
     unsafe { v.set_len(len) };
+    out
+}
+
+/// `Σ parts[i][j]` for every j, each sum from 0 in the parts' order (so the bits of a serial
+/// loop), in parallel over j; every part at least `len` long.
+pub(crate) fn sum_in_order(parts: &[&[f32]], len: usize) -> Vec<f32> {
+    let mut out = Vec::new();
+    par_filled(&mut out, len, 1 << 12, |c, o| {
+        let (j0, n) = (c << 12, o.len());
+        for p in parts {
+            for (a, v) in o.iter_mut().zip(&p[j0..j0 + n]) {
+                *a += v;
+            }
+        }
+    });
     out
 }
 
@@ -1072,12 +1087,10 @@ pub fn backward(
         (0..chunks).into_par_iter().map(|c| run(c, &mut [])).collect()
     };
     // The chunks' sums, in chunk order.
-    let mut acc = vec![0.0f32; taps * kc * npad];
+    let dws: Vec<&[f32]> = parts.iter().map(|(dw, _)| dw.as_slice()).collect();
+    let acc = sum_in_order(&dws, taps * kc * npad);
     let mut bias = vec![0.0f32; l.co];
-    for (dw, db) in &parts {
-        for (a, v) in acc.iter_mut().zip(dw) {
-            *a += v;
-        }
+    for (_, db) in &parts {
         for (a, v) in bias.iter_mut().zip(db) {
             *a += v;
         }

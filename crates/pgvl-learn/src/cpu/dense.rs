@@ -5,6 +5,8 @@
 
 use rayon::prelude::*;
 
+use super::conv::{par_filled, sum_in_order};
+
 /// Batch rows per unit of parallel work and per partial weight-gradient sum.
 pub(crate) const ROWS: usize = 64;
 
@@ -63,9 +65,10 @@ pub(crate) fn forward(d: &Dense, x: &[f32], w: &[f32], b: &[f32], relu: bool) ->
     assert_eq!(x.len(), d.rows * d.d_in, "input size");
     assert_eq!(w.len(), d.d_in * d.d_out, "weight size");
     assert_eq!(b.len(), d.d_out, "bias size");
-    let mut y = vec![0.0f32; d.rows * d.d_out];
-    y.par_chunks_mut(ROWS * d.d_out.max(1)).zip(x.par_chunks(ROWS * d.d_in.max(1))).for_each(|(yc, xc)| {
+    let mut y = Vec::new();
+    par_filled(&mut y, d.rows * d.d_out, ROWS * d.d_out.max(1), |c, yc| {
         let m = yc.len() / d.d_out.max(1);
+        let xc = &x[c * ROWS * d.d_in..][..m * d.d_in];
         for row in yc.chunks_exact_mut(d.d_out) {
             row.copy_from_slice(b);
         }
@@ -115,70 +118,64 @@ pub(crate) fn backward(
     assert!(!relu || y.len() == dy.len(), "output size");
     let (di, dout) = (d.d_in as isize, d.d_out as isize);
     let chunks = d.rows.div_ceil(ROWS);
-    let mut dx = vec![0.0f32; if need_x { d.rows * d.d_in } else { 0 }];
-    let mut dx_parts: Vec<&mut [f32]> = if need_x {
-        dx.chunks_mut(ROWS * d.d_in.max(1)).collect()
-    } else {
-        (0..chunks).map(|_| &mut [][..]).collect()
-    };
-    let parts: Vec<(Vec<f32>, Vec<f32>)> = dx_parts
-        .par_iter_mut()
-        .enumerate()
-        .map(|(c, dxc)| {
-            let (r0, r1) = (c * ROWS, ((c + 1) * ROWS).min(d.rows));
-            let m = r1 - r0;
-            let dyc = &dy[r0 * d.d_out..r1 * d.d_out];
-            // dy through the ReLU: zero where the output was clipped.
-            let g: Vec<f32> = if relu {
-                dyc.iter()
-                    .zip(&y[r0 * d.d_out..r1 * d.d_out])
-                    .map(|(&g, &o)| if o > 0.0 { g } else { 0.0 })
-                    .collect()
-            } else {
-                dyc.to_vec()
-            };
-            let xc = &x[r0 * d.d_in..r1 * d.d_in];
-            let mut dw = vec![0.0f32; d.d_in * d.d_out];
-            // dW (d_in × d_out) = xcᵀ (d_in × m) · g (m × d_out).
-            // SAFETY: the strides describe xcᵀ, g and dw inside their slices.
+    let run = |c: usize, dxc: &mut [f32]| {
+        let (r0, r1) = (c * ROWS, ((c + 1) * ROWS).min(d.rows));
+        let m = r1 - r0;
+        let dyc = &dy[r0 * d.d_out..r1 * d.d_out];
+        // dy through the ReLU: zero where the output was clipped.
+        let g: Vec<f32> = if relu {
+            dyc.iter()
+                .zip(&y[r0 * d.d_out..r1 * d.d_out])
+                .map(|(&g, &o)| if o > 0.0 { g } else { 0.0 })
+                .collect()
+        } else {
+            dyc.to_vec()
+        };
+        let xc = &x[r0 * d.d_in..r1 * d.d_in];
+        let mut dw = vec![0.0f32; d.d_in * d.d_out];
+        // dW (d_in × d_out) = xcᵀ (d_in × m) · g (m × d_out).
+        // SAFETY: the strides describe xcᵀ, g and dw inside their slices.
+        unsafe {
+            mm(
+                (d.d_in, d.d_out, m),
+                (dw.as_mut_ptr(), dout, 1),
+                false,
+                (xc.as_ptr(), 1, di),
+                (g.as_ptr(), dout, 1),
+            )
+        };
+        if need_x {
+            // dx (m × d_in) = g (m × d_out) · Wᵀ (d_out × d_in).
+            // SAFETY: the strides describe g, Wᵀ and dxc inside their slices.
             unsafe {
                 mm(
-                    (d.d_in, d.d_out, m),
-                    (dw.as_mut_ptr(), dout, 1),
+                    (m, d.d_in, d.d_out),
+                    (dxc.as_mut_ptr(), di, 1),
                     false,
-                    (xc.as_ptr(), 1, di),
                     (g.as_ptr(), dout, 1),
+                    (w.as_ptr(), 1, dout),
                 )
             };
-            if need_x {
-                // dx (m × d_in) = g (m × d_out) · Wᵀ (d_out × d_in).
-                // SAFETY: the strides describe g, Wᵀ and dxc inside their slices.
-                unsafe {
-                    mm(
-                        (m, d.d_in, d.d_out),
-                        (dxc.as_mut_ptr(), di, 1),
-                        false,
-                        (g.as_ptr(), dout, 1),
-                        (w.as_ptr(), 1, dout),
-                    )
-                };
-            }
-            let mut db = vec![0.0f32; d.d_out];
-            for row in g.chunks_exact(d.d_out) {
-                for (s, &v) in db.iter_mut().zip(row) {
-                    *s += v;
-                }
-            }
-            (dw, db)
-        })
-        .collect();
-    // The chunks' sums, in chunk order.
-    let mut weight = vec![0.0f32; d.d_in * d.d_out];
-    let mut bias = vec![0.0f32; d.d_out];
-    for (dw, db) in &parts {
-        for (a, v) in weight.iter_mut().zip(dw) {
-            *a += v;
         }
+        let mut db = vec![0.0f32; d.d_out];
+        for row in g.chunks_exact(d.d_out) {
+            for (s, &v) in db.iter_mut().zip(row) {
+                *s += v;
+            }
+        }
+        (dw, db)
+    };
+    let mut dx = Vec::new();
+    let parts: Vec<(Vec<f32>, Vec<f32>)> = if need_x {
+        par_filled(&mut dx, d.rows * d.d_in, ROWS * d.d_in.max(1), run)
+    } else {
+        (0..chunks).into_par_iter().map(|c| run(c, &mut [])).collect()
+    };
+    // The chunks' sums, in chunk order.
+    let dws: Vec<&[f32]> = parts.iter().map(|(dw, _)| dw.as_slice()).collect();
+    let weight = sum_in_order(&dws, d.d_in * d.d_out);
+    let mut bias = vec![0.0f32; d.d_out];
+    for (_, db) in &parts {
         for (a, v) in bias.iter_mut().zip(db) {
             *a += v;
         }

@@ -2,22 +2,29 @@
 //!
 //! [`conv_nhwc`] is one convolution or transposed convolution with bias and an optional ReLU on
 //! channels-last (NHWC) activations, [`linear`] a linear layer with an optional ReLU, [`mse`] the
-//! autoencoder's mean squared error. On
+//! autoencoder's mean squared error, [`adam`] the optimiser. On
 //! burn-flex (the CPU backend) they run pgvl's kernels ([`conv`], [`dense`], `loss`), parallel over the
 //! batch with results that do not depend on the thread count, with their own backward passes
 //! ([`op`], a burn backend extension); on every other backend they are burn's own ops, so the
 //! networks are the same code everywhere.
 
 use burn::nn::Linear;
-use burn::tensor::Tensor;
+use burn::optim::{
+    Adam, AdamConfig, AdamState, AdaptiveMomentumState, LearningRate, ModuleOptimizer, Optimizer,
+};
 use burn::tensor::activation::relu as relu_op;
 use burn::tensor::module::{conv_transpose2d, conv2d};
 use burn::tensor::ops::{ConvOptions, ConvTransposeOptions};
+use burn::tensor::{Device, Tensor};
 
+#[cfg(feature = "flex")]
+mod adam;
 #[cfg(feature = "flex")]
 pub(crate) mod conv;
 #[cfg(feature = "flex")]
 pub(crate) mod dense;
+#[cfg(feature = "flex")]
+mod layout;
 #[cfg(feature = "flex")]
 mod loss;
 #[cfg(feature = "flex")]
@@ -131,6 +138,18 @@ pub(crate) fn linear(x: Tensor<2>, layer: &Linear, relu: bool) -> Tensor<2> {
     if relu { relu_op(y) } else { y }
 }
 
+/// `x` `[B, H, W, C]` → `[B, C·H·W]` in PyTorch's `(c, h, w)` order (a permute and a reshape).
+pub(crate) fn flatten_chw(x: Tensor<4>) -> Tensor<2> {
+    let [b, h, w, c] = x.dims();
+    #[cfg(feature = "flex")]
+    if on_flex(&x) {
+        use burn::backend::Dispatch;
+        use op::CpuKernels;
+        return Tensor::from_dispatch(<Dispatch as CpuKernels>::flatten_chw(x.into_dispatch()));
+    }
+    x.permute([0, 3, 1, 2]).reshape([b, c * h * w])
+}
+
 /// `mean((pred − target)²)` over every element → `[1]`.
 pub(crate) fn mse<const D: usize>(pred: Tensor<D>, target: Tensor<D>) -> Tensor<1> {
     #[cfg(feature = "flex")]
@@ -144,6 +163,74 @@ pub(crate) fn mse<const D: usize>(pred: Tensor<D>, target: Tensor<D>) -> Tensor<
     }
     let diff = pred - target;
     (diff.clone() * diff).mean()
+}
+
+/// Adam with PyTorch's defaults (β = 0.9, 0.999; ε = 10⁻⁸): burn's `Adam`, on burn-flex as one
+/// parallel pass per parameter tensor with the same bits ([`FusedAdam`]). Its saved state is
+/// burn's `AdamState`, so either reads the other's.
+pub(crate) fn adam() -> ModuleOptimizer {
+    let (beta_1, beta_2, epsilon) = (0.9, 0.999, 1e-8);
+    let stock = AdamConfig::new().with_beta_1(beta_1).with_beta_2(beta_2).with_epsilon(epsilon).build();
+    ModuleOptimizer::from(FusedAdam { beta_1, beta_2, epsilon, stock })
+}
+
+/// Adam whose step on burn-flex is pgvl's kernel; burn's `Adam` on every other backend.
+#[derive(Clone)]
+pub(crate) struct FusedAdam {
+    beta_1: f32,
+    beta_2: f32,
+    epsilon: f32,
+    stock: Adam,
+}
+
+impl Optimizer for FusedAdam {
+    type State<const D: usize> = AdamState<D>;
+
+    /// `tensor`, `grad` and the moments: the parameter's shape.
+    fn step<const D: usize>(
+        &self,
+        lr: LearningRate,
+        tensor: Tensor<D>,
+        grad: Tensor<D>,
+        state: Option<AdamState<D>>,
+    ) -> (Tensor<D>, Option<AdamState<D>>) {
+        #[cfg(feature = "flex")]
+        if on_flex(&tensor)
+            && grad.dims() == tensor.dims()
+            && state.as_ref().is_none_or(|s| {
+                s.momentum.max_moment_2.is_none()
+                    && s.momentum.moment_1.dims() == tensor.dims()
+                    && s.momentum.moment_2.dims() == tensor.dims()
+            })
+        {
+            use burn::backend::Dispatch;
+            use op::CpuKernels;
+            let (time, m1, m2) = match state {
+                Some(s) => (s.momentum.time + 1, s.momentum.moment_1, s.momentum.moment_2),
+                // The first step reads no moments.
+                None => (1, tensor.zeros_like(), tensor.zeros_like()),
+            };
+            let (p, m1, m2) = <Dispatch as CpuKernels>::adam_step(
+                tensor.into_dispatch(),
+                grad.into_dispatch(),
+                m1.into_dispatch(),
+                m2.into_dispatch(),
+                self.beta_1,
+                self.beta_2,
+                self.epsilon,
+                time,
+                lr as f32,
+            );
+            let momentum =
+                AdaptiveMomentumState::new(time, Tensor::from_dispatch(m1), Tensor::from_dispatch(m2));
+            return (Tensor::from_dispatch(p), Some(AdamState::new(momentum)));
+        }
+        self.stock.step(lr, tensor, grad, state)
+    }
+
+    fn to_device<const D: usize>(state: AdamState<D>, device: &Device) -> AdamState<D> {
+        Adam::to_device(state, device)
+    }
 }
 
 /// [`conv_nhwc`] with burn's own ops.
@@ -269,6 +356,66 @@ mod tests {
                     |n| rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap().install(|| run(true));
                 assert_eq!(on(1), on(2), "{rows}×{d_in}→{d_out}: the same bits on one and two threads");
             }
+        }
+    }
+
+    #[test]
+    fn fused_adam_gives_burns_bits_on_any_thread_count_and_reads_its_state() {
+        use burn::optim::GradientsParams;
+        let device = Device::default().autodiff();
+        let mut rng = SplitMix64::new(11);
+        // 40,000 weights: several parallel chunks and a short last one.
+        let start = burn::nn::LinearConfig::new(200, 200).init(&device);
+        let x = random([7, 200], &mut rng, &device);
+        let r = random([7, 200], &mut rng, &device);
+        // Steps `steps` (the learning rate falls with the step's number).
+        let train = |mut optim: ModuleOptimizer, mut layer: Linear, steps: std::ops::Range<usize>| {
+            for step in steps {
+                let y = linear(x.clone(), &layer, true);
+                let grads = GradientsParams::from_grads((y * r.clone()).sum().backward(), &layer);
+                layer = optim.step(1e-2 / (1 + step) as f64, layer, grads);
+            }
+            (optim, layer)
+        };
+        let weights = |l: &Linear| [vals(l.weight.val()), vals(l.bias.as_ref().unwrap().val())];
+        let burns = || ModuleOptimizer::from(AdamConfig::new().with_epsilon(1e-8).build());
+        let (_, theirs) = train(burns(), start.clone(), 0..5);
+        let on = |n| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap();
+            pool.install(|| weights(&train(adam(), start.clone(), 0..5).1))
+        };
+        let ours = on(1);
+        assert_ne!(ours, weights(&start), "the steps moved the weights");
+        assert_eq!(ours, weights(&theirs), "burn's bits");
+        assert_eq!(on(2), ours, "the same bits on two threads");
+        // Three steps with one optimiser, its state through bytes, two with the other.
+        let (optim, mid) = train(adam(), start.clone(), 0..3);
+        let (_, resumed) = train(burns().from_bytes(optim.into_bytes().unwrap()).unwrap(), mid, 3..5);
+        assert_eq!(weights(&resumed), ours, "burn's Adam resumes from our state");
+        let (optim, mid) = train(burns(), start.clone(), 0..3);
+        let (_, resumed) = train(adam().from_bytes(optim.into_bytes().unwrap()).unwrap(), mid, 3..5);
+        assert_eq!(weights(&resumed), ours, "ours resumes from burn's");
+    }
+
+    #[test]
+    fn flatten_chw_is_burns_permute_and_reshape_with_its_gradient() {
+        let device = Device::default().autodiff();
+        let mut rng = SplitMix64::new(6);
+        for shape in [[3, 4, 5, 6], [1, 1, 1, 1], [9, 4, 4, 32], [2, 3, 1, 7]] {
+            let x = random(shape, &mut rng, &device);
+            let [b, h, w, c] = shape;
+            let r = random([b, c * h * w], &mut rng, &device);
+            let run = |fast: bool| {
+                let x = x.clone().require_grad();
+                let y = if fast {
+                    flatten_chw(x.clone())
+                } else {
+                    x.clone().permute([0, 3, 1, 2]).reshape([b, c * h * w])
+                };
+                let grads = (y.clone() * r.clone()).sum().backward();
+                [vals(y), vals(x.grad(&grads).unwrap())]
+            };
+            assert_eq!(run(true), run(false), "{shape:?}");
         }
     }
 

@@ -6,11 +6,13 @@ use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
 use burn::backend::flex::FlexTensor;
 use burn::backend::tensor::FloatTensor;
-use burn::backend::{Autodiff, Backend, Flex, TensorMetadata, backend_extension};
+use burn::backend::{Autodiff, AutodiffBackend, Backend, Flex, TensorMetadata, backend_extension};
 use burn::tensor::TensorData;
 
+use super::adam;
 use super::conv::{self as kernel, Geometry, Layer};
 use super::dense::{self, Dense};
+use super::layout;
 use super::loss;
 
 /// pgvl's own kernels for burn-flex.
@@ -41,6 +43,25 @@ pub(crate) trait CpuKernels: Backend {
 
     /// `mean((pred − target)²)` over every element, `[1]`.
     fn mse_loss(pred: FloatTensor<Self>, target: FloatTensor<Self>) -> FloatTensor<Self>;
+
+    /// `x` `[n, h, w, c]` → `[n, c·h·w]`, each image's values in `(c, h, w)` order (PyTorch's
+    /// flattening of NCHW features).
+    fn flatten_chw(x: FloatTensor<Self>) -> FloatTensor<Self>;
+
+    /// One Adam step (`time` counts from 1; the moments' values are not read on the first) →
+    /// `(param, moment_1, moment_2)`, all of `param`'s shape.
+    #[allow(clippy::too_many_arguments)]
+    fn adam_step(
+        param: FloatTensor<Self>,
+        grad: FloatTensor<Self>,
+        moment_1: FloatTensor<Self>,
+        moment_2: FloatTensor<Self>,
+        beta_1: f32,
+        beta_2: f32,
+        epsilon: f32,
+        time: usize,
+        lr: f32,
+    ) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>);
 }
 
 /// The f32 values of a flex tensor, borrowed, or from a contiguous copy if it is a strided view.
@@ -64,6 +85,23 @@ fn values(t: &FlexTensor) -> Values<'_> {
         Some(s) => Values::Borrowed(s),
         None => Values::Copied(t.to_contiguous()),
     }
+}
+
+/// `t`'s values as an owned contiguous tensor that can be written in place: `t` itself when it
+/// owns them alone, from offset 0, else a copy.
+fn owned(t: FlexTensor) -> FlexTensor {
+    let mut t = if t.is_contiguous() && t.layout().start_offset() == 0 { t } else { t.to_contiguous() };
+    let len = t.shape().iter().product::<usize>();
+    if t.try_storage_mut::<f32>().is_some_and(|s| s.len() == len) {
+        t
+    } else {
+        tensor(values(&t).to_vec(), t.shape().to_vec())
+    }
+}
+
+/// The values of an [`owned`] tensor, to write.
+fn values_mut(t: &mut FlexTensor) -> &mut [f32] {
+    t.try_storage_mut::<f32>().expect("an owned f32 tensor")
 }
 
 fn tensor(v: Vec<f32>, shape: Vec<usize>) -> FlexTensor {
@@ -116,6 +154,54 @@ impl CpuKernels for Flex {
 
     fn mse_loss(pred: FlexTensor, target: FlexTensor) -> FlexTensor {
         tensor(vec![loss::mse(&values(&pred), &values(&target))], vec![1])
+    }
+
+    fn flatten_chw(x: FlexTensor) -> FlexTensor {
+        let [n, h, w, c] = dims4(&x);
+        tensor(layout::to_chw(&values(&x), n, h * w, c), vec![n, c * h * w])
+    }
+
+    fn adam_step(
+        param: FlexTensor,
+        grad: FlexTensor,
+        moment_1: FlexTensor,
+        moment_2: FlexTensor,
+        beta_1: f32,
+        beta_2: f32,
+        epsilon: f32,
+        time: usize,
+        lr: f32,
+    ) -> (FlexTensor, FlexTensor, FlexTensor) {
+        let (mut p, mut m1, mut m2) = (owned(param), owned(moment_1), owned(moment_2));
+        let step = adam::Step { beta_1, beta_2, epsilon, time, lr };
+        adam::update(&step, values_mut(&mut p), &values(&grad), values_mut(&mut m1), values_mut(&mut m2));
+        (p, m1, m2)
+    }
+}
+
+/// A rank-4 tensor's shape.
+fn dims4(t: &FlexTensor) -> [usize; 4] {
+    let s = t.shape();
+    [s[0], s[1], s[2], s[3]]
+}
+
+#[derive(Debug)]
+struct FlattenChwBackward;
+
+impl Backward<Flex, 1> for FlattenChwBackward {
+    /// The input's shape `[n, h, w, c]`.
+    type State = [usize; 4];
+
+    fn backward(self, ops: Ops<Self::State, 1>, grads: &mut Gradients, _checkpointer: &mut Checkpointer) {
+        let [node] = ops.parents;
+        let dy = grads.consume::<Flex>(&ops.node);
+        let [n, h, w, c] = ops.state;
+        if let Some(node) = node {
+            grads.register::<Flex>(
+                node.id,
+                tensor(layout::from_chw(&values(&dy), n, h * w, c), vec![n, h, w, c]),
+            );
+        }
     }
 }
 
@@ -229,6 +315,43 @@ impl Backward<Flex, 2> for MseBackward {
 }
 
 impl<C: CheckpointStrategy> CpuKernels for Autodiff<Flex, C> {
+    fn flatten_chw(x: FloatTensor<Self>) -> FloatTensor<Self> {
+        match FlattenChwBackward.prepare::<C>([x.node()]).compute_bound().stateful() {
+            OpsKind::Tracked(prep) => {
+                let shape = dims4(x.primitive());
+                prep.finish(shape, <Flex as CpuKernels>::flatten_chw(x.primitive().clone()))
+            }
+            OpsKind::UnTracked(prep) => prep.finish(<Flex as CpuKernels>::flatten_chw(x.primitive().clone())),
+        }
+    }
+
+    /// Untracked: an optimiser step is outside the graph.
+    fn adam_step(
+        param: FloatTensor<Self>,
+        grad: FloatTensor<Self>,
+        moment_1: FloatTensor<Self>,
+        moment_2: FloatTensor<Self>,
+        beta_1: f32,
+        beta_2: f32,
+        epsilon: f32,
+        time: usize,
+        lr: f32,
+    ) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>) {
+        let inner = |t: FloatTensor<Self>| Self::inner(t);
+        let (p, m1, m2) = <Flex as CpuKernels>::adam_step(
+            inner(param),
+            inner(grad),
+            inner(moment_1),
+            inner(moment_2),
+            beta_1,
+            beta_2,
+            epsilon,
+            time,
+            lr,
+        );
+        (Self::from_inner(p), Self::from_inner(m1), Self::from_inner(m2))
+    }
+
     fn mse_loss(pred: FloatTensor<Self>, target: FloatTensor<Self>) -> FloatTensor<Self> {
         let value = |p: &FlexTensor, t: &FlexTensor| tensor(vec![loss::mse(&values(p), &values(t))], vec![1]);
         match MseBackward.prepare::<C>([pred.node(), target.node()]).compute_bound().stateful() {

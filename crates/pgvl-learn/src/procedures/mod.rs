@@ -53,13 +53,16 @@ fn tensor2(v: Vec<f32>, b: usize, d: usize, device: &Device) -> Tensor<2> {
     Tensor::from_data(TensorData::new(v, [b, d]), device)
 }
 
-/// Images of `rows` as `[B, 1, H, W]` floats in [0, 1].
+/// Images of `rows` as `[B, 1, H, W]` floats in [0, 1], converted in parallel over the rows.
 fn images(src: &[u8], (h, w): (usize, usize), rows: &[usize], device: &Device) -> Tensor<4> {
+    use rayon::prelude::*;
     let hw = h * w;
-    let mut v = Vec::with_capacity(rows.len() * hw);
-    for &r in rows {
-        v.extend(src[r * hw..(r + 1) * hw].iter().map(|&p| f32::from(p) / 255.0));
-    }
+    let mut v = vec![0.0f32; rows.len() * hw];
+    v.par_chunks_mut(hw.max(1)).zip(rows.par_iter()).for_each(|(out, &r)| {
+        for (o, &p) in out.iter_mut().zip(&src[r * hw..(r + 1) * hw]) {
+            *o = f32::from(p) / 255.0;
+        }
+    });
     Tensor::from_data(TensorData::new(v, [rows.len(), 1, h, w]), device)
 }
 
