@@ -33,17 +33,29 @@ def main():
             h = np.maximum(h, 0.0)
     head = config["architecture"]["policy"]["head"]
     du = config["dims"]["du"]
+    u_std, u_mean = np.asarray(norm["u"]["std"], np.float32), np.asarray(norm["u"]["mean"], np.float32)
     if head == "classification":
         u = np.argmax(h.reshape(len(h), du, 3), axis=2).astype(np.float32) - 1.0
+    elif head == "joint":
+        # One softmax over the 3^du moves, the first component most significant.
+        i = np.argmax(h, axis=1)
+        u = np.stack([(i // 3 ** (du - 1 - d)) % 3 for d in range(du)], axis=1).astype(np.float32) - 1.0
+    elif head == "mixture":
+        # K logits, then K means of du values, then K pre-softplus deviations: act on the mean
+        # of the most likely component.
+        k = config["architecture"]["policy"]["modes"]
+        best = np.argmax(h[:, :k], axis=1)
+        means = h[:, k : k + k * du].reshape(len(h), k, du)
+        u = means[np.arange(len(h)), best] * u_std + u_mean
     else:
-        u = h * np.asarray(norm["u"]["std"], np.float32) + np.asarray(norm["u"]["mean"], np.float32)
+        u = h * u_std + u_mean
 
     failed = 0
     err = float(np.max(np.abs(h - samples["outputs"])))
     if err > 1e-4:
         failed += 1
         print(f"FAIL head outputs differ by up to {err}")
-    if head == "classification":
+    if head in ("classification", "joint"):
         same = np.array_equal(u, samples["u"])
     else:
         same = np.allclose(u, samples["u"], atol=1e-4)

@@ -208,9 +208,9 @@ pub fn bench_train(data: &Path, threads: usize, warmup: usize, steps: usize) -> 
         let all = |n: usize| (0..n).collect::<Vec<_>>();
 
         let pcfg = if discrete {
-            PolicyConfig { hidden: vec![128, 128], head: Head::Classification }
+            PolicyConfig { hidden: vec![128, 128], head: Head::Classification, ..PolicyConfig::default() }
         } else {
-            PolicyConfig { hidden: vec![256, 256], head: Head::Regression }
+            PolicyConfig { hidden: vec![256, 256], head: Head::Regression, ..PolicyConfig::default() }
         };
         let norm = Normalization {
             x: Stats::of(&plan.x, plan.dx, &all(plan.steps())),
@@ -221,7 +221,7 @@ pub fn bench_train(data: &Path, threads: usize, warmup: usize, steps: usize) -> 
                 Stats::of(&plan.u, plan.du, &all(plan.steps()))
             },
         };
-        let actions = Actions { head: pcfg.head, du: plan.du, stats: norm.u.clone(), discrete };
+        let actions = Actions::new(&pcfg, plan.du, norm.u.clone(), discrete);
         let task = bench_policy_task(&plan, all(plan.steps()), &norm, actions.clone());
         let model = PolicyNet::new(&pcfg, plan.dx, plan.dy, plan.du, &mut rng, &device);
         let sps = time_steps(model, &task, 256, warmup, steps, &device);

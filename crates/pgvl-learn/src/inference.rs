@@ -32,9 +32,8 @@ impl MpPolicy {
         let device = crate::device().inner();
         let net = load_policy(ckpt, "", &device)?;
         let d = ckpt.config.dims;
-        let head = ckpt.config.architecture.policy().ok_or_else(|| bad(ckpt, "no policy architecture"))?.head;
-        let actions =
-            Actions { head, du: d.du, stats: ckpt.normalization.u.clone(), discrete: ckpt.discrete_actions };
+        let pcfg = ckpt.config.architecture.policy().ok_or_else(|| bad(ckpt, "no policy architecture"))?;
+        let actions = Actions::new(pcfg, d.du, ckpt.normalization.u.clone(), ckpt.discrete_actions);
         Ok(Self { net, actions, norm: ckpt.normalization.clone(), device, dx: d.dx, dy: d.dy })
     }
 
@@ -116,12 +115,7 @@ impl ImagePolicyRunner {
                 ));
             }
         };
-        let actions = Actions {
-            head: pcfg.head,
-            du: d.du,
-            stats: ckpt.normalization.u.clone(),
-            discrete: ckpt.discrete_actions,
-        };
+        let actions = Actions::new(pcfg, d.du, ckpt.normalization.u.clone(), ckpt.discrete_actions);
         Ok(Self { net, actions, norm: ckpt.normalization.clone(), device, dx: d.dx, hw: (d.h, d.w) })
     }
 

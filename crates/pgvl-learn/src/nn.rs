@@ -129,16 +129,49 @@ pub enum Head {
     /// Three logits per action component for {-1, 0, 1}, trained with cross-entropy, as the
     /// paper's reference code did for the grid (discrete actions only).
     Classification,
+    /// One softmax over every combination of {-1, 0, 1} for the action components (the grid's
+    /// nine moves), trained with cross-entropy (discrete actions only). Unlike `classification`,
+    /// which chooses each component on its own, it acts on the most likely whole move.
+    Joint,
+    /// A mixture of `modes` Gaussians with diagonal covariance over the normalised action,
+    /// trained by negative log-likelihood; it acts on the mean of the most likely component, so
+    /// where the data go around both sides of an obstacle it picks a side instead of averaging.
+    Mixture,
 }
 
+/// The most components of a `joint` head's action (3⁶ = 729 logits).
+pub(crate) const MAX_JOINT_COMPONENTS: usize = 6;
+
+/// The most components of a `mixture` head.
+pub(crate) const MAX_MODES: usize = 64;
+
+/// The smallest standard deviation of a `mixture` component, in normalised action units (it is
+/// added to a softplus, so the likelihood stays bounded on repeated actions).
+pub(crate) const MIN_STD: f32 = 0.01;
+
 impl Head {
-    /// Network outputs for `du` action components.
-    pub fn outputs(self, du: usize) -> usize {
+    /// Network outputs for `du` action components (`modes` components for `mixture`): `du`;
+    /// `3·du`; `3^du`; `modes·(1 + 2·du)` (logits, then means, then standard deviations before
+    /// the softplus, component-major).
+    pub fn outputs(self, du: usize, modes: usize) -> usize {
         match self {
             Self::Regression => du,
             Self::Classification => 3 * du,
+            Self::Joint => 3usize.saturating_pow(du.min(u32::MAX as usize) as u32),
+            Self::Mixture => modes.saturating_mul(1 + 2 * du),
         }
     }
+
+    /// Whether the head works on normalised actions (regression, mixture) rather than on the
+    /// raw {-1, 0, 1} of discrete actions.
+    pub fn normalises_actions(self) -> bool {
+        matches!(self, Self::Regression | Self::Mixture)
+    }
+}
+
+/// `modes`' default: five components.
+fn default_modes() -> usize {
+    5
 }
 
 /// The architecture of π_mp (and of the policy head of the image-BC baseline).
@@ -149,11 +182,14 @@ pub struct PolicyConfig {
     pub hidden: Vec<usize>,
     /// Output head.
     pub head: Head,
+    /// Components of the `mixture` head (read only by it).
+    #[serde(default = "default_modes")]
+    pub modes: usize,
 }
 
 impl Default for PolicyConfig {
     fn default() -> Self {
-        Self { hidden: vec![128, 128], head: Head::Classification }
+        Self { hidden: vec![128, 128], head: Head::Classification, modes: default_modes() }
     }
 }
 
@@ -162,7 +198,7 @@ impl PolicyConfig {
     pub fn sizes(&self, d_in: usize, du: usize) -> Vec<usize> {
         let mut s = vec![d_in];
         s.extend(&self.hidden);
-        s.push(self.head.outputs(du));
+        s.push(self.head.outputs(du, self.modes));
         s
     }
 }

@@ -151,7 +151,7 @@ mod tests {
             assert_eq!(Cost::decoder(&cfg, h, w).params, count(&dec), "{cfg:?}");
             let _ = Autoencoder { encoder: enc, decoder: dec };
         }
-        let p = PolicyConfig { hidden: vec![7, 5], head: Head::Classification };
+        let p = PolicyConfig { hidden: vec![7, 5], head: Head::Classification, ..PolicyConfig::default() };
         let m = Mlp::new(&p.sizes(4, 2), &mut rng, &device);
         assert_eq!(Cost::policy(&p, 4, 2).params, count(&m));
     }
@@ -162,13 +162,13 @@ mod tests {
         let e = EncoderConfig { channels: vec![huge, huge, huge], latent: huge };
         let c = Cost::encoder(&e, 32, 32) + Cost::decoder(&e, 32, 32);
         assert_eq!(c.train_bytes(usize::MAX), u128::MAX);
-        let p = PolicyConfig { hidden: vec![huge; 3], head: Head::Regression };
+        let p = PolicyConfig { hidden: vec![huge; 3], head: Head::Regression, ..PolicyConfig::default() };
         assert!(Cost::policy(&p, huge, huge).train_bytes(huge) > 1 << 100);
     }
 
     #[test]
     fn huge_widths_do_not_fit() {
-        let p = PolicyConfig { hidden: vec![100_000_000], head: Head::Regression };
+        let p = PolicyConfig { hidden: vec![100_000_000], head: Head::Regression, ..PolicyConfig::default() };
         let bytes = Cost::policy(&p, 4, 2).train_bytes(256);
         assert!(bytes > 400_000_000_000, "{bytes}");
         assert!(check_fits("π_mp", "policy.hidden", bytes).is_err());

@@ -168,7 +168,7 @@ fn mutated_checkpoints_open_and_act_or_fail_cleanly() {
     let data = dataset(&tmp.path().join("data"));
     let plan = EpisodeSet::load(&data.join("plan.safetensors"), false).unwrap();
     let cfg = PolicyTrainConfig {
-        policy: PolicyConfig { hidden: vec![8], head: Head::Classification },
+        policy: PolicyConfig { hidden: vec![8], head: Head::Classification, ..PolicyConfig::default() },
         fit: FitConfig { epochs: 1, ..FitConfig::default() },
     };
     let good = train_policy(&plan, &cfg, StageDir::new(&tmp.path().join("policy"))).unwrap().dir;

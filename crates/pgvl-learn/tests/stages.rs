@@ -82,7 +82,7 @@ fn fixture() -> Fixture {
     let data = dataset(&root.join("data"), GridConfig::default());
     let plan = EpisodeSet::load(&data.join("plan.safetensors"), false).unwrap();
     let pcfg = PolicyTrainConfig {
-        policy: PolicyConfig { hidden: vec![64, 64], head: Head::Classification },
+        policy: PolicyConfig { hidden: vec![64, 64], head: Head::Classification, ..PolicyConfig::default() },
         fit: fit(8, 64, 3e-3),
     };
     let policy = train_policy(&plan, &pcfg, StageDir::new(&root.join("policy"))).unwrap();
@@ -204,6 +204,7 @@ fn all_stages_train_freeze_and_round_trip() {
         head: Head::Classification,
         fit: fit(8, 32, 3e-3),
         demo_episodes: 0,
+        ..BaselineTrainConfig::default()
     };
     let bc = train_image_bc(&demo, &bcfg, StageDir::new(&f.root.join("bc"))).unwrap();
     assert_falls(&bc.dir, 0.8);
@@ -238,8 +239,9 @@ fn all_stages_train_freeze_and_round_trip() {
     .unwrap_err();
     assert!(e.is_bad_input() && e.to_string().contains("16×16"), "{e}");
     let mut other = f.policy.clone();
-    other.config.architecture =
-        Architecture::Policy { policy: PolicyConfig { hidden: vec![8], head: Head::Classification } };
+    other.config.architecture = Architecture::Policy {
+        policy: PolicyConfig { hidden: vec![8], head: Head::Classification, ..PolicyConfig::default() },
+    };
     let e = train_visuomotor(
         &demo,
         &other,
@@ -261,7 +263,7 @@ fn same_seed_same_weights_and_nan_is_an_error() {
     let data = dataset(&tmp.path().join("data"), GridConfig::default());
     let plan = EpisodeSet::load(&data.join("plan.safetensors"), false).unwrap();
     let cfg = PolicyTrainConfig {
-        policy: PolicyConfig { hidden: vec![16], head: Head::Regression },
+        policy: PolicyConfig { hidden: vec![16], head: Head::Regression, ..PolicyConfig::default() },
         fit: fit(2, 64, 1e-3),
     };
     let a = train_policy(&plan, &cfg, StageDir::new(&tmp.path().join("a"))).unwrap();
@@ -284,7 +286,7 @@ fn resume_continues_where_a_run_stopped() {
     // A constant rate, so that a 2-epoch run is the first half of a 4-epoch one (a cosine
     // schedule spans the configured epochs; it is a function of the step, restored on resume).
     let cfg = |epochs| PolicyTrainConfig {
-        policy: PolicyConfig { hidden: vec![16], head: Head::Classification },
+        policy: PolicyConfig { hidden: vec![16], head: Head::Classification, ..PolicyConfig::default() },
         fit: FitConfig { schedule: Schedule::Constant, ..fit(epochs, 64, 1e-3) },
     };
     let straight = train_policy(&plan, &cfg(4), StageDir::new(&tmp.path().join("straight"))).unwrap();
@@ -320,7 +322,7 @@ fn algorithm_1_runs_end_to_end() {
     let demo = EpisodeSet::load(&data.join("demo.safetensors"), true).unwrap();
     let auto = ImageSet::load(&data.join("auto.safetensors")).unwrap();
     let pcfg = PolicyTrainConfig {
-        policy: PolicyConfig { hidden: vec![32], head: Head::Classification },
+        policy: PolicyConfig { hidden: vec![32], head: Head::Classification, ..PolicyConfig::default() },
         fit: fit(2, 64, 3e-3),
     };
     let acfg = AutoencoderTrainConfig { encoder: tiny_encoder(), fit: fit(1, 64, 3e-3) };

@@ -324,6 +324,8 @@ fn test_accuracy(stage: StageName, data: &Path, ckpt_dir: &Path) -> anyhow::Resu
             img,
         ));
     }
+    // The moves a rollout takes: a regression or mixture head's values rounded to {-1, 0, 1}.
+    pgvl_eval::sanitise(&mut predicted, true);
     let correct = predicted.chunks(du).zip(test.u.chunks(du)).filter(|(p, t)| p == t).count();
     let accuracy = correct as f64 / n.max(1) as f64;
     let report =

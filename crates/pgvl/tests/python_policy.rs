@@ -13,6 +13,22 @@ use pgvl_learn::{Checkpoint, MpPolicy};
 
 #[test]
 fn python_reproduces_the_rust_policy() {
+    python_reproduces("classification");
+}
+
+#[test]
+fn python_reproduces_the_joint_head() {
+    python_reproduces("joint");
+}
+
+#[test]
+fn python_reproduces_the_mixture_head() {
+    python_reproduces("mixture");
+}
+
+/// π_mp with head `head` on the grid, acting in Rust and in numpy.
+fn python_reproduces(head: &str) {
+    let head_set = format!("policy.head=\"{head}\"");
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("data");
     common::generate_small(&data, &["--set", "splits.plan.episodes=400"]);
@@ -25,12 +41,22 @@ fn python_reproduces_the_rust_policy() {
         "--out",
         ckpt.to_str().unwrap(),
         "--set",
-        "fit.epochs=3",
+        "fit.epochs=20",
         "--set",
         "policy.hidden=[32, 32]",
+        "--set",
+        &head_set,
+        "--set",
+        "policy.modes=3",
         "-q",
     ]);
     assert!(o.status.success(), "{}", common::stderr(&o));
+    // The test split's step accuracy counts the moves a rollout takes (a mixture's means
+    // rounded to {-1, 0, 1}), so it is far from 0 whatever the head.
+    let metrics: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(ckpt.join("test_metrics.json")).unwrap()).unwrap();
+    let accuracy = metrics["step_accuracy"].as_f64().unwrap();
+    assert!(accuracy > 0.3, "{head}: test-split step accuracy {accuracy}");
 
     // Sample inputs over the whole grid, including states the planner never visits.
     let (mut x, mut y) = (Vec::new(), Vec::new());

@@ -13,6 +13,8 @@ pub struct BaselineTrainConfig {
     pub hidden: Vec<usize>,
     /// The head of the image-BC policy (the environment decoder regresses y).
     pub head: Head,
+    /// Components of a `mixture` head.
+    pub modes: usize,
     /// Optimisation.
     pub fit: FitConfig,
     /// Use only the first this many demonstration trajectories (0: all).
@@ -25,6 +27,7 @@ impl Default for BaselineTrainConfig {
             encoder: EncoderConfig::default(),
             hidden: vec![128, 128],
             head: Head::Classification,
+            modes: PolicyConfig::default().modes,
             fit: FitConfig { epochs: 10, batch_size: 128, lr: 3e-3, ..FitConfig::default() },
             demo_episodes: 0,
         }
@@ -35,7 +38,8 @@ impl Default for BaselineTrainConfig {
 /// demonstrations, into `out.dir`.
 pub fn train_image_bc(demo: &EpisodeSet, cfg: &BaselineTrainConfig, out: StageDir<'_>) -> Result<Checkpoint> {
     cfg.fit.validate("fit")?;
-    check_head(cfg.head, demo.discrete_actions, "head")?;
+    let pcfg = PolicyConfig { hidden: cfg.hidden.clone(), head: cfg.head, modes: cfg.modes };
+    check_head(&pcfg, demo.du, demo.discrete_actions, "head")?;
     if demo.image.is_none() {
         return Err(LearnError::DatasetMismatch {
             path: demo.path.clone(),
@@ -52,12 +56,8 @@ pub fn train_image_bc(demo: &EpisodeSet, cfg: &BaselineTrainConfig, out: StageDi
     let norm = Normalization {
         x: Stats::of(&demo.x, demo.dx, &train),
         y: Stats::identity(demo.dy),
-        u: match cfg.head {
-            Head::Classification => Stats::identity(demo.du),
-            Head::Regression => Stats::of(&demo.u, demo.du, &train),
-        },
+        u: action_stats(cfg.head, &demo.u, demo.du, &train),
     };
-    let pcfg = PolicyConfig { hidden: cfg.hidden.clone(), head: cfg.head };
     let config = CheckpointConfig::new(
         &demo.world,
         &demo.world_config,
@@ -77,8 +77,7 @@ pub fn train_image_bc(demo: &EpisodeSet, cfg: &BaselineTrainConfig, out: StageDi
     let encoder = Encoder::new(&cfg.encoder, h, w, &mut rng, &device)?;
     let head = Mlp::new(&pcfg.sizes(cfg.encoder.latent + demo.dx, demo.du), &mut rng, &device);
     let model = ImageBc { encoder, head };
-    let actions =
-        Actions { head: cfg.head, du: demo.du, stats: norm.u.clone(), discrete: demo.discrete_actions };
+    let actions = Actions::new(&pcfg, demo.du, norm.u.clone(), demo.discrete_actions);
     let task =
         ImageTask(DemoTask { set: &demo, rows: [train, val], x_stats: &norm.x, actions, latents: None });
     let saver =
@@ -182,8 +181,7 @@ pub fn train_env_decoder(
     let model = EnvDecoder { encoder, head: Mlp::new(&sizes, &mut rng, &device) };
     let pi = load_policy(policy, "", &device.clone().inner())?;
     let policy_tensors = export_prefixed(&pi, "policy");
-    let actions =
-        Actions { head: pcfg.head, du: d.du, stats: norm.u.clone(), discrete: demo.discrete_actions };
+    let actions = Actions::new(&pcfg, d.du, norm.u.clone(), demo.discrete_actions);
     let task = EnvTask {
         demo: DemoTask { set: &demo, rows: [train, val], x_stats: &norm.x, actions, latents: None },
         y_stats: &norm.y,

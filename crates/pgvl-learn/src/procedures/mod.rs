@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use burn::module::Module;
-use burn::tensor::activation::log_softmax;
+use burn::tensor::activation::{log_softmax, softplus};
 use burn::tensor::{Device, Tensor, TensorData};
 use pgvl_world::{SplitMix64, derive_seed};
 use serde::{Deserialize, Serialize};
@@ -14,8 +14,8 @@ use serde::{Deserialize, Serialize};
 use crate::checkpoint::{Architecture, CheckpointConfig, Dims, write_json};
 use crate::fit::{Part, Saver, StageDir, Task, fit};
 use crate::nn::{
-    Autoencoder, Decoder, Encoder, EncoderConfig, EnvDecoder, Head, ImageBc, LatentMap, Mlp, PolicyConfig,
-    PolicyNet, Visuomotor,
+    Autoencoder, Decoder, Encoder, EncoderConfig, EnvDecoder, Head, ImageBc, LatentMap, MAX_JOINT_COMPONENTS,
+    MAX_MODES, MIN_STD, Mlp, PolicyConfig, PolicyNet, Visuomotor,
 };
 use crate::size::{Cost, check_fits};
 use crate::weights::{Named, NamedTensor, WeightMap};
@@ -70,49 +70,121 @@ fn images(src: &[u8], (h, w): (usize, usize), rows: &[usize], device: &Device) -
 #[derive(Debug, Clone)]
 pub(crate) struct Actions {
     pub(crate) head: Head,
+    /// Components of a `mixture` head.
+    pub(crate) modes: usize,
     pub(crate) du: usize,
     pub(crate) stats: Stats,
     /// Whether actions are discrete (accuracy is then reported).
     pub(crate) discrete: bool,
 }
 
+/// The index of a discrete action (components in {-1, 0, 1}, the first most significant) among
+/// the `3^du` outputs of a `joint` head.
+fn joint_index(u: &[f32]) -> usize {
+    u.iter().fold(0, |i, &v| i * 3 + (v.round().clamp(-1.0, 1.0) as i64 + 1) as usize)
+}
+
+/// The first index of the largest value (NaN never wins).
+fn argmax(v: &[f32]) -> usize {
+    let mut best = 0;
+    for (i, &x) in v.iter().enumerate() {
+        if x > v[best] || v[best].is_nan() {
+            best = i;
+        }
+    }
+    best
+}
+
 impl Actions {
+    /// The targets of policy head `p` for `du` action components normalised by `stats`.
+    pub(crate) fn new(p: &PolicyConfig, du: usize, stats: Stats, discrete: bool) -> Self {
+        Self { head: p.head, modes: p.modes, du, stats, discrete }
+    }
+
+    /// Normalised targets `[B * du]`.
+    fn normalised(&self, u: &[f32]) -> Vec<f32> {
+        u.iter().enumerate().map(|(i, &v)| self.stats.norm(i % self.du, v)).collect()
+    }
+
     /// Eq. 1/4's loss for head outputs `out` `[B, outputs]` against raw actions `u` `[B * du]`:
-    /// squared error on normalised actions (regression) or the sum over action components of
-    /// the 3-way cross-entropy (classification).
+    /// squared error on normalised actions (regression), the sum over action components of the
+    /// 3-way cross-entropy (classification), the cross-entropy of the whole move (joint), or the
+    /// mixture's negative log-likelihood of the normalised action (mixture).
     pub(crate) fn loss(&self, out: Tensor<2>, u: &[f32], device: &Device) -> Tensor<1> {
-        let b = u.len() / self.du;
+        let (b, du) = (u.len() / self.du, self.du);
         match self.head {
             Head::Regression => {
-                let t: Vec<f32> =
-                    u.iter().enumerate().map(|(i, &v)| self.stats.norm(i % self.du, v)).collect();
-                let diff = out - tensor2(t, b, self.du, device);
+                let diff = out - tensor2(self.normalised(u), b, du, device);
                 (diff.clone() * diff).sum_dim(1).mean()
             }
             Head::Classification => {
-                let mut onehot = vec![0f32; b * self.du * 3];
+                let mut onehot = vec![0f32; b * du * 3];
                 for (i, &v) in u.iter().enumerate() {
                     onehot[i * 3 + (v.round().clamp(-1.0, 1.0) as i64 + 1) as usize] = 1.0;
                 }
-                let t: Tensor<3> = Tensor::from_data(TensorData::new(onehot, [b, self.du, 3]), device);
-                let logp = log_softmax(out.reshape([b, self.du, 3]), 2); // [B, du, 3]
+                let t: Tensor<3> = Tensor::from_data(TensorData::new(onehot, [b, du, 3]), device);
+                let logp = log_softmax(out.reshape([b, du, 3]), 2); // [B, du, 3]
                 (logp * t).sum().neg().div_scalar(b as f32)
+            }
+            Head::Joint => {
+                let n = Head::Joint.outputs(du, 0);
+                let mut onehot = vec![0f32; b * n];
+                for (r, row) in u.chunks(du).enumerate() {
+                    onehot[r * n + joint_index(row)] = 1.0;
+                }
+                let logp = log_softmax(out, 1); // [B, 3^du]
+                (logp * tensor2(onehot, b, n, device)).sum().neg().div_scalar(b as f32)
+            }
+            Head::Mixture => {
+                let k = self.modes;
+                let t: Tensor<3> = Tensor::from_data(TensorData::new(self.normalised(u), [b, 1, du]), device);
+                let logits = out.clone().slice([0..b, 0..k]); // [B, K]
+                let mean = out.clone().slice([0..b, k..k + k * du]).reshape([b, k, du]); // [B, K, du]
+                let raw = out.slice([0..b, k + k * du..k * (1 + 2 * du)]).reshape([b, k, du]);
+                let std = softplus(raw, 1.0).add_scalar(MIN_STD); // [B, K, du]
+                let z = (t.repeat_dim(1, k) - mean) / std.clone(); // [B, K, du]
+                // −log N(u; mean, std) of each component, less its constant du·ln(2π)/2: [B, K].
+                let nll = ((z.clone() * z).mul_scalar(0.5) + std.log()).sum_dim(2).reshape([b, k]);
+                let a = log_softmax(logits, 1) - nll; // log π_k + log N_k (+ const): [B, K]
+                let top = a.clone().max_dim(1).detach(); // [B, 1]
+                let lse = (a - top.clone()).exp().sum_dim(1).log() + top; // log p(u) (+ const): [B, 1]
+                let half_log_2pi = 0.5 * (2.0 * std::f32::consts::PI).ln();
+                lse.mean().neg().add_scalar(du as f32 * half_log_2pi)
             }
         }
     }
 
-    /// The actions the head outputs `out` `[B, outputs]` stand for: `[B * du]`, raw units.
+    /// The actions the head outputs `out` `[B, outputs]` stand for: `[B * du]`, raw units (the
+    /// mixture: the mean of each row's most likely component).
     pub(crate) fn decode(&self, out: Tensor<2>) -> Vec<f32> {
-        let b = out.dims()[0];
+        let [b, width] = out.dims();
+        let du = self.du;
+        if self.head == Head::Classification {
+            let idx = out.reshape([b, du, 3]).argmax(2); // [B, du, 1]
+            let v: Vec<i64> = idx.into_data().convert::<i64>().try_to_vec::<i64>().expect("int");
+            return v.into_iter().map(|k| k as f32 - 1.0).collect();
+        }
+        let v: Vec<f32> = out.into_data().convert::<f32>().try_to_vec::<f32>().expect("f32");
+        let denorm = |i: usize, x: f32| self.stats.denorm(i % du, x);
         match self.head {
-            Head::Regression => {
-                let v: Vec<f32> = out.into_data().convert::<f32>().try_to_vec::<f32>().expect("f32");
-                v.iter().enumerate().map(|(i, &x)| self.stats.denorm(i % self.du, x)).collect()
+            Head::Regression => v.iter().enumerate().map(|(i, &x)| denorm(i, x)).collect(),
+            Head::Classification => unreachable!("decoded above"),
+            Head::Joint => {
+                let mut u = Vec::with_capacity(b * du);
+                for row in v.chunks(width.max(1)) {
+                    let i = argmax(row);
+                    u.extend((0..du).map(|d| ((i / 3usize.pow((du - 1 - d) as u32)) % 3) as f32 - 1.0));
+                }
+                u
             }
-            Head::Classification => {
-                let idx = out.reshape([b, self.du, 3]).argmax(2); // [B, du, 1]
-                let v: Vec<i64> = idx.into_data().convert::<i64>().try_to_vec::<i64>().expect("int");
-                v.into_iter().map(|k| k as f32 - 1.0).collect()
+            Head::Mixture => {
+                let k = self.modes;
+                let mut u = Vec::with_capacity(b * du);
+                for row in v.chunks(width.max(1)) {
+                    let best = argmax(&row[..k]);
+                    u.extend((0..du).map(|d| denorm(d, row[k + best * du + d])));
+                }
+                u
             }
         }
     }
@@ -136,15 +208,38 @@ fn invalid(field: &str, value: impl ToString, expected: &str) -> LearnError {
     LearnError::InvalidConfig { field: field.into(), value: value.to_string(), expected: expected.into() }
 }
 
-fn check_head(head: Head, discrete_actions: bool, field: &str) -> Result<()> {
-    if head == Head::Classification && !discrete_actions {
+/// Checks policy head `p` (at config key `field`, e.g. `policy.head`) against the actions.
+fn check_head(p: &PolicyConfig, du: usize, discrete_actions: bool, field: &str) -> Result<()> {
+    let name = match p.head {
+        Head::Classification => "classification",
+        Head::Joint => "joint",
+        _ => "",
+    };
+    if !name.is_empty() && !discrete_actions {
         return Err(invalid(
             field,
-            "\"classification\"",
-            "\"regression\": the classification head needs discrete actions",
+            format!("\"{name}\""),
+            &format!("\"regression\" or \"mixture\": the {name} head needs discrete actions"),
         ));
     }
+    if p.head == Head::Joint && du > MAX_JOINT_COMPONENTS {
+        return Err(invalid(
+            field,
+            "\"joint\"",
+            &format!("a head with at most {MAX_JOINT_COMPONENTS} action components (the actions have {du})"),
+        ));
+    }
+    if p.head == Head::Mixture && !(1..=MAX_MODES).contains(&p.modes) {
+        let modes = field.rsplit_once('.').map_or("modes".to_string(), |(pre, _)| format!("{pre}.modes"));
+        return Err(invalid(&modes, p.modes, &format!("1 to {MAX_MODES} mixture components")));
+    }
     Ok(())
+}
+
+/// The action statistics a policy head trains against: the training rows' for a head that
+/// normalises actions, the identity for one that reads {-1, 0, 1}.
+fn action_stats(head: Head, u: &[f32], du: usize, rows: &[usize]) -> Stats {
+    if head.normalises_actions() { Stats::of(u, du, rows) } else { Stats::identity(du) }
 }
 
 // --- saving ---------------------------------------------------------------------------------------
@@ -499,7 +594,7 @@ mod tests {
             encoder: Encoder::new(&ecfg, 8, 8, &mut rng, device).unwrap(),
             latent: LatentMap::new(4, &[4], 2, &mut rng, device),
             policy: PolicyNet::new(
-                &PolicyConfig { hidden: vec![4], head: Head::Regression },
+                &PolicyConfig { hidden: vec![4], head: Head::Regression, ..PolicyConfig::default() },
                 2,
                 2,
                 2,
@@ -517,6 +612,124 @@ mod tests {
         let enc = g.remove::<4>(m.encoder.convs[0].weight.id).is_some();
         let lat = g.remove::<2>(m.latent.mlp.layers[0].weight.id).is_some();
         (enc, lat)
+    }
+
+    /// `head` (`modes` components) trained full-batch on inputs `x` `[N, 1]` and actions `u`
+    /// `[N * du]`; the decoded actions on `probe` `[M, 1]` and the head outputs there.
+    fn fit_head(
+        head: Head,
+        modes: usize,
+        du: usize,
+        x: &[f32],
+        u: &[f32],
+        probe: &[f32],
+    ) -> (Vec<f32>, Vec<f32>) {
+        let device = crate::device();
+        let p = PolicyConfig { hidden: vec![32, 32], head, modes };
+        let actions = Actions::new(&p, du, Stats::identity(du), true);
+        let mut mlp = Mlp::new(&p.sizes(1, du), &mut SplitMix64::new(5), &device);
+        let mut optim = crate::cpu::adam();
+        let xs = tensor2(x.to_vec(), x.len(), 1, &device);
+        for _ in 0..400 {
+            let loss = actions.loss(mlp.forward(xs.clone()), u, &device);
+            let grads = GradientsParams::from_grads(loss.backward(), &mlp);
+            mlp = optim.step(1e-2, mlp, grads);
+        }
+        let out = mlp.forward(tensor2(probe.to_vec(), probe.len(), 1, &device));
+        let raw = out.clone().into_data().convert::<f32>().try_to_vec::<f32>().unwrap();
+        (actions.decode(out), raw)
+    }
+
+    #[test]
+    fn mixture_head_recovers_both_modes_where_squared_error_predicts_their_mean() {
+        // Whatever x is, half the actions are +1 and half −1 (every other row).
+        let mut rng = SplitMix64::new(3);
+        let x: Vec<f32> = (0..400).map(|_| rng.uniform() as f32 * 2.0 - 1.0).collect();
+        let u: Vec<f32> = (0..400).map(|i| if i % 2 == 0 { 1.0 } else { -1.0 }).collect();
+        let probe = [-0.9f32, -0.3, 0.0, 0.4, 0.8];
+        let (mse, _) = fit_head(Head::Regression, 1, 1, &x, &u, &probe);
+        for a in &mse {
+            assert!(a.abs() < 0.2, "squared error predicts the modes' mean 0, not {a}");
+        }
+        let (mix, raw) = fit_head(Head::Mixture, 2, 1, &x, &u, &probe);
+        for (a, row) in mix.iter().zip(raw.chunks(6)) {
+            assert!((a.abs() - 1.0).abs() < 0.1, "the mixture acts on a mode (±1), not {a}");
+            let (l0, l1) = (row[0], row[1]);
+            let w0 = 1.0 / (1.0 + (l1 - l0).exp());
+            assert!((0.3..0.7).contains(&w0), "both modes weigh about a half, not {w0} and {}", 1.0 - w0);
+            let mut means = [row[2], row[3]];
+            means.sort_by(f32::total_cmp);
+            assert!((means[0] + 1.0).abs() < 0.1 && (means[1] - 1.0).abs() < 0.1, "means {means:?}");
+            let std = |r: f32| (1.0 + r.exp()).ln() + MIN_STD;
+            assert!(std(row[4]) < 0.2 && std(row[5]) < 0.2, "each mode is narrow: {row:?}");
+        }
+    }
+
+    #[test]
+    fn joint_head_acts_on_the_likeliest_move_where_per_component_heads_combine_two() {
+        // Moves (1, −1) 40 %, (−1, 1) 35 %, (−1, −1) 25 %: each component on its own is −1 more
+        // often, so the per-component head picks (−1, −1), the rarest move; the joint one the
+        // likeliest, (1, −1).
+        let pattern: [[f32; 2]; 20] = std::array::from_fn(|i| match i {
+            0..8 => [1.0, -1.0],
+            8..15 => [-1.0, 1.0],
+            _ => [-1.0, -1.0],
+        });
+        // Whole blocks of the pattern at each of three inputs, so that those are its
+        // frequencies at every input the heads are asked about.
+        let probe = [-0.7f32, 0.1, 0.6];
+        let x: Vec<f32> = (0..600).map(|i| probe[(i / 20) % 3]).collect();
+        let u: Vec<f32> = (0..600).flat_map(|i| pattern[i % 20]).collect();
+        let (joint, _) = fit_head(Head::Joint, 0, 2, &x, &u, &probe);
+        let (each, _) = fit_head(Head::Classification, 0, 2, &x, &u, &probe);
+        for i in 0..probe.len() {
+            assert_eq!(&joint[2 * i..2 * i + 2], &[1.0, -1.0], "joint at {}", probe[i]);
+            assert_eq!(&each[2 * i..2 * i + 2], &[-1.0, -1.0], "per component at {}", probe[i]);
+        }
+    }
+
+    #[test]
+    fn head_losses_are_their_hand_computed_values() {
+        let device = crate::device();
+        let loss = |p: &PolicyConfig, du: usize, out: Vec<f32>, u: &[f32]| {
+            let a = Actions::new(p, du, Stats::identity(du), true);
+            let n = out.len();
+            a.loss(tensor2(out, 1, n, &device), u, &device).into_scalar::<f32>()
+        };
+        // Nine equal logits: ln 9, whatever the move.
+        let joint = PolicyConfig { head: Head::Joint, ..PolicyConfig::default() };
+        assert!((loss(&joint, 2, vec![0.0; 9], &[1.0, 0.0]) - 9f32.ln()).abs() < 1e-5);
+        // One logit of 3 at index 5 = (0, 1) (1·3 + 2): −log softmax at 5.
+        let mut out = vec![0.0f32; 9];
+        out[5] = 3.0;
+        let want = (8.0 + 3f32.exp()).ln() - 3.0;
+        assert!((loss(&joint, 2, out.clone(), &[0.0, 1.0]) - want).abs() < 1e-5);
+        let a = Actions::new(&joint, 2, Stats::identity(2), true);
+        assert_eq!(a.decode(tensor2(out, 1, 9, &device)), vec![0.0, 1.0]);
+        // One component of mean 0 and softplus(r) + MIN_STD = 1: the standard normal's
+        // −log density at 0.5, ln(2π)/2 + 0.125; two equal components give the same.
+        let r = ((1.0 - MIN_STD).exp() - 1.0).ln();
+        let one = PolicyConfig { head: Head::Mixture, modes: 1, ..PolicyConfig::default() };
+        let want = 0.5 * (2.0 * std::f32::consts::PI).ln() + 0.125;
+        assert!((loss(&one, 1, vec![0.0, 0.0, r], &[0.5]) - want).abs() < 1e-5);
+        let two = PolicyConfig { modes: 2, ..one };
+        assert!((loss(&two, 1, vec![0.7, 0.7, 0.0, 0.0, r, r], &[0.5]) - want).abs() < 1e-5);
+        // The most likely component's mean, in raw units.
+        let a = Actions::new(&two, 1, Stats { mean: vec![10.0], std: vec![2.0] }, false);
+        assert_eq!(a.decode(tensor2(vec![0.1, 0.9, -1.0, 1.5, r, r], 1, 6, &device)), vec![13.0]);
+    }
+
+    #[test]
+    fn heads_that_cannot_fit_the_actions_are_refused() {
+        let head = |head, modes| PolicyConfig { head, modes, ..PolicyConfig::default() };
+        let err = check_head(&head(Head::Joint, 5), 3, false, "policy.head").unwrap_err().to_string();
+        assert!(err.contains("policy.head") && err.contains("discrete"), "{err}");
+        let err = check_head(&head(Head::Joint, 5), 7, true, "policy.head").unwrap_err().to_string();
+        assert!(err.contains("at most 6"), "{err}");
+        let err = check_head(&head(Head::Mixture, 0), 2, false, "policy.head").unwrap_err().to_string();
+        assert!(err.contains("policy.modes") && err.contains("1 to 64"), "{err}");
+        assert!(check_head(&head(Head::Mixture, 3), 2, false, "policy.head").is_ok());
+        assert!(check_head(&head(Head::Joint, 5), 2, true, "head").is_ok());
     }
 
     #[test]

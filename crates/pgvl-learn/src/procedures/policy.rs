@@ -61,7 +61,7 @@ impl Task<PolicyNet> for PolicyTask<'_> {
 /// Eq. 1: trains π_mp(x, y) → u on the planner dataset into the checkpoint folder `out.dir`.
 pub fn train_policy(plan: &EpisodeSet, cfg: &PolicyTrainConfig, out: StageDir<'_>) -> Result<Checkpoint> {
     cfg.fit.validate("fit")?;
-    check_head(cfg.policy.head, plan.discrete_actions, "policy.head")?;
+    check_head(&cfg.policy, plan.du, plan.discrete_actions, "policy.head")?;
     let cost = Cost::policy(&cfg.policy, plan.dx + plan.dy, plan.du);
     check_fits("π_mp", "policy.hidden, fit.batch_size", cost.train_bytes(cfg.fit.batch_size))?;
     let device = crate::device();
@@ -69,10 +69,7 @@ pub fn train_policy(plan: &EpisodeSet, cfg: &PolicyTrainConfig, out: StageDir<'_
     let norm = Normalization {
         x: Stats::of(&plan.x, plan.dx, &train),
         y: Stats::of(&plan.y, plan.dy, &train),
-        u: match cfg.policy.head {
-            Head::Classification => Stats::identity(plan.du),
-            Head::Regression => Stats::of(&plan.u, plan.du, &train),
-        },
+        u: action_stats(cfg.policy.head, &plan.u, plan.du, &train),
     };
     let config = CheckpointConfig::new(
         &plan.world,
@@ -89,12 +86,7 @@ pub fn train_policy(plan: &EpisodeSet, cfg: &PolicyTrainConfig, out: StageDir<'_
         set: plan,
         rows: [train, val],
         norm: &norm,
-        actions: Actions {
-            head: cfg.policy.head,
-            du: plan.du,
-            stats: norm.u.clone(),
-            discrete: plan.discrete_actions,
-        },
+        actions: Actions::new(&cfg.policy, plan.du, norm.u.clone(), plan.discrete_actions),
     };
     let saver =
         NamedSaver { device: device.clone(), meta: weight_meta(CheckpointKind::Policy), refreeze: false };

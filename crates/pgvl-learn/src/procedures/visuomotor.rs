@@ -200,8 +200,7 @@ pub fn train_visuomotor(
     let seed = if latent_phase { cfg.latent.seed } else { cfg.e2e.seed };
     let val_fraction = if latent_phase { cfg.latent.val_fraction } else { cfg.e2e.val_fraction };
     let (train, val) = demo.split_by_episode(val_fraction, seed);
-    let actions =
-        Actions { head: pcfg.head, du: d.du, stats: norm.u.clone(), discrete: demo.discrete_actions };
+    let actions = Actions::new(&pcfg, d.du, norm.u.clone(), demo.discrete_actions);
     let task = |latents| DemoTask {
         set: &demo,
         rows: [train.clone(), val.clone()],
