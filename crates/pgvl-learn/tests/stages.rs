@@ -340,3 +340,57 @@ fn algorithm_1_runs_end_to_end() {
         assert!(out.join(stage).join("weights.safetensors").exists(), "{stage}");
     }
 }
+
+#[test]
+fn the_multimodal_heads_train_every_policy_stage_and_act() {
+    let f = fixture();
+    let plan = EpisodeSet::load(&f.data.join("plan.safetensors"), false).unwrap();
+    let demo = EpisodeSet::load(&f.data.join("demo.safetensors"), true).unwrap();
+    let test = EpisodeSet::load(&f.data.join("test.safetensors"), true).unwrap();
+    let rows = test.steps().min(64);
+    let (x, y) = (&test.x[..rows * test.dx], &test.y[..rows * test.dy]);
+    let (h, w) = test.image_hw;
+    let images = &test.image.as_deref().unwrap()[..rows * h * w];
+    let falls = |dir: &Path| {
+        let r = records(dir);
+        let (first, last) = (r.first().unwrap().train_loss, r.last().unwrap().train_loss);
+        assert!(last < first, "{}: loss {first} → {last} did not fall", dir.display());
+    };
+    for head in [Head::Joint, Head::Mixture] {
+        let name = format!("{head:?}");
+        let policy = PolicyConfig { hidden: vec![32], head, modes: 3 };
+        let pcfg = PolicyTrainConfig { policy, fit: fit(4, 64, 3e-3) };
+        let pi = train_policy(&plan, &pcfg, StageDir::new(&f.root.join(format!("pi-{name}")))).unwrap();
+        falls(&pi.dir);
+        let u = MpPolicy::load(&pi).unwrap().act(x, y);
+        assert_eq!(u.len(), rows * test.du, "{name}");
+        if head == Head::Joint {
+            assert!(u.iter().all(|v| [-1.0, 0.0, 1.0].contains(v)), "{name}: moves {u:?}");
+        }
+        // π_img starts from this π_mp and trains through its head (Eq. 4).
+        let e2e = train_visuomotor(
+            &demo,
+            &pi,
+            &f.autoencoder,
+            Variant::E2eY,
+            &visuomotor_cfg(),
+            StageDir::new(&f.root.join(format!("e2e-{name}"))),
+        )
+        .unwrap();
+        let bcfg = BaselineTrainConfig {
+            encoder: tiny_encoder(),
+            hidden: vec![32],
+            head,
+            modes: 3,
+            fit: fit(3, 32, 3e-3),
+            demo_episodes: 0,
+        };
+        let bc = train_image_bc(&demo, &bcfg, StageDir::new(&f.root.join(format!("bc-{name}")))).unwrap();
+        falls(&bc.dir);
+        for ckpt in [&e2e, &bc] {
+            let u = ImagePolicyRunner::load(ckpt).unwrap().act(x, images);
+            assert_eq!(u.len(), rows * test.du, "{name}: {}", ckpt.dir.display());
+            assert!(u.iter().all(|v| v.is_finite()), "{name}: {u:?}");
+        }
+    }
+}
