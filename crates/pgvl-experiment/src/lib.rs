@@ -17,12 +17,16 @@
 //! ```
 
 pub mod config;
+pub mod dagger;
 mod error;
 pub mod evaluate;
 pub mod fs;
 pub mod reproduce;
 pub mod worlds;
 
+pub use dagger::{
+    DaggerConfig, DaggerRound, DaggerRunConfig, dagger, expert_action, expert_of_dataset, state_seed,
+};
 pub use error::{ExperimentError, Result};
 pub use evaluate::{EvalReport, Trained, evaluate, summary_line};
 pub use worlds::{

@@ -4,17 +4,13 @@
 use pgvl_data::{Expert, start_episode};
 use pgvl_experiment::worlds::ExpertEpisode;
 use pgvl_experiment::{WorldEntry, WorldExpert, WorldVisitor};
-use pgvl_world::{AnyWorld, Step, World as _, derive_seed};
+use pgvl_world::{AnyWorld, Step, World as _};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
 use rayon::prelude::*;
 
 use crate::{f32_bytes, f32s, keywords, py_err};
-
-/// Where the seed of a plan made from the middle of an episode comes from: the state itself, so
-/// that the expert answers a state the same way whenever it is asked.
-const STATE_STREAM: u64 = 0x0073_7461_7465; // "state"
 
 /// A world built from its name and keywords, with its expert and resolved config.
 struct Built {
@@ -86,8 +82,8 @@ impl Sim {
             Some(p) => p,
             None => {
                 let (x, y) = (self.world.x(), self.world.y());
-                let seed =
-                    x.iter().chain(&y).fold(STATE_STREAM, |h, v| derive_seed(h, u64::from(v.to_bits())));
+                // Seeded by the state: the expert answers a state the same way whenever asked.
+                let seed = pgvl_experiment::state_seed(&x, &y);
                 self.plan.insert(self.expert.begin(&self.world, seed)?)
             }
         };

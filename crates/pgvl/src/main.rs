@@ -4,6 +4,7 @@
 //! running. Errors are one line on stderr.
 
 mod bench;
+mod dagger;
 mod eval;
 mod export;
 mod generate;
@@ -71,6 +72,8 @@ enum Command {
     Reproduce(ReproduceArgs),
     /// Roll a trained policy out from every test trajectory and score it with the paper's metrics.
     Eval(EvalArgs),
+    /// Train π_mp by DAgger: roll it out, let the planner relabel every visited state, retrain; each round scored.
+    Dagger(DaggerArgs),
     /// Solve a file of planar-arm problems (circles as obstacles) with RRT-Connect: one JSON line each.
     Plan(PlanArgs),
     /// Write a random set of arm problems whose straight-line motion collides, in `plan`'s format.
@@ -232,6 +235,29 @@ struct TrainArgs {
     print_config: bool,
     /// Replace an existing output folder (only one that a pgvl command wrote: it holds a
     /// config.json).
+    #[arg(long)]
+    force: bool,
+}
+
+#[derive(Args)]
+#[command(after_help = "Example:\n  pgvl generate grid-obstacles --out runs/go\n  \
+    pgvl dagger --data runs/go --out runs/go-dagger --set dagger.rounds=3 --set dagger.episodes=1000")]
+struct DaggerArgs {
+    /// A dataset folder from `pgvl generate`: its plan split trains π_mp and gives the rollouts' starts, its test split scores every round, its config.json gives the planner.
+    #[arg(long)]
+    data: PathBuf,
+    /// Output folder (round-0 .. round-R checkpoints, dagger.json, report.md, config.json); must not exist or be empty, unless --force.
+    #[arg(long)]
+    out: PathBuf,
+    #[command(flatten)]
+    layers: ConfigArgs,
+    /// Seed of π_mp's weights, validation split and batch order, and of DAgger's draws.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Print the resolved config (`policy.*`, `dagger.rounds`, `dagger.beta`, `dagger.episodes`, `dagger.slack`, `dagger.seed`) as TOML and exit.
+    #[arg(long)]
+    print_config: bool,
+    /// Replace an existing output folder (only one that a pgvl command wrote: it holds a config.json).
     #[arg(long)]
     force: bool,
 }
@@ -516,6 +542,7 @@ fn main() -> ExitCode {
         }
         Command::Problems(args) => plan::problems(args),
         Command::Reproduce(args) => reproduce::run(args, quiet),
+        Command::Dagger(args) => dagger::run(args, quiet),
         Command::Bench { what: BenchCommand::Train { data, warmup, steps } } => {
             bench::train(data, threads, warmup, steps)
         }

@@ -26,6 +26,15 @@ impl TrainBar {
         Self(crate::progress::bar(quiet, TEMPLATE))
     }
 
+    /// Prints `line` above the bar; false (nothing printed) where the bar is hidden.
+    pub(crate) fn println(&self, line: &str) -> bool {
+        if self.0.is_hidden() {
+            return false;
+        }
+        self.0.println(line);
+        true
+    }
+
     /// A bar drawn among the others of `bars` (hidden with `quiet` or when `bars` is).
     pub(crate) fn in_multi(bars: &indicatif::MultiProgress, quiet: bool) -> Self {
         let bar = crate::progress::bar(quiet, TEMPLATE);

@@ -9,9 +9,7 @@
 //! networks are the same code everywhere.
 
 use burn::nn::Linear;
-use burn::optim::{
-    Adam, AdamConfig, AdamState, AdaptiveMomentumState, LearningRate, ModuleOptimizer, Optimizer,
-};
+use burn::optim::{Adam, AdamConfig, AdamState, LearningRate, ModuleOptimizer, Optimizer};
 use burn::tensor::activation::relu as relu_op;
 use burn::tensor::module::{conv_transpose2d, conv2d};
 use burn::tensor::ops::{ConvOptions, ConvTransposeOptions};
@@ -176,6 +174,7 @@ pub(crate) fn adam() -> ModuleOptimizer {
 
 /// Adam whose step on burn-flex is pgvl's kernel; burn's `Adam` on every other backend.
 #[derive(Clone)]
+#[cfg_attr(not(feature = "flex"), allow(dead_code))] // β and ε are read by the flex kernel only
 pub(crate) struct FusedAdam {
     beta_1: f32,
     beta_2: f32,
@@ -204,6 +203,7 @@ impl Optimizer for FusedAdam {
             })
         {
             use burn::backend::Dispatch;
+            use burn::optim::AdaptiveMomentumState;
             use op::CpuKernels;
             let (time, m1, m2) = match state {
                 Some(s) => (s.momentum.time + 1, s.momentum.moment_1, s.momentum.moment_2),

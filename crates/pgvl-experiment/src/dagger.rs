@@ -1,0 +1,479 @@
+//! DAgger with the planner as the expert, for π_mp: train on the planner data, roll the policy
+//! out from planner trajectories' starts, ask the planner for its action at every state the
+//! rollouts visited, add those rows to the data, train again (Ross, Gordon and Bagnell, 2011).
+//!
+//! The planner answers from any state, which no human demonstrator can. Its answers are
+//! consistent: the plan from a state is seeded by the state itself ([`state_seed`]), so the same
+//! state gets the same action however often it is asked, and relabelled rows never contradict
+//! each other. Each round trains π_mp afresh, with the same config and seed, on everything
+//! gathered so far, and is scored on the test split as `pgvl eval` scores a policy.
+
+use std::path::Path;
+
+use pgvl_data::Expert;
+use pgvl_eval::{MethodSummary, Policy, RolloutConfig, TestTrajectory, rollout_all};
+use pgvl_learn::{Checkpoint, EpisodeSet, PolicyTrainConfig, StageDir, TrainProgress, train_policy};
+use pgvl_world::{AnyWorld, SplitMix64, World, derive_seed};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::evaluate::{Trained, evaluate, test_trajectories};
+use crate::worlds::{WorldEntry, WorldExpert, WorldVisitor};
+use crate::{ExperimentError, Result};
+
+/// Where the seed of a plan made from the middle of an episode comes from.
+const STATE_STREAM: u64 = 0x0073_7461_7465; // "state"
+
+/// The planner's seed for a plan from state `x` in environment `y`: a function of the values'
+/// bits, so that the expert answers a state the same way whenever it is asked.
+pub fn state_seed(x: &[f32], y: &[f32]) -> u64 {
+    x.iter().chain(y).fold(STATE_STREAM, |h, v| derive_seed(h, u64::from(v.to_bits())))
+}
+
+/// The expert's action from state `x` in environment `y`: `Ok(None)` where it considers the
+/// goal reached, an error where it cannot plan from there (a state inside an obstacle, one cut
+/// off from the goal).
+pub fn expert_action(
+    world: &AnyWorld,
+    expert: &WorldExpert,
+    x: &[f32],
+    y: &[f32],
+) -> std::result::Result<Option<Vec<f32>>, String> {
+    let mut w = world.clone();
+    w.set_state(x, y).map_err(|e| e.to_string())?;
+    let mut plan = expert.begin(&w, state_seed(x, y))?;
+    Ok(expert.next(&mut plan, &w))
+}
+
+/// The expert of the `generate` config that a dataset folder's `config.json` holds.
+pub fn expert_of_dataset(dir: &Path, world: &str) -> Result<WorldExpert> {
+    let path = dir.join("config.json");
+    let text = std::fs::read_to_string(&path).map_err(|e| {
+        ExperimentError::input(format!("{}: {e} (expected the config `pgvl generate` saves)", path.display()))
+    })?;
+    struct Of(String, std::path::PathBuf);
+    impl WorldVisitor for Of {
+        type Output = Result<WorldExpert>;
+        fn visit<W: WorldEntry>(self) -> Self::Output {
+            let cfg: W = serde_json::from_str(&self.0)
+                .map_err(|e| ExperimentError::input(format!("{}: {e}", self.1.display())))?;
+            cfg.validate_world()?;
+            Ok(cfg.expert())
+        }
+    }
+    crate::visit(world, Of(text, path)).and_then(|r| r)
+}
+
+/// DAgger's settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DaggerConfig {
+    /// Rounds of rollouts, relabelling and retraining after the first π_mp (0: cloning alone).
+    pub rounds: usize,
+    /// β: in round r (1, 2, ...) each step of a rollout takes the expert's action with
+    /// probability β^r and the policy's otherwise (0: the policy alone).
+    pub beta: f64,
+    /// Rollouts per round, from the starts and layouts of this many planner trajectories,
+    /// drawn anew each round.
+    pub episodes: usize,
+    /// Steps a rollout runs beyond the length of the planner trajectory it starts from.
+    pub slack: usize,
+    /// Seed of the draws: the trajectories and which steps follow the expert.
+    pub seed: u64,
+}
+
+impl Default for DaggerConfig {
+    fn default() -> Self {
+        Self { rounds: 3, beta: 0.5, episodes: 1000, slack: 10, seed: 0 }
+    }
+}
+
+/// The most rounds one run takes.
+pub const MAX_ROUNDS: usize = 100;
+/// The longest slack, in steps.
+pub const MAX_SLACK: usize = 10_000;
+
+impl DaggerConfig {
+    /// Checks the fields (under `prefix`, e.g. `dagger.`), naming the first bad one.
+    pub fn validate(&self, prefix: &str) -> Result<()> {
+        let bad = |field: &str, value: String, expected: &str| {
+            Err(ExperimentError::input(format!("{prefix}{field} = {value}: expected {expected}")))
+        };
+        if self.rounds > MAX_ROUNDS {
+            return bad("rounds", self.rounds.to_string(), &format!("at most {MAX_ROUNDS}"));
+        }
+        if !(0.0..=1.0).contains(&self.beta) {
+            return bad("beta", self.beta.to_string(), "a number from 0 to 1");
+        }
+        if self.rounds > 0 && self.episodes == 0 {
+            return bad("episodes", "0".into(), "at least 1 rollout per round");
+        }
+        if self.slack > MAX_SLACK {
+            return bad("slack", self.slack.to_string(), &format!("at most {MAX_SLACK} steps"));
+        }
+        Ok(())
+    }
+}
+
+/// Everything `pgvl dagger` runs: π_mp's training stage and DAgger's settings.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DaggerRunConfig {
+    /// π_mp's architecture and optimisation, the same in every round.
+    pub policy: PolicyTrainConfig,
+    /// The rounds.
+    pub dagger: DaggerConfig,
+}
+
+/// One round: the data π_mp trained on and how it did.
+#[derive(Debug, Clone, Serialize)]
+pub struct DaggerRound {
+    /// 0 for π_mp on the planner data alone.
+    pub round: usize,
+    /// β^round, the share of rollout steps that followed the expert (0 in round 0: no rollouts).
+    pub beta: f64,
+    /// Rows π_mp trained on.
+    pub rows: usize,
+    /// Rows this round's relabelling added (0 in round 0).
+    pub added: usize,
+    /// Visited states the expert could not plan from, left out.
+    pub refused: usize,
+    /// Rollouts of this round whose path touched an obstacle, a share (0 in round 0).
+    pub rollout_collision_rate: f64,
+    /// The round's π_mp on the test split: rollouts of the trajectories' lengths, then of the
+    /// horizon.
+    pub methods: Vec<MethodSummary>,
+    /// Seconds this round took (rollouts, relabelling, training, scoring).
+    pub seconds: f64,
+}
+
+/// What the rollouts of one round gave.
+struct Gathered {
+    x: Vec<f32>,
+    u: Vec<f32>,
+    y: Vec<f32>,
+    offsets: Vec<usize>,
+    refused: usize,
+    collided: usize,
+}
+
+/// π_mp with the expert's action in place of the policy's at a seeded share `beta` of the steps.
+struct Mixed<'a> {
+    policy: &'a dyn Policy,
+    world: &'a AnyWorld,
+    expert: &'a WorldExpert,
+    beta: f64,
+    seed: u64,
+    dx: usize,
+    dy: usize,
+}
+
+impl Policy for Mixed<'_> {
+    fn needs_images(&self) -> bool {
+        false
+    }
+    fn act(&self, x: &[f32], y: &[f32], images: &[u8]) -> Vec<f32> {
+        let mut u = self.policy.act(x, y, images);
+        let rows = x.len() / self.dx.max(1);
+        if self.beta <= 0.0 || rows == 0 {
+            return u;
+        }
+        let du = u.len() / rows;
+        let (world, expert, beta, seed, dx, dy) =
+            (self.world, self.expert, self.beta, self.seed, self.dx, self.dy);
+        u.par_chunks_mut(du.max(1)).enumerate().for_each(|(i, a)| {
+            let (xi, yi) = (&x[i * dx..(i + 1) * dx], &y[i * dy..(i + 1) * dy]);
+            let draw = SplitMix64::new(derive_seed(seed, state_seed(xi, yi))).uniform();
+            if draw < beta {
+                match expert_action(world, expert, xi, yi) {
+                    Ok(Some(e)) if e.len() == a.len() => a.copy_from_slice(&e),
+                    Ok(None) => a.fill(0.0),
+                    // The policy's action where the expert has none.
+                    _ => {}
+                }
+            }
+        });
+        u
+    }
+}
+
+/// Rolls `policy` (mixed with the expert at `beta`) out from `starts` and labels every visited
+/// state but the last with the expert's action (the stay action, zeros, where it is at its goal).
+fn gather(
+    world: &AnyWorld,
+    expert: &WorldExpert,
+    policy: &dyn Policy,
+    starts: &[TestTrajectory],
+    slack: usize,
+) -> Result<Gathered> {
+    let spec = world.spec();
+    let (dx, du, dy) = (spec.state_dim, spec.action_dim, spec.env_dim);
+    let rollouts =
+        rollout_all(world, policy, starts, &|i| starts[i].len(du) + slack, &RolloutConfig::default())?;
+    let labelled: Vec<(Vec<f32>, Vec<f32>, usize)> = rollouts
+        .par_iter()
+        .zip(starts)
+        .map(|(r, t)| {
+            let (mut xs, mut us, mut refused) = (Vec::new(), Vec::new(), 0);
+            let steps = r.states.len() / dx - 1;
+            for s in 0..steps {
+                let x = &r.states[s * dx..(s + 1) * dx];
+                match expert_action(world, expert, x, &t.y) {
+                    Ok(a) => {
+                        xs.extend_from_slice(x);
+                        us.extend(a.unwrap_or_else(|| vec![0.0; du]));
+                    }
+                    Err(_) => refused += 1,
+                }
+            }
+            (xs, us, refused)
+        })
+        .collect();
+    let mut g = Gathered {
+        x: Vec::new(),
+        u: Vec::new(),
+        y: Vec::new(),
+        offsets: vec![0],
+        refused: 0,
+        collided: rollouts.iter().filter(|r| r.collisions > 0).count(),
+    };
+    for ((xs, us, refused), t) in labelled.into_iter().zip(starts) {
+        g.refused += refused;
+        let n = xs.len() / dx;
+        if n == 0 {
+            continue;
+        }
+        g.x.extend(xs);
+        g.u.extend(us);
+        for _ in 0..n {
+            g.y.extend_from_slice(&t.y[..dy]);
+        }
+        g.offsets.push(g.offsets.last().unwrap() + n);
+    }
+    Ok(g)
+}
+
+/// Appends `g`'s rollouts to `data` as new episodes.
+fn aggregate(data: &mut EpisodeSet, g: Gathered) {
+    let base = data.steps();
+    data.x.extend(g.x);
+    data.u.extend(g.u);
+    data.y.extend(g.y);
+    data.offsets.extend(g.offsets[1..].iter().map(|o| base + o));
+}
+
+/// `k` of `n` indices, drawn without replacement by a seeded shuffle, in ascending order.
+fn draw(n: usize, k: usize, seed: u64) -> Vec<usize> {
+    let mut idx: Vec<usize> = (0..n).collect();
+    let mut rng = SplitMix64::new(seed);
+    let k = k.min(n);
+    for i in 0..k {
+        let j = i + (rng.uniform() * (n - i) as f64) as usize;
+        idx.swap(i, j.min(n - 1));
+    }
+    let mut out = idx[..k].to_vec();
+    out.sort_unstable();
+    out
+}
+
+/// Runs DAgger: π_mp on `plan`, then `cfg.rounds` rounds of rollouts from `plan`'s trajectories,
+/// relabelling by `expert` and retraining, each round's checkpoint in `out/round-R` (which
+/// must not exist) and each scored on `test`. Calls `on_round` after every round.
+#[allow(clippy::too_many_arguments)]
+pub fn dagger(
+    plan: &EpisodeSet,
+    test: &EpisodeSet,
+    expert: &WorldExpert,
+    policy: &PolicyTrainConfig,
+    cfg: &DaggerConfig,
+    out: &Path,
+    progress: &dyn TrainProgress,
+    on_round: &mut dyn FnMut(&DaggerRound),
+) -> Result<Vec<DaggerRound>> {
+    cfg.validate("dagger.")?;
+    let world = crate::worlds::of_dataset(plan)?;
+    if test.world != plan.world || test.world_config != plan.world_config {
+        return Err(ExperimentError::input(format!(
+            "{}: a dataset of another world or world config than {}",
+            test.path.display(),
+            plan.path.display()
+        )));
+    }
+    let starts = test_trajectories(plan);
+    let mut data = plan.clone();
+    let mut rounds = Vec::new();
+    let mut last: Option<Checkpoint> = None;
+    for round in 0..=cfg.rounds {
+        let t0 = std::time::Instant::now();
+        let beta = if round == 0 { 0.0 } else { cfg.beta.powi(round as i32) };
+        let (mut added, mut refused, mut collision_rate) = (0, 0, 0.0);
+        if let Some(ckpt) = &last {
+            let trained = Trained::load(ckpt)?;
+            let mixed = Mixed {
+                policy: &trained,
+                world: &world,
+                expert,
+                beta,
+                seed: derive_seed(cfg.seed, 2 * round as u64 + 1),
+                dx: plan.dx,
+                dy: plan.dy,
+            };
+            let picked = draw(starts.len(), cfg.episodes, derive_seed(cfg.seed, 2 * round as u64));
+            let chosen: Vec<TestTrajectory> = picked.iter().map(|&i| starts[i].clone()).collect();
+            let g = gather(&world, expert, &mixed, &chosen, cfg.slack)?;
+            (added, refused) = (g.x.len() / plan.dx.max(1), g.refused);
+            collision_rate = g.collided as f64 / chosen.len().max(1) as f64;
+            aggregate(&mut data, g);
+        }
+        let dir = out.join(format!("round-{round}"));
+        std::fs::create_dir_all(&dir)
+            .map_err(|e| ExperimentError::input(format!("{}: {e}", dir.display())))?;
+        let ckpt = train_policy(&data, policy, StageDir::new(&dir).progress(progress))?;
+        let report = evaluate(&ckpt, test, &RolloutConfig::default())?;
+        let r = DaggerRound {
+            round,
+            beta,
+            rows: data.steps(),
+            added,
+            refused,
+            rollout_collision_rate: collision_rate,
+            methods: report.methods,
+            seconds: t0.elapsed().as_secs_f64(),
+        };
+        on_round(&r);
+        rounds.push(r);
+        last = Some(ckpt);
+    }
+    Ok(rounds)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pgvl_data::GreedyGridExpert;
+    use pgvl_plan::GreedyGridPlanner;
+    use pgvl_world::{GridConfig, GridWorld};
+
+    /// Always the same action.
+    struct Constant(Vec<f32>);
+    impl Policy for Constant {
+        fn needs_images(&self) -> bool {
+            false
+        }
+        fn act(&self, x: &[f32], _: &[f32], _: &[u8]) -> Vec<f32> {
+            (0..x.len() / 2).flat_map(|_| self.0.clone()).collect()
+        }
+    }
+
+    /// Trajectories of `len` steps from `x0` towards `goal` on the free 32×32 grid.
+    fn starts(cases: &[([f32; 2], [f32; 2])], len: usize) -> Vec<TestTrajectory> {
+        cases
+            .iter()
+            .map(|(x0, goal)| TestTrajectory {
+                y: goal.to_vec(),
+                states: x0.to_vec(),
+                actions: vec![0.0; 2 * len],
+            })
+            .collect()
+    }
+
+    #[test]
+    fn relabelled_rows_are_the_planners_moves_where_the_policy_went() {
+        let world = AnyWorld::Grid(GridWorld::new(GridConfig::default()).unwrap());
+        let expert = WorldExpert::Greedy(GreedyGridExpert);
+        // A policy that always moves right, from starts whose goals lie up and to the left.
+        let right = Constant(vec![1.0, 0.0]);
+        let cases = [([5.0, 5.0], [3.0, 20.0]), ([10.0, 12.0], [12.0, 12.0]), ([26.0, 8.0], [4.0, 4.0])];
+        let g = gather(&world, &expert, &right, &starts(&cases, 6), 2).unwrap();
+        assert_eq!((g.refused, g.collided), (0, 0));
+        assert_eq!(g.offsets, vec![0, 8, 16, 24], "6 + 2 steps each, every visited state but the last");
+        for (k, (x0, goal)) in cases.iter().enumerate() {
+            for t in 0..8 {
+                let row = g.offsets[k] + t;
+                // The policy's path: one cell right per step, then against the wall (x ≤ 29).
+                let x = [(x0[0] + t as f32).min(29.0), x0[1]];
+                assert_eq!(&g.x[2 * row..2 * row + 2], &x, "case {k} step {t}");
+                assert_eq!(&g.y[2 * row..2 * row + 2], goal);
+                let cell = |v: [f32; 2]| [v[0] as i32, v[1] as i32];
+                let want = if cell(x) == cell(*goal) {
+                    [0, 0]
+                } else {
+                    GreedyGridPlanner::action(cell(x), cell(*goal))
+                };
+                let want = [want[0] as f32, want[1] as f32];
+                assert_eq!(&g.u[2 * row..2 * row + 2], &want, "case {k} step {t}: the planner's move");
+            }
+        }
+        // The rows land after the planner data as new episodes.
+        let mut set = EpisodeSet {
+            path: "plan".into(),
+            world: "grid".into(),
+            world_config: String::new(),
+            dx: 2,
+            du: 2,
+            dy: 2,
+            x: vec![1.0; 6],
+            u: vec![0.0; 6],
+            y: vec![2.0; 6],
+            image: None,
+            image_hw: (0, 0),
+            offsets: vec![0, 3],
+            discrete_actions: true,
+        };
+        aggregate(&mut set, g);
+        assert_eq!(set.offsets, vec![0, 3, 11, 19, 27]);
+        assert_eq!((set.x.len(), set.u.len(), set.y.len()), (54, 54, 54));
+    }
+
+    #[test]
+    fn beta_one_follows_the_expert_and_beta_zero_the_policy() {
+        let world = AnyWorld::Grid(GridWorld::new(GridConfig::default()).unwrap());
+        let expert = WorldExpert::Greedy(GreedyGridExpert);
+        let stay = Constant(vec![0.0, 0.0]);
+        let cases = [([5.0, 5.0], [9.0, 15.0]), ([20.0, 12.0], [12.0, 12.0])];
+        let end = |beta: f64| {
+            let mixed = Mixed { policy: &stay, world: &world, expert: &expert, beta, seed: 3, dx: 2, dy: 2 };
+            let rollouts =
+                rollout_all(&world, &mixed, &starts(&cases, 12), &|_| 12, &RolloutConfig::default()).unwrap();
+            rollouts.iter().map(|r| r.states[r.states.len() - 2..].to_vec()).collect::<Vec<_>>()
+        };
+        assert_eq!(end(1.0), vec![vec![9.0, 15.0], vec![12.0, 12.0]], "the planner's moves reach the goals");
+        assert_eq!(end(0.0), vec![vec![5.0, 5.0], vec![20.0, 12.0]], "the policy stays put");
+    }
+
+    #[test]
+    fn the_arm_planner_answers_a_state_the_same_way_every_time() {
+        let cfg = crate::ArmObstaclesGenerateConfig::default();
+        let (mut world, expert) = (cfg.world().unwrap(), cfg.expert());
+        let mut answered = 0;
+        for seed in 0..6 {
+            world.reset(seed);
+            let (x, y) = (world.x(), world.y());
+            let a = expert_action(&world, &expert, &x, &y);
+            assert_eq!(a, expert_action(&world, &expert, &x, &y), "seed {seed}");
+            answered += usize::from(matches!(a, Ok(Some(_))));
+        }
+        assert!(answered >= 3, "the planner answered only {answered} of 6 starts");
+    }
+
+    #[test]
+    fn draws_are_distinct_sorted_and_seeded() {
+        let a = draw(50, 20, 7);
+        assert_eq!(a.len(), 20);
+        assert!(a.windows(2).all(|w| w[0] < w[1]), "{a:?}");
+        assert_eq!(a, draw(50, 20, 7));
+        assert_ne!(a, draw(50, 20, 8));
+        assert_eq!(draw(5, 9, 1), vec![0, 1, 2, 3, 4], "at most every index");
+    }
+
+    #[test]
+    fn bad_settings_name_their_key() {
+        let e = DaggerConfig { beta: 1.5, ..DaggerConfig::default() }.validate("dagger.").unwrap_err();
+        assert!(e.to_string().contains("dagger.beta = 1.5"), "{e}");
+        let e = DaggerConfig { episodes: 0, ..DaggerConfig::default() }.validate("dagger.").unwrap_err();
+        assert!(e.to_string().contains("dagger.episodes"), "{e}");
+        let e = DaggerConfig { beta: f64::NAN, ..DaggerConfig::default() }.validate("").unwrap_err();
+        assert!(e.to_string().contains("beta = NaN"), "{e}");
+        assert!(DaggerConfig { rounds: 0, episodes: 0, ..DaggerConfig::default() }.validate("").is_ok());
+    }
+}

@@ -1,0 +1,156 @@
+//! `pgvl dagger`: π_mp trained by DAgger with the planner as the expert
+//! (`pgvl_experiment::dagger`), each round's checkpoint and scores in one folder.
+
+use std::fmt::Write as _;
+
+use anyhow::Context;
+use pgvl_experiment::{DaggerRound, DaggerRunConfig, summary_line};
+use pgvl_learn::EpisodeSet;
+
+use crate::output::{OutKind, OutPath};
+use crate::train::TrainBar;
+use crate::{BadInput, DaggerArgs, config};
+
+/// Runs `pgvl dagger`.
+pub(crate) fn run(args: DaggerArgs, quiet: bool) -> anyhow::Result<()> {
+    let split = |name: &str| {
+        let path = args.data.join(format!("{name}.safetensors"));
+        EpisodeSet::load(&path, false).map_err(|e| BadInput(format!("--data: {e}")))
+    };
+    if !args.data.is_dir() {
+        return Err(BadInput(format!(
+            "--data {}: expected a dataset folder made by `pgvl generate` (its plan and test splits and config.json)",
+            args.data.display()
+        ))
+        .into());
+    }
+    let plan = split("plan")?;
+    let mut defaults = Vec::new();
+    if !plan.discrete_actions {
+        defaults.push("policy.policy.head=\"regression\"".to_string());
+    }
+    let mut sets = args.layers.sets.clone();
+    if let Some(seed) = args.seed {
+        sets.extend(["policy.fit.seed", "dagger.seed"].iter().map(|k| format!("{k}={seed}")));
+    }
+    let base: DaggerRunConfig = config::resolve(None, &defaults, None)?;
+    let cfg: DaggerRunConfig = config::resolve_from(base, args.layers.config.as_deref(), &sets)?;
+    if args.print_config {
+        print!("{}", toml::to_string(&cfg)?);
+        return Ok(());
+    }
+    cfg.dagger.validate("dagger.").map_err(|e| BadInput(e.to_string()))?;
+    let test = split("test")?;
+    let expert = pgvl_experiment::expert_of_dataset(&args.data, &plan.world)
+        .map_err(|e| BadInput(format!("--data: {e}")))?;
+
+    let mut inputs = vec![("--data", args.data.as_path())];
+    inputs.extend(args.layers.config.as_deref().map(|c| ("--config", c)));
+    let claim = OutPath::claim("--out", &args.out, OutKind::Folder, &inputs, args.force)?;
+    let out = claim.path();
+    let work = crate::output::partial_dir(out);
+    if work.exists() {
+        std::fs::remove_dir_all(&work).with_context(|| format!("removing {}", work.display()))?;
+    }
+    std::fs::create_dir_all(&work)
+        .map_err(|e| BadInput(format!("--out {}: cannot write there ({e})", out.display())))?;
+    let saved = serde_json::to_string_pretty(&cfg)? + "\n";
+    crate::output::write_atomic(&work.join("config.json"), saved.as_bytes())?;
+
+    let bar = TrainBar::new(quiet);
+    let mut print_round = |r: &DaggerRound| {
+        bar_println(&bar, quiet, &round_line(r));
+        for m in &r.methods {
+            bar_println(&bar, quiet, &format!("  {}", summary_line(m)));
+        }
+    };
+    let result = pgvl_experiment::dagger(
+        &plan,
+        &test,
+        &expert,
+        &cfg.policy,
+        &cfg.dagger,
+        &work,
+        &bar,
+        &mut print_round,
+    );
+    drop(bar);
+    let rounds = match result {
+        Ok(r) => r,
+        Err(e) => {
+            let _ = std::fs::remove_dir_all(&work);
+            return Err(if e.is_bad_input() { BadInput(e.to_string()).into() } else { e.into() });
+        }
+    };
+    let json = serde_json::json!({ "data": args.data.display().to_string(), "rounds": rounds });
+    crate::output::write_atomic(
+        &work.join("dagger.json"),
+        (serde_json::to_string_pretty(&json)? + "\n").as_bytes(),
+    )?;
+    crate::output::write_atomic(&work.join("report.md"), report(&args, &plan, &cfg, &rounds).as_bytes())?;
+    crate::output::move_into_place(&work, out)
+        .with_context(|| format!("moving the run to {}", out.display()))?;
+    println!(
+        "dagger: {} rounds into {} (report.md, dagger.json, round-0 .. round-{})",
+        rounds.len() - 1,
+        out.display(),
+        rounds.len() - 1
+    );
+    Ok(())
+}
+
+/// Prints `line` above the progress bar, or plainly where there is none.
+fn bar_println(bar: &TrainBar, quiet: bool, line: &str) {
+    if quiet || !bar.println(line) {
+        println!("{line}");
+    }
+}
+
+fn round_line(r: &DaggerRound) -> String {
+    format!(
+        "round {}: {} rows ({} added, {} states the planner refused), beta {:.3}, rollouts collided {:.1}%, {:.1} s",
+        r.round,
+        r.rows,
+        r.added,
+        r.refused,
+        r.beta,
+        r.rollout_collision_rate * 100.0,
+        r.seconds
+    )
+}
+
+/// `report.md`: one table row per round and rollout length.
+fn report(args: &DaggerArgs, plan: &EpisodeSet, cfg: &DaggerRunConfig, rounds: &[DaggerRound]) -> String {
+    let mut s = format!(
+        "# pgvl dagger ({})\n\nπ_mp trained by DAgger on `{}`: {} rounds of {} rollouts (β = {}), the planner \
+         relabelling every visited state. Round 0 is π_mp on the planner data alone.\n\n",
+        plan.world,
+        args.data.display(),
+        cfg.dagger.rounds,
+        cfg.dagger.episodes,
+        cfg.dagger.beta
+    );
+    s += "| round | rows | added | refused | rollout | success % | collision % | goal deviation avg | trajectory error |\n";
+    s += "|---|---|---|---|---|---|---|---|---|\n";
+    for r in rounds {
+        for m in &r.methods {
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {} | {} | {:.1} | {:.1} | {:.4} | {:.4} |",
+                r.round,
+                r.rows,
+                r.added,
+                r.refused,
+                match m.rollout {
+                    pgvl_eval::RolloutKind::Exact => "exact",
+                    pgvl_eval::RolloutKind::Horizon => "horizon",
+                },
+                m.success_rate * 100.0,
+                m.collision_rate * 100.0,
+                m.goal_deviation_avg,
+                m.trajectory_error_avg
+            );
+        }
+    }
+    s
+}

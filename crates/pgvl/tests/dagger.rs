@@ -1,0 +1,96 @@
+//! `pgvl dagger`: rounds of rollouts relabelled by the planner, each round's π_mp trained on
+//! more rows and scored; its config and report saved; bad settings are clear errors.
+
+mod common;
+
+use std::path::Path;
+
+fn small_obstacle_grid(dir: &Path) {
+    let o = common::pgvl(&[
+        "generate",
+        "grid-obstacles",
+        "--out",
+        dir.to_str().unwrap(),
+        "--set",
+        "splits.plan.episodes=150",
+        "--set",
+        "splits.demo.episodes=5",
+        "--set",
+        "splits.auto.images=10",
+        "--set",
+        "splits.test.episodes=20",
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", common::stderr(&o));
+}
+
+const TINY: [&str; 8] = [
+    "--set",
+    "policy.fit.epochs=3",
+    "--set",
+    "policy.policy.hidden=[32]",
+    "--set",
+    "dagger.rounds=2",
+    "--set",
+    "dagger.episodes=40",
+];
+
+#[test]
+fn rounds_add_relabelled_rows_and_are_each_scored() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    small_obstacle_grid(&data);
+    let out = tmp.path().join("dagger");
+    let mut args = vec!["dagger", "--data", data.to_str().unwrap(), "--out", out.to_str().unwrap(), "-q"];
+    args.extend(TINY);
+    let o = common::pgvl(&args);
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("round 2:"), "{stdout}");
+
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("dagger.json")).unwrap()).unwrap();
+    let rounds = report["rounds"].as_array().unwrap();
+    assert_eq!(rounds.len(), 3, "round 0 and two DAgger rounds");
+    let rows = |r: usize| rounds[r]["rows"].as_u64().unwrap();
+    let added = |r: usize| rounds[r]["added"].as_u64().unwrap();
+    assert_eq!(added(0), 0);
+    for (r, round) in rounds.iter().enumerate().skip(1) {
+        // 40 rollouts of at least one step each, every visited state but the last relabelled.
+        assert!(added(r) >= 40, "round {r} added {}", added(r));
+        assert_eq!(rows(r), rows(r - 1) + added(r), "round {r} trains on everything so far");
+        assert_eq!(round["methods"].as_array().unwrap().len(), 2, "exact and horizon rollouts");
+        assert!(out.join(format!("round-{r}/weights.safetensors")).exists());
+    }
+    let config: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("config.json")).unwrap()).unwrap();
+    assert_eq!(config["dagger"]["episodes"], 40, "the full config is saved");
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert_eq!(md.lines().filter(|l| l.starts_with("| 2 |")).count(), 2, "{md}");
+
+    // The same config and seed give the same bytes.
+    let again = tmp.path().join("again");
+    let mut args = vec!["dagger", "--data", data.to_str().unwrap(), "--out", again.to_str().unwrap(), "-q"];
+    args.extend(TINY);
+    assert!(common::pgvl(&args).status.success());
+    let bytes = |d: &Path| std::fs::read(d.join("round-2/weights.safetensors")).unwrap();
+    assert_eq!(bytes(&out), bytes(&again));
+}
+
+#[test]
+fn bad_settings_are_refused_before_anything_is_written() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    small_obstacle_grid(&data);
+    let out = tmp.path().join("out");
+    let (d, o) = (data.to_str().unwrap(), out.to_str().unwrap());
+    common::assert_bad(&["dagger", "--data", d, "--out", o, "--set", "dagger.beta=2"], &["dagger.beta = 2"]);
+    common::assert_bad(
+        &["dagger", "--data", d, "--out", o, "--set", "dagger.episodes=0"],
+        &["dagger.episodes"],
+    );
+    common::assert_bad(&["dagger", "--data", d, "--out", o, "--set", "dagger.x=1"], &["dagger.x"]);
+    let missing = tmp.path().join("nothing");
+    common::assert_bad(&["dagger", "--data", missing.to_str().unwrap(), "--out", o], &["--data"]);
+    assert!(!out.exists(), "nothing was written");
+}
