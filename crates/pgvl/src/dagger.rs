@@ -13,9 +13,9 @@ use crate::{BadInput, DaggerArgs, config};
 
 /// Runs `pgvl dagger`.
 pub(crate) fn run(args: DaggerArgs, quiet: bool) -> anyhow::Result<()> {
-    let split = |name: &str| {
-        let path = args.data.join(format!("{name}.safetensors"));
-        EpisodeSet::load(&path, false).map_err(|e| BadInput(format!("--data: {e}")))
+    let split = |name: &str| -> anyhow::Result<EpisodeSet> {
+        let path = crate::train::split_path(&args.data, name)?;
+        Ok(EpisodeSet::load(&path, false).map_err(|e| BadInput(format!("--data: {e}")))?)
     };
     if !args.data.is_dir() {
         return Err(BadInput(format!(

@@ -79,7 +79,7 @@ fn describe(r: &EpochRecord) -> String {
 }
 
 /// The split file a stage reads from `--data` (a dataset folder, or the file itself).
-fn split_path(data: &Path, split: &str) -> Result<PathBuf, BadInput> {
+pub(crate) fn split_path(data: &Path, split: &str) -> Result<PathBuf, BadInput> {
     let path = if data.is_dir() { data.join(format!("{split}.safetensors")) } else { data.to_path_buf() };
     if !path.exists() {
         return Err(BadInput(format!(

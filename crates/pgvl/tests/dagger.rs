@@ -35,15 +35,20 @@ const TINY: [&str; 8] = [
     "dagger.episodes=40",
 ];
 
+/// `pgvl dagger` with the tiny settings from `data` into `out`.
+fn tiny_dagger(data: &Path, out: &Path) -> std::process::Output {
+    let mut args = vec!["dagger", "--data", data.to_str().unwrap(), "--out", out.to_str().unwrap(), "-q"];
+    args.extend(TINY);
+    common::pgvl(&args)
+}
+
 #[test]
 fn rounds_add_relabelled_rows_and_are_each_scored() {
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("data");
     small_obstacle_grid(&data);
     let out = tmp.path().join("dagger");
-    let mut args = vec!["dagger", "--data", data.to_str().unwrap(), "--out", out.to_str().unwrap(), "-q"];
-    args.extend(TINY);
-    let o = common::pgvl(&args);
+    let o = tiny_dagger(&data, &out);
     assert!(o.status.success(), "{}", common::stderr(&o));
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(stdout.contains("round 2:"), "{stdout}");
@@ -70,9 +75,7 @@ fn rounds_add_relabelled_rows_and_are_each_scored() {
 
     // The same config and seed give the same bytes.
     let again = tmp.path().join("again");
-    let mut args = vec!["dagger", "--data", data.to_str().unwrap(), "--out", again.to_str().unwrap(), "-q"];
-    args.extend(TINY);
-    assert!(common::pgvl(&args).status.success());
+    assert!(tiny_dagger(&data, &again).status.success());
     let bytes = |d: &Path| std::fs::read(d.join("round-2/weights.safetensors")).unwrap();
     assert_eq!(bytes(&out), bytes(&again));
 }
