@@ -44,10 +44,51 @@ impl Expert<GridWorld> for GreedyGridExpert {
     }
 }
 
-/// The expert of the grid with blocked rectangles: a shortest eight-connected path around the
-/// blocked cells ([`GridAStar`], no corner cutting), planned once per episode and followed.
+/// Settings of [`GridAStarExpert`]: what passing close to a blocked cell costs the planner.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GridPlannerConfig {
+    /// Cells within this many cells (Chebyshev distance) of a blocked cell cost `penalty` more
+    /// to enter; 0 plans shortest paths.
+    pub clearance: u32,
+    /// The extra cost, in steps, of entering such a cell.
+    pub penalty: u32,
+}
+
+impl GridPlannerConfig {
+    /// The largest accepted `clearance` (cells).
+    pub const MAX_CLEARANCE: u32 = 8;
+    /// The largest accepted `penalty` (steps).
+    pub const MAX_PENALTY: u32 = 1000;
+
+    /// Checks the fields, naming the first bad one.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.clearance > Self::MAX_CLEARANCE {
+            return Err(format!(
+                "planner.clearance = {}: expected at most {} cells",
+                self.clearance,
+                Self::MAX_CLEARANCE
+            ));
+        }
+        if self.penalty > Self::MAX_PENALTY {
+            return Err(format!(
+                "planner.penalty = {}: expected at most {} steps",
+                self.penalty,
+                Self::MAX_PENALTY
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The expert of the grid with blocked rectangles: a cheapest eight-connected path around the
+/// blocked cells ([`GridAStar`], no corner cutting; shortest unless [`GridPlannerConfig`] makes
+/// cells beside the obstacles dearer), planned once per episode and followed.
 #[derive(Debug, Clone, Copy, Default)]
-pub struct GridAStarExpert;
+pub struct GridAStarExpert {
+    /// The planner's settings.
+    pub planner: GridPlannerConfig,
+}
 
 /// A [`GridAStarExpert`]'s plan: the moves and how many were taken.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -66,7 +107,12 @@ impl Expert<GridWorld> for GridAStarExpert {
     }
 
     fn begin(&self, world: &GridWorld, _: u64) -> Result<GridPlan, String> {
-        let planner = GridAStar { lo: world.config().lo(), hi: world.config().hi() };
+        let planner = GridAStar {
+            lo: world.config().lo(),
+            hi: world.config().hi(),
+            clearance: self.planner.clearance as i32,
+            penalty: self.planner.penalty,
+        };
         let moves = planner
             .plan(world.robot(), world.goal(), &|c| world.blocked(c))
             .ok_or_else(|| "A* found no path: the goal is walled off".to_string())?;
@@ -128,6 +174,11 @@ pub struct ArmPlannerConfig {
     /// The obstacles are inflated by this much while planning (length units), so that the
     /// executed steps, checked at other states than the planner's, keep clear of contact.
     pub margin: f64,
+    /// A wider inflation tried first (length units; 0 for none): where the start and goal keep
+    /// this clear of every obstacle and a path is found with it, the path keeps that much room
+    /// for a policy's errors; otherwise the episode is planned with `margin`, so no episode is
+    /// lost to it.
+    pub preferred_margin: f64,
     /// Whether each found path is shortened ([`pgvl_plan::shortcut`], until
     /// [`pgvl_plan::arm::SHORTCUT_PATIENCE`] attempts in a row gain nothing).
     pub shortcut: bool,
@@ -143,7 +194,14 @@ pub struct ArmPlannerConfig {
 
 impl Default for ArmPlannerConfig {
     fn default() -> Self {
-        Self { resolution: 0.02, margin: 0.05, attempts: 4, shortcut: true, max_iterations: 20_000 }
+        Self {
+            resolution: 0.02,
+            margin: 0.05,
+            preferred_margin: 0.0,
+            attempts: 4,
+            shortcut: true,
+            max_iterations: 20_000,
+        }
     }
 }
 
@@ -155,6 +213,13 @@ impl ArmPlannerConfig {
         }
         if !(self.margin.is_finite() && self.margin >= 0.0) {
             return Err(format!("planner.margin = {}: expected a number >= 0", self.margin));
+        }
+        let p = self.preferred_margin;
+        if !(p.is_finite() && (p == 0.0 || p >= self.margin)) {
+            return Err(format!(
+                "planner.preferred_margin = {p}: expected 0 (none) or a number >= planner.margin = {}",
+                self.margin
+            ));
         }
         if self.attempts == 0 {
             return Err("planner.attempts = 0: expected at least 1".into());
@@ -196,10 +261,22 @@ pub struct ArmPlan {
 
 impl ArmPlannerExpert {
     /// Plans a path for `world`'s current episode (its start, goal and obstacles) with
-    /// [`solve_best_of`]: `attempts` runs of RRT-Connect (plus shortcutting), the shortest kept.
+    /// [`solve_best_of`]: `attempts` runs of RRT-Connect (plus shortcutting), the shortest kept;
+    /// first among the obstacles inflated by `preferred_margin` (where set), then by `margin`.
     pub fn plan(&self, world: &ReacherWorld, seed: u64) -> Result<Vec<Vec<f64>>, String> {
+        let preferred = self.planner.preferred_margin;
+        if preferred > self.planner.margin
+            && let Ok(path) = self.plan_with(world, seed, preferred)
+        {
+            return Ok(path);
+        }
+        self.plan_with(world, seed, self.planner.margin)
+    }
+
+    /// [`Self::plan`] with the obstacles inflated by `margin`.
+    fn plan_with(&self, world: &ReacherWorld, seed: u64, margin: f64) -> Result<Vec<Vec<f64>>, String> {
         let cfg = world.config();
-        let arm = PlanarArm { link_radius: cfg.arm.link_radius + self.planner.margin, ..cfg.arm.clone() };
+        let arm = PlanarArm { link_radius: cfg.arm.link_radius + margin, ..cfg.arm.clone() };
         let problem = ArmProblem {
             id: 0,
             obstacles: world.obstacles().iter().map(|c| [c.center[0], c.center[1], c.radius]).collect(),
@@ -249,5 +326,52 @@ impl Expert<ReacherWorld> for ArmPlannerExpert {
         let target = plan.path.get(plan.next).map_or(world.goal(), Vec::as_slice);
         let p = StraightLinePlanner { max_step: world.config().max_step };
         Some(p.action(q, target).into_iter().map(|v| v as f32).collect())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use pgvl_world::{ArmObstacleConfig, ReacherConfig};
+
+    use super::*;
+
+    /// Whether every waypoint of `path` keeps `margin` between the arm's links and the circles.
+    fn keeps(world: &ReacherWorld, path: &[Vec<f64>], margin: f64) -> bool {
+        let arm = &world.config().arm;
+        let inflated = PlanarArm { link_radius: arm.link_radius + margin, ..arm.clone() };
+        path.iter().all(|q| !inflated.collides(q, world.obstacles()))
+    }
+
+    #[test]
+    fn the_preferred_margin_keeps_room_where_it_can_and_falls_back_where_it_cannot() {
+        let obstacles = ArmObstacleConfig { count: [1, 2], detour: true, ..ArmObstacleConfig::default() };
+        let mut world =
+            ReacherWorld::kinematic(ReacherConfig { obstacles, ..ReacherConfig::default() }).unwrap();
+        let planner =
+            ArmPlannerConfig { preferred_margin: 0.2, max_iterations: 5_000, ..ArmPlannerConfig::default() };
+        assert_eq!(planner.validate(), Ok(()));
+        let wide = ArmPlannerExpert { planner, ..ArmPlannerExpert::default() };
+        let narrow = ArmPlannerExpert::default();
+        let (mut roomy, mut fell_back) = (0, 0);
+        for seed in 0..40 {
+            world.reset(seed);
+            let Ok(plain) = narrow.plan(&world, seed) else { continue };
+            let path = wide.plan(&world, seed).expect("planned wherever the margin alone plans");
+            assert!(keeps(&world, &path, narrow.planner.margin));
+            match wide.plan_with(&world, seed, 0.2) {
+                Ok(p) => {
+                    assert_eq!(path, p, "the wider margin's path when it has one");
+                    assert!(keeps(&world, &path, 0.2));
+                    roomy += 1;
+                }
+                Err(_) => {
+                    assert_eq!(path, plain, "the plain margin's path otherwise");
+                    fell_back += 1;
+                }
+            }
+        }
+        assert!(roomy > 0 && fell_back > 0, "{roomy} with room, {fell_back} fell back");
+        let bad = ArmPlannerConfig { preferred_margin: 0.01, ..ArmPlannerConfig::default() };
+        assert!(bad.validate().unwrap_err().starts_with("planner.preferred_margin"));
     }
 }

@@ -19,7 +19,7 @@ mod store;
 pub use error::{DataError, Result};
 pub use expert::{
     ArmPlan, ArmPlannerConfig, ArmPlannerExpert, Expert, GreedyGridExpert, GridAStarExpert, GridPlan,
-    StraightLineExpert,
+    GridPlannerConfig, StraightLineExpert,
 };
 pub use generate::{
     DatasetConfig, EpisodeSplitConfig, GenerateReport, ImageSplitConfig, Progress, Split, SplitReport,

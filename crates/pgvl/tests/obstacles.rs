@@ -182,8 +182,23 @@ fn bad_obstacle_settings_are_one_clear_line() {
         ("planner.margin=0.1", "planner.margin"),
         ("reacher.obstacles.clearance=-1", "reacher.obstacles.clearance"),
         ("reacher.obstacles.radius=[3, 3]", "reacher.obstacles"),
+        ("planner.preferred_margin=0.01", "planner.preferred_margin"),
+        ("planner.preferred_margin=-1", "planner.preferred_margin"),
     ] {
         let o = pgvl(&["generate", "arm-obstacles", "--out", o_, "--set", set]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{set}: {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+        assert!(err.contains(needle), "{set}: `{needle}` not in {err}");
+        assert!(!out.exists());
+    }
+    for (set, needle) in [
+        ("planner.clearance=9", "planner.clearance"),
+        ("planner.penalty=5000", "planner.penalty"),
+        ("planner.clearance=-1", "planner.clearance"),
+        ("planner.margin=1", "planner.margin"),
+    ] {
+        let o = pgvl(&["generate", "grid-obstacles", "--out", o_, "--set", set]);
         let err = stderr(&o);
         assert_eq!(o.status.code(), Some(2), "{set}: {err}");
         assert_eq!(err.trim_end().lines().count(), 1, "{err}");

@@ -1,6 +1,6 @@
 //! The grid (Section III-A, Table II) and the grid among rectangles.
 
-use pgvl_data::{DatasetConfig, GreedyGridExpert, GridAStarExpert, SplitsConfig};
+use pgvl_data::{DatasetConfig, GreedyGridExpert, GridAStarExpert, GridPlannerConfig, SplitsConfig};
 use pgvl_world::{AnyWorld, GridConfig, GridObstacleConfig, GridWorld};
 use serde::{Deserialize, Serialize};
 
@@ -24,6 +24,8 @@ pub struct GridData<P: Preset> {
     pub stay_steps: usize,
     /// The world's parameters (`grid.obstacles`: the blocked rectangles).
     pub grid: GridConfig,
+    /// The A* expert's settings (read only when the grid has obstacles).
+    pub planner: GridPlannerConfig,
     /// The split sizes.
     pub splits: SplitsConfig,
     #[serde(skip)]
@@ -47,7 +49,18 @@ impl<P: Preset> Default for GridData<P> {
             seed: 0,
             stay_steps: 0,
             grid: GridConfig { obstacles, ..GridConfig::default() },
-            splits: SplitsConfig::default(),
+            planner: GridPlannerConfig::default(),
+            splits: if P::OBSTACLES {
+                // Planning is cheap and π_mp sees no images: five times the paper's planner data
+                // is what lets it read the rectangles to the cell (docs/results.md: 52 % of
+                // rollouts collide with 10,000 trajectories and two layers of 128, 2.4 % with
+                // 50,000 and three layers of 256).
+                let mut s = SplitsConfig::default();
+                s.plan.episodes = 50_000;
+                s
+            } else {
+                SplitsConfig::default()
+            },
             preset: std::marker::PhantomData,
         }
     }
@@ -72,6 +85,7 @@ impl<P: Preset> WorldEntry for GridData<P> {
     fn validate_world(&self) -> Result<()> {
         // Building the world also checks that its obstacle ranges leave free starts and goals.
         GridWorld::new(self.grid.clone())?;
+        self.planner.validate().map_err(ExperimentError::input)?;
         Ok(())
     }
     fn image_side(&self) -> usize {
@@ -91,7 +105,7 @@ impl<P: Preset> WorldEntry for GridData<P> {
     }
     fn expert(&self) -> WorldExpert {
         if self.grid.obstacles.enabled() {
-            WorldExpert::AStar(GridAStarExpert)
+            WorldExpert::AStar(GridAStarExpert { planner: self.planner })
         } else {
             WorldExpert::Greedy(GreedyGridExpert)
         }
@@ -109,6 +123,13 @@ impl<P: Preset> WorldEntry for GridData<P> {
         // The Latent variants read the frozen autoencoder's latent alone: at 30 epochs (the
         // loss still falling) Latent/y reaches ~60 % success, at 100 ~90 % (docs/results.md).
         c.autoencoder.fit.epochs = 100;
+        if P::OBSTACLES {
+            // Among rectangles π_mp must tell which neighbouring cell is blocked from y to the
+            // cell: three layers of 256 on 50,000 planner trajectories; 15 epochs (about four
+            // minutes here; the validation loss still falls slightly at the last one).
+            c.policy.policy.hidden = vec![256, 256, 256];
+            c.policy.fit.epochs = 15;
+        }
         if scale == Scale::Quick {
             c.data.splits.plan.episodes = 2000;
             c.data.splits.demo.episodes = 1000;

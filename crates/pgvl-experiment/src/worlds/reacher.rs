@@ -60,7 +60,13 @@ impl<P: Preset> Default for ReacherData<P> {
             seed: 0,
             stay_steps: 0,
             reacher: ReacherConfig { obstacles, ..ReacherConfig::default() },
-            planner: ArmPlannerConfig::default(),
+            // Among circles the expert plans with room to spare where it can: 0.15 instead of
+            // 0.05 between links and circles lowers π_mp's collision rate from 59 % to 33 % of
+            // rollouts on 10,000 planner trajectories (docs/results.md).
+            planner: ArmPlannerConfig {
+                preferred_margin: if P::OBSTACLES { 0.15 } else { 0.0 },
+                ..ArmPlannerConfig::default()
+            },
             expert_tolerance: StraightLineExpert::default().tolerance,
             splits: SplitsConfig {
                 plan: EpisodeSplitConfig { episodes: if P::OBSTACLES { 10_000 } else { 900 }, images: false },
