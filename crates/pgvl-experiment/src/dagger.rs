@@ -64,6 +64,32 @@ pub fn expert_of_dataset(dir: &Path, world: &str) -> Result<WorldExpert> {
     crate::visit(world, Of(text, path)).and_then(|r| r)
 }
 
+/// π_mp's settings in `pgvl reproduce <world>` at paper scale, for the world named by the
+/// `world` key of a dataset folder's `config.json` (e.g. three layers of 256 on
+/// `grid-obstacles`): the defaults of `pgvl dagger`.
+pub fn policy_defaults_of_dataset(dir: &Path) -> Result<PolicyTrainConfig> {
+    let path = dir.join("config.json");
+    let text = std::fs::read_to_string(&path).map_err(|e| {
+        ExperimentError::input(format!("{}: {e} (expected the config `pgvl generate` saves)", path.display()))
+    })?;
+    let value: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| ExperimentError::input(format!("{}: {e}", path.display())))?;
+    let Some(world) = value.get("world").and_then(|w| w.as_str()) else {
+        return Err(ExperimentError::input(format!(
+            "{}: expected a `world` key naming the world (the config `pgvl generate` saves)",
+            path.display()
+        )));
+    };
+    struct Defaults;
+    impl WorldVisitor for Defaults {
+        type Output = PolicyTrainConfig;
+        fn visit<W: WorldEntry>(self) -> Self::Output {
+            W::reproduce_defaults(crate::reproduce::Scale::Paper).policy
+        }
+    }
+    crate::visit(world, Defaults)
+}
+
 /// DAgger's settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]

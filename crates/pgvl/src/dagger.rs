@@ -25,15 +25,14 @@ pub(crate) fn run(args: DaggerArgs, quiet: bool) -> anyhow::Result<()> {
         .into());
     }
     let plan = split("plan")?;
-    let mut defaults = Vec::new();
-    if !plan.discrete_actions {
-        defaults.push("policy.policy.head=\"regression\"".to_string());
-    }
+    // π_mp as `pgvl reproduce` trains it for this world.
+    let policy = pgvl_experiment::policy_defaults_of_dataset(&args.data)
+        .map_err(|e| BadInput(format!("--data: {e}")))?;
     let mut sets = args.layers.sets.clone();
     if let Some(seed) = args.seed {
         sets.extend(["policy.fit.seed", "dagger.seed"].iter().map(|k| format!("{k}={seed}")));
     }
-    let base: DaggerRunConfig = config::resolve(None, &defaults, None)?;
+    let base = DaggerRunConfig { policy, dagger: Default::default() };
     let cfg: DaggerRunConfig = config::resolve_from(base, args.layers.config.as_deref(), &sets)?;
     if args.print_config {
         print!("{}", toml::to_string(&cfg)?);

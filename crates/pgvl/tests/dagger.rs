@@ -81,6 +81,22 @@ fn rounds_add_relabelled_rows_and_are_each_scored() {
 }
 
 #[test]
+fn the_defaults_are_reproduce_s_pi_mp_for_the_folder_s_world() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    small_obstacle_grid(&data);
+    let (d, o) = (data.to_str().unwrap(), tmp.path().join("x"));
+    let out = common::pgvl(&["dagger", "--data", d, "--out", o.to_str().unwrap(), "--print-config"]);
+    assert!(out.status.success(), "{}", common::stderr(&out));
+    let printed: toml::Value = toml::from_str(&String::from_utf8(out.stdout).unwrap()).unwrap();
+    let policy = &printed["policy"];
+    assert_eq!(policy["policy"]["hidden"].as_array().unwrap().len(), 3, "{policy}");
+    assert_eq!(policy["fit"]["epochs"].as_integer(), Some(15), "{policy}");
+    assert_eq!(policy["policy"]["head"].as_str(), Some("classification"));
+    assert!(!o.exists(), "--print-config writes nothing");
+}
+
+#[test]
 fn bad_settings_are_refused_before_anything_is_written() {
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("data");
