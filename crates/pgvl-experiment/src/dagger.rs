@@ -45,49 +45,43 @@ pub fn expert_action(
     Ok(expert.next(&mut plan, &w))
 }
 
-/// The expert of the `generate` config that a dataset folder's `config.json` holds.
-pub fn expert_of_dataset(dir: &Path, world: &str) -> Result<WorldExpert> {
-    let path = dir.join("config.json");
-    let text = std::fs::read_to_string(&path).map_err(|e| {
-        ExperimentError::input(format!("{}: {e} (expected the config `pgvl generate` saves)", path.display()))
-    })?;
-    struct Of(String, std::path::PathBuf);
-    impl WorldVisitor for Of {
-        type Output = Result<WorldExpert>;
-        fn visit<W: WorldEntry>(self) -> Self::Output {
-            let cfg: W = serde_json::from_str(&self.0)
-                .map_err(|e| ExperimentError::input(format!("{}: {e}", self.1.display())))?;
-            cfg.validate_world()?;
-            Ok(cfg.expert())
-        }
-    }
-    crate::visit(world, Of(text, path)).and_then(|r| r)
+/// What a dataset folder's `config.json` (the `generate` config) says DAgger needs.
+#[derive(Debug, Clone)]
+pub struct DatasetSource {
+    /// The expert that labelled the data (its planner settings).
+    pub expert: WorldExpert,
+    /// π_mp's settings in `pgvl reproduce <world>` at paper scale for the config's world (e.g.
+    /// three layers of 256 on `grid-obstacles`): the defaults of `pgvl dagger`.
+    pub policy: PolicyTrainConfig,
 }
 
-/// π_mp's settings in `pgvl reproduce <world>` at paper scale, for the world named by the
-/// `world` key of a dataset folder's `config.json` (e.g. three layers of 256 on
-/// `grid-obstacles`): the defaults of `pgvl dagger`.
-pub fn policy_defaults_of_dataset(dir: &Path) -> Result<PolicyTrainConfig> {
+/// Reads `dir/config.json` once: the config of the world named by its `world` key, which must be
+/// a world of kind `world` (the dataset files' world, e.g. `grid` for `grid-obstacles`).
+pub fn dataset_source(dir: &Path, world: &str) -> Result<DatasetSource> {
     let path = dir.join("config.json");
-    let text = std::fs::read_to_string(&path).map_err(|e| {
-        ExperimentError::input(format!("{}: {e} (expected the config `pgvl generate` saves)", path.display()))
-    })?;
-    let value: serde_json::Value = serde_json::from_str(&text)
-        .map_err(|e| ExperimentError::input(format!("{}: {e}", path.display())))?;
-    let Some(world) = value.get("world").and_then(|w| w.as_str()) else {
-        return Err(ExperimentError::input(format!(
-            "{}: expected a `world` key naming the world (the config `pgvl generate` saves)",
-            path.display()
-        )));
+    let bad = |e: &dyn std::fmt::Display| ExperimentError::input(format!("{}: {e}", path.display()));
+    let text = pgvl_data::read_text(&path)
+        .map_err(|e| bad(&format!("{e} (expected the config `pgvl generate` saves)")))?;
+    let value: serde_json::Value = serde_json::from_str(&text).map_err(|e| bad(&e))?;
+    let Some(name) = value.get("world").and_then(|w| w.as_str()).map(str::to_owned) else {
+        return Err(bad(&"expected a `world` key naming the world (the config `pgvl generate` saves)"));
     };
-    struct Defaults;
-    impl WorldVisitor for Defaults {
-        type Output = PolicyTrainConfig;
+    struct Of(serde_json::Value);
+    impl WorldVisitor for Of {
+        type Output = std::result::Result<(DatasetSource, &'static str), String>;
         fn visit<W: WorldEntry>(self) -> Self::Output {
-            W::reproduce_defaults(crate::reproduce::Scale::Paper).policy
+            let cfg: W = serde_json::from_value(self.0).map_err(|e| e.to_string())?;
+            cfg.validate_world().map_err(|e| e.to_string())?;
+            let kind = cfg.world().map_err(|e| e.to_string())?.spec().name;
+            let policy = W::reproduce_defaults(crate::reproduce::Scale::Paper).policy;
+            Ok((DatasetSource { expert: cfg.expert(), policy }, kind))
         }
     }
-    crate::visit(world, Defaults)
+    let (source, kind) = crate::visit(&name, Of(value))?.map_err(|e| bad(&e))?;
+    if kind != world {
+        return Err(bad(&format!("a `{name}` config, but the data are of the `{world}` world")));
+    }
+    Ok(source)
 }
 
 /// DAgger's settings.
@@ -183,11 +177,38 @@ struct Gathered {
     collided: usize,
 }
 
+/// The expert's answer from a state: [`expert_action`]'s result.
+type Answer = std::result::Result<Option<Vec<f32>>, String>;
+
+/// The expert's answers within one round, each state planned once: the rollouts' mixing and the
+/// relabelling after them ask for the same states (the answer is a function of the state).
+struct Labels<'a> {
+    world: &'a AnyWorld,
+    expert: &'a WorldExpert,
+    memo: std::sync::Mutex<std::collections::HashMap<Vec<u32>, Answer>>,
+}
+
+impl<'a> Labels<'a> {
+    fn new(world: &'a AnyWorld, expert: &'a WorldExpert) -> Self {
+        Self { world, expert, memo: Default::default() }
+    }
+
+    /// [`expert_action`] from `x` in `y`, planned only the first time it is asked.
+    fn get(&self, x: &[f32], y: &[f32]) -> Answer {
+        let key: Vec<u32> = x.iter().chain(y).map(|v| v.to_bits()).collect();
+        if let Some(a) = self.memo.lock().expect("labels lock").get(&key) {
+            return a.clone();
+        }
+        let a = expert_action(self.world, self.expert, x, y);
+        self.memo.lock().expect("labels lock").insert(key, a.clone());
+        a
+    }
+}
+
 /// π_mp with the expert's action in place of the policy's at a seeded share `beta` of the steps.
 struct Mixed<'a> {
     policy: &'a dyn Policy,
-    world: &'a AnyWorld,
-    expert: &'a WorldExpert,
+    labels: &'a Labels<'a>,
     beta: f64,
     seed: u64,
     dx: usize,
@@ -205,13 +226,12 @@ impl Policy for Mixed<'_> {
             return u;
         }
         let du = u.len() / rows;
-        let (world, expert, beta, seed, dx, dy) =
-            (self.world, self.expert, self.beta, self.seed, self.dx, self.dy);
+        let (labels, beta, seed, dx, dy) = (self.labels, self.beta, self.seed, self.dx, self.dy);
         u.par_chunks_mut(du.max(1)).enumerate().for_each(|(i, a)| {
             let (xi, yi) = (&x[i * dx..(i + 1) * dx], &y[i * dy..(i + 1) * dy]);
             let draw = SplitMix64::new(derive_seed(seed, state_seed(xi, yi))).uniform();
             if draw < beta {
-                match expert_action(world, expert, xi, yi) {
+                match labels.get(xi, yi) {
                     Ok(Some(e)) if e.len() == a.len() => a.copy_from_slice(&e),
                     Ok(None) => a.fill(0.0),
                     // The policy's action where the expert has none.
@@ -226,12 +246,12 @@ impl Policy for Mixed<'_> {
 /// Rolls `policy` (mixed with the expert at `beta`) out from `starts` and labels every visited
 /// state but the last with the expert's action (the stay action, zeros, where it is at its goal).
 fn gather(
-    world: &AnyWorld,
-    expert: &WorldExpert,
+    labels: &Labels<'_>,
     policy: &dyn Policy,
     starts: &[TestTrajectory],
     slack: usize,
 ) -> Result<Gathered> {
+    let world = labels.world;
     let spec = world.spec();
     let (dx, du, dy) = (spec.state_dim, spec.action_dim, spec.env_dim);
     let rollouts =
@@ -244,7 +264,7 @@ fn gather(
             let steps = r.states.len() / dx - 1;
             for s in 0..steps {
                 let x = &r.states[s * dx..(s + 1) * dx];
-                match expert_action(world, expert, x, &t.y) {
+                match labels.get(x, &t.y) {
                     Ok(a) => {
                         xs.extend_from_slice(x);
                         us.extend(a.unwrap_or_else(|| vec![0.0; du]));
@@ -335,10 +355,10 @@ pub fn dagger(
         let (mut added, mut refused, mut collision_rate) = (0, 0, 0.0);
         if let Some(ckpt) = &last {
             let trained = Trained::load(ckpt)?;
+            let labels = Labels::new(&world, expert);
             let mixed = Mixed {
                 policy: &trained,
-                world: &world,
-                expert,
+                labels: &labels,
                 beta,
                 seed: derive_seed(cfg.seed, 2 * round as u64 + 1),
                 dx: plan.dx,
@@ -346,7 +366,7 @@ pub fn dagger(
             };
             let picked = draw(starts.len(), cfg.episodes, derive_seed(cfg.seed, 2 * round as u64));
             let chosen: Vec<TestTrajectory> = picked.iter().map(|&i| starts[i].clone()).collect();
-            let g = gather(&world, expert, &mixed, &chosen, cfg.slack)?;
+            let g = gather(&labels, &mixed, &chosen, cfg.slack)?;
             (added, refused) = (g.x.len() / plan.dx.max(1), g.refused);
             collision_rate = g.collided as f64 / chosen.len().max(1) as f64;
             aggregate(&mut data, g);
@@ -410,7 +430,7 @@ mod tests {
         // A policy that always moves right, from starts whose goals lie up and to the left.
         let right = Constant(vec![1.0, 0.0]);
         let cases = [([5.0, 5.0], [3.0, 20.0]), ([10.0, 12.0], [12.0, 12.0]), ([26.0, 8.0], [4.0, 4.0])];
-        let g = gather(&world, &expert, &right, &starts(&cases, 6), 2).unwrap();
+        let g = gather(&Labels::new(&world, &expert), &right, &starts(&cases, 6), 2).unwrap();
         assert_eq!((g.refused, g.collided), (0, 0));
         assert_eq!(g.offsets, vec![0, 8, 16, 24], "6 + 2 steps each, every visited state but the last");
         for (k, (x0, goal)) in cases.iter().enumerate() {
@@ -458,7 +478,8 @@ mod tests {
         let stay = Constant(vec![0.0, 0.0]);
         let cases = [([5.0, 5.0], [9.0, 15.0]), ([20.0, 12.0], [12.0, 12.0])];
         let end = |beta: f64| {
-            let mixed = Mixed { policy: &stay, world: &world, expert: &expert, beta, seed: 3, dx: 2, dy: 2 };
+            let labels = Labels::new(&world, &expert);
+            let mixed = Mixed { policy: &stay, labels: &labels, beta, seed: 3, dx: 2, dy: 2 };
             let rollouts =
                 rollout_all(&world, &mixed, &starts(&cases, 12), &|_| 12, &RolloutConfig::default()).unwrap();
             rollouts.iter().map(|r| r.states[r.states.len() - 2..].to_vec()).collect::<Vec<_>>()

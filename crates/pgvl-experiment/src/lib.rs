@@ -25,8 +25,8 @@ pub mod reproduce;
 pub mod worlds;
 
 pub use dagger::{
-    DaggerConfig, DaggerRound, DaggerRunConfig, dagger, expert_action, expert_of_dataset,
-    policy_defaults_of_dataset, state_seed,
+    DaggerConfig, DaggerRound, DaggerRunConfig, DatasetSource, dagger, dataset_source, expert_action,
+    state_seed,
 };
 pub use error::{ExperimentError, Result};
 pub use evaluate::{EvalReport, Trained, evaluate, summary_line};

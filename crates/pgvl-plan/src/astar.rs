@@ -94,6 +94,21 @@ mod tests {
     use super::*;
     use crate::GreedyGridPlanner;
 
+    /// The cells one move from `c` that the grid world's moves reach: free, and a diagonal
+    /// only where both cells beside it are free (written out again, independently of `plan`).
+    fn neighbours(a: &GridAStar, c: [i32; 2], blocked: &dyn Fn([i32; 2]) -> bool) -> Vec<[i32; 2]> {
+        MOVES
+            .iter()
+            .filter(|m| {
+                m[0] == 0
+                    || m[1] == 0
+                    || (a.free([c[0] + m[0], c[1]], blocked) && a.free([c[0], c[1] + m[1]], blocked))
+            })
+            .map(|m| [c[0] + m[0], c[1] + m[1]])
+            .filter(|&n| a.free(n, blocked))
+            .collect()
+    }
+
     /// Breadth-first search with the same moves: the independent reference for lengths.
     fn bfs(
         a: &GridAStar,
@@ -110,12 +125,8 @@ mod tests {
             if c == goal {
                 return Some(dist[&c]);
             }
-            for m in MOVES {
-                let n = [c[0] + m[0], c[1] + m[1]];
-                let corner_ok = m[0] == 0
-                    || m[1] == 0
-                    || (a.free([c[0] + m[0], c[1]], blocked) && a.free([c[0], c[1] + m[1]], blocked));
-                if a.free(n, blocked) && corner_ok && !dist.contains_key(&n) {
+            for n in neighbours(a, c, blocked) {
+                if !dist.contains_key(&n) {
                     dist.insert(n, dist[&c] + 1);
                     queue.push_back(n);
                 }
@@ -145,14 +156,7 @@ mod tests {
             if d > best[&c] {
                 continue;
             }
-            for m in MOVES {
-                let n = [c[0] + m[0], c[1] + m[1]];
-                let corner_ok = m[0] == 0
-                    || m[1] == 0
-                    || (a.free([c[0] + m[0], c[1]], blocked) && a.free([c[0], c[1] + m[1]], blocked));
-                if !(a.free(n, blocked) && corner_ok) {
-                    continue;
-                }
+            for n in neighbours(a, c, blocked) {
                 let near = (-a.clearance..=a.clearance)
                     .any(|dx| (-a.clearance..=a.clearance).any(|dy| blocked([n[0] + dx, n[1] + dy])));
                 let nd = d + 1 + if near && a.clearance > 0 { a.penalty } else { 0 };

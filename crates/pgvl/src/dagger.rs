@@ -25,14 +25,14 @@ pub(crate) fn run(args: DaggerArgs, quiet: bool) -> anyhow::Result<()> {
         .into());
     }
     let plan = split("plan")?;
-    // π_mp as `pgvl reproduce` trains it for this world.
-    let policy = pgvl_experiment::policy_defaults_of_dataset(&args.data)
+    // The planner that labelled the data, and π_mp as `pgvl reproduce` trains it for this world.
+    let source = pgvl_experiment::dataset_source(&args.data, &plan.world)
         .map_err(|e| BadInput(format!("--data: {e}")))?;
     let mut sets = args.layers.sets.clone();
     if let Some(seed) = args.seed {
         sets.extend(["policy.fit.seed", "dagger.seed"].iter().map(|k| format!("{k}={seed}")));
     }
-    let base = DaggerRunConfig { policy, dagger: Default::default() };
+    let base = DaggerRunConfig { policy: source.policy, dagger: Default::default() };
     let cfg: DaggerRunConfig = config::resolve_from(base, args.layers.config.as_deref(), &sets)?;
     if args.print_config {
         print!("{}", toml::to_string(&cfg)?);
@@ -40,8 +40,6 @@ pub(crate) fn run(args: DaggerArgs, quiet: bool) -> anyhow::Result<()> {
     }
     cfg.dagger.validate("dagger.").map_err(|e| BadInput(e.to_string()))?;
     let test = split("test")?;
-    let expert = pgvl_experiment::expert_of_dataset(&args.data, &plan.world)
-        .map_err(|e| BadInput(format!("--data: {e}")))?;
 
     let mut inputs = vec![("--data", args.data.as_path())];
     inputs.extend(args.layers.config.as_deref().map(|c| ("--config", c)));
@@ -66,7 +64,7 @@ pub(crate) fn run(args: DaggerArgs, quiet: bool) -> anyhow::Result<()> {
     let result = pgvl_experiment::dagger(
         &plan,
         &test,
-        &expert,
+        &source.expert,
         &cfg.policy,
         &cfg.dagger,
         &work,

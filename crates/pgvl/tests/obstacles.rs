@@ -175,35 +175,21 @@ fn bad_obstacle_settings_are_one_clear_line() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("x");
     let o_ = out.to_str().unwrap();
-    for (set, needle) in [
-        ("reacher.obstacles.count=[3, 1]", "reacher.obstacles.count"),
-        ("reacher.obstacles.radius=[-1, 0.2]", "reacher.obstacles.radius"),
-        ("planner.resolution=0", "planner.resolution"),
-        ("planner.margin=0.1", "planner.margin"),
-        ("reacher.obstacles.clearance=-1", "reacher.obstacles.clearance"),
-        ("reacher.obstacles.radius=[3, 3]", "reacher.obstacles"),
-        ("planner.preferred_margin=0.01", "planner.preferred_margin"),
-        ("planner.preferred_margin=-1", "planner.preferred_margin"),
+    for (world, set, needle) in [
+        ("arm-obstacles", "reacher.obstacles.count=[3, 1]", "reacher.obstacles.count"),
+        ("arm-obstacles", "reacher.obstacles.radius=[-1, 0.2]", "reacher.obstacles.radius"),
+        ("arm-obstacles", "planner.resolution=0", "planner.resolution"),
+        ("arm-obstacles", "planner.margin=0.1", "planner.margin"),
+        ("arm-obstacles", "reacher.obstacles.clearance=-1", "reacher.obstacles.clearance"),
+        ("arm-obstacles", "reacher.obstacles.radius=[3, 3]", "reacher.obstacles"),
+        ("arm-obstacles", "planner.preferred_margin=0.01", "planner.preferred_margin"),
+        ("arm-obstacles", "planner.preferred_margin=-1", "planner.preferred_margin"),
+        ("grid-obstacles", "planner.clearance=9", "planner.clearance"),
+        ("grid-obstacles", "planner.penalty=5000", "planner.penalty"),
+        ("grid-obstacles", "planner.clearance=-1", "planner.clearance"),
+        ("grid-obstacles", "planner.margin=1", "planner.margin"),
     ] {
-        let o = pgvl(&["generate", "arm-obstacles", "--out", o_, "--set", set]);
-        let err = stderr(&o);
-        assert_eq!(o.status.code(), Some(2), "{set}: {err}");
-        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
-        assert!(err.contains(needle), "{set}: `{needle}` not in {err}");
-        assert!(!out.exists());
-    }
-    for (set, needle) in [
-        ("planner.clearance=9", "planner.clearance"),
-        ("planner.penalty=5000", "planner.penalty"),
-        ("planner.clearance=-1", "planner.clearance"),
-        ("planner.margin=1", "planner.margin"),
-    ] {
-        let o = pgvl(&["generate", "grid-obstacles", "--out", o_, "--set", set]);
-        let err = stderr(&o);
-        assert_eq!(o.status.code(), Some(2), "{set}: {err}");
-        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
-        assert!(err.contains(needle), "{set}: `{needle}` not in {err}");
-        assert!(!out.exists());
+        common::assert_bad_at(&["generate", world, "--out", o_, "--set", set], &[needle], Some(&out));
     }
 }
 

@@ -81,7 +81,12 @@ pub(crate) struct Actions {
 /// The index of a discrete action (components in {-1, 0, 1}, the first most significant) among
 /// the `3^du` outputs of a `joint` head.
 fn joint_index(u: &[f32]) -> usize {
-    u.iter().fold(0, |i, &v| i * 3 + (v.round().clamp(-1.0, 1.0) as i64 + 1) as usize)
+    u.iter().fold(0, |i, &v| i * 3 + class_of(v))
+}
+
+/// The class (0, 1, 2) of a discrete action component -1, 0 or 1.
+fn class_of(v: f32) -> usize {
+    (v.round().clamp(-1.0, 1.0) as i64 + 1) as usize
 }
 
 /// The first index of the largest value (NaN never wins).
@@ -120,7 +125,7 @@ impl Actions {
             Head::Classification => {
                 let mut onehot = vec![0f32; b * du * 3];
                 for (i, &v) in u.iter().enumerate() {
-                    onehot[i * 3 + (v.round().clamp(-1.0, 1.0) as i64 + 1) as usize] = 1.0;
+                    onehot[i * 3 + class_of(v)] = 1.0;
                 }
                 let t: Tensor<3> = Tensor::from_data(TensorData::new(onehot, [b, du, 3]), device);
                 let logp = log_softmax(out.reshape([b, du, 3]), 2); // [B, du, 3]
@@ -210,12 +215,14 @@ fn invalid(field: &str, value: impl ToString, expected: &str) -> LearnError {
 
 /// Checks policy head `p` (at config key `field`, e.g. `policy.head`) against the actions.
 fn check_head(p: &PolicyConfig, du: usize, discrete_actions: bool, field: &str) -> Result<()> {
-    let name = match p.head {
-        Head::Classification => "classification",
-        Head::Joint => "joint",
-        _ => "",
+    let discrete_only = match p.head {
+        Head::Classification => Some("classification"),
+        Head::Joint => Some("joint"),
+        Head::Regression | Head::Mixture => None,
     };
-    if !name.is_empty() && !discrete_actions {
+    if let Some(name) = discrete_only
+        && !discrete_actions
+    {
         return Err(invalid(
             field,
             format!("\"{name}\""),
