@@ -1,5 +1,9 @@
-use pgvl_plan::arm::{ArmProblem, CheckerKind, solve_best_of};
-use pgvl_plan::{GreedyGridPlanner, GridAStar, RrtConnectConfig, StraightLinePlanner};
+use std::sync::Arc;
+
+use pgvl_plan::arm::{ArmBatchChecker, ArmProblem, CheckerKind, solve_best_of};
+use pgvl_plan::{
+    BoxSpace, CostToGo, CostToGoConfig, GreedyGridPlanner, GridAStar, RrtConnectConfig, StraightLinePlanner,
+};
 use pgvl_world::{GridWorld, PlanarArm, ReacherWorld, World};
 use serde::{Deserialize, Serialize};
 
@@ -165,20 +169,43 @@ impl Expert<ReacherWorld> for StraightLineExpert {
     }
 }
 
+/// Which planner [`ArmPlannerExpert`] runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ArmPlannerKind {
+    /// RRT-Connect plus shortcutting, the shortest of `attempts` runs, its path followed
+    /// waypoint by waypoint: the waypoint heading for is part of the plan, so the action is not
+    /// a function of the state.
+    #[default]
+    RrtConnect,
+    /// A cost-to-go from the goal over a joint-space lattice of `spacing` ([`CostToGo`]),
+    /// descended from the current state at every step: the action is a function of the state
+    /// and the layout, the same whenever it is asked.
+    Lattice,
+}
+
 /// Settings of [`ArmPlannerExpert`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ArmPlannerConfig {
+    /// The planner: `"rrt-connect"` or `"lattice"`.
+    pub kind: ArmPlannerKind,
     /// Motions are checked at joint states this far apart (radians, OMPL's default resolution).
     pub resolution: f64,
     /// The obstacles are inflated by this much while planning (length units), so that the
     /// executed steps, checked at other states than the planner's, keep clear of contact.
     pub margin: f64,
-    /// A wider inflation tried first (length units; 0 for none): where the start and goal keep
-    /// this clear of every obstacle and a path is found with it, the path keeps that much room
-    /// for a policy's errors; otherwise the episode is planned with `margin`, so no episode is
-    /// lost to it.
+    /// A wider inflation (length units; 0 for none) that paths keep where they can, room for a
+    /// policy's errors. RRT-Connect tries it first: where the start and goal keep this clear of
+    /// every obstacle and a path is found with it, that path is used; otherwise the episode is
+    /// planned with `margin`, so no episode is lost to it. The lattice charges `penalty` for
+    /// every motion with an end within it.
     pub preferred_margin: f64,
+    /// The lattice's spacing in radians (`kind = "lattice"`).
+    pub spacing: f64,
+    /// The lattice's extra cost, as a multiple of its length, of a motion with an end within
+    /// `preferred_margin` of an obstacle (`kind = "lattice"`; 0: shortest paths).
+    pub penalty: f64,
     /// Whether each found path is shortened ([`pgvl_plan::shortcut`], until
     /// [`pgvl_plan::arm::SHORTCUT_PATIENCE`] attempts in a row gain nothing).
     pub shortcut: bool,
@@ -195,9 +222,12 @@ pub struct ArmPlannerConfig {
 impl Default for ArmPlannerConfig {
     fn default() -> Self {
         Self {
+            kind: ArmPlannerKind::RrtConnect,
             resolution: 0.02,
             margin: 0.05,
             preferred_margin: 0.0,
+            spacing: 0.2,
+            penalty: 5.0,
             attempts: 4,
             shortcut: true,
             max_iterations: 20_000,
@@ -221,6 +251,12 @@ impl ArmPlannerConfig {
                 self.margin
             ));
         }
+        if !(self.spacing.is_finite() && self.spacing > 0.0) {
+            return Err(format!("planner.spacing = {}: expected a number > 0 (radians)", self.spacing));
+        }
+        if !(self.penalty.is_finite() && self.penalty >= 0.0) {
+            return Err(format!("planner.penalty = {}: expected a number >= 0", self.penalty));
+        }
         if self.attempts == 0 {
             return Err("planner.attempts = 0: expected at least 1".into());
         }
@@ -236,30 +272,112 @@ impl ArmPlannerConfig {
 /// ([`solve_best_of`]), then followed waypoint by waypoint in straight joint-space steps of at most the
 /// world's `max_step` ([`StraightLinePlanner`]'s rule), until every joint is within `tolerance`
 /// of the goal. Deterministic: the planner's random stream comes from the episode's seed.
+/// With `kind = "lattice"` it descends a [`CostToGo`] instead (see [`ArmPlannerKind::Lattice`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ArmPlannerExpert {
     /// The planner's settings.
     pub planner: ArmPlannerConfig,
     /// When the expert counts a waypoint (and the goal) as reached, per joint (radians).
     pub tolerance: f64,
+    /// The lattice's fields already built, shared by the expert's clones.
+    fields: FieldCache,
 }
 
 impl Default for ArmPlannerExpert {
     fn default() -> Self {
-        Self { planner: ArmPlannerConfig::default(), tolerance: StraightLineExpert::default().tolerance }
+        Self::new(ArmPlannerConfig::default(), StraightLineExpert::default().tolerance)
     }
 }
 
-/// An [`ArmPlannerExpert`]'s plan: the path and the waypoint it is heading for.
+/// Most cost-to-go fields an [`ArmPlannerExpert`] keeps (about 90 kB each at the default
+/// spacing): more than the layouts of a DAgger round's rollouts, which ask from every state of
+/// each layout, a row of states of different layouts at a time.
+const FIELD_CACHE: usize = 2048;
+
+/// Cost-to-go fields by everything they depend on (the lattice's settings, the arm, the goal, the
+/// circles), the oldest dropped first beyond [`FIELD_CACHE`]. A field is a function of its key,
+/// so the cache changes no answer, only how often one is computed.
+#[derive(Clone, Default)]
+struct FieldCache(Arc<std::sync::Mutex<FieldMap>>);
+
+#[derive(Default)]
+struct FieldMap {
+    fields: std::collections::HashMap<Vec<u64>, Arc<CostToGo>>,
+    order: std::collections::VecDeque<Vec<u64>>,
+}
+
+impl PartialEq for FieldCache {
+    fn eq(&self, _: &Self) -> bool {
+        true // a memo, not part of the expert's settings
+    }
+}
+
+impl std::fmt::Debug for FieldCache {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let n = self.0.lock().map_or(0, |m| m.fields.len());
+        write!(f, "FieldCache({n} fields)")
+    }
+}
+
+impl FieldCache {
+    fn get_or(
+        &self,
+        key: Vec<u64>,
+        build: impl FnOnce() -> Result<CostToGo, String>,
+    ) -> Result<Arc<CostToGo>, String> {
+        if let Some(f) = self.0.lock().ok().and_then(|m| m.fields.get(&key).cloned()) {
+            return Ok(f);
+        }
+        let field = Arc::new(build()?);
+        if let Ok(mut m) = self.0.lock()
+            && !m.fields.contains_key(&key)
+        {
+            if m.order.len() >= FIELD_CACHE
+                && let Some(old) = m.order.pop_front()
+            {
+                m.fields.remove(&old);
+            }
+            m.order.push_back(key.clone());
+            m.fields.insert(key, field.clone());
+        }
+        Ok(field)
+    }
+}
+
+/// An [`ArmPlannerExpert`]'s plan for one episode.
 #[derive(Debug, Clone, PartialEq)]
-pub struct ArmPlan {
-    /// The shortened path, start first, goal last.
-    pub path: Vec<Vec<f64>>,
-    /// Index into `path` of the waypoint being approached.
-    pub next: usize,
+pub enum ArmPlan {
+    /// RRT-Connect's path and the waypoint being approached.
+    Path {
+        /// The shortened path, start first, goal last.
+        path: Vec<Vec<f64>>,
+        /// Index into `path` of the waypoint being approached.
+        next: usize,
+    },
+    /// The lattice's cost-to-go to the episode's goal.
+    Lattice {
+        /// The costs (shared: they depend on the goal and the obstacles alone).
+        field: Arc<CostToGo>,
+        /// The last target, kept in case a state sees none (never on the expert's own path).
+        last: Option<Vec<f64>>,
+    },
+}
+
+/// What the lattice expert checks motions with: the arm inflated by `margin`, and by
+/// `preferred_margin` for the room it charges `penalty` for.
+struct LatticeCheckers {
+    space: BoxSpace,
+    checker: ArmBatchChecker,
+    room: ArmBatchChecker,
 }
 
 impl ArmPlannerExpert {
+    /// The expert with `planner`'s settings, counting a waypoint (and the goal) as reached when
+    /// every joint is within `tolerance` radians of it.
+    pub fn new(planner: ArmPlannerConfig, tolerance: f64) -> Self {
+        Self { planner, tolerance, fields: FieldCache::default() }
+    }
+
     /// Plans a path for `world`'s current episode (its start, goal and obstacles) with
     /// [`solve_best_of`]: `attempts` runs of RRT-Connect (plus shortcutting), the shortest kept;
     /// first among the obstacles inflated by `preferred_margin` (where set), then by `margin`.
@@ -271,6 +389,46 @@ impl ArmPlannerExpert {
             return Ok(path);
         }
         self.plan_with(world, seed, self.planner.margin)
+    }
+
+    /// The cost-to-go to `world`'s goal among its obstacles (`kind = "lattice"`).
+    pub fn cost_to_go(&self, world: &ReacherWorld) -> Result<CostToGo, String> {
+        let c = self.lattice_checkers(world)?;
+        let cfg = CostToGoConfig {
+            spacing: self.planner.spacing,
+            resolution: self.planner.resolution,
+            penalty: if self.room_margin() > self.planner.margin { self.planner.penalty } else { 0.0 },
+        };
+        CostToGo::new(&c.space, &c.checker, &c.room, world.goal(), &cfg).map_err(|e| e.to_string())
+    }
+
+    /// Everything [`Self::cost_to_go`] depends on, as bits.
+    fn field_key(&self, world: &ReacherWorld) -> Vec<u64> {
+        let (p, arm) = (&self.planner, &world.config().arm);
+        [p.spacing, p.resolution, p.margin, p.preferred_margin, p.penalty, arm.link_radius]
+            .into_iter()
+            .chain(arm.base)
+            .chain(arm.link_lengths.iter().copied())
+            .chain(arm.joint_limits.iter().flatten().copied())
+            .chain(world.goal().iter().copied())
+            .chain(world.obstacles().iter().flat_map(|c| [c.center[0], c.center[1], c.radius]))
+            .map(f64::to_bits)
+            .collect()
+    }
+
+    /// The margin the lattice keeps room with.
+    fn room_margin(&self) -> f64 {
+        self.planner.preferred_margin.max(self.planner.margin)
+    }
+
+    fn lattice_checkers(&self, world: &ReacherWorld) -> Result<LatticeCheckers, String> {
+        let cfg = world.config();
+        let inflated = |m: f64| PlanarArm { link_radius: cfg.arm.link_radius + m, ..cfg.arm.clone() };
+        let checker = ArmBatchChecker::new(&inflated(self.planner.margin), world.obstacles())
+            .map_err(|e| e.to_string())?;
+        let room = ArmBatchChecker::new(&inflated(self.room_margin()), world.obstacles())
+            .map_err(|e| e.to_string())?;
+        Ok(LatticeCheckers { space: BoxSpace::new(&cfg.arm.joint_limits), checker, room })
     }
 
     /// [`Self::plan`] with the obstacles inflated by `margin`.
@@ -307,11 +465,27 @@ impl Expert<ReacherWorld> for ArmPlannerExpert {
     type Episode = ArmPlan;
 
     fn name(&self) -> &'static str {
-        "rrt-connect"
+        match self.planner.kind {
+            ArmPlannerKind::RrtConnect => "rrt-connect",
+            ArmPlannerKind::Lattice => "lattice",
+        }
     }
 
     fn begin(&self, world: &ReacherWorld, seed: u64) -> Result<ArmPlan, String> {
-        Ok(ArmPlan { path: self.plan(world, seed)?, next: 1 })
+        match self.planner.kind {
+            ArmPlannerKind::RrtConnect => Ok(ArmPlan::Path { path: self.plan(world, seed)?, next: 1 }),
+            ArmPlannerKind::Lattice => {
+                let field = self.fields.get_or(self.field_key(world), || self.cost_to_go(world))?;
+                let c = self.lattice_checkers(world)?;
+                if field.target(&c.space, &c.checker, &c.room, world.q()).is_none() {
+                    return Err(format!(
+                        "the lattice of spacing {} joins no path from the start to the goal",
+                        self.planner.spacing
+                    ));
+                }
+                Ok(ArmPlan::Lattice { field, last: None })
+            }
+        }
     }
 
     fn next(&self, plan: &mut ArmPlan, world: &ReacherWorld) -> Option<Vec<f32>> {
@@ -320,12 +494,30 @@ impl Expert<ReacherWorld> for ArmPlannerExpert {
         if near(world.goal()) {
             return None;
         }
-        while plan.next + 1 < plan.path.len() && near(&plan.path[plan.next]) {
-            plan.next += 1;
-        }
-        let target = plan.path.get(plan.next).map_or(world.goal(), Vec::as_slice);
+        let target = match plan {
+            ArmPlan::Path { path, next } => {
+                while *next + 1 < path.len() && near(&path[*next]) {
+                    *next += 1;
+                }
+                path.get(*next).map_or(world.goal(), Vec::as_slice).to_vec()
+            }
+            ArmPlan::Lattice { field, last } => {
+                let found = self
+                    .lattice_checkers(world)
+                    .ok()
+                    .and_then(|c| field.target(&c.space, &c.checker, &c.room, q))
+                    .map(|(t, _)| t);
+                match found.or_else(|| last.clone()) {
+                    Some(t) => {
+                        *last = Some(t.clone());
+                        t
+                    }
+                    None => world.goal().to_vec(),
+                }
+            }
+        };
         let p = StraightLinePlanner { max_step: world.config().max_step };
-        Some(p.action(q, target).into_iter().map(|v| v as f32).collect())
+        Some(p.action(q, &target).into_iter().map(|v| v as f32).collect())
     }
 }
 
@@ -350,7 +542,7 @@ mod tests {
         let planner =
             ArmPlannerConfig { preferred_margin: 0.2, max_iterations: 5_000, ..ArmPlannerConfig::default() };
         assert_eq!(planner.validate(), Ok(()));
-        let wide = ArmPlannerExpert { planner, ..ArmPlannerExpert::default() };
+        let wide = ArmPlannerExpert::new(planner, ArmPlannerExpert::default().tolerance);
         let narrow = ArmPlannerExpert::default();
         let (mut roomy, mut fell_back) = (0, 0);
         for seed in 0..40 {
@@ -373,5 +565,51 @@ mod tests {
         assert!(roomy > 0 && fell_back > 0, "{roomy} with room, {fell_back} fell back");
         let bad = ArmPlannerConfig { preferred_margin: 0.01, ..ArmPlannerConfig::default() };
         assert!(bad.validate().unwrap_err().starts_with("planner.preferred_margin"));
+    }
+
+    #[test]
+    fn the_lattice_expert_reaches_the_goal_clear_of_the_circles_and_answers_by_the_state() {
+        let obstacles = ArmObstacleConfig { count: [1, 3], detour: true, ..ArmObstacleConfig::default() };
+        let mut world =
+            ReacherWorld::kinematic(ReacherConfig { obstacles, ..ReacherConfig::default() }).unwrap();
+        let planner = ArmPlannerConfig {
+            kind: ArmPlannerKind::Lattice,
+            preferred_margin: 0.15,
+            ..ArmPlannerConfig::default()
+        };
+        assert_eq!(planner.validate(), Ok(()));
+        let expert = ArmPlannerExpert::new(planner, ArmPlannerExpert::default().tolerance);
+        assert_eq!(Expert::<ReacherWorld>::name(&expert), "lattice");
+        let (mut reached, mut refused, mut time) = (0, 0, std::time::Duration::ZERO);
+        for seed in 0..20 {
+            world.reset(seed);
+            let t = std::time::Instant::now();
+            let begun = expert.begin(&world, seed);
+            time += t.elapsed();
+            let Ok(mut plan) = begun else {
+                refused += 1;
+                continue;
+            };
+            let mut steps = 0;
+            while let Some(u) = expert.next(&mut plan, &world) {
+                if steps % 4 == 0 {
+                    // Planned afresh from here, with another seed: the same action.
+                    let mut fresh = expert.begin(&world, seed + 1000).unwrap();
+                    assert_eq!(
+                        expert.next(&mut fresh, &world).as_ref(),
+                        Some(&u),
+                        "seed {seed} step {steps}"
+                    );
+                }
+                let step = world.step(&u).unwrap();
+                assert!(!step.collided, "seed {seed}: step {steps} touched a circle");
+                steps += 1;
+                assert!(steps < 400, "seed {seed}: the descent did not end");
+            }
+            assert!(world.at_goal(), "seed {seed}: stopped off the goal");
+            reached += 1;
+        }
+        eprintln!("{reached} reached, {refused} refused, {:?} per cost-to-go", time / 20);
+        assert!(reached >= 15, "{reached} of 20 episodes planned");
     }
 }

@@ -18,8 +18,8 @@ mod store;
 
 pub use error::{DataError, Result};
 pub use expert::{
-    ArmPlan, ArmPlannerConfig, ArmPlannerExpert, Expert, GreedyGridExpert, GridAStarExpert, GridPlan,
-    GridPlannerConfig, StraightLineExpert,
+    ArmPlan, ArmPlannerConfig, ArmPlannerExpert, ArmPlannerKind, Expert, GreedyGridExpert, GridAStarExpert,
+    GridPlan, GridPlannerConfig, StraightLineExpert,
 };
 pub use generate::{
     DatasetConfig, EpisodeSplitConfig, GenerateReport, ImageSplitConfig, Progress, Split, SplitReport,

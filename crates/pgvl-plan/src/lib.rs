@@ -8,10 +8,13 @@
 //! - [`rrt_connect`] and [`shortcut`]: a sampling-based planner with OMPL's semantics, generic
 //!   over a [`StateSpace`] and a [`ValidityChecker`]; [`arm`] applies it to a planar arm among
 //!   circles.
+//! - [`CostToGo`]: Dijkstra from the goal over a joint-space lattice, and the descent on it
+//!   that answers from any state.
 
 pub mod arm;
 mod arm_batch;
 mod astar;
+mod cost_to_go;
 mod error;
 mod greedy;
 pub mod reference;
@@ -20,6 +23,7 @@ mod space;
 mod straight;
 
 pub use astar::GridAStar;
+pub use cost_to_go::{CostToGo, CostToGoConfig};
 pub use error::{PlanError, Result};
 pub use greedy::GreedyGridPlanner;
 pub use rrt_connect::{

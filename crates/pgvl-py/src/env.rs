@@ -162,7 +162,7 @@ impl World {
     fn config(&self) -> &str {
         &self.config
     }
-    /// The expert's name (`greedy`, `a-star`, `straight-line`, `rrt-connect`).
+    /// The expert's name (`greedy`, `a-star`, `straight-line`, `rrt-connect`, `lattice`).
     #[getter]
     fn expert_name(&self) -> &'static str {
         self.sim.expert.name()

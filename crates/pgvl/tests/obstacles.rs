@@ -116,7 +116,7 @@ fn planner_trajectories_go_around_the_obstacles_and_repeat_exactly() {
     let bytes = std::fs::read(a.join("plan.safetensors")).unwrap();
     let n = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
     let header: serde_json::Value = serde_json::from_slice(&bytes[8..8 + n]).unwrap();
-    assert_eq!(header["__metadata__"]["expert"], "rrt-connect");
+    assert_eq!(header["__metadata__"]["expert"], "lattice");
     assert!(header["__metadata__"]["expert_collision_steps"].is_null(), "no expert step touched an obstacle");
     // Obstacles are drawn: the obstacle grey appears in the demo images.
     let demo = EpisodeSet::load(&a.join("demo.safetensors"), true).unwrap();
@@ -184,6 +184,10 @@ fn bad_obstacle_settings_are_one_clear_line() {
         ("arm-obstacles", "reacher.obstacles.radius=[3, 3]", "reacher.obstacles"),
         ("arm-obstacles", "planner.preferred_margin=0.01", "planner.preferred_margin"),
         ("arm-obstacles", "planner.preferred_margin=-1", "planner.preferred_margin"),
+        ("arm-obstacles", "planner.spacing=0", "planner.spacing"),
+        ("arm-obstacles", "planner.spacing=0.001", "planner.spacing"),
+        ("arm-obstacles", "planner.penalty=-1", "planner.penalty"),
+        ("arm-obstacles", "planner.kind=\"prm\"", "planner.kind"),
         ("grid-obstacles", "planner.clearance=9", "planner.clearance"),
         ("grid-obstacles", "planner.penalty=5000", "planner.penalty"),
         ("grid-obstacles", "planner.clearance=-1", "planner.clearance"),

@@ -16,7 +16,7 @@ pub enum WorldExpert {
     AStar(GridAStarExpert),
     /// The paper's straight line in joint space (the reacher without obstacles).
     StraightLine(StraightLineExpert),
-    /// RRT-Connect with shortcutting (the reacher among circles).
+    /// RRT-Connect with shortcutting, or the lattice's cost-to-go (the reacher among circles).
     Arm(ArmPlannerExpert),
 }
 
@@ -27,7 +27,7 @@ pub enum ExpertEpisode {
     Reactive,
     /// A*'s moves.
     Grid(GridPlan),
-    /// RRT-Connect's path.
+    /// RRT-Connect's path or the lattice's cost-to-go.
     Arm(ArmPlan),
 }
 
@@ -89,7 +89,7 @@ mod tests {
         .iter()
         .map(|e| e.name())
         .collect();
-        assert_eq!(names, ["greedy", "a-star", "straight-line", "rrt-connect"]);
+        assert_eq!(names, ["greedy", "a-star", "straight-line", "lattice"]);
         let grid = crate::GridGenerateConfig::default().world().unwrap();
         let e = crate::ReacherGenerateConfig::default().expert().begin(&grid, 0).unwrap_err();
         assert!(e.contains("straight-line") && e.contains("`grid`"), "{e}");

@@ -1,8 +1,8 @@
 //! The reacher (Section III-B, Table III) and the reacher among circles.
 
 use pgvl_data::{
-    ArmPlannerConfig, ArmPlannerExpert, DatasetConfig, EpisodeSplitConfig, ImageSplitConfig, SplitsConfig,
-    StraightLineExpert,
+    ArmPlannerConfig, ArmPlannerExpert, ArmPlannerKind, DatasetConfig, EpisodeSplitConfig, ImageSplitConfig,
+    SplitsConfig, StraightLineExpert,
 };
 use pgvl_learn::{EncoderConfig, Head};
 use pgvl_world::{AnyWorld, ArmObstacleConfig, ReacherConfig};
@@ -35,7 +35,7 @@ pub struct ReacherData<P: Preset> {
     /// waypoint of its path as reached the same way).
     pub expert_tolerance: f64,
     /// The split sizes. Default: the paper's 900 plan and demo trajectories, 100,000
-    /// autoencoder images and 100 test trajectories (Section III-B); among obstacles 10,000
+    /// autoencoder images and 100 test trajectories (Section III-B); among obstacles 30,000
     /// planner trajectories (planning is cheap and π_mp sees no images: PGVL's point).
     pub splits: SplitsConfig,
     #[serde(skip)]
@@ -60,16 +60,22 @@ impl<P: Preset> Default for ReacherData<P> {
             seed: 0,
             stay_steps: 0,
             reacher: ReacherConfig { obstacles, ..ReacherConfig::default() },
-            // Among circles the expert plans with room to spare where it can: 0.15 instead of
-            // 0.05 between links and circles lowers π_mp's collision rate from 59 % to 33 % of
-            // rollouts on 10,000 planner trajectories (docs/results.md).
-            planner: ArmPlannerConfig {
-                preferred_margin: if P::OBSTACLES { 0.15 } else { 0.0 },
-                ..ArmPlannerConfig::default()
+            // Among circles the expert descends a cost-to-go on a joint-space lattice, keeping
+            // 0.15 between links and circles where the detour is cheap: its action is a function
+            // of the state, which π_mp can clone (30,000 planner trajectories, three layers of
+            // 256: 5 % of rollouts collide, against 29 % with RRT-Connect; docs/results.md).
+            planner: if P::OBSTACLES {
+                ArmPlannerConfig {
+                    kind: ArmPlannerKind::Lattice,
+                    preferred_margin: 0.15,
+                    ..ArmPlannerConfig::default()
+                }
+            } else {
+                ArmPlannerConfig::default()
             },
             expert_tolerance: StraightLineExpert::default().tolerance,
             splits: SplitsConfig {
-                plan: EpisodeSplitConfig { episodes: if P::OBSTACLES { 10_000 } else { 900 }, images: false },
+                plan: EpisodeSplitConfig { episodes: if P::OBSTACLES { 30_000 } else { 900 }, images: false },
                 demo: EpisodeSplitConfig { episodes: 900, images: true },
                 auto: ImageSplitConfig { images: 100_000 },
                 test: EpisodeSplitConfig { episodes: 100, images: true },
@@ -112,6 +118,14 @@ impl<P: Preset> WorldEntry for ReacherData<P> {
         let space = pgvl_plan::BoxSpace::new(&self.reacher.arm.joint_limits);
         pgvl_plan::check_resolution(&space, "planner.resolution", self.planner.resolution)
             .map_err(|e| ExperimentError::input(e.to_string()))?;
+        if self.planner.kind == pgvl_data::ArmPlannerKind::Lattice {
+            let lattice = pgvl_plan::CostToGoConfig {
+                spacing: self.planner.spacing,
+                resolution: self.planner.resolution,
+                penalty: self.planner.penalty,
+            };
+            lattice.validate(&space).map_err(|e| ExperimentError::input(format!("planner.{e}")))?;
+        }
         if self.reacher.obstacles.enabled() && self.planner.margin > self.reacher.obstacles.clearance {
             return Err(ExperimentError::input(format!(
                 "planner.margin = {}: expected at most reacher.obstacles.clearance = {} (the planner could not start)",
@@ -135,7 +149,7 @@ impl<P: Preset> WorldEntry for ReacherData<P> {
     fn expert(&self) -> WorldExpert {
         let tolerance = self.expert_tolerance;
         if self.reacher.obstacles.enabled() {
-            WorldExpert::Arm(ArmPlannerExpert { planner: self.planner.clone(), tolerance })
+            WorldExpert::Arm(ArmPlannerExpert::new(self.planner.clone(), tolerance))
         } else {
             WorldExpert::StraightLine(StraightLineExpert { tolerance })
         }
@@ -150,10 +164,11 @@ impl<P: Preset> WorldEntry for ReacherData<P> {
         c.data.stay_steps = 1;
         // Continuous actions: every policy head regresses u (Eq. 1 and 4 as squared errors).
         c.policy.policy.head = Head::Regression;
-        c.policy.policy.hidden = vec![256, 256];
         // As the paper (Section III-B); 900 trajectories are cheap. Among obstacles there are
-        // ten times as many: 30 epochs take three times the steps.
-        c.policy.fit.epochs = if P::OBSTACLES { 30 } else { 100 };
+        // 33 times as many, and π_mp must resolve the circles from y: three layers of 256 for 40
+        // epochs (its best validation loss was still at epoch 39 of 40).
+        c.policy.policy.hidden = if P::OBSTACLES { vec![256, 256, 256] } else { vec![256, 256] };
+        c.policy.fit.epochs = if P::OBSTACLES { 40 } else { 100 };
         c.baseline.head = Head::Regression;
         // 64×64 images: a fourth stride-2 layer keeps the flattened features at 4×4×32.
         let encoder = EncoderConfig { channels: vec![8, 16, 32, 32], latent: 32 };
