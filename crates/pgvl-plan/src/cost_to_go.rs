@@ -154,10 +154,10 @@ impl CostToGo {
         };
         let mut valid = vec![false; total];
         let mut p = vec![0.0; dim];
-        for i in 0..total {
+        for (i, v) in valid.iter_mut().enumerate() {
             field.point(i, &mut p);
-            valid[i] = checker.is_valid(&p);
-            field.roomy[i] = valid[i] && room.is_valid(&p);
+            *v = checker.is_valid(&p);
+            field.roomy[i] = *v && room.is_valid(&p);
         }
         // Dijkstra in f64; the costs are kept as f32 (the descent's sums are rounded the same
         // way wherever it runs).

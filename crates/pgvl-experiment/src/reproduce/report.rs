@@ -141,20 +141,30 @@ pub(super) fn report<D: WorldEntry>(
     let _ = writeln!(s, "# pgvl reproduce {} ({:?} scale)\n", D::NAME, r.scale);
     let reused = r.stages.iter().filter(|s| s.reused).count();
     let splits = cfg.data.dataset().splits;
+    let expert = match pgvl_data::Expert::<pgvl_world::AnyWorld>::name(&cfg.data.expert()) {
+        "lattice" => "a cost-to-go on a joint-space lattice, descended from every state",
+        "rrt-connect" => "RRT-Connect with shortcutting",
+        "a-star" => "A* (eight-connected paths, no corner cutting)",
+        other => other,
+    };
     let paper = if D::OBSTACLES && D::CONTINUOUS {
-        "Beyond the paper (which has no obstacles): Section III-B's reacher among circles. The expert is \
-         RRT-Connect with shortcutting, y holds the goal and every obstacle, and `collision %` is the share of \
-         rollouts whose path touched an obstacle. Compare the image policies with `pi_mp` (the true y) and \
-         `image_bc`; the paper's columns do not apply"
+        format!(
+            "Beyond the paper (which has no obstacles): Section III-B's reacher among circles. The expert is \
+             {expert}, y holds the goal and every obstacle, and `collision %` is the share of \
+             rollouts whose path touched an obstacle. Compare the image policies with `pi_mp` (the true y) and \
+             `image_bc`; the paper's columns do not apply"
+        )
     } else if D::OBSTACLES {
-        "Beyond the paper (which has no obstacles): Section III-A's grid with blocked rectangles. The expert is \
-         A* (shortest eight-connected paths, no corner cutting), y holds the goal and every rectangle, and \
-         `collision %` is the share of rollouts that entered a blocked cell. Compare the image policies with \
-         `pi_mp` (the true y) and `image_bc`; the paper's columns do not apply"
+        format!(
+            "Beyond the paper (which has no obstacles): Section III-A's grid with blocked rectangles. The expert is \
+             {expert}, y holds the goal and every rectangle, and \
+             `collision %` is the share of rollouts that entered a blocked cell. Compare the image policies with \
+             `pi_mp` (the true y) and `image_bc`; the paper's columns do not apply"
+        )
     } else if D::CONTINUOUS {
-        "Paper Section III-B, Table III"
+        "Paper Section III-B, Table III".into()
     } else {
-        "Paper Section III-A, Table II"
+        "Paper Section III-A, Table II".into()
     };
     let _ = writeln!(
         s,

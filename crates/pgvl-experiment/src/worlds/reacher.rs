@@ -15,7 +15,8 @@ use crate::{ExperimentError, Result};
 /// The full, resolved configuration of `pgvl generate reacher` (`OBSTACLES = false`) and of
 /// `pgvl generate arm-obstacles` (`true`: the reacher among circles by default), saved as
 /// `config.json`. The expert is the paper's straight-line planner when the arm has no obstacles
-/// and RRT-Connect with shortcutting (`planner`) when it has.
+/// and, when it has, the planner of `planner.kind`: the lattice's cost-to-go by default in
+/// `arm-obstacles`, RRT-Connect with shortcutting otherwise.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields, bound = "")]
 pub struct ReacherData<P: Preset> {
@@ -88,7 +89,7 @@ impl<P: Preset> Default for ReacherData<P> {
 impl<P: Preset> WorldEntry for ReacherData<P> {
     const NAME: &'static str = if P::OBSTACLES { "arm-obstacles" } else { "reacher" };
     const ABOUT: &'static str = if P::OBSTACLES {
-        "The reacher among 1-3 circles, its expert RRT-Connect with shortcutting (beyond the paper)"
+        "The reacher among 1-3 circles, its expert a cost-to-go on a joint-space lattice (beyond the paper)"
     } else {
         "The paper's 3-joint planar reacher, 64×64 top-down images (Section III-B)"
     };
