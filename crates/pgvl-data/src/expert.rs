@@ -593,13 +593,18 @@ mod tests {
             let mut steps = 0;
             while let Some(u) = expert.next(&mut plan, &world) {
                 if steps % 4 == 0 {
-                    // Planned afresh from here, with another seed: the same action.
-                    let mut fresh = expert.begin(&world, seed + 1000).unwrap();
-                    assert_eq!(
-                        expert.next(&mut fresh, &world).as_ref(),
-                        Some(&u),
-                        "seed {seed} step {steps}"
-                    );
+                    // Planned afresh from here by an expert with an empty cache, with another
+                    // seed: the same action.
+                    let other = ArmPlannerExpert::new(expert.planner.clone(), expert.tolerance);
+                    let mut fresh = other.begin(&world, seed + 1000).unwrap();
+                    assert_eq!(other.next(&mut fresh, &world).as_ref(), Some(&u), "seed {seed} step {steps}");
+                    // The expert's own cache hands back the field it built for this layout.
+                    let (ArmPlan::Lattice { field: a, .. }, ArmPlan::Lattice { field: b, .. }) =
+                        (&plan, expert.begin(&world, seed + 1000).unwrap())
+                    else {
+                        panic!("lattice plans")
+                    };
+                    assert!(Arc::ptr_eq(a, &b), "one field per layout");
                 }
                 let step = world.step(&u).unwrap();
                 assert!(!step.collided, "seed {seed}: step {steps} touched a circle");
