@@ -199,11 +199,11 @@ pub struct ArmPlannerConfig {
     /// policy's errors. RRT-Connect tries it first: where the start and goal keep this clear of
     /// every obstacle and a path is found with it, that path is used; otherwise the episode is
     /// planned with `margin`, so no episode is lost to it. The lattice charges `penalty` for
-    /// every motion with an end within it.
+    /// every motion that comes within it of an obstacle.
     pub preferred_margin: f64,
     /// The lattice's spacing in radians (`kind = "lattice"`).
     pub spacing: f64,
-    /// The lattice's extra cost, as a multiple of its length, of a motion with an end within
+    /// The lattice's extra cost, as a multiple of its length, of a motion that comes within
     /// `preferred_margin` of an obstacle (`kind = "lattice"`; 0: shortest paths).
     pub penalty: f64,
     /// Whether each found path is shortened ([`pgvl_plan::shortcut`], until
@@ -405,15 +405,17 @@ impl ArmPlannerExpert {
     /// Everything [`Self::cost_to_go`] depends on, as bits.
     fn field_key(&self, world: &ReacherWorld) -> Vec<u64> {
         let (p, arm) = (&self.planner, &world.config().arm);
-        [p.spacing, p.resolution, p.margin, p.preferred_margin, p.penalty, arm.link_radius]
+        // The counts first, so that keys of different arms or layouts never run together.
+        let counts = [arm.dof() as u64, world.obstacles().len() as u64];
+        let values = [p.spacing, p.resolution, p.margin, p.preferred_margin, p.penalty, arm.link_radius]
             .into_iter()
             .chain(arm.base)
             .chain(arm.link_lengths.iter().copied())
             .chain(arm.joint_limits.iter().flatten().copied())
             .chain(world.goal().iter().copied())
             .chain(world.obstacles().iter().flat_map(|c| [c.center[0], c.center[1], c.radius]))
-            .map(f64::to_bits)
-            .collect()
+            .map(f64::to_bits);
+        counts.into_iter().chain(values).collect()
     }
 
     /// The margin the lattice keeps room with.

@@ -165,7 +165,7 @@ fn a_tiny_reproduce_reports_collision_rates_beside_pi_mp_and_image_bc() {
         assert!((0.0..=1.0).contains(&c), "{m}");
     }
     let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
-    assert!(report.contains("collision %") && report.contains("RRT-Connect"), "{report}");
+    assert!(report.contains("collision %") && report.contains("joint-space lattice"), "{report}");
     assert!(report.contains("| pi_mp |") && report.contains("| image_bc |") && report.contains("| e2e_y |"));
     assert!(!report.contains("0.0051 / 0.021"), "no paper comparison for a world the paper lacks");
 }
