@@ -16,6 +16,7 @@ use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
 use crate::arm::{MAX_LATTICE_DOF, MAX_LATTICE_POINTS};
+use crate::reference::Ordered;
 use crate::space::{BoxSpace, SpanChecker, StateSpace, motion_valid_certified};
 use crate::{PlanError, Result};
 
@@ -366,24 +367,6 @@ impl CostToGo {
 fn inside(space: &BoxSpace, q: &[f64]) -> bool {
     q.len() == space.dim()
         && q.iter().zip(space.lo.iter().zip(&space.hi)).all(|(v, (lo, hi))| v >= lo && v <= hi)
-}
-
-/// A total order on the non-NaN distances of the search.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Ordered(f64);
-
-impl Eq for Ordered {}
-
-impl PartialOrd for Ordered {
-    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
-        Some(self.cmp(other))
-    }
-}
-
-impl Ord for Ordered {
-    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
-        self.0.total_cmp(&other.0)
-    }
 }
 
 #[cfg(test)]

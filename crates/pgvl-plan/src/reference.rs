@@ -276,9 +276,9 @@ pub(crate) fn lattice_path_until<V: SpanChecker + ?Sized>(
     Some(path)
 }
 
-/// A total order on the non-NaN distances of the search.
+/// A total order on the non-NaN distances of a search (here and in [`crate::CostToGo`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
-struct Ordered(f64);
+pub(crate) struct Ordered(pub(crate) f64);
 
 impl Eq for Ordered {}
 
