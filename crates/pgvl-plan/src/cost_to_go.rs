@@ -5,12 +5,14 @@
 //! `resolution`), the goal joined to the lattice points within two steps of it. An edge costs
 //! its length, times `1 + penalty` where it leaves the `room` checker's valid set (the obstacles
 //! inflated by a wider margin, the motion checked at `resolution`): paths keep room to spare
-//! where the detour is cheap. [`CostToGo::target`] then answers from any state `q`: of the goal and the lattice points
-//! within two steps of `q`, the one that minimises `cost(q → p) + cost-to-go(p)` among those `q`
-//! sees by a valid motion. Heading for it in straight steps and asking again from where a step
-//! lands is a descent that ends at the goal (each step lowers that minimum by the step's cost),
-//! and its answer depends on the state alone: the same `q` gets the same target whenever it
-//! is asked, which a planner's path (the waypoint it heads for is part of the plan) does not give.
+//! where the detour is cheap. [`CostToGo::target`] then answers from any state `q`: of the goal
+//! and the lattice points within two steps of `q`, the one that minimises `cost(q → p) +
+//! cost-to-go(p)` among those `q` sees by a valid motion, `cost(q → p)` charged as an edge.
+//! Heading for it in straight steps and asking again from where a step lands is a descent that
+//! ends at the goal (each step lowers that minimum by at least the step's length, since the rest
+//! of a motion that keeps the room keeps it too), and its answer depends on the state alone: the
+//! same `q` gets the same target whenever it is asked, which a planner's path (the waypoint it
+//! heads for is part of the plan) does not give.
 
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
