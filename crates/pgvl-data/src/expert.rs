@@ -302,7 +302,7 @@ struct FieldCache(Arc<std::sync::Mutex<FieldMap>>);
 
 #[derive(Default)]
 struct FieldMap {
-    fields: std::collections::HashMap<Vec<u64>, Arc<CostToGo>>,
+    fields: std::collections::HashMap<Vec<u64>, Arc<LatticeField>>,
     order: std::collections::VecDeque<Vec<u64>>,
 }
 
@@ -323,8 +323,8 @@ impl FieldCache {
     fn get_or(
         &self,
         key: Vec<u64>,
-        build: impl FnOnce() -> Result<CostToGo, String>,
-    ) -> Result<Arc<CostToGo>, String> {
+        build: impl FnOnce() -> Result<LatticeField, String>,
+    ) -> Result<Arc<LatticeField>, String> {
         if let Some(f) = self.0.lock().ok().and_then(|m| m.fields.get(&key).cloned()) {
             return Ok(f);
         }
@@ -356,19 +356,36 @@ pub enum ArmPlan {
     },
     /// The lattice's cost-to-go to the episode's goal.
     Lattice {
-        /// The costs (shared: they depend on the goal and the obstacles alone).
-        field: Arc<CostToGo>,
+        /// The costs and their checkers (shared: they depend on the layout alone).
+        field: Arc<LatticeField>,
         /// The last target, kept in case a state sees none (never on the expert's own path).
         last: Option<Vec<f64>>,
     },
 }
 
-/// What the lattice expert checks motions with: the arm inflated by `margin`, and by
-/// `preferred_margin` for the room it charges `penalty` for.
-struct LatticeCheckers {
+/// A layout's cost-to-go ([`ArmPlannerExpert::lattice_field`]) with what its descent checks
+/// motions with at every step: the arm inflated by `margin`, and by `preferred_margin` for the
+/// room it charges `penalty` for.
+#[derive(Debug, Clone)]
+pub struct LatticeField {
+    /// The costs.
+    pub field: CostToGo,
     space: BoxSpace,
     checker: ArmBatchChecker,
     room: ArmBatchChecker,
+}
+
+impl PartialEq for LatticeField {
+    fn eq(&self, other: &Self) -> bool {
+        self.field == other.field // the checkers follow from the same settings and layout
+    }
+}
+
+impl LatticeField {
+    /// Where the descent heads from `q`, and the cost-to-go from `q` ([`CostToGo::target`]).
+    pub fn target(&self, q: &[f64]) -> Option<(Vec<f64>, f64)> {
+        self.field.target(&self.space, &self.checker, &self.room, q)
+    }
 }
 
 impl ArmPlannerExpert {
@@ -391,18 +408,27 @@ impl ArmPlannerExpert {
         self.plan_with(world, seed, self.planner.margin)
     }
 
-    /// The cost-to-go to `world`'s goal among its obstacles (`kind = "lattice"`).
-    pub fn cost_to_go(&self, world: &ReacherWorld) -> Result<CostToGo, String> {
-        let c = self.lattice_checkers(world)?;
-        let cfg = CostToGoConfig {
+    /// The cost-to-go to `world`'s goal among its obstacles, with its checkers (`kind =
+    /// "lattice"`; [`Expert::begin`] takes it from the expert's cache).
+    pub fn lattice_field(&self, world: &ReacherWorld) -> Result<LatticeField, String> {
+        let cfg = world.config();
+        let inflated = |m: f64| PlanarArm { link_radius: cfg.arm.link_radius + m, ..cfg.arm.clone() };
+        let checker = ArmBatchChecker::new(&inflated(self.planner.margin), world.obstacles())
+            .map_err(|e| e.to_string())?;
+        let room = ArmBatchChecker::new(&inflated(self.room_margin()), world.obstacles())
+            .map_err(|e| e.to_string())?;
+        let space = BoxSpace::new(&cfg.arm.joint_limits);
+        let lattice = CostToGoConfig {
             spacing: self.planner.spacing,
             resolution: self.planner.resolution,
             penalty: if self.room_margin() > self.planner.margin { self.planner.penalty } else { 0.0 },
         };
-        CostToGo::new(&c.space, &c.checker, &c.room, world.goal(), &cfg).map_err(|e| e.to_string())
+        let field =
+            CostToGo::new(&space, &checker, &room, world.goal(), &lattice).map_err(|e| e.to_string())?;
+        Ok(LatticeField { field, space, checker, room })
     }
 
-    /// Everything [`Self::cost_to_go`] depends on, as bits.
+    /// Everything [`Self::lattice_field`] depends on, as bits.
     fn field_key(&self, world: &ReacherWorld) -> Vec<u64> {
         let (p, arm) = (&self.planner, &world.config().arm);
         // The counts first, so that keys of different arms or layouts never run together.
@@ -421,16 +447,6 @@ impl ArmPlannerExpert {
     /// The margin the lattice keeps room with.
     fn room_margin(&self) -> f64 {
         self.planner.preferred_margin.max(self.planner.margin)
-    }
-
-    fn lattice_checkers(&self, world: &ReacherWorld) -> Result<LatticeCheckers, String> {
-        let cfg = world.config();
-        let inflated = |m: f64| PlanarArm { link_radius: cfg.arm.link_radius + m, ..cfg.arm.clone() };
-        let checker = ArmBatchChecker::new(&inflated(self.planner.margin), world.obstacles())
-            .map_err(|e| e.to_string())?;
-        let room = ArmBatchChecker::new(&inflated(self.room_margin()), world.obstacles())
-            .map_err(|e| e.to_string())?;
-        Ok(LatticeCheckers { space: BoxSpace::new(&cfg.arm.joint_limits), checker, room })
     }
 
     /// [`Self::plan`] with the obstacles inflated by `margin`.
@@ -477,9 +493,8 @@ impl Expert<ReacherWorld> for ArmPlannerExpert {
         match self.planner.kind {
             ArmPlannerKind::RrtConnect => Ok(ArmPlan::Path { path: self.plan(world, seed)?, next: 1 }),
             ArmPlannerKind::Lattice => {
-                let field = self.fields.get_or(self.field_key(world), || self.cost_to_go(world))?;
-                let c = self.lattice_checkers(world)?;
-                if field.target(&c.space, &c.checker, &c.room, world.q()).is_none() {
+                let field = self.fields.get_or(self.field_key(world), || self.lattice_field(world))?;
+                if field.target(world.q()).is_none() {
                     return Err(format!(
                         "the lattice of spacing {} joins no path from the start to the goal",
                         self.planner.spacing
@@ -504,12 +519,7 @@ impl Expert<ReacherWorld> for ArmPlannerExpert {
                 path.get(*next).map_or(world.goal(), Vec::as_slice).to_vec()
             }
             ArmPlan::Lattice { field, last } => {
-                let found = self
-                    .lattice_checkers(world)
-                    .ok()
-                    .and_then(|c| field.target(&c.space, &c.checker, &c.room, q))
-                    .map(|(t, _)| t);
-                match found.or_else(|| last.clone()) {
+                match field.target(q).map(|(t, _)| t).or_else(|| last.clone()) {
                     Some(t) => {
                         *last = Some(t.clone());
                         t

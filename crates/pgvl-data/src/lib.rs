@@ -19,7 +19,7 @@ mod store;
 pub use error::{DataError, Result};
 pub use expert::{
     ArmPlan, ArmPlannerConfig, ArmPlannerExpert, ArmPlannerKind, Expert, GreedyGridExpert, GridAStarExpert,
-    GridPlan, GridPlannerConfig, StraightLineExpert,
+    GridPlan, GridPlannerConfig, LatticeField, StraightLineExpert,
 };
 pub use generate::{
     DatasetConfig, EpisodeSplitConfig, GenerateReport, ImageSplitConfig, Progress, Split, SplitReport,

@@ -363,8 +363,8 @@ impl ShortestConfig {
     }
 
     fn validate_spacing(arm: &PlanarArm, spacing: f64) -> Result<()> {
-        let points: f64 =
-            arm.joint_limits.iter().map(|[lo, hi]| ((hi - lo) / spacing).round().max(1.0) + 1.0).product();
+        let points =
+            crate::reference::lattice_points(arm.joint_limits.iter().map(|&[lo, hi]| (lo, hi)), spacing);
         if !(spacing.is_finite() && spacing > 0.0 && points <= MAX_LATTICE_POINTS as f64) {
             return Err(PlanError::InvalidConfig {
                 field: "lattice",

@@ -18,7 +18,7 @@ use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
 use crate::arm::{MAX_LATTICE_DOF, MAX_LATTICE_POINTS};
-use crate::reference::Ordered;
+use crate::reference::{Ordered, lattice_offsets, lattice_points};
 use crate::space::{BoxSpace, SpanChecker, StateSpace, motion_valid_certified};
 use crate::{PlanError, Result};
 
@@ -49,12 +49,7 @@ impl CostToGoConfig {
                 expected: "a lattice over at most 6 joints",
             });
         }
-        let points: f64 = space
-            .lo
-            .iter()
-            .zip(&space.hi)
-            .map(|(lo, hi)| ((hi - lo) / spacing).round().max(1.0) + 1.0)
-            .product();
+        let points = lattice_points(space.lo.iter().copied().zip(space.hi.iter().copied()), spacing);
         if !(spacing.is_finite() && spacing > 0.0 && points <= MAX_LATTICE_POINTS as f64) {
             return Err(PlanError::InvalidConfig {
                 field: "spacing",
@@ -99,6 +94,9 @@ pub struct CostToGo {
     roomy: Vec<bool>,
     /// Whether the goal does.
     goal_roomy: bool,
+    /// The offsets of the points within [`REACH`] steps (made once: [`Self::target`] asks for
+    /// them at every step of a descent).
+    near_offsets: Vec<Vec<i64>>,
 }
 
 impl std::fmt::Debug for CostToGo {
@@ -154,6 +152,7 @@ impl CostToGo {
             cfg: *cfg,
             cost: vec![f32::INFINITY; total],
             roomy: vec![false; total],
+            near_offsets: lattice_offsets(dim, REACH),
         };
         let mut valid = vec![false; total];
         let mut p = vec![0.0; dim];
@@ -182,7 +181,7 @@ impl CostToGo {
                 }
             }
         }
-        let offsets = field.offsets(1);
+        let offsets = lattice_offsets(dim, 1);
         let mut q = vec![0.0; dim];
         let mut c = vec![0i64; dim];
         while let Some(Reverse((Ordered(d), u))) = heap.pop() {
@@ -334,24 +333,6 @@ impl CostToGo {
         Some(index)
     }
 
-    /// Offsets within `reach` steps on every axis, except zero.
-    fn offsets(&self, reach: i64) -> Vec<Vec<i64>> {
-        let dim = self.lo.len();
-        let width = (2 * reach + 1) as usize;
-        (0..width.pow(dim as u32))
-            .map(|mut k| {
-                (0..dim)
-                    .map(|_| {
-                        let o = (k % width) as i64 - reach;
-                        k /= width;
-                        o
-                    })
-                    .collect::<Vec<i64>>()
-            })
-            .filter(|o| o.iter().any(|&v| v != 0))
-            .collect()
-    }
-
     /// The lattice points within [`REACH`] steps of the point nearest to `q`, in index order.
     fn near(&self, q: &[f64]) -> Vec<usize> {
         let c: Vec<i64> = (0..q.len())
@@ -359,7 +340,7 @@ impl CostToGo {
             .collect();
         let zero = vec![0; q.len()];
         let mut out: Vec<usize> = self.flat_offset(&c, &zero).into_iter().collect();
-        out.extend(self.offsets(REACH).iter().filter_map(|o| self.flat_offset(&c, o)));
+        out.extend(self.near_offsets.iter().filter_map(|o| self.flat_offset(&c, o)));
         out.sort_unstable();
         out
     }

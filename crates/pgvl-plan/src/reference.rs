@@ -118,8 +118,7 @@ pub(crate) fn lattice_path_until<V: SpanChecker + ?Sized>(
     deadline: Option<Instant>,
 ) -> Option<Vec<Vec<f64>>> {
     let dim = space.dim();
-    let points: f64 =
-        space.lo.iter().zip(&space.hi).map(|(lo, hi)| ((hi - lo) / spacing).round().max(1.0) + 1.0).product();
+    let points = lattice_points(space.lo.iter().copied().zip(space.hi.iter().copied()), spacing);
     if dim > MAX_LATTICE_DOF
         || !(spacing.is_finite() && spacing > 0.0 && points <= MAX_LATTICE_POINTS as f64)
         || crate::check_resolution(space, "resolution", resolution).is_err()
@@ -162,22 +161,7 @@ pub(crate) fn lattice_path_until<V: SpanChecker + ?Sized>(
         }
         Some(index)
     };
-    // Offsets within `reach` steps on every axis, except zero.
-    let offsets = |reach: i64| -> Vec<Vec<i64>> {
-        let width = (2 * reach + 1) as usize;
-        (0..width.pow(dim as u32))
-            .map(|mut k| {
-                (0..dim)
-                    .map(|_| {
-                        let o = (k % width) as i64 - reach;
-                        k /= width;
-                        o
-                    })
-                    .collect::<Vec<i64>>()
-            })
-            .filter(|o| o.iter().any(|&v| v != 0))
-            .collect()
-    };
+    let offsets = |reach: i64| lattice_offsets(dim, reach);
     // Grid points within two steps of the nearest grid point to `q`.
     let near = |q: &[f64]| -> Vec<usize> {
         let c: Vec<i64> = (0..dim)
@@ -274,6 +258,30 @@ pub(crate) fn lattice_path_until<V: SpanChecker + ?Sized>(
     }
     path.reverse();
     Some(path)
+}
+
+/// How many points the lattice of about `spacing` has in a box of `[lo, hi]` axes (as a float,
+/// so that a fine spacing cannot overflow): each axis gets the whole number of equal steps
+/// closest to `(hi - lo) / spacing`, at least one.
+pub(crate) fn lattice_points(bounds: impl Iterator<Item = (f64, f64)>, spacing: f64) -> f64 {
+    bounds.map(|(lo, hi)| ((hi - lo) / spacing).round().max(1.0) + 1.0).product()
+}
+
+/// The offsets within `reach` steps on each of `dim` axes, except zero, the first axis fastest.
+pub(crate) fn lattice_offsets(dim: usize, reach: i64) -> Vec<Vec<i64>> {
+    let width = (2 * reach + 1) as usize;
+    (0..width.pow(dim as u32))
+        .map(|mut k| {
+            (0..dim)
+                .map(|_| {
+                    let o = (k % width) as i64 - reach;
+                    k /= width;
+                    o
+                })
+                .collect::<Vec<i64>>()
+        })
+        .filter(|o| o.iter().any(|&v| v != 0))
+        .collect()
 }
 
 /// A total order on the non-NaN distances of a search (here and in [`crate::CostToGo`]).
