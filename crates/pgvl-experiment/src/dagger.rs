@@ -2,6 +2,10 @@
 //! out from planner trajectories' starts, ask the planner for its action at every state the
 //! rollouts visited, add those rows to the data, train again (Ross, Gordon and Bagnell, 2011).
 //!
+//! [`dagger_images`] does the same for an image policy (a PGVL variant or BC from images): its
+//! rollouts see the world's images, and each relabelled state is added with the image the world
+//! renders of it, so no demonstration is needed beyond the first set.
+//!
 //! The planner answers from any state, which no human demonstrator can. Its answers are
 //! consistent: the plan from a state is seeded by the state itself ([`state_seed`]), so the same
 //! state gets the same action however often it is asked, and relabelled rows never contradict
@@ -12,7 +16,7 @@ use std::path::Path;
 
 use pgvl_data::Expert;
 use pgvl_eval::{MethodSummary, Policy, RolloutConfig, TestTrajectory, rollout_all};
-use pgvl_learn::{Checkpoint, EpisodeSet, PolicyTrainConfig, StageDir, TrainProgress, train_policy};
+use pgvl_learn::{Checkpoint, EpisodeSet, PolicyTrainConfig, StageDir, TrainProgress, Variant, train_policy};
 use pgvl_world::{AnyWorld, SplitMix64, World, derive_seed};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -145,8 +149,60 @@ pub struct DaggerRunConfig {
     pub dagger: DaggerConfig,
 }
 
+/// DAgger for the image policies of `pgvl reproduce` (its `dagger.*` keys): the chosen PGVL
+/// variant and BC from images, each given the same rounds of rollouts and relabelling.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ImageDaggerConfig {
+    /// Rounds after the method trained on the demonstrations (0: no DAgger methods).
+    pub rounds: usize,
+    /// β, as in [`DaggerConfig::beta`].
+    pub beta: f64,
+    /// Rollouts per round, from the starts and layouts of this many planner trajectories
+    /// (the `plan` split), drawn anew each round.
+    pub episodes: usize,
+    /// Steps a rollout runs beyond the length of the planner trajectory it starts from.
+    pub slack: usize,
+    /// Seed of the draws.
+    pub seed: u64,
+    /// The PGVL variant trained by DAgger beside BC from images.
+    pub variant: Variant,
+}
+
+impl Default for ImageDaggerConfig {
+    fn default() -> Self {
+        let d = DaggerConfig::default();
+        Self {
+            rounds: 0,
+            beta: d.beta,
+            episodes: d.episodes,
+            slack: d.slack,
+            seed: d.seed,
+            variant: Variant::E2eY,
+        }
+    }
+}
+
+impl ImageDaggerConfig {
+    /// The rounds' schedule as [`DaggerConfig`].
+    pub fn schedule(&self) -> DaggerConfig {
+        DaggerConfig {
+            rounds: self.rounds,
+            beta: self.beta,
+            episodes: self.episodes,
+            slack: self.slack,
+            seed: self.seed,
+        }
+    }
+
+    /// Checks the fields (under `prefix`, e.g. `dagger.`), naming the first bad one.
+    pub fn validate(&self, prefix: &str) -> Result<()> {
+        self.schedule().validate(prefix)
+    }
+}
+
 /// One round: the data π_mp trained on and how it did.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct DaggerRound {
     /// 0 for π_mp on the planner data alone.
     pub round: usize,
@@ -217,7 +273,7 @@ struct Mixed<'a> {
 
 impl Policy for Mixed<'_> {
     fn needs_images(&self) -> bool {
-        false
+        self.policy.needs_images()
     }
     fn act(&self, x: &[f32], y: &[f32], images: &[u8]) -> Vec<f32> {
         let mut u = self.policy.act(x, y, images);
@@ -299,8 +355,28 @@ fn gather(
     Ok(g)
 }
 
-/// Appends `g`'s rollouts to `data` as new episodes.
-fn aggregate(data: &mut EpisodeSet, g: Gathered) {
+/// The world's image of every row of `x` in the environment of the same row of `y`:
+/// `[rows * H * W]`, rendered in parallel.
+fn render_rows(world: &AnyWorld, x: &[f32], y: &[f32]) -> Result<Vec<u8>> {
+    let spec = world.spec();
+    let (dx, dy, hw) = (spec.state_dim, spec.env_dim, spec.image_len());
+    let rows = x.len() / dx.max(1);
+    let mut images = vec![0u8; rows * hw];
+    images.par_chunks_mut(hw.max(1)).enumerate().try_for_each(|(i, image)| -> Result<()> {
+        let mut w = world.clone();
+        w.set_state(&x[i * dx..(i + 1) * dx], &y[i * dy..(i + 1) * dy])?;
+        w.render(image)?;
+        Ok(())
+    })?;
+    Ok(images)
+}
+
+/// Appends `g`'s rollouts to `data` as new episodes, with `images` of its rows where `data`
+/// holds images.
+fn aggregate(data: &mut EpisodeSet, g: Gathered, images: Option<Vec<u8>>) {
+    if let (Some(all), Some(new)) = (data.image.as_mut(), images) {
+        all.extend(new);
+    }
     let base = data.steps();
     data.x.extend(g.x);
     data.u.extend(g.u);
@@ -320,6 +396,52 @@ fn draw(n: usize, k: usize, seed: u64) -> Vec<usize> {
     let mut out = idx[..k].to_vec();
     out.sort_unstable();
     out
+}
+
+/// What one round of rollouts added to the data.
+struct Added {
+    rows: usize,
+    refused: usize,
+    collision_rate: f64,
+}
+
+/// One round's data: rolls the policy of `ckpt` out (mixed with `expert` at β^`round`) from
+/// `cfg.episodes` of `starts`, drawn by the round's seed, and appends every visited state with
+/// the expert's action (and the world's image of it, where `data` holds images) to `data`.
+fn collect_round(
+    world: &AnyWorld,
+    expert: &WorldExpert,
+    ckpt: &Checkpoint,
+    starts: &[TestTrajectory],
+    cfg: &DaggerConfig,
+    round: usize,
+    data: &mut EpisodeSet,
+) -> Result<Added> {
+    let beta = cfg.beta.powi(round as i32);
+    let trained = Trained::load(ckpt)?;
+    let labels = Labels::new(world, expert);
+    let mixed = Mixed {
+        policy: &trained,
+        labels: &labels,
+        beta,
+        seed: derive_seed(cfg.seed, 2 * round as u64 + 1),
+        dx: data.dx,
+        dy: data.dy,
+    };
+    let picked = draw(starts.len(), cfg.episodes, derive_seed(cfg.seed, 2 * round as u64));
+    let chosen: Vec<TestTrajectory> = picked.iter().map(|&i| starts[i].clone()).collect();
+    let g = gather(&labels, &mixed, &chosen, cfg.slack)?;
+    let images = match data.image {
+        Some(_) => Some(render_rows(world, &g.x, &g.y)?),
+        None => None,
+    };
+    let added = Added {
+        rows: g.x.len() / data.dx.max(1),
+        refused: g.refused,
+        collision_rate: g.collided as f64 / chosen.len().max(1) as f64,
+    };
+    aggregate(data, g, images);
+    Ok(added)
 }
 
 /// Runs DAgger: π_mp on `plan`, then `cfg.rounds` rounds of rollouts from `plan`'s trajectories,
@@ -352,24 +474,9 @@ pub fn dagger(
     for round in 0..=cfg.rounds {
         let t0 = std::time::Instant::now();
         let beta = if round == 0 { 0.0 } else { cfg.beta.powi(round as i32) };
-        let (mut added, mut refused, mut collision_rate) = (0, 0, 0.0);
+        let mut added = Added { rows: 0, refused: 0, collision_rate: 0.0 };
         if let Some(ckpt) = &last {
-            let trained = Trained::load(ckpt)?;
-            let labels = Labels::new(&world, expert);
-            let mixed = Mixed {
-                policy: &trained,
-                labels: &labels,
-                beta,
-                seed: derive_seed(cfg.seed, 2 * round as u64 + 1),
-                dx: plan.dx,
-                dy: plan.dy,
-            };
-            let picked = draw(starts.len(), cfg.episodes, derive_seed(cfg.seed, 2 * round as u64));
-            let chosen: Vec<TestTrajectory> = picked.iter().map(|&i| starts[i].clone()).collect();
-            let g = gather(&labels, &mixed, &chosen, cfg.slack)?;
-            (added, refused) = (g.x.len() / plan.dx.max(1), g.refused);
-            collision_rate = g.collided as f64 / chosen.len().max(1) as f64;
-            aggregate(&mut data, g);
+            added = collect_round(&world, expert, ckpt, &starts, cfg, round, &mut data)?;
         }
         let dir = out.join(format!("round-{round}"));
         std::fs::create_dir_all(&dir)
@@ -380,9 +487,9 @@ pub fn dagger(
             round,
             beta,
             rows: data.steps(),
-            added,
-            refused,
-            rollout_collision_rate: collision_rate,
+            added: added.rows,
+            refused: added.refused,
+            rollout_collision_rate: added.collision_rate,
             methods: report.methods,
             seconds: t0.elapsed().as_secs_f64(),
         };
@@ -391,6 +498,84 @@ pub fn dagger(
         last = Some(ckpt);
     }
     Ok(rounds)
+}
+
+/// The files of a trained checkpoint that [`Checkpoint::open`] and the reports read (not the
+/// optimiser state kept for resuming).
+const CHECKPOINT_FILES: [&str; 4] =
+    ["config.json", "weights.safetensors", "normalization.json", "metrics.jsonl"];
+
+/// DAgger for an image policy. Round 0 is `first`, the policy trained on `demo` (which must hold
+/// images); each round r ≥ 1 rolls the last round's policy out from `cfg.episodes` of `starts`
+/// (mixed with the expert at β^r), adds every visited state with the expert's action and the
+/// world's image of it to the data, and trains a new policy on everything gathered so far with
+/// `train` into `out/round-r` (which must not exist). Every round is scored on `test` with
+/// `eval`; `name` names the method in the scores. Calls `on_round` after every round. Returns
+/// the rounds and the last checkpoint.
+#[allow(clippy::too_many_arguments)]
+pub fn dagger_images(
+    name: &str,
+    demo: &EpisodeSet,
+    first: &Checkpoint,
+    starts: &[TestTrajectory],
+    test: &EpisodeSet,
+    expert: &WorldExpert,
+    cfg: &DaggerConfig,
+    eval: &RolloutConfig,
+    out: &Path,
+    train: &mut dyn FnMut(&EpisodeSet, &Path) -> Result<Checkpoint>,
+    on_round: &mut dyn FnMut(&DaggerRound),
+) -> Result<(Vec<DaggerRound>, Checkpoint)> {
+    cfg.validate("dagger.")?;
+    if demo.image.is_none() {
+        return Err(ExperimentError::input(format!(
+            "{}: no `image` tensor (DAgger for an image policy adds images to the demonstrations)",
+            demo.path.display()
+        )));
+    }
+    let world = crate::worlds::of_dataset(demo)?;
+    let mut data = demo.clone();
+    let mut rounds = Vec::new();
+    let mut last = first.clone();
+    for round in 0..=cfg.rounds {
+        let t0 = std::time::Instant::now();
+        let mut added = Added { rows: 0, refused: 0, collision_rate: 0.0 };
+        if round > 0 {
+            added = collect_round(&world, expert, &last, starts, cfg, round, &mut data)?;
+            let dir = out.join(format!("round-{round}"));
+            std::fs::create_dir_all(&dir).map_err(ExperimentError::io("creating", &dir))?;
+            last = train(&data, &dir)?;
+        }
+        let mut report = evaluate(&last, test, eval)?;
+        for m in &mut report.methods {
+            m.name = name.to_string();
+        }
+        let r = DaggerRound {
+            round,
+            beta: if round == 0 { 0.0 } else { cfg.beta.powi(round as i32) },
+            rows: data.steps(),
+            added: added.rows,
+            refused: added.refused,
+            rollout_collision_rate: added.collision_rate,
+            methods: report.methods,
+            seconds: t0.elapsed().as_secs_f64(),
+        };
+        on_round(&r);
+        rounds.push(r);
+    }
+    Ok((rounds, last))
+}
+
+/// Copies the files of `ckpt` that make it a checkpoint (config, weights, normalisation,
+/// training metrics) into `dir`.
+pub fn copy_checkpoint(ckpt: &Checkpoint, dir: &Path) -> Result<()> {
+    for file in CHECKPOINT_FILES {
+        let (from, to) = (ckpt.dir.join(file), dir.join(file));
+        if from.exists() {
+            std::fs::copy(&from, &to).map_err(ExperimentError::io("copying", &from))?;
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -466,9 +651,70 @@ mod tests {
             offsets: vec![0, 3],
             discrete_actions: true,
         };
-        aggregate(&mut set, g);
+        aggregate(&mut set, g, None);
         assert_eq!(set.offsets, vec![0, 3, 11, 19, 27]);
         assert_eq!((set.x.len(), set.u.len(), set.y.len()), (54, 54, 54));
+    }
+
+    /// Moves right and records the image it was shown at each state.
+    struct Watching {
+        seen: std::sync::Mutex<Vec<(Vec<f32>, Vec<u8>)>>,
+        hw: usize,
+    }
+    impl Policy for Watching {
+        fn needs_images(&self) -> bool {
+            true
+        }
+        fn act(&self, x: &[f32], _: &[f32], images: &[u8]) -> Vec<f32> {
+            let mut seen = self.seen.lock().unwrap();
+            for (i, xi) in x.chunks(2).enumerate() {
+                seen.push((xi.to_vec(), images[i * self.hw..(i + 1) * self.hw].to_vec()));
+            }
+            x.chunks(2).flat_map(|_| [1.0, 0.0]).collect()
+        }
+    }
+
+    #[test]
+    fn relabelled_rows_of_an_image_policy_carry_the_image_it_saw_there() {
+        let world = AnyWorld::Grid(GridWorld::new(GridConfig::default()).unwrap());
+        let hw = world.spec().image_len();
+        let expert = WorldExpert::Greedy(GreedyGridExpert);
+        let watching = Watching { seen: Default::default(), hw };
+        let labels = Labels::new(&world, &expert);
+        let mixed = Mixed { policy: &watching, labels: &labels, beta: 0.0, seed: 1, dx: 2, dy: 2 };
+        assert!(mixed.needs_images(), "the mixed policy asks for the images its policy needs");
+        let cases = [([5.0, 5.0], [3.0, 20.0]), ([10.0, 12.0], [12.0, 28.0])];
+        let g = gather(&labels, &mixed, &starts(&cases, 5), 1).unwrap();
+        let images = render_rows(&world, &g.x, &g.y).unwrap();
+        assert_eq!(images.len(), g.x.len() / 2 * hw);
+        let seen = watching.seen.lock().unwrap();
+        for (row, x) in g.x.chunks(2).enumerate() {
+            let shown =
+                seen.iter().find(|(sx, _)| sx == x).map(|(_, i)| i).expect("the policy saw this state");
+            assert_eq!(&images[row * hw..(row + 1) * hw], shown.as_slice(), "row {row} at {x:?}");
+        }
+        // Images travel with their rows; a set without images gets none.
+        let mut set = EpisodeSet {
+            path: "demo".into(),
+            world: "grid".into(),
+            world_config: String::new(),
+            dx: 2,
+            du: 2,
+            dy: 2,
+            x: vec![1.0; 2],
+            u: vec![0.0; 2],
+            y: vec![2.0; 2],
+            image: Some(vec![7; hw]),
+            image_hw: (32, 32),
+            offsets: vec![0, 1],
+            discrete_actions: true,
+        };
+        let rows = g.x.len() / 2;
+        aggregate(&mut set, g, Some(images.clone()));
+        assert_eq!(set.steps(), 1 + rows);
+        let all = set.image.as_ref().unwrap();
+        assert_eq!(all.len(), (1 + rows) * hw);
+        assert_eq!(&all[hw..], images.as_slice(), "the new images follow the old ones, row by row");
     }
 
     #[test]

@@ -144,6 +144,8 @@ fn tiny_reproduce(world: &str, dir: &Path, plan: usize) {
         "visuomotor.latent.epochs=1",
         "visuomotor.e2e.epochs=1",
         "baseline.fit.epochs=1",
+        "dagger.rounds=2",
+        "dagger.episodes=8",
     ] {
         args.extend(["--set", s]);
     }
@@ -159,14 +161,43 @@ fn a_tiny_reproduce_reports_collision_rates_beside_pi_mp_and_image_bc() {
     let r: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.join("results.json")).unwrap()).unwrap();
     let methods = r["methods"].as_array().unwrap();
-    assert_eq!(methods.len(), 18, "nine methods, two rollout lengths");
+    assert_eq!(methods.len(), 22, "nine methods and two DAgger ones, two rollout lengths");
     for m in methods {
         let c = m["collision_rate"].as_f64().unwrap();
         assert!((0.0..=1.0).contains(&c), "{m}");
     }
+    // DAgger: E2E/y and image BC, each from its demonstration-trained checkpoint (round 0) through
+    // two rounds that add the relabelled rollouts (8 per round) with their rendered images.
+    let dagger = r["dagger"].as_array().unwrap();
+    let names: Vec<&str> = dagger.iter().map(|d| d["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["e2e_y_dagger", "image_bc_dagger"]);
+    let evals: Vec<&str> = methods.iter().map(|m| m["name"].as_str().unwrap()).collect();
+    for d in dagger {
+        let rounds = d["rounds"].as_array().unwrap();
+        assert_eq!(rounds.len(), 3, "{d}");
+        let rows = |k: usize| rounds[k]["rows"].as_u64().unwrap();
+        for k in 1..3 {
+            let added = rounds[k]["added"].as_u64().unwrap();
+            assert!(added >= 8, "round {k} adds at least a row per rollout: {d}");
+            assert_eq!(rows(k), rows(k - 1) + added, "rows accumulate: {d}");
+        }
+        let name = d["name"].as_str().unwrap();
+        assert!(evals.contains(&name), "{name} is scored beside the others");
+        for k in 1..3 {
+            let round = dir.join("checkpoints").join(name).join(format!("round-{k}"));
+            assert!(round.join("weights.safetensors").is_file(), "{}", round.display());
+        }
+        // The last round's checkpoint is the method's.
+        let ck = dir.join("checkpoints").join(name);
+        assert_eq!(
+            std::fs::read(ck.join("weights.safetensors")).unwrap(),
+            std::fs::read(ck.join("round-2/weights.safetensors")).unwrap()
+        );
+    }
     let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
     assert!(report.contains("collision %") && report.contains("joint-space lattice"), "{report}");
     assert!(report.contains("| pi_mp |") && report.contains("| image_bc |") && report.contains("| e2e_y |"));
+    assert!(report.contains("## DAgger") && report.contains("| image_bc_dagger | 2 |"), "{report}");
     assert!(!report.contains("0.0051 / 0.021"), "no paper comparison for a world the paper lacks");
 }
 

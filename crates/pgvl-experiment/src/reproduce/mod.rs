@@ -78,6 +78,9 @@ pub struct ReproduceConfig<D> {
     pub baseline: BaselineTrainConfig,
     /// Rollouts.
     pub eval: RolloutConfig,
+    /// DAgger with the planner as the expert for one PGVL variant and for BC from images
+    /// (`rounds = 0`: neither).
+    pub dagger: crate::dagger::ImageDaggerConfig,
 }
 
 impl<D: WorldEntry> ReproduceConfig<D> {
@@ -92,6 +95,7 @@ impl<D: WorldEntry> ReproduceConfig<D> {
     /// anything is generated.
     pub fn validate(&self) -> Result<()> {
         self.data.validate()?;
+        self.dagger.validate("dagger.")?;
         let side = self.data.image_side();
         for (key, encoder) in
             [("autoencoder", &self.autoencoder.encoder), ("baseline", &self.baseline.encoder)]
@@ -378,6 +382,127 @@ fn method_job<'a>(
     Job { name: format!("train {name}"), out, fp, after, priority, work }
 }
 
+/// The DAgger methods of `cfg`: (name, the method whose checkpoint is their round 0), none when
+/// `dagger.rounds` is 0.
+fn dagger_methods<D>(cfg: &ReproduceConfig<D>) -> Vec<(String, String)> {
+    if cfg.dagger.rounds == 0 {
+        return Vec::new();
+    }
+    let variant = cfg.dagger.variant.name().replace('/', "_");
+    vec![(format!("{variant}_dagger"), variant), ("image_bc_dagger".into(), "image_bc".into())]
+}
+
+/// DAgger's job for `name`, starting from `base`'s checkpoint (job `base_job`, fingerprint
+/// `base_fp`): rollouts from the planner split's starts, relabelled by the world's expert, the
+/// images rendered by the world, `base`'s training retrained each round; the last round's
+/// checkpoint in `out`, every round's in `out/round-R`, the rounds' scores in `out/dagger.json`.
+#[allow(clippy::too_many_arguments)]
+fn dagger_job<'a, D: WorldEntry>(
+    cfg: &'a ReproduceConfig<D>,
+    name: String,
+    base: String,
+    on: OnDemos<'a>,
+    root: &'a Path,
+    data_dir: &'a Path,
+    base_job: usize,
+    base_fp: &str,
+    observer: &'a dyn Observer,
+) -> Job<'a> {
+    let fp = fingerprint(&[base_fp, &json(&cfg.dagger), &json(&cfg.eval)]);
+    let out = checkpoint_dir(root, &name);
+    let variant = Variant::parse(&base.replace('_', "/"));
+    let after = match variant {
+        Some(_) => vec![base_job, PI_MP, AUTOENCODER],
+        None => vec![base_job],
+    };
+    let job_name = format!("train {name}");
+    let work: Work<'a> = Box::new(move |w, bar| {
+        let load = |split: &str| EpisodeSet::load(&data_dir.join(format!("{split}.safetensors")), false);
+        let (plan, test) = (load("plan")?, load("test")?);
+        let starts = crate::evaluate::test_trajectories(&plan);
+        drop(plan);
+        let first = Checkpoint::open(&checkpoint_dir(root, &base))?;
+        let mut demo = on.demo.clone();
+        let expert = cfg.data.expert();
+        let schedule = cfg.dagger.schedule();
+        let mut on_round = |r: &crate::dagger::DaggerRound| {
+            let horizon = r.methods.iter().find(|m| m.rollout == RolloutKind::Horizon);
+            let (success, collisions) =
+                horizon.map(|m| (m.success_rate * 100.0, m.collision_rate * 100.0)).unwrap_or_default();
+            observer.log(&format!(
+                "{name} round {}: {} rows ({} added), test success {success:.1} %, collisions {collisions:.1} % (horizon), {:.0} s",
+                r.round, r.rows, r.added, r.seconds
+            ));
+        };
+        let (rounds, last) = match variant {
+            Some(v) => {
+                if on.vis.demo_episodes > 0 {
+                    demo.truncate_episodes(on.vis.demo_episodes);
+                }
+                let vis = VisuomotorTrainConfig { demo_episodes: 0, ..on.vis.clone() };
+                let open = |n: &str| Checkpoint::open(&checkpoint_dir(root, n));
+                let (policy, ae) = (open("pi_mp")?, open("autoencoder")?);
+                let mut train = |set: &EpisodeSet, dir: &Path| -> Result<Checkpoint> {
+                    Ok(pgvl_learn::train_visuomotor(
+                        set,
+                        &policy,
+                        &ae,
+                        v,
+                        &vis,
+                        StageDir::new(dir).progress(bar),
+                    )?)
+                };
+                crate::dagger::dagger_images(
+                    &name,
+                    &demo,
+                    &first,
+                    &starts,
+                    &test,
+                    &expert,
+                    &schedule,
+                    &cfg.eval,
+                    w,
+                    &mut train,
+                    &mut on_round,
+                )?
+            }
+            None => {
+                if on.base.demo_episodes > 0 {
+                    demo.truncate_episodes(on.base.demo_episodes);
+                }
+                let base_cfg = BaselineTrainConfig { demo_episodes: 0, ..on.base.clone() };
+                let mut train = |set: &EpisodeSet, dir: &Path| -> Result<Checkpoint> {
+                    Ok(pgvl_learn::train_image_bc(set, &base_cfg, StageDir::new(dir).progress(bar))?)
+                };
+                crate::dagger::dagger_images(
+                    &name,
+                    &demo,
+                    &first,
+                    &starts,
+                    &test,
+                    &expert,
+                    &schedule,
+                    &cfg.eval,
+                    w,
+                    &mut train,
+                    &mut on_round,
+                )?
+            }
+        };
+        crate::dagger::copy_checkpoint(&last, w)?;
+        write_json(&w.join("dagger.json"), &rounds)
+    });
+    // DAgger trains several times over the base method's data and more: it goes first.
+    Job { name: job_name, out, fp, after, priority: 7, work }
+}
+
+/// The rounds of a DAgger method, from its `dagger.json`.
+fn read_rounds(dir: &Path, name: &str) -> Result<Vec<crate::dagger::DaggerRound>> {
+    let path = checkpoint_dir(dir, name).join("dagger.json");
+    let text = pgvl_data::read_text(&path).map_err(ExperimentError::io("reading", &path))?;
+    serde_json::from_str(&text).map_err(ExperimentError::json(path.display().to_string()))
+}
+
 /// The kind of run a `reproduce` folder holds, read off its `config.json`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Mode {
@@ -441,6 +566,18 @@ pub struct Results {
     pub methods: Vec<MethodSummary>,
     /// Each stage's time, and whether it was reused from an earlier run.
     pub stages: Vec<StageTime>,
+    /// The DAgger methods' rounds, by method (none without DAgger).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub dagger: Vec<DaggerMethod>,
+}
+
+/// One DAgger method's rounds in `results.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct DaggerMethod {
+    /// The method (`e2e_y_dagger`, `image_bc_dagger`).
+    pub name: String,
+    /// Round 0 (the method trained on the demonstrations) to the last.
+    pub rounds: Vec<crate::dagger::DaggerRound>,
 }
 
 /// The folder of method `name`'s checkpoint.
@@ -486,6 +623,20 @@ pub fn run<D: WorldEntry>(
         methods.push((name, job.fp.clone()));
         jobs.push(job);
     }
+    let daggers = dagger_methods(cfg);
+    for (name, base) in &daggers {
+        let base_job = jobs.iter().position(|j| j.name == format!("train {base}"));
+        let base_fp = methods.iter().find(|(n, _)| n == base).map(|(_, fp)| fp.clone());
+        let (Some(base_job), Some(base_fp)) = (base_job, base_fp) else {
+            return Err(ExperimentError::Missing {
+                what: format!("the method {base} that DAgger starts from"),
+            });
+        };
+        let job =
+            dagger_job(cfg, name.clone(), base.clone(), on, dir, &data_dir, base_job, &base_fp, observer);
+        methods.push((name.clone(), job.fp.clone()));
+        jobs.push(job);
+    }
     p.run_graph(jobs)?;
 
     // Evaluation.
@@ -493,12 +644,21 @@ pub fn run<D: WorldEntry>(
     let mut summaries = Vec::new();
     for (name, fp) in &methods {
         let out = dir.join("eval").join(name);
-        summaries.extend(p.evaluate(&format!("eval {name}"), &ck(name), &out, fp, &test, &cfg.eval)?);
+        let mut found = p.evaluate(&format!("eval {name}"), &ck(name), &out, fp, &test, &cfg.eval)?;
+        // A DAgger method's checkpoint is of its base method's kind: its name is the folder's.
+        for m in &mut found {
+            m.name = name.clone();
+        }
+        summaries.extend(found);
     }
+    let dagger = daggers
+        .iter()
+        .map(|(name, _)| Ok(DaggerMethod { name: name.clone(), rounds: read_rounds(dir, name)? }))
+        .collect::<Result<Vec<_>>>()?;
 
     write_figures(dir, &methods.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>(), D::CONTINUOUS)?;
     let best = write_gifs(dir, &summaries, &test, &cfg.eval)?;
-    let results = Results { world: D::NAME, scale, methods: summaries, stages: p.stages.clone() };
+    let results = Results { world: D::NAME, scale, methods: summaries, stages: p.stages.clone(), dagger };
     write_json(&dir.join("results.json"), &results)?;
     let path = dir.join("results.csv");
     write_atomic(&path, csv(&results.methods).as_bytes()).map_err(ExperimentError::io("writing", &path))?;

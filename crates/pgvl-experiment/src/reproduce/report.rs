@@ -222,6 +222,9 @@ pub(super) fn report<D: WorldEntry>(
         let _ = writeln!(s);
     }
     let _ = writeln!(s, "The paper does not say which rollout length its table used; both are shown.\n");
+    if !r.dagger.is_empty() {
+        dagger_section(&mut s, r, cfg);
+    }
     let _ = writeln!(s, "![goal deviation per method](goal_deviation.png)\n");
     if D::CONTINUOUS {
         let _ = writeln!(s, "![goal deviation per method, log scale](goal_deviation_log.png)\n");
@@ -241,6 +244,58 @@ pub(super) fn report<D: WorldEntry>(
     let _ =
         writeln!(s, "\n## Config\n\n```json\n{}\n```", serde_json::to_string_pretty(cfg).unwrap_or_default());
     s
+}
+
+/// The DAgger section: what was run and one row per method and round.
+fn dagger_section<D>(s: &mut String, r: &Results, cfg: &ReproduceConfig<D>) {
+    let d = &cfg.dagger;
+    let _ = writeln!(
+        s,
+        "## DAgger\n\n`{}_dagger` and `image_bc_dagger` start from `{}` and `image_bc` (round 0) and run {} rounds \
+         of the same budget: in round r, {} rollouts of the last round's policy from starts and layouts of the \
+         planner split, each step taking the expert's action with probability β^r (β = {}); the expert labels \
+         every visited state, the world renders its image, and the method is trained afresh on the \
+         demonstrations and everything gathered so far. `rollouts collided` is the share of a round's own \
+         rollouts that touched an obstacle; the other columns score the round's policy on the test split.\n",
+        d.variant.name().replace('/', "_"),
+        d.variant.name().replace('/', "_"),
+        d.rounds,
+        d.episodes,
+        d.beta
+    );
+    let _ = writeln!(
+        s,
+        "| method | round | rows | added | refused | rollouts collided % | success % exact | collision % exact | \
+         success % horizon | collision % horizon | goal deviation avg horizon | seconds |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for m in &r.dagger {
+        for round in &m.rounds {
+            let of = |kind: RolloutKind| round.methods.iter().find(|x| x.rollout == kind);
+            let cell = |kind: RolloutKind, f: fn(&MethodSummary) -> f64| {
+                of(kind).map(|x| format!("{:.1}", f(x) * 100.0)).unwrap_or_else(|| "-".into())
+            };
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {} | {} | {:.1} | {} | {} | {} | {} | {} | {:.0} |",
+                m.name,
+                round.round,
+                round.rows,
+                round.added,
+                round.refused,
+                round.rollout_collision_rate * 100.0,
+                cell(RolloutKind::Exact, |x| x.success_rate),
+                cell(RolloutKind::Exact, |x| x.collision_rate),
+                cell(RolloutKind::Horizon, |x| x.success_rate),
+                cell(RolloutKind::Horizon, |x| x.collision_rate),
+                of(RolloutKind::Horizon)
+                    .map(|x| format!("{:.4}", x.goal_deviation_avg))
+                    .unwrap_or_else(|| "-".into()),
+                round.seconds
+            );
+        }
+    }
+    let _ = writeln!(s);
 }
 
 #[cfg(test)]

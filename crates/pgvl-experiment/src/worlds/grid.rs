@@ -129,6 +129,10 @@ impl<P: Preset> WorldEntry for GridData<P> {
             // minutes here; the validation loss still falls slightly at the last one).
             c.policy.policy.hidden = vec![256, 256, 256];
             c.policy.fit.epochs = 15;
+            // The image policies drift into states no demonstration shows; the A* expert
+            // labels them and the world renders them (docs/usage.md, "DAgger for the image
+            // policies").
+            c.dagger.rounds = 3;
         }
         if scale == Scale::Quick {
             c.data.splits.plan.episodes = 2000;
@@ -140,6 +144,10 @@ impl<P: Preset> WorldEntry for GridData<P> {
             c.visuomotor.latent.epochs = 10;
             c.visuomotor.e2e.epochs = 4;
             c.baseline.fit.epochs = 4;
+            if P::OBSTACLES {
+                c.dagger.rounds = 1;
+                c.dagger.episodes = 100;
+            }
         }
         c
     }

@@ -179,6 +179,12 @@ impl<P: Preset> WorldEntry for ReacherData<P> {
         c.visuomotor.latent.epochs = 30;
         c.visuomotor.e2e.epochs = 30;
         c.baseline.fit.epochs = 30;
+        if P::OBSTACLES {
+            // The image policies drift into states no demonstration shows; the lattice's
+            // expert labels them and the world renders them (docs/usage.md, "DAgger for the
+            // image policies").
+            c.dagger.rounds = 3;
+        }
         if scale == Scale::Quick {
             c.data.splits.plan.episodes = if P::OBSTACLES { 500 } else { 300 };
             c.data.splits.demo.episodes = 200;
@@ -189,6 +195,10 @@ impl<P: Preset> WorldEntry for ReacherData<P> {
             c.visuomotor.latent.epochs = 5;
             c.visuomotor.e2e.epochs = 3;
             c.baseline.fit.epochs = 3;
+            if P::OBSTACLES {
+                c.dagger.rounds = 1;
+                c.dagger.episodes = 100;
+            }
         }
         c
     }
