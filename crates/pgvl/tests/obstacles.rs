@@ -132,6 +132,11 @@ fn planner_trajectories_go_around_the_obstacles_and_repeat_exactly() {
 /// `pgvl reproduce WORLD --scale quick` shrunk further: `plan` planner trajectories, one or two
 /// epochs per stage.
 fn tiny_reproduce(world: &str, dir: &Path, plan: usize) {
+    tiny_reproduce_with(world, dir, plan, &[]);
+}
+
+/// [`tiny_reproduce`] with more `--set`s.
+fn tiny_reproduce_with(world: &str, dir: &Path, plan: usize, more: &[&str]) {
     let plan = format!("data.splits.plan.episodes={plan}");
     let mut args = vec!["reproduce", world, "--out", dir.to_str().unwrap(), "--scale", "quick", "-q"];
     for s in [
@@ -146,7 +151,10 @@ fn tiny_reproduce(world: &str, dir: &Path, plan: usize) {
         "baseline.fit.epochs=1",
         "dagger.rounds=2",
         "dagger.episodes=8",
-    ] {
+    ]
+    .into_iter()
+    .chain(more.iter().copied())
+    {
         args.extend(["--set", s]);
     }
     let o = pgvl(&args);
@@ -175,11 +183,11 @@ fn a_tiny_reproduce_reports_collision_rates_beside_pi_mp_and_image_bc() {
     for d in dagger {
         let rounds = d["rounds"].as_array().unwrap();
         assert_eq!(rounds.len(), 3, "{d}");
-        let rows = |k: usize| rounds[k]["rows"].as_u64().unwrap();
-        for k in 1..3 {
-            let added = rounds[k]["added"].as_u64().unwrap();
-            assert!(added >= 8, "round {k} adds at least a row per rollout: {d}");
-            assert_eq!(rows(k), rows(k - 1) + added, "rows accumulate: {d}");
+        for (k, pair) in rounds.windows(2).enumerate() {
+            let added = pair[1]["added"].as_u64().unwrap();
+            assert!(added >= 8, "round {} adds at least a row per rollout: {d}", k + 1);
+            let rows = |r: &serde_json::Value| r["rows"].as_u64().unwrap();
+            assert_eq!(rows(&pair[1]), rows(&pair[0]) + added, "rows accumulate: {d}");
         }
         let name = d["name"].as_str().unwrap();
         assert!(evals.contains(&name), "{name} is scored beside the others");
@@ -199,6 +207,23 @@ fn a_tiny_reproduce_reports_collision_rates_beside_pi_mp_and_image_bc() {
     assert!(report.contains("| pi_mp |") && report.contains("| image_bc |") && report.contains("| e2e_y |"));
     assert!(report.contains("## DAgger") && report.contains("| image_bc_dagger | 2 |"), "{report}");
     assert!(!report.contains("0.0051 / 0.021"), "no paper comparison for a world the paper lacks");
+
+    // Another DAgger variant trains that variant's DAgger stage and scores it; BC from images'
+    // DAgger, which does not depend on the variant, is reused.
+    tiny_reproduce_with("arm-obstacles", &dir, 60, &["dagger.variant=\"finetune/y\""]);
+    let r: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("results.json")).unwrap()).unwrap();
+    let redone: Vec<&str> = r["stages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|s| s["reused"] == false)
+        .map(|s| s["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(redone, ["train finetune_y_dagger", "eval finetune_y_dagger"]);
+    let names: Vec<&str> =
+        r["dagger"].as_array().unwrap().iter().map(|d| d["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["finetune_y_dagger", "image_bc_dagger"]);
 }
 
 #[test]

@@ -408,9 +408,14 @@ fn dagger_job<'a, D: WorldEntry>(
     base_fp: &str,
     observer: &'a dyn Observer,
 ) -> Job<'a> {
-    let fp = fingerprint(&[base_fp, &json(&cfg.dagger), &json(&cfg.eval)]);
-    let out = checkpoint_dir(root, &name);
     let variant = Variant::parse(&base.replace('_', "/"));
+    // BC from images does not depend on which variant DAgger trains beside it.
+    let settings = match variant {
+        Some(_) => json(&cfg.dagger),
+        None => json(&cfg.dagger.schedule()),
+    };
+    let fp = fingerprint(&[base_fp, &settings, &json(&cfg.eval)]);
+    let out = checkpoint_dir(root, &name);
     let after = match variant {
         Some(_) => vec![base_job, PI_MP, AUTOENCODER],
         None => vec![base_job],
@@ -634,6 +639,9 @@ pub fn run<D: WorldEntry>(
         };
         let job =
             dagger_job(cfg, name.clone(), base.clone(), on, dir, &data_dir, base_job, &base_fp, observer);
+        // The method DAgger starts from is on the longest path: it goes before the other
+        // methods, beside the autoencoder (which, listed earlier, wins the tie).
+        jobs[base_job].priority = jobs[base_job].priority.max(jobs[AUTOENCODER].priority);
         methods.push((name.clone(), job.fp.clone()));
         jobs.push(job);
     }
