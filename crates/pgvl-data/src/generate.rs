@@ -341,8 +341,9 @@ fn episodes<W: World, E: Expert<W>>(
     Ok(c)
 }
 
-/// Renders step `k`'s `(x, y)` into each `H * W` chunk of `images`, in parallel.
-fn render_steps<W: World>(world: &W, x: &[f32], y: &[f32], images: &mut [u8]) -> Result<()> {
+/// Renders step `k`'s `(x, y)` (rows of `x` `[N, dx]` and `y` `[N, dy]`) into the `k`-th
+/// `H * W` chunk of `images` (`[N, H, W]`), in parallel, one clone of `world` per worker.
+pub fn render_steps<W: World>(world: &W, x: &[f32], y: &[f32], images: &mut [u8]) -> Result<()> {
     let spec = world.spec();
     images.par_chunks_mut(spec.image_len()).enumerate().with_min_len(256).try_for_each_init(
         || world.clone(),

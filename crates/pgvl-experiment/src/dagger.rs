@@ -356,18 +356,11 @@ fn gather(
 }
 
 /// The world's image of every row of `x` in the environment of the same row of `y`:
-/// `[rows * H * W]`, rendered in parallel.
+/// `[rows * H * W]` ([`pgvl_data::render_steps`]).
 fn render_rows(world: &AnyWorld, x: &[f32], y: &[f32]) -> Result<Vec<u8>> {
-    let spec = world.spec();
-    let (dx, dy, hw) = (spec.state_dim, spec.env_dim, spec.image_len());
-    let rows = x.len() / dx.max(1);
-    let mut images = vec![0u8; rows * hw];
-    images.par_chunks_mut(hw.max(1)).enumerate().try_for_each(|(i, image)| -> Result<()> {
-        let mut w = world.clone();
-        w.set_state(&x[i * dx..(i + 1) * dx], &y[i * dy..(i + 1) * dy])?;
-        w.render(image)?;
-        Ok(())
-    })?;
+    let rows = x.len() / world.spec().state_dim.max(1);
+    let mut images = vec![0u8; rows * world.spec().image_len()];
+    pgvl_data::render_steps(world, x, y, &mut images)?;
     Ok(images)
 }
 
@@ -468,36 +461,85 @@ pub fn dagger(
         )));
     }
     let starts = test_trajectories(plan);
-    let mut data = plan.clone();
-    let mut rounds = Vec::new();
-    let mut last: Option<Checkpoint> = None;
-    for round in 0..=cfg.rounds {
-        let t0 = std::time::Instant::now();
-        let beta = if round == 0 { 0.0 } else { cfg.beta.powi(round as i32) };
-        let mut added = Added { rows: 0, refused: 0, collision_rate: 0.0 };
-        if let Some(ckpt) = &last {
-            added = collect_round(&world, expert, ckpt, &starts, cfg, round, &mut data)?;
+    let began = std::time::Instant::now();
+    let first =
+        in_round_dir(out, 0, |dir| Ok(train_policy(plan, policy, StageDir::new(dir).progress(progress))?))?;
+    let mut train = |set: &EpisodeSet, dir: &Path| -> Result<Checkpoint> {
+        Ok(train_policy(set, policy, StageDir::new(dir).progress(progress))?)
+    };
+    let rounds =
+        Rounds { world: &world, expert, starts: &starts, test, cfg, eval: &RolloutConfig::default(), out };
+    Ok(rounds.run(None, plan.clone(), first, began, &mut train, on_round)?.0)
+}
+
+/// Creates `out/round-R` and runs `train` into it.
+fn in_round_dir(
+    out: &Path,
+    round: usize,
+    train: impl FnOnce(&Path) -> Result<Checkpoint>,
+) -> Result<Checkpoint> {
+    let dir = out.join(format!("round-{round}"));
+    std::fs::create_dir_all(&dir).map_err(ExperimentError::io("creating", &dir))?;
+    train(&dir)
+}
+
+/// What every DAgger round shares: the world and its expert, the rollouts' starts, the test
+/// split and how it is scored, the schedule, and the folder of the rounds' checkpoints.
+struct Rounds<'a> {
+    world: &'a AnyWorld,
+    expert: &'a WorldExpert,
+    starts: &'a [TestTrajectory],
+    test: &'a EpisodeSet,
+    cfg: &'a DaggerConfig,
+    eval: &'a RolloutConfig,
+    out: &'a Path,
+}
+
+impl Rounds<'_> {
+    /// Round 0 scores `first` (trained on `data`, started at `began`); each round r ≥ 1 adds
+    /// [`collect_round`]'s rows to the data and trains on all of it with `train` into
+    /// `out/round-r`, then scores the result. `name`, where given, names the method in the
+    /// scores. Calls `on_round` after every round; returns the rounds and the last checkpoint.
+    fn run(
+        &self,
+        name: Option<&str>,
+        mut data: EpisodeSet,
+        first: Checkpoint,
+        began: std::time::Instant,
+        train: &mut dyn FnMut(&EpisodeSet, &Path) -> Result<Checkpoint>,
+        on_round: &mut dyn FnMut(&DaggerRound),
+    ) -> Result<(Vec<DaggerRound>, Checkpoint)> {
+        let mut rounds = Vec::new();
+        let mut last = first;
+        for round in 0..=self.cfg.rounds {
+            let t0 = if round == 0 { began } else { std::time::Instant::now() };
+            let mut added = Added { rows: 0, refused: 0, collision_rate: 0.0 };
+            if round > 0 {
+                added =
+                    collect_round(self.world, self.expert, &last, self.starts, self.cfg, round, &mut data)?;
+                last = in_round_dir(self.out, round, |dir| train(&data, dir))?;
+            }
+            let mut report = evaluate(&last, self.test, self.eval)?;
+            if let Some(name) = name {
+                for m in &mut report.methods {
+                    m.name = name.to_string();
+                }
+            }
+            let r = DaggerRound {
+                round,
+                beta: if round == 0 { 0.0 } else { self.cfg.beta.powi(round as i32) },
+                rows: data.steps(),
+                added: added.rows,
+                refused: added.refused,
+                rollout_collision_rate: added.collision_rate,
+                methods: report.methods,
+                seconds: t0.elapsed().as_secs_f64(),
+            };
+            on_round(&r);
+            rounds.push(r);
         }
-        let dir = out.join(format!("round-{round}"));
-        std::fs::create_dir_all(&dir)
-            .map_err(|e| ExperimentError::input(format!("{}: {e}", dir.display())))?;
-        let ckpt = train_policy(&data, policy, StageDir::new(&dir).progress(progress))?;
-        let report = evaluate(&ckpt, test, &RolloutConfig::default())?;
-        let r = DaggerRound {
-            round,
-            beta,
-            rows: data.steps(),
-            added: added.rows,
-            refused: added.refused,
-            rollout_collision_rate: added.collision_rate,
-            methods: report.methods,
-            seconds: t0.elapsed().as_secs_f64(),
-        };
-        on_round(&r);
-        rounds.push(r);
-        last = Some(ckpt);
+        Ok((rounds, last))
     }
-    Ok(rounds)
 }
 
 /// The files of a trained checkpoint that [`Checkpoint::open`] and the reports read (not the
@@ -506,7 +548,7 @@ const CHECKPOINT_FILES: [&str; 4] =
     ["config.json", "weights.safetensors", "normalization.json", "metrics.jsonl"];
 
 /// DAgger for an image policy. Round 0 is `first`, the policy trained on `demo` (which must hold
-/// images); each round r ≥ 1 rolls the last round's policy out from `cfg.episodes` of `starts`
+/// images, and becomes the first part of the data); each round r ≥ 1 rolls the last round's policy out from `cfg.episodes` of `starts`
 /// (mixed with the expert at β^r), adds every visited state with the expert's action and the
 /// world's image of it to the data, and trains a new policy on everything gathered so far with
 /// `train` into `out/round-r` (which must not exist). Every round is scored on `test` with
@@ -515,7 +557,7 @@ const CHECKPOINT_FILES: [&str; 4] =
 #[allow(clippy::too_many_arguments)]
 pub fn dagger_images(
     name: &str,
-    demo: &EpisodeSet,
+    demo: EpisodeSet,
     first: &Checkpoint,
     starts: &[TestTrajectory],
     test: &EpisodeSet,
@@ -533,37 +575,9 @@ pub fn dagger_images(
             demo.path.display()
         )));
     }
-    let world = crate::worlds::of_dataset(demo)?;
-    let mut data = demo.clone();
-    let mut rounds = Vec::new();
-    let mut last = first.clone();
-    for round in 0..=cfg.rounds {
-        let t0 = std::time::Instant::now();
-        let mut added = Added { rows: 0, refused: 0, collision_rate: 0.0 };
-        if round > 0 {
-            added = collect_round(&world, expert, &last, starts, cfg, round, &mut data)?;
-            let dir = out.join(format!("round-{round}"));
-            std::fs::create_dir_all(&dir).map_err(ExperimentError::io("creating", &dir))?;
-            last = train(&data, &dir)?;
-        }
-        let mut report = evaluate(&last, test, eval)?;
-        for m in &mut report.methods {
-            m.name = name.to_string();
-        }
-        let r = DaggerRound {
-            round,
-            beta: if round == 0 { 0.0 } else { cfg.beta.powi(round as i32) },
-            rows: data.steps(),
-            added: added.rows,
-            refused: added.refused,
-            rollout_collision_rate: added.collision_rate,
-            methods: report.methods,
-            seconds: t0.elapsed().as_secs_f64(),
-        };
-        on_round(&r);
-        rounds.push(r);
-    }
-    Ok((rounds, last))
+    let world = crate::worlds::of_dataset(&demo)?;
+    let rounds = Rounds { world: &world, expert, starts, test, cfg, eval, out };
+    rounds.run(Some(name), demo, first.clone(), std::time::Instant::now(), train, on_round)
 }
 
 /// Copies the files of `ckpt` that make it a checkpoint (config, weights, normalisation,

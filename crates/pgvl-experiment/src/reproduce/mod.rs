@@ -382,25 +382,42 @@ fn method_job<'a>(
     Job { name: format!("train {name}"), out, fp, after, priority, work }
 }
 
-/// The DAgger methods of `cfg`: (name, the method whose checkpoint is their round 0), none when
-/// `dagger.rounds` is 0.
-fn dagger_methods<D>(cfg: &ReproduceConfig<D>) -> Vec<(String, String)> {
+/// A method's training on a set a DAgger round hands it, into a folder.
+type Retrain<'a> = Box<dyn FnMut(&EpisodeSet, &Path) -> Result<Checkpoint> + 'a>;
+
+/// One DAgger method of `reproduce`.
+#[derive(Debug, Clone)]
+struct DaggerStage {
+    /// The method (`e2e_y_dagger`, `image_bc_dagger`).
+    name: String,
+    /// The method whose checkpoint is its round 0 (`e2e_y`, `image_bc`).
+    base: String,
+    /// The PGVL variant it trains; `None` for BC from images.
+    variant: Option<Variant>,
+}
+
+/// The DAgger methods of `cfg`, none when `dagger.rounds` is 0.
+fn dagger_methods<D>(cfg: &ReproduceConfig<D>) -> Vec<DaggerStage> {
     if cfg.dagger.rounds == 0 {
         return Vec::new();
     }
-    let variant = cfg.dagger.variant.name().replace('/', "_");
-    vec![(format!("{variant}_dagger"), variant), ("image_bc_dagger".into(), "image_bc".into())]
+    let v = cfg.dagger.variant;
+    let base = v.name().replace('/', "_");
+    vec![
+        DaggerStage { name: format!("{base}_dagger"), base, variant: Some(v) },
+        DaggerStage { name: "image_bc_dagger".into(), base: "image_bc".into(), variant: None },
+    ]
 }
 
-/// DAgger's job for `name`, starting from `base`'s checkpoint (job `base_job`, fingerprint
-/// `base_fp`): rollouts from the planner split's starts, relabelled by the world's expert, the
-/// images rendered by the world, `base`'s training retrained each round; the last round's
-/// checkpoint in `out`, every round's in `out/round-R`, the rounds' scores in `out/dagger.json`.
+/// DAgger's job for `stage`, starting from its base method's checkpoint (job `base_job`,
+/// fingerprint `base_fp`): rollouts from the planner split's starts, relabelled by the world's
+/// expert, the images rendered by the world, the base method's training retrained each round;
+/// the last round's checkpoint in `out`, every round's in `out/round-R`, the rounds' scores in
+/// `out/dagger.json`.
 #[allow(clippy::too_many_arguments)]
 fn dagger_job<'a, D: WorldEntry>(
     cfg: &'a ReproduceConfig<D>,
-    name: String,
-    base: String,
+    stage: DaggerStage,
     on: OnDemos<'a>,
     root: &'a Path,
     data_dir: &'a Path,
@@ -408,7 +425,7 @@ fn dagger_job<'a, D: WorldEntry>(
     base_fp: &str,
     observer: &'a dyn Observer,
 ) -> Job<'a> {
-    let variant = Variant::parse(&base.replace('_', "/"));
+    let DaggerStage { name, base, variant } = stage;
     // BC from images does not depend on which variant DAgger trains beside it.
     let settings = match variant {
         Some(_) => json(&cfg.dagger),
@@ -439,61 +456,43 @@ fn dagger_job<'a, D: WorldEntry>(
                 r.round, r.rows, r.added, r.seconds
             ));
         };
-        let (rounds, last) = match variant {
+        // The base method's own training, on whatever set a round hands it; its demonstration
+        // count applies to the first set only.
+        let (keep, mut train): (usize, Retrain<'_>) = match variant {
             Some(v) => {
-                if on.vis.demo_episodes > 0 {
-                    demo.truncate_episodes(on.vis.demo_episodes);
-                }
                 let vis = VisuomotorTrainConfig { demo_episodes: 0, ..on.vis.clone() };
                 let open = |n: &str| Checkpoint::open(&checkpoint_dir(root, n));
                 let (policy, ae) = (open("pi_mp")?, open("autoencoder")?);
-                let mut train = |set: &EpisodeSet, dir: &Path| -> Result<Checkpoint> {
-                    Ok(pgvl_learn::train_visuomotor(
-                        set,
-                        &policy,
-                        &ae,
-                        v,
-                        &vis,
-                        StageDir::new(dir).progress(bar),
-                    )?)
+                let train = move |set: &EpisodeSet, dir: &Path| -> Result<Checkpoint> {
+                    let stage = StageDir::new(dir).progress(bar);
+                    Ok(pgvl_learn::train_visuomotor(set, &policy, &ae, v, &vis, stage)?)
                 };
-                crate::dagger::dagger_images(
-                    &name,
-                    &demo,
-                    &first,
-                    &starts,
-                    &test,
-                    &expert,
-                    &schedule,
-                    &cfg.eval,
-                    w,
-                    &mut train,
-                    &mut on_round,
-                )?
+                (on.vis.demo_episodes, Box::new(train))
             }
             None => {
-                if on.base.demo_episodes > 0 {
-                    demo.truncate_episodes(on.base.demo_episodes);
-                }
                 let base_cfg = BaselineTrainConfig { demo_episodes: 0, ..on.base.clone() };
-                let mut train = |set: &EpisodeSet, dir: &Path| -> Result<Checkpoint> {
+                let train = move |set: &EpisodeSet, dir: &Path| -> Result<Checkpoint> {
                     Ok(pgvl_learn::train_image_bc(set, &base_cfg, StageDir::new(dir).progress(bar))?)
                 };
-                crate::dagger::dagger_images(
-                    &name,
-                    &demo,
-                    &first,
-                    &starts,
-                    &test,
-                    &expert,
-                    &schedule,
-                    &cfg.eval,
-                    w,
-                    &mut train,
-                    &mut on_round,
-                )?
+                (on.base.demo_episodes, Box::new(train))
             }
         };
+        if keep > 0 {
+            demo.truncate_episodes(keep);
+        }
+        let (rounds, last) = crate::dagger::dagger_images(
+            &name,
+            demo,
+            &first,
+            &starts,
+            &test,
+            &expert,
+            &schedule,
+            &cfg.eval,
+            w,
+            &mut *train,
+            &mut on_round,
+        )?;
         crate::dagger::copy_checkpoint(&last, w)?;
         write_json(&w.join("dagger.json"), &rounds)
     });
@@ -629,7 +628,8 @@ pub fn run<D: WorldEntry>(
         jobs.push(job);
     }
     let daggers = dagger_methods(cfg);
-    for (name, base) in &daggers {
+    for stage in &daggers {
+        let base = &stage.base;
         let base_job = jobs.iter().position(|j| j.name == format!("train {base}"));
         let base_fp = methods.iter().find(|(n, _)| n == base).map(|(_, fp)| fp.clone());
         let (Some(base_job), Some(base_fp)) = (base_job, base_fp) else {
@@ -637,12 +637,11 @@ pub fn run<D: WorldEntry>(
                 what: format!("the method {base} that DAgger starts from"),
             });
         };
-        let job =
-            dagger_job(cfg, name.clone(), base.clone(), on, dir, &data_dir, base_job, &base_fp, observer);
+        let job = dagger_job(cfg, stage.clone(), on, dir, &data_dir, base_job, &base_fp, observer);
         // The method DAgger starts from is on the longest path: it goes before the other
         // methods, beside the autoencoder (which, listed earlier, wins the tie).
         jobs[base_job].priority = jobs[base_job].priority.max(jobs[AUTOENCODER].priority);
-        methods.push((name.clone(), job.fp.clone()));
+        methods.push((stage.name.clone(), job.fp.clone()));
         jobs.push(job);
     }
     p.run_graph(jobs)?;
@@ -661,7 +660,7 @@ pub fn run<D: WorldEntry>(
     }
     let dagger = daggers
         .iter()
-        .map(|(name, _)| Ok(DaggerMethod { name: name.clone(), rounds: read_rounds(dir, name)? }))
+        .map(|d| Ok(DaggerMethod { name: d.name.clone(), rounds: read_rounds(dir, &d.name)? }))
         .collect::<Result<Vec<_>>>()?;
 
     write_figures(dir, &methods.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>(), D::CONTINUOUS)?;
