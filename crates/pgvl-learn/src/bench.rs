@@ -20,6 +20,17 @@ use crate::{
     EpisodeSet, ImageSet, LearnError, Normalization, Result, Stats, VisuomotorTrainConfig, backend_name,
 };
 
+/// A network `pgvl bench train` can time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BenchNet {
+    /// π_mp on the planner data.
+    Policy,
+    /// The autoencoder on the unlabelled images.
+    Autoencoder,
+    /// The E2E visuomotor network on the image demonstrations.
+    Visuomotor,
+}
+
 /// One line of `pgvl bench train`.
 #[derive(Debug, Clone, Serialize)]
 pub struct BenchLine {
@@ -31,8 +42,11 @@ pub struct BenchLine {
     pub model: &'static str,
     /// Threads the backend ran on.
     pub threads: usize,
-    /// Training samples per second.
+    /// Training samples per second: timed steps × batch over their total wall time.
     pub samples_per_s: f64,
+    /// The batch over the median step's wall time: the rate with the steps that other work on
+    /// the machine slowed left out, steadier than `samples_per_s` from run to run.
+    pub samples_per_s_median: f64,
     /// `pgvl-<backend>`.
     pub framework: String,
     /// Batch size.
@@ -141,17 +155,21 @@ fn time_steps<M: Module>(
     warmup: usize,
     steps: usize,
     device: &Device,
-) -> f64 {
+) -> (f64, f64) {
     let mut optim: ModuleOptimizer = crate::cpu::adam();
     let n = task.rows(Part::Train);
     let mut order: Vec<usize> = (0..n).collect();
     crate::data::shuffle(&mut order, 0);
     let mut at = 0;
     let mut t0 = Instant::now();
+    let mut times = Vec::with_capacity(steps);
+    let _claim = crate::par::claim();
+    let _team = crate::par::team();
     for step in 0..warmup + steps {
         if step == warmup {
             t0 = Instant::now();
         }
+        let start = Instant::now();
         if at + batch > n {
             at = 0;
         }
@@ -160,8 +178,14 @@ fn time_steps<M: Module>(
         std::hint::black_box(loss.clone().into_scalar::<f32>());
         let grads = GradientsParams::from_grads(loss.backward(), &model);
         model = optim.step(1e-3, model, grads);
+        if step >= warmup {
+            times.push(start.elapsed().as_secs_f64());
+        }
     }
-    (steps * batch) as f64 / t0.elapsed().as_secs_f64()
+    let total = t0.elapsed().as_secs_f64();
+    times.sort_by(f64::total_cmp);
+    let median = times.get(times.len() / 2).copied().unwrap_or(total);
+    ((steps * batch) as f64 / total, batch as f64 / median)
 }
 
 /// Measures training throughput of π_mp (on `plan.safetensors`), the autoencoder (on
@@ -170,7 +194,15 @@ fn time_steps<M: Module>(
 /// π_mp 128/128 with a classification head for discrete actions (the grid), 256/256 with a
 /// regression head otherwise (the reacher); the encoder 8/16/32 channels and a further 32 per
 /// halving down to 4 × 4 (so 8/16/32/32 at 64 px), a 32-dimensional latent; f_latent 256/256.
-pub fn bench_train(data: &Path, threads: usize, warmup: usize, steps: usize) -> Result<Vec<BenchLine>> {
+/// Only the networks in `nets` are timed (all three if it is empty).
+pub fn bench_train(
+    data: &Path,
+    threads: usize,
+    warmup: usize,
+    steps: usize,
+    nets: &[BenchNet],
+) -> Result<Vec<BenchLine>> {
+    let timed = |n: BenchNet| nets.is_empty() || nets.contains(&n);
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| {
         LearnError::InvalidConfig {
             field: "--threads".into(),
@@ -188,12 +220,13 @@ pub fn bench_train(data: &Path, threads: usize, warmup: usize, steps: usize) -> 
     let channels = bench_channels(side)?;
     let framework = format!("pgvl-{}", backend_name());
     let peak = nominal_peak_gflops(threads);
-    let line = |model, sps: f64, batch, flops: TrainFlops| BenchLine {
+    let line = |model, (sps, median): (f64, f64), batch, flops: TrainFlops| BenchLine {
         world: plan.world.clone(),
         image: side,
         model,
         threads,
         samples_per_s: sps,
+        samples_per_s_median: median,
         framework: framework.clone(),
         batch,
         flop_per_sample: flops.0,
@@ -224,10 +257,12 @@ pub fn bench_train(data: &Path, threads: usize, warmup: usize, steps: usize) -> 
         let actions = Actions::new(&pcfg, plan.du, norm.u.clone(), discrete);
         let task = bench_policy_task(&plan, all(plan.steps()), &norm, actions.clone());
         let model = PolicyNet::new(&pcfg, plan.dx, plan.dy, plan.du, &mut rng, &device);
-        let sps = time_steps(model, &task, 256, warmup, steps, &device);
-        let mut flops = TrainFlops::default();
-        flops.mlp(&pcfg.sizes(plan.dx + plan.dy, plan.du), false);
-        lines.push(line("policy", sps, 256, flops));
+        if timed(BenchNet::Policy) {
+            let sps = time_steps(model, &task, 256, warmup, steps, &device);
+            let mut flops = TrainFlops::default();
+            flops.mlp(&pcfg.sizes(plan.dx + plan.dy, plan.du), false);
+            lines.push(line("policy", sps, 256, flops));
+        }
 
         let ecfg = EncoderConfig { channels, latent: 32 };
         let model = Autoencoder {
@@ -235,11 +270,13 @@ pub fn bench_train(data: &Path, threads: usize, warmup: usize, steps: usize) -> 
             decoder: Decoder::new(&ecfg, auto.h, auto.w, &mut rng, &device)?,
         };
         let task = bench_auto_task(&auto, all(auto.len()));
-        let sps = time_steps(model, &task, 128, warmup, steps, &device);
-        let mut flops = TrainFlops::default();
-        flops.encoder(&ecfg, side);
-        flops.decoder(&ecfg, side);
-        lines.push(line("autoencoder", sps, 128, flops));
+        if timed(BenchNet::Autoencoder) {
+            let sps = time_steps(model, &task, 128, warmup, steps, &device);
+            let mut flops = TrainFlops::default();
+            flops.encoder(&ecfg, side);
+            flops.decoder(&ecfg, side);
+            lines.push(line("autoencoder", sps, 128, flops));
+        }
 
         let dnorm = Stats::of(&demo.x, demo.dx, &all(demo.steps()));
         let latent_hidden = VisuomotorTrainConfig::default().latent_hidden;
@@ -258,15 +295,17 @@ pub fn bench_train(data: &Path, threads: usize, warmup: usize, steps: usize) -> 
             ..actions
         };
         let task = bench_demo_task(&demo, all(demo.steps()), &dnorm, dactions);
-        let sps = time_steps(model, &task, 128, warmup, steps, &device);
-        let mut flops = TrainFlops::default();
-        flops.encoder(&ecfg, side);
-        let mut sizes = vec![ecfg.latent];
-        sizes.extend(&latent_hidden);
-        sizes.push(demo.dy);
-        flops.mlp(&sizes, true);
-        flops.mlp(&pcfg.sizes(demo.dx + demo.dy, demo.du), true);
-        lines.push(line("visuomotor", sps, 128, flops));
+        if timed(BenchNet::Visuomotor) {
+            let sps = time_steps(model, &task, 128, warmup, steps, &device);
+            let mut flops = TrainFlops::default();
+            flops.encoder(&ecfg, side);
+            let mut sizes = vec![ecfg.latent];
+            sizes.extend(&latent_hidden);
+            sizes.push(demo.dy);
+            flops.mlp(&sizes, true);
+            flops.mlp(&pcfg.sizes(demo.dx + demo.dy, demo.du), true);
+            lines.push(line("visuomotor", sps, 128, flops));
+        }
         Ok(lines)
     })
 }

@@ -21,6 +21,7 @@ mod error;
 mod fit;
 mod inference;
 mod nn;
+mod par;
 mod procedures;
 mod size;
 mod weights;
@@ -33,7 +34,7 @@ pub use backend::{backend_name, device, flush_denormals};
 pub mod kernels {
     pub use crate::cpu::conv::{Geometry, Grads, Layer, backward, forward};
 }
-pub use bench::{BenchLine, TrainFlops, bench_train, nominal_peak_gflops};
+pub use bench::{BenchLine, BenchNet, TrainFlops, bench_train, nominal_peak_gflops};
 pub use checkpoint::{
     Architecture, Checkpoint, CheckpointConfig, CheckpointKind, Dims, Normalization, Weights,
 };

@@ -148,6 +148,7 @@ pub(crate) fn train(
     threads: Option<usize>,
     warmup: usize,
     steps: usize,
+    nets: &[pgvl_learn::BenchNet],
 ) -> anyhow::Result<()> {
     let tmp = std::env::temp_dir().join(format!("pgvl-bench-train-{}", std::process::id()));
     let folders = match data {
@@ -179,7 +180,7 @@ pub(crate) fn train(
     let result = (|| -> anyhow::Result<()> {
         for data in &folders {
             for &n in &counts {
-                for line in pgvl_learn::bench_train(data, n, warmup, steps.max(1))? {
+                for line in pgvl_learn::bench_train(data, n, warmup, steps.max(1), nets)? {
                     println!("{}", serde_json::to_string(&line)?);
                 }
             }

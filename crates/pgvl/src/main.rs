@@ -125,6 +125,27 @@ impl ScaleName {
     }
 }
 
+/// The networks of `bench train --model`.
+#[derive(Clone, Copy, ValueEnum)]
+enum BenchNetName {
+    /// π_mp on the planner data.
+    Policy,
+    /// The autoencoder on the unlabelled images.
+    Autoencoder,
+    /// The E2E visuomotor network on the image demonstrations.
+    Visuomotor,
+}
+
+impl BenchNetName {
+    fn net(self) -> pgvl_learn::BenchNet {
+        match self {
+            Self::Policy => pgvl_learn::BenchNet::Policy,
+            Self::Autoencoder => pgvl_learn::BenchNet::Autoencoder,
+            Self::Visuomotor => pgvl_learn::BenchNet::Visuomotor,
+        }
+    }
+}
+
 /// The reacher's simulators.
 #[derive(Clone, Copy, ValueEnum)]
 pub(crate) enum SimName {
@@ -480,6 +501,9 @@ enum BenchCommand {
         /// Timed steps per network.
         #[arg(long, default_value_t = 100)]
         steps: usize,
+        /// Time only this network (repeat the flag for several; default: all three).
+        #[arg(long = "model", value_enum)]
+        models: Vec<BenchNetName>,
     },
 }
 
@@ -532,7 +556,9 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Generate(args) => generate::run(args, quiet),
         Command::Merge(args) => generate::merge(args),
-        Command::Train(args) => train::run(args, quiet),
+        // On one of the pool's threads, so that training can keep the pool's threads as a team
+        // between its parallel loops.
+        Command::Train(args) => rayon::scope(|_| train::run(args, quiet)),
         Command::Inspect(args) => inspect::run(args),
         Command::Export(args) => export::run(args),
         Command::Eval(args) => eval::run(args),
@@ -542,9 +568,10 @@ fn main() -> ExitCode {
         }
         Command::Problems(args) => plan::problems(args),
         Command::Reproduce(args) => reproduce::run(args, quiet),
-        Command::Dagger(args) => dagger::run(args, quiet),
-        Command::Bench { what: BenchCommand::Train { data, warmup, steps } } => {
-            bench::train(data, threads, warmup, steps)
+        Command::Dagger(args) => rayon::scope(|_| dagger::run(args, quiet)),
+        Command::Bench { what: BenchCommand::Train { data, warmup, steps, models } } => {
+            let nets: Vec<_> = models.iter().map(|m| m.net()).collect();
+            bench::train(data, threads, warmup, steps, &nets)
         }
         Command::Bench { what: BenchCommand::Generate { world, repeats, dir } } => {
             bench::generate(world, repeats, dir, quiet)
