@@ -504,6 +504,10 @@ enum BenchCommand {
         /// Time only this network (repeat the flag for several; default: all three).
         #[arg(long = "model", value_enum)]
         models: Vec<BenchNetName>,
+        /// Run the kernels' parallel loops on rayon alone, as outside training, rather than on
+        /// a team of the pool's threads that stays awake between them.
+        #[arg(long)]
+        no_team: bool,
     },
 }
 
@@ -569,9 +573,9 @@ fn main() -> ExitCode {
         Command::Problems(args) => plan::problems(args),
         Command::Reproduce(args) => reproduce::run(args, quiet),
         Command::Dagger(args) => rayon::scope(|_| dagger::run(args, quiet)),
-        Command::Bench { what: BenchCommand::Train { data, warmup, steps, models } } => {
+        Command::Bench { what: BenchCommand::Train { data, warmup, steps, models, no_team } } => {
             let nets: Vec<_> = models.iter().map(|m| m.net()).collect();
-            bench::train(data, threads, warmup, steps, &nets)
+            bench::train(data, threads, warmup, steps, &nets, !no_team)
         }
         Command::Bench { what: BenchCommand::Generate { world, repeats, dir } } => {
             bench::generate(world, repeats, dir, quiet)

@@ -1,0 +1,65 @@
+#!/usr/bin/env bash
+# Two-thread speed-up of one network's training, with the kernels' loops on a team of the pool's
+# threads and on rayon alone (`bench train --no-team`), for one or more pgvl binaries, alternated
+# ROUNDS times because this machine's speed drifts. Each round runs, for every binary, `bench
+# train` on one thread, on two, and on two without a team; prints, per binary and way, the median
+# one- and two-thread samples/s and the median and range of each round's two-thread rate over the
+# same round's one-thread rate, for both rates `bench train` reports (`samples_per_s`, over the
+# steps' total time, and `samples_per_s_median`, over the median step's).
+#
+#   cargo build --release && ROUNDS=12 bench/thread_scaling.sh target/release/pgvl [OTHER_PGVL...]
+#
+# MODEL picks the network (visuomotor, autoencoder or policy; default visuomotor), WORLD the
+# dataset (grid or reacher; default grid), STEPS the timed steps per run (default 500).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+ROUNDS=${ROUNDS:-12}
+STEPS=${STEPS:-500}
+MODEL=${MODEL:-visuomotor}
+WORLD=${WORLD:-grid}
+if [ "$#" -eq 0 ]; then
+    set -- target/release/pgvl
+fi
+dir=$(mktemp -d)
+trap 'rm -rf "$dir"' EXIT
+
+if [ "$WORLD" = grid ]; then
+    "$1" -q generate grid --out "$dir/data" --set splits.plan.episodes=2000 \
+        --set splits.demo.episodes=500 --set splits.auto.images=5000 --set splits.test.episodes=10
+else
+    "$1" -q generate reacher --out "$dir/data" --set splits.plan.episodes=300 \
+        --set splits.demo.episodes=200 --set splits.auto.images=3000 --set splits.test.episodes=10
+fi
+for ((r = 1; r <= ROUNDS; r++)); do
+    for bin in "$@"; do
+        for run in "1" "2" "2 --no-team"; do
+            # shellcheck disable=SC2086
+            "$bin" --threads ${run% *} bench train --data "$dir/data" --steps "$STEPS" --model "$MODEL" \
+                $([ "$run" = "2 --no-team" ] && echo --no-team) |
+                sed "s|^{|{\"binary\":\"$bin\",\"round\":$r,|" >>"$dir/lines.jsonl"
+        done
+    done
+    echo "round $r of $ROUNDS done" >&2
+done
+
+python3 - "$dir/lines.jsonl" <<'PY'
+import json, statistics, sys
+from collections import defaultdict
+runs = defaultdict(dict)
+for line in open(sys.argv[1]):
+    d = json.loads(line)
+    way = "1" if d["threads"] == 1 else ("2 team" if d["team"] else "2 rayon")
+    runs[(d["binary"], d["round"])][way] = d
+print("| binary | two threads | rate | 1 thread samples/s | 2 threads samples/s | 2 threads / 1, median (range) |")
+print("|---|---|---|---|---|---|")
+for binary in dict.fromkeys(b for b, _ in runs):
+    rounds = [v for (b, _), v in sorted(runs.items()) if b == binary]
+    for way in ("2 team", "2 rayon"):
+        for key in ("samples_per_s", "samples_per_s_median"):
+            one = [r["1"][key] for r in rounds]
+            two = [r[way][key] for r in rounds]
+            ratio = [b / a for a, b in zip(one, two)]
+            print(f"| {binary} | {way.split()[1]} | {key} | {statistics.median(one):,.0f} | "
+                  f"{statistics.median(two):,.0f} | {statistics.median(ratio):.2f}× "
+                  f"({min(ratio):.2f}-{max(ratio):.2f}) |")
+PY
