@@ -118,7 +118,11 @@ pub(crate) struct Claim(usize);
 /// are no more than the machine's cores, since a helper that spins on a core another pool needs
 /// slows both.
 pub(crate) fn claim() -> Claim {
-    let n = rayon::current_num_threads();
+    claim_threads(rayon::current_num_threads())
+}
+
+/// Counts `n` threads as training until dropped.
+fn claim_threads(n: usize) -> Claim {
     TRAINING.fetch_add(n, SeqCst);
     Claim(n)
 }
@@ -369,6 +373,21 @@ mod tests {
             assert!(caught.is_err(), "the panic of a task is raised again");
             // The team still works after it.
             assert_eq!(map(3, |i| i + 1), vec![1, 2, 3]);
+        });
+    }
+
+    #[test]
+    fn no_team_opens_while_the_training_pools_hold_more_threads_than_cores() {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        in_pool(2, || {
+            let claim = claim_threads(cores + 1);
+            assert!(team().0.is_none(), "more training threads than cores: no team");
+            assert_eq!(map(4, |i| i), vec![0, 1, 2, 3], "the loops run on rayon");
+            drop(claim);
+            // Tests beside this one may be training; with none, the team opens again.
+            if TRAINING.load(SeqCst) + 2 <= cores {
+                assert!(team().0.is_some(), "the cores are free again");
+            }
         });
     }
 
