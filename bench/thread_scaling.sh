@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
-# Two-thread speed-up of one network's training, with the kernels' loops on a team of the pool's
-# threads and on rayon alone (`bench train --no-team`), for one or more pgvl binaries, alternated
-# ROUNDS times because this machine's speed drifts. Each round runs, for every binary, `bench
-# train` on one thread, on two, and on two without a team; prints, per binary and way, the median
-# one- and two-thread samples/s and the median and range of each round's two-thread rate over the
-# same round's one-thread rate, for both rates `bench train` reports (`samples_per_s`, over the
-# steps' total time, and `samples_per_s_median`, over the median step's).
+# Two-thread speed-up of one network's training for one or more pgvl binaries (builds that have
+# `bench train --model`, for example those of two commits), alternated ROUNDS times because this machine's speed drifts. Each round
+# runs, for every binary, `bench train` on one thread and then on two; prints, per binary, the
+# median one- and two-thread samples/s and the median and range of each round's two-thread rate
+# over the same round's one-thread rate, for both rates `bench train` reports (`samples_per_s`,
+# over the steps' total time, and `samples_per_s_median`, over the median step's); with several
+# binaries, also each one's rate over the first's in the same round, per thread count.
 #
 #   cargo build --release && ROUNDS=12 bench/thread_scaling.sh target/release/pgvl [OTHER_PGVL...]
 #
@@ -32,10 +32,8 @@ else
 fi
 for ((r = 1; r <= ROUNDS; r++)); do
     for bin in "$@"; do
-        for run in "1" "2" "2 --no-team"; do
-            # shellcheck disable=SC2086
-            "$bin" --threads ${run% *} bench train --data "$dir/data" --steps "$STEPS" --model "$MODEL" \
-                $([ "$run" = "2 --no-team" ] && echo --no-team) |
+        for t in 1 2; do
+            "$bin" --threads "$t" bench train --data "$dir/data" --steps "$STEPS" --model "$MODEL" |
                 sed "s|^{|{\"binary\":\"$bin\",\"round\":$r,|" >>"$dir/lines.jsonl"
         done
     done
@@ -48,18 +46,27 @@ from collections import defaultdict
 runs = defaultdict(dict)
 for line in open(sys.argv[1]):
     d = json.loads(line)
-    way = "1" if d["threads"] == 1 else ("2 team" if d["team"] else "2 rayon")
-    runs[(d["binary"], d["round"])][way] = d
-print("| binary | two threads | rate | 1 thread samples/s | 2 threads samples/s | 2 threads / 1, median (range) |")
-print("|---|---|---|---|---|---|")
+    runs[(d["binary"], d["round"])][d["threads"]] = d
+print("| binary | rate | 1 thread samples/s | 2 threads samples/s | 2 threads / 1, median (range) |")
+print("|---|---|---|---|---|")
 for binary in dict.fromkeys(b for b, _ in runs):
     rounds = [v for (b, _), v in sorted(runs.items()) if b == binary]
-    for way in ("2 team", "2 rayon"):
-        for key in ("samples_per_s", "samples_per_s_median"):
-            one = [r["1"][key] for r in rounds]
-            two = [r[way][key] for r in rounds]
-            ratio = [b / a for a, b in zip(one, two)]
-            print(f"| {binary} | {way.split()[1]} | {key} | {statistics.median(one):,.0f} | "
-                  f"{statistics.median(two):,.0f} | {statistics.median(ratio):.2f}× "
-                  f"({min(ratio):.2f}-{max(ratio):.2f}) |")
+    for key in ("samples_per_s", "samples_per_s_median"):
+        one = [r[1][key] for r in rounds]
+        two = [r[2][key] for r in rounds]
+        ratio = [b / a for a, b in zip(one, two)]
+        print(f"| {binary} | {key} | {statistics.median(one):,.0f} | {statistics.median(two):,.0f} | "
+              f"{statistics.median(ratio):.2f}× ({min(ratio):.2f}-{max(ratio):.2f}) |")
+binaries = list(dict.fromkeys(b for b, _ in runs))
+if len(binaries) > 1:
+    print()
+    print(f"| binary | threads | samples/s over {binaries[0]}'s in the same round, median (range) | faster in |")
+    print("|---|---|---|---|")
+    n_rounds = max(r for _, r in runs)
+    for binary in binaries[1:]:
+        for t in (1, 2):
+            q = [runs[(binary, r)][t]["samples_per_s"] / runs[(binaries[0], r)][t]["samples_per_s"]
+                 for r in range(1, n_rounds + 1)]
+            print(f"| {binary} | {t} | {statistics.median(q):.3f} ({min(q):.3f}-{max(q):.3f}) | "
+                  f"{sum(x > 1 for x in q)} of {len(q)} rounds |")
 PY

@@ -42,8 +42,6 @@ pub struct BenchLine {
     pub model: &'static str,
     /// Threads the backend ran on.
     pub threads: usize,
-    /// Whether the kernels' loops ran on a team of the pool's threads (`false`: on rayon alone).
-    pub team: bool,
     /// Training samples per second: timed steps × batch over their total wall time.
     pub samples_per_s: f64,
     /// The batch over the median step's wall time: the rate with the steps that other work on
@@ -156,7 +154,6 @@ fn time_steps<M: Module>(
     batch: usize,
     warmup: usize,
     steps: usize,
-    team: bool,
     device: &Device,
 ) -> (f64, f64) {
     let mut optim: ModuleOptimizer = crate::cpu::adam();
@@ -166,8 +163,6 @@ fn time_steps<M: Module>(
     let mut at = 0;
     let mut t0 = Instant::now();
     let mut times = Vec::with_capacity(steps);
-    let _claim = crate::par::claim();
-    let _team = team.then(crate::par::team);
     for step in 0..warmup + steps {
         if step == warmup {
             t0 = Instant::now();
@@ -197,16 +192,13 @@ fn time_steps<M: Module>(
 /// π_mp 128/128 with a classification head for discrete actions (the grid), 256/256 with a
 /// regression head otherwise (the reacher); the encoder 8/16/32 channels and a further 32 per
 /// halving down to 4 × 4 (so 8/16/32/32 at 64 px), a 32-dimensional latent; f_latent 256/256.
-/// Only the networks in `nets` are timed (all three if it is empty). With `team` false the
-/// kernels' parallel loops run on rayon alone, as outside training, instead of on a team of the
-/// pool's threads (the comparison that shows what the team gains).
+/// Only the networks in `nets` are timed (all three if it is empty).
 pub fn bench_train(
     data: &Path,
     threads: usize,
     warmup: usize,
     steps: usize,
     nets: &[BenchNet],
-    team: bool,
 ) -> Result<Vec<BenchLine>> {
     let timed = |n: BenchNet| nets.is_empty() || nets.contains(&n);
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| {
@@ -231,7 +223,6 @@ pub fn bench_train(
         image: side,
         model,
         threads,
-        team: team && threads > 1,
         samples_per_s: sps,
         samples_per_s_median: median,
         framework: framework.clone(),
@@ -265,7 +256,7 @@ pub fn bench_train(
         let task = bench_policy_task(&plan, all(plan.steps()), &norm, actions.clone());
         let model = PolicyNet::new(&pcfg, plan.dx, plan.dy, plan.du, &mut rng, &device);
         if timed(BenchNet::Policy) {
-            let sps = time_steps(model, &task, 256, warmup, steps, team, &device);
+            let sps = time_steps(model, &task, 256, warmup, steps, &device);
             let mut flops = TrainFlops::default();
             flops.mlp(&pcfg.sizes(plan.dx + plan.dy, plan.du), false);
             lines.push(line("policy", sps, 256, flops));
@@ -278,7 +269,7 @@ pub fn bench_train(
         };
         let task = bench_auto_task(&auto, all(auto.len()));
         if timed(BenchNet::Autoencoder) {
-            let sps = time_steps(model, &task, 128, warmup, steps, team, &device);
+            let sps = time_steps(model, &task, 128, warmup, steps, &device);
             let mut flops = TrainFlops::default();
             flops.encoder(&ecfg, side);
             flops.decoder(&ecfg, side);
@@ -303,7 +294,7 @@ pub fn bench_train(
         };
         let task = bench_demo_task(&demo, all(demo.steps()), &dnorm, dactions);
         if timed(BenchNet::Visuomotor) {
-            let sps = time_steps(model, &task, 128, warmup, steps, team, &device);
+            let sps = time_steps(model, &task, 128, warmup, steps, &device);
             let mut flops = TrainFlops::default();
             flops.encoder(&ecfg, side);
             let mut sizes = vec![ecfg.latent];

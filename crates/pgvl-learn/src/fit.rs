@@ -376,12 +376,8 @@ pub(crate) fn fit<M: Module>(
     let batches = n_train.div_ceil(cfg.batch_size);
     progress.stage(stage, cfg.epochs, batches);
     let inner = device.clone().inner();
-    let _claim = crate::par::claim();
     for epoch in state.epochs_done + 1..=cfg.epochs {
         let t0 = Instant::now();
-        // The kernels' parallel loops run on a team of this pool's threads for the epoch, when
-        // the training pools leave it the cores.
-        let team = crate::par::team();
         let mut order: Vec<usize> = (0..n_train).collect();
         shuffle(&mut order, derive_seed(cfg.seed, epoch as u64));
         let mut total = 0.0;
@@ -415,7 +411,6 @@ pub(crate) fn fit<M: Module>(
         } else {
             (None, None)
         };
-        drop(team);
 
         let best = match (val_loss, state.best_val) {
             (Some(v), Some(b)) => v < b,

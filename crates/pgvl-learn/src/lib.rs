@@ -21,7 +21,6 @@ mod error;
 mod fit;
 mod inference;
 mod nn;
-mod par;
 mod procedures;
 mod size;
 mod weights;

@@ -149,7 +149,6 @@ pub(crate) fn train(
     warmup: usize,
     steps: usize,
     nets: &[pgvl_learn::BenchNet],
-    team: bool,
 ) -> anyhow::Result<()> {
     let tmp = std::env::temp_dir().join(format!("pgvl-bench-train-{}", std::process::id()));
     let folders = match data {
@@ -181,7 +180,7 @@ pub(crate) fn train(
     let result = (|| -> anyhow::Result<()> {
         for data in &folders {
             for &n in &counts {
-                for line in pgvl_learn::bench_train(data, n, warmup, steps.max(1), nets, team)? {
+                for line in pgvl_learn::bench_train(data, n, warmup, steps.max(1), nets)? {
                     println!("{}", serde_json::to_string(&line)?);
                 }
             }

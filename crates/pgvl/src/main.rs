@@ -504,10 +504,6 @@ enum BenchCommand {
         /// Time only this network (repeat the flag for several; default: all three).
         #[arg(long = "model", value_enum)]
         models: Vec<BenchNetName>,
-        /// Run the kernels' parallel loops on rayon alone, as outside training, rather than on
-        /// a team of the pool's threads that stays awake between them.
-        #[arg(long)]
-        no_team: bool,
     },
 }
 
@@ -560,9 +556,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Generate(args) => generate::run(args, quiet),
         Command::Merge(args) => generate::merge(args),
-        // On one of the pool's threads, so that training can keep the pool's threads as a team
-        // between its parallel loops.
-        Command::Train(args) => rayon::scope(|_| train::run(args, quiet)),
+        Command::Train(args) => train::run(args, quiet),
         Command::Inspect(args) => inspect::run(args),
         Command::Export(args) => export::run(args),
         Command::Eval(args) => eval::run(args),
@@ -572,10 +566,10 @@ fn main() -> ExitCode {
         }
         Command::Problems(args) => plan::problems(args),
         Command::Reproduce(args) => reproduce::run(args, quiet),
-        Command::Dagger(args) => rayon::scope(|_| dagger::run(args, quiet)),
-        Command::Bench { what: BenchCommand::Train { data, warmup, steps, models, no_team } } => {
+        Command::Dagger(args) => dagger::run(args, quiet),
+        Command::Bench { what: BenchCommand::Train { data, warmup, steps, models } } => {
             let nets: Vec<_> = models.iter().map(|m| m.net()).collect();
-            bench::train(data, threads, warmup, steps, &nets, !no_team)
+            bench::train(data, threads, warmup, steps, &nets)
         }
         Command::Bench { what: BenchCommand::Generate { world, repeats, dir } } => {
             bench::generate(world, repeats, dir, quiet)

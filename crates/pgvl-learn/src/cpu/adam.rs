@@ -4,7 +4,7 @@
 //! the results are the same bits as burn's and on any thread count; burn's runs as thirteen
 //! element-wise tensor operations on one thread, each allocating its output.
 
-use crate::par::SharedMut;
+use rayon::prelude::*;
 
 /// Values per unit of parallel work: most parameter tensors are a few thousand values, and a
 /// tensor of one chunk runs on one thread.
@@ -38,13 +38,11 @@ pub(crate) fn update(s: &Step, param: &mut [f32], grad: &[f32], m1: &mut [f32], 
     let eps = s.epsilon * bc2;
     let k = Consts { b1, b2, f1, f2, factor, eps, lr: s.lr };
     let first = s.time <= 1;
-    let (p, m1, m2) = (SharedMut::new(param), SharedMut::new(m1), SharedMut::new(m2));
-    crate::par::for_each(n.div_ceil(CHUNK), |i| {
-        let (start, len) = (i * CHUNK, CHUNK.min(n - i * CHUNK));
-        // SAFETY: each task takes its own chunk of the three arrays.
-        let (p, m1, m2) = unsafe { (p.range(start, len), m1.range(start, len), m2.range(start, len)) };
-        chunk(&k, first, p, &grad[start..start + len], m1, m2)
-    });
+    param
+        .par_chunks_mut(CHUNK)
+        .zip(grad.par_chunks(CHUNK))
+        .zip(m1.par_chunks_mut(CHUNK).zip(m2.par_chunks_mut(CHUNK)))
+        .for_each(|((p, g), (m1, m2))| chunk(&k, first, p, g, m1, m2));
 }
 
 /// What every value of a step uses.

@@ -25,6 +25,8 @@
 // which accumulator each multiply-add goes to more plainly than zipped iterators.
 #![allow(clippy::needless_range_loop)]
 
+use rayon::prelude::*;
+
 /// Images per unit of parallel work.
 pub(crate) const CHUNK: usize = 8;
 
@@ -890,21 +892,20 @@ pub(crate) fn par_filled<T: Send>(
     chunk: usize,
     f: impl Fn(usize, &mut [f32]) -> T + Sync,
 ) -> Vec<T> {
-    let chunk = chunk.max(1);
     v.clear();
     v.reserve_exact(len);
-    let spare = crate::par::SharedMut::new(&mut v.spare_capacity_mut()[..len]);
-    let out = crate::par::map(len.div_ceil(chunk), |i| {
-        let start = i * chunk;
-        // SAFETY: each task takes its own chunk.
-        let c = unsafe { spare.range(start, chunk.min(len - start)) };
-        for x in c.iter_mut() {
-            x.write(0.0);
-        }
-        // SAFETY: every value of `c` was just initialised; MaybeUninit<f32> has f32's layout.
-        let c = unsafe { std::slice::from_raw_parts_mut(c.as_mut_ptr().cast::<f32>(), c.len()) };
-        f(i, c)
-    });
+    let out = v.spare_capacity_mut()[..len]
+        .par_chunks_mut(chunk.max(1))
+        .enumerate()
+        .map(|(i, c)| {
+            for x in c.iter_mut() {
+                x.write(0.0);
+            }
+            // SAFETY: every value of `c` was just initialised; MaybeUninit<f32> has f32's layout.
+            let c = unsafe { std::slice::from_raw_parts_mut(c.as_mut_ptr().cast::<f32>(), c.len()) };
+            f(i, c)
+        })
+        .collect();
     // SAFETY: the chunks cover the first `len` values, each initialised above.
     unsafe { v.set_len(len) };
     out
@@ -1083,7 +1084,7 @@ pub fn backward(
     let parts: Vec<(Vec<f32>, Vec<f32>)> = if need_x {
         par_filled(&mut dx, l.n * l.in_len(), CHUNK * l.in_len(), run)
     } else {
-        crate::par::map(chunks, |c| run(c, &mut []))
+        (0..chunks).into_par_iter().map(|c| run(c, &mut [])).collect()
     };
     // The chunks' sums, in chunk order.
     let dws: Vec<&[f32]> = parts.iter().map(|(dw, _)| dw.as_slice()).collect();
@@ -1144,7 +1145,6 @@ mod tests {
                 (y, g)
             });
             let (y2, g2) = pool(2).install(|| {
-                let _team = crate::par::team_always();
                 let y = forward(&l, &x, &w, Some(&b), true);
                 let dy = y.iter().map(|v| v * 0.5 - 0.1).collect::<Vec<_>>();
                 (y.clone(), backward(&l, &x, &w, &y, &dy, true, true))

@@ -3,6 +3,8 @@
 //! own. The weight and bias gradients are summed per chunk, then over the chunks in order, so the
 //! results are the same bits for every thread count.
 
+use rayon::prelude::*;
+
 use super::conv::{par_filled, sum_in_order};
 
 /// Batch rows per unit of parallel work and per partial weight-gradient sum.
@@ -167,7 +169,7 @@ pub(crate) fn backward(
     let parts: Vec<(Vec<f32>, Vec<f32>)> = if need_x {
         par_filled(&mut dx, d.rows * d.d_in, ROWS * d.d_in.max(1), run)
     } else {
-        crate::par::map(chunks, |c| run(c, &mut []))
+        (0..chunks).into_par_iter().map(|c| run(c, &mut [])).collect()
     };
     // The chunks' sums, in chunk order.
     let dws: Vec<&[f32]> = parts.iter().map(|(dw, _)| dw.as_slice()).collect();

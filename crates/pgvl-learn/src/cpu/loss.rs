@@ -2,7 +2,7 @@
 //! chunks: each chunk's sum in f64, the chunks' sums added in order, so the result is the same
 //! bits on any thread count.
 
-use super::conv::par_filled;
+use rayon::prelude::*;
 
 /// Values per unit of parallel work.
 const CHUNK: usize = 1 << 14;
@@ -10,17 +10,19 @@ const CHUNK: usize = 1 << 14;
 /// `mean((p − t)²)`.
 pub(crate) fn mse(p: &[f32], t: &[f32]) -> f32 {
     assert_eq!(p.len(), t.len(), "equal lengths");
-    let parts: Vec<f64> = crate::par::map(p.len().div_ceil(CHUNK), |i| {
-        let r = i * CHUNK..(i * CHUNK + CHUNK).min(p.len());
-        p[r.clone()]
-            .iter()
-            .zip(&t[r])
-            .map(|(&x, &y)| {
-                let d = f64::from(x - y);
-                d * d
-            })
-            .sum::<f64>()
-    });
+    let parts: Vec<f64> = p
+        .par_chunks(CHUNK)
+        .zip(t.par_chunks(CHUNK))
+        .map(|(a, b)| {
+            a.iter()
+                .zip(b)
+                .map(|(&x, &y)| {
+                    let d = f64::from(x - y);
+                    d * d
+                })
+                .sum::<f64>()
+        })
+        .collect();
     (parts.iter().sum::<f64>() / p.len().max(1) as f64) as f32
 }
 
@@ -28,10 +30,9 @@ pub(crate) fn mse(p: &[f32], t: &[f32]) -> f32 {
 pub(crate) fn mse_grad(p: &[f32], t: &[f32], g: f32) -> Vec<f32> {
     assert_eq!(p.len(), t.len(), "equal lengths");
     let scale = g * 2.0 / p.len().max(1) as f32;
-    let mut out = Vec::new();
-    par_filled(&mut out, p.len(), CHUNK, |i, o| {
-        let r = i * CHUNK..i * CHUNK + o.len();
-        for ((o, &x), &y) in o.iter_mut().zip(&p[r.clone()]).zip(&t[r]) {
+    let mut out = vec![0.0f32; p.len()];
+    out.par_chunks_mut(CHUNK).zip(p.par_chunks(CHUNK).zip(t.par_chunks(CHUNK))).for_each(|(o, (a, b))| {
+        for ((o, &x), &y) in o.iter_mut().zip(a).zip(b) {
             *o = scale * (x - y);
         }
     });

@@ -352,12 +352,8 @@ mod tests {
                     let d = max_diff(&ours[i], &theirs[i]);
                     assert!(d < 1e-4, "{rows}×{d_in}→{d_out} relu {relu}: {what} differs by {d}");
                 }
-                let on = |n| {
-                    rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap().install(|| {
-                        let _team = crate::par::team_always();
-                        run(true)
-                    })
-                };
+                let on =
+                    |n| rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap().install(|| run(true));
                 assert_eq!(on(1), on(2), "{rows}×{d_in}→{d_out}: the same bits on one and two threads");
             }
         }
@@ -386,10 +382,7 @@ mod tests {
         let (_, theirs) = train(burns(), start.clone(), 0..5);
         let on = |n| {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap();
-            pool.install(|| {
-                let _team = crate::par::team_always();
-                weights(&train(adam(), start.clone(), 0..5).1)
-            })
+            pool.install(|| weights(&train(adam(), start.clone(), 0..5).1))
         };
         let ours = on(1);
         assert_ne!(ours, weights(&start), "the steps moved the weights");
@@ -446,12 +439,7 @@ mod tests {
         let (ours, theirs) = (run(true), run(false));
         assert!(max_diff(&ours[0], &theirs[0]) < 1e-6, "loss {:?} vs {:?}", ours[0], theirs[0]);
         assert!(max_diff(&ours[1], &theirs[1]) < 1e-6, "gradient");
-        let on = |n| {
-            rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap().install(|| {
-                let _team = crate::par::team_always();
-                run(true)
-            })
-        };
+        let on = |n| rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap().install(|| run(true));
         assert_eq!(on(1), on(2));
     }
 

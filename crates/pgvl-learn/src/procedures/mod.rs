@@ -55,19 +55,17 @@ fn tensor2(v: Vec<f32>, b: usize, d: usize, device: &Device) -> Tensor<2> {
 
 /// Images of `rows` as `[B, 1, H, W]` floats in [0, 1], converted in parallel over the rows.
 fn images(src: &[u8], (h, w): (usize, usize), rows: &[usize], device: &Device) -> Tensor<4> {
+    use rayon::prelude::*;
     let hw = h * w;
     let len = rows.len() * hw;
     // Written once, in parallel: no serial zeroing of the batch first.
     let mut v: Vec<f32> = Vec::with_capacity(len);
-    let out = crate::par::SharedMut::new(&mut v.spare_capacity_mut()[..len]);
-    crate::par::for_each(rows.len(), |k| {
-        // SAFETY: each task writes its own image.
-        let o = unsafe { out.range(k * hw, hw) };
-        for (o, &p) in o.iter_mut().zip(&src[rows[k] * hw..(rows[k] + 1) * hw]) {
+    v.spare_capacity_mut()[..len].par_chunks_mut(hw.max(1)).zip(rows.par_iter()).for_each(|(out, &r)| {
+        for (o, &p) in out.iter_mut().zip(&src[r * hw..(r + 1) * hw]) {
             o.write(f32::from(p) / 255.0);
         }
     });
-    // SAFETY: the tasks cover the first `len` values (`rows.len()` images of `hw`), each
+    // SAFETY: the chunks cover the first `len` values (`rows.len()` chunks of `hw`), each
     // written above.
     unsafe { v.set_len(len) };
     Tensor::from_data(TensorData::new(v, [rows.len(), 1, h, w]), device)
