@@ -148,16 +148,26 @@ fn bench_channels(side: usize) -> Result<Vec<usize>> {
     Ok(channels)
 }
 
+/// Samples per second of `steps` timed steps after `warmup` (over their total time, and the
+/// batch over the median step's time); `what` names the network and its data for errors.
 fn time_steps<M: Module>(
+    what: &str,
     mut model: M,
     task: &dyn Task<M>,
     batch: usize,
     warmup: usize,
     steps: usize,
     device: &Device,
-) -> (f64, f64) {
+) -> Result<(f64, f64)> {
     let mut optim: ModuleOptimizer = crate::cpu::adam();
     let n = task.rows(Part::Train);
+    if n < batch {
+        return Err(LearnError::InvalidConfig {
+            field: "--data".into(),
+            value: format!("{n} training rows for the {what}"),
+            expected: format!("at least one batch of {batch} rows"),
+        });
+    }
     let mut order: Vec<usize> = (0..n).collect();
     crate::data::shuffle(&mut order, 0);
     let mut at = 0;
@@ -183,7 +193,7 @@ fn time_steps<M: Module>(
     let total = t0.elapsed().as_secs_f64();
     times.sort_by(f64::total_cmp);
     let median = times.get(times.len() / 2).copied().unwrap_or(total);
-    ((steps * batch) as f64 / total, batch as f64 / median)
+    Ok(((steps * batch) as f64 / total, batch as f64 / median))
 }
 
 /// Measures training throughput of π_mp (on `plan.safetensors`), the autoencoder (on
@@ -256,7 +266,7 @@ pub fn bench_train(
         let task = bench_policy_task(&plan, all(plan.steps()), &norm, actions.clone());
         let model = PolicyNet::new(&pcfg, plan.dx, plan.dy, plan.du, &mut rng, &device);
         if timed(BenchNet::Policy) {
-            let sps = time_steps(model, &task, 256, warmup, steps, &device);
+            let sps = time_steps("policy (plan.safetensors)", model, &task, 256, warmup, steps, &device)?;
             let mut flops = TrainFlops::default();
             flops.mlp(&pcfg.sizes(plan.dx + plan.dy, plan.du), false);
             lines.push(line("policy", sps, 256, flops));
@@ -269,7 +279,8 @@ pub fn bench_train(
         };
         let task = bench_auto_task(&auto, all(auto.len()));
         if timed(BenchNet::Autoencoder) {
-            let sps = time_steps(model, &task, 128, warmup, steps, &device);
+            let sps =
+                time_steps("autoencoder (auto.safetensors)", model, &task, 128, warmup, steps, &device)?;
             let mut flops = TrainFlops::default();
             flops.encoder(&ecfg, side);
             flops.decoder(&ecfg, side);
@@ -294,7 +305,15 @@ pub fn bench_train(
         };
         let task = bench_demo_task(&demo, all(demo.steps()), &dnorm, dactions);
         if timed(BenchNet::Visuomotor) {
-            let sps = time_steps(model, &task, 128, warmup, steps, &device);
+            let sps = time_steps(
+                "visuomotor network (demo.safetensors)",
+                model,
+                &task,
+                128,
+                warmup,
+                steps,
+                &device,
+            )?;
             let mut flops = TrainFlops::default();
             flops.encoder(&ecfg, side);
             let mut sizes = vec![ecfg.latent];

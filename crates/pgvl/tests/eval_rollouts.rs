@@ -50,3 +50,36 @@ fn eval_scores_a_trained_policy_on_both_rollout_lengths() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("--checkpoint"), "{}", stderr(&o));
 }
+
+#[test]
+fn bench_train_times_the_networks_asked_for() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    common::generate_small(&data, &["--set", "splits.auto.images=300"]);
+    let d = data.to_str().unwrap();
+    let lines = |extra: &[&str]| -> Vec<serde_json::Value> {
+        let mut args = vec!["--threads", "1", "bench", "train", "--data", d, "--warmup", "1", "--steps", "2"];
+        args.extend_from_slice(extra);
+        let o = pgvl(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        String::from_utf8(o.stdout).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect()
+    };
+    let one = lines(&["--model", "visuomotor"]);
+    assert_eq!(one.len(), 1);
+    assert_eq!((one[0]["model"].as_str(), one[0]["threads"].as_u64()), (Some("visuomotor"), Some(1)));
+    for key in ["samples_per_s", "samples_per_s_median", "gflops"] {
+        assert!(one[0][key].as_f64().unwrap() > 0.0, "{key}: {}", one[0]);
+    }
+    let two: Vec<_> = lines(&["--model", "autoencoder", "--model", "policy"]);
+    let names: Vec<_> = two.iter().map(|l| l["model"].as_str().unwrap()).collect();
+    assert_eq!(names, ["policy", "autoencoder"], "in the benchmark's order");
+    assert_eq!(lines(&[]).len(), 3, "all three by default");
+    common::assert_bad(&["bench", "train", "--data", d, "--model", "decoder"], &["--model", "decoder"]);
+    // A split smaller than one batch: a clear error, not a panic.
+    let small = tmp.path().join("small");
+    common::generate_small(&small, &[]);
+    common::assert_bad(
+        &["bench", "train", "--data", small.to_str().unwrap(), "--model", "autoencoder"],
+        &["--data", "30 training rows", "autoencoder", "128"],
+    );
+}
