@@ -358,8 +358,8 @@ fn gather(
 /// The world's image of every row of `x` in the environment of the same row of `y`:
 /// `[rows * H * W]` ([`pgvl_data::render_steps`]).
 fn render_rows(world: &AnyWorld, x: &[f32], y: &[f32]) -> Result<Vec<u8>> {
-    let rows = x.len() / world.spec().state_dim.max(1);
-    let mut images = vec![0u8; rows * world.spec().image_len()];
+    let spec = world.spec();
+    let mut images = vec![0u8; x.len() / spec.state_dim.max(1) * spec.image_len()];
     pgvl_data::render_steps(world, x, y, &mut images)?;
     Ok(images)
 }
@@ -462,11 +462,10 @@ pub fn dagger(
     }
     let starts = test_trajectories(plan);
     let began = std::time::Instant::now();
-    let first =
-        in_round_dir(out, 0, |dir| Ok(train_policy(plan, policy, StageDir::new(dir).progress(progress))?))?;
     let mut train = |set: &EpisodeSet, dir: &Path| -> Result<Checkpoint> {
         Ok(train_policy(set, policy, StageDir::new(dir).progress(progress))?)
     };
+    let first = in_round_dir(out, 0, |dir| train(plan, dir))?;
     let rounds =
         Rounds { world: &world, expert, starts: &starts, test, cfg, eval: &RolloutConfig::default(), out };
     Ok(rounds.run(None, plan.clone(), first, began, &mut train, on_round)?.0)
@@ -548,9 +547,9 @@ const CHECKPOINT_FILES: [&str; 4] =
     ["config.json", "weights.safetensors", "normalization.json", "metrics.jsonl"];
 
 /// DAgger for an image policy. Round 0 is `first`, the policy trained on `demo` (which must hold
-/// images, and becomes the first part of the data); each round r ≥ 1 rolls the last round's policy out from `cfg.episodes` of `starts`
-/// (mixed with the expert at β^r), adds every visited state with the expert's action and the
-/// world's image of it to the data, and trains a new policy on everything gathered so far with
+/// images, and becomes the first part of the data); each round r ≥ 1 rolls the last round's
+/// policy out from `cfg.episodes` of `starts` (mixed with the expert at β^r), adds every visited
+/// state with the expert's action and the world's image of it to the data, and trains a new policy on everything gathered so far with
 /// `train` into `out/round-r` (which must not exist). Every round is scored on `test` with
 /// `eval`; `name` names the method in the scores. Calls `on_round` after every round. Returns
 /// the rounds and the last checkpoint.

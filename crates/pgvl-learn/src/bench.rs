@@ -264,12 +264,14 @@ pub fn bench_train(
         };
         let actions = Actions::new(&pcfg, plan.du, norm.u.clone(), discrete);
         let task = bench_policy_task(&plan, all(plan.steps()), &norm, actions.clone());
+        // Every network is built, timed or not, so that each one's initial weights (drawn from
+        // one generator in this order) do not depend on which are timed.
         let model = PolicyNet::new(&pcfg, plan.dx, plan.dy, plan.du, &mut rng, &device);
         if timed(BenchNet::Policy) {
-            let sps = time_steps("policy (plan.safetensors)", model, &task, 256, warmup, steps, &device)?;
+            let rates = time_steps("policy (plan.safetensors)", model, &task, 256, warmup, steps, &device)?;
             let mut flops = TrainFlops::default();
             flops.mlp(&pcfg.sizes(plan.dx + plan.dy, plan.du), false);
-            lines.push(line("policy", sps, 256, flops));
+            lines.push(line("policy", rates, 256, flops));
         }
 
         let ecfg = EncoderConfig { channels, latent: 32 };
@@ -279,12 +281,12 @@ pub fn bench_train(
         };
         let task = bench_auto_task(&auto, all(auto.len()));
         if timed(BenchNet::Autoencoder) {
-            let sps =
+            let rates =
                 time_steps("autoencoder (auto.safetensors)", model, &task, 128, warmup, steps, &device)?;
             let mut flops = TrainFlops::default();
             flops.encoder(&ecfg, side);
             flops.decoder(&ecfg, side);
-            lines.push(line("autoencoder", sps, 128, flops));
+            lines.push(line("autoencoder", rates, 128, flops));
         }
 
         let dnorm = Stats::of(&demo.x, demo.dx, &all(demo.steps()));
@@ -305,7 +307,7 @@ pub fn bench_train(
         };
         let task = bench_demo_task(&demo, all(demo.steps()), &dnorm, dactions);
         if timed(BenchNet::Visuomotor) {
-            let sps = time_steps(
+            let rates = time_steps(
                 "visuomotor network (demo.safetensors)",
                 model,
                 &task,
@@ -321,7 +323,7 @@ pub fn bench_train(
             sizes.push(demo.dy);
             flops.mlp(&sizes, true);
             flops.mlp(&pcfg.sizes(demo.dx + demo.dy, demo.du), true);
-            lines.push(line("visuomotor", sps, 128, flops));
+            lines.push(line("visuomotor", rates, 128, flops));
         }
         Ok(lines)
     })

@@ -1,4 +1,5 @@
-//! `pgvl eval`: rollouts of a trained policy, scored with the paper's metrics.
+//! `pgvl eval`: rollouts of a trained policy, scored with the paper's metrics; and `pgvl bench
+//! train`, which times the training of the networks those policies are made of.
 
 mod common;
 

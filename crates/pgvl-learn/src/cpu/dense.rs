@@ -5,7 +5,8 @@
 
 use rayon::prelude::*;
 
-use super::conv::{par_filled, sum_in_order};
+use super::conv::sum_in_order;
+use super::par_filled;
 
 /// Batch rows per unit of parallel work and per partial weight-gradient sum.
 pub(crate) const ROWS: usize = 64;

@@ -1,7 +1,7 @@
 //! Channels-last images to PyTorch's channel-major flattening and back, in parallel over the
 //! images: copies, so the same bits on any thread count.
 
-use super::conv::par_filled;
+use super::par_filled;
 
 /// `x` `[n, hw, c]` → `[n, c, hw]`.
 pub(crate) fn to_chw(x: &[f32], n: usize, hw: usize, c: usize) -> Vec<f32> {

@@ -14,6 +14,7 @@ use burn::tensor::activation::relu as relu_op;
 use burn::tensor::module::{conv_transpose2d, conv2d};
 use burn::tensor::ops::{ConvOptions, ConvTransposeOptions};
 use burn::tensor::{Device, Tensor};
+use rayon::prelude::*;
 
 #[cfg(feature = "flex")]
 mod adam;
@@ -27,6 +28,34 @@ mod layout;
 mod loss;
 #[cfg(feature = "flex")]
 mod op;
+
+/// Makes `v` `len` values long, zeroing and then filling each chunk of `chunk` values with
+/// `f(chunk index, chunk)` in parallel (the zeroing too: a large buffer zeroed up front would be
+/// one thread's work); returns what `f` returned for each chunk, in order.
+pub(crate) fn par_filled<T: Send>(
+    v: &mut Vec<f32>,
+    len: usize,
+    chunk: usize,
+    f: impl Fn(usize, &mut [f32]) -> T + Sync,
+) -> Vec<T> {
+    v.clear();
+    v.reserve_exact(len);
+    let out = v.spare_capacity_mut()[..len]
+        .par_chunks_mut(chunk.max(1))
+        .enumerate()
+        .map(|(i, c)| {
+            for x in c.iter_mut() {
+                x.write(0.0);
+            }
+            // SAFETY: every value of `c` was just initialised; MaybeUninit<f32> has f32's layout.
+            let c = unsafe { std::slice::from_raw_parts_mut(c.as_mut_ptr().cast::<f32>(), c.len()) };
+            f(i, c)
+        })
+        .collect();
+    // SAFETY: the chunks cover the first `len` values, each initialised above.
+    unsafe { v.set_len(len) };
+    out
+}
 
 /// A square convolution's shape: kernel side, stride and padding on both axes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

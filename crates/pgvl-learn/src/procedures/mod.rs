@@ -55,19 +55,14 @@ fn tensor2(v: Vec<f32>, b: usize, d: usize, device: &Device) -> Tensor<2> {
 
 /// Images of `rows` as `[B, 1, H, W]` floats in [0, 1], converted in parallel over the rows.
 fn images(src: &[u8], (h, w): (usize, usize), rows: &[usize], device: &Device) -> Tensor<4> {
-    use rayon::prelude::*;
     let hw = h * w;
-    let len = rows.len() * hw;
-    // Written once, in parallel: no serial zeroing of the batch first.
-    let mut v: Vec<f32> = Vec::with_capacity(len);
-    v.spare_capacity_mut()[..len].par_chunks_mut(hw.max(1)).zip(rows.par_iter()).for_each(|(out, &r)| {
+    let mut v = Vec::new();
+    crate::cpu::par_filled(&mut v, rows.len() * hw, hw, |k, out| {
+        let r = rows[k];
         for (o, &p) in out.iter_mut().zip(&src[r * hw..(r + 1) * hw]) {
-            o.write(f32::from(p) / 255.0);
+            *o = f32::from(p) / 255.0;
         }
     });
-    // SAFETY: the chunks cover the first `len` values (`rows.len()` chunks of `hw`), each
-    // written above.
-    unsafe { v.set_len(len) };
     Tensor::from_data(TensorData::new(v, [rows.len(), 1, h, w]), device)
 }
 
