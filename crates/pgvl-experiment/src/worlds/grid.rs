@@ -123,6 +123,15 @@ impl<P: Preset> WorldEntry for GridData<P> {
         // The Latent variants read the frozen autoencoder's latent alone: at 30 epochs (the
         // loss still falling) Latent/y reaches ~60 % success, at 100 ~90 % (docs/results.md).
         c.autoencoder.fit.epochs = 100;
+        if !P::OBSTACLES && scale == Scale::Paper {
+            // f_latent on the frozen latents: at 3e-3 for 30 epochs it overfits early (train CE
+            // 0.07, validation 0.28) and Latent/xy freezes on a wrong "stay" in 1 of 10
+            // rollouts; 1e-3 for 60 epochs lifts Latent/xy from 82.1 to 91.9 % success and
+            // Latent/y from 88.3 to 93.9 % over three seeds, for about two minutes more
+            // (docs/results.md, "Why the Latent variants fail").
+            c.visuomotor.latent.lr = 1e-3;
+            c.visuomotor.latent.epochs = 60;
+        }
         if P::OBSTACLES {
             // Among rectangles π_mp must tell which neighbouring cell is blocked from y to the
             // cell: three layers of 256 on 50,000 planner trajectories; 15 epochs (about four
