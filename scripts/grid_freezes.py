@@ -28,11 +28,17 @@ import numpy as np
 import pgvl
 
 
+def action_of(move):
+    """The grid's action index of a move `(dx, dy)` (`pgvl.GRID_MOVES[action_of(m)] == m`)."""
+    dx, dy = (int(v) for v in move)
+    return 3 * (dx + 1) + (dy + 1)
+
+
 def classify(policy, env, ep):
     """(kind, accuracy) of one exact-length rollout from test episode `ep`."""
     x0, y = ep["x"][0], ep["y"][0]
     goal = ep["x_next"][-1]
-    moves = [int(np.flatnonzero((np.asarray(pgvl.GRID_MOVES) == u).all(1))[0]) for u in ep["u"]]
+    moves = [action_of(u) for u in ep["u"]]
     obs, _ = env.reset(options={"x": x0, "y": y})
     right, kind = 0, None
     for t, truth in enumerate(moves):

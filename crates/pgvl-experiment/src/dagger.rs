@@ -549,8 +549,8 @@ const CHECKPOINT_FILES: [&str; 4] =
 /// DAgger for an image policy. Round 0 is `first`, the policy trained on `demo` (which must hold
 /// images, and becomes the first part of the data); each round r ≥ 1 rolls the last round's
 /// policy out from `cfg.episodes` of `starts` (mixed with the expert at β^r), adds every visited
-/// state with the expert's action and the world's image of it to the data, and trains a new policy on everything gathered so far with
-/// `train` into `out/round-r` (which must not exist). Every round is scored on `test` with
+/// state with the expert's action and the world's image of it to the data, and trains a new
+/// policy on everything gathered so far with `train` into `out/round-r` (which must not exist). Every round is scored on `test` with
 /// `eval`; `name` names the method in the scores. Calls `on_round` after every round. Returns
 /// the rounds and the last checkpoint.
 #[allow(clippy::too_many_arguments)]

@@ -42,9 +42,8 @@ class Replay:
         return self.moves[t]
 
 
-def moves_of(ep):
-    table = np.asarray(pgvl.GRID_MOVES)
-    return [int(np.flatnonzero((table == u).all(1))[0]) for u in ep["u"]]
+def test_action_of_inverts_the_move_table(freezes):
+    assert [freezes.action_of(m) for m in pgvl.GRID_MOVES] == list(range(len(pgvl.GRID_MOVES)))
 
 
 def test_the_expert_succeeds_and_a_stay_off_the_goal_freezes(freezes, test_split):
@@ -53,7 +52,7 @@ def test_the_expert_succeeds_and_a_stay_off_the_goal_freezes(freezes, test_split
     assert long, "the test split has no trajectory of four moves"
     for e in long:
         ep = test_split.episode(e)
-        moves = moves_of(ep)
+        moves = [freezes.action_of(u) for u in ep["u"]]
         assert freezes.classify(Replay(moves), env, ep) == ("success", 1.0)
         # "stay" at step 2: the robot stays two moves short, and every later step is wrong.
         kind, acc = freezes.classify(Replay(moves, at=2), env, ep)
@@ -64,10 +63,23 @@ def test_the_expert_succeeds_and_a_stay_off_the_goal_freezes(freezes, test_split
 def test_a_policy_that_never_stays_but_errs_is_not_frozen(freezes, test_split):
     env = gym.make("pgvl/Grid-v0")
     ep = max((test_split.episode(e) for e in range(test_split.num_episodes)), key=lambda ep: len(ep["u"]))
-    moves = moves_of(ep)
+    moves = [freezes.action_of(u) for u in ep["u"]]
     # One wrong move at the start (the opposite of the truth), then the truth: ends off the goal.
-    first = np.asarray(pgvl.GRID_MOVES[moves[0]])
-    opposite = int(np.flatnonzero((np.asarray(pgvl.GRID_MOVES) == -first).all(1))[0])
+    opposite = freezes.action_of(-np.asarray(pgvl.GRID_MOVES[moves[0]]))
     kind, acc = freezes.classify(Replay(moves, at=0, wrong=opposite, once=True), env, ep)
     assert kind in ("other", "refused")
     assert acc == pytest.approx((len(moves) - 1) / len(moves))
+
+
+def test_failed_starts_lists_the_unsuccessful_episodes_in_order():
+    spec = importlib.util.spec_from_file_location("failed_starts", REPO / "scripts" / "failed_starts.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    results = {
+        "per_trajectory": [
+            {"episode": e, "exact": {"success": ok_exact}, "horizon": {"success": ok_horizon}}
+            for e, ok_exact, ok_horizon in [(0, True, True), (1, False, True), (2, False, False), (3, True, False)]
+        ]
+    }
+    assert module.failures(results, "exact") == [1, 2]
+    assert module.failures(results, "horizon") == [2, 3]

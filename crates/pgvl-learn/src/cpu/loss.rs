@@ -4,6 +4,8 @@
 
 use rayon::prelude::*;
 
+use super::par_filled;
+
 /// Values per unit of parallel work.
 const CHUNK: usize = 1 << 14;
 
@@ -30,9 +32,10 @@ pub(crate) fn mse(p: &[f32], t: &[f32]) -> f32 {
 pub(crate) fn mse_grad(p: &[f32], t: &[f32], g: f32) -> Vec<f32> {
     assert_eq!(p.len(), t.len(), "equal lengths");
     let scale = g * 2.0 / p.len().max(1) as f32;
-    let mut out = vec![0.0f32; p.len()];
-    out.par_chunks_mut(CHUNK).zip(p.par_chunks(CHUNK).zip(t.par_chunks(CHUNK))).for_each(|(o, (a, b))| {
-        for ((o, &x), &y) in o.iter_mut().zip(a).zip(b) {
+    let mut out = Vec::new();
+    par_filled(&mut out, p.len(), CHUNK, |i, o| {
+        let r = i * CHUNK..i * CHUNK + o.len();
+        for ((o, &x), &y) in o.iter_mut().zip(&p[r.clone()]).zip(&t[r]) {
             *o = scale * (x - y);
         }
     });
