@@ -6,7 +6,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use burn::module::Module;
-use burn::optim::{GradientsParams, ModuleOptimizer};
+use burn::optim::GradientsParams;
 use burn::tensor::Device;
 use pgvl_world::SplitMix64;
 use serde::Serialize;
@@ -148,18 +148,29 @@ fn bench_channels(side: usize) -> Result<Vec<usize>> {
     Ok(channels)
 }
 
-/// Samples per second of `steps` timed steps after `warmup` (over their total time, and the
-/// batch over the median step's time); `what` names the network and its data for errors.
+/// One pool's share of [`time_steps`]: its threads and what its steps took.
+struct Timed<'a> {
+    pool: &'a rayon::ThreadPool,
+    /// Each timed step's wall time, seconds.
+    times: Vec<f64>,
+}
+
+/// For each pool: samples per second of `steps` timed steps after `warmup` on that pool (over the
+/// timed steps' total wall time, and the batch over the median step's); `what` names the network
+/// and its data for errors. With several pools the model trains on, the steps run in turns of
+/// `block` steps on each pool, so that the machine's drift falls on every pool alike.
+#[allow(clippy::too_many_arguments)]
 fn time_steps<M: Module>(
     what: &str,
-    mut model: M,
-    task: &dyn Task<M>,
+    model: M,
+    task: &(dyn Task<M> + Sync),
     batch: usize,
     warmup: usize,
     steps: usize,
+    block: usize,
+    pools: &[rayon::ThreadPool],
     device: &Device,
-) -> Result<(f64, f64)> {
-    let mut optim: ModuleOptimizer = crate::cpu::adam();
+) -> Result<Vec<(f64, f64)>> {
     let n = task.rows(Part::Train);
     if n < batch {
         return Err(LearnError::InvalidConfig {
@@ -170,54 +181,106 @@ fn time_steps<M: Module>(
     }
     let mut order: Vec<usize> = (0..n).collect();
     crate::data::shuffle(&mut order, 0);
-    let mut at = 0;
-    let mut t0 = Instant::now();
-    let mut times = Vec::with_capacity(steps);
-    for step in 0..warmup + steps {
-        if step == warmup {
-            t0 = Instant::now();
-        }
-        let start = Instant::now();
-        if at + batch > n {
-            at = 0;
-        }
-        let loss = task.loss(&model, Part::Train, &order[at..at + batch], device);
-        at += batch;
-        std::hint::black_box(loss.clone().into_scalar::<f32>());
-        let grads = GradientsParams::from_grads(loss.backward(), &model);
-        model = optim.step(1e-3, model, grads);
-        if step >= warmup {
-            times.push(start.elapsed().as_secs_f64());
+    // The model (between steps), the optimiser, the next batch's first row.
+    let mut state = (Some(model), crate::cpu::adam(), 0usize);
+    // `count` steps on `pool`, each step's wall time pushed to `times` if given.
+    let mut run = |pool: &rayon::ThreadPool, count: usize, mut times: Option<&mut Vec<f64>>| {
+        pool.install(|| {
+            for _ in 0..count {
+                let (slot, optim, at) = &mut state;
+                let model = slot.take().expect("the model between steps");
+                let start = Instant::now();
+                if *at + batch > n {
+                    *at = 0;
+                }
+                let loss = task.loss(&model, Part::Train, &order[*at..*at + batch], device);
+                *at += batch;
+                std::hint::black_box(loss.clone().into_scalar::<f32>());
+                let grads = GradientsParams::from_grads(loss.backward(), &model);
+                *slot = Some(optim.step(1e-3, model, grads));
+                if let Some(t) = times.as_deref_mut() {
+                    t.push(start.elapsed().as_secs_f64());
+                }
+            }
+        })
+    };
+    let mut timed: Vec<Timed> =
+        pools.iter().map(|pool| Timed { pool, times: Vec::with_capacity(steps) }).collect();
+    for t in &timed {
+        run(t.pool, warmup, None);
+    }
+    while timed.iter().any(|t| t.times.len() < steps) {
+        for t in &mut timed {
+            let count = block.max(1).min(steps - t.times.len());
+            run(t.pool, count, Some(&mut t.times));
         }
     }
-    let total = t0.elapsed().as_secs_f64();
-    times.sort_by(f64::total_cmp);
-    let median = times.get(times.len() / 2).copied().unwrap_or(total);
-    Ok(((steps * batch) as f64 / total, batch as f64 / median))
+    Ok(timed
+        .into_iter()
+        .map(|mut t| {
+            let total: f64 = t.times.iter().sum();
+            t.times.sort_by(f64::total_cmp);
+            let median = t.times.get(t.times.len() / 2).copied().unwrap_or(total);
+            ((steps * batch) as f64 / total, batch as f64 / median)
+        })
+        .collect())
 }
 
 /// Measures training throughput of π_mp (on `plan.safetensors`), the autoencoder (on
 /// `auto.safetensors`) and the E2E visuomotor network (on `demo.safetensors`) of the dataset
-/// folder `data`, on `threads` threads. The networks follow the world, as in `pgvl reproduce`:
+/// folder `data`, on each of `threads` thread counts: one after the other per network, or, with
+/// `alternate` = `Some(block)`, in turns of `block` steps on each count within one training run
+/// (the machine's drift then falls on every count alike, so their ratio is steadier). One line per
+/// network and thread count. The networks follow the world, as in `pgvl reproduce`:
 /// π_mp 128/128 with a classification head for discrete actions (the grid), 256/256 with a
 /// regression head otherwise (the reacher); the encoder 8/16/32 channels and a further 32 per
 /// halving down to 4 × 4 (so 8/16/32/32 at 64 px), a 32-dimensional latent; f_latent 256/256.
 /// Only the networks in `nets` are timed (all three if it is empty).
 pub fn bench_train(
     data: &Path,
-    threads: usize,
+    threads: &[usize],
+    alternate: Option<usize>,
+    warmup: usize,
+    steps: usize,
+    nets: &[BenchNet],
+) -> Result<Vec<BenchLine>> {
+    let mut pools = Vec::with_capacity(threads.len());
+    for &t in threads {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build().map_err(|e| {
+            LearnError::InvalidConfig {
+                field: "--threads".into(),
+                value: t.to_string(),
+                expected: e.to_string(),
+            }
+        })?;
+        pools.push(pool);
+    }
+    if pools.is_empty() {
+        return Ok(Vec::new());
+    }
+    // Whole runs one count after the other, or all counts in one run, taking turns.
+    let groups: Vec<&[rayon::ThreadPool]> = match alternate {
+        Some(_) => vec![&pools[..]],
+        None => pools.chunks(1).collect(),
+    };
+    let block = alternate.unwrap_or(steps).max(1);
+    let mut lines = Vec::new();
+    for group in groups {
+        lines.extend(bench_pools(data, group, block, warmup, steps, nets)?);
+    }
+    Ok(lines)
+}
+
+/// [`bench_train`] on `pools` together, in turns of `block` steps.
+fn bench_pools(
+    data: &Path,
+    pools: &[rayon::ThreadPool],
+    block: usize,
     warmup: usize,
     steps: usize,
     nets: &[BenchNet],
 ) -> Result<Vec<BenchLine>> {
     let timed = |n: BenchNet| nets.is_empty() || nets.contains(&n);
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| {
-        LearnError::InvalidConfig {
-            field: "--threads".into(),
-            value: threads.to_string(),
-            expected: e.to_string(),
-        }
-    })?;
     let plan = EpisodeSet::load(&data.join("plan.safetensors"), false)?;
     let demo = EpisodeSet::load(&data.join("demo.safetensors"), true)?;
     let auto = ImageSet::load(&data.join("auto.safetensors"))?;
@@ -227,21 +290,26 @@ pub fn bench_train(
     let side = auto.h;
     let channels = bench_channels(side)?;
     let framework = format!("pgvl-{}", backend_name());
-    let peak = nominal_peak_gflops(threads);
-    let line = |model, (sps, median): (f64, f64), batch, flops: TrainFlops| BenchLine {
-        world: plan.world.clone(),
-        image: side,
-        model,
-        threads,
-        samples_per_s: sps,
-        samples_per_s_median: median,
-        framework: framework.clone(),
-        batch,
-        flop_per_sample: flops.0,
-        gflops: sps * flops.0 as f64 / 1e9,
-        peak_gflops: peak,
+    let line =
+        |model, pool: &rayon::ThreadPool, (sps, median): (f64, f64), batch, flops: TrainFlops| BenchLine {
+            world: plan.world.clone(),
+            image: side,
+            model,
+            threads: pool.current_num_threads(),
+            samples_per_s: sps,
+            samples_per_s_median: median,
+            framework: framework.clone(),
+            batch,
+            flop_per_sample: flops.0,
+            gflops: sps * flops.0 as f64 / 1e9,
+            peak_gflops: nominal_peak_gflops(pool.current_num_threads()),
+        };
+    let per_pool = |lines: &mut Vec<BenchLine>, model, rates: Vec<(f64, f64)>, batch, flops| {
+        for (pool, r) in pools.iter().zip(rates) {
+            lines.push(line(model, pool, r, batch, flops));
+        }
     };
-    pool.install(|| {
+    pools[0].install(|| {
         crate::flush_denormals();
         let device = crate::device();
         let mut rng = SplitMix64::new(0);
@@ -268,10 +336,20 @@ pub fn bench_train(
         // one generator in this order) do not depend on which are timed.
         let model = PolicyNet::new(&pcfg, plan.dx, plan.dy, plan.du, &mut rng, &device);
         if timed(BenchNet::Policy) {
-            let rates = time_steps("policy (plan.safetensors)", model, &task, 256, warmup, steps, &device)?;
+            let rates = time_steps(
+                "policy (plan.safetensors)",
+                model,
+                &task,
+                256,
+                warmup,
+                steps,
+                block,
+                pools,
+                &device,
+            )?;
             let mut flops = TrainFlops::default();
             flops.mlp(&pcfg.sizes(plan.dx + plan.dy, plan.du), false);
-            lines.push(line("policy", rates, 256, flops));
+            per_pool(&mut lines, "policy", rates, 256, flops);
         }
 
         let ecfg = EncoderConfig { channels, latent: 32 };
@@ -281,12 +359,12 @@ pub fn bench_train(
         };
         let task = bench_auto_task(&auto, all(auto.len()));
         if timed(BenchNet::Autoencoder) {
-            let rates =
-                time_steps("autoencoder (auto.safetensors)", model, &task, 128, warmup, steps, &device)?;
+            let what = "autoencoder (auto.safetensors)";
+            let rates = time_steps(what, model, &task, 128, warmup, steps, block, pools, &device)?;
             let mut flops = TrainFlops::default();
             flops.encoder(&ecfg, side);
             flops.decoder(&ecfg, side);
-            lines.push(line("autoencoder", rates, 128, flops));
+            per_pool(&mut lines, "autoencoder", rates, 128, flops);
         }
 
         let dnorm = Stats::of(&demo.x, demo.dx, &all(demo.steps()));
@@ -314,6 +392,8 @@ pub fn bench_train(
                 128,
                 warmup,
                 steps,
+                block,
+                pools,
                 &device,
             )?;
             let mut flops = TrainFlops::default();
@@ -323,7 +403,7 @@ pub fn bench_train(
             sizes.push(demo.dy);
             flops.mlp(&sizes, true);
             flops.mlp(&pcfg.sizes(demo.dx + demo.dy, demo.du), true);
-            lines.push(line("visuomotor", rates, 128, flops));
+            per_pool(&mut lines, "visuomotor", rates, 128, flops);
         }
         Ok(lines)
     })

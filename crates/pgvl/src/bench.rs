@@ -146,6 +146,7 @@ fn generate_world<C: WorldEntry>(repeats: usize, dir: Option<PathBuf>, quiet: bo
 pub(crate) fn train(
     data: Option<PathBuf>,
     threads: Option<usize>,
+    alternate: Option<usize>,
     warmup: usize,
     steps: usize,
     nets: &[pgvl_learn::BenchNet],
@@ -179,10 +180,8 @@ pub(crate) fn train(
     };
     let result = (|| -> anyhow::Result<()> {
         for data in &folders {
-            for &n in &counts {
-                for line in pgvl_learn::bench_train(data, n, warmup, steps.max(1), nets)? {
-                    println!("{}", serde_json::to_string(&line)?);
-                }
+            for line in pgvl_learn::bench_train(data, &counts, alternate, warmup, steps.max(1), nets)? {
+                println!("{}", serde_json::to_string(&line)?);
             }
         }
         Ok(())

@@ -504,6 +504,11 @@ enum BenchCommand {
         /// Time only this network (repeat the flag for several; default: all three).
         #[arg(long = "model", value_enum)]
         models: Vec<BenchNetName>,
+        /// Time the thread counts (1 and 2 without --threads) in one training run per network,
+        /// taking turns of this many steps, instead of one run after the other: the machine's
+        /// drift then falls on both alike, so their ratio is steadier.
+        #[arg(long, value_name = "STEPS", value_parser = clap::value_parser!(u64).range(1..))]
+        alternate: Option<u64>,
     },
 }
 
@@ -567,9 +572,10 @@ fn main() -> ExitCode {
         Command::Problems(args) => plan::problems(args),
         Command::Reproduce(args) => reproduce::run(args, quiet),
         Command::Dagger(args) => dagger::run(args, quiet),
-        Command::Bench { what: BenchCommand::Train { data, warmup, steps, models } } => {
+        Command::Bench { what: BenchCommand::Train { data, warmup, steps, models, alternate } } => {
             let nets: Vec<_> = models.iter().map(|m| m.net()).collect();
-            bench::train(data, threads, warmup, steps, &nets)
+            let alternate = alternate.map(|b| usize::try_from(b).unwrap_or(usize::MAX));
+            bench::train(data, threads, alternate, warmup, steps, &nets)
         }
         Command::Bench { what: BenchCommand::Generate { world, repeats, dir } } => {
             bench::generate(world, repeats, dir, quiet)

@@ -75,6 +75,28 @@ fn bench_train_times_the_networks_asked_for() {
     let names: Vec<_> = two.iter().map(|l| l["model"].as_str().unwrap()).collect();
     assert_eq!(names, ["policy", "autoencoder"], "in the benchmark's order");
     assert_eq!(lines(&[]).len(), 3, "all three by default");
+    // One and two threads taking turns within one run: a line for each.
+    let o = pgvl(&[
+        "bench",
+        "train",
+        "--data",
+        d,
+        "--warmup",
+        "1",
+        "--steps",
+        "3",
+        "--alternate",
+        "2",
+        "--model",
+        "policy",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let turns: Vec<serde_json::Value> =
+        String::from_utf8(o.stdout).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let threads: Vec<_> = turns.iter().map(|l| l["threads"].as_u64()).collect();
+    assert_eq!(threads, [Some(1), Some(2)], "{turns:?}");
+    assert!(turns.iter().all(|l| l["samples_per_s"].as_f64().unwrap() > 0.0), "{turns:?}");
+    common::assert_bad(&["bench", "train", "--data", d, "--alternate", "0"], &["--alternate", "0"]);
     common::assert_bad(&["bench", "train", "--data", d, "--model", "decoder"], &["--model", "decoder"]);
     // A split smaller than one batch: a clear error, not a panic.
     let small = tmp.path().join("small");
