@@ -9,7 +9,7 @@ use burn::tensor::{Device, Tensor, TensorData};
 use pgvl_world::SplitMix64;
 use serde::{Deserialize, Serialize};
 
-use crate::cpu::{ConvSpec, conv_nhwc, linear as linear_layer};
+use crate::cpu::{ConvSpec, conv_nhwc, dense_chain, linear as linear_layer};
 use crate::weights::{Named, NamedTensor, WeightMap, join, put_conv, put_linear, take_conv, take_linear};
 use crate::{LearnError, Result};
 
@@ -94,12 +94,15 @@ impl Mlp {
     }
 
     /// `[B, sizes[0]] → [B, sizes[last]]`.
-    pub fn forward(&self, mut h: Tensor<2>) -> Tensor<2> {
-        let last = self.layers.len().saturating_sub(1);
-        for (i, layer) in self.layers.iter().enumerate() {
-            h = linear_layer(h, layer, i < last); // [B, sizes[i + 1]]
-        }
-        h
+    pub fn forward(&self, h: Tensor<2>) -> Tensor<2> {
+        let layers: Vec<&Linear> = self.layers.iter().collect();
+        dense_chain(h, &layers, &self.relus()) // [B, sizes[0]] → … → [B, sizes[last]]
+    }
+
+    /// Each layer's ReLU flag: every layer but the last.
+    fn relus(&self) -> Vec<bool> {
+        let n = self.layers.len();
+        (0..n).map(|i| i + 1 < n).collect()
     }
 }
 
@@ -319,6 +322,11 @@ impl Encoder {
 
     /// `[B, 1, H, W]` (pixels scaled to [0, 1]) `→ [B, latent]`.
     pub fn forward(&self, image: Tensor<4>) -> Tensor<2> {
+        linear_layer(self.features(image), &self.fc, false) // [B, fh·fw·c] → [B, latent]
+    }
+
+    /// The convolutions' output, flattened: `[B, 1, H, W]` → `[B, c·fh·fw]`, `fc`'s input.
+    fn features(&self, image: Tensor<4>) -> Tensor<2> {
         let [b, _, h, w] = image.dims();
         // Channels last between the convolutions; one channel is the same memory either way.
         let mut x = image.reshape([b, h, w, 1]);
@@ -326,7 +334,17 @@ impl Encoder {
             x = conv_layer(x, &conv.weight, &conv.bias, DOWN, true); // [B, H/2^i, W/2^i, c]
         }
         // Flattened in PyTorch's (c, h, w) order, as the exported fc weights expect.
-        linear_layer(crate::cpu::flatten_chw(x), &self.fc, false) // [B, fh·fw·c] → [B, latent]
+        crate::cpu::flatten_chw(x) // [B, fh·fw·c]
+    }
+
+    /// `mlp(forward(image))` as one chain of linear layers (`fc`, then `mlp`'s), so that on the
+    /// CPU kernels they run as one operation: `[B, 1, H, W]` → `[B, mlp's outputs]`.
+    fn forward_into(&self, image: Tensor<4>, mlp: &Mlp) -> Tensor<2> {
+        let mut layers = vec![&self.fc];
+        layers.extend(&mlp.layers);
+        let mut relu = vec![false];
+        relu.extend(mlp.relus());
+        dense_chain(self.features(image), &layers, &relu)
     }
 }
 
@@ -469,8 +487,10 @@ impl Visuomotor {
 
     /// `x`: `[B, dx]` normalised; `image`: `[B, 1, H, W]` in [0, 1] → `[B, head outputs]`.
     pub fn forward(&self, x: Tensor<2>, image: Tensor<4>) -> Tensor<2> {
-        let z = self.encoder.forward(image); // [B, latent]
-        self.forward_latent(x, z)
+        // f_latent(g_enc(I)), g_enc's last layer and f_latent's as one chain.
+        let l = self.encoder.forward_into(image, &self.latent.mlp); // [B, dy] or [B, dx + dy]
+        let input = if self.xy { l } else { Tensor::cat(vec![x, l], 1) }; // [B, dx + dy]
+        self.policy.forward(input)
     }
 }
 
@@ -538,7 +558,7 @@ pub struct EnvDecoder {
 impl EnvDecoder {
     /// `[B, 1, H, W] → [B, dy]` (normalised y).
     pub fn forward(&self, image: Tensor<4>) -> Tensor<2> {
-        self.head.forward(self.encoder.forward(image))
+        self.encoder.forward_into(image, &self.head)
     }
 }
 

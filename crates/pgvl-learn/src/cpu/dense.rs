@@ -22,6 +22,12 @@ pub(crate) struct Dense {
     pub(crate) d_out: usize,
 }
 
+/// `len` values to be written by an [`mm`] that does not keep what `dst` holds (`acc == false`:
+/// gemm then never reads them), with no time spent zeroing them.
+fn unwritten(len: usize) -> Vec<f32> {
+    Vec::with_capacity(len)
+}
+
 /// `dst (m × n) = [dst +] a (m × k) · b (k × n)`, each matrix given by its row and column
 /// strides; `acc` keeps what `dst` holds.
 ///
@@ -133,9 +139,9 @@ pub(crate) fn backward(
             dyc.to_vec()
         };
         let xc = &x[r0 * d.d_in..r1 * d.d_in];
-        let mut dw = vec![0.0f32; d.d_in * d.d_out];
-        // dW (d_in × d_out) = xcᵀ (d_in × m) · g (m × d_out).
-        // SAFETY: the strides describe xcᵀ, g and dw inside their slices.
+        let mut dw = unwritten(d.d_in * d.d_out);
+        // dW (d_in × d_out) = xcᵀ (d_in × m) · g (m × d_out), every value written.
+        // SAFETY: the strides describe xcᵀ, g and dw's capacity.
         unsafe {
             mm(
                 (d.d_in, d.d_out, m),
@@ -143,7 +149,8 @@ pub(crate) fn backward(
                 false,
                 (xc.as_ptr(), 1, di),
                 (g.as_ptr(), dout, 1),
-            )
+            );
+            dw.set_len(d.d_in * d.d_out);
         };
         if need_x {
             // dx (m × d_in) = g (m × d_out) · Wᵀ (d_out × d_in).
@@ -182,4 +189,286 @@ pub(crate) fn backward(
         }
     }
     Grads { x: need_x.then_some(dx), weight, bias }
+}
+
+/// Linear layers applied one after the other to the same rows (an MLP, or an encoder's last
+/// layer and the MLP after it): layer `l` maps `widths[l]` to `widths[l + 1]`, through a ReLU if
+/// `relu[l]`. Its passes run every layer on one chunk of [`ROWS`] rows before the next chunk, so
+/// the whole chain is one parallel region forward and two backward, where layer by layer it would
+/// be one and two per layer; each chunk's matrix products are those of [`forward`] and
+/// [`backward`], so the results are the same bits as the layers one at a time.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub(crate) struct Chain {
+    /// Batch rows.
+    pub(crate) rows: usize,
+    /// The input width, then each layer's output width.
+    pub(crate) widths: Vec<usize>,
+    /// Whether each layer's output goes through a ReLU.
+    pub(crate) relu: Vec<bool>,
+}
+
+impl Chain {
+    /// The number of layers.
+    pub(crate) fn layers(&self) -> usize {
+        self.relu.len()
+    }
+
+    /// Layer `l` alone.
+    fn dense(&self, l: usize) -> Dense {
+        Dense { rows: self.rows, d_in: self.widths[l], d_out: self.widths[l + 1] }
+    }
+}
+
+/// `len` values of `v`'s spare capacity in pieces of `piece` values (the last one shorter).
+fn pieces(v: &mut Vec<f32>, len: usize, piece: usize) -> Vec<&mut [std::mem::MaybeUninit<f32>]> {
+    v.clear();
+    v.reserve_exact(len);
+    v.spare_capacity_mut()[..len].chunks_mut(piece.max(1)).collect()
+}
+
+/// Views `c`, whose every value has been written, as initialised values.
+///
+/// # Safety
+/// Every value of `c` must have been written.
+unsafe fn assume_init(c: &mut [std::mem::MaybeUninit<f32>]) -> &mut [f32] {
+    // SAFETY: forwarded to the caller; MaybeUninit<f32> has f32's layout.
+    unsafe { std::slice::from_raw_parts_mut(c.as_mut_ptr().cast::<f32>(), c.len()) }
+}
+
+/// Each chunk's pieces of several buffers, chunk by chunk: `per_buffer[b][c]` → `out[c][b]`.
+fn by_chunk<T>(per_buffer: Vec<Vec<T>>, chunks: usize) -> Vec<Vec<T>> {
+    let mut out: Vec<Vec<T>> = (0..chunks).map(|_| Vec::with_capacity(per_buffer.len())).collect();
+    for buffer in per_buffer {
+        assert_eq!(buffer.len(), chunks, "one piece per chunk");
+        for (c, piece) in buffer.into_iter().enumerate() {
+            out[c].push(piece);
+        }
+    }
+    out
+}
+
+/// The forward pass of a [`Chain`]: `x` `[rows, widths[0]]`, `w[l]` `[widths[l], widths[l + 1]]`,
+/// `b[l]` `[widths[l + 1]]` → every layer's output, `[rows, widths[l + 1]]` for layer `l`.
+pub(crate) fn chain_forward(c: &Chain, x: &[f32], w: &[&[f32]], b: &[&[f32]]) -> Vec<Vec<f32>> {
+    let layers = c.layers();
+    assert_eq!(c.widths.len(), layers + 1, "a width per layer and the input's");
+    assert!(w.len() == layers && b.len() == layers, "weights and a bias per layer");
+    assert_eq!(x.len(), c.rows * c.widths[0], "input size");
+    assert!(c.widths[0] > 0, "the input has columns");
+    for l in 0..layers {
+        assert_eq!(w[l].len(), c.widths[l] * c.widths[l + 1], "layer {l}'s weight size");
+        assert_eq!(b[l].len(), c.widths[l + 1], "layer {l}'s bias size");
+        assert!(c.widths[l + 1] > 0, "layer {l} has outputs");
+    }
+    let chunks = c.rows.div_ceil(ROWS);
+    let mut ys: Vec<Vec<f32>> = (0..layers).map(|_| Vec::new()).collect();
+    let per_layer: Vec<_> =
+        ys.iter_mut().zip(&c.widths[1..]).map(|(y, &d)| pieces(y, c.rows * d, ROWS * d)).collect();
+    by_chunk(per_layer, chunks).into_par_iter().enumerate().for_each(|(k, mut outs)| {
+        let m = ((k + 1) * ROWS).min(c.rows) - k * ROWS;
+        let d0 = c.widths[0];
+        let mut input: &[f32] = &x[k * ROWS * d0..][..m * d0];
+        for (l, out) in outs.iter_mut().enumerate() {
+            let (d_in, d_out) = (c.widths[l], c.widths[l + 1]);
+            for row in out.chunks_exact_mut(d_out) {
+                for (o, &v) in row.iter_mut().zip(b[l]) {
+                    o.write(v);
+                }
+            }
+            // SAFETY: every value was just written with the bias.
+            let yc = unsafe { assume_init(out) };
+            // SAFETY: yc is m × d_out, input m × d_in and w[l] d_in × d_out, all row-major.
+            unsafe {
+                mm(
+                    (m, d_out, d_in),
+                    (yc.as_mut_ptr(), d_out as isize, 1),
+                    true,
+                    (input.as_ptr(), d_in as isize, 1),
+                    (w[l].as_ptr(), d_out as isize, 1),
+                )
+            };
+            if c.relu[l] {
+                for v in yc.iter_mut() {
+                    *v = v.max(0.0);
+                }
+            }
+            input = yc;
+        }
+    });
+    for (y, &d) in ys.iter_mut().zip(&c.widths[1..]) {
+        // SAFETY: the chunks above wrote all rows · d values.
+        unsafe { y.set_len(c.rows * d) };
+    }
+    ys
+}
+
+/// The gradients of [`chain_forward`]: those asked for, the others `None`.
+pub(crate) struct ChainGrads {
+    /// `[rows, widths[0]]`.
+    pub(crate) x: Option<Vec<f32>>,
+    /// Per layer, `[widths[l], widths[l + 1]]`.
+    pub(crate) weights: Vec<Option<Vec<f32>>>,
+    /// Per layer, `[widths[l + 1]]`.
+    pub(crate) biases: Vec<Option<Vec<f32>>>,
+}
+
+/// The backward pass of [`chain_forward`] for the last layer's output gradient `dy`, given its
+/// input `x`, the weights and every layer's output `ys`: the weight and bias gradients of the
+/// layers with `need[l]`, the input gradient if `need_x`. Layers below the lowest one asked for
+/// are not gone through.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn chain_backward(
+    c: &Chain,
+    x: &[f32],
+    w: &[&[f32]],
+    ys: &[&[f32]],
+    dy: &[f32],
+    need: &[bool],
+    need_x: bool,
+) -> ChainGrads {
+    let layers = c.layers();
+    assert!(w.len() == layers && ys.len() == layers && need.len() == layers, "one per layer");
+    assert_eq!(x.len(), c.rows * c.widths[0], "input size");
+    for l in 0..layers {
+        assert_eq!(ys[l].len(), c.rows * c.widths[l + 1], "layer {l}'s output size");
+    }
+    assert_eq!(dy.len(), c.rows * c.widths[layers], "output gradient size");
+    // The lowest layer to go through: the first asked for, or 0 for the input gradient.
+    let lowest = if need_x { Some(0) } else { need.iter().position(|&n| n) };
+    let chunks = c.rows.div_ceil(ROWS);
+    let d0 = c.widths[0];
+    let mut dx = Vec::new();
+    let dx_pieces = if need_x { pieces(&mut dx, c.rows * d0, ROWS * d0.max(1)) } else { Vec::new() };
+    let mut dx_pieces = dx_pieces.into_iter().map(Some).collect::<Vec<_>>();
+    dx_pieces.resize_with(chunks, || None);
+    // Per chunk, per layer: that chunk's weight and bias gradients.
+    type Partial = Option<(Vec<f32>, Vec<f32>)>;
+    let parts: Vec<Vec<Partial>> = dx_pieces
+        .into_par_iter()
+        .enumerate()
+        .map(|(k, dx_piece)| {
+            let (r0, r1) = (k * ROWS, ((k + 1) * ROWS).min(c.rows));
+            let m = r1 - r0;
+            let mut out: Vec<Partial> = (0..layers).map(|_| None).collect();
+            let d_top = c.widths[layers];
+            let mut upstream: Vec<f32> = dy[r0 * d_top..r1 * d_top].to_vec();
+            let Some(lowest) = lowest else { return out };
+            let mut dx_piece = dx_piece;
+            for l in (lowest..layers).rev() {
+                let d = c.dense(l);
+                let (di, dout) = (d.d_in as isize, d.d_out as isize);
+                // The output gradient through the ReLU: zero where the output was clipped.
+                let g: Vec<f32> = if c.relu[l] {
+                    upstream
+                        .iter()
+                        .zip(&ys[l][r0 * d.d_out..r1 * d.d_out])
+                        .map(|(&g, &o)| if o > 0.0 { g } else { 0.0 })
+                        .collect()
+                } else {
+                    upstream
+                };
+                let input =
+                    if l == 0 { &x[r0 * d.d_in..r1 * d.d_in] } else { &ys[l - 1][r0 * d.d_in..r1 * d.d_in] };
+                if need[l] {
+                    let mut dw = unwritten(d.d_in * d.d_out);
+                    // dW (d_in × d_out) = inputᵀ (d_in × m) · g (m × d_out), every value written.
+                    // SAFETY: the strides describe inputᵀ, g and dw's capacity.
+                    unsafe {
+                        mm(
+                            (d.d_in, d.d_out, m),
+                            (dw.as_mut_ptr(), dout, 1),
+                            false,
+                            (input.as_ptr(), 1, di),
+                            (g.as_ptr(), dout, 1),
+                        );
+                        dw.set_len(d.d_in * d.d_out);
+                    };
+                    let mut db = vec![0.0f32; d.d_out];
+                    for row in g.chunks_exact(d.d_out) {
+                        for (s, &v) in db.iter_mut().zip(row) {
+                            *s += v;
+                        }
+                    }
+                    out[l] = Some((dw, db));
+                }
+                if l == lowest && !need_x {
+                    break;
+                }
+                // dx (m × d_in) = g (m × d_out) · Wᵀ (d_out × d_in), every value written.
+                let (dx_rows, owned) = if l == 0 {
+                    let piece = dx_piece.take().expect("the input gradient's rows of this chunk");
+                    (piece.as_mut_ptr().cast::<f32>(), None)
+                } else {
+                    let mut v = unwritten(m * d.d_in);
+                    (v.as_mut_ptr(), Some(v))
+                };
+                // SAFETY: the strides describe g, Wᵀ and the m × d_in output (this chunk's rows of
+                // the input gradient, or `owned`'s capacity) inside their allocations.
+                unsafe {
+                    mm(
+                        (m, d.d_in, d.d_out),
+                        (dx_rows, di, 1),
+                        false,
+                        (g.as_ptr(), dout, 1),
+                        (w[l].as_ptr(), 1, dout),
+                    )
+                };
+                match owned {
+                    Some(mut v) => {
+                        // SAFETY: the product above wrote every value.
+                        unsafe { v.set_len(m * d.d_in) };
+                        upstream = v;
+                    }
+                    None => break,
+                }
+            }
+            out
+        })
+        .collect();
+    if need_x {
+        // SAFETY: every chunk wrote its rows of the input gradient above.
+        unsafe { dx.set_len(c.rows * d0) };
+    }
+    // Each asked-for layer's sum over the chunks, in chunk order, all in one parallel region.
+    let mut weights: Vec<Option<Vec<f32>>> = (0..layers).map(|l| need[l].then(Vec::new)).collect();
+    let block = 1 << 12;
+    let mut tasks = Vec::new();
+    for (l, wl) in weights.iter_mut().enumerate() {
+        if let Some(v) = wl {
+            let len = c.widths[l] * c.widths[l + 1];
+            tasks.extend(pieces(v, len, block).into_iter().enumerate().map(|(i, p)| (l, i * block, p)));
+        }
+    }
+    tasks.into_par_iter().for_each(|(l, j0, piece)| {
+        for v in piece.iter_mut() {
+            v.write(0.0);
+        }
+        // SAFETY: every value was just written.
+        let o = unsafe { assume_init(piece) };
+        let n = o.len();
+        for chunk in &parts {
+            let (dw, _) = chunk[l].as_ref().expect("an asked-for layer's partial sums");
+            for (a, v) in o.iter_mut().zip(&dw[j0..j0 + n]) {
+                *a += v;
+            }
+        }
+    });
+    let mut biases = Vec::with_capacity(layers);
+    for (l, wl) in weights.iter_mut().enumerate() {
+        if let Some(v) = wl {
+            // SAFETY: the tasks above wrote every value.
+            unsafe { v.set_len(c.widths[l] * c.widths[l + 1]) };
+            let mut bias = vec![0.0f32; c.widths[l + 1]];
+            for chunk in &parts {
+                let (_, db) = chunk[l].as_ref().expect("an asked-for layer's partial sums");
+                for (a, v) in bias.iter_mut().zip(db) {
+                    *a += v;
+                }
+            }
+            biases.push(Some(bias));
+        } else {
+            biases.push(None);
+        }
+    }
+    ChainGrads { x: need_x.then_some(dx), weights, biases }
 }

@@ -165,6 +165,88 @@ pub(crate) fn linear(x: Tensor<2>, layer: &Linear, relu: bool) -> Tensor<2> {
     if relu { relu_op(y) } else { y }
 }
 
+/// `x` `[B, d_0]` through `layers` one after the other (burn's `Linear`, layer `l`'s weights
+/// `[d_l, d_{l+1}]`), each through a ReLU where `relu[l]` → `[B, d_last]`: [`linear`] layer by
+/// layer, with the same bits, but on burn-flex in pieces of up to four layers that each run as one
+/// operation (`dense::Chain`: one parallel region forward, two backward, one autodiff node).
+pub(crate) fn dense_chain(mut x: Tensor<2>, layers: &[&Linear], relu: &[bool]) -> Tensor<2> {
+    assert_eq!(layers.len(), relu.len(), "a ReLU flag per layer");
+    for (piece, flags) in layers.chunks(4).zip(relu.chunks(4)) {
+        x = chain_piece(x, piece, flags);
+    }
+    x
+}
+
+/// Up to four layers of [`dense_chain`].
+fn chain_piece(x: Tensor<2>, layers: &[&Linear], relu: &[bool]) -> Tensor<2> {
+    #[cfg(feature = "flex")]
+    if layers.len() >= 2 && on_flex(&x) && chain_fits(&x, layers) {
+        use burn::backend::Dispatch;
+        use op::CpuKernels;
+        let mut t = vec![x.into_dispatch()];
+        for layer in layers {
+            let weight = layer.weight.val();
+            let bias = match &layer.bias {
+                Some(b) => b.val(),
+                None => Tensor::zeros([weight.dims()[1]], &weight.device()),
+            };
+            t.push(weight.into_dispatch());
+            t.push(bias.into_dispatch());
+        }
+        let mut t = t.into_iter();
+        let mut next = || t.next().expect("two tensors per layer and the input");
+        let y = match *relu {
+            [a, b] => <Dispatch as CpuKernels>::dense_chain2(next(), next(), next(), next(), next(), [a, b]),
+            [a, b, c] => <Dispatch as CpuKernels>::dense_chain3(
+                next(),
+                next(),
+                next(),
+                next(),
+                next(),
+                next(),
+                next(),
+                [a, b, c],
+            ),
+            [a, b, c, d] => <Dispatch as CpuKernels>::dense_chain4(
+                next(),
+                next(),
+                next(),
+                next(),
+                next(),
+                next(),
+                next(),
+                next(),
+                next(),
+                [a, b, c, d],
+            ),
+            _ => unreachable!("pieces of two to four layers"),
+        };
+        return Tensor::from_dispatch(y);
+    }
+    let mut x = x;
+    for (layer, &r) in layers.iter().zip(relu) {
+        x = linear(x, layer, r);
+    }
+    x
+}
+
+/// Whether `layers` chain from `x`'s width on, each with a bias of its width, and `x` has rows:
+/// otherwise [`linear`] goes layer by layer (and burn's op reports a mismatch).
+#[cfg(feature = "flex")]
+fn chain_fits(x: &Tensor<2>, layers: &[&Linear]) -> bool {
+    let [rows, mut width] = x.dims();
+    rows > 0
+        && layers.iter().all(|layer| {
+            let [d_in, d_out] = layer.weight.val().dims();
+            let fits = d_in == width
+                && d_in > 0
+                && d_out > 0
+                && layer.bias.as_ref().is_none_or(|b| b.val().dims()[0] == d_out);
+            width = d_out;
+            fits
+        })
+}
+
 /// `x` `[B, H, W, C]` → `[B, C·H·W]` in PyTorch's `(c, h, w)` order (a permute and a reshape).
 pub(crate) fn flatten_chw(x: Tensor<4>) -> Tensor<2> {
     let [b, h, w, c] = x.dims();
@@ -384,6 +466,76 @@ mod tests {
                 let on =
                     |n| rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap().install(|| run(true));
                 assert_eq!(on(1), on(2), "{rows}×{d_in}→{d_out}: the same bits on one and two threads");
+            }
+        }
+    }
+
+    #[test]
+    fn dense_chains_give_the_layers_bits_and_gradients_on_any_thread_count() {
+        use burn::module::Module;
+        let device = Device::default().autodiff();
+        let mut rng = SplitMix64::new(13);
+        // (rows, widths): two to six layers (five and six run as a piece of four and one of one
+        // or two), one chunk, several, a short last one.
+        let cases: [(usize, &[usize]); 6] = [
+            (1, &[3, 5, 2]),
+            (64, &[8, 16, 8, 4]),
+            (130, &[32, 256, 256, 7]),
+            (257, &[12, 32, 64, 64, 3]),
+            (7, &[1, 1, 1, 1, 1, 1]),
+            (65, &[5, 9, 9, 9, 9, 9, 4]),
+        ];
+        for (rows, widths) in cases {
+            let layers: Vec<Linear> = widths
+                .windows(2)
+                .map(|w| {
+                    let mut layer = burn::nn::LinearConfig::new(w[0], w[1]).init(&device);
+                    layer.weight = burn::module::Param::from_tensor(random([w[0], w[1]], &mut rng, &device));
+                    layer.bias = Some(burn::module::Param::from_tensor(random([w[1]], &mut rng, &device)));
+                    layer
+                })
+                .collect();
+            let n = layers.len();
+            let x = random([rows, widths[0]], &mut rng, &device);
+            let r = random([rows, widths[n]], &mut rng, &device);
+            // Which layers are frozen, whether x wants a gradient, the ReLU flags.
+            let setups: [(Vec<bool>, bool, Vec<bool>); 4] = [
+                (vec![false; n], true, (0..n).map(|i| i + 1 < n).collect()),
+                (vec![false; n], false, (0..n).map(|i| i % 2 == 0).collect()),
+                ((0..n).map(|i| i == 0).collect(), false, vec![true; n]),
+                ((0..n).map(|i| i + 1 < n).collect(), false, vec![false; n]),
+            ];
+            for (frozen, x_grad, relu) in setups {
+                let run = |chained: bool| {
+                    let layers: Vec<Linear> = layers
+                        .iter()
+                        .zip(&frozen)
+                        .map(|(l, &f)| if f { l.clone().no_grad() } else { l.clone() })
+                        .collect();
+                    let x = if x_grad { x.clone().require_grad() } else { x.clone() };
+                    let y = if chained {
+                        dense_chain(x.clone(), &layers.iter().collect::<Vec<_>>(), &relu)
+                    } else {
+                        layers.iter().zip(&relu).fold(x.clone(), |h, (l, &f)| linear(h, l, f))
+                    };
+                    let grads = (y.clone() * r.clone()).sum().backward();
+                    let mut out = vec![Some(vals(y)), x.grad(&grads).map(vals)];
+                    for l in &layers {
+                        out.push(l.weight.val().grad(&grads).map(vals));
+                        out.push(l.bias.as_ref().unwrap().val().grad(&grads).map(vals));
+                    }
+                    out
+                };
+                let ours = run(true);
+                let what = format!("{rows} rows, widths {widths:?}, frozen {frozen:?}, relu {relu:?}");
+                assert_eq!(ours, run(false), "{what}: the layers' bits");
+                assert_eq!(ours[1].is_some(), x_grad, "{what}: x's gradient");
+                for (l, &f) in frozen.iter().enumerate() {
+                    assert_eq!(ours[2 + 2 * l].is_none(), f, "{what}: layer {l}'s gradient");
+                }
+                let on =
+                    |t| rayon::ThreadPoolBuilder::new().num_threads(t).build().unwrap().install(|| run(true));
+                assert_eq!(on(1), on(2), "{what}: the same bits on one and two threads");
             }
         }
     }

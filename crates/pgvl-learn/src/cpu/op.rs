@@ -41,6 +41,46 @@ pub(crate) trait CpuKernels: Backend {
         relu: bool,
     ) -> FloatTensor<Self>;
 
+    /// `x` `[rows, d_0]` through two linear layers, layer `l` with `weight_l` `[d_l, d_{l+1}]`
+    /// and `bias_l` `[d_{l+1}]`, then a ReLU where `relu[l]` → `[rows, d_2]` (a [`dense::Chain`]).
+    #[allow(clippy::too_many_arguments)]
+    fn dense_chain2(
+        x: FloatTensor<Self>,
+        weight_0: FloatTensor<Self>,
+        bias_0: FloatTensor<Self>,
+        weight_1: FloatTensor<Self>,
+        bias_1: FloatTensor<Self>,
+        relu: [bool; 2],
+    ) -> FloatTensor<Self>;
+
+    /// [`CpuKernels::dense_chain2`] with three layers → `[rows, d_3]`.
+    #[allow(clippy::too_many_arguments)]
+    fn dense_chain3(
+        x: FloatTensor<Self>,
+        weight_0: FloatTensor<Self>,
+        bias_0: FloatTensor<Self>,
+        weight_1: FloatTensor<Self>,
+        bias_1: FloatTensor<Self>,
+        weight_2: FloatTensor<Self>,
+        bias_2: FloatTensor<Self>,
+        relu: [bool; 3],
+    ) -> FloatTensor<Self>;
+
+    /// [`CpuKernels::dense_chain2`] with four layers → `[rows, d_4]`.
+    #[allow(clippy::too_many_arguments)]
+    fn dense_chain4(
+        x: FloatTensor<Self>,
+        weight_0: FloatTensor<Self>,
+        bias_0: FloatTensor<Self>,
+        weight_1: FloatTensor<Self>,
+        bias_1: FloatTensor<Self>,
+        weight_2: FloatTensor<Self>,
+        bias_2: FloatTensor<Self>,
+        weight_3: FloatTensor<Self>,
+        bias_3: FloatTensor<Self>,
+        relu: [bool; 4],
+    ) -> FloatTensor<Self>;
+
     /// `mean((pred − target)²)` over every element, `[1]`.
     fn mse_loss(pred: FloatTensor<Self>, target: FloatTensor<Self>) -> FloatTensor<Self>;
 
@@ -134,7 +174,84 @@ fn linear_forward(x: &FlexTensor, weight: &FlexTensor, bias: &FlexTensor, relu: 
     tensor(y, vec![d.rows, d.d_out])
 }
 
+/// The chain of linear layers that `x` and `weights` describe.
+fn chain_of(x: &FlexTensor, weights: &[FlexTensor], relu: &[bool]) -> dense::Chain {
+    let mut widths = vec![x.shape()[1]];
+    widths.extend(weights.iter().map(|w| w.shape()[1]));
+    dense::Chain { rows: x.shape()[0], widths, relu: relu.to_vec() }
+}
+
+/// Every layer's output of the chain `x`, `weights`, `biases`, `relu`.
+fn chain_forward(
+    x: &FlexTensor,
+    weights: &[FlexTensor],
+    biases: &[FlexTensor],
+    relu: &[bool],
+) -> Vec<FlexTensor> {
+    let c = chain_of(x, weights, relu);
+    let (w, b): (Vec<_>, Vec<_>) =
+        (weights.iter().map(values).collect(), biases.iter().map(values).collect());
+    let (w, b): (Vec<&[f32]>, Vec<&[f32]>) =
+        (w.iter().map(|v| &**v).collect(), b.iter().map(|v| &**v).collect());
+    let ys = dense::chain_forward(&c, &values(x), &w, &b);
+    ys.into_iter().zip(&c.widths[1..]).map(|(y, &d)| tensor(y, vec![c.rows, d])).collect()
+}
+
+/// `inputs` = `[x, weight_0, bias_0, weight_1, ...]` split into x, the weights and the biases.
+fn split_chain<T: Clone>(inputs: &[T]) -> (T, Vec<T>, Vec<T>) {
+    let weights = inputs[1..].iter().step_by(2).cloned().collect();
+    let biases = inputs[2..].iter().step_by(2).cloned().collect();
+    (inputs[0].clone(), weights, biases)
+}
+
+/// The last layer's output of the chain `inputs` (`[x, weight_0, bias_0, ...]`).
+fn chain_output(inputs: &[FlexTensor], relu: &[bool]) -> FlexTensor {
+    let (x, weights, biases) = split_chain(inputs);
+    chain_forward(&x, &weights, &biases, relu).pop().expect("a chain has layers")
+}
+
 impl CpuKernels for Flex {
+    fn dense_chain2(
+        x: FlexTensor,
+        w0: FlexTensor,
+        b0: FlexTensor,
+        w1: FlexTensor,
+        b1: FlexTensor,
+        relu: [bool; 2],
+    ) -> FlexTensor {
+        chain_output(&[x, w0, b0, w1, b1], &relu)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn dense_chain3(
+        x: FlexTensor,
+        w0: FlexTensor,
+        b0: FlexTensor,
+        w1: FlexTensor,
+        b1: FlexTensor,
+        w2: FlexTensor,
+        b2: FlexTensor,
+        relu: [bool; 3],
+    ) -> FlexTensor {
+        chain_output(&[x, w0, b0, w1, b1, w2, b2], &relu)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn dense_chain4(
+        x: FlexTensor,
+        w0: FlexTensor,
+        b0: FlexTensor,
+        w1: FlexTensor,
+        b1: FlexTensor,
+        w2: FlexTensor,
+        b2: FlexTensor,
+        w3: FlexTensor,
+        b3: FlexTensor,
+        relu: [bool; 4],
+    ) -> FlexTensor {
+        chain_output(&[x, w0, b0, w1, b1, w2, b2, w3, b3], &relu)
+    }
+
     fn conv_nhwc(
         x: FlexTensor,
         weight: FlexTensor,
@@ -291,6 +408,71 @@ impl Backward<Flex, 3> for LinearBackward {
     }
 }
 
+/// What a chain's backward pass keeps of the forward one.
+#[derive(Debug, Clone)]
+struct ChainState {
+    x: FlexTensor,
+    weights: Vec<FlexTensor>,
+    /// Every layer's output: the next layer's input, and the ReLU's mask.
+    ys: Vec<FlexTensor>,
+    relu: Vec<bool>,
+}
+
+/// The backward pass of a chain of `(N − 1) / 2` linear layers, parents `[x, weight_0, bias_0,
+/// weight_1, ...]`.
+#[derive(Debug)]
+struct ChainBackward;
+
+impl<const N: usize> Backward<Flex, N> for ChainBackward {
+    type State = ChainState;
+
+    fn backward(self, ops: Ops<ChainState, N>, grads: &mut Gradients, _checkpointer: &mut Checkpointer) {
+        let dy = grads.consume::<Flex>(&ops.node);
+        let ChainState { x, weights, ys, relu } = ops.state;
+        let parents = ops.parents;
+        let layers = relu.len();
+        let need: Vec<bool> =
+            (0..layers).map(|l| parents[1 + 2 * l].is_some() || parents[2 + 2 * l].is_some()).collect();
+        let c = chain_of(&x, &weights, &relu);
+        let (w, y): (Vec<_>, Vec<_>) =
+            (weights.iter().map(values).collect(), ys.iter().map(values).collect());
+        let (w, y): (Vec<&[f32]>, Vec<&[f32]>) =
+            (w.iter().map(|v| &**v).collect(), y.iter().map(|v| &**v).collect());
+        let r = dense::chain_backward(&c, &values(&x), &w, &y, &values(&dy), &need, parents[0].is_some());
+        let [node_x, rest @ ..] = parents.as_slice() else { unreachable!("a chain has an input") };
+        if let (Some(node), Some(dx)) = (node_x, r.x) {
+            grads.register::<Flex>(node.id, tensor(dx, vec![c.rows, c.widths[0]]));
+        }
+        for (l, ((dw, db), nodes)) in
+            r.weights.into_iter().zip(r.biases).zip(rest.chunks_exact(2)).enumerate()
+        {
+            if let (Some(node), Some(dw)) = (&nodes[0], dw) {
+                grads.register::<Flex>(node.id, tensor(dw, vec![c.widths[l], c.widths[l + 1]]));
+            }
+            if let (Some(node), Some(db)) = (&nodes[1], db) {
+                grads.register::<Flex>(node.id, tensor(db, vec![c.widths[l + 1]]));
+            }
+        }
+    }
+}
+
+/// A chain under autodiff: `inputs` `[x, weight_0, bias_0, weight_1, ...]`.
+fn chain_tracked<C: CheckpointStrategy, const N: usize>(
+    inputs: [FloatTensor<Autodiff<Flex, C>>; N],
+    relu: &[bool],
+) -> FloatTensor<Autodiff<Flex, C>> {
+    let primitives: Vec<FlexTensor> = inputs.iter().map(|t| t.primitive().clone()).collect();
+    match ChainBackward.prepare::<C>(inputs.each_ref().map(|t| t.node())).compute_bound().stateful() {
+        OpsKind::Tracked(prep) => {
+            let (x, weights, biases) = split_chain(&primitives);
+            let ys = chain_forward(&x, &weights, &biases, relu);
+            let out = ys.last().expect("a chain has layers").clone();
+            prep.finish(ChainState { x, weights, ys, relu: relu.to_vec() }, out)
+        }
+        OpsKind::UnTracked(prep) => prep.finish(chain_output(&primitives, relu)),
+    }
+}
+
 #[derive(Debug)]
 struct MseBackward;
 
@@ -315,6 +497,47 @@ impl Backward<Flex, 2> for MseBackward {
 }
 
 impl<C: CheckpointStrategy> CpuKernels for Autodiff<Flex, C> {
+    fn dense_chain2(
+        x: FloatTensor<Self>,
+        w0: FloatTensor<Self>,
+        b0: FloatTensor<Self>,
+        w1: FloatTensor<Self>,
+        b1: FloatTensor<Self>,
+        relu: [bool; 2],
+    ) -> FloatTensor<Self> {
+        chain_tracked::<C, 5>([x, w0, b0, w1, b1], &relu)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn dense_chain3(
+        x: FloatTensor<Self>,
+        w0: FloatTensor<Self>,
+        b0: FloatTensor<Self>,
+        w1: FloatTensor<Self>,
+        b1: FloatTensor<Self>,
+        w2: FloatTensor<Self>,
+        b2: FloatTensor<Self>,
+        relu: [bool; 3],
+    ) -> FloatTensor<Self> {
+        chain_tracked::<C, 7>([x, w0, b0, w1, b1, w2, b2], &relu)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn dense_chain4(
+        x: FloatTensor<Self>,
+        w0: FloatTensor<Self>,
+        b0: FloatTensor<Self>,
+        w1: FloatTensor<Self>,
+        b1: FloatTensor<Self>,
+        w2: FloatTensor<Self>,
+        b2: FloatTensor<Self>,
+        w3: FloatTensor<Self>,
+        b3: FloatTensor<Self>,
+        relu: [bool; 4],
+    ) -> FloatTensor<Self> {
+        chain_tracked::<C, 9>([x, w0, b0, w1, b1, w2, b2, w3, b3], &relu)
+    }
+
     fn flatten_chw(x: FloatTensor<Self>) -> FloatTensor<Self> {
         match FlattenChwBackward.prepare::<C>([x.node()]).compute_bound().stateful() {
             OpsKind::Tracked(prep) => {

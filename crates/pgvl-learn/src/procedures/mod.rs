@@ -621,6 +621,52 @@ mod tests {
         (enc, lat)
     }
 
+    #[test]
+    fn the_chained_forward_pass_is_the_encoder_then_forward_latent_bit_for_bit() {
+        let device = crate::device();
+        let mut rng = SplitMix64::new(8);
+        let values =
+            |n: usize, rng: &mut SplitMix64| (0..n).map(|_| rng.uniform() as f32).collect::<Vec<_>>();
+        let x = Tensor::<2>::from_data(TensorData::new(values(6, &mut rng), [3, 2]), &device);
+        let img = Tensor::<4>::from_data(TensorData::new(values(192, &mut rng), [3, 1, 8, 8]), &device);
+        for xy in [false, true] {
+            let mut m = net(&device);
+            if xy {
+                m.xy = true;
+                m.latent = LatentMap::new(4, &[4], 4, &mut rng, &device);
+            }
+            let run = |chained: bool| {
+                let out = if chained {
+                    m.forward(x.clone(), img.clone())
+                } else {
+                    m.forward_latent(x.clone(), m.encoder.forward(img.clone()))
+                };
+                let mut g = GradientsParams::from_grads((out.clone() * out.clone()).sum().backward(), &m);
+                let mut grads = vec![out.into_data().convert::<f32>().try_to_vec::<f32>().unwrap()];
+                for l in m.latent.mlp.layers.iter().chain(m.policy.mlp.layers.iter()).chain([&m.encoder.fc]) {
+                    grads.push(
+                        g.remove::<2>(l.weight.id)
+                            .unwrap()
+                            .into_data()
+                            .convert::<f32>()
+                            .try_to_vec::<f32>()
+                            .unwrap(),
+                    );
+                }
+                grads.push(
+                    g.remove::<4>(m.encoder.convs[0].weight.id)
+                        .unwrap()
+                        .into_data()
+                        .convert::<f32>()
+                        .try_to_vec::<f32>()
+                        .unwrap(),
+                );
+                grads
+            };
+            assert_eq!(run(true), run(false), "xy {xy}");
+        }
+    }
+
     /// `head` (`modes` components) trained full-batch on inputs `x` `[N, 1]` and actions `u`
     /// `[N * du]`; the decoded actions on `probe` `[M, 1]` and the head outputs there.
     fn fit_head(
