@@ -6,7 +6,8 @@
     perf script -i perf.data -F tid,ip,sym,dso > perf.txt
     python3 bench/profile_shares.py perf.txt
 
-The training thread is the one whose stacks pass through `time_steps`. Its samples are split into
+The training thread is the one whose stacks pass through `time_steps` (or, where the compiler
+inlined it, `bench_pools` or `bench_train`, the functions that call it). Its samples are split into
 those inside one of rayon's parallel iterators, working or waiting (a leaf in rayon's idle loop or
 the scheduler), and the serial rest, with the serial rest's most frequent pgvl or burn functions.
 Every other thread's samples are split into work and idle spinning (rayon's `wait_until_cold` or
@@ -16,6 +17,7 @@ import collections
 import re
 import sys
 
+MARKERS = ("bench::time_steps", "bench::bench_pools", "bench::bench_train")
 WAIT = ("sched_yield", "schedule", "steal", "find_work", "futex", "wait_until_cold", "do_syscall")
 
 
@@ -32,7 +34,7 @@ def main(path):
         if len(lines) < 2:
             continue
         tid, frames = lines[0].strip(), [clean(f) for f in lines[1:]]
-        steps = [i for i, f in enumerate(frames) if "bench::time_steps" in f]
+        steps = [i for i, f in enumerate(frames) if any(m in f for m in MARKERS)]
         near_leaf = " ".join(frames[:6])
         idle = any(w in near_leaf for w in WAIT)
         if steps:

@@ -10,13 +10,19 @@
 #   cargo build --release && ROUNDS=12 bench/thread_scaling.sh target/release/pgvl [OTHER_PGVL...]
 #
 # MODEL picks the network (visuomotor, autoencoder or policy; default visuomotor), WORLD the
-# dataset (grid or reacher; default grid), STEPS the timed steps per run (default 500).
+# dataset (grid or reacher; default grid), STEPS the timed steps per run (default 500). With
+# ALTERNATE=N each round runs every binary once, as `bench train --alternate N` (one training run
+# whose one- and two-thread pools take turns of N steps, so the drift falls on both alike)
+# instead of one run per thread count; the binaries must have that flag. LINES=FILE keeps the
+# runs' JSON lines (with "binary" and "round" added) in FILE.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ROUNDS=${ROUNDS:-12}
 STEPS=${STEPS:-500}
 MODEL=${MODEL:-visuomotor}
 WORLD=${WORLD:-grid}
+ALTERNATE=${ALTERNATE:-}
+LINES=${LINES:-}
 if [ "$#" -eq 0 ]; then
     set -- target/release/pgvl
 fi
@@ -32,13 +38,22 @@ else
 fi
 for ((r = 1; r <= ROUNDS; r++)); do
     for bin in "$@"; do
-        for t in 1 2; do
-            "$bin" --threads "$t" bench train --data "$dir/data" --steps "$STEPS" --model "$MODEL" |
+        if [ -n "$ALTERNATE" ]; then
+            "$bin" bench train --data "$dir/data" --steps "$STEPS" --model "$MODEL" \
+                --alternate "$ALTERNATE" |
                 sed "s|^{|{\"binary\":\"$bin\",\"round\":$r,|" >>"$dir/lines.jsonl"
-        done
+        else
+            for t in 1 2; do
+                "$bin" --threads "$t" bench train --data "$dir/data" --steps "$STEPS" --model "$MODEL" |
+                    sed "s|^{|{\"binary\":\"$bin\",\"round\":$r,|" >>"$dir/lines.jsonl"
+            done
+        fi
     done
     echo "round $r of $ROUNDS done" >&2
 done
+if [ -n "$LINES" ]; then
+    cp "$dir/lines.jsonl" "$LINES"
+fi
 
 python3 - "$dir/lines.jsonl" <<'PY'
 import json, statistics, sys

@@ -329,8 +329,8 @@ pub(crate) fn chain_backward(
     let layers = c.layers();
     assert!(w.len() == layers && ys.len() == layers && need.len() == layers, "one per layer");
     assert_eq!(x.len(), c.rows * c.widths[0], "input size");
-    for l in 0..layers {
-        assert_eq!(ys[l].len(), c.rows * c.widths[l + 1], "layer {l}'s output size");
+    for (l, y) in ys.iter().enumerate() {
+        assert_eq!(y.len(), c.rows * c.widths[l + 1], "layer {l}'s output size");
     }
     assert_eq!(dy.len(), c.rows * c.widths[layers], "output gradient size");
     // The lowest layer to go through: the first asked for, or 0 for the input gradient.
