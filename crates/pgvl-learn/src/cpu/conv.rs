@@ -889,15 +889,19 @@ pub fn forward(l: &Layer, x: &[f32], weight: &[f32], bias: Option<&[f32]>, relu:
 /// loop), in parallel over j; every part at least `len` long.
 pub(crate) fn sum_in_order(parts: &[&[f32]], len: usize) -> Vec<f32> {
     let mut out = Vec::new();
-    par_filled(&mut out, len, 1 << 12, |c, o| {
-        let (j0, n) = (c << 12, o.len());
-        for p in parts {
-            for (a, v) in o.iter_mut().zip(&p[j0..j0 + n]) {
-                *a += v;
-            }
-        }
-    });
+    par_filled(&mut out, len, 1 << 12, |c, o| add_in_order(o, c << 12, parts.iter().copied()));
     out
+}
+
+/// Adds to `o` each of `parts`' values from `j0` on (as many as `o` holds), one part after the
+/// other in their order.
+pub(crate) fn add_in_order<'a>(o: &mut [f32], j0: usize, parts: impl IntoIterator<Item = &'a [f32]>) {
+    let n = o.len();
+    for p in parts {
+        for (a, v) in o.iter_mut().zip(&p[j0..j0 + n]) {
+            *a += v;
+        }
+    }
 }
 
 /// The gradients of [`forward`].

@@ -5,7 +5,7 @@
 
 use rayon::prelude::*;
 
-use super::conv::sum_in_order;
+use super::conv::{add_in_order, sum_in_order};
 use super::par_filled;
 
 /// Batch rows per unit of parallel work and per partial weight-gradient sum.
@@ -26,6 +26,38 @@ pub(crate) struct Dense {
 /// gemm then never reads them), with no time spent zeroing them.
 fn unwritten(len: usize) -> Vec<f32> {
     Vec::with_capacity(len)
+}
+
+/// The output gradient `g` through a ReLU whose output was `y`: zero where the output was clipped.
+fn through_relu(g: &[f32], y: &[f32]) -> Vec<f32> {
+    g.iter().zip(y).map(|(&g, &o)| if o > 0.0 { g } else { 0.0 }).collect()
+}
+
+/// One chunk's weight and bias gradients, for `m` rows of the layer's `input` `[m, d_in]` and
+/// of the gradient `g` `[m, d_out]` behind its ReLU: `inputᵀ · g` `[d_in, d_out]` and `g`'s
+/// column sums `[d_out]`.
+fn param_grads(d: Dense, m: usize, input: &[f32], g: &[f32]) -> (Vec<f32>, Vec<f32>) {
+    assert!(input.len() == m * d.d_in && g.len() == m * d.d_out, "a chunk's rows");
+    let mut dw = unwritten(d.d_in * d.d_out);
+    // dW (d_in × d_out) = inputᵀ (d_in × m) · g (m × d_out), every value written.
+    // SAFETY: the strides describe inputᵀ, g and dw's capacity.
+    unsafe {
+        mm(
+            (d.d_in, d.d_out, m),
+            (dw.as_mut_ptr(), d.d_out as isize, 1),
+            false,
+            (input.as_ptr(), 1, d.d_in as isize),
+            (g.as_ptr(), d.d_out as isize, 1),
+        );
+        dw.set_len(d.d_in * d.d_out);
+    };
+    let mut db = vec![0.0f32; d.d_out];
+    for row in g.chunks_exact(d.d_out) {
+        for (s, &v) in db.iter_mut().zip(row) {
+            *s += v;
+        }
+    }
+    (dw, db)
 }
 
 /// `dst (m × n) = [dst +] a (m × k) · b (k × n)`, each matrix given by its row and column
@@ -129,29 +161,8 @@ pub(crate) fn backward(
         let (r0, r1) = (c * ROWS, ((c + 1) * ROWS).min(d.rows));
         let m = r1 - r0;
         let dyc = &dy[r0 * d.d_out..r1 * d.d_out];
-        // dy through the ReLU: zero where the output was clipped.
-        let g: Vec<f32> = if relu {
-            dyc.iter()
-                .zip(&y[r0 * d.d_out..r1 * d.d_out])
-                .map(|(&g, &o)| if o > 0.0 { g } else { 0.0 })
-                .collect()
-        } else {
-            dyc.to_vec()
-        };
-        let xc = &x[r0 * d.d_in..r1 * d.d_in];
-        let mut dw = unwritten(d.d_in * d.d_out);
-        // dW (d_in × d_out) = xcᵀ (d_in × m) · g (m × d_out), every value written.
-        // SAFETY: the strides describe xcᵀ, g and dw's capacity.
-        unsafe {
-            mm(
-                (d.d_in, d.d_out, m),
-                (dw.as_mut_ptr(), dout, 1),
-                false,
-                (xc.as_ptr(), 1, di),
-                (g.as_ptr(), dout, 1),
-            );
-            dw.set_len(d.d_in * d.d_out);
-        };
+        let g = if relu { through_relu(dyc, &y[r0 * d.d_out..r1 * d.d_out]) } else { dyc.to_vec() };
+        let grads = param_grads(*d, m, &x[r0 * d.d_in..r1 * d.d_in], &g);
         if need_x {
             // dx (m × d_in) = g (m × d_out) · Wᵀ (d_out × d_in).
             // SAFETY: the strides describe g, Wᵀ and dxc inside their slices.
@@ -165,13 +176,7 @@ pub(crate) fn backward(
                 )
             };
         }
-        let mut db = vec![0.0f32; d.d_out];
-        for row in g.chunks_exact(d.d_out) {
-            for (s, &v) in db.iter_mut().zip(row) {
-                *s += v;
-            }
-        }
-        (dw, db)
+        grads
     };
     let mut dx = Vec::new();
     let parts: Vec<(Vec<f32>, Vec<f32>)> = if need_x {
@@ -183,11 +188,7 @@ pub(crate) fn backward(
     let dws: Vec<&[f32]> = parts.iter().map(|(dw, _)| dw.as_slice()).collect();
     let weight = sum_in_order(&dws, d.d_in * d.d_out);
     let mut bias = vec![0.0f32; d.d_out];
-    for (_, db) in &parts {
-        for (a, v) in bias.iter_mut().zip(db) {
-            *a += v;
-        }
-    }
+    add_in_order(&mut bias, 0, parts.iter().map(|(_, db)| db.as_slice()));
     Grads { x: need_x.then_some(dx), weight, bias }
 }
 
@@ -343,6 +344,11 @@ pub(crate) fn chain_backward(
     dx_pieces.resize_with(chunks, || None);
     // Per chunk, per layer: that chunk's weight and bias gradients.
     type Partial = Option<(Vec<f32>, Vec<f32>)>;
+    /// An asked-for layer's partial sums in one chunk: its weights' and its bias's.
+    fn partial(chunk: &[Partial], l: usize) -> (&[f32], &[f32]) {
+        let (dw, db) = chunk[l].as_ref().expect("an asked-for layer's partial sums");
+        (dw, db)
+    }
     let parts: Vec<Vec<Partial>> = dx_pieces
         .into_par_iter()
         .enumerate()
@@ -357,39 +363,15 @@ pub(crate) fn chain_backward(
             for l in (lowest..layers).rev() {
                 let d = c.dense(l);
                 let (di, dout) = (d.d_in as isize, d.d_out as isize);
-                // The output gradient through the ReLU: zero where the output was clipped.
-                let g: Vec<f32> = if c.relu[l] {
-                    upstream
-                        .iter()
-                        .zip(&ys[l][r0 * d.d_out..r1 * d.d_out])
-                        .map(|(&g, &o)| if o > 0.0 { g } else { 0.0 })
-                        .collect()
+                let g = if c.relu[l] {
+                    through_relu(&upstream, &ys[l][r0 * d.d_out..r1 * d.d_out])
                 } else {
                     upstream
                 };
                 let input =
                     if l == 0 { &x[r0 * d.d_in..r1 * d.d_in] } else { &ys[l - 1][r0 * d.d_in..r1 * d.d_in] };
                 if need[l] {
-                    let mut dw = unwritten(d.d_in * d.d_out);
-                    // dW (d_in × d_out) = inputᵀ (d_in × m) · g (m × d_out), every value written.
-                    // SAFETY: the strides describe inputᵀ, g and dw's capacity.
-                    unsafe {
-                        mm(
-                            (d.d_in, d.d_out, m),
-                            (dw.as_mut_ptr(), dout, 1),
-                            false,
-                            (input.as_ptr(), 1, di),
-                            (g.as_ptr(), dout, 1),
-                        );
-                        dw.set_len(d.d_in * d.d_out);
-                    };
-                    let mut db = vec![0.0f32; d.d_out];
-                    for row in g.chunks_exact(d.d_out) {
-                        for (s, &v) in db.iter_mut().zip(row) {
-                            *s += v;
-                        }
-                    }
-                    out[l] = Some((dw, db));
+                    out[l] = Some(param_grads(d, m, input, &g));
                 }
                 if l == lowest && !need_x {
                     break;
@@ -445,13 +427,7 @@ pub(crate) fn chain_backward(
         }
         // SAFETY: every value was just written.
         let o = unsafe { assume_init(piece) };
-        let n = o.len();
-        for chunk in &parts {
-            let (dw, _) = chunk[l].as_ref().expect("an asked-for layer's partial sums");
-            for (a, v) in o.iter_mut().zip(&dw[j0..j0 + n]) {
-                *a += v;
-            }
-        }
+        add_in_order(o, j0, parts.iter().map(|chunk| partial(chunk, l).0));
     });
     let mut biases = Vec::with_capacity(layers);
     for (l, wl) in weights.iter_mut().enumerate() {
@@ -459,12 +435,7 @@ pub(crate) fn chain_backward(
             // SAFETY: the tasks above wrote every value.
             unsafe { v.set_len(c.widths[l] * c.widths[l + 1]) };
             let mut bias = vec![0.0f32; c.widths[l + 1]];
-            for chunk in &parts {
-                let (_, db) = chunk[l].as_ref().expect("an asked-for layer's partial sums");
-                for (a, v) in bias.iter_mut().zip(db) {
-                    *a += v;
-                }
-            }
+            add_in_order(&mut bias, 0, parts.iter().map(|chunk| partial(chunk, l).1));
             biases.push(Some(bias));
         } else {
             biases.push(None);

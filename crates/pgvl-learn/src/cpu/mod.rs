@@ -193,32 +193,19 @@ fn chain_piece(x: Tensor<2>, layers: &[&Linear], relu: &[bool]) -> Tensor<2> {
             t.push(weight.into_dispatch());
             t.push(bias.into_dispatch());
         }
-        let mut t = t.into_iter();
-        let mut next = || t.next().expect("two tensors per layer and the input");
         let y = match *relu {
-            [a, b] => <Dispatch as CpuKernels>::dense_chain2(next(), next(), next(), next(), next(), [a, b]),
-            [a, b, c] => <Dispatch as CpuKernels>::dense_chain3(
-                next(),
-                next(),
-                next(),
-                next(),
-                next(),
-                next(),
-                next(),
-                [a, b, c],
-            ),
-            [a, b, c, d] => <Dispatch as CpuKernels>::dense_chain4(
-                next(),
-                next(),
-                next(),
-                next(),
-                next(),
-                next(),
-                next(),
-                next(),
-                next(),
-                [a, b, c, d],
-            ),
+            [a, b] => {
+                let [x, w0, b0, w1, b1] = tensors(t);
+                <Dispatch as CpuKernels>::dense_chain2(x, w0, b0, w1, b1, [a, b])
+            }
+            [a, b, c] => {
+                let [x, w0, b0, w1, b1, w2, b2] = tensors(t);
+                <Dispatch as CpuKernels>::dense_chain3(x, w0, b0, w1, b1, w2, b2, [a, b, c])
+            }
+            [a, b, c, d] => {
+                let [x, w0, b0, w1, b1, w2, b2, w3, b3] = tensors(t);
+                <Dispatch as CpuKernels>::dense_chain4(x, w0, b0, w1, b1, w2, b2, w3, b3, [a, b, c, d])
+            }
             _ => unreachable!("pieces of two to four layers"),
         };
         return Tensor::from_dispatch(y);
@@ -228,6 +215,12 @@ fn chain_piece(x: Tensor<2>, layers: &[&Linear], relu: &[bool]) -> Tensor<2> {
         x = linear(x, layer, r);
     }
     x
+}
+
+/// The input and each layer's weight and bias, as the `N` arguments of a chain op.
+#[cfg(feature = "flex")]
+fn tensors<T, const N: usize>(t: Vec<T>) -> [T; N] {
+    t.try_into().unwrap_or_else(|t: Vec<T>| unreachable!("{} tensors for a chain op of {N}", t.len()))
 }
 
 /// Whether `layers` chain from `x`'s width on, each with a bias of its width, and `x` has rows:

@@ -174,6 +174,16 @@ fn linear_forward(x: &FlexTensor, weight: &FlexTensor, bias: &FlexTensor, relu: 
     tensor(y, vec![d.rows, d.d_out])
 }
 
+/// [`values`] of each of `tensors`.
+fn all_values(tensors: &[FlexTensor]) -> Vec<Values<'_>> {
+    tensors.iter().map(values).collect()
+}
+
+/// Each of `values` as a slice.
+fn slices<'a>(values: &'a [Values<'_>]) -> Vec<&'a [f32]> {
+    values.iter().map(|v| &**v).collect()
+}
+
 /// The chain of linear layers that `x` and `weights` describe.
 fn chain_of(x: &FlexTensor, weights: &[FlexTensor], relu: &[bool]) -> dense::Chain {
     let mut widths = vec![x.shape()[1]];
@@ -189,11 +199,8 @@ fn chain_forward(
     relu: &[bool],
 ) -> Vec<FlexTensor> {
     let c = chain_of(x, weights, relu);
-    let (w, b): (Vec<_>, Vec<_>) =
-        (weights.iter().map(values).collect(), biases.iter().map(values).collect());
-    let (w, b): (Vec<&[f32]>, Vec<&[f32]>) =
-        (w.iter().map(|v| &**v).collect(), b.iter().map(|v| &**v).collect());
-    let ys = dense::chain_forward(&c, &values(x), &w, &b);
+    let (w, b) = (all_values(weights), all_values(biases));
+    let ys = dense::chain_forward(&c, &values(x), &slices(&w), &slices(&b));
     ys.into_iter().zip(&c.widths[1..]).map(|(y, &d)| tensor(y, vec![c.rows, d])).collect()
 }
 
@@ -434,10 +441,8 @@ impl<const N: usize> Backward<Flex, N> for ChainBackward {
         let need: Vec<bool> =
             (0..layers).map(|l| parents[1 + 2 * l].is_some() || parents[2 + 2 * l].is_some()).collect();
         let c = chain_of(&x, &weights, &relu);
-        let (w, y): (Vec<_>, Vec<_>) =
-            (weights.iter().map(values).collect(), ys.iter().map(values).collect());
-        let (w, y): (Vec<&[f32]>, Vec<&[f32]>) =
-            (w.iter().map(|v| &**v).collect(), y.iter().map(|v| &**v).collect());
+        let (w, y) = (all_values(&weights), all_values(&ys));
+        let (w, y) = (slices(&w), slices(&y));
         let r = dense::chain_backward(&c, &values(&x), &w, &y, &values(&dy), &need, parents[0].is_some());
         let [node_x, rest @ ..] = parents.as_slice() else { unreachable!("a chain has an input") };
         if let (Some(node), Some(dx)) = (node_x, r.x) {
