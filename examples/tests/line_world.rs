@@ -52,8 +52,9 @@ impl World for LineWorld {
             discrete_actions: true,
         }
     }
-    fn reset(&mut self, seed: u64) {
+    fn reset(&mut self, seed: u64) -> pgvl_world::Result<()> {
         self.draw(seed, true);
+        Ok(())
     }
     fn sample_scene(&mut self, seed: u64) {
         self.draw(seed, false);

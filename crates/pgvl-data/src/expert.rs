@@ -558,7 +558,7 @@ mod tests {
         let narrow = ArmPlannerExpert::default();
         let (mut roomy, mut fell_back) = (0, 0);
         for seed in 0..40 {
-            world.reset(seed);
+            world.reset(seed).unwrap();
             let Ok(plain) = narrow.plan(&world, seed) else { continue };
             let path = wide.plan(&world, seed).expect("planned wherever the margin alone plans");
             assert!(keeps(&world, &path, narrow.planner.margin));
@@ -594,7 +594,7 @@ mod tests {
         assert_eq!(Expert::<ReacherWorld>::name(&expert), "lattice");
         let (mut reached, mut refused, mut time) = (0, 0, std::time::Duration::ZERO);
         for seed in 0..20 {
-            world.reset(seed);
+            world.reset(seed).unwrap();
             let t = std::time::Instant::now();
             let begun = expert.begin(&world, seed);
             time += t.elapsed();

@@ -235,18 +235,31 @@ pub fn start_episode<W: World, E: Expert<W>>(
     world: &mut W,
     expert: &E,
     seed: u64,
-) -> std::result::Result<(E::Episode, usize), String> {
+) -> std::result::Result<(E::Episode, usize), StartError> {
     let mut redraws = 0;
     loop {
-        world.reset(if redraws == 0 { seed } else { derive_seed(seed, REDRAW_STREAM + redraws as u64) });
+        world.reset(if redraws == 0 { seed } else { derive_seed(seed, REDRAW_STREAM + redraws as u64) })?;
         match expert.begin(world, derive_seed(seed, EXPERT_STREAM + redraws as u64)) {
             Ok(plan) => return Ok((plan, redraws)),
             Err(_) if redraws < MAX_REDRAWS => redraws += 1,
             Err(reason) => {
-                return Err(format!("{reason}; {MAX_REDRAWS} episodes redrawn in a row, none solved"));
+                return Err(StartError::Unsolved(format!(
+                    "{reason}; {MAX_REDRAWS} episodes redrawn in a row, none solved"
+                )));
             }
         }
     }
+}
+
+/// Why [`start_episode`] could not start an episode.
+#[derive(Debug, thiserror::Error)]
+pub enum StartError {
+    /// The world's config left no valid episode to draw (bad input).
+    #[error(transparent)]
+    World(#[from] pgvl_world::WorldError),
+    /// The expert found no plan for any of the redrawn episodes.
+    #[error("{0}")]
+    Unsolved(String),
 }
 
 /// Runs the expert from episode `index`'s start, asking it for each action from the state
@@ -260,8 +273,12 @@ fn run_episode<W: World, E: Expert<W>>(
     stay_steps: usize,
 ) -> Result<Episode> {
     let spec = world.spec();
-    let (mut plan, redraws) = start_episode(world, expert, seed)
-        .map_err(|reason| DataError::ExpertFailed { expert: expert.name(), episode: index, reason })?;
+    let (mut plan, redraws) = start_episode(world, expert, seed).map_err(|e| match e {
+        StartError::World(e) => DataError::World(e),
+        StartError::Unsolved(reason) => {
+            DataError::ExpertFailed { expert: expert.name(), episode: index, reason }
+        }
+    })?;
     let y = world.y();
     let mut ep =
         Episode { x: Vec::new(), u: Vec::new(), y: Vec::new(), x_next: Vec::new(), collisions: 0, redraws };

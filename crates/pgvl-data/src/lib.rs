@@ -23,7 +23,7 @@ pub use expert::{
 };
 pub use generate::{
     DatasetConfig, EpisodeSplitConfig, GenerateReport, ImageSplitConfig, Progress, Split, SplitReport,
-    SplitsConfig, generate_all, generate_shard, render_steps, start_episode,
+    SplitsConfig, StartError, generate_all, generate_shard, render_steps, start_episode,
 };
 pub use inspect::{InspectReport, TensorSummary, inspect};
 pub use memory::{available_memory, read_file, read_text, show_bytes};

@@ -128,10 +128,16 @@ fn read_file(path: &Path) -> Result<Table, ExperimentError> {
     if path.extension().is_some_and(|e| e == "json") {
         let json: serde_json::Value = serde_json::from_str(&text)
             .map_err(|e| ExperimentError::input(format!("{}: invalid JSON: {e}", path.display())))?;
+        let mut json = saved_config(json);
+        drop_nulls(&mut json);
         return match Value::try_from(json) {
             Ok(Value::Table(t)) => Ok(t),
-            _ => Err(ExperimentError::input(format!(
-                "{}: expected a JSON object of config keys",
+            Ok(_) => Err(ExperimentError::input(format!(
+                "{}: expected a JSON object of config keys (or a config.json that pgvl saved)",
+                path.display()
+            ))),
+            Err(e) => Err(ExperimentError::input(format!(
+                "{}: a value has no config form ({e}; expected a JSON object of config keys)",
                 path.display()
             ))),
         };
@@ -141,6 +147,48 @@ fn read_file(path: &Path) -> Result<Table, ExperimentError> {
         let at = line.map(|l| format!(" at line {l}")).unwrap_or_default();
         ExperimentError::input(format!("{}: invalid TOML{at}: {}", path.display(), e.message().trim()))
     })
+}
+
+/// The config keys of a `config.json` that pgvl saved: a checkpoint's (`kind`, `architecture`,
+/// ..., the stage's training config under `train`) gives its `train` object; an experiment's
+/// (`pgvl reproduce`: `config` beside `scale`, `seeds` or `demos`) its `config` object; any other
+/// document (a `generate` or `dagger` folder's config, which is the config itself) is returned
+/// as it is.
+fn saved_config(json: serde_json::Value) -> serde_json::Value {
+    let serde_json::Value::Object(mut obj) = json else { return json };
+    let checkpoint = obj.contains_key("kind")
+        && obj.contains_key("architecture")
+        && obj.get("train").is_some_and(serde_json::Value::is_object);
+    if checkpoint {
+        return obj.remove("train").unwrap_or_default();
+    }
+    let experiment = obj.get("config").is_some_and(serde_json::Value::is_object)
+        && obj.keys().all(|k| matches!(k.as_str(), "config" | "scale" | "seeds" | "demos"));
+    if experiment {
+        return obj.remove("config").unwrap_or_default();
+    }
+    serde_json::Value::Object(obj)
+}
+
+/// The `scale` an experiment's saved `config.json` names, if `path` is one.
+pub fn saved_scale(path: &Path) -> Option<crate::reproduce::Scale> {
+    let text = std::fs::read_to_string(path).ok()?;
+    let json: serde_json::Value = serde_json::from_str(&text).ok()?;
+    json.get("config")?;
+    serde_json::from_value(json.get("scale")?.clone()).ok()
+}
+
+/// Removes the `null` members of every object: JSON's `null` is an absent optional key, which
+/// TOML (and so a config's defaults) leaves out.
+fn drop_nulls(v: &mut serde_json::Value) {
+    match v {
+        serde_json::Value::Object(obj) => {
+            obj.retain(|_, m| !m.is_null());
+            obj.values_mut().for_each(drop_nulls);
+        }
+        serde_json::Value::Array(items) => items.iter_mut().for_each(drop_nulls),
+        _ => {}
+    }
 }
 
 fn kind(v: &Value) -> &'static str {

@@ -437,6 +437,19 @@ fn collect_round(
     Ok(added)
 }
 
+/// Refuses `dagger.episodes` beyond the `n` trajectories of `split` that rollouts start from:
+/// a round would silently roll out fewer than asked.
+pub fn check_episodes(cfg: &DaggerConfig, n: usize, split: &EpisodeSet) -> Result<()> {
+    if cfg.rounds > 0 && cfg.episodes > n {
+        return Err(ExperimentError::input(format!(
+            "dagger.episodes = {}: expected at most the {n} trajectories of {} that rollouts start from",
+            cfg.episodes,
+            split.path.display()
+        )));
+    }
+    Ok(())
+}
+
 /// Runs DAgger: π_mp on `plan`, then `cfg.rounds` rounds of rollouts from `plan`'s trajectories,
 /// relabelling by `expert` and retraining, each round's checkpoint in `out/round-R` (which
 /// must not exist) and each scored on `test`. Calls `on_round` after every round.
@@ -461,6 +474,7 @@ pub fn dagger(
         )));
     }
     let starts = test_trajectories(plan);
+    check_episodes(cfg, starts.len(), plan)?;
     let began = std::time::Instant::now();
     let mut train = |set: &EpisodeSet, dir: &Path| -> Result<Checkpoint> {
         Ok(train_policy(set, policy, StageDir::new(dir).progress(progress))?)
@@ -753,7 +767,7 @@ mod tests {
         let (mut world, expert) = (cfg.world().unwrap(), cfg.expert());
         let mut answered = 0;
         for seed in 0..6 {
-            world.reset(seed);
+            world.reset(seed).unwrap();
             let (x, y) = (world.x(), world.y());
             let a = expert_action(&world, &expert, &x, &y);
             assert_eq!(a, expert_action(&world, &expert, &x, &y), "seed {seed}");

@@ -29,6 +29,17 @@ pub enum ExperimentError {
         /// What was expected.
         message: String,
     },
+    /// An output path may not be written: it is the working folder, an input, a folder pgvl
+    /// did not write or one of another kind, or it is locked by another process.
+    #[error("{flag} {}: {why}", path.display())]
+    Output {
+        /// The flag or argument that named it (`--out`, `out`).
+        flag: String,
+        /// The path as given.
+        path: PathBuf,
+        /// Why, and what was expected.
+        why: String,
+    },
     /// Dataset generation, storage or loading failed.
     #[error(transparent)]
     Data(#[from] pgvl_data::DataError),
@@ -125,6 +136,7 @@ impl ExperimentError {
         match self {
             Self::Input { .. }
             | Self::ConfigKey { .. }
+            | Self::Output { .. }
             | Self::World(_)
             | Self::Plan(_)
             | Self::Json { .. } => true,

@@ -21,6 +21,7 @@ pub mod dagger;
 mod error;
 pub mod evaluate;
 pub mod fs;
+pub mod out;
 pub mod reproduce;
 pub mod worlds;
 

@@ -5,6 +5,7 @@ use std::time::Duration;
 
 use pgvl_data::SafetensorsFile;
 use pgvl_experiment::fs::write_atomic;
+use pgvl_experiment::out::{FolderKind, OutKind, OutPath, Staging};
 use pgvl_experiment::{WorldEntry, WorldVisitor};
 use pgvl_plan::RrtConnectConfig;
 use pgvl_plan::arm::{
@@ -18,29 +19,13 @@ use rayon::prelude::*;
 
 use crate::{keywords, py_err};
 
-/// A folder `generate` may write: absent, or an empty folder.
-fn check_out(out: &Path) -> PyResult<()> {
-    match std::fs::read_dir(out) {
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
-        Err(_) if out.is_file() => Err(PyValueError::new_err(format!(
-            "out {}: a file is there; expected a new or empty folder",
-            out.display()
-        ))),
-        Err(e) => Err(PyValueError::new_err(format!("out {}: cannot read ({e})", out.display()))),
-        Ok(mut entries) => match entries.next() {
-            Some(_) => Err(PyValueError::new_err(format!(
-                "out {}: the folder is not empty; expected a new or empty folder (nothing was written)",
-                out.display()
-            ))),
-            None => Ok(()),
-        },
-    }
-}
-
 /// Generates the world's datasets into the folder `out` (new or empty) from the defaults of
 /// `pgvl generate <world>` and the keywords (JSON text, keys as for the environments, plus
-/// `seed`, `splits`, `stay_steps`). Writes the split files and `config.json` into a staging
-/// folder beside `out`, renamed into place at the end; returns the report as JSON text.
+/// `seed`, `splits`, `stay_steps`). `out` is claimed by the command line's rule
+/// (`pgvl_experiment::out`: never the working folder, an ancestor of it or a folder pgvl did not
+/// write; a lock against a second writer; a killed run's staging folder removed); the split
+/// files, `config.json` and the marker are written into a staging folder beside `out`, renamed
+/// into place at the end. Returns the report as JSON text.
 #[pyfunction]
 pub(crate) fn generate(py: Python<'_>, world: &str, out: PathBuf, keywords_json: &str) -> PyResult<String> {
     struct Run(toml::Table, String, PathBuf);
@@ -53,35 +38,20 @@ pub(crate) fn generate(py: Python<'_>, world: &str, out: PathBuf, keywords_json:
     }
     let origin = format!("pgvl.generate(\"{world}\"): ");
     let table = keywords(keywords_json, &origin)?;
-    check_out(&out)?;
     py.detach(|| pgvl_experiment::visit(world, Run(table, origin, out)).map_err(py_err)?)
 }
 
 fn generate_into<W: WorldEntry>(cfg: &W, out: &Path) -> PyResult<String> {
-    let name = out.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
-    let staging = out.with_file_name(format!(".{name}.generate-{}", std::process::id()));
+    // Refused here, as `pgvl generate` without `--force` refuses: a non-empty folder.
+    let claim =
+        OutPath::claim("out", out, OutKind::Folder(FolderKind::Dataset), &[], false).map_err(py_err)?;
+    let staging = Staging::new(&claim).map_err(py_err)?;
     let io = |what: &str, e: std::io::Error| PyRuntimeError::new_err(format!("{what}: {e}"));
-    if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent).map_err(|e| io(&parent.display().to_string(), e))?;
-    }
-    let _ = std::fs::remove_dir_all(&staging);
-    std::fs::create_dir(&staging).map_err(|e| io(&staging.display().to_string(), e))?;
-    let result = (|| -> PyResult<String> {
-        let report = cfg.generate(&staging, &()).map_err(py_err)?;
-        let json =
-            serde_json::to_string_pretty(cfg).map_err(|e| PyRuntimeError::new_err(e.to_string()))? + "\n";
-        write_atomic(&staging.join("config.json"), json.as_bytes()).map_err(|e| io("config.json", e))?;
-        if out.is_dir() {
-            // Checked empty before generating; `remove_dir` refuses a folder filled meanwhile.
-            std::fs::remove_dir(out).map_err(|e| io(&out.display().to_string(), e))?;
-        }
-        std::fs::rename(&staging, out).map_err(|e| io(&out.display().to_string(), e))?;
-        serde_json::to_string(&report).map_err(|e| PyRuntimeError::new_err(e.to_string()))
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_dir_all(&staging);
-    }
-    result
+    let report = cfg.generate(staging.path(), &()).map_err(py_err)?;
+    let json = serde_json::to_string_pretty(cfg).map_err(|e| PyRuntimeError::new_err(e.to_string()))? + "\n";
+    write_atomic(&staging.path().join("config.json"), json.as_bytes()).map_err(|e| io("config.json", e))?;
+    staging.commit().map_err(|e| io(&out.display().to_string(), e))?;
+    serde_json::to_string(&report).map_err(|e| PyRuntimeError::new_err(e.to_string()))
 }
 
 /// One tensor of a file: name, numpy dtype, shape, bytes.

@@ -48,7 +48,7 @@ struct Sim {
 
 impl Sim {
     fn reset(&mut self, seed: u64) -> Result<(), String> {
-        let (plan, _) = start_episode(&mut self.world, &self.expert, seed)?;
+        let (plan, _) = start_episode(&mut self.world, &self.expert, seed).map_err(|e| e.to_string())?;
         self.plan = Some(plan);
         self.asked = None;
         Ok(())

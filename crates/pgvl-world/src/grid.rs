@@ -170,12 +170,19 @@ impl GridWorld {
         let lo = config.lo();
         let mut w = Self { config, robot: [lo, lo], goal: [lo, lo], rects: Vec::new() };
         if w.config.obstacles.enabled() {
-            if !w.draw_free_episode(&mut SplitMix64::new(0)) {
+            // Ranges that leave too few free episodes fail here, not in `reset`.
+            let mut rng = SplitMix64::new(0);
+            if let Err((found, draws)) = crate::world::probe_draws(|b| w.draw_free_episode(&mut rng, b)) {
                 return Err(WorldError::InvalidConfig {
                     world: "grid",
                     field: "obstacles",
                     value: format!("{:?}", w.config.obstacles),
-                    expected: format!("ranges that leave a free start and goal (none in {MAX_DRAWS} draws)"),
+                    expected: format!(
+                        "ranges that leave a free start and goal in at least one draw of {} ({found} of {} \
+                         episodes found in {draws} draws)",
+                        crate::world::MIN_ONE_IN,
+                        crate::world::PROBE_EPISODES
+                    ),
                 });
             }
             w.rects.clear();
@@ -226,9 +233,10 @@ impl GridWorld {
     }
 
     /// Draws rectangles, goal and start until start and goal are free and apart (and, with
-    /// `detour`, the straight path between them is blocked). False if no draw qualified.
-    fn draw_free_episode(&mut self, rng: &mut SplitMix64) -> bool {
-        for _ in 0..MAX_DRAWS {
+    /// `detour`, the straight path between them is blocked), at most `budget` times: the draws
+    /// used, or `None` if none qualified.
+    fn draw_free_episode(&mut self, rng: &mut SplitMix64, budget: usize) -> Option<usize> {
+        for n in 1..=budget {
             self.draw_rects(rng);
             self.goal = self.random_cell(rng);
             self.robot = self.random_cell(rng);
@@ -238,9 +246,9 @@ impl GridWorld {
             if self.config.obstacles.detour && !self.straight_path_blocked() {
                 continue;
             }
-            return true;
+            return Some(n);
         }
-        false
+        None
     }
 
     /// The world's parameters.
@@ -307,12 +315,21 @@ impl World for GridWorld {
 
     /// Start and goal uniform over the valid cells, redrawn until they differ, so that every
     /// episode has at least one step.
-    fn reset(&mut self, seed: u64) {
+    fn reset(&mut self, seed: u64) -> Result<()> {
         let mut rng = SplitMix64::new(seed);
         if self.config.obstacles.enabled() {
-            // The constructor found a valid draw, so a failure here is as likely as never.
-            assert!(self.draw_free_episode(&mut rng), "no free grid episode in {MAX_DRAWS} draws");
-            return;
+            // The constructor found one valid draw; ranges that leave very few fail here.
+            if self.draw_free_episode(&mut rng, MAX_DRAWS).is_none() {
+                return Err(WorldError::InvalidConfig {
+                    world: "grid",
+                    field: "obstacles",
+                    value: format!("{:?}", self.config.obstacles),
+                    expected: format!(
+                        "ranges that leave a free start and goal (none in {MAX_DRAWS} draws for episode seed {seed})"
+                    ),
+                });
+            }
+            return Ok(());
         }
         self.goal = self.random_cell(&mut rng);
         loop {
@@ -321,6 +338,7 @@ impl World for GridWorld {
                 break;
             }
         }
+        Ok(())
     }
 
     fn sample_scene(&mut self, seed: u64) {
@@ -506,8 +524,8 @@ mod tests {
         let mut a = world();
         let mut b = world();
         for seed in 0..500 {
-            a.reset(seed);
-            b.reset(seed);
+            a.reset(seed).unwrap();
+            b.reset(seed).unwrap();
             assert_eq!((a.x(), a.y()), (b.x(), b.y()));
             assert!(!a.at_goal());
             for v in a.x().into_iter().chain(a.y()) {
@@ -540,11 +558,23 @@ mod tests {
     }
 
     #[test]
+    fn obstacle_ranges_that_leave_no_free_episode_are_errors_not_panics() {
+        // One valid cell (its ranges changed after the constructor's check): start and goal
+        // never differ, so no draw is valid.
+        let mut w = obstacle_world();
+        w.config.margin = (w.config.size - 1) / 2;
+        w.config.size = 2 * w.config.margin + 1;
+        assert_eq!(w.config.lo(), w.config.hi());
+        let e = w.reset(3).unwrap_err().to_string();
+        assert!(e.contains("grid.obstacles") && e.contains("episode seed 3"), "{e}");
+    }
+
+    #[test]
     fn obstacle_episodes_start_and_end_free_and_round_trip_through_y() {
         let mut w = obstacle_world();
         assert_eq!(w.spec().env_dim, 2 + 5 * 3);
         for seed in 0..200 {
-            w.reset(seed);
+            w.reset(seed).unwrap();
             assert!((1..=3).contains(&w.obstacles().len()));
             assert!(!w.blocked(w.robot()) && !w.blocked(w.goal()) && w.robot() != w.goal());
             assert!(w.straight_path_blocked(), "detour");

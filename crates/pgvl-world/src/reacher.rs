@@ -315,13 +315,18 @@ impl ReacherWorld {
         let (target, prev) = (vec![0.0; q.len()], vec![0.0; q.len()]);
         let mut w = Self { config, dynamics, canvas, q, goal, obstacles: Vec::new(), target, prev };
         if w.config.obstacles.enabled() {
-            // An obstacle range that leaves no free start and goal fails here, not in `reset`.
+            // Ranges that leave too few collision-free episodes fail here, not in `reset`.
             let mut rng = SplitMix64::new(0);
-            if !w.draw_free_episode(&mut rng) {
+            if let Err((found, draws)) = crate::world::probe_draws(|b| w.draw_free_episode(&mut rng, b)) {
                 return Err(bad(
                     "obstacles",
                     format!("{:?}", w.config.obstacles),
-                    format!("ranges that leave a collision-free start and goal (none in {MAX_DRAWS} draws)"),
+                    format!(
+                        "ranges that leave a collision-free start and goal in at least one draw of {} \
+                         ({found} of {} episodes found in {draws} draws)",
+                        crate::world::MIN_ONE_IN,
+                        crate::world::PROBE_EPISODES
+                    ),
                 ));
             }
             w.q = w.config.start.clone();
@@ -403,13 +408,13 @@ impl ReacherWorld {
     }
 
     /// Draws obstacles, start and goal until start and goal are `clearance` clear of them, apart, and (with
-    /// `detour`) their straight motion collides. False when no draw in [`MAX_DRAWS`] qualified.
-    fn draw_free_episode(&mut self, rng: &mut SplitMix64) -> bool {
+    /// `detour`) their straight motion collides, at most `budget` times: the draws used, or `None`.
+    fn draw_free_episode(&mut self, rng: &mut SplitMix64, budget: usize) -> Option<usize> {
         let arm = PlanarArm {
             link_radius: self.config.arm.link_radius + self.config.obstacles.clearance,
             ..self.config.arm.clone()
         };
-        for _ in 0..MAX_DRAWS {
+        for n in 1..=budget {
             self.draw_obstacles(rng);
             self.draw_episode(rng);
             if arm.collides(&self.q, &self.obstacles)
@@ -421,9 +426,9 @@ impl ReacherWorld {
             if self.config.obstacles.detour && !self.motion_collides(&self.q, &self.goal) {
                 continue;
             }
-            return true;
+            return Some(n);
         }
-        false
+        None
     }
 
     fn uniform_q(&self, rng: &mut SplitMix64) -> Vec<f64> {
@@ -498,11 +503,19 @@ impl World for ReacherWorld {
     /// the start is outside the goal tolerance, so that every episode has at least one step.
     /// With obstacles, the obstacles are drawn first and everything is redrawn until start and
     /// goal are free of them (and, with `detour`, the straight motion between them is not).
-    fn reset(&mut self, seed: u64) {
+    fn reset(&mut self, seed: u64) -> Result<()> {
         let mut rng = SplitMix64::new(seed);
         if self.config.obstacles.enabled() {
-            // The constructor found a valid draw, so a failure here is as likely as never.
-            assert!(self.draw_free_episode(&mut rng), "no collision-free episode in {MAX_DRAWS} draws");
+            // The constructor found one valid draw; ranges that leave very few fail here.
+            if self.draw_free_episode(&mut rng, MAX_DRAWS).is_none() {
+                return Err(bad(
+                    "obstacles",
+                    format!("{:?}", self.config.obstacles),
+                    format!(
+                        "ranges that leave a collision-free start and goal (none in {MAX_DRAWS} draws for episode seed {seed})"
+                    ),
+                ));
+            }
         } else {
             loop {
                 self.draw_episode(&mut rng);
@@ -511,7 +524,7 @@ impl World for ReacherWorld {
                 }
             }
         }
-        self.dynamics.reset(&self.q).expect("the arm's own joint count");
+        self.dynamics.reset(&self.q)
     }
 
     /// Obstacles, start and goal drawn independently: the arm may touch an obstacle or sit on
@@ -668,20 +681,20 @@ mod tests {
         let mut a = world(ReacherTask::FixedGoal);
         let mut b = world(ReacherTask::FixedGoal);
         for seed in 0..200 {
-            a.reset(seed);
-            b.reset(seed);
+            a.reset(seed).unwrap();
+            b.reset(seed).unwrap();
             assert_eq!((a.x(), a.y()), (b.x(), b.y()));
             assert_eq!(a.y(), cfg.goal.iter().map(|&v| v as f32).collect::<Vec<_>>());
             assert!(!a.at_goal());
             assert!(cfg.arm.within_limits(a.q()));
         }
         let mut s = world(ReacherTask::FixedStart);
-        s.reset(3);
+        s.reset(3).unwrap();
         assert_eq!(s.x(), cfg.start.iter().map(|&v| v as f32).collect::<Vec<_>>());
         let mut r = world(ReacherTask::Random);
-        r.reset(3);
+        r.reset(3).unwrap();
         let y0 = r.y();
-        r.reset(4);
+        r.reset(4).unwrap();
         assert_ne!(r.y(), y0);
     }
 
@@ -713,7 +726,7 @@ mod tests {
         let mut w = obstacle_world(true);
         assert_eq!(w.spec().env_dim, 3 + 4 * 3);
         for seed in 0..500 {
-            w.reset(seed);
+            w.reset(seed).unwrap();
             let n = w.obstacles().len();
             assert!((1..=3).contains(&n));
             // Start and goal keep the clearance (0.05) from every obstacle.
@@ -734,6 +747,21 @@ mod tests {
             v.set_state(&x0, &y0).unwrap();
             assert_eq!((v.x(), v.y(), v.obstacles().to_vec()), (x0, y0, w.obstacles().to_vec()));
         }
+    }
+
+    #[test]
+    fn obstacle_ranges_that_leave_no_free_episode_are_errors_not_panics() {
+        let mut cfg = ReacherConfig::default();
+        cfg.obstacles.count = [1, 3];
+        cfg.obstacles.radius = [2.0, 3.0];
+        cfg.obstacles.detour = true;
+        let e = ReacherWorld::kinematic(cfg).unwrap_err().to_string();
+        assert!(e.contains("reacher.obstacles") && e.contains("0 of 8 episodes"), "{e}");
+        // A reset that finds no free draw (its ranges changed after the check) fails the same way.
+        let mut w = obstacle_world(true);
+        w.config.obstacles.radius = [2.0, 3.0];
+        let e = w.reset(3).unwrap_err().to_string();
+        assert!(e.contains("reacher.obstacles") && e.contains("episode seed 3"), "{e}");
     }
 
     #[test]
@@ -770,7 +798,7 @@ mod tests {
         cfg.obstacles.fixed = vec![[1.2, 1.2, 0.25], [-1.4, 0.6, 0.2]];
         let mut f = ReacherWorld::kinematic(cfg.clone()).unwrap();
         for seed in 0..20 {
-            f.reset(seed);
+            f.reset(seed).unwrap();
             assert_eq!(f.obstacles().len(), 2);
             assert_eq!(f.y()[3..], [1.2, 1.2, 0.25, 1.0, -1.4, 0.6, 0.2, 1.0]);
         }

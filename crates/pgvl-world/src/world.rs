@@ -41,6 +41,31 @@ pub struct Step {
     pub collided: bool,
 }
 
+/// Episodes a world with obstacles draws when it is built, to check that its ranges leave
+/// enough valid episodes ([`probe_draws`]).
+pub(crate) const PROBE_EPISODES: usize = 8;
+
+/// The rarest valid draw a world with obstacles accepts: one in this many. Below it, a reset's
+/// bounded redraws would fail on some episode of a large split.
+pub(crate) const MIN_ONE_IN: usize = 3_000;
+
+/// Draws [`PROBE_EPISODES`] valid episodes with `draw(budget)` (the draws it used, or `None`
+/// when none of `budget` draws was valid) within `PROBE_EPISODES * MIN_ONE_IN` draws in all.
+/// `Err((found, draws))` when they did not fit.
+pub(crate) fn probe_draws(
+    mut draw: impl FnMut(usize) -> Option<usize>,
+) -> std::result::Result<(), (usize, usize)> {
+    let budget = PROBE_EPISODES * MIN_ONE_IN;
+    let mut used = 0;
+    for found in 0..PROBE_EPISODES {
+        match draw(budget - used) {
+            Some(n) => used += n,
+            None => return Err((found, budget)),
+        }
+    }
+    Ok(())
+}
+
 /// A world with a Gymnasium-like face: `reset(seed)`, `step(u)`, `render()`.
 ///
 /// The state is `(x, y)`: the robot state and the environment state of the paper's Table I.
@@ -50,8 +75,9 @@ pub trait World: Clone + Send + Sync {
     fn spec(&self) -> WorldSpec;
 
     /// Starts an episode: draws a start state and an environment (goal, obstacles) from `seed`.
-    /// The same seed always gives the same episode.
-    fn reset(&mut self, seed: u64);
+    /// The same seed always gives the same episode. Fails (an `InvalidConfig` naming the
+    /// world's field) when the config leaves no valid episode to draw from this seed.
+    fn reset(&mut self, seed: u64) -> Result<()>;
 
     /// Draws a robot state and an environment independently of each other from `seed`, for
     /// unlabelled image sets (the autoencoder's `D_auto`): unlike [`World::reset`], the robot may
@@ -94,7 +120,7 @@ pub trait DynWorld: Send + Sync + std::fmt::Debug {
     /// [`World::spec`].
     fn dyn_spec(&self) -> WorldSpec;
     /// [`World::reset`].
-    fn dyn_reset(&mut self, seed: u64);
+    fn dyn_reset(&mut self, seed: u64) -> Result<()>;
     /// [`World::sample_scene`].
     fn dyn_sample_scene(&mut self, seed: u64);
     /// [`World::set_state`].
@@ -121,7 +147,7 @@ impl<W: World + std::fmt::Debug + 'static> DynWorld for W {
     fn dyn_spec(&self) -> WorldSpec {
         World::spec(self)
     }
-    fn dyn_reset(&mut self, seed: u64) {
+    fn dyn_reset(&mut self, seed: u64) -> Result<()> {
         World::reset(self, seed)
     }
     fn dyn_sample_scene(&mut self, seed: u64) {
@@ -265,7 +291,7 @@ impl World for AnyWorld {
     fn spec(&self) -> WorldSpec {
         each!(self, spec, dyn_spec())
     }
-    fn reset(&mut self, seed: u64) {
+    fn reset(&mut self, seed: u64) -> Result<()> {
         each!(self, reset, dyn_reset(seed))
     }
     fn sample_scene(&mut self, seed: u64) {
@@ -294,5 +320,25 @@ impl World for AnyWorld {
     }
     fn success_threshold(&self) -> f64 {
         each!(self, success_threshold, dyn_success_threshold())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A draw that is valid once in every `one_in` draws.
+    fn every(one_in: usize) -> impl FnMut(usize) -> Option<usize> {
+        move |budget| (one_in <= budget).then_some(one_in)
+    }
+
+    #[test]
+    fn the_probe_accepts_draws_down_to_its_rate_and_no_rarer() {
+        assert_eq!(probe_draws(every(1)), Ok(()));
+        assert_eq!(probe_draws(every(MIN_ONE_IN)), Ok(()));
+        let budget = PROBE_EPISODES * MIN_ONE_IN;
+        // Seven episodes fit the budget, the eighth does not.
+        assert_eq!(probe_draws(every(MIN_ONE_IN + 400)), Err((7, budget)));
+        assert_eq!(probe_draws(|_| None), Err((0, budget)));
     }
 }

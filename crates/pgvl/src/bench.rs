@@ -1,5 +1,6 @@
 //! `pgvl bench`: speed, measured and printed as a table.
 
+use crate::stdout::{errln, outln};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -66,16 +67,16 @@ pub(crate) fn generate(
 fn simulators() -> anyhow::Result<()> {
     let cfg = ReacherConfig::default();
     let w = pgvl_experiment::worlds::reacher_world(&cfg)?;
-    println!("| simulator (1 thread, 2000 episodes × 50 control steps) | control steps/s |");
-    println!("|---|---|");
-    println!("| kinematic | {:.0} |", step_rate(&w, 2000, 50)?);
+    outln!("| simulator (1 thread, 2000 episodes × 50 control steps) | control steps/s |");
+    outln!("|---|---|");
+    outln!("| kinematic | {:.0} |", step_rate(&w, 2000, 50)?);
     if pgvl_mujoco::AVAILABLE {
         let mut cfg = cfg;
         cfg.sim.kind = pgvl_world::SimKind::Mujoco;
         let m = pgvl_experiment::worlds::reacher_world(&cfg)?;
-        println!("| mujoco ({} physics steps each) | {:.0} |", cfg.sim.substeps, step_rate(&m, 2000, 50)?);
+        outln!("| mujoco ({} physics steps each) | {:.0} |", cfg.sim.substeps, step_rate(&m, 2000, 50)?);
     } else {
-        println!("| mujoco | (build with --features mujoco) |");
+        outln!("| mujoco | (build with --features mujoco) |");
     }
     Ok(())
 }
@@ -90,7 +91,7 @@ fn step_rate<W: World>(world: &W, episodes: usize, steps: usize) -> anyhow::Resu
     let t0 = Instant::now();
     let mut checksum = 0.0f64;
     for e in 0..episodes {
-        w.reset(e as u64);
+        w.reset(e as u64)?;
         for u in actions.chunks(du) {
             checksum += f64::from(w.step(u)?.x[0]);
         }
@@ -106,7 +107,7 @@ fn generate_world<C: WorldEntry>(repeats: usize, dir: Option<PathBuf>, quiet: bo
     let side = cfg.image_side();
     let base = dir.unwrap_or_else(std::env::temp_dir).join(format!("pgvl-bench-{}", std::process::id()));
     let splits = cfg.dataset().splits;
-    println!(
+    outln!(
         "pgvl bench generate {}: paper scale (plan {} + demo {} episodes, auto {} images, test {} episodes), {} threads",
         C::NAME,
         splits.plan.episodes,
@@ -115,8 +116,8 @@ fn generate_world<C: WorldEntry>(repeats: usize, dir: Option<PathBuf>, quiet: bo
         splits.test.episodes,
         rayon::current_num_threads()
     );
-    println!("| run | plan s | demo s | auto s | test s | total wall s | MB written |");
-    println!("|---|---|---|---|---|---|---|");
+    outln!("| run | plan s | demo s | auto s | test s | total wall s | MB written |");
+    outln!("|---|---|---|---|---|---|---|");
     let mut totals = Vec::new();
     for r in 0..repeats {
         std::fs::create_dir_all(&base).with_context(|| format!("creating {}", base.display()))?;
@@ -125,19 +126,19 @@ fn generate_world<C: WorldEntry>(repeats: usize, dir: Option<PathBuf>, quiet: bo
         let wall = t0.elapsed().as_secs_f64();
         let mb: u64 = report.splits.iter().map(|s| s.bytes).sum();
         let s: Vec<String> = report.splits.iter().map(|s| format!("{:.3}", s.seconds)).collect();
-        println!("| {} | {} | {wall:.3} | {:.1} |", r + 1, s.join(" | "), mb as f64 / 1e6);
+        outln!("| {} | {} | {wall:.3} | {:.1} |", r + 1, s.join(" | "), mb as f64 / 1e6);
         totals.push(wall);
         std::fs::remove_dir_all(&base).ok();
     }
-    println!("median total wall time: {:.3} s over {repeats} runs", median(totals));
+    outln!("median total wall time: {:.3} s over {repeats} runs", median(totals));
     if !quiet {
-        eprintln!("measuring the renderer...");
+        errln!("measuring the renderer...");
     }
     let images = C::BENCH_IMAGES;
-    println!("| renderer ({} {side}×{side}) | images/s |", C::NAME);
-    println!("|---|---|");
-    println!("| 1 thread | {:.0} |", render_rate(&world, images, false)?);
-    println!("| {} threads | {:.0} |", rayon::current_num_threads(), render_rate(&world, images, true)?);
+    outln!("| renderer ({} {side}×{side}) | images/s |", C::NAME);
+    outln!("|---|---|");
+    outln!("| 1 thread | {:.0} |", render_rate(&world, images, false)?);
+    outln!("| {} threads | {:.0} |", rayon::current_num_threads(), render_rate(&world, images, true)?);
     Ok(())
 }
 
@@ -181,7 +182,7 @@ pub(crate) fn train(
     let result = (|| -> anyhow::Result<()> {
         for data in &folders {
             for line in pgvl_learn::bench_train(data, &counts, alternate, warmup, steps.max(1), nets)? {
-                println!("{}", serde_json::to_string(&line)?);
+                outln!("{}", serde_json::to_string(&line)?);
             }
         }
         Ok(())

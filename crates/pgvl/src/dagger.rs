@@ -1,13 +1,14 @@
 //! `pgvl dagger`: π_mp trained by DAgger with the planner as the expert
 //! (`pgvl_experiment::dagger`), each round's checkpoint and scores in one folder.
 
+use crate::stdout::{out, outln};
 use std::fmt::Write as _;
 
 use anyhow::Context;
 use pgvl_experiment::{DaggerRound, DaggerRunConfig, summary_line};
 use pgvl_learn::EpisodeSet;
 
-use crate::output::{OutKind, OutPath};
+use crate::output::{FolderKind, OutKind, OutPath};
 use crate::train::TrainBar;
 use crate::{BadInput, DaggerArgs, config};
 
@@ -35,15 +36,17 @@ pub(crate) fn run(args: DaggerArgs, quiet: bool) -> anyhow::Result<()> {
     let base = DaggerRunConfig { policy: source.policy, dagger: Default::default() };
     let cfg: DaggerRunConfig = config::resolve_from(base, args.layers.config.as_deref(), &sets)?;
     if args.print_config {
-        print!("{}", toml::to_string(&cfg)?);
+        out!("{}", toml::to_string(&cfg)?);
         return Ok(());
     }
     cfg.dagger.validate("dagger.").map_err(|e| BadInput(e.to_string()))?;
+    cfg.policy.validate("policy.").map_err(|e| BadInput(e.to_string()))?;
+    pgvl_experiment::dagger::check_episodes(&cfg.dagger, plan.episodes(), &plan)?;
     let test = split("test")?;
 
     let mut inputs = vec![("--data", args.data.as_path())];
     inputs.extend(args.layers.config.as_deref().map(|c| ("--config", c)));
-    let claim = OutPath::claim("--out", &args.out, OutKind::Folder, &inputs, args.force)?;
+    let claim = OutPath::claim("--out", &args.out, OutKind::Folder(FolderKind::Dagger), &inputs, args.force)?;
     let out = claim.path();
     let work = crate::output::partial_dir(out);
     if work.exists() {
@@ -85,9 +88,10 @@ pub(crate) fn run(args: DaggerArgs, quiet: bool) -> anyhow::Result<()> {
         (serde_json::to_string_pretty(&json)? + "\n").as_bytes(),
     )?;
     crate::output::write_atomic(&work.join("report.md"), report(&args, &plan, &cfg, &rounds).as_bytes())?;
+    crate::output::write_marker(&work, FolderKind::Dagger)?;
     crate::output::move_into_place(&work, out)
         .with_context(|| format!("moving the run to {}", out.display()))?;
-    println!(
+    outln!(
         "dagger: {} rounds into {} (report.md, dagger.json, round-0 .. round-{})",
         rounds.len() - 1,
         out.display(),
@@ -99,7 +103,7 @@ pub(crate) fn run(args: DaggerArgs, quiet: bool) -> anyhow::Result<()> {
 /// Prints `line` above the progress bar, or plainly where there is none.
 fn bar_println(bar: &TrainBar, quiet: bool, line: &str) {
     if quiet || !bar.println(line) {
-        println!("{line}");
+        outln!("{line}");
     }
 }
 

@@ -1,6 +1,7 @@
 //! `pgvl eval`: roll a trained policy out in the world from every test trajectory and score it
 //! (`pgvl_experiment::evaluate`), guarding `--out`.
 
+use crate::stdout::outln;
 use pgvl_eval::RolloutConfig;
 use pgvl_experiment::{evaluate, summary_line};
 use pgvl_learn::{Checkpoint, EpisodeSet};
@@ -28,7 +29,7 @@ pub(crate) fn run(args: EvalArgs) -> anyhow::Result<()> {
     crate::output::write_atomic(out.path(), text.as_bytes())
         .map_err(|e| BadInput(format!("--out {}: {e}", args.out.display())))?;
     for m in &report.methods {
-        println!("{}", summary_line(m));
+        outln!("{}", summary_line(m));
     }
     Ok(())
 }

@@ -1,10 +1,11 @@
 //! `pgvl export lerobot`: one split of a dataset as a LeRobot v3.0 dataset.
 
+use crate::stdout::outln;
 use anyhow::Context;
 use pgvl_export::{Episodes, ExportConfig, write_lerobot};
 use pgvl_learn::EpisodeSet;
 
-use crate::output::{OutKind, OutPath, Staging, write_atomic};
+use crate::output::{FolderKind, OutKind, OutPath, Staging, write_atomic};
 use crate::{BadInput, ExportArgs, ExportFormat};
 
 /// Runs `pgvl export`.
@@ -25,8 +26,13 @@ pub(crate) fn run(args: ExportArgs) -> anyhow::Result<()> {
     }
     // The reader checks the file against its world (columns, offsets, finite values).
     let set = EpisodeSet::load(&path, false).map_err(|e| BadInput(format!("--data: {e}")))?;
-    let out =
-        OutPath::claim("--out", &args.out, OutKind::Folder, &[("--data", args.data.as_path())], args.force)?;
+    let out = OutPath::claim(
+        "--out",
+        &args.out,
+        OutKind::Folder(FolderKind::Lerobot),
+        &[("--data", args.data.as_path())],
+        args.force,
+    )?;
     let staging = Staging::new(&out)?;
     let task = args.task.clone().unwrap_or_else(|| format!("reach the goal in the {} world", set.world));
     let cfg = ExportConfig { fps: args.fps, task: task.clone() };
@@ -59,7 +65,7 @@ pub(crate) fn run(args: ExportArgs) -> anyhow::Result<()> {
     let text = serde_json::to_string_pretty(&saved)? + "\n";
     write_atomic(&staging.path().join("config.json"), text.as_bytes()).context("writing config.json")?;
     staging.commit().with_context(|| format!("moving the outputs into {}", args.out.display()))?;
-    println!(
+    outln!(
         "exported {} episodes, {} frames{} as LeRobot {} into {}",
         report.episodes,
         report.frames,

@@ -1,10 +1,11 @@
 //! `pgvl generate <world>`: the datasets of one world, from its entry in `pgvl_experiment`.
 
+use crate::stdout::{errln, out, outln};
 use anyhow::Context;
 use pgvl_experiment::fs::write_atomic;
 use pgvl_experiment::{WorldEntry, WorldVisitor};
 
-use crate::output::{OutKind, OutPath, Staging};
+use crate::output::{FolderKind, OutKind, OutPath, Staging};
 use crate::progress::Bar;
 use crate::{BadInput, GenerateArgs, MergeArgs};
 
@@ -41,11 +42,17 @@ fn run_world<C: WorldEntry>(args: GenerateArgs, quiet: bool) -> anyhow::Result<(
     }
     let cfg = C::resolve(args.layers.config.as_deref(), &sets, args.seed)?;
     if args.print_config {
-        print!("{}", toml::to_string(&cfg)?);
+        out!("{}", toml::to_string(&cfg)?);
         return Ok(());
     }
     let config_input = args.layers.config.as_deref().map(|c| ("--config", c));
-    let out = OutPath::claim("--out", &args.out, OutKind::Folder, config_input.as_slice(), args.force)?;
+    let out = OutPath::claim(
+        "--out",
+        &args.out,
+        OutKind::Folder(FolderKind::Dataset),
+        config_input.as_slice(),
+        args.force,
+    )?;
     let staging = Staging::new(&out)?;
     let shard = args.shard.unwrap_or(pgvl_data::Shard::WHOLE);
     let report = {
@@ -58,7 +65,7 @@ fn run_world<C: WorldEntry>(args: GenerateArgs, quiet: bool) -> anyhow::Result<(
 
     if !quiet {
         for s in &report.splits {
-            eprintln!(
+            errln!(
                 "  {:<5} {:>7} episodes {:>8} {} {:>8.1} MB {:>7.3} s{}",
                 s.split,
                 s.episodes,
@@ -75,7 +82,7 @@ fn run_world<C: WorldEntry>(args: GenerateArgs, quiet: bool) -> anyhow::Result<(
     let images: usize = report.splits.iter().filter(|s| s.split == "auto").map(|s| s.steps).sum();
     let bytes: u64 = report.splits.iter().map(|s| s.bytes).sum();
     let what = if shard.is_part() { format!("shard {shard} of the ") } else { String::new() };
-    println!(
+    outln!(
         "generated {what}{} datasets in {}: {episodes} episodes, {steps} steps, {images} autoencoder images; {} files ({:.1} MB) in {:.2} s",
         C::NAME,
         args.out.display(),
@@ -111,9 +118,12 @@ pub(crate) fn merge(args: MergeArgs) -> anyhow::Result<()> {
         }
     }
     let Some((config, _)) = config else { unreachable!("clap requires a shard folder") };
+    for dir in &args.shards {
+        pgvl_experiment::worlds::check_dataset_config(dir)?;
+    }
     let inputs: Vec<(&str, &std::path::Path)> =
         args.shards.iter().map(|d| ("SHARD_DIR", d.as_path())).collect();
-    let out = OutPath::claim("--out", &args.out, OutKind::Folder, &inputs, args.force)?;
+    let out = OutPath::claim("--out", &args.out, OutKind::Folder(FolderKind::Dataset), &inputs, args.force)?;
     let staging = Staging::new(&out)?;
     let report = pgvl_data::merge_shards(&args.shards, staging.path())?;
     write_atomic(&staging.path().join("config.json"), &config).context("writing config.json")?;
@@ -121,7 +131,7 @@ pub(crate) fn merge(args: MergeArgs) -> anyhow::Result<()> {
     let episodes: usize = report.splits.iter().map(|s| s.episodes).sum();
     let steps: usize =
         report.splits.iter().filter(|s| s.split != pgvl_data::Split::Auto).map(|s| s.rows).sum();
-    println!(
+    outln!(
         "merged {} shards into {}: {episodes} episodes, {steps} steps, {} files",
         args.shards.len(),
         args.out.display(),

@@ -1,7 +1,8 @@
 //! `pgvl`: motion planner guided visuomotor policy learning, from the command line.
 //!
 //! Exit codes: 0 on success, 2 on bad input (flag, key, value, file), 1 on a failure while
-//! running. Errors are one line on stderr.
+//! running. Errors are one line on stderr. A closed stdout stops the printing, not the command
+//! (`stdout.rs`).
 
 mod bench;
 mod dagger;
@@ -13,7 +14,10 @@ mod output;
 mod plan;
 mod progress;
 mod reproduce;
+mod stdout;
 mod train;
+
+use stdout::errln;
 
 use pgvl_experiment::config;
 
@@ -291,9 +295,10 @@ struct ReproduceArgs {
     /// The experiment folder; rerunning into it continues, skipping finished stages whose config is unchanged.
     #[arg(long)]
     out: PathBuf,
-    /// `paper` (the paper's dataset sizes) or `quick` (the same pipeline, small, in minutes).
-    #[arg(long, value_enum, default_value = "paper")]
-    scale: ScaleName,
+    /// `paper` (the paper's dataset sizes) or `quick` (the same pipeline, small, in minutes);
+    /// default: the scale of a saved `config.json` given to --config, else `paper`.
+    #[arg(long, value_enum)]
+    scale: Option<ScaleName>,
     /// Reacher only: the simulator (same as `--set data.reacher.sim.kind=...`).
     #[arg(long, value_enum)]
     sim: Option<SimName>,
@@ -542,13 +547,13 @@ fn main() -> ExitCode {
                 .map(str::trim)
                 .filter(|l| !l.is_empty() && !l.starts_with("For more information"))
                 .collect();
-            eprintln!("{} (see pgvl --help)", lines.join(" "));
+            errln!("{} (see pgvl --help)", lines.join(" "));
             return ExitCode::from(2);
         }
     };
     let quiet = cli.quiet;
     if let Some(t) = cli.threads.filter(|&t| t == 0 || t > MAX_THREADS) {
-        eprintln!("error: --threads {t}: expected between 1 and {MAX_THREADS}");
+        errln!("error: --threads {t}: expected between 1 and {MAX_THREADS}");
         return ExitCode::from(2);
     }
     // Subnormal floats slow training several-fold on x86: flush them on every compute thread.
@@ -581,10 +586,20 @@ fn main() -> ExitCode {
             bench::generate(world, repeats, dir, quiet)
         }
     };
+    // Whatever could not be printed, the files the command wrote are complete by now.
+    let stdout_error = stdout::finish();
     match result {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(()) => match stdout_error {
+            None => ExitCode::SUCCESS,
+            Some(e) => {
+                errln!(
+                    "error: cannot write to stdout ({e}); every file the command wrote is complete, only its printed text is lost"
+                );
+                ExitCode::FAILURE
+            }
+        },
         Err(e) => {
-            eprintln!("error: {}", format!("{e:#}").replace('\n', " "));
+            errln!("error: {}", format!("{e:#}").replace('\n', " "));
             ExitCode::from(if is_bad_input(&e) { 2 } else { 1 })
         }
     }

@@ -1,6 +1,7 @@
 //! `pgvl plan` (solve a file of arm problems with RRT-Connect) and `pgvl problems` (write a
 //! random problem set in that format).
 
+use crate::stdout::{out, outln};
 use std::time::Duration;
 
 use crate::output::{OutKind, OutPath, write_atomic};
@@ -133,7 +134,7 @@ pub(crate) fn run(args: PlanArgs, quiet: bool) -> anyhow::Result<()> {
     let mut times: Vec<f64> = outcomes.iter().filter(|o| o.solved).map(|o| o.time_ms).collect();
     times.sort_by(f64::total_cmp);
     let median = times.get(times.len() / 2).copied().unwrap_or(f64::NAN);
-    println!(
+    outln!(
         "planned {} problems into {}: {solved} solved, {} unsolved, {errors} with errors; median time {median:.2} ms",
         outcomes.len(),
         args.out.display(),
@@ -159,7 +160,7 @@ pub(crate) fn problems(args: ProblemsArgs) -> anyhow::Result<()> {
     let cfg: ProblemSetConfig = config::resolve(args.layers.config.as_deref(), &sets, None)?;
     cfg.validate().map_err(|e| BadInput(e.to_string()))?;
     if args.print_config {
-        print!("{}", toml::to_string(&cfg)?);
+        out!("{}", toml::to_string(&cfg)?);
         return Ok(());
     }
     let config_input = args.layers.config.as_deref().map(|c| ("--config", c));
@@ -167,6 +168,6 @@ pub(crate) fn problems(args: ProblemsArgs) -> anyhow::Result<()> {
     let set = random_problems(&PlanarArm::three_link(), &cfg)?;
     let text = serde_json::to_string_pretty(&set)? + "\n";
     write_atomic(&args.out, text.as_bytes()).with_context(|| format!("writing {}", args.out.display()))?;
-    println!("wrote {} arm problems into {}", set.problems.len(), args.out.display());
+    outln!("wrote {} arm problems into {}", set.problems.len(), args.out.display());
     Ok(())
 }

@@ -1,6 +1,7 @@
 //! `pgvl reproduce <world>`: the pipeline of `pgvl_experiment::reproduce` with the output guard,
 //! progress bars and the terminal summary.
 
+use crate::stdout::{errln, out, outln};
 use std::time::Instant;
 
 use indicatif::MultiProgress;
@@ -8,9 +9,9 @@ use pgvl_experiment::reproduce::{Observer, ReproduceConfig};
 use pgvl_experiment::{WorldEntry, WorldVisitor};
 use pgvl_learn::TrainProgress;
 
-use crate::ReproduceArgs;
-use crate::output::{OutKind, OutPath};
+use crate::output::{FolderKind, OutKind, OutPath};
 use crate::train::TrainBar;
+use crate::{ReproduceArgs, ScaleName};
 
 /// Progress bars: the generation bar on its own, training bars among each other.
 struct Bars {
@@ -24,7 +25,7 @@ impl Observer for Bars {
             return;
         }
         if self.bars.is_hidden() {
-            eprintln!("{line}");
+            errln!("{line}");
         } else {
             let _ = self.bars.println(line);
         }
@@ -52,14 +53,16 @@ pub(crate) fn run(args: ReproduceArgs, quiet: bool) -> anyhow::Result<()> {
 
 fn run_world<D: WorldEntry>(args: ReproduceArgs, quiet: bool) -> anyhow::Result<()> {
     let t0 = Instant::now();
-    let scale = args.scale.scale();
+    let saved = args.layers.config.as_deref().and_then(pgvl_experiment::config::saved_scale);
+    let scale =
+        args.scale.map_or(saved.unwrap_or(pgvl_experiment::reproduce::Scale::Paper), ScaleName::scale);
     let mut sets = args.layers.sets.clone();
     if let Some(sim) = args.sim {
         sets.push(D::sim_set(sim.name(), "data.")?);
     }
     let cfg = ReproduceConfig::<D>::resolve(scale, args.layers.config.as_deref(), &sets)?;
     if args.print_config {
-        print!("{}", toml::to_string(&cfg)?);
+        out!("{}", toml::to_string(&cfg)?);
         return Ok(());
     }
     let counts: Vec<usize> = args.demos.iter().map(|&n| n as usize).collect();
@@ -68,7 +71,14 @@ fn run_world<D: WorldEntry>(args: ReproduceArgs, quiet: bool) -> anyhow::Result<
         pgvl_experiment::reproduce::check_demos(&cfg, &counts)?;
     }
     let config_input = args.layers.config.as_deref().map(|c| ("--config", c));
-    let _claim = OutPath::claim("--out", &args.out, OutKind::Experiment, config_input.as_slice(), false)?;
+    let claim = OutPath::claim(
+        "--out",
+        &args.out,
+        OutKind::Folder(FolderKind::Experiment),
+        config_input.as_slice(),
+        false,
+    )?;
+    claim.begin_experiment()?;
     let bars = Bars { bars: MultiProgress::with_draw_target(crate::progress::draw_target(quiet)), quiet };
     let jobs = args.jobs.map(|j| j as usize);
     if !counts.is_empty() {
@@ -80,9 +90,9 @@ fn run_world<D: WorldEntry>(args: ReproduceArgs, quiet: bool) -> anyhow::Result<
             .filter(|p| p.metric == "success_pct" && p.rollout == pgvl_eval::RolloutKind::Exact)
         {
             let demos = p.demos.map(|n| format!("{n} demos")).unwrap_or_else(|| "true y".into());
-            println!("{:<12} {demos:>13}  success {:6.2}% [{:.2}, {:.2}]", p.name, p.mean, p.low, p.high);
+            outln!("{:<12} {demos:>13}  success {:6.2}% [{:.2}, {:.2}]", p.name, p.mean, p.low, p.high);
         }
-        println!(
+        outln!(
             "reproduce {} --demos ({scale:?}, {seeds} seed{}) in {:.1} s: {}",
             D::NAME,
             if seeds == 1 { "" } else { "s" },
@@ -94,7 +104,7 @@ fn run_world<D: WorldEntry>(args: ReproduceArgs, quiet: bool) -> anyhow::Result<
     if let Some(seeds) = args.seeds {
         let r = pgvl_experiment::reproduce::run_seeds(&cfg, scale, &args.out, seeds as usize, jobs, &bars)?;
         for row in r.rows.iter().filter(|x| x.metric == "success_pct") {
-            println!(
+            outln!(
                 "{:<12} {:<7} success {:6.2}% [{:.2}, {:.2}] over {seeds} seeds{}",
                 row.name,
                 if row.rollout == pgvl_eval::RolloutKind::Exact { "exact" } else { "horizon" },
@@ -104,7 +114,7 @@ fn run_world<D: WorldEntry>(args: ReproduceArgs, quiet: bool) -> anyhow::Result<
                 row.paper.map(|p| format!(" (paper {p}: {})", row.paper_vs_interval)).unwrap_or_default()
             );
         }
-        println!(
+        outln!(
             "reproduce {} ({scale:?}, {seeds} seeds) in {:.1} s: {}",
             D::NAME,
             t0.elapsed().as_secs_f64(),
@@ -114,9 +124,9 @@ fn run_world<D: WorldEntry>(args: ReproduceArgs, quiet: bool) -> anyhow::Result<
     }
     let results = pgvl_experiment::reproduce::run(&cfg, scale, &args.out, jobs, &bars)?;
     for m in &results.methods {
-        println!("{}", pgvl_experiment::summary_line(m));
+        outln!("{}", pgvl_experiment::summary_line(m));
     }
-    println!(
+    outln!(
         "reproduce {} ({scale:?}) in {:.1} s: {}",
         D::NAME,
         t0.elapsed().as_secs_f64(),

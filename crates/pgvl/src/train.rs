@@ -1,6 +1,7 @@
 //! `pgvl train <stage>`: one training stage from datasets (and earlier checkpoints) to a
 //! checkpoint folder.
 
+use crate::stdout::{out, outln};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -13,7 +14,7 @@ use pgvl_learn::{
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
-use crate::output::{OutKind, OutPath};
+use crate::output::{FolderKind, OutKind, OutPath};
 use crate::{BadInput, StageName, TrainArgs, config};
 
 /// A progress bar over a stage's batches, with the last epoch's numbers as its message.
@@ -169,7 +170,7 @@ pub(crate) fn run(args: TrainArgs, quiet: bool) -> anyhow::Result<()> {
                 toml::to_string(&resolve::<BaselineTrainConfig>(&args, &["fit.seed"])?)?
             }
         };
-        print!("{text}");
+        out!("{text}");
         return Ok(());
     }
     let inits: Vec<Checkpoint> = args
@@ -182,7 +183,8 @@ pub(crate) fn run(args: TrainArgs, quiet: bool) -> anyhow::Result<()> {
     let mut inputs: Vec<(&str, &Path)> = vec![("--data", &args.data)];
     inputs.extend(args.init.iter().map(|d| ("--init", d.as_path())));
     inputs.extend(args.layers.config.as_deref().map(|c| ("--config", c)));
-    let claim = OutPath::claim("--out", &args.out, OutKind::Folder, &inputs, args.force)?;
+    let claim =
+        OutPath::claim("--out", &args.out, OutKind::Folder(FolderKind::Checkpoint), &inputs, args.force)?;
     let out = claim.path();
     let work = crate::output::partial_dir(out);
     if work.exists() && !args.resume {
@@ -283,6 +285,7 @@ pub(crate) fn run(args: TrainArgs, quiet: bool) -> anyhow::Result<()> {
         }
     };
     pgvl_learn::remove_scratch(&work).map_err(anyhow::Error::from)?;
+    crate::output::write_marker(&work, FolderKind::Checkpoint)?;
     crate::output::move_into_place(&work, out)
         .with_context(|| format!("moving the checkpoint to {}", out.display()))?;
 
@@ -295,7 +298,7 @@ pub(crate) fn run(args: TrainArgs, quiet: bool) -> anyhow::Result<()> {
     };
     let seconds = t0.elapsed().as_secs_f64();
     let test = test.map(|a| format!("; test-split step accuracy {:.2}%", a * 100.0)).unwrap_or_default();
-    println!("trained {name} in {seconds:.1} s into {}; {summary}{test}", out.display());
+    outln!("trained {name} in {seconds:.1} s into {}; {summary}{test}", out.display());
     Ok(())
 }
 

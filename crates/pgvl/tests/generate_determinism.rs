@@ -15,10 +15,18 @@ fn same_seed_same_bytes_other_seed_other_data() {
     let names: Vec<&str> = fa.iter().map(|(n, _)| n.as_str()).collect();
     assert_eq!(
         names,
-        ["auto.safetensors", "config.json", "demo.safetensors", "plan.safetensors", "test.safetensors"]
+        [
+            ".pgvl",
+            "auto.safetensors",
+            "config.json",
+            "demo.safetensors",
+            "plan.safetensors",
+            "test.safetensors"
+        ]
     );
+    assert_eq!(fa[0].1, b"{\"kind\":\"dataset\"}\n", "the marker");
     assert_eq!(fa, fb, "same config and seed must give identical bytes");
-    for ((name, x), (_, y)) in fa.iter().zip(&fc) {
+    for ((name, x), (_, y)) in fa.iter().zip(&fc).filter(|((n, _), _)| n != ".pgvl") {
         assert_ne!(x, y, "{name} must differ for another seed");
     }
 }

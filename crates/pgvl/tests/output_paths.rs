@@ -103,11 +103,11 @@ fn force_replaces_only_folders_pgvl_wrote() {
     let mut args = vec!["generate", "grid", "--out", mine.to_str().unwrap(), "--force"];
     args.extend_from_slice(&SMALL);
     let o = pgvl_in(tmp.path(), &args);
-    assert_refused(&o, &["photos", "holds no config.json", "not a pgvl output"]);
+    assert_refused(&o, &["photos", "holds no .pgvl marker", "pgvl did not write it"]);
     assert_eq!(files(&mine), vec![("cat.jpg".to_string(), b"meow".to_vec())]);
     // A reproduce folder must be new, empty, or an experiment folder.
     let o = pgvl_in(tmp.path(), &["reproduce", "grid", "--out", mine.to_str().unwrap(), "--scale", "quick"]);
-    assert_refused(&o, &["photos", "not an experiment folder"]);
+    assert_refused(&o, &["photos", "pgvl did not write it", "or an experiment folder"]);
     assert_eq!(files(&mine), vec![("cat.jpg".to_string(), b"meow".to_vec())]);
     // A folder in place of a results file.
     let o = pgvl_in(tmp.path(), &["problems", "--out", mine.to_str().unwrap(), "--count", "2", "--force"]);

@@ -96,6 +96,10 @@ impl<D: WorldEntry> ReproduceConfig<D> {
     pub fn validate(&self) -> Result<()> {
         self.data.validate()?;
         self.dagger.validate("dagger.")?;
+        self.policy.validate("policy.")?;
+        self.visuomotor.validate("visuomotor.")?;
+        self.baseline.validate("baseline.")?;
+        self.autoencoder.fit.validate("autoencoder.fit")?;
         let side = self.data.image_side();
         for (key, encoder) in
             [("autoencoder", &self.autoencoder.encoder), ("baseline", &self.baseline.encoder)]

@@ -2,10 +2,10 @@
 //! `reproduce` presets, and how its report reads. [`WORLDS`] lists them and [`visit`] runs
 //! generic code on the one a name picks: the one place where world names are matched.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use pgvl_data::{DatasetConfig, GenerateReport, SplitsConfig};
-use pgvl_world::AnyWorld;
+use pgvl_world::{AnyWorld, World};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
@@ -204,6 +204,53 @@ macro_rules! worlds {
 }
 
 worlds!(GridGenerateConfig, ReacherGenerateConfig, GridObstaclesGenerateConfig, ArmObstaclesGenerateConfig);
+
+/// Checks that a dataset folder's `config.json` (the `generate` config) describes its split
+/// files: each `*.safetensors` file's metadata names the config's world, world parameters and
+/// seed. Bad input naming the file and the key where they disagree.
+pub fn check_dataset_config(dir: &Path) -> Result<()> {
+    let path = dir.join("config.json");
+    let bad = |m: String| ExperimentError::input(format!("{}: {m}", path.display()));
+    let text = pgvl_data::read_text(&path)
+        .map_err(|e| bad(format!("{e} (expected the config `pgvl generate` saves)")))?;
+    let value: serde_json::Value = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+    let Some(name) = value.get("world").and_then(|w| w.as_str()).map(str::to_owned) else {
+        return Err(bad("expected a `world` key naming the world (the config `pgvl generate` saves)".into()));
+    };
+    struct Of(serde_json::Value);
+    impl WorldVisitor for Of {
+        type Output = std::result::Result<[String; 3], String>;
+        fn visit<W: WorldEntry>(self) -> Self::Output {
+            let cfg: W = serde_json::from_value(self.0).map_err(|e| e.to_string())?;
+            cfg.validate_world().map_err(|e| e.to_string())?;
+            let world = cfg.world().map_err(|e| e.to_string())?.spec().name.to_string();
+            let params = cfg.world_config_json().map_err(|e| e.to_string())?;
+            Ok([world, params, cfg.dataset().seed.to_string()])
+        }
+    }
+    let expected = visit(&name, Of(value))?.map_err(bad)?;
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(ExperimentError::io("reading", dir))?
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "safetensors"))
+        .collect();
+    files.sort();
+    for file in files {
+        let data = pgvl_data::SafetensorsFile::open(&file)?;
+        for (key, want) in ["world", "world_config", "seed"].iter().zip(&expected) {
+            let found = data.metadata().get(*key).map(String::as_str).unwrap_or("");
+            if found != want {
+                return Err(ExperimentError::input(format!(
+                    "{}: metadata `{key}` is {found:?} but {} says {want:?}: the config is not the one its data were generated with",
+                    file.display(),
+                    path.display()
+                )));
+            }
+        }
+    }
+    Ok(())
+}
 
 #[cfg(test)]
 mod tests {

@@ -34,6 +34,14 @@ impl Default for BaselineTrainConfig {
     }
 }
 
+impl BaselineTrainConfig {
+    /// Checks the head's layer widths and the optimisation, naming keys under `prefix`.
+    pub fn validate(&self, prefix: &str) -> Result<()> {
+        self.fit.validate(&format!("{prefix}fit"))?;
+        check_widths(&format!("{prefix}hidden"), &self.hidden)
+    }
+}
+
 /// Behavioural cloning from images (baseline): a conv net from (x, I) straight to u, on the
 /// demonstrations, into `out.dir`.
 pub fn train_image_bc(demo: &EpisodeSet, cfg: &BaselineTrainConfig, out: StageDir<'_>) -> Result<Checkpoint> {
@@ -135,6 +143,7 @@ pub fn train_env_decoder(
     out: StageDir<'_>,
 ) -> Result<Checkpoint> {
     cfg.fit.validate("fit")?;
+    check_widths("hidden", &cfg.hidden)?;
     check_demo(demo, policy, None)?;
     let mut demo = demo.clone();
     if cfg.demo_episodes > 0 {

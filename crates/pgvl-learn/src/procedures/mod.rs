@@ -215,6 +215,8 @@ fn invalid(field: &str, value: impl ToString, expected: &str) -> LearnError {
 
 /// Checks policy head `p` (at config key `field`, e.g. `policy.head`) against the actions.
 fn check_head(p: &PolicyConfig, du: usize, discrete_actions: bool, field: &str) -> Result<()> {
+    let hidden = field.rsplit_once('.').map_or("hidden".to_string(), |(pre, _)| format!("{pre}.hidden"));
+    check_widths(&hidden, &p.hidden)?;
     let discrete_only = match p.head {
         Head::Classification => Some("classification"),
         Head::Joint => Some("joint"),
@@ -239,6 +241,14 @@ fn check_head(p: &PolicyConfig, du: usize, discrete_actions: bool, field: &str) 
     if p.head == Head::Mixture && !(1..=MAX_MODES).contains(&p.modes) {
         let modes = field.rsplit_once('.').map_or("modes".to_string(), |(pre, _)| format!("{pre}.modes"));
         return Err(invalid(&modes, p.modes, &format!("1 to {MAX_MODES} mixture components")));
+    }
+    Ok(())
+}
+
+/// Refuses a hidden layer of no units (`field`, e.g. `policy.hidden`): it could not train.
+fn check_widths(field: &str, widths: &[usize]) -> Result<()> {
+    if widths.contains(&0) {
+        return Err(invalid(field, format!("{widths:?}"), "hidden layer widths of at least 1"));
     }
     Ok(())
 }

@@ -21,6 +21,15 @@ impl Default for PolicyTrainConfig {
     }
 }
 
+impl PolicyTrainConfig {
+    /// Checks what can be checked without data (layer widths, optimisation), naming keys under
+    /// `prefix` (`""` for `pgvl train policy`, `"policy."` inside `pgvl reproduce`'s config).
+    pub fn validate(&self, prefix: &str) -> Result<()> {
+        self.fit.validate(&format!("{prefix}fit"))?;
+        check_widths(&format!("{prefix}policy.hidden"), &self.policy.hidden)
+    }
+}
+
 struct PolicyTask<'a> {
     set: &'a EpisodeSet,
     rows: [Vec<usize>; 2],

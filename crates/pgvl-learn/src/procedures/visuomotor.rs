@@ -82,6 +82,15 @@ pub struct VisuomotorTrainConfig {
     pub demo_episodes: usize,
 }
 
+impl VisuomotorTrainConfig {
+    /// Checks f_latent's layer widths and both phases' optimisation, naming keys under `prefix`.
+    pub fn validate(&self, prefix: &str) -> Result<()> {
+        self.latent.validate(&format!("{prefix}latent"))?;
+        self.e2e.validate(&format!("{prefix}e2e"))?;
+        check_widths(&format!("{prefix}latent_hidden"), &self.latent_hidden)
+    }
+}
+
 impl Default for VisuomotorTrainConfig {
     fn default() -> Self {
         Self {
@@ -144,6 +153,7 @@ pub fn train_visuomotor(
     out: StageDir<'_>,
 ) -> Result<Checkpoint> {
     let (latent_phase, e2e_phase) = variant.phases();
+    check_widths("latent_hidden", &cfg.latent_hidden)?;
     if latent_phase {
         cfg.latent.validate("latent")?;
     }
