@@ -247,7 +247,7 @@ fn check_rule(
                 return bad("is a folder (expected a file path)".into());
             }
             if !force {
-                return bad("already exists (pass --force to replace it)".into());
+                return bad(format!("already exists{}", force_hint(flag)));
             }
             return Ok(());
         }
@@ -280,8 +280,18 @@ fn check_rule(
             }
         )),
         Some(_) if folder == FolderKind::Experiment => Ok(()),
-        Some(_) if !force => bad("already exists and is not empty (pass --force to replace it)".into()),
+        Some(_) if !force => bad(format!("already exists and is not empty{}", force_hint(flag))),
         Some(_) => Ok(()),
+    }
+}
+
+/// How to replace an existing output: `--force` for a command-line flag; a program's argument
+/// (`out` of `pgvl.generate`) takes a new or empty folder.
+fn force_hint(flag: &str) -> &'static str {
+    if flag.starts_with("--") {
+        " (pass --force to replace it)"
+    } else {
+        ": expected a new path or an empty folder"
     }
 }
 

@@ -7,6 +7,7 @@ use pgvl_data::SafetensorsFile;
 use pgvl_experiment::fs::write_atomic;
 use pgvl_experiment::out::{FolderKind, OutKind, OutPath, Staging};
 use pgvl_experiment::{WorldEntry, WorldVisitor};
+use pgvl_learn::{EpisodeSet, ImageSet};
 use pgvl_plan::RrtConnectConfig;
 use pgvl_plan::arm::{
     ArmProblem, CheckerKind, Outcome, ProblemSet, ProblemSetConfig, random_problems, solve_best_of,
@@ -17,7 +18,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyByteArray, PyDict};
 use rayon::prelude::*;
 
-use crate::{keywords, py_err};
+use crate::{guarded, keywords, py_err};
 
 /// Generates the world's datasets into the folder `out` (new or empty) from the defaults of
 /// `pgvl generate <world>` and the keywords (JSON text, keys as for the environments, plus
@@ -36,9 +37,11 @@ pub(crate) fn generate(py: Python<'_>, world: &str, out: PathBuf, keywords_json:
             generate_into(&cfg, &self.2)
         }
     }
-    let origin = format!("pgvl.generate(\"{world}\"): ");
-    let table = keywords(keywords_json, &origin)?;
-    py.detach(|| pgvl_experiment::visit(world, Run(table, origin, out)).map_err(py_err)?)
+    guarded(|| {
+        let origin = format!("pgvl.generate(\"{world}\"): ");
+        let table = keywords(keywords_json, &origin)?;
+        py.detach(|| guarded(|| pgvl_experiment::visit(world, Run(table, origin, out)).map_err(py_err)?))
+    })
 }
 
 fn generate_into<W: WorldEntry>(cfg: &W, out: &Path) -> PyResult<String> {
@@ -57,38 +60,63 @@ fn generate_into<W: WorldEntry>(cfg: &W, out: &Path) -> PyResult<String> {
 /// One tensor of a file: name, numpy dtype, shape, bytes.
 type Tensor<'py> = (String, String, Vec<usize>, Bound<'py, PyByteArray>);
 
+/// The Python exception for an error of the learning layer's dataset readers.
+fn learn_err(e: pgvl_learn::LearnError) -> PyErr {
+    if e.is_bad_input() {
+        PyValueError::new_err(e.to_string())
+    } else {
+        PyRuntimeError::new_err(e.to_string())
+    }
+}
+
 /// Reads a safetensors file (a dataset split or a checkpoint's weights) with pgvl's validating
-/// reader: `(metadata, tensors)`, each tensor `(name, dtype, shape, bytearray)` in the file's
-/// order, the dtype as numpy spells it (`float32`, `uint8`, `int64`).
+/// readers: `(metadata, tensors)`, each tensor `(name, dtype, shape, bytearray)` in the file's
+/// order, the dtype as numpy spells it (`float32`, `uint8`, `int64`). A file whose metadata names
+/// an episode split (`split` = `plan`, `demo` or `test`) is checked as the command line's stages
+/// read it (`pgvl_learn::EpisodeSet::load`: finite states and actions, episode offsets rising
+/// from 0 to the step count, columns and images that fit the world of its metadata, not one
+/// shard of a sharded generation), the `auto` split as `pgvl_learn::ImageSet::load`; any other
+/// file (a checkpoint's weights) by the safetensors reader alone. A bad file raises `ValueError`
+/// naming it.
 #[pyfunction]
 pub(crate) fn load<'py>(py: Python<'py>, path: PathBuf) -> PyResult<(Bound<'py, PyDict>, Vec<Tensor<'py>>)> {
-    let file = py.detach(|| SafetensorsFile::open(&path)).map_err(|e| {
-        if e.is_bad_input() {
-            PyValueError::new_err(e.to_string())
-        } else {
-            PyRuntimeError::new_err(e.to_string())
+    guarded(|| {
+        let file = py.detach(|| {
+            guarded(|| {
+                let file = SafetensorsFile::open(&path).map_err(|e| learn_err(e.into()))?;
+                match file.metadata().get("split").map(String::as_str) {
+                    Some("plan" | "demo" | "test") => {
+                        EpisodeSet::load(&path, false).map_err(learn_err)?;
+                    }
+                    Some("auto") => {
+                        ImageSet::load(&path).map_err(learn_err)?;
+                    }
+                    _ => {}
+                }
+                Ok(file)
+            })
+        })?;
+        let meta = PyDict::new(py);
+        for (k, v) in file.metadata() {
+            meta.set_item(k, v)?;
         }
-    })?;
-    let meta = PyDict::new(py);
-    for (k, v) in file.metadata() {
-        meta.set_item(k, v)?;
-    }
-    let tensors = file
-        .tensors()
-        .iter()
-        .map(|t| {
-            let dtype = match t.dtype.as_str() {
-                "F32" => "float32",
-                "F64" => "float64",
-                "U8" => "uint8",
-                "I64" => "int64",
-                "I32" => "int32",
-                other => other,
-            };
-            (t.name.clone(), dtype.to_string(), t.shape.clone(), PyByteArray::new(py, file.raw(t)))
-        })
-        .collect();
-    Ok((meta, tensors))
+        let tensors = file
+            .tensors()
+            .iter()
+            .map(|t| {
+                let dtype = match t.dtype.as_str() {
+                    "F32" => "float32",
+                    "F64" => "float64",
+                    "U8" => "uint8",
+                    "I64" => "int64",
+                    "I32" => "int32",
+                    other => other,
+                };
+                (t.name.clone(), dtype.to_string(), t.shape.clone(), PyByteArray::new(py, file.raw(t)))
+            })
+            .collect();
+        Ok((meta, tensors))
+    })
 }
 
 /// Plans every problem of `set_json` (the problem-file format of `pgvl plan`: `robot`,
@@ -98,6 +126,17 @@ pub(crate) fn load<'py>(py: Python<'py>, path: PathBuf) -> PyResult<(Bound<'py, 
 #[pyfunction]
 #[pyo3(signature = (set_json, seed = 0, shortcut = true, runs = 1, time_limit = 5.0))]
 pub(crate) fn plan(
+    py: Python<'_>,
+    set_json: &str,
+    seed: u64,
+    shortcut: bool,
+    runs: usize,
+    time_limit: f64,
+) -> PyResult<String> {
+    guarded(|| plan_set(py, set_json, seed, shortcut, runs, time_limit))
+}
+
+fn plan_set(
     py: Python<'_>,
     set_json: &str,
     seed: u64,
@@ -129,27 +168,30 @@ pub(crate) fn plan(
         ..RrtConnectConfig::default()
     };
     let outcomes: Vec<Outcome> = py.detach(|| {
-        set.problems
-            .par_iter()
-            .enumerate()
-            .map(|(i, raw)| match serde_json::from_value::<ArmProblem>(raw.clone()) {
-                Ok(p) => solve_best_of(
-                    &set.robot,
-                    &p,
-                    &cfg,
-                    shortcut,
-                    derive_seed(seed, p.id),
-                    CheckerKind::Certified,
-                    runs,
-                ),
-                Err(e) => Outcome::unsolved(
-                    raw.get("id").and_then(serde_json::Value::as_u64).unwrap_or(i as u64),
-                    0.0,
-                    Some(format!("problems[{i}]: {e}")),
-                ),
-            })
-            .collect()
-    });
+        guarded(|| {
+            Ok(set
+                .problems
+                .par_iter()
+                .enumerate()
+                .map(|(i, raw)| match serde_json::from_value::<ArmProblem>(raw.clone()) {
+                    Ok(p) => solve_best_of(
+                        &set.robot,
+                        &p,
+                        &cfg,
+                        shortcut,
+                        derive_seed(seed, p.id),
+                        CheckerKind::Certified,
+                        runs,
+                    ),
+                    Err(e) => Outcome::unsolved(
+                        raw.get("id").and_then(serde_json::Value::as_u64).unwrap_or(i as u64),
+                        0.0,
+                        Some(format!("problems[{i}]: {e}")),
+                    ),
+                })
+                .collect())
+        })
+    })?;
     serde_json::to_string(&outcomes).map_err(|e| PyRuntimeError::new_err(e.to_string()))
 }
 
@@ -157,6 +199,10 @@ pub(crate) fn plan(
 /// `radius`, `distance`, `motion_resolution`, `seed` as JSON text; returns the set as JSON text.
 #[pyfunction]
 pub(crate) fn problems(keywords_json: &str) -> PyResult<String> {
+    guarded(|| random_set(keywords_json))
+}
+
+fn random_set(keywords_json: &str) -> PyResult<String> {
     let origin = "pgvl.problems: ";
     let table = keywords(keywords_json, origin)?;
     let cfg: ProblemSetConfig =

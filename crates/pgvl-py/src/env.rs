@@ -10,7 +10,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyBytes;
 use rayon::prelude::*;
 
-use crate::{f32_bytes, f32s, keywords, py_err};
+use crate::{f32_bytes, f32s, guarded, keywords, py_err};
 
 /// A world built from its name and keywords, with its expert and resolved config.
 struct Built {
@@ -148,8 +148,13 @@ pub(crate) struct World {
 impl World {
     #[new]
     fn new(name: &str, keywords_json: &str) -> PyResult<Self> {
-        let b = build(name, keywords_json)?;
-        Ok(Self { sim: Sim { world: b.world, expert: b.expert, plan: None, asked: None }, config: b.config })
+        guarded(|| {
+            let b = build(name, keywords_json)?;
+            Ok(Self {
+                sim: Sim { world: b.world, expert: b.expert, plan: None, asked: None },
+                config: b.config,
+            })
+        })
     }
 
     /// The world's name as its datasets record it (`grid`, `reacher`).
@@ -175,13 +180,13 @@ impl World {
     }
     /// `(goal_dim, obstacle_slots, slot_width)`: `y` is the goal, then the slots.
     #[getter]
-    fn layout(&self) -> (usize, usize, usize) {
-        layout(&self.sim.world)
+    fn layout(&self) -> PyResult<(usize, usize, usize)> {
+        guarded(|| Ok(layout(&self.sim.world)))
     }
     /// `((x_low, x_high), (goal_low, goal_high), (slot_low, slot_high))`.
     #[getter]
-    fn bounds(&self) -> Bounds {
-        bounds(&self.sim.world)
+    fn bounds(&self) -> PyResult<Bounds> {
+        guarded(|| Ok(bounds(&self.sim.world)))
     }
     /// The reacher's largest joint step per action (radians); `None` on the grid.
     #[getter]
@@ -201,39 +206,43 @@ impl World {
     /// no path is redrawn from the seed's own stream).
     fn reset(&mut self, py: Python<'_>, seed: u64) -> PyResult<()> {
         let sim = &mut self.sim;
-        py.detach(|| sim.reset(seed)).map_err(PyRuntimeError::new_err)
+        guarded(|| py.detach(|| guarded(|| sim.reset(seed).map_err(PyRuntimeError::new_err))))
     }
     /// Puts the world into state `(x, y)`; the expert plans afresh from there.
     fn set_state(&mut self, x: Vec<f32>, y: Vec<f32>) -> PyResult<()> {
-        self.sim.set_state(&x, &y).map_err(PyValueError::new_err)
+        guarded(|| self.sim.set_state(&x, &y).map_err(PyValueError::new_err))
     }
     /// The robot state `x`.
-    fn x(&self) -> Vec<f32> {
-        self.sim.world.x()
+    fn x(&self) -> PyResult<Vec<f32>> {
+        guarded(|| Ok(self.sim.world.x()))
     }
     /// The environment state `y`.
-    fn y(&self) -> Vec<f32> {
-        self.sim.world.y()
+    fn y(&self) -> PyResult<Vec<f32>> {
+        guarded(|| Ok(self.sim.world.y()))
     }
     /// Applies action `u`: `(done, refused, collided)`.
     fn step(&mut self, u: Vec<f32>) -> PyResult<(bool, bool, bool)> {
-        let s = self.sim.step(&u).map_err(PyValueError::new_err)?;
-        Ok((s.done, s.refused, s.collided))
+        guarded(|| {
+            let s = self.sim.step(&u).map_err(PyValueError::new_err)?;
+            Ok((s.done, s.refused, s.collided))
+        })
     }
     /// Whether the robot is at the goal.
-    fn at_goal(&self) -> bool {
-        self.sim.world.at_goal()
+    fn at_goal(&self) -> PyResult<bool> {
+        guarded(|| Ok(self.sim.world.at_goal()))
     }
     /// The current image, `image_height * image_width` bytes, row-major.
     fn render<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
-        let mut image = vec![0; self.sim.world.spec().image_len()];
-        self.sim.world.render(&mut image).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
-        Ok(PyBytes::new(py, &image))
+        guarded(|| {
+            let mut image = vec![0; self.sim.world.spec().image_len()];
+            self.sim.world.render(&mut image).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+            Ok(PyBytes::new(py, &image))
+        })
     }
     /// The expert's action from the current state, or `None` once it considers the goal reached.
     fn expert_action(&mut self, py: Python<'_>) -> PyResult<Option<Vec<f32>>> {
         let sim = &mut self.sim;
-        py.detach(|| sim.expert_action()).map_err(PyRuntimeError::new_err)
+        guarded(|| py.detach(|| guarded(|| sim.expert_action().map_err(PyRuntimeError::new_err))))
     }
 }
 
@@ -301,9 +310,11 @@ impl VecWorld {
                 "num_envs = {n}: expected 1 to {MAX_SUB_WORLDS} sub-environments"
             )));
         }
-        let b = build(name, keywords_json)?;
-        let sim = Sim { world: b.world, expert: b.expert, plan: None, asked: None };
-        Ok(Self { sims: vec![sim; n], config: b.config })
+        guarded(|| {
+            let b = build(name, keywords_json)?;
+            let sim = Sim { world: b.world, expert: b.expert, plan: None, asked: None };
+            Ok(Self { sims: vec![sim; n], config: b.config })
+        })
     }
 
     /// The number of sub-worlds.
@@ -319,6 +330,41 @@ impl VecWorld {
     /// Resets sub-world `i` to the episode of `seeds[i]`, for every `i`; returns the observation
     /// bytes `(x, y, images)`.
     fn reset<'py>(&mut self, py: Python<'py>, seeds: Vec<u64>) -> PyResult<Observation<'py>> {
+        guarded(|| self.reset_all(py, &seeds))
+    }
+
+    /// Steps every sub-world with its row of `actions` (`n * action_dim` float32 bytes), except
+    /// those named in `resets` as `(index, seed)`, which start the episode of their seed instead.
+    /// Returns `(x, y, images, flags)`; `flags` holds `(done, refused, collided)` per sub-world as
+    /// bytes 0 or 1 (all 0 for a reset one).
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        actions: &[u8],
+        resets: Vec<(usize, u64)>,
+    ) -> PyResult<StepResult<'py>> {
+        guarded(|| self.step_all(py, actions, resets))
+    }
+
+    /// Puts every sub-world into its row of `x` and `y` (float32 bytes); returns the observation.
+    fn set_states<'py>(&mut self, py: Python<'py>, x: &[u8], y: &[u8]) -> PyResult<Observation<'py>> {
+        guarded(|| self.set_all(py, x, y))
+    }
+
+    /// The expert's action for every sub-world (`n * action_dim` float32 bytes, zeros where it
+    /// gives none) and whether it gave one (`n` bytes 0 or 1: not where it considers the goal
+    /// reached, nor where its planner finds no path from the state, e.g. inside an obstacle),
+    /// planned in parallel.
+    fn expert_actions<'py>(
+        &mut self,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyBytes>, Bound<'py, PyBytes>)> {
+        guarded(|| self.ask_all(py))
+    }
+}
+
+impl VecWorld {
+    fn reset_all<'py>(&mut self, py: Python<'py>, seeds: &[u64]) -> PyResult<Observation<'py>> {
         if seeds.len() != self.sims.len() {
             return Err(PyValueError::new_err(format!(
                 "seeds: {} values for {} sub-environments",
@@ -327,22 +373,20 @@ impl VecWorld {
             )));
         }
         let obs = py.detach(|| {
-            self.sims
-                .par_iter_mut()
-                .zip(&seeds)
-                .with_min_len(MIN_PER_TASK)
-                .try_for_each(|(s, &seed)| s.reset(seed))
-                .map_err(PyRuntimeError::new_err)?;
-            self.observe()
+            guarded(|| {
+                self.sims
+                    .par_iter_mut()
+                    .zip(seeds)
+                    .with_min_len(MIN_PER_TASK)
+                    .try_for_each(|(s, &seed)| s.reset(seed))
+                    .map_err(PyRuntimeError::new_err)?;
+                self.observe()
+            })
         })?;
         Ok(to_py(py, obs))
     }
 
-    /// Steps every sub-world with its row of `actions` (`n * action_dim` float32 bytes), except
-    /// those named in `resets` as `(index, seed)`, which start the episode of their seed instead.
-    /// Returns `(x, y, images, flags)`; `flags` holds `(done, refused, collided)` per sub-world as
-    /// bytes 0 or 1 (all 0 for a reset one).
-    fn step<'py>(
+    fn step_all<'py>(
         &mut self,
         py: Python<'py>,
         actions: &[u8],
@@ -364,43 +408,44 @@ impl VecWorld {
             })? = Some(seed);
         }
         let hw = self.dims().3;
-        let (obs, flags) = py.detach(|| -> PyResult<_> {
-            let mut flags = vec![0u8; 3 * n];
-            let mut images = vec![0u8; n * hw];
-            // One parallel pass: each sub-world steps (or resets) and renders its image.
-            self.sims
-                .par_iter_mut()
-                .zip(u.par_chunks(du.max(1)))
-                .zip(reset.par_iter())
-                .zip(flags.par_chunks_mut(3))
-                .zip(images.par_chunks_mut(hw.max(1)))
-                .with_min_len(MIN_PER_TASK)
-                .enumerate()
-                .try_for_each(|(i, ((((s, u), reset), f), img))| {
-                    match reset {
-                        Some(seed) => s.reset(*seed).map_err(PyRuntimeError::new_err)?,
-                        None => {
-                            let st = s
-                                .step(u)
-                                .map_err(|e| PyValueError::new_err(format!("sub-environment {i}: {e}")))?;
-                            f.copy_from_slice(&[
-                                u8::from(st.done),
-                                u8::from(st.refused),
-                                u8::from(st.collided),
-                            ]);
+        let (obs, flags) = py.detach(|| {
+            guarded(|| {
+                let mut flags = vec![0u8; 3 * n];
+                let mut images = vec![0u8; n * hw];
+                // One parallel pass: each sub-world steps (or resets) and renders its image.
+                self.sims
+                    .par_iter_mut()
+                    .zip(u.par_chunks(du.max(1)))
+                    .zip(reset.par_iter())
+                    .zip(flags.par_chunks_mut(3))
+                    .zip(images.par_chunks_mut(hw.max(1)))
+                    .with_min_len(MIN_PER_TASK)
+                    .enumerate()
+                    .try_for_each(|(i, ((((s, u), reset), f), img))| {
+                        match reset {
+                            Some(seed) => s.reset(*seed).map_err(PyRuntimeError::new_err)?,
+                            None => {
+                                let st = s.step(u).map_err(|e| {
+                                    PyValueError::new_err(format!("sub-environment {i}: {e}"))
+                                })?;
+                                f.copy_from_slice(&[
+                                    u8::from(st.done),
+                                    u8::from(st.refused),
+                                    u8::from(st.collided),
+                                ]);
+                            }
                         }
-                    }
-                    s.world.render(img).map_err(|e| PyRuntimeError::new_err(e.to_string()))
-                })?;
-            let (x, y) = self.states();
-            Ok(((x, y, images), flags))
+                        s.world.render(img).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+                    })?;
+                let (x, y) = self.states();
+                Ok(((x, y, images), flags))
+            })
         })?;
         let (x, y, i) = to_py(py, obs);
         Ok((x, y, i, PyBytes::new(py, &flags)))
     }
 
-    /// Puts every sub-world into its row of `x` and `y` (float32 bytes); returns the observation.
-    fn set_states<'py>(&mut self, py: Python<'py>, x: &[u8], y: &[u8]) -> PyResult<Observation<'py>> {
+    fn set_all<'py>(&mut self, py: Python<'py>, x: &[u8], y: &[u8]) -> PyResult<Observation<'py>> {
         let (dx, dy, _, _) = self.dims();
         let n = self.sims.len();
         let (x, y) = (f32s(x, "x")?, f32s(y, "y")?);
@@ -415,21 +460,15 @@ impl VecWorld {
             s.set_state(&x[i * dx..(i + 1) * dx], &y[i * dy..(i + 1) * dy])
                 .map_err(|e| PyValueError::new_err(format!("sub-environment {i}: {e}")))?;
         }
-        let obs = py.detach(|| self.observe())?;
+        let obs = py.detach(|| guarded(|| self.observe()))?;
         Ok(to_py(py, obs))
     }
 
-    /// The expert's action for every sub-world (`n * action_dim` float32 bytes, zeros where it
-    /// gives none) and whether it gave one (`n` bytes 0 or 1: not where it considers the goal
-    /// reached, nor where its planner finds no path from the state, e.g. inside an obstacle),
-    /// planned in parallel.
-    fn expert_actions<'py>(
-        &mut self,
-        py: Python<'py>,
-    ) -> PyResult<(Bound<'py, PyBytes>, Bound<'py, PyBytes>)> {
+    fn ask_all<'py>(&mut self, py: Python<'py>) -> PyResult<(Bound<'py, PyBytes>, Bound<'py, PyBytes>)> {
         let (_, _, du, _) = self.dims();
-        let answers: Vec<Option<Vec<f32>>> =
-            py.detach(|| self.sims.par_iter_mut().map(|s| s.expert_action().ok().flatten()).collect());
+        let answers: Vec<Option<Vec<f32>>> = py.detach(|| {
+            guarded(|| Ok(self.sims.par_iter_mut().map(|s| s.expert_action().ok().flatten()).collect()))
+        })?;
         let mut u = vec![0f32; answers.len() * du];
         let mut given = vec![0u8; answers.len()];
         for (i, a) in answers.into_iter().enumerate() {

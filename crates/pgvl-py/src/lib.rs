@@ -7,7 +7,11 @@
 //! planning, generating, a policy's forward pass) runs with the interpreter detached, so other
 //! Python threads run meanwhile. Errors arrive as Python exceptions carrying the Rust message:
 //! `ValueError` for bad input (a config key, an action of the wrong length, a missing file),
-//! `RuntimeError` for a failure (a planner that found no path).
+//! `RuntimeError` for a failure (a planner that found no path). Every function and method that
+//! does real work runs inside [`guarded`], so a Rust panic reaches Python as a `RuntimeError`
+//! (`pgvl internal error: ...`), never as pyo3's `PanicException`, which `except Exception` misses.
+
+use std::panic::{AssertUnwindSafe, catch_unwind};
 
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -15,6 +19,20 @@ use pyo3::prelude::*;
 mod data;
 mod env;
 mod policy;
+
+/// Runs `f`, turning a Rust panic inside it (on this thread, inside `py.detach`, or on a rayon
+/// worker, which rayon hands back to this thread) into `RuntimeError("pgvl internal error: ...")`.
+/// A panic is a bug in pgvl, never bad input; what `f` borrowed mutably may be left half-updated.
+fn guarded<T>(f: impl FnOnce() -> PyResult<T>) -> PyResult<T> {
+    catch_unwind(AssertUnwindSafe(f)).unwrap_or_else(|payload| {
+        let message = payload
+            .downcast_ref::<&str>()
+            .map(|s| (*s).to_string())
+            .or_else(|| payload.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "a panic without a message".into());
+        Err(PyRuntimeError::new_err(format!("pgvl internal error: {message}")))
+    })
+}
 
 /// The Python exception for an error of the experiment layer: bad input or a failure.
 fn py_err(e: pgvl_experiment::ExperimentError) -> PyErr {
@@ -41,17 +59,25 @@ fn f32_bytes(values: &[f32]) -> Vec<u8> {
     values.iter().flat_map(|v| v.to_le_bytes()).collect()
 }
 
-/// Keyword arguments as JSON text → a TOML table of config keys, or a `ValueError`.
+/// Keyword arguments as JSON text → a TOML table of config keys, or a `ValueError` naming the
+/// keyword whose value has no config form.
 fn keywords(json: &str, origin: &str) -> PyResult<toml::Table> {
     let value: serde_json::Value = serde_json::from_str(json)
         .map_err(|e| PyValueError::new_err(format!("{origin}keywords are not JSON: {e}")))?;
-    match toml::Value::try_from(value) {
-        Ok(toml::Value::Table(t)) => Ok(t),
-        Ok(_) => Err(PyValueError::new_err(format!("{origin}expected keyword arguments"))),
-        Err(e) => Err(PyValueError::new_err(format!(
-            "{origin}a keyword's value has no config form ({e}; None is not a config value)"
-        ))),
+    let serde_json::Value::Object(map) = value else {
+        return Err(PyValueError::new_err(format!("{origin}expected keyword arguments (a JSON object)")));
+    };
+    let mut table = toml::Table::new();
+    for (key, value) in map {
+        let v = toml::Value::try_from(&value).map_err(|e| {
+            PyValueError::new_err(format!(
+                "{origin}keyword `{key}`: the value has no config form ({e}; expected numbers within \
+                 ±2^63, strings, bools, lists and dicts, no None)"
+            ))
+        })?;
+        table.insert(key, v);
     }
+    Ok(table)
 }
 
 /// The module: the world and vector-world cores of the environments, the policy, and the

@@ -9,7 +9,7 @@ import pytest
 REPO = pathlib.Path(__file__).resolve().parents[3]
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def pgvl_bin() -> str:
     candidates = [os.environ.get("PGVL_BIN")]
     target = os.environ.get("CARGO_TARGET_DIR", str(REPO / "target"))

@@ -571,17 +571,43 @@ fn a_saved_config_json_reproduces_its_run() {
             "{name}"
         );
     }
-    // An experiment's config.json: accepted, its scale taken from it, the same resolved config.
+    // An experiment's config.json: accepted, its scale taken from it, the same resolved config,
+    // and a rerun from it into the same folder reproduces the results.
     let exp = s("exp");
-    let mut a = vec!["-q", "reproduce", "grid", "--scale", "quick", "--out", &exp, "--print-config"];
+    let mut a = vec!["-q", "reproduce", "grid", "--scale", "quick", "--out", &exp];
     a.extend_from_slice(&common::TINY);
+    ok(&a);
+    a.push("--print-config");
     let printed = ok(&a);
-    let saved = scratch.path().join("exp-config.json");
-    let cfg: toml::Table = toml::from_str(&printed).unwrap();
-    let envelope = serde_json::json!({ "scale": "quick", "config": cfg });
-    std::fs::write(&saved, serde_json::to_string_pretty(&envelope).unwrap()).unwrap();
-    let again =
-        ok(&["reproduce", "grid", "--out", &exp, "--config", saved.to_str().unwrap(), "--print-config"]);
+    let saved = format!("{exp}/config.json");
+    let again = ok(&["reproduce", "grid", "--out", &exp, "--config", &saved, "--print-config"]);
     assert_eq!(again, printed, "the saved experiment config resolves to the same config");
-    assert!(!Path::new(&exp).exists());
+    let results = std::fs::read(format!("{exp}/results.csv")).unwrap();
+    let copy = s("exp-config.json");
+    std::fs::copy(&saved, &copy).unwrap();
+    let fresh = s("exp2");
+    ok(&["-q", "reproduce", "grid", "--out", &fresh, "--config", &copy]);
+    assert_eq!(std::fs::read(format!("{fresh}/results.csv")).unwrap(), results, "results.csv");
+    // A DAgger run's config.json is its config itself.
+    let dag = s("dagger");
+    let obs = f.path("obs");
+    let d = [
+        "-q",
+        "dagger",
+        "--data",
+        &obs,
+        "--out",
+        &dag,
+        "--set",
+        "dagger.rounds=1",
+        "--set",
+        "dagger.episodes=4",
+    ];
+    ok(&d);
+    let printed = ok(&[&d[..], &["--print-config"]].concat());
+    let dag_cfg = format!("{dag}/config.json");
+    assert_eq!(
+        ok(&["dagger", "--data", &obs, "--out", "unused", "--config", &dag_cfg, "--print-config"]),
+        printed
+    );
 }

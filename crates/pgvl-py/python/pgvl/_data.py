@@ -9,7 +9,7 @@ from typing import Any, Union
 
 import numpy as np
 
-from . import _pgvl
+from . import _args, _pgvl
 from ._envs import keywords_json
 
 PathLike = Union[str, "os.PathLike[str]"]
@@ -49,6 +49,7 @@ class Dataset(Mapping[str, np.ndarray]):
 
     def episode(self, i: int) -> dict[str, np.ndarray]:
         """The rows of episode `i` of every per-step tensor (views, not copies)."""
+        i = _args.integer(i, "i")
         if not 0 <= i < self.num_episodes:
             raise IndexError(f"episode {i}: the split has {self.num_episodes} episodes")
         offsets = self._arrays["episode_offsets"]
@@ -66,25 +67,42 @@ def _read(path: str) -> Dataset:
 
 
 def load(path: PathLike) -> Dataset | dict[str, Dataset]:
-    """Reads pgvl's files with its validating reader.
+    """Reads pgvl's files with the validating readers of the `pgvl` program.
 
     A `.safetensors` file gives one `Dataset`; a folder (the output of `pgvl generate` or
     `generate`) gives `{split: Dataset}` for each of its split files (`plan`, `demo`, `auto`,
-    `test`), and its config under the key `"config"` is available as `load_config(folder)`.
+    `test`); its config is `load_config(folder)`. An episode split is checked as `pgvl train`
+    and `pgvl eval` check it (finite `x`, `u`, `y`; `episode_offsets` rising from 0 to the step
+    count; columns and images that fit the world of its metadata), the `auto` split's images
+    likewise; a bad file raises `ValueError` naming it.
     """
-    path = os.fspath(path)
+    path = _args.path(path, "path")
     if os.path.isdir(path):
-        files = sorted(f for f in os.listdir(path) if f.endswith(".safetensors"))
+        try:
+            names = os.listdir(path)
+        except OSError as e:
+            raise ValueError(f"path {path}: cannot list the folder ({e.strerror})") from None
+        files = sorted(f for f in names if f.endswith(".safetensors"))
         if not files:
-            raise ValueError(f"{path}: no .safetensors files in the folder (expected a folder of pgvl generate)")
+            raise ValueError(f"path {path}: no .safetensors files in the folder (expected a folder of pgvl generate)")
         return {f[: -len(".safetensors")]: _read(os.path.join(path, f)) for f in files}
     return _read(path)
 
 
 def load_config(folder: PathLike) -> dict[str, Any]:
     """The `config.json` of a run's folder (datasets, checkpoints, reproduce runs)."""
-    with open(os.path.join(os.fspath(folder), "config.json"), encoding="utf-8") as f:
-        return json.load(f)
+    folder = _args.path(folder, "folder")
+    path = os.path.join(folder, "config.json")
+    try:
+        with open(path, encoding="utf-8") as f:
+            config = json.load(f)
+    except OSError as e:
+        raise ValueError(f"folder {folder}: cannot read its config.json ({e.strerror})") from None
+    except (ValueError, UnicodeDecodeError) as e:
+        raise ValueError(f"folder {folder}: its config.json is not JSON ({e})") from None
+    if not isinstance(config, dict):
+        raise ValueError(f"folder {folder}: its config.json holds {type(config).__name__}, expected an object")
+    return config
 
 
 def generate(world: str, out: PathLike, **config: Any) -> dict[str, Any]:
@@ -94,8 +112,13 @@ def generate(world: str, out: PathLike, **config: Any) -> dict[str, Any]:
     `grid.size`), and the generate config's top-level keys (`seed=3`,
     `splits={"plan": {"episodes": 100}}`, `stay_steps=1`). Writes the split files and
     `config.json`; returns the report (`splits`: each split's episodes, steps, bytes, seconds).
+    `out` follows the `pgvl` program's rule: never the working folder or one of its ancestors,
+    a dangling link, or a folder pgvl did not write; a folder that is not empty is refused and
+    left alone.
     """
-    return json.loads(_pgvl.generate(world, os.fspath(out), keywords_json(config)))
+    world = _args.string(world, "world")
+    out = _args.path(out, "out")
+    return json.loads(_pgvl.generate(world, out, keywords_json(config)))
 
 
 def plan(
@@ -119,15 +142,27 @@ def plan(
     """
     if isinstance(problems, Mapping):
         set_: dict[str, Any] = dict(problems)
+    elif isinstance(problems, (str, bytes)) or not hasattr(problems, "__iter__"):
+        raise TypeError(
+            f"problems: expected a problem set (a dict) or a list of problems, got {type(problems).__name__}"
+        )
     else:
         set_ = {"problems": list(problems)}
     if robot is not None:
-        set_["robot"] = robot
+        if not isinstance(robot, Mapping):
+            raise TypeError(
+                "robot: expected a dict {link_lengths, link_radius, base, joint_limits}, "
+                f"got {type(robot).__name__}"
+            )
+        set_["robot"] = dict(robot)
     if motion_resolution is not None:
-        set_["motion_resolution"] = motion_resolution
-    out = json.loads(
-        _pgvl.plan(keywords_json(set_), seed=seed, shortcut=shortcut, runs=runs, time_limit=time_limit)
-    )
+        set_["motion_resolution"] = _args.real(motion_resolution, "motion_resolution")
+    seed = _args.seed(seed)
+    shortcut = _args.boolean(shortcut, "shortcut")
+    runs = _args.integer(runs, "runs", 1, _args.MAX_SEED)
+    time_limit = _args.real(time_limit, "time_limit")
+    text = keywords_json(set_, what="argument")
+    out = json.loads(_pgvl.plan(text, seed=seed, shortcut=shortcut, runs=runs, time_limit=time_limit))
     for o, p in zip(out, set_.get("problems", [])):
         start = p.get("start") if isinstance(p, Mapping) else None
         joints = len(start) if isinstance(start, (list, tuple)) else 0

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import json
+import math
+import numbers
+from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
@@ -12,7 +15,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from . import _pgvl
+from . import _args, _pgvl
 
 # The grid's nine moves, in the order of its `Discrete(9)` actions: index 3 * (dx + 1) + (dy + 1)
 # for the move (dx, dy) with dx, dy in {-1, 0, 1}; index 4 is "stay".
@@ -30,26 +33,47 @@ def _jsonable(value: Any) -> Any:
     raise TypeError(f"{type(value).__name__} is not a config value")
 
 
-def _check(key: str, value: Any) -> None:
+# Config integers are TOML's: signed 64-bit.
+_INT_RANGE = 2**63
+
+
+def _check(key: str, value: Any, what: str) -> None:
+    """A `ValueError` or `TypeError` naming `key` (dotted, with list indices) for a value no
+    config holds: None, a non-finite number, an integer beyond ±2**63, an object JSON lacks."""
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    elif isinstance(value, np.generic):
+        value = value.item()
     if value is None:
-        raise ValueError(f"keyword `{key}` = None: expected a config value (a number, string, bool, list or dict)")
-    if isinstance(value, dict):
+        raise ValueError(f"{what} `{key}` = None: expected a config value (a number, string, bool, list or dict)")
+    if isinstance(value, (bool, str)):
+        return
+    if isinstance(value, numbers.Integral):
+        if not -_INT_RANGE <= int(value) < _INT_RANGE:
+            raise ValueError(f"{what} `{key}` = {value}: expected an integer within ±2**63")
+    elif isinstance(value, numbers.Real):
+        if not math.isfinite(value):
+            raise ValueError(f"{what} `{key}` = {value}: expected a finite number")
+    elif isinstance(value, Mapping):
         for k, v in value.items():
-            _check(f"{key}.{k}", v)
+            if not isinstance(k, str):
+                raise TypeError(f"{what} `{key}`: key {k!r} is not a string")
+            _check(f"{key}.{k}", v, what)
     elif isinstance(value, (list, tuple)):
         for i, v in enumerate(value):
-            _check(f"{key}[{i}]", v)
+            _check(f"{key}[{i}]", v, what)
+    else:
+        raise TypeError(
+            f"{what} `{key}`: {type(value).__name__} is not a config value (a number, string, bool, list or dict)"
+        )
 
 
-def keywords_json(kwargs: dict[str, Any]) -> str:
-    """Keyword arguments as the JSON text the Rust core reads, or a ValueError naming the key."""
+def keywords_json(kwargs: Mapping[str, Any], what: str = "keyword") -> str:
+    """Keyword arguments as the JSON text the Rust core reads, or an error naming the key (and
+    the place within it) whose value no config holds."""
     for key, value in kwargs.items():
-        _check(key, value)
-        try:
-            json.dumps(value, default=_jsonable, allow_nan=False)
-        except (TypeError, ValueError) as e:
-            raise ValueError(f"keyword `{key}` = {value!r}: {e}") from None
-    return json.dumps(kwargs, default=_jsonable)
+        _check(key, value, what)
+    return json.dumps(dict(kwargs), default=_jsonable, allow_nan=False)
 
 
 def move_index(u: np.ndarray) -> np.ndarray:
@@ -92,33 +116,42 @@ class _Shapes:
         return obs
 
     def actions(self, action: Any, rows: int | None) -> np.ndarray:
-        """Actions in the action space (one, or `rows`) as the world's float32 vectors."""
+        """Actions of the action space (one, or `rows`) as the world's float32 vectors.
+
+        A move index outside `Discrete(9)` raises `ValueError`; a joint step outside the `Box`
+        is clipped by the world to `max_step` per joint, but a non-finite one raises
+        `ValueError` naming its index; a wrong shape raises `ValueError`, what is not a number
+        `TypeError`."""
+        name = "action" if rows is None else "actions"
+        lead = () if rows is None else (rows,)
         if self.discrete:
-            k = np.asarray(action)
-            if rows is not None and k.shape != (rows,):
-                raise ValueError(f"actions: shape {k.shape}, expected ({rows},) move indices")
-            if k.dtype.kind not in "iu" and not (k.dtype.kind == "f" and np.all(k == np.round(k))):
-                raise ValueError(f"action {action!r}: expected an integer move index 0-8")
-            k = k.astype(np.int64)
-            if np.any((k < 0) | (k > 8)):
-                raise ValueError(f"action {action!r}: expected move indices 0-8")
-            return GRID_MOVES[k]
-        u = np.asarray(action, dtype=np.float32)
-        want = (self.du,) if rows is None else (rows, self.du)
-        if u.shape != want:
-            raise ValueError(f"action shape {u.shape}: expected {want}")
-        return u
+            return GRID_MOVES[_args.move_indices(action, name, lead, len(GRID_MOVES))]
+        return _args.actions(action, name, (*lead, self.du))
 
     def from_expert(self, u: np.ndarray) -> Any:
         """The world's action vector(s) as actions of the action space."""
         return move_index(u) if self.discrete else u.astype(np.float32)
 
 
-def _floats(values: Any, n: int, what: str) -> np.ndarray:
-    a = np.asarray(values, dtype=np.float32)
-    if a.shape != (n,):
-        raise ValueError(f"{what}: shape {a.shape}, expected ({n},)")
-    return a
+#: The most sub-environments one vector environment holds (as the Rust core allows).
+MAX_SUB_ENVS = 65_536
+
+
+def _render_mode(render_mode: Any, modes: list[str]) -> None:
+    if render_mode is not None and not (isinstance(render_mode, str) and render_mode in modes):
+        raise ValueError(f"render_mode = {render_mode!r}: expected None or 'rgb_array'")
+
+
+def _options(options: Any) -> Mapping[str, Any]:
+    """`reset`'s options: None, or a dict of `x` and/or `y` (the state to start from)."""
+    if options is None:
+        return {}
+    if not isinstance(options, Mapping):
+        raise TypeError(f"options: expected a dict (keys 'x', 'y') or None, got {type(options).__name__}")
+    unknown = sorted(str(k) for k in options if k not in ("x", "y"))
+    if unknown:
+        raise ValueError(f"options: unknown key(s) {', '.join(unknown)}; expected 'x' and/or 'y' (the start state)")
+    return options
 
 
 class PgvlEnv(gym.Env):
@@ -137,9 +170,8 @@ class PgvlEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(self, world: str = "grid", render_mode: str | None = None, **kwargs: Any) -> None:
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode {render_mode!r}: expected None or 'rgb_array'")
-        self._core = _pgvl.World(world, keywords_json(kwargs))
+        _render_mode(render_mode, self.metadata["render_modes"])
+        self._core = _pgvl.World(_args.string(world, "world"), keywords_json(kwargs))
         self._shapes = _Shapes(self._core)
         self.observation_space = self._shapes.observation_space
         self.action_space = self._shapes.action_space
@@ -163,19 +195,27 @@ class PgvlEnv(gym.Env):
         return self._shapes.observation(x, y, image)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        if seed is not None:
+            seed = _args.seed(seed)
+        s = self._shapes
+        given = _options(options)
+        # Checked before anything changes: a bad option leaves the environment as it was.
+        x = None if "x" not in given else _args.finite(given["x"], "options['x']", (s.dx,))
+        y = None if "y" not in given else _args.finite(given["y"], "options['y']", (s.dy,))
         super().reset(seed=seed)
         episode = seed if seed is not None else int(self.np_random.integers(0, 2**63))
         self._core.reset(episode)
-        if options and ("x" in options or "y" in options):
-            x = options.get("x", self._core.x())
-            y = options.get("y", self._core.y())
-            self.set_state(x, y)
+        if x is not None or y is not None:
+            cx, cy = self.state()
+            self._core.set_state(
+                (cx if x is None else x).tolist(), (cy if y is None else y).tolist()
+            )
         return self._observation(), {"success": self._core.at_goal(), "collided": False, "refused": False}
 
     def set_state(self, x: Any, y: Any) -> None:
         """Puts the world into state `(x, y)`; the expert plans afresh from there."""
         s = self._shapes
-        self._core.set_state(_floats(x, s.dx, "x").tolist(), _floats(y, s.dy, "y").tolist())
+        self._core.set_state(_args.finite(x, "x", (s.dx,)).tolist(), _args.finite(y, "y", (s.dy,)).tolist())
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         """The robot state `x` and the environment state `y` (goal, then the obstacle slots)."""
@@ -226,16 +266,15 @@ class PgvlVectorEnv(VectorEnv):
         render_mode: str | None = None,
         **kwargs: Any,
     ) -> None:
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode {render_mode!r}: expected None or 'rgb_array'")
-        if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs = {num_envs!r}: expected a whole number of sub-environments, at least 1")
-        if max_episode_steps is not None and max_episode_steps < 1:
-            raise ValueError(f"max_episode_steps = {max_episode_steps}: expected at least 1")
-        self._core = _pgvl.VecWorld(world, keywords_json(kwargs), int(num_envs))
+        _render_mode(render_mode, self.metadata["render_modes"])
+        num_envs = _args.integer(num_envs, "num_envs", 1, MAX_SUB_ENVS)
+        if max_episode_steps is not None:
+            max_episode_steps = _args.integer(max_episode_steps, "max_episode_steps", 1)
+        world = _args.string(world, "world")
+        self._core = _pgvl.VecWorld(world, keywords_json(kwargs), num_envs)
         # A single world of the same config gives the spaces.
         self._shapes = _Shapes(_pgvl.World(world, keywords_json(kwargs)))
-        self.num_envs = int(num_envs)
+        self.num_envs = num_envs
         self.world = world
         self.render_mode = render_mode
         self.single_observation_space = self._shapes.observation_space
@@ -269,30 +308,48 @@ class PgvlVectorEnv(VectorEnv):
         return int(self._rngs[i].integers(0, 2**63))
 
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
-        n = self.num_envs
-        if seed is None:
-            seeds: list[int | None] = [None] * n
-        elif isinstance(seed, (int, np.integer)):
-            seeds = [int(seed) + i for i in range(n)]
-        else:
-            seeds = list(seed)
-            if len(seeds) != n:
-                raise ValueError(f"seed: {len(seeds)} seeds for {n} sub-environments")
-        episode = [self._episode_seed(i, s) for i, s in enumerate(seeds)]
-        obs = self._observation(*self._core.reset(episode))
-        if options and ("x" in options or "y" in options):
-            obs = self.set_states(options["x"], options["y"])
+        n, s = self.num_envs, self._shapes
+        seeds = self._seeds(seed)
+        given = _options(options)
+        # Checked before anything changes: a bad option leaves the environment as it was.
+        x = None if "x" not in given else _args.finite(given["x"], "options['x']", (n, s.dx))
+        y = None if "y" not in given else _args.finite(given["y"], "options['y']", (n, s.dy))
+        episode = [self._episode_seed(i, v) for i, v in enumerate(seeds)]
+        xb, yb, ib = self._core.reset(episode)
+        if x is not None or y is not None:
+            x = np.frombuffer(xb, dtype=np.float32).reshape(n, s.dx) if x is None else x
+            y = np.frombuffer(yb, dtype=np.float32).reshape(n, s.dy) if y is None else y
+            xb, yb, ib = self._core.set_states(np.ascontiguousarray(x).tobytes(), np.ascontiguousarray(y).tobytes())
+        obs = self._observation(xb, yb, ib)
         self._elapsed[:] = 0
         self._autoreset[:] = False
         return obs, {}
 
+    def _seeds(self, seed: Any) -> list[int | None]:
+        """The seed of every sub-environment: `seed + i` for one seed, or one each (None: from
+        the sub-environment's generator)."""
+        n = self.num_envs
+        if seed is None:
+            return [None] * n
+        if isinstance(seed, (numbers.Integral, np.bool_)):
+            first = _args.seed(seed)
+            if first + n - 1 > _args.MAX_SEED:
+                raise ValueError(
+                    f"seed = {first}: sub-environment {n - 1} would get seed {first + n - 1}, beyond 2**64 - 1"
+                )
+            return [first + i for i in range(n)]
+        if isinstance(seed, (str, bytes, Mapping)) or not hasattr(seed, "__len__"):
+            raise TypeError(f"seed: expected an integer, a list of {n} seeds or None, got {type(seed).__name__}")
+        seeds = list(seed)
+        if len(seeds) != n:
+            raise ValueError(f"seed: {len(seeds)} seeds for {n} sub-environments")
+        return [None if v is None else _args.seed(v, f"seed[{i}]") for i, v in enumerate(seeds)]
+
     def set_states(self, x: Any, y: Any) -> dict[str, np.ndarray]:
         """Puts sub-environment `i` into state `(x[i], y[i])`; returns the observation."""
         s, n = self._shapes, self.num_envs
-        x = np.ascontiguousarray(x, dtype=np.float32)
-        y = np.ascontiguousarray(y, dtype=np.float32)
-        if x.shape != (n, s.dx) or y.shape != (n, s.dy):
-            raise ValueError(f"x, y: shapes {x.shape} and {y.shape}, expected ({n}, {s.dx}) and ({n}, {s.dy})")
+        x = np.ascontiguousarray(_args.finite(x, "x", (n, s.dx)))
+        y = np.ascontiguousarray(_args.finite(y, "y", (n, s.dy)))
         return self._observation(*self._core.set_states(x.tobytes(), y.tobytes()))
 
     def step(self, actions: Any):
