@@ -231,8 +231,17 @@ enum Stdout {
 }
 
 fn run(cwd: Option<&Path>, args: &[String], stdout: Stdout) -> Output {
+    run_as(cwd, args, stdout, None)
+}
+
+/// As [`run`], as the user `uid` where given (and the group of the same number).
+fn run_as(cwd: Option<&Path>, args: &[String], stdout: Stdout, uid: Option<u32>) -> Output {
+    use std::os::unix::process::CommandExt;
     let mut c = Command::new(env!("CARGO_BIN_EXE_pgvl"));
     c.args(args).stdin(Stdio::null()).stderr(Stdio::piped());
+    if let Some(uid) = uid {
+        c.uid(uid).gid(uid);
+    }
     if let Some(d) = cwd {
         c.current_dir(d);
     }
@@ -352,7 +361,7 @@ fn stdout_on_a_full_device_is_one_line_and_exit_1_after_every_output_is_written(
 }
 
 /// Runs `cmd` with its output at `out` (and `--force`), expecting a refusal naming `needles`,
-/// and nothing changed in the fixture or in `scratch`.
+/// and nothing changed in the fixture or in `scratch`; run as the user `uid` where given.
 fn assert_refused(
     cmd: &Cmd,
     cwd: Option<&Path>,
@@ -360,10 +369,11 @@ fn assert_refused(
     out: &Path,
     condition: &str,
     needles: &[&str],
+    uid: Option<u32>,
 ) {
     let f = Fixture::get();
     let before = snapshot(scratch);
-    let o = run(cwd, &(cmd.args)(f, out.to_str().unwrap(), true), Stdout::Piped);
+    let o = run_as(cwd, &(cmd.args)(f, out.to_str().unwrap(), true), Stdout::Piped, uid);
     let row = format!("{} × {condition}", cmd.name);
     let mut all = vec![cmd.flag];
     all.extend_from_slice(needles);
@@ -375,19 +385,31 @@ fn assert_refused(
 #[test]
 fn a_read_only_output_folder_is_refused() {
     use std::os::unix::fs::PermissionsExt;
+    let mode = |p: &Path, m: u32| std::fs::set_permissions(p, std::fs::Permissions::from_mode(m)).unwrap();
     for cmd in commands() {
         let scratch = tempfile::tempdir().unwrap();
         let ro = scratch.path().join("ro");
         std::fs::create_dir(&ro).unwrap();
-        std::fs::set_permissions(&ro, std::fs::Permissions::from_mode(0o555)).unwrap();
-        if std::fs::write(ro.join("probe"), b"").is_ok() {
-            // Privileged (root ignores permissions): a read-only folder is not read-only here.
-            eprintln!("skipped: this user writes into read-only folders");
-            return;
+        mode(&ro, 0o555);
+        // Root ignores permissions: the command then runs as `nobody` (65534), which reads the
+        // fixture and the scratch folder but cannot write into `ro`.
+        let uid = std::fs::write(ro.join("probe"), b"").is_ok().then_some(65534);
+        if uid.is_some() {
+            std::fs::remove_file(ro.join("probe")).unwrap();
+            mode(scratch.path(), 0o755);
+            mode(&Fixture::get().root, 0o755);
         }
         let out = ro.join(output_name(&cmd));
-        assert_refused(&cmd, None, scratch.path(), &out, "read-only folder", &["Permission denied"]);
-        std::fs::set_permissions(&ro, std::fs::Permissions::from_mode(0o755)).unwrap();
+        assert_refused(
+            &cmd,
+            None,
+            scratch.path(),
+            &out,
+            "read-only folder",
+            &["cannot create the lock file", "Permission denied"],
+            uid,
+        );
+        mode(&ro, 0o755);
     }
 }
 
@@ -397,7 +419,7 @@ fn a_dangling_symbolic_link_is_refused() {
         let scratch = tempfile::tempdir().unwrap();
         let out = scratch.path().join(output_name(&cmd));
         std::os::unix::fs::symlink(scratch.path().join("nowhere"), &out).unwrap();
-        assert_refused(&cmd, None, scratch.path(), &out, "dangling link", &["dangling"]);
+        assert_refused(&cmd, None, scratch.path(), &out, "dangling link", &["dangling"], None);
         assert!(!scratch.path().join("nowhere").exists());
     }
 }
@@ -414,7 +436,7 @@ fn a_folder_pgvl_did_not_write_is_refused_even_with_a_config_json() {
             Writes::Folder(_) => "pgvl did not write it",
             Writes::File => "is a folder",
         };
-        assert_refused(&cmd, None, scratch.path(), &out, "foreign folder", &[needle]);
+        assert_refused(&cmd, None, scratch.path(), &out, "foreign folder", &[needle], None);
     }
 }
 
@@ -425,7 +447,7 @@ fn a_folder_of_another_pgvl_kind_is_refused_naming_it() {
         let scratch = tempfile::tempdir().unwrap();
         let (input, what) = cmd.other_kind;
         let out = PathBuf::from(f.path(input));
-        assert_refused(&cmd, None, scratch.path(), &out, "another kind", &[what]);
+        assert_refused(&cmd, None, scratch.path(), &out, "another kind", &[what], None);
     }
 }
 
@@ -436,7 +458,7 @@ fn the_working_folder_is_refused() {
         let cwd = scratch.path().join("here");
         std::fs::create_dir(&cwd).unwrap();
         let out = cwd.clone();
-        assert_refused(&cmd, Some(&cwd), scratch.path(), &out, "working folder", &["working folder"]);
+        assert_refused(&cmd, Some(&cwd), scratch.path(), &out, "working folder", &["working folder"], None);
         assert!(cwd.is_dir(), "{}: the working folder is gone", cmd.name);
     }
 }
