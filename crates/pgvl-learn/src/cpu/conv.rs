@@ -219,10 +219,32 @@ impl Simd for Avx2 {
     }
 }
 
-/// Whether this CPU runs the AVX2 + FMA build.
+/// Whether this CPU runs the AVX2 + FMA build (and the portable one is not forced).
 #[cfg(target_arch = "x86_64")]
 pub(crate) fn has_avx2_fma() -> bool {
+    #[cfg(test)]
+    if FORCE_PORTABLE.load(std::sync::atomic::Ordering::Relaxed) {
+        return false;
+    }
     std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
+}
+
+/// Set by tests to run the portable kernels on a CPU that has AVX2 and FMA.
+#[cfg(test)]
+static FORCE_PORTABLE: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Runs `f` with the portable kernels, whatever the CPU has (tests only). The switch is global:
+/// kernels that other tests run meanwhile take the portable lanes too, which give the same
+/// values, so they are checked on that path as well.
+#[cfg(test)]
+pub(crate) fn with_portable<T>(f: impl FnOnce() -> T) -> T {
+    use std::sync::atomic::Ordering;
+    static USERS: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let _one = USERS.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+    FORCE_PORTABLE.store(true, Ordering::Relaxed);
+    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
+    FORCE_PORTABLE.store(false, Ordering::Relaxed);
+    r.unwrap_or_else(|p| std::panic::resume_unwind(p))
 }
 
 // --- padded images ------------------------------------------------------------------------------

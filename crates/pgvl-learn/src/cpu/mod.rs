@@ -427,6 +427,116 @@ mod tests {
         }
     }
 
+    /// One random convolution of [`random_convolutions_match_burns_on_both_paths`].
+    #[derive(Debug, Clone, Copy)]
+    struct ConvCase {
+        spec: ConvSpec,
+        n: usize,
+        h: usize,
+        w: usize,
+        ci: usize,
+        co: usize,
+        relu: bool,
+        /// Whether x wants a gradient (the first layer of an encoder does not).
+        need_x: bool,
+        /// x as a strided view (a permuted NCHW tensor) rather than a contiguous one.
+        strided: bool,
+        threads: usize,
+    }
+
+    impl ConvCase {
+        fn draw(rng: &mut SplitMix64) -> Self {
+            let mut pick = |lo: usize, hi: usize| lo + rng.below((hi - lo + 1) as u64) as usize;
+            let transposed = pick(0, 1) == 1;
+            let k = pick(1, 5);
+            let spec = ConvSpec { transposed, k, s: pick(1, 4), p: pick(0, k - 1) };
+            Self {
+                spec,
+                n: pick(1, 4),
+                h: pick(1, 12),
+                w: pick(1, 12),
+                ci: pick(1, 9),
+                co: pick(1, 9),
+                relu: pick(0, 1) == 1,
+                need_x: pick(0, 3) > 0,
+                strided: pick(0, 2) == 0,
+                threads: pick(1, 4),
+            }
+        }
+    }
+
+    /// The output and the gradients of `Σ y · r` for x (`None` where it wants none), the weights
+    /// and the bias, with `f` on `threads` threads.
+    #[allow(clippy::too_many_arguments)]
+    fn conv_grads(
+        f: fn(Tensor<4>, Tensor<4>, Tensor<1>, ConvSpec, bool) -> Tensor<4>,
+        c: &ConvCase,
+        x: &Tensor<4>,
+        w: &Tensor<4>,
+        b: &Tensor<1>,
+        r: &Tensor<4>,
+    ) -> [Option<Vec<f32>>; 4] {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(c.threads).build().unwrap();
+        pool.install(|| {
+            let x = if c.need_x { x.clone().require_grad() } else { x.clone() };
+            let (w, b) = (w.clone().require_grad(), b.clone().require_grad());
+            let y = f(x.clone(), w.clone(), b.clone(), c.spec, c.relu);
+            let grads = (y.clone() * r.clone()).sum().backward();
+            [Some(vals(y)), x.grad(&grads).map(vals), w.grad(&grads).map(vals), b.grad(&grads).map(vals)]
+        })
+    }
+
+    /// A property test over random geometries: kernel 1-5, stride 1-4 (larger than the kernel
+    /// too), every padding below the kernel, convolutions and transposed ones, 1-4 images of
+    /// 1-12 pixels a side, 1-9 channels in and out, with and without ReLU, with and without x's
+    /// gradient, contiguous and strided inputs, 1-4 threads. The output and every gradient must
+    /// match burn's generic ops under autodiff on the AVX2 path (where the CPU has it) and on
+    /// the portable path forced on the same machine, with the same bits on both paths and on any
+    /// thread count; a shape the kernels decline runs through burn's op with burn's result.
+    #[test]
+    fn random_convolutions_match_burns_on_both_paths() {
+        let device = Device::default().autodiff();
+        let mut rng = SplitMix64::new(20);
+        let (mut taken, mut declined) = (0, 0);
+        for case in 0..300 {
+            let c = ConvCase::draw(&mut rng);
+            let ConvSpec { transposed, k, .. } = c.spec;
+            let shape = if c.strided { [c.n, c.ci, c.h, c.w] } else { [c.n, c.h, c.w, c.ci] };
+            let x = random(shape, &mut rng, &device);
+            let x = if c.strided { x.permute([0, 2, 3, 1]) } else { x };
+            let wshape = if transposed { [c.ci, c.co, k, k] } else { [c.co, c.ci, k, k] };
+            let (w, b) = (random(wshape, &mut rng, &device), random([c.co], &mut rng, &device));
+            let what = format!("case {case}: {c:?}");
+            if !conv_supported(&x, &w, &b, c.spec) {
+                // Burn's op decides (it computes an empty output or refuses): the same either way.
+                let theirs =
+                    std::panic::catch_unwind(|| vals(stock(x.clone(), w.clone(), b.clone(), c.spec, c.relu)));
+                let ours = std::panic::catch_unwind(|| {
+                    vals(conv_nhwc(x.clone(), w.clone(), b.clone(), c.spec, c.relu))
+                });
+                assert_eq!(ours.ok(), theirs.ok(), "{what}: a declined shape");
+                declined += 1;
+                continue;
+            }
+            taken += 1;
+            let r = random(stock(x.clone(), w.clone(), b.clone(), c.spec, c.relu).dims(), &mut rng, &device);
+            let theirs = conv_grads(stock, &c, &x, &w, &b, &r);
+            let fast = conv_grads(conv_nhwc, &c, &x, &w, &b, &r);
+            let portable = conv::with_portable(|| conv_grads(conv_nhwc, &c, &x, &w, &b, &r));
+            let one = conv_grads(conv_nhwc, &ConvCase { threads: 1, ..c }, &x, &w, &b, &r);
+            assert_eq!(fast[1].is_some(), c.need_x, "{what}: x's gradient");
+            for (name, i, tol) in [("y", 0, 1e-5), ("dx", 1, 1e-5), ("dw", 2, 1e-4), ("db", 3, 1e-4)] {
+                let (Some(t), Some(f)) = (&theirs[i], &fast[i]) else { continue };
+                let d = max_diff(f, t);
+                assert!(d < tol, "{what}: {name} differs from burn's by {d}");
+                assert_eq!(portable[i].as_ref(), Some(f), "{what}: {name} on the portable path");
+                assert_eq!(one[i].as_ref(), Some(f), "{what}: {name} on one thread");
+            }
+        }
+        // The draw must exercise both sides.
+        assert!(taken > 150 && declined > 10, "{taken} cases taken, {declined} declined");
+    }
+
     #[test]
     fn linear_layers_match_burns_own_and_repeat_on_any_thread_count() {
         let device = Device::default().autodiff();
@@ -456,6 +566,11 @@ mod tests {
                     let d = max_diff(&ours[i], &theirs[i]);
                     assert!(d < 1e-4, "{rows}×{d_in}→{d_out} relu {relu}: {what} differs by {d}");
                 }
+                assert_eq!(
+                    conv::with_portable(|| run(true)),
+                    ours,
+                    "{rows}×{d_in}→{d_out}: the portable path"
+                );
                 let on =
                     |n| rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap().install(|| run(true));
                 assert_eq!(on(1), on(2), "{rows}×{d_in}→{d_out}: the same bits on one and two threads");
@@ -522,6 +637,7 @@ mod tests {
                 let ours = run(true);
                 let what = format!("{rows} rows, widths {widths:?}, frozen {frozen:?}, relu {relu:?}");
                 assert_eq!(ours, run(false), "{what}: the layers' bits");
+                assert_eq!(conv::with_portable(|| run(true)), ours, "{what}: the portable path");
                 assert_eq!(ours[1].is_some(), x_grad, "{what}: x's gradient");
                 for (l, &f) in frozen.iter().enumerate() {
                     assert_eq!(ours[2 + 2 * l].is_none(), f, "{what}: layer {l}'s gradient");
@@ -599,8 +715,10 @@ mod tests {
         let mut rng = SplitMix64::new(4);
         let p = random([3, 1, 70, 90], &mut rng, &device);
         let t = random([3, 1, 70, 90], &mut rng, &device);
-        let run = |fast: bool| {
+        // The gradient with respect to the prediction, and to the target where it wants one.
+        let run = |fast: bool, target_grad: bool| {
             let p = p.clone().require_grad();
+            let t = if target_grad { t.clone().require_grad() } else { t.clone() };
             let l = if fast {
                 mse(p.clone(), t.clone())
             } else {
@@ -608,11 +726,17 @@ mod tests {
                 (d.clone() * d).mean()
             };
             let grads = (l.clone() * 3.0).backward();
-            [vals(l), vals(p.grad(&grads).unwrap())]
+            [Some(vals(l)), p.grad(&grads).map(vals), t.grad(&grads).map(vals)]
         };
-        let (ours, theirs) = (run(true), run(false));
-        assert!(max_diff(&ours[0], &theirs[0]) < 1e-6, "loss {:?} vs {:?}", ours[0], theirs[0]);
-        assert!(max_diff(&ours[1], &theirs[1]) < 1e-6, "gradient");
+        for target_grad in [false, true] {
+            let (ours, theirs) = (run(true, target_grad), run(false, target_grad));
+            assert_eq!(ours[2].is_some(), target_grad, "the target's gradient");
+            for (what, i) in [("loss", 0), ("d pred", 1), ("d target", 2)] {
+                let (Some(a), Some(b)) = (&ours[i], &theirs[i]) else { continue };
+                assert!(max_diff(a, b) < 1e-6, "{what}: {a:?} vs {b:?}");
+            }
+        }
+        let run = |fast| run(fast, true);
         let on = |n| rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap().install(|| run(true));
         assert_eq!(on(1), on(2));
     }
@@ -629,21 +753,38 @@ mod tests {
         assert!(!conv_supported(&x, &w, &b, spec));
         let ours = vals(conv_nhwc(x.clone(), w.clone(), b.clone(), spec, false));
         assert_eq!(ours, vals(stock(x.clone(), w, b.clone(), spec, false)));
-        // Weights for 5 input channels on a 3-channel image: declined, and burn's op refuses.
+        // Weights for 5 input channels on a 3-channel image: declined, and burn's op refuses it
+        // as it refuses it called directly.
         let w5 = random([4, 5, 3, 3], &mut rng, &device);
-        assert!(!conv_supported(&x, &w5, &b, ConvSpec { p: 1, ..spec }));
+        let spec = ConvSpec { p: 1, ..spec };
+        assert!(!conv_supported(&x, &w5, &b, spec));
+        let theirs = std::panic::catch_unwind(|| vals(stock(x.clone(), w5.clone(), b.clone(), spec, false)));
+        let ours =
+            std::panic::catch_unwind(|| vals(conv_nhwc(x.clone(), w5.clone(), b.clone(), spec, false)));
+        assert!(theirs.is_err() && ours.is_err(), "burn's op refuses the shape");
     }
 
     #[test]
     fn gradients_match_finite_differences() {
         let device = Device::default().autodiff();
         let mut rng = SplitMix64::new(5);
-        for (transposed, k, ci, co) in [(false, 3, 3, 9), (true, 4, 9, 3)] {
-            let spec = ConvSpec { transposed, k, s: 2, p: 1 };
+        // (transposed, k, s, p, ci, co): the encoders' and decoders' layers, a 1×1, a stride
+        // above the kernel, no padding, the widest padding.
+        for (transposed, k, s, p, ci, co) in [
+            (false, 3, 2, 1, 3, 9),
+            (true, 4, 2, 1, 9, 3),
+            (false, 1, 1, 0, 4, 2),
+            (false, 2, 3, 0, 2, 3),
+            (false, 5, 2, 4, 2, 2),
+            (true, 3, 1, 0, 3, 2),
+            (true, 2, 3, 1, 2, 4),
+        ] {
+            let spec = ConvSpec { transposed, k, s, p };
             let x = random([2, 5, 6, ci], &mut rng, &device);
             let wshape = if transposed { [ci, co, k, k] } else { [co, ci, k, k] };
             let w = random(wshape, &mut rng, &device);
             let b = random([co], &mut rng, &device);
+            assert!(conv_supported(&x, &w, &b, spec), "{spec:?}: pgvl's kernels take it");
             let r = random(conv_nhwc(x.clone(), w.clone(), b.clone(), spec, false).dims(), &mut rng, &device);
             let [_, dx, dw, _] = run(conv_nhwc, &x, &w, &b, &r, spec, false);
             // Σ y·r in f64 from the f32 outputs, at shifted inputs.
