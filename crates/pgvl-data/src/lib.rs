@@ -14,6 +14,7 @@ mod inspect;
 mod memory;
 mod shard;
 mod sheet;
+mod split;
 mod store;
 
 pub use error::{DataError, Result};
@@ -22,13 +23,14 @@ pub use expert::{
     GridPlan, GridPlannerConfig, LatticeField, StraightLineExpert,
 };
 pub use generate::{
-    DatasetConfig, EpisodeSplitConfig, GenerateReport, ImageSplitConfig, Progress, Split, SplitReport,
-    SplitsConfig, StartError, generate_all, generate_shard, render_steps, start_episode,
+    DatasetConfig, EpisodeSplitConfig, GenerateReport, ImageSplitConfig, Progress, SplitReport, SplitsConfig,
+    StartError, generate_all, generate_shard, render_steps, start_episode,
 };
 pub use inspect::{InspectReport, TensorSummary, inspect};
 pub use memory::{available_memory, read_file, read_text, show_bytes};
 pub use shard::{MAX_SHARDS, MergeReport, MergedSplit, SHARD, Shard, merge_shards};
 pub use sheet::{SheetConfig, write_contact_sheet};
+pub use split::Split;
 pub use store::{Dtype, SafetensorsFile, TensorInfo, TensorRef, write_safetensors};
 
 /// Format name written into every dataset file's metadata (`format`).

@@ -9,8 +9,9 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use crate::split::Split;
 use crate::store::{SafetensorsFile, TensorRef, write_safetensors};
-use crate::{DataError, Result, Split};
+use crate::{DataError, Result};
 
 /// Shard `index` of `count` (`0 <= index < count`), written `I/N` on the command line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

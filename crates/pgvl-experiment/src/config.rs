@@ -171,7 +171,7 @@ fn saved_config(json: serde_json::Value) -> serde_json::Value {
 }
 
 /// The `scale` an experiment's saved `config.json` names, if `path` is one.
-pub fn saved_scale(path: &Path) -> Option<crate::reproduce::Scale> {
+pub fn saved_scale(path: &Path) -> Option<crate::settings::Scale> {
     let text = std::fs::read_to_string(path).ok()?;
     let json: serde_json::Value = serde_json::from_str(&text).ok()?;
     json.get("config")?;

@@ -16,12 +16,14 @@ use std::path::Path;
 
 use pgvl_data::Expert;
 use pgvl_eval::{MethodSummary, Policy, RolloutConfig, TestTrajectory, rollout_all};
-use pgvl_learn::{Checkpoint, EpisodeSet, PolicyTrainConfig, StageDir, TrainProgress, Variant, train_policy};
+use pgvl_learn::{Checkpoint, EpisodeSet, PolicyTrainConfig, StageDir, TrainProgress, train_policy};
 use pgvl_world::{AnyWorld, SplitMix64, World, derive_seed};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::evaluate::{Trained, evaluate, test_trajectories};
+use crate::settings::Scale;
+pub use crate::settings::{DaggerConfig, DaggerRunConfig, ImageDaggerConfig, MAX_ROUNDS, MAX_SLACK};
 use crate::worlds::{WorldEntry, WorldExpert, WorldVisitor};
 use crate::{ExperimentError, Result};
 
@@ -77,7 +79,7 @@ pub fn dataset_source(dir: &Path, world: &str) -> Result<DatasetSource> {
             let cfg: W = serde_json::from_value(self.0).map_err(|e| e.to_string())?;
             cfg.validate_world().map_err(|e| e.to_string())?;
             let kind = cfg.world().map_err(|e| e.to_string())?.spec().name;
-            let policy = W::reproduce_defaults(crate::reproduce::Scale::Paper).policy;
+            let policy = W::reproduce_defaults(Scale::Paper).policy;
             Ok((DatasetSource { expert: cfg.expert(), policy }, kind))
         }
     }
@@ -86,119 +88,6 @@ pub fn dataset_source(dir: &Path, world: &str) -> Result<DatasetSource> {
         return Err(bad(&format!("a `{name}` config, but the data are of the `{world}` world")));
     }
     Ok(source)
-}
-
-/// DAgger's settings.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct DaggerConfig {
-    /// Rounds of rollouts, relabelling and retraining after the first π_mp (0: cloning alone).
-    pub rounds: usize,
-    /// β: in round r (1, 2, ...) each step of a rollout takes the expert's action with
-    /// probability β^r and the policy's otherwise (0: the policy alone).
-    pub beta: f64,
-    /// Rollouts per round, from the starts and layouts of this many planner trajectories,
-    /// drawn anew each round.
-    pub episodes: usize,
-    /// Steps a rollout runs beyond the length of the planner trajectory it starts from.
-    pub slack: usize,
-    /// Seed of the draws: the trajectories and which steps follow the expert.
-    pub seed: u64,
-}
-
-impl Default for DaggerConfig {
-    fn default() -> Self {
-        Self { rounds: 3, beta: 0.5, episodes: 1000, slack: 10, seed: 0 }
-    }
-}
-
-/// The most rounds one run takes.
-pub const MAX_ROUNDS: usize = 100;
-/// The longest slack, in steps.
-pub const MAX_SLACK: usize = 10_000;
-
-impl DaggerConfig {
-    /// Checks the fields (under `prefix`, e.g. `dagger.`), naming the first bad one.
-    pub fn validate(&self, prefix: &str) -> Result<()> {
-        let bad = |field: &str, value: String, expected: &str| {
-            Err(ExperimentError::input(format!("{prefix}{field} = {value}: expected {expected}")))
-        };
-        if self.rounds > MAX_ROUNDS {
-            return bad("rounds", self.rounds.to_string(), &format!("at most {MAX_ROUNDS}"));
-        }
-        if !(0.0..=1.0).contains(&self.beta) {
-            return bad("beta", self.beta.to_string(), "a number from 0 to 1");
-        }
-        if self.rounds > 0 && self.episodes == 0 {
-            return bad("episodes", "0".into(), "at least 1 rollout per round");
-        }
-        if self.slack > MAX_SLACK {
-            return bad("slack", self.slack.to_string(), &format!("at most {MAX_SLACK} steps"));
-        }
-        Ok(())
-    }
-}
-
-/// Everything `pgvl dagger` runs: π_mp's training stage and DAgger's settings.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct DaggerRunConfig {
-    /// π_mp's architecture and optimisation, the same in every round.
-    pub policy: PolicyTrainConfig,
-    /// The rounds.
-    pub dagger: DaggerConfig,
-}
-
-/// DAgger for the image policies of `pgvl reproduce` (its `dagger.*` keys): the chosen PGVL
-/// variant and BC from images, each given the same rounds of rollouts and relabelling.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct ImageDaggerConfig {
-    /// Rounds after the method trained on the demonstrations (0: no DAgger methods).
-    pub rounds: usize,
-    /// β, as in [`DaggerConfig::beta`].
-    pub beta: f64,
-    /// Rollouts per round, from the starts and layouts of this many planner trajectories
-    /// (the `plan` split), drawn anew each round.
-    pub episodes: usize,
-    /// Steps a rollout runs beyond the length of the planner trajectory it starts from.
-    pub slack: usize,
-    /// Seed of the draws.
-    pub seed: u64,
-    /// The PGVL variant trained by DAgger beside BC from images.
-    pub variant: Variant,
-}
-
-impl Default for ImageDaggerConfig {
-    fn default() -> Self {
-        let d = DaggerConfig::default();
-        Self {
-            rounds: 0,
-            beta: d.beta,
-            episodes: d.episodes,
-            slack: d.slack,
-            seed: d.seed,
-            variant: Variant::E2eY,
-        }
-    }
-}
-
-impl ImageDaggerConfig {
-    /// The rounds' schedule as [`DaggerConfig`].
-    pub fn schedule(&self) -> DaggerConfig {
-        DaggerConfig {
-            rounds: self.rounds,
-            beta: self.beta,
-            episodes: self.episodes,
-            slack: self.slack,
-            seed: self.seed,
-        }
-    }
-
-    /// Checks the fields (under `prefix`, e.g. `dagger.`), naming the first bad one.
-    pub fn validate(&self, prefix: &str) -> Result<()> {
-        self.schedule().validate(prefix)
-    }
 }
 
 /// One round: the data π_mp trained on and how it did.

@@ -23,6 +23,7 @@ pub mod evaluate;
 pub mod fs;
 pub mod out;
 pub mod reproduce;
+mod settings;
 pub mod worlds;
 
 pub use dagger::{

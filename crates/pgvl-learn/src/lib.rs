@@ -12,6 +12,7 @@
 //! Every stage writes a checkpoint folder ([`Checkpoint`]): weights in safetensors with
 //! PyTorch-style names, the normalisation statistics, the resolved config, per-epoch metrics.
 
+mod architecture;
 mod backend;
 mod bench;
 mod checkpoint;
@@ -33,10 +34,9 @@ pub use backend::{backend_name, device, flush_denormals};
 pub mod kernels {
     pub use crate::cpu::conv::{Geometry, Grads, Layer, backward, forward};
 }
+pub use architecture::{Architecture, CheckpointKind, Dims};
 pub use bench::{BenchLine, BenchNet, TrainFlops, bench_train, nominal_peak_gflops};
-pub use checkpoint::{
-    Architecture, Checkpoint, CheckpointConfig, CheckpointKind, Dims, Normalization, Weights,
-};
+pub use checkpoint::{Checkpoint, CheckpointConfig, Normalization, Weights};
 pub use data::{EpisodeSet, ImageSet, Stats};
 pub use error::{LearnError, Result};
 pub use fit::{EpochRecord, FitConfig, Schedule, StageDir, TrainProgress, remove_scratch};

@@ -2,8 +2,9 @@
 //! memory estimate for training, so that a config or a checkpoint asking for more than the
 //! machine has is refused with the estimate instead of aborting on allocation.
 
+use crate::architecture::{Architecture, Dims};
 use crate::nn::{EncoderConfig, PolicyConfig};
-use crate::{Architecture, Dims, LearnError, Result};
+use crate::{LearnError, Result};
 
 /// Parameters and per-sample activations of a network, in f32 values.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]

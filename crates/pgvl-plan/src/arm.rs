@@ -8,6 +8,7 @@ use pgvl_world::{Circle, PlanarArm, SplitMix64, derive_seed};
 use serde::{Deserialize, Serialize};
 
 pub use crate::arm_batch::{ArmBatchChecker, LANES, SPAN_MARGIN, sin_cos_lanes};
+pub use crate::lattice::{MAX_LATTICE_DOF, MAX_LATTICE_POINTS};
 use crate::rrt_connect::{shortcut_batched_until, shortcut_certified_until, shortcut_until};
 use crate::space::{BoxSpace, StateSpace, ValidityChecker, check_resolution, motion_valid};
 use crate::{PlanError, Result, RrtConnectConfig, rrt_connect, rrt_connect_batched, rrt_connect_certified};
@@ -364,7 +365,7 @@ impl ShortestConfig {
 
     fn validate_spacing(arm: &PlanarArm, spacing: f64) -> Result<()> {
         let points =
-            crate::reference::lattice_points(arm.joint_limits.iter().map(|&[lo, hi]| (lo, hi)), spacing);
+            crate::lattice::lattice_points(arm.joint_limits.iter().map(|&[lo, hi]| (lo, hi)), spacing);
         if !(spacing.is_finite() && spacing > 0.0 && points <= MAX_LATTICE_POINTS as f64) {
             return Err(PlanError::InvalidConfig {
                 field: "lattice",
@@ -375,14 +376,6 @@ impl ShortestConfig {
         Ok(())
     }
 }
-
-/// The lattice of [`solve_shortest`] is searched for arms of at most this many joints: each
-/// point has `3^joints - 1` neighbours, and start and goal join `5^joints - 1` points.
-pub const MAX_LATTICE_DOF: usize = 6;
-
-/// At most this many lattice points in [`solve_shortest`] (a spacing of 0.05 rad on the default
-/// arm's joint box is 2.6 million).
-pub const MAX_LATTICE_POINTS: usize = 4_000_000;
 
 /// Seed streams of [`solve_shortest`]'s own shortcuts, apart from the runs' streams.
 const LATTICE_STREAM: u64 = 1 << 40;

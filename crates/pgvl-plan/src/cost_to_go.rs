@@ -17,8 +17,9 @@
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
-use crate::arm::{MAX_LATTICE_DOF, MAX_LATTICE_POINTS};
-use crate::reference::{Ordered, lattice_offsets, lattice_points};
+use crate::lattice::{
+    Lattice, MAX_LATTICE_DOF, MAX_LATTICE_POINTS, Ordered, lattice_offsets, lattice_points,
+};
 use crate::space::{BoxSpace, SpanChecker, StateSpace, motion_valid_certified};
 use crate::{PlanError, Result};
 
@@ -79,12 +80,7 @@ const SAME_POINT: f64 = 1e-3;
 /// The cost-to-go from every lattice point to one goal; see the module description.
 #[derive(Clone, PartialEq)]
 pub struct CostToGo {
-    lo: Vec<f64>,
-    hi: Vec<f64>,
-    /// Steps per axis (points per axis minus one).
-    steps: Vec<usize>,
-    /// Points per axis.
-    sizes: Vec<usize>,
+    lattice: Lattice,
     goal: Vec<f64>,
     cfg: CostToGoConfig,
     /// The cost-to-go of each point (`f32::INFINITY` where the goal cannot be reached or the
@@ -104,7 +100,7 @@ impl std::fmt::Debug for CostToGo {
         let reached = self.cost.iter().filter(|c| c.is_finite()).count();
         f.debug_struct("CostToGo")
             .field("goal", &self.goal)
-            .field("sizes", &self.sizes)
+            .field("sizes", &self.lattice.sizes)
             .field("reached", &reached)
             .field("cfg", &self.cfg)
             .finish_non_exhaustive()
@@ -134,19 +130,10 @@ impl CostToGo {
                 expected: "a state inside the joint box",
             });
         }
-        let steps: Vec<usize> = space
-            .lo
-            .iter()
-            .zip(&space.hi)
-            .map(|(lo, hi)| (((hi - lo) / spacing).round() as usize).max(1))
-            .collect();
-        let sizes: Vec<usize> = steps.iter().map(|s| s + 1).collect();
-        let total: usize = sizes.iter().product();
+        let lattice = Lattice::new(space, spacing);
+        let total = lattice.total();
         let mut field = Self {
-            lo: space.lo.clone(),
-            hi: space.hi.clone(),
-            steps,
-            sizes,
+            lattice,
             goal: goal.to_vec(),
             goal_roomy: room.is_valid(goal),
             cfg: *cfg,
@@ -305,39 +292,22 @@ impl CostToGo {
         if roomy { d } else { d * (1.0 + self.cfg.penalty) }
     }
 
-    fn point(&self, mut index: usize, out: &mut [f64]) {
-        for (i, o) in out.iter_mut().enumerate() {
-            let k = index % self.sizes[i];
-            index /= self.sizes[i];
-            *o = self.lo[i] + (self.hi[i] - self.lo[i]) * k as f64 / self.steps[i] as f64;
-        }
+    fn point(&self, index: usize, out: &mut [f64]) {
+        self.lattice.point(index, out);
     }
 
-    fn coords(&self, mut index: usize, out: &mut [i64]) {
-        for (i, o) in out.iter_mut().enumerate() {
-            *o = (index % self.sizes[i]) as i64;
-            index /= self.sizes[i];
-        }
+    fn coords(&self, index: usize, out: &mut [i64]) {
+        self.lattice.coords(index, out);
     }
 
     /// The index of the point at `c + o`, `None` outside the lattice.
     fn flat_offset(&self, c: &[i64], o: &[i64]) -> Option<usize> {
-        let mut index = 0;
-        for i in (0..c.len()).rev() {
-            let k = c[i] + o[i];
-            if k < 0 || k >= self.sizes[i] as i64 {
-                return None;
-            }
-            index = index * self.sizes[i] + k as usize;
-        }
-        Some(index)
+        self.lattice.flat_offset(c, o)
     }
 
     /// The lattice points within [`REACH`] steps of the point nearest to `q`, in index order.
     fn near(&self, q: &[f64]) -> Vec<usize> {
-        let c: Vec<i64> = (0..q.len())
-            .map(|i| ((q[i] - self.lo[i]) / (self.hi[i] - self.lo[i]) * self.steps[i] as f64).round() as i64)
-            .collect();
+        let c = self.lattice.nearest(q);
         let zero = vec![0; q.len()];
         let mut out: Vec<usize> = self.flat_offset(&c, &zero).into_iter().collect();
         out.extend(self.near_offsets.iter().filter_map(|o| self.flat_offset(&c, o)));

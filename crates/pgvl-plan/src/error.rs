@@ -33,12 +33,12 @@ pub enum PlanError {
         expected: &'static str,
     },
     /// A motion-check resolution that is not a number > 0, or so fine that a motion across the
-    /// space would be checked at more than [`MAX_MOTION_STATES`](crate::MAX_MOTION_STATES)
-    /// states (which would take hours or never end).
+    /// space would be checked at more than `states` states
+    /// ([`MAX_MOTION_STATES`](crate::MAX_MOTION_STATES): a finer one would take hours or never
+    /// end).
     #[error(
-        "{field} = {}: expected a number >= {min:.3e} (the space's extent {extent:.4} / {} states, the most checked along one motion)",
-        show(*.value),
-        crate::MAX_MOTION_STATES
+        "{field} = {}: expected a number >= {min:.3e} (the space's extent {extent:.4} / {states} states, the most checked along one motion)",
+        show(*.value)
     )]
     Resolution {
         /// The setting's name.
@@ -49,6 +49,8 @@ pub enum PlanError {
         min: f64,
         /// The space's largest distance between two states.
         extent: f64,
+        /// The most states checked along one motion.
+        states: usize,
     },
     /// [`random_problems`](crate::arm::random_problems) drew no problem that it could keep
     /// within its budget of draws: the circles leave no valid start and goal, never block the

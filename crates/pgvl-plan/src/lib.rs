@@ -17,6 +17,7 @@ mod astar;
 mod cost_to_go;
 mod error;
 mod greedy;
+mod lattice;
 pub mod reference;
 mod rrt_connect;
 mod space;

@@ -20,7 +20,9 @@ use std::time::Instant;
 
 use pgvl_world::{SplitMix64, derive_seed};
 
-use crate::arm::{MAX_LATTICE_DOF, MAX_LATTICE_POINTS};
+use crate::lattice::{
+    Lattice, MAX_LATTICE_DOF, MAX_LATTICE_POINTS, Ordered, lattice_offsets, lattice_points,
+};
 use crate::space::{BoxSpace, SpanChecker, StateSpace, motion_valid_certified, path_length};
 use crate::{RrtConnectConfig, rrt_connect_certified, shortcut_certified};
 
@@ -127,51 +129,16 @@ pub(crate) fn lattice_path_until<V: SpanChecker + ?Sized>(
     {
         return None;
     }
-    let steps: Vec<usize> = space
-        .lo
-        .iter()
-        .zip(&space.hi)
-        .map(|(lo, hi)| (((hi - lo) / spacing).round() as usize).max(1))
-        .collect();
-    let sizes: Vec<usize> = steps.iter().map(|s| s + 1).collect();
-    let total: usize = sizes.iter().product();
-    let point = |mut index: usize, out: &mut [f64]| {
-        for i in 0..dim {
-            let k = index % sizes[i];
-            index /= sizes[i];
-            out[i] = space.lo[i] + (space.hi[i] - space.lo[i]) * k as f64 / steps[i] as f64;
-        }
-    };
-    let coords = |mut index: usize| -> Vec<usize> {
-        (0..dim)
-            .map(|i| {
-                let k = index % sizes[i];
-                index /= sizes[i];
-                k
-            })
-            .collect()
-    };
-    let flat = |c: &[i64]| -> Option<usize> {
-        let mut index = 0;
-        for i in (0..dim).rev() {
-            if c[i] < 0 || c[i] >= sizes[i] as i64 {
-                return None;
-            }
-            index = index * sizes[i] + c[i] as usize;
-        }
-        Some(index)
-    };
+    let lattice = Lattice::new(space, spacing);
+    let total = lattice.total();
+    let point = |index: usize, out: &mut [f64]| lattice.point(index, out);
     let offsets = |reach: i64| lattice_offsets(dim, reach);
     // Grid points within two steps of the nearest grid point to `q`.
+    let zero = vec![0; dim];
     let near = |q: &[f64]| -> Vec<usize> {
-        let c: Vec<i64> = (0..dim)
-            .map(|i| ((q[i] - space.lo[i]) / (space.hi[i] - space.lo[i]) * steps[i] as f64).round() as i64)
-            .collect();
-        let mut out: Vec<usize> = flat(&c).into_iter().collect();
-        for o in offsets(2) {
-            let n: Vec<i64> = c.iter().zip(&o).map(|(a, b)| a + b).collect();
-            out.extend(flat(&n));
-        }
+        let c = lattice.nearest(q);
+        let mut out: Vec<usize> = lattice.flat_offset(&c, &zero).into_iter().collect();
+        out.extend(offsets(2).iter().filter_map(|o| lattice.flat_offset(&c, o)));
         out
     };
     // Node `total` is the start, `total + 1` the goal.
@@ -216,11 +183,9 @@ pub(crate) fn lattice_path_until<V: SpanChecker + ?Sized>(
         let mut next: Vec<usize> = if u == s_node {
             near(start)
         } else {
-            let c: Vec<i64> = coords(u).into_iter().map(|v| v as i64).collect();
-            neighbours
-                .iter()
-                .filter_map(|o| flat(&c.iter().zip(o).map(|(a, b)| a + b).collect::<Vec<i64>>()))
-                .collect()
+            let mut c = vec![0; dim];
+            lattice.coords(u, &mut c);
+            neighbours.iter().filter_map(|o| lattice.flat_offset(&c, o)).collect()
         };
         if u != s_node && goal_links.contains(&u) {
             next.push(g_node);
@@ -258,48 +223,6 @@ pub(crate) fn lattice_path_until<V: SpanChecker + ?Sized>(
     }
     path.reverse();
     Some(path)
-}
-
-/// How many points the lattice of about `spacing` has in a box of `[lo, hi]` axes (as a float,
-/// so that a fine spacing cannot overflow): each axis gets the whole number of equal steps
-/// closest to `(hi - lo) / spacing`, at least one.
-pub(crate) fn lattice_points(bounds: impl Iterator<Item = (f64, f64)>, spacing: f64) -> f64 {
-    bounds.map(|(lo, hi)| ((hi - lo) / spacing).round().max(1.0) + 1.0).product()
-}
-
-/// The offsets within `reach` steps on each of `dim` axes, except zero, the first axis fastest.
-pub(crate) fn lattice_offsets(dim: usize, reach: i64) -> Vec<Vec<i64>> {
-    let width = (2 * reach + 1) as usize;
-    (0..width.pow(dim as u32))
-        .map(|mut k| {
-            (0..dim)
-                .map(|_| {
-                    let o = (k % width) as i64 - reach;
-                    k /= width;
-                    o
-                })
-                .collect::<Vec<i64>>()
-        })
-        .filter(|o| o.iter().any(|&v| v != 0))
-        .collect()
-}
-
-/// A total order on the non-NaN distances of a search (here and in [`crate::CostToGo`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct Ordered(pub(crate) f64);
-
-impl Eq for Ordered {}
-
-impl PartialOrd for Ordered {
-    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
-        Some(self.cmp(other))
-    }
-}
-
-impl Ord for Ordered {
-    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
-        self.0.total_cmp(&other.0)
-    }
 }
 
 #[cfg(test)]

@@ -114,7 +114,13 @@ pub fn check_resolution<S: StateSpace + ?Sized>(
     }
     let min = extent / MAX_MOTION_STATES as f64;
     if !(resolution.is_finite() && resolution > 0.0 && resolution >= min) {
-        return Err(crate::PlanError::Resolution { field, value: resolution, min, extent });
+        return Err(crate::PlanError::Resolution {
+            field,
+            value: resolution,
+            min,
+            extent,
+            states: MAX_MOTION_STATES,
+        });
     }
     Ok(())
 }

@@ -6,6 +6,7 @@
 //! [`World::reset`] or [`World::sample_scene`], through the portable [`SplitMix64`] generator,
 //! so the same seed gives the same episode on every machine and thread count.
 
+mod any;
 mod arm;
 mod dynamics;
 mod error;
@@ -15,6 +16,7 @@ mod render;
 mod rng;
 mod world;
 
+pub use any::{AnyWorld, WorldBuilder, register_world};
 pub use arm::{Circle, PlanarArm, segment_point_distance_sq};
 pub use dynamics::{ArmDynamics, KinematicArm};
 pub use error::{Result, WorldError};
@@ -27,4 +29,4 @@ pub use reacher::{
 };
 pub use render::{ARM, GHOST, GOAL_MARKER, GOAL_MARKER_RADIUS, OBSTACLE};
 pub use rng::{SplitMix64, derive_seed};
-pub use world::{AnyWorld, DynWorld, Step, World, WorldBuilder, WorldSpec, register_world};
+pub use world::{DynWorld, Step, World, WorldSpec};

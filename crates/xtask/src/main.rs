@@ -4,6 +4,9 @@
 //! the `mujoco` feature of `pgvl-mujoco` links it from. The library comes out of PyPI's
 //! `mujoco==3.17.0` wheel (a zip file), fetched with `python3 -m pip download` and checked against
 //! a pinned sha256; Python is needed for the download only, not at run time.
+//!
+//! `cargo import-cycles` lists the import circles between the top-level modules of every crate
+//! (`cycles.rs`; a test keeps the workspace free of them).
 
 use std::ffi::OsStr;
 use std::fmt;
@@ -15,6 +18,8 @@ use std::process::{Command, ExitCode, Stdio};
 use std::time::Instant;
 
 use sha2::{Digest, Sha256};
+
+mod cycles;
 
 /// The MuJoCo release that mujoco-rs `=7.0.0+mj-3.17.0` checks for at run time.
 const MUJOCO_VERSION: &str = "3.17.0";
@@ -32,6 +37,7 @@ const LINK_NAME: &str = "libmujoco.so";
 #[derive(Debug)]
 enum Error {
     Usage(String),
+    Cycles(String),
     Io { what: String, path: PathBuf, source: io::Error },
     PipMissing(String),
     PipFailed { status: String, stderr: String },
@@ -43,7 +49,8 @@ enum Error {
 impl fmt::Display for Error {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Error::Usage(got) => write!(f, "unknown task {got:?}; expected `setup-mujoco`"),
+            Error::Usage(got) => write!(f, "unknown task {got:?}; expected `setup-mujoco` or `cycles`"),
+            Error::Cycles(list) => write!(f, "import circles: {list}"),
             Error::Io { what, path, source } => write!(f, "{what} {}: {source}", path.display()),
             Error::PipMissing(why) => write!(
                 f,
@@ -79,6 +86,7 @@ fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let result = match args.as_slice() {
         [task] if task == "setup-mujoco" => setup_mujoco(),
+        [task] if task == "cycles" => import_cycles(),
         _ => Err(Error::Usage(args.join(" ").chars().take(200).collect())),
     };
     match result {
@@ -91,6 +99,17 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// The import circles of every crate, one line each; an error if there is one.
+fn import_cycles() -> Result<String, Error> {
+    let crates = workspace_root().join("crates");
+    let found = cycles::find(&crates).map_err(io_err("cannot read", &crates))?;
+    if found.is_empty() {
+        return Ok("no import circles between the top-level modules of any crate".into());
+    }
+    let lines: Vec<String> = found.iter().map(|(c, m)| format!("{c}: {}", m.join(" -> "))).collect();
+    Err(Error::Cycles(lines.join("; ")))
 }
 
 /// The workspace root: two levels above this crate's manifest.

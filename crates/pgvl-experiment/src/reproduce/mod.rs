@@ -25,12 +25,13 @@ use std::time::Instant;
 
 use pgvl_eval::{MethodSummary, RolloutConfig, RolloutKind};
 use pgvl_learn::{
-    AutoencoderTrainConfig, BaselineTrainConfig, Checkpoint, EpisodeSet, ImageSet, PolicyTrainConfig,
-    StageDir, TrainProgress, Variant, VisuomotorTrainConfig,
+    BaselineTrainConfig, Checkpoint, EpisodeSet, ImageSet, StageDir, TrainProgress, Variant,
+    VisuomotorTrainConfig,
 };
 use serde::{Deserialize, Serialize};
 
 use crate::fs::write_atomic;
+pub use crate::settings::{ReproduceConfig, Scale};
 use crate::worlds::WorldEntry;
 use crate::{ExperimentError, Result};
 
@@ -50,38 +51,6 @@ use report::{csv, report};
 pub use seeds::{MAX_SEEDS, SeedResults, SeedRow, run_seeds, seeded, t_interval};
 pub use stages::StageTime;
 use stages::{execute, fingerprint, reused};
-
-/// The size presets of `pgvl reproduce --scale`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Scale {
-    /// The paper's dataset sizes and our default epochs.
-    Paper,
-    /// The same pipeline on small data, in a few minutes.
-    Quick,
-}
-
-/// The full config of `pgvl reproduce <world>`, saved as `DIR/config.json`; `D` is the world's
-/// `generate` config.
-#[derive(Debug, Clone, Default, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct ReproduceConfig<D> {
-    /// The datasets.
-    pub data: D,
-    /// π_mp (Eq. 1).
-    pub policy: PolicyTrainConfig,
-    /// The autoencoder (Eq. 2).
-    pub autoencoder: AutoencoderTrainConfig,
-    /// The six variants (Eq. 4).
-    pub visuomotor: VisuomotorTrainConfig,
-    /// Both baselines.
-    pub baseline: BaselineTrainConfig,
-    /// Rollouts.
-    pub eval: RolloutConfig,
-    /// DAgger with the planner as the expert for one PGVL variant and for BC from images
-    /// (`rounds = 0`: neither).
-    pub dagger: crate::dagger::ImageDaggerConfig,
-}
 
 impl<D: WorldEntry> ReproduceConfig<D> {
     /// The config at `scale` (the world's preset) with a file's and `--set`'s keys over it, checked.

@@ -5,7 +5,7 @@ use pgvl_world::{AnyWorld, GridConfig, GridObstacleConfig, GridWorld};
 use serde::{Deserialize, Serialize};
 
 use super::{Paper, Preset, WithObstacles, WorldEntry, WorldExpert};
-use crate::reproduce::{ReproduceConfig, Scale};
+use crate::settings::{ReproduceConfig, Scale};
 use crate::{ExperimentError, Result};
 
 /// The full, resolved configuration of `pgvl generate grid` (`OBSTACLES = false`) and of

@@ -9,7 +9,7 @@ use pgvl_world::{AnyWorld, World};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
-use crate::reproduce::{ReproduceConfig, Scale};
+use crate::settings::{ReproduceConfig, Scale};
 use crate::{ExperimentError, Result};
 
 mod expert;

@@ -9,7 +9,7 @@ use pgvl_world::{AnyWorld, ArmObstacleConfig, ReacherConfig};
 use serde::{Deserialize, Serialize};
 
 use super::{Paper, Preset, WithObstacles, WorldEntry, WorldExpert};
-use crate::reproduce::{ReproduceConfig, Scale};
+use crate::settings::{ReproduceConfig, Scale};
 use crate::{ExperimentError, Result};
 
 /// The full, resolved configuration of `pgvl generate reacher` (`OBSTACLES = false`) and of

@@ -11,7 +11,8 @@ use burn::tensor::{Device, Tensor, TensorData};
 use pgvl_world::{SplitMix64, derive_seed};
 use serde::{Deserialize, Serialize};
 
-use crate::checkpoint::{Architecture, CheckpointConfig, Dims, write_json};
+use crate::architecture::{Architecture, Dims};
+use crate::checkpoint::{CheckpointConfig, write_json};
 use crate::fit::{Part, Saver, StageDir, Task, fit};
 use crate::nn::{
     Autoencoder, Decoder, Encoder, EncoderConfig, EnvDecoder, Head, ImageBc, LatentMap, MAX_JOINT_COMPONENTS,
