@@ -14,6 +14,16 @@ pub enum RolloutKind {
     Horizon,
 }
 
+impl RolloutKind {
+    /// Its name in reports and files: `exact` or `horizon`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Exact => "exact",
+            Self::Horizon => "horizon",
+        }
+    }
+}
+
 /// The metrics of one rollout against its ground truth.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrajectoryMetrics {

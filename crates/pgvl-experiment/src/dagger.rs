@@ -326,6 +326,91 @@ fn collect_round(
     Ok(added)
 }
 
+/// `pgvl dagger` as one call: DAgger for π_mp ([`dagger`]) on the `plan` and `test` splits of
+/// the dataset folder `data`, labelled by the planner of `source` (from [`dataset_source`]),
+/// with `cfg`, into the folder `dir` (created if missing): `config.json` (`cfg`, which
+/// `--config` reads back), `round-0` .. `round-R`, `dagger.json` (`data` and every round) and
+/// `report.md` (a table of the rounds). Calls `on_round` after every round.
+#[allow(clippy::too_many_arguments)]
+pub fn run(
+    data: &Path,
+    plan: &EpisodeSet,
+    test: &EpisodeSet,
+    source: &DatasetSource,
+    cfg: &DaggerRunConfig,
+    dir: &Path,
+    progress: &dyn TrainProgress,
+    on_round: &mut dyn FnMut(&DaggerRound),
+) -> Result<Vec<DaggerRound>> {
+    cfg.policy.validate("policy.")?;
+    std::fs::create_dir_all(dir).map_err(ExperimentError::io("creating", dir))?;
+    write_json(&dir.join("config.json"), cfg)?;
+    let rounds = dagger(plan, test, &source.expert, &cfg.policy, &cfg.dagger, dir, progress, on_round)?;
+    write_json(
+        &dir.join("dagger.json"),
+        &serde_json::json!({ "data": data.display().to_string(), "rounds": rounds }),
+    )?;
+    let path = dir.join("report.md");
+    crate::fs::write_atomic(&path, report(data, plan, cfg, &rounds).as_bytes())
+        .map_err(ExperimentError::io("writing", &path))?;
+    Ok(rounds)
+}
+
+/// Writes `v` as pretty JSON and a newline to `path`, atomically.
+fn write_json(path: &Path, v: &impl Serialize) -> Result<()> {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let text = serde_json::to_string_pretty(v).map_err(ExperimentError::json(name))? + "\n";
+    crate::fs::write_atomic(path, text.as_bytes()).map_err(ExperimentError::io("writing", path))
+}
+
+/// One line about a round, for the terminal.
+pub fn round_line(r: &DaggerRound) -> String {
+    format!(
+        "round {}: {} rows ({} added, {} states the planner refused), beta {:.3}, rollouts collided {:.1}%, {:.1} s",
+        r.round,
+        r.rows,
+        r.added,
+        r.refused,
+        r.beta,
+        r.rollout_collision_rate * 100.0,
+        r.seconds
+    )
+}
+
+/// `report.md` of [`run`]: one table row per round and rollout length.
+fn report(data: &Path, plan: &EpisodeSet, cfg: &DaggerRunConfig, rounds: &[DaggerRound]) -> String {
+    use std::fmt::Write as _;
+    let mut s = format!(
+        "# pgvl dagger ({})\n\nπ_mp trained by DAgger on `{}`: {} rounds of {} rollouts (β = {}), the planner \
+         relabelling every visited state. Round 0 is π_mp on the planner data alone.\n\n",
+        plan.world,
+        data.display(),
+        cfg.dagger.rounds,
+        cfg.dagger.episodes,
+        cfg.dagger.beta
+    );
+    s += "| round | rows | added | refused | rollout | success % | collision % | goal deviation avg | trajectory error |\n";
+    s += "|---|---|---|---|---|---|---|---|---|\n";
+    for r in rounds {
+        for m in &r.methods {
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {} | {} | {:.1} | {:.1} | {:.4} | {:.4} |",
+                r.round,
+                r.rows,
+                r.added,
+                r.refused,
+                m.rollout.name(),
+                m.success_rate * 100.0,
+                m.collision_rate * 100.0,
+                m.goal_deviation_avg,
+                m.trajectory_error_avg
+            );
+        }
+    }
+    s
+}
+
 /// Refuses `dagger.episodes` beyond the `n` trajectories of `split` that rollouts start from:
 /// a round would silently roll out fewer than asked.
 pub fn check_episodes(cfg: &DaggerConfig, n: usize, split: &EpisodeSet) -> Result<()> {

@@ -192,10 +192,7 @@ pub fn summary_line(m: &MethodSummary) -> String {
     format!(
         "{:<12} {:<7} success {:6.2}%{acc} goal deviation avg {:.4} worst {:.4} trajectory error {:.4}{}",
         m.name,
-        match m.rollout {
-            RolloutKind::Exact => "exact",
-            RolloutKind::Horizon => "horizon",
-        },
+        m.rollout.name(),
         m.success_rate * 100.0,
         m.goal_deviation_avg,
         m.goal_deviation_worst,

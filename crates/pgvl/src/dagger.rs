@@ -2,9 +2,9 @@
 //! (`pgvl_experiment::dagger`), each round's checkpoint and scores in one folder.
 
 use crate::stdout::{out, outln};
-use std::fmt::Write as _;
 
 use anyhow::Context;
+use pgvl_experiment::dagger::round_line;
 use pgvl_experiment::{DaggerRound, DaggerRunConfig, summary_line};
 use pgvl_learn::EpisodeSet;
 
@@ -33,7 +33,7 @@ pub(crate) fn run(args: DaggerArgs, quiet: bool) -> anyhow::Result<()> {
     if let Some(seed) = args.seed {
         sets.extend(["policy.fit.seed", "dagger.seed"].iter().map(|k| format!("{k}={seed}")));
     }
-    let base = DaggerRunConfig { policy: source.policy, dagger: Default::default() };
+    let base = DaggerRunConfig { policy: source.policy.clone(), dagger: Default::default() };
     let cfg: DaggerRunConfig = config::resolve_from(base, args.layers.config.as_deref(), &sets)?;
     if args.print_config {
         out!("{}", toml::to_string(&cfg)?);
@@ -52,10 +52,6 @@ pub(crate) fn run(args: DaggerArgs, quiet: bool) -> anyhow::Result<()> {
     if work.exists() {
         std::fs::remove_dir_all(&work).with_context(|| format!("removing {}", work.display()))?;
     }
-    std::fs::create_dir_all(&work)
-        .map_err(|e| BadInput(format!("--out {}: cannot write there ({e})", out.display())))?;
-    let saved = serde_json::to_string_pretty(&cfg)? + "\n";
-    crate::output::write_atomic(&work.join("config.json"), saved.as_bytes())?;
 
     let bar = TrainBar::new(quiet);
     let mut print_round = |r: &DaggerRound| {
@@ -64,16 +60,8 @@ pub(crate) fn run(args: DaggerArgs, quiet: bool) -> anyhow::Result<()> {
             bar_println(&bar, quiet, &format!("  {}", summary_line(m)));
         }
     };
-    let result = pgvl_experiment::dagger(
-        &plan,
-        &test,
-        &source.expert,
-        &cfg.policy,
-        &cfg.dagger,
-        &work,
-        &bar,
-        &mut print_round,
-    );
+    let result =
+        pgvl_experiment::dagger::run(&args.data, &plan, &test, &source, &cfg, &work, &bar, &mut print_round);
     drop(bar);
     let rounds = match result {
         Ok(r) => r,
@@ -82,12 +70,6 @@ pub(crate) fn run(args: DaggerArgs, quiet: bool) -> anyhow::Result<()> {
             return Err(if e.is_bad_input() { BadInput(e.to_string()).into() } else { e.into() });
         }
     };
-    let json = serde_json::json!({ "data": args.data.display().to_string(), "rounds": rounds });
-    crate::output::write_atomic(
-        &work.join("dagger.json"),
-        (serde_json::to_string_pretty(&json)? + "\n").as_bytes(),
-    )?;
-    crate::output::write_atomic(&work.join("report.md"), report(&args, &plan, &cfg, &rounds).as_bytes())?;
     crate::output::write_marker(&work, FolderKind::Dagger)?;
     crate::output::move_into_place(&work, out)
         .with_context(|| format!("moving the run to {}", out.display()))?;
@@ -105,53 +87,4 @@ fn bar_println(bar: &TrainBar, quiet: bool, line: &str) {
     if quiet || !bar.println(line) {
         outln!("{line}");
     }
-}
-
-fn round_line(r: &DaggerRound) -> String {
-    format!(
-        "round {}: {} rows ({} added, {} states the planner refused), beta {:.3}, rollouts collided {:.1}%, {:.1} s",
-        r.round,
-        r.rows,
-        r.added,
-        r.refused,
-        r.beta,
-        r.rollout_collision_rate * 100.0,
-        r.seconds
-    )
-}
-
-/// `report.md`: one table row per round and rollout length.
-fn report(args: &DaggerArgs, plan: &EpisodeSet, cfg: &DaggerRunConfig, rounds: &[DaggerRound]) -> String {
-    let mut s = format!(
-        "# pgvl dagger ({})\n\nπ_mp trained by DAgger on `{}`: {} rounds of {} rollouts (β = {}), the planner \
-         relabelling every visited state. Round 0 is π_mp on the planner data alone.\n\n",
-        plan.world,
-        args.data.display(),
-        cfg.dagger.rounds,
-        cfg.dagger.episodes,
-        cfg.dagger.beta
-    );
-    s += "| round | rows | added | refused | rollout | success % | collision % | goal deviation avg | trajectory error |\n";
-    s += "|---|---|---|---|---|---|---|---|---|\n";
-    for r in rounds {
-        for m in &r.methods {
-            let _ = writeln!(
-                s,
-                "| {} | {} | {} | {} | {} | {:.1} | {:.1} | {:.4} | {:.4} |",
-                r.round,
-                r.rows,
-                r.added,
-                r.refused,
-                match m.rollout {
-                    pgvl_eval::RolloutKind::Exact => "exact",
-                    pgvl_eval::RolloutKind::Horizon => "horizon",
-                },
-                m.success_rate * 100.0,
-                m.collision_rate * 100.0,
-                m.goal_deviation_avg,
-                m.trajectory_error_avg
-            );
-        }
-    }
-    s
 }

@@ -107,7 +107,7 @@ fn run_world<D: WorldEntry>(args: ReproduceArgs, quiet: bool) -> anyhow::Result<
             outln!(
                 "{:<12} {:<7} success {:6.2}% [{:.2}, {:.2}] over {seeds} seeds{}",
                 row.name,
-                if row.rollout == pgvl_eval::RolloutKind::Exact { "exact" } else { "horizon" },
+                row.rollout.name(),
                 row.mean,
                 row.low,
                 row.high,

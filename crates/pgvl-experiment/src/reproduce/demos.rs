@@ -332,7 +332,7 @@ fn demos_csv(points: &[DemoPoint]) -> String {
             "{},{},{},{},{},{},{},{},{}",
             p.name,
             p.demos.map(|n| n.to_string()).unwrap_or_default(),
-            seeds::kind_name(p.rollout),
+            p.rollout.name(),
             p.metric,
             p.values.len(),
             p.mean,
@@ -425,7 +425,7 @@ fn demos_report<D: WorldEntry>(r: &DemoResults, figures: &[String]) -> String {
     }
     for kind in [RolloutKind::Exact, RolloutKind::Horizon] {
         for metric in &metrics {
-            let _ = writeln!(s, "## {metric}, {} rollouts\n", seeds::kind_name(kind));
+            let _ = writeln!(s, "## {metric}, {} rollouts\n", kind.name());
             let _ = write!(s, "| method |");
             for n in &r.counts {
                 let _ = write!(s, " {n} |");

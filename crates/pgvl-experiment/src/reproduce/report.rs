@@ -29,7 +29,7 @@ pub(super) fn csv(methods: &[MethodSummary]) -> String {
         "name,rollout,success_rate,goal_deviation_avg,goal_deviation_worst,trajectory_error_avg,policy_error_avg,policy_accuracy_avg,policy_accuracy_worst,collision_rate\n",
     );
     for m in methods {
-        let kind = if m.rollout == RolloutKind::Exact { "exact" } else { "horizon" };
+        let kind = m.rollout.name();
         let _ = writeln!(
             s,
             "{},{kind},{},{},{},{},{},{},{},{}",

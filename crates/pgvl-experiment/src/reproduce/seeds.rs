@@ -215,10 +215,6 @@ fn summarise_seeds<D: WorldEntry>(runs: &[Results]) -> Vec<SeedRow> {
     rows
 }
 
-pub(super) fn kind_name(k: RolloutKind) -> &'static str {
-    if k == RolloutKind::Exact { "exact" } else { "horizon" }
-}
-
 fn seeds_csv(rows: &[SeedRow]) -> String {
     let mut s =
         String::from("name,rollout,metric,seeds,mean,ci95_low,ci95_high,paper,paper_vs_interval,values\n");
@@ -228,7 +224,7 @@ fn seeds_csv(rows: &[SeedRow]) -> String {
             s,
             "{},{},{},{},{},{},{},{},{},{}",
             r.name,
-            kind_name(r.rollout),
+            r.rollout.name(),
             r.metric,
             r.values.len(),
             r.mean,
@@ -252,7 +248,7 @@ fn seeds_report<D: WorldEntry>(r: &SeedResults) -> String {
         r.interval
     );
     for kind in [RolloutKind::Exact, RolloutKind::Horizon] {
-        let _ = writeln!(s, "## {} rollouts\n", kind_name(kind));
+        let _ = writeln!(s, "## {} rollouts\n", kind.name());
         let _ = writeln!(s, "| method | metric | mean | 95 % interval | paper | paper vs interval |");
         let _ = writeln!(s, "|---|---|---|---|---|---|");
         for row in r.rows.iter().filter(|x| x.rollout == kind) {
