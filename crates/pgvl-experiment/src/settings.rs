@@ -21,6 +21,27 @@ pub enum Scale {
     Quick,
 }
 
+impl Scale {
+    /// Every scale.
+    pub const ALL: [Scale; 2] = [Scale::Paper, Scale::Quick];
+
+    /// The name on the command line and in a saved `config.json`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Paper => "paper",
+            Self::Quick => "quick",
+        }
+    }
+
+    /// One line for `--help`.
+    pub fn about(self) -> &'static str {
+        match self {
+            Self::Paper => "The paper's dataset sizes and our default epochs",
+            Self::Quick => "The same pipeline on small data, in a few minutes",
+        }
+    }
+}
+
 /// The full config of `pgvl reproduce <world>`, saved as `DIR/config.json`; `D` is the world's
 /// `generate` config.
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]

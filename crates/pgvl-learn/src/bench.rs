@@ -31,6 +31,29 @@ pub enum BenchNet {
     Visuomotor,
 }
 
+impl BenchNet {
+    /// Every network.
+    pub const ALL: [BenchNet; 3] = [BenchNet::Policy, BenchNet::Autoencoder, BenchNet::Visuomotor];
+
+    /// The name `pgvl bench train --model` takes.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Policy => "policy",
+            Self::Autoencoder => "autoencoder",
+            Self::Visuomotor => "visuomotor",
+        }
+    }
+
+    /// One line for `--help`.
+    pub fn about(self) -> &'static str {
+        match self {
+            Self::Policy => "π_mp on the planner data",
+            Self::Autoencoder => "The autoencoder on the unlabelled images",
+            Self::Visuomotor => "The E2E visuomotor network on the image demonstrations",
+        }
+    }
+}
+
 /// One line of `pgvl bench train`.
 #[derive(Debug, Clone, Serialize)]
 pub struct BenchLine {

@@ -33,11 +33,22 @@ pub enum SimKind {
 }
 
 impl SimKind {
+    /// Every simulator.
+    pub const ALL: [SimKind; 2] = [SimKind::Kinematic, SimKind::Mujoco];
+
     /// The name written in configs.
     pub fn name(self) -> &'static str {
         match self {
             Self::Kinematic => "kinematic",
             Self::Mujoco => "mujoco",
+        }
+    }
+
+    /// One line for `--help`.
+    pub fn about(self) -> &'static str {
+        match self {
+            Self::Kinematic => "The analytic arm: each clipped step is realised exactly (no install needed)",
+            Self::Mujoco => "MuJoCo 3.17 with position actuators (builds with `--features mujoco` only)",
         }
     }
 }

@@ -111,61 +111,37 @@ fn world_names() -> clap::builder::PossibleValuesParser {
     )
 }
 
-/// The size presets of `reproduce --scale`.
-#[derive(Clone, Copy, ValueEnum)]
-enum ScaleName {
-    /// The paper's dataset sizes and our default epochs.
-    Paper,
-    /// The same pipeline on small data, in a few minutes.
-    Quick,
+/// A flag's value among a library type's `choices` (`T::ALL`), by their `name`, each listed
+/// with its `about` line in `--help`: the library's enum, not a copy of it.
+fn choice<T: Copy + Send + Sync + 'static>(
+    choices: &'static [T],
+    name: fn(T) -> &'static str,
+    about: fn(T) -> &'static str,
+) -> impl clap::builder::TypedValueParser<Value = T> {
+    use clap::builder::TypedValueParser as _;
+    clap::builder::PossibleValuesParser::new(
+        choices.iter().map(move |&c| clap::builder::PossibleValue::new(name(c)).help(about(c))),
+    )
+    // The parser above admits only the names of `choices`.
+    .map(move |s: String| choices.iter().copied().find(|&c| name(c) == s).unwrap_or(choices[0]))
 }
 
-impl ScaleName {
-    fn scale(self) -> pgvl_experiment::reproduce::Scale {
-        match self {
-            Self::Paper => pgvl_experiment::reproduce::Scale::Paper,
-            Self::Quick => pgvl_experiment::reproduce::Scale::Quick,
-        }
-    }
+/// `--scale`'s values: [`pgvl_experiment::reproduce::Scale`].
+fn scales() -> impl clap::builder::TypedValueParser<Value = pgvl_experiment::reproduce::Scale> {
+    use pgvl_experiment::reproduce::Scale;
+    choice(&Scale::ALL, Scale::name, Scale::about)
 }
 
-/// The networks of `bench train --model`.
-#[derive(Clone, Copy, ValueEnum)]
-enum BenchNetName {
-    /// π_mp on the planner data.
-    Policy,
-    /// The autoencoder on the unlabelled images.
-    Autoencoder,
-    /// The E2E visuomotor network on the image demonstrations.
-    Visuomotor,
+/// `--sim`'s values: [`pgvl_world::SimKind`].
+fn sims() -> impl clap::builder::TypedValueParser<Value = pgvl_world::SimKind> {
+    use pgvl_world::SimKind;
+    choice(&SimKind::ALL, SimKind::name, SimKind::about)
 }
 
-impl BenchNetName {
-    fn net(self) -> pgvl_learn::BenchNet {
-        match self {
-            Self::Policy => pgvl_learn::BenchNet::Policy,
-            Self::Autoencoder => pgvl_learn::BenchNet::Autoencoder,
-            Self::Visuomotor => pgvl_learn::BenchNet::Visuomotor,
-        }
-    }
-}
-
-/// The reacher's simulators.
-#[derive(Clone, Copy, ValueEnum)]
-pub(crate) enum SimName {
-    /// The analytic arm: each clipped step is realised exactly (no install needed).
-    Kinematic,
-    /// MuJoCo 3.17 with position actuators (builds with `--features mujoco` only).
-    Mujoco,
-}
-
-impl SimName {
-    fn name(self) -> &'static str {
-        match self {
-            Self::Kinematic => "kinematic",
-            Self::Mujoco => "mujoco",
-        }
-    }
+/// `bench train --model`'s values: [`pgvl_learn::BenchNet`].
+fn bench_nets() -> impl clap::builder::TypedValueParser<Value = pgvl_learn::BenchNet> {
+    use pgvl_learn::BenchNet;
+    choice(&BenchNet::ALL, BenchNet::name, BenchNet::about)
 }
 
 #[derive(Args)]
@@ -183,8 +159,8 @@ struct GenerateArgs {
     #[arg(long)]
     seed: Option<u64>,
     /// Reacher only: the simulator (same as `--set reacher.sim.kind=...`).
-    #[arg(long, value_enum)]
-    sim: Option<SimName>,
+    #[arg(long, value_parser = sims())]
+    sim: Option<pgvl_world::SimKind>,
     /// Replace an existing output folder (only one that a pgvl command wrote: it holds a
     /// config.json).
     #[arg(long)]
@@ -297,11 +273,11 @@ struct ReproduceArgs {
     out: PathBuf,
     /// `paper` (the paper's dataset sizes) or `quick` (the same pipeline, small, in minutes);
     /// default: the scale of a saved `config.json` given to --config, else `paper`.
-    #[arg(long, value_enum)]
-    scale: Option<ScaleName>,
+    #[arg(long, value_parser = scales())]
+    scale: Option<pgvl_experiment::reproduce::Scale>,
     /// Reacher only: the simulator (same as `--set data.reacher.sim.kind=...`).
-    #[arg(long, value_enum)]
-    sim: Option<SimName>,
+    #[arg(long, value_parser = sims())]
+    sim: Option<pgvl_world::SimKind>,
     /// Training stages run side by side (default: the number of threads): π_mp and the
     /// autoencoder, which the others wait for, on every thread, the others on one each. Results
     /// do not depend on it, nor on --threads.
@@ -507,8 +483,8 @@ enum BenchCommand {
         #[arg(long, default_value_t = 100)]
         steps: usize,
         /// Time only this network (repeat the flag for several; default: all three).
-        #[arg(long = "model", value_enum)]
-        models: Vec<BenchNetName>,
+        #[arg(long = "model", value_parser = bench_nets())]
+        models: Vec<pgvl_learn::BenchNet>,
         /// Time the thread counts (1 and 2 without --threads) in one training run per network,
         /// taking turns of this many steps, instead of one run after the other: the machine's
         /// drift then falls on both alike, so their ratio is steadier.
@@ -578,7 +554,7 @@ fn main() -> ExitCode {
         Command::Reproduce(args) => reproduce::run(args, quiet),
         Command::Dagger(args) => dagger::run(args, quiet),
         Command::Bench { what: BenchCommand::Train { data, warmup, steps, models, alternate } } => {
-            let nets: Vec<_> = models.iter().map(|m| m.net()).collect();
+            let nets = models;
             let alternate = alternate.map(|b| usize::try_from(b).unwrap_or(usize::MAX));
             bench::train(data, threads, alternate, warmup, steps, &nets)
         }

@@ -9,9 +9,9 @@ use pgvl_experiment::reproduce::{Observer, ReproduceConfig};
 use pgvl_experiment::{WorldEntry, WorldVisitor};
 use pgvl_learn::TrainProgress;
 
+use crate::ReproduceArgs;
 use crate::output::{FolderKind, OutKind, OutPath};
 use crate::train::TrainBar;
-use crate::{ReproduceArgs, ScaleName};
 
 /// Progress bars: the generation bar on its own, training bars among each other.
 struct Bars {
@@ -54,8 +54,7 @@ pub(crate) fn run(args: ReproduceArgs, quiet: bool) -> anyhow::Result<()> {
 fn run_world<D: WorldEntry>(args: ReproduceArgs, quiet: bool) -> anyhow::Result<()> {
     let t0 = Instant::now();
     let saved = args.layers.config.as_deref().and_then(pgvl_experiment::config::saved_scale);
-    let scale =
-        args.scale.map_or(saved.unwrap_or(pgvl_experiment::reproduce::Scale::Paper), ScaleName::scale);
+    let scale = args.scale.or(saved).unwrap_or(pgvl_experiment::reproduce::Scale::Paper);
     let mut sets = args.layers.sets.clone();
     if let Some(sim) = args.sim {
         sets.push(D::sim_set(sim.name(), "data.")?);
