@@ -65,7 +65,7 @@ fn chunk(k: &Consts, first: bool, p: &mut [f32], g: &[f32], m1: &mut [f32], m2: 
         unsafe fn fast(k: &Consts, first: bool, p: &mut [f32], g: &[f32], m1: &mut [f32], m2: &mut [f32]) {
             values(k, first, p, g, m1, m2)
         }
-        if super::conv::has_avx2_fma() {
+        if super::simd::has_avx2_fma() {
             // SAFETY: the CPU has the feature `fast` is compiled for.
             return unsafe { fast(k, first, p, g, m1, m2) };
         }

@@ -5,8 +5,8 @@
 
 use rayon::prelude::*;
 
-use super::conv::{add_in_order, sum_in_order};
 use super::par_filled;
+use super::{add_in_order, sum_in_order};
 
 /// Batch rows per unit of parallel work and per partial weight-gradient sum.
 pub(crate) const ROWS: usize = 64;

@@ -28,6 +28,8 @@ mod layout;
 mod loss;
 #[cfg(feature = "flex")]
 mod op;
+#[cfg(feature = "flex")]
+mod simd;
 
 /// Makes `v` `len` values long, zeroing and then filling each chunk of `chunk` values with
 /// `f(chunk index, chunk)` in parallel (the zeroing too: a large buffer zeroed up front would be
@@ -55,6 +57,27 @@ pub(crate) fn par_filled<T: Send>(
     // SAFETY: the chunks cover the first `len` values, each initialised above.
     unsafe { v.set_len(len) };
     out
+}
+
+/// `Σ parts[i][j]` for every j, each sum from 0 in the parts' order (so the bits of a serial
+/// loop), in parallel over j; every part at least `len` long.
+#[cfg(feature = "flex")]
+pub(crate) fn sum_in_order(parts: &[&[f32]], len: usize) -> Vec<f32> {
+    let mut out = Vec::new();
+    par_filled(&mut out, len, 1 << 12, |c, o| add_in_order(o, c << 12, parts.iter().copied()));
+    out
+}
+
+/// Adds to `o` each of `parts`' values from `j0` on (as many as `o` holds), one part after the
+/// other in their order.
+#[cfg(feature = "flex")]
+pub(crate) fn add_in_order<'a>(o: &mut [f32], j0: usize, parts: impl IntoIterator<Item = &'a [f32]>) {
+    let n = o.len();
+    for p in parts {
+        for (a, v) in o.iter_mut().zip(&p[j0..j0 + n]) {
+            *a += v;
+        }
+    }
 }
 
 /// A square convolution's shape: kernel side, stride and padding on both axes.
