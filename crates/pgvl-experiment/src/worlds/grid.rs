@@ -52,9 +52,8 @@ impl<P: Preset> Default for GridData<P> {
             planner: GridPlannerConfig::default(),
             splits: if P::OBSTACLES {
                 // Planning is cheap and π_mp sees no images: five times the paper's planner data
-                // is what lets it read the rectangles to the cell (docs/results.md: 52 % of
-                // rollouts collide with 10,000 trajectories and two layers of 128, 2.4 % with
-                // 50,000 and three layers of 256).
+                // is what lets it read the rectangles to the cell (docs/results.md has the
+                // collision rates with less data and smaller networks).
                 let mut s = SplitsConfig::default();
                 s.plan.episodes = 50_000;
                 s
@@ -117,25 +116,22 @@ impl<P: Preset> WorldEntry for GridData<P> {
     fn reproduce_defaults(scale: Scale) -> ReproduceConfig<Self> {
         let mut c = ReproduceConfig::<Self>::default();
         // One "stay" step at the goal per trajectory: without it no policy ever sees the robot
-        // on its goal, and the fixed-horizon rollouts wander off it (π_mp on ground-truth y:
-        // 56 % horizon success without, 100 % with). The paper's 130,000 steps become 140,000.
+        // on its goal, and the fixed-horizon rollouts wander off it (docs/results.md). The
+        // paper's 130,000 steps become 140,000.
         c.data.stay_steps = 1;
-        // The Latent variants read the frozen autoencoder's latent alone: at 30 epochs (the
-        // loss still falling) Latent/y reaches ~60 % success, at 100 ~90 % (docs/results.md).
+        // The Latent variants read the frozen autoencoder's latent alone, so it is trained until
+        // its loss stops falling, not for 30 epochs (docs/results.md).
         c.autoencoder.fit.epochs = 100;
         if !P::OBSTACLES && scale == Scale::Paper {
-            // f_latent on the frozen latents: at 3e-3 for 30 epochs it overfits early (train CE
-            // 0.07, validation 0.28) and Latent/xy freezes on a wrong "stay" in 1 of 10
-            // rollouts; 1e-3 for 60 epochs lifts Latent/xy from 82.1 to 91.9 % success and
-            // Latent/y from 88.3 to 93.9 % over three seeds, for about two minutes more
+            // f_latent on the frozen latents overfits early at 3e-3 for 30 epochs and then
+            // freezes on a wrong "stay"; a lower rate for longer does better on every seed
             // (docs/results.md, "Why the Latent variants fail").
             c.visuomotor.latent.lr = 1e-3;
             c.visuomotor.latent.epochs = 60;
         }
         if P::OBSTACLES {
             // Among rectangles π_mp must tell which neighbouring cell is blocked from y to the
-            // cell: three layers of 256 on 50,000 planner trajectories; 15 epochs (about four
-            // minutes here; the validation loss still falls slightly at the last one).
+            // cell: three layers of 256 on 50,000 planner trajectories, for 15 epochs.
             c.policy.policy.hidden = vec![256, 256, 256];
             c.policy.fit.epochs = 15;
             // The image policies drift into states no demonstration shows; the A* expert

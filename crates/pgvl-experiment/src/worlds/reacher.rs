@@ -63,8 +63,8 @@ impl<P: Preset> Default for ReacherData<P> {
             reacher: ReacherConfig { obstacles, ..ReacherConfig::default() },
             // Among circles the expert descends a cost-to-go on a joint-space lattice, keeping
             // 0.15 between links and circles where the detour is cheap: its action is a function
-            // of the state, which π_mp can clone (30,000 planner trajectories, three layers of
-            // 256: 5 % of rollouts collide, against 29 % with RRT-Connect; docs/results.md).
+            // of the state, which π_mp can clone far better than RRT-Connect's randomised paths
+            // (docs/results.md compares the two).
             planner: if P::OBSTACLES {
                 ArmPlannerConfig {
                     kind: ArmPlannerKind::Lattice,
