@@ -53,14 +53,20 @@ fn stable(dir: &Path) -> Vec<(String, Vec<u8>)> {
     files(dir).into_iter().filter(|(n, _)| !n.starts_with("state-") && n != "metrics.jsonl").collect()
 }
 
-/// Runs `make(out, resume)` once uninterrupted, then `kills` times killed at a random moment of
-/// its span and resumed, asserting each final checkpoint equals the uninterrupted one.
+/// Runs `make(out, resume)` uninterrupted, then `kills` times killed at a random moment of its
+/// span and resumed, asserting each final checkpoint equals the uninterrupted one. The span is
+/// the shorter of two uninterrupted runs, so that a moment of load on the machine while one of
+/// them runs does not put the kills past the end of the others.
 fn kill_and_resume(tmp: &Path, kills: usize, make: &dyn Fn(&Path, bool) -> Command) {
     let reference = tmp.join("reference");
-    let t0 = Instant::now();
-    let o = make(&reference, false).stderr(Stdio::piped()).output().unwrap();
-    assert!(o.status.success(), "{}", stderr(&o));
-    let span = t0.elapsed().as_secs_f64();
+    let mut span = f64::INFINITY;
+    for _ in 0..2 {
+        let _ = std::fs::remove_dir_all(&reference);
+        let t0 = Instant::now();
+        let o = make(&reference, false).stderr(Stdio::piped()).output().unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+        span = span.min(t0.elapsed().as_secs_f64());
+    }
     let want = stable(&reference);
     let names: Vec<String> = files(&reference).into_iter().map(|(n, _)| n).collect();
 
