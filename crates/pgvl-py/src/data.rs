@@ -133,17 +133,12 @@ pub(crate) fn plan(
     runs: usize,
     time_limit: f64,
 ) -> PyResult<String> {
-    guarded(|| plan_set(py, set_json, seed, shortcut, runs, time_limit))
+    guarded(|| plan_set(py, set_json, (seed, shortcut, runs), time_limit))
 }
 
-fn plan_set(
-    py: Python<'_>,
-    set_json: &str,
-    seed: u64,
-    shortcut: bool,
-    runs: usize,
-    time_limit: f64,
-) -> PyResult<String> {
+/// [`plan`]'s work: `how` is `(seed, shortcut, runs)`.
+fn plan_set(py: Python<'_>, set_json: &str, how: (u64, bool, usize), time_limit: f64) -> PyResult<String> {
+    let (seed, shortcut, runs) = how;
     let bad = |m: String| PyValueError::new_err(format!("pgvl.plan: {m}"));
     let mut value: serde_json::Value = serde_json::from_str(set_json).map_err(|e| bad(e.to_string()))?;
     if let Some(obj) = value.as_object_mut()

@@ -76,7 +76,7 @@ impl Policy {
         images: &[u8],
         rows: usize,
     ) -> PyResult<Bound<'py, PyBytes>> {
-        guarded(|| self.act_rows(py, x, y, images, rows))
+        guarded(|| self.act_rows(py, [x, y, images], rows))
     }
 }
 
@@ -115,12 +115,11 @@ impl Policy {
             .map_err(|_| PyRuntimeError::new_err("the policy is unusable: an earlier call failed inside it"))
     }
 
+    /// [`Policy::act`]'s work on its `[x, y, images]` bytes.
     fn act_rows<'py>(
         &self,
         py: Python<'py>,
-        x: &[u8],
-        y: &[u8],
-        images: &[u8],
+        [x, y, images]: [&[u8]; 3],
         rows: usize,
     ) -> PyResult<Bound<'py, PyBytes>> {
         let (dx, du, dy, h, w) = self.dims;
