@@ -182,6 +182,34 @@ impl SafetensorsFile {
         Ok(Self { path: path.to_path_buf(), bytes, tensors, metadata })
     }
 
+    /// The `__metadata__` map of the file at `path`, read from its header alone (the tensors
+    /// are neither read nor checked: [`SafetensorsFile::open`] does that).
+    pub fn read_metadata(path: &Path) -> Result<BTreeMap<String, String>> {
+        use std::io::Read;
+        /// safetensors' own limit on a header.
+        const MAX_HEADER: u64 = 100_000_000;
+        let bad = |reason: String| DataError::NotSafetensors { path: path.to_path_buf(), reason };
+        let mut f = std::fs::File::open(path).map_err(DataError::io(path))?;
+        let mut len = [0u8; 8];
+        f.read_exact(&mut len).map_err(|e| bad(format!("no 8-byte header length ({e})")))?;
+        let n = u64::from_le_bytes(len);
+        if n > MAX_HEADER {
+            return Err(bad(format!("a header of {n} bytes, over the {MAX_HEADER} allowed")));
+        }
+        let mut header = vec![0u8; n as usize];
+        f.read_exact(&mut header).map_err(|e| bad(format!("a header shorter than its {n} bytes ({e})")))?;
+        let json: serde_json::Value =
+            serde_json::from_slice(&header).map_err(|e| bad(format!("a header that is not JSON ({e})")))?;
+        let mut out = BTreeMap::new();
+        if let Some(meta) = json.get("__metadata__").and_then(serde_json::Value::as_object) {
+            for (k, v) in meta {
+                let v = v.as_str().ok_or_else(|| bad(format!("metadata `{k}` is not a string")))?;
+                out.insert(k.clone(), v.to_string());
+            }
+        }
+        Ok(out)
+    }
+
     /// The file's path.
     pub fn path(&self) -> &Path {
         &self.path
@@ -300,13 +328,17 @@ mod tests {
         assert_eq!(f.meta("split").unwrap(), "plan");
         assert!(matches!(f.f32("image"), Err(DataError::BadTensor { .. })));
         assert!(matches!(f.f32("nope"), Err(DataError::MissingTensor { .. })));
+        assert_eq!(&SafetensorsFile::read_metadata(&path).unwrap(), f.metadata(), "the header's metadata");
 
         let bytes = std::fs::read(&path).unwrap();
         std::fs::write(&path, &bytes[..bytes.len() - 3]).unwrap();
         let e = SafetensorsFile::open(&path).unwrap_err();
         assert!(e.to_string().contains("truncated"), "{e}");
+        // The header alone is whole: its metadata still reads.
+        assert_eq!(SafetensorsFile::read_metadata(&path).unwrap(), meta);
         std::fs::write(&path, b"hello").unwrap();
         assert!(matches!(SafetensorsFile::open(&path), Err(DataError::NotSafetensors { .. })));
+        assert!(matches!(SafetensorsFile::read_metadata(&path), Err(DataError::NotSafetensors { .. })));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

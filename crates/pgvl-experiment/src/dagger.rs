@@ -22,6 +22,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::evaluate::{Trained, evaluate, test_trajectories};
+use crate::fs::write_json;
 use crate::settings::Scale;
 pub use crate::settings::{DaggerConfig, DaggerRunConfig, ImageDaggerConfig, MAX_ROUNDS, MAX_SLACK};
 use crate::worlds::{WorldEntry, WorldExpert, WorldVisitor};
@@ -64,14 +65,8 @@ pub struct DatasetSource {
 /// Reads `dir/config.json` once: the config of the world named by its `world` key, which must be
 /// a world of kind `world` (the dataset files' world, e.g. `grid` for `grid-obstacles`).
 pub fn dataset_source(dir: &Path, world: &str) -> Result<DatasetSource> {
-    let path = dir.join("config.json");
+    let (path, name, value) = crate::worlds::read_generate_config(dir)?;
     let bad = |e: &dyn std::fmt::Display| ExperimentError::input(format!("{}: {e}", path.display()));
-    let text = pgvl_data::read_text(&path)
-        .map_err(|e| bad(&format!("{e} (expected the config `pgvl generate` saves)")))?;
-    let value: serde_json::Value = serde_json::from_str(&text).map_err(|e| bad(&e))?;
-    let Some(name) = value.get("world").and_then(|w| w.as_str()).map(str::to_owned) else {
-        return Err(bad(&"expected a `world` key naming the world (the config `pgvl generate` saves)"));
-    };
     struct Of(serde_json::Value);
     impl WorldVisitor for Of {
         type Output = std::result::Result<(DatasetSource, &'static str), String>;
@@ -354,13 +349,6 @@ pub fn run(
     crate::fs::write_atomic(&path, report(data, plan, cfg, &rounds).as_bytes())
         .map_err(ExperimentError::io("writing", &path))?;
     Ok(rounds)
-}
-
-/// Writes `v` as pretty JSON and a newline to `path`, atomically.
-fn write_json(path: &Path, v: &impl Serialize) -> Result<()> {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let text = serde_json::to_string_pretty(v).map_err(ExperimentError::json(name))? + "\n";
-    crate::fs::write_atomic(path, text.as_bytes()).map_err(ExperimentError::io("writing", path))
 }
 
 /// One line about a round, for the terminal.

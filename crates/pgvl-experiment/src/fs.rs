@@ -42,3 +42,10 @@ pub fn move_into_place(work: &Path, out: &Path) -> std::io::Result<()> {
         std::fs::rename(work, out)
     }
 }
+
+/// Writes `v` as pretty JSON and a newline to `path` through [`write_atomic`].
+pub fn write_json(path: &Path, v: &impl serde::Serialize) -> crate::Result<()> {
+    let name = file_name(path);
+    let text = serde_json::to_string_pretty(v).map_err(crate::ExperimentError::json(name))? + "\n";
+    write_atomic(path, text.as_bytes()).map_err(crate::ExperimentError::io("writing", path))
+}

@@ -69,12 +69,11 @@ fn rows(path: &Path, name: &str, shape: &[usize]) -> Result<(usize, usize)> {
     }
 }
 
-/// Opens a split file, refusing one shard of a sharded generation (it holds only some episodes).
-fn open_whole(path: &Path) -> Result<SafetensorsFile> {
-    let file = SafetensorsFile::open(path)?;
+/// Refuses one shard of a sharded generation (it holds only some episodes).
+fn check_whole(file: &SafetensorsFile) -> Result<()> {
     if let Some(shard) = file.metadata().get(pgvl_data::SHARD) {
         return Err(pgvl_data::DataError::BadMetadata {
-            path: path.to_path_buf(),
+            path: file.path().to_path_buf(),
             key: pgvl_data::SHARD.into(),
             reason: format!(
                 "`{shard}`: one shard of a sharded generation; join the shards with `pgvl merge` first"
@@ -82,13 +81,19 @@ fn open_whole(path: &Path) -> Result<SafetensorsFile> {
         }
         .into());
     }
-    Ok(file)
+    Ok(())
 }
 
 impl EpisodeSet {
     /// Loads an episode split; `need_images` makes a missing `image` tensor an error.
     pub fn load(path: &Path, need_images: bool) -> Result<Self> {
-        let file = open_whole(path)?;
+        Self::from_file(&SafetensorsFile::open(path)?, need_images)
+    }
+
+    /// [`EpisodeSet::load`] of a file already read.
+    pub fn from_file(file: &SafetensorsFile, need_images: bool) -> Result<Self> {
+        check_whole(file)?;
+        let path = file.path();
         let (xs, x) = file.f32("x")?;
         let (us, u) = file.f32("u")?;
         let (ys, y) = file.f32("y")?;
@@ -271,7 +276,13 @@ pub struct ImageSet {
 impl ImageSet {
     /// Loads the `image` tensor of any split.
     pub fn load(path: &Path) -> Result<Self> {
-        let file = open_whole(path)?;
+        Self::from_file(&SafetensorsFile::open(path)?)
+    }
+
+    /// [`ImageSet::load`] of a file already read.
+    pub fn from_file(file: &SafetensorsFile) -> Result<Self> {
+        check_whole(file)?;
+        let path = file.path();
         let (shape, data) = file.u8("image")?;
         let [_, h, w] = shape[..] else {
             return Err(mismatch(path, format!("image has shape {shape:?}, expected [N, H, W]")));

@@ -86,10 +86,10 @@ pub(crate) fn load<'py>(py: Python<'py>, path: PathBuf) -> PyResult<(Bound<'py, 
                 let file = SafetensorsFile::open(&path).map_err(|e| learn_err(e.into()))?;
                 match file.metadata().get("split").map(String::as_str) {
                     Some("plan" | "demo" | "test") => {
-                        EpisodeSet::load(&path, false).map_err(learn_err)?;
+                        EpisodeSet::from_file(&file, false).map_err(learn_err)?;
                     }
                     Some("auto") => {
-                        ImageSet::load(&path).map_err(learn_err)?;
+                        ImageSet::from_file(&file).map_err(learn_err)?;
                     }
                     _ => {}
                 }

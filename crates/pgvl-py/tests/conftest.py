@@ -9,7 +9,7 @@ import pytest
 REPO = pathlib.Path(__file__).resolve().parents[3]
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def pgvl_bin() -> str:
     candidates = [os.environ.get("PGVL_BIN")]
     target = os.environ.get("CARGO_TARGET_DIR", str(REPO / "target"))

@@ -30,7 +30,7 @@ use pgvl_learn::{
 };
 use serde::{Deserialize, Serialize};
 
-use crate::fs::write_atomic;
+use crate::fs::{write_atomic, write_json};
 pub use crate::settings::{ReproduceConfig, Scale};
 use crate::worlds::WorldEntry;
 use crate::{ExperimentError, Result};
@@ -523,13 +523,6 @@ fn check_mode(dir: &Path, mode: Mode) -> Result<()> {
 /// Serialises a config for a fingerprint.
 fn json(v: &impl Serialize) -> String {
     serde_json::to_string(v).expect("configs serialise")
-}
-
-/// Writes `v` as pretty JSON and a newline to `path`, atomically.
-fn write_json(path: &Path, v: &impl Serialize) -> Result<()> {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let text = serde_json::to_string_pretty(v).map_err(ExperimentError::json(name))? + "\n";
-    write_atomic(path, text.as_bytes()).map_err(ExperimentError::io("writing", path))
 }
 
 /// What `pgvl reproduce` found: `results.json`.

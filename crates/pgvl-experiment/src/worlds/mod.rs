@@ -205,10 +205,9 @@ macro_rules! worlds {
 
 worlds!(GridGenerateConfig, ReacherGenerateConfig, GridObstaclesGenerateConfig, ArmObstaclesGenerateConfig);
 
-/// Checks that a dataset folder's `config.json` (the `generate` config) describes its split
-/// files: each `*.safetensors` file's metadata names the config's world, world parameters and
-/// seed. Bad input naming the file and the key where they disagree.
-pub fn check_dataset_config(dir: &Path) -> Result<()> {
+/// A dataset folder's `config.json` (the `generate` config): its path, the world its `world`
+/// key names, and the JSON, for [`visit`] to read as that world's config.
+pub(crate) fn read_generate_config(dir: &Path) -> Result<(PathBuf, String, serde_json::Value)> {
     let path = dir.join("config.json");
     let bad = |m: String| ExperimentError::input(format!("{}: {m}", path.display()));
     let text = pgvl_data::read_text(&path)
@@ -217,6 +216,15 @@ pub fn check_dataset_config(dir: &Path) -> Result<()> {
     let Some(name) = value.get("world").and_then(|w| w.as_str()).map(str::to_owned) else {
         return Err(bad("expected a `world` key naming the world (the config `pgvl generate` saves)".into()));
     };
+    Ok((path, name, value))
+}
+
+/// Checks that a dataset folder's `config.json` (the `generate` config) describes its split
+/// files: each `*.safetensors` file's metadata names the config's world, world parameters and
+/// seed. Bad input naming the file and the key where they disagree.
+pub fn check_dataset_config(dir: &Path) -> Result<()> {
+    let (path, name, value) = read_generate_config(dir)?;
+    let bad = |m: String| ExperimentError::input(format!("{}: {m}", path.display()));
     struct Of(serde_json::Value);
     impl WorldVisitor for Of {
         type Output = std::result::Result<[String; 3], String>;
@@ -237,9 +245,10 @@ pub fn check_dataset_config(dir: &Path) -> Result<()> {
         .collect();
     files.sort();
     for file in files {
-        let data = pgvl_data::SafetensorsFile::open(&file)?;
+        // The header alone: merging reads the tensors.
+        let meta = pgvl_data::SafetensorsFile::read_metadata(&file)?;
         for (key, want) in ["world", "world_config", "seed"].iter().zip(&expected) {
-            let found = data.metadata().get(*key).map(String::as_str).unwrap_or("");
+            let found = meta.get(*key).map(String::as_str).unwrap_or("");
             if found != want {
                 return Err(ExperimentError::input(format!(
                     "{}: metadata `{key}` is {found:?} but {} says {want:?}: the config is not the one its data were generated with",
