@@ -14,7 +14,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // The quick preset with less data and fewer epochs for the image networks: a seconds' run
     // whose π_mp succeeds and whose image policies have barely started.
     let mut cfg = GridGenerateConfig::reproduce_defaults(Scale::Quick);
-    let splits = cfg.data.splits_mut();
+    let splits = &mut cfg.data.splits;
     splits.demo.episodes = 100;
     splits.auto.images = 500;
     splits.test.episodes = 20;

@@ -1,192 +1,108 @@
-//! A world defined outside pgvl's crates (a robot on a line of cells, moving one cell at a time
-//! towards its goal, with a trivial planner) goes through generation, π_mp training, evaluation
-//! and a report through the public API, registered with one line.
+//! A world defined outside pgvl's crates (`line.rs`, registered with one line) goes through
+//! `generate`, `train`, `eval` and `reproduce`: through the public API, and through the command
+//! line of the example's own binary, `pgvl-line`, whose world list names it.
 
-use pgvl_data::{DatasetConfig, EpisodeSplitConfig, Expert, ImageSplitConfig, SplitsConfig, generate_all};
-use pgvl_eval::{
-    Policy, RolloutConfig, RolloutKind, TestTrajectory, rollout_all, summarise, trajectory_metrics,
-};
-use pgvl_learn::{Checkpoint, EpisodeSet, MpPolicy, PolicyTrainConfig, StageDir, train_policy};
-use pgvl_world::{AnyWorld, DynWorld, SplitMix64, Step, World, WorldError, WorldSpec};
-use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::process::Command;
 
-/// The line's parameters, as the dataset's `world_config` records them.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-struct LineConfig {
-    cells: usize,
+use pgvl_eval::{RolloutConfig, RolloutKind};
+use pgvl_examples::line::{LineData, register};
+use pgvl_experiment::reproduce::{ReproduceConfig, Scale};
+use pgvl_experiment::{Envelope, WorldEntry};
+use pgvl_learn::{Checkpoint, EpisodeSet, PolicyTrainConfig, StageDir, train_policy};
+
+fn temp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("pgvl-line-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
 }
 
-/// A robot at cell `x` of `cells`, its goal at cell `y`; actions -1, 0, 1.
-#[derive(Debug, Clone)]
-struct LineWorld {
-    cells: usize,
-    x: f32,
-    goal: f32,
-}
-
-impl LineWorld {
-    fn new(c: LineConfig) -> Self {
-        Self { cells: c.cells.max(2), x: 0.0, goal: 1.0 }
-    }
-    fn draw(&mut self, seed: u64, distinct: bool) {
-        let mut rng = SplitMix64::new(seed);
-        self.x = rng.below(self.cells as u64) as f32;
-        loop {
-            self.goal = rng.below(self.cells as u64) as f32;
-            if !distinct || self.goal != self.x {
-                break;
-            }
-        }
-    }
-}
-
-impl World for LineWorld {
-    fn spec(&self) -> WorldSpec {
-        WorldSpec {
-            name: "line",
-            state_dim: 1,
-            env_dim: 1,
-            action_dim: 1,
-            image_height: 1,
-            image_width: self.cells,
-            discrete_actions: true,
-        }
-    }
-    fn reset(&mut self, seed: u64) -> pgvl_world::Result<()> {
-        self.draw(seed, true);
-        Ok(())
-    }
-    fn sample_scene(&mut self, seed: u64) {
-        self.draw(seed, false);
-    }
-    fn set_state(&mut self, x: &[f32], y: &[f32]) -> pgvl_world::Result<()> {
-        let inside = |v: f32| v >= 0.0 && v < self.cells as f32;
-        if x.len() != 1 || y.len() != 1 || !inside(x[0]) || !inside(y[0]) {
-            return Err(WorldError::InvalidConfig {
-                world: "line",
-                field: "state",
-                value: format!("{x:?} {y:?}"),
-                expected: format!("one cell in 0..{} each", self.cells),
-            });
-        }
-        (self.x, self.goal) = (x[0], y[0]);
-        Ok(())
-    }
-    fn x(&self) -> Vec<f32> {
-        vec![self.x]
-    }
-    fn y(&self) -> Vec<f32> {
-        vec![self.goal]
-    }
-    fn step(&mut self, u: &[f32]) -> pgvl_world::Result<Step> {
-        let to = self.x + u[0].round().clamp(-1.0, 1.0);
-        let refused = to < 0.0 || to >= self.cells as f32;
-        if !refused {
-            self.x = to;
-        }
-        Ok(Step { x: vec![self.x], done: self.at_goal(), refused, collided: false })
-    }
-    fn at_goal(&self) -> bool {
-        self.x == self.goal
-    }
-    fn render(&self, image: &mut [u8]) -> pgvl_world::Result<()> {
-        image.fill(0);
-        image[self.goal as usize] = 128;
-        image[self.x as usize] = 255;
-        Ok(())
-    }
-    fn robot_pixel(&self, x: &[f32]) -> [f32; 2] {
-        [x[0], 0.0]
-    }
-    fn success_threshold(&self) -> f64 {
-        0.5
-    }
-}
-
-/// The planner: one cell towards the goal, every step.
-struct Towards;
-
-impl Expert<LineWorld> for Towards {
-    type Episode = ();
-    fn name(&self) -> &'static str {
-        "towards"
-    }
-    fn begin(&self, _: &LineWorld, _: u64) -> Result<(), String> {
-        Ok(())
-    }
-    fn next(&self, _: &mut (), w: &LineWorld) -> Option<Vec<f32>> {
-        (!w.at_goal()).then(|| vec![(w.goal - w.x).signum()])
-    }
-}
-
-/// π_mp behind the rollout engine's `Policy` trait.
-struct PiMp(MpPolicy);
-
-impl Policy for PiMp {
-    fn needs_images(&self) -> bool {
-        false
-    }
-    fn act(&self, x: &[f32], y: &[f32], _: &[u8]) -> Vec<f32> {
-        self.0.act(x, y)
-    }
+fn success(methods: &[pgvl_eval::MethodSummary], name: &str) -> f64 {
+    methods
+        .iter()
+        .find(|m| m.name == name && m.rollout == RolloutKind::Exact)
+        .unwrap_or_else(|| panic!("no {name} row"))
+        .success_rate
 }
 
 #[test]
-fn a_world_from_outside_the_library_goes_through_the_whole_pipeline() {
-    // The one line that makes pgvl's readers, checkpoints and evaluation know the world.
-    let registered = pgvl_world::register_world("line", |json| {
-        serde_json::from_str(json)
-            .map(|c| Box::new(LineWorld::new(c)) as Box<dyn DynWorld>)
-            .map_err(|e| e.to_string())
-    });
-    assert!(registered);
+fn a_registered_world_goes_through_the_public_api() {
+    register().unwrap();
+    let info = pgvl_experiment::plugin("line").unwrap().info();
+    assert_eq!((info.env_id.as_str(), info.episode_steps), ("pgvl/Line-v0", 64));
 
-    let dir = std::env::temp_dir().join(format!("pgvl-line-world-{}", std::process::id()));
+    // generate, train, eval: the calls the command line makes.
+    let dir = temp("api");
     std::fs::create_dir_all(&dir).unwrap();
-    let config = LineConfig { cells: 12 };
-    let meta = serde_json::to_string(&config).unwrap();
-    let splits = SplitsConfig {
-        plan: EpisodeSplitConfig { episodes: 600, images: false },
-        demo: EpisodeSplitConfig { episodes: 20, images: true },
-        auto: ImageSplitConfig { images: 20 },
-        test: EpisodeSplitConfig { episodes: 100, images: true },
-    };
-    let data = DatasetConfig { seed: 4, stay_steps: 0, splits };
-    generate_all(&LineWorld::new(config), &Towards, &meta, &data, &dir, &()).unwrap();
-
-    // Training: the dataset names its world, which the registry rebuilds (so the classification
-    // head is accepted: the world's actions are discrete).
+    let mut cfg = LineData::default();
+    cfg.splits_mut().plan.episodes = 600;
+    cfg.splits_mut().test.episodes = 100;
+    cfg.validate().unwrap();
+    cfg.generate(&dir, &()).unwrap();
     let plan = EpisodeSet::load(&dir.join("plan.safetensors"), false).unwrap();
-    assert!(plan.discrete_actions);
+    assert!(plan.discrete_actions, "the registered world's spec reached the reader");
     let trained =
         train_policy(&plan, &PolicyTrainConfig::default(), StageDir::new(&dir.join("policy"))).unwrap();
-    let checkpoint = Checkpoint::open(&trained.dir).unwrap();
-    let policy = PiMp(MpPolicy::load(&checkpoint).unwrap());
-
-    // Evaluation in the world rebuilt from the test split's metadata, as `pgvl eval` does.
     let test = EpisodeSet::load(&dir.join("test.safetensors"), true).unwrap();
-    let world = AnyWorld::from_meta(&test.world, &test.world_config).unwrap();
-    assert!(matches!(world, AnyWorld::Other(_)));
-    let tests = TestTrajectory::from_columns((&test.x, &test.u, &test.y), (1, 1, 1), &test.offsets);
-    let rollouts =
-        rollout_all(&world, &policy, &tests, &|i| tests[i].len(1), &RolloutConfig::default()).unwrap();
-    let metrics: Vec<_> = rollouts
-        .iter()
-        .zip(&tests)
-        .map(|(r, t)| {
-            trajectory_metrics(r, t, 1, 1, world.spec().discrete_actions, world.success_threshold())
-        })
-        .collect();
-    let s = summarise("pi_mp", RolloutKind::Exact, &metrics);
-    let report = format!(
-        "| method | success | accuracy | worst goal deviation |\n|---|---|---|---|\n| {} | {:.1} % | {:.2} % | {:.2} |\n",
-        s.name,
-        100.0 * s.success_rate,
-        100.0 * s.policy_accuracy_avg.unwrap_or(0.0),
-        s.goal_deviation_worst
+    let report =
+        pgvl_experiment::evaluate(&Checkpoint::open(&trained.dir).unwrap(), &test, &RolloutConfig::default())
+            .unwrap();
+    assert_eq!(report.world, "line");
+    assert!(success(&report.methods, "pi_mp") >= 0.99, "{:?}", report.methods);
+
+    // reproduce: every method of the paper on the line, and its report.
+    let out = temp("reproduce");
+    let cfg = ReproduceConfig::<LineData>::resolve(Scale::Quick, None, &[]).unwrap();
+    let results = pgvl_experiment::reproduce::run(&cfg, Scale::Quick, &out, Some(1), &()).unwrap();
+    assert_eq!(results.world, "line");
+    for name in ["pi_mp", "env_decoder", "latent_y", "e2e_y", "finetune_xy", "image_bc"] {
+        success(&results.methods, name);
+    }
+    assert!(success(&results.methods, "pi_mp") >= 0.95, "{:?}", results.methods);
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(
+        md.starts_with("# pgvl reproduce line") && md.contains("Beyond the paper: the `line` world"),
+        "{md}"
     );
-    std::fs::write(dir.join("report.md"), &report).unwrap();
-    println!("{report}");
-    assert!(s.success_rate >= 0.99, "{report}");
-    std::fs::remove_dir_all(&dir).unwrap();
+    // No paper table is held against a world the paper does not have.
+    assert!(!md.contains("vs paper"), "{md}");
+    for d in [dir, out] {
+        std::fs::remove_dir_all(d).unwrap();
+    }
+}
+
+/// Runs `pgvl-line ARGS`, asserting it succeeds; returns its stdout.
+fn pgvl_line(args: &[&str]) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_pgvl-line")).arg("-q").args(args).output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "pgvl-line {args:?}: {stderr}");
+    String::from_utf8(out.stdout).unwrap()
+}
+
+fn path(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn the_example_binary_lists_and_runs_its_world() {
+    let worlds = pgvl_line(&["worlds"]);
+    let names: Vec<&str> = worlds.lines().filter_map(|l| l.split_whitespace().next()).collect();
+    assert_eq!(names, ["grid", "reacher", "grid-obstacles", "arm-obstacles", "line"], "{worlds}");
+    let help = Command::new(env!("CARGO_BIN_EXE_pgvl-line")).args(["generate", "--help"]).output().unwrap();
+    assert!(String::from_utf8_lossy(&help.stdout).contains("line"));
+
+    let root = temp("cli");
+    let (data, policy, results, run) =
+        (root.join("data"), root.join("policy"), root.join("eval.json"), root.join("run"));
+    pgvl_line(&["generate", "line", "--out", path(&data), "--set", "splits.plan.episodes=600"]);
+    pgvl_line(&["train", "policy", "--data", path(&data), "--out", path(&policy)]);
+    pgvl_line(&["eval", "--checkpoint", path(&policy), "--data", path(&data), "--out", path(&results)]);
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&results).unwrap()).unwrap();
+    let methods: Vec<pgvl_eval::MethodSummary> = serde_json::from_value(report["methods"].clone()).unwrap();
+    assert!(success(&methods, "pi_mp") >= 0.99, "{report}");
+    let summary = pgvl_line(&["reproduce", "line", "--scale", "quick", "--out", path(&run)]);
+    assert!(summary.contains("reproduce line (Quick)"), "{summary}");
+    assert!(run.join("report.md").is_file() && run.join("results.csv").is_file());
+    std::fs::remove_dir_all(&root).unwrap();
 }

@@ -23,9 +23,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::evaluate::{Trained, evaluate, test_trajectories};
 use crate::fs::write_json;
-use crate::settings::Scale;
 pub use crate::settings::{DaggerConfig, DaggerRunConfig, ImageDaggerConfig, MAX_ROUNDS, MAX_SLACK};
-use crate::worlds::{WorldEntry, WorldExpert, WorldVisitor};
+use crate::worlds::WorldExpert;
 use crate::{ExperimentError, Result};
 
 /// Where the seed of a plan made from the middle of an episode comes from.
@@ -67,18 +66,10 @@ pub struct DatasetSource {
 pub fn dataset_source(dir: &Path, world: &str) -> Result<DatasetSource> {
     let (path, name, value) = crate::worlds::read_generate_config(dir)?;
     let bad = |e: &dyn std::fmt::Display| ExperimentError::input(format!("{}: {e}", path.display()));
-    struct Of(serde_json::Value);
-    impl WorldVisitor for Of {
-        type Output = std::result::Result<(DatasetSource, &'static str), String>;
-        fn visit<W: WorldEntry>(self) -> Self::Output {
-            let cfg: W = serde_json::from_value(self.0).map_err(|e| e.to_string())?;
-            cfg.validate_world().map_err(|e| e.to_string())?;
-            let kind = cfg.world().map_err(|e| e.to_string())?.spec().name;
-            let policy = W::reproduce_defaults(Scale::Paper).policy;
-            Ok((DatasetSource { expert: cfg.expert(), policy }, kind))
-        }
-    }
-    let (source, kind) = crate::visit(&name, Of(value))?.map_err(|e| bad(&e))?;
+    let plugin = crate::plugin(&name)?;
+    let cfg = plugin.read_saved(value).map_err(|e| bad(&e))?;
+    let kind = cfg.world().map_err(|e| bad(&e))?.spec().name;
+    let source = DatasetSource { expert: cfg.expert(), policy: plugin.paper_policy() };
     if kind != world {
         return Err(bad(&format!("a `{name}` config, but the data are of the `{world}` world")));
     }
@@ -570,6 +561,7 @@ pub fn copy_checkpoint(ckpt: &Checkpoint, dir: &Path) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::WorldEntry;
     use pgvl_data::GreedyGridExpert;
     use pgvl_plan::GreedyGridPlanner;
     use pgvl_world::{GridConfig, GridWorld};
@@ -600,7 +592,7 @@ mod tests {
     #[test]
     fn relabelled_rows_are_the_planners_moves_where_the_policy_went() {
         let world = AnyWorld::Grid(GridWorld::new(GridConfig::default()).unwrap());
-        let expert = WorldExpert::Greedy(GreedyGridExpert);
+        let expert = WorldExpert::new::<GridWorld, _>(GreedyGridExpert);
         // A policy that always moves right, from starts whose goals lie up and to the left.
         let right = Constant(vec![1.0, 0.0]);
         let cases = [([5.0, 5.0], [3.0, 20.0]), ([10.0, 12.0], [12.0, 12.0]), ([26.0, 8.0], [4.0, 4.0])];
@@ -667,7 +659,7 @@ mod tests {
     fn relabelled_rows_of_an_image_policy_carry_the_image_it_saw_there() {
         let world = AnyWorld::Grid(GridWorld::new(GridConfig::default()).unwrap());
         let hw = world.spec().image_len();
-        let expert = WorldExpert::Greedy(GreedyGridExpert);
+        let expert = WorldExpert::new::<GridWorld, _>(GreedyGridExpert);
         let watching = Watching { seen: Default::default(), hw };
         let labels = Labels::new(&world, &expert);
         let mixed = Mixed { policy: &watching, labels: &labels, beta: 0.0, seed: 1, dx: 2, dy: 2 };
@@ -709,7 +701,7 @@ mod tests {
     #[test]
     fn beta_one_follows_the_expert_and_beta_zero_the_policy() {
         let world = AnyWorld::Grid(GridWorld::new(GridConfig::default()).unwrap());
-        let expert = WorldExpert::Greedy(GreedyGridExpert);
+        let expert = WorldExpert::new::<GridWorld, _>(GreedyGridExpert);
         let stay = Constant(vec![0.0, 0.0]);
         let cases = [([5.0, 5.0], [9.0, 15.0]), ([20.0, 12.0], [12.0, 12.0])];
         let end = |beta: f64| {

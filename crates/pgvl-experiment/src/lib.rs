@@ -16,6 +16,10 @@
 //! # Ok::<(), pgvl_experiment::ExperimentError>(())
 //! ```
 
+// `generate_config!` names serde through this crate by its name (`#[serde(crate = "...")]` takes
+// no `$crate`), here as in the crates that declare worlds.
+extern crate self as pgvl_experiment;
+
 pub mod config;
 pub mod dagger;
 mod error;
@@ -32,7 +36,17 @@ pub use dagger::{
 };
 pub use error::{ExperimentError, Result};
 pub use evaluate::{EvalReport, Trained, evaluate, summary_line};
+pub use settings::PaperTable;
+
+/// What [`generate_config!`] expands to refers to, so that a crate that declares a world needs
+/// no dependencies of its own for it.
+#[doc(hidden)]
+pub mod __private {
+    pub use pgvl_data::{DatasetConfig, SplitsConfig};
+    pub use serde;
+}
 pub use worlds::{
-    ArmObstaclesGenerateConfig, GridGenerateConfig, GridObstaclesGenerateConfig, ReacherGenerateConfig,
-    WORLDS, WorldEntry, WorldExpert, WorldInfo, WorldVisitor, visit,
+    ArmObstaclesGenerateConfig, Envelope, GridGenerateConfig, GridObstaclesGenerateConfig,
+    ReacherGenerateConfig, ReproduceRun, WorldConfig, WorldEntry, WorldExpert, WorldInfo, WorldPlugin,
+    plugin, plugins, register, worlds,
 };

@@ -42,6 +42,15 @@ impl Scale {
     }
 }
 
+/// A table of the paper that a world's `reproduce` report holds its figures against.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PaperTable {
+    /// Table II, the grid (Section III-A).
+    II,
+    /// Table III, the reacher (Section III-B).
+    III,
+}
+
 /// The full config of `pgvl reproduce <world>`, saved as `DIR/config.json`; `D` is the world's
 /// `generate` config.
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]

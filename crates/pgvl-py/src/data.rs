@@ -4,9 +4,9 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use pgvl_data::SafetensorsFile;
+use pgvl_experiment::WorldConfig;
 use pgvl_experiment::fs::write_atomic;
 use pgvl_experiment::out::{FolderKind, OutKind, OutPath, Staging};
-use pgvl_experiment::{WorldEntry, WorldVisitor};
 use pgvl_learn::{EpisodeSet, ImageSet};
 use pgvl_plan::RrtConnectConfig;
 use pgvl_plan::arm::{
@@ -29,29 +29,26 @@ use crate::{guarded, keywords, py_err};
 /// into place at the end. Returns the report as JSON text.
 #[pyfunction]
 pub(crate) fn generate(py: Python<'_>, world: &str, out: PathBuf, keywords_json: &str) -> PyResult<String> {
-    struct Run(toml::Table, String, PathBuf);
-    impl WorldVisitor for Run {
-        type Output = PyResult<String>;
-        fn visit<W: WorldEntry>(self) -> Self::Output {
-            let cfg = W::resolve_keywords(self.0, &self.1).map_err(py_err)?;
-            generate_into(&cfg, &self.2)
-        }
-    }
     guarded(|| {
         let origin = format!("pgvl.generate(\"{world}\"): ");
         let table = keywords(keywords_json, &origin)?;
-        py.detach(|| guarded(|| pgvl_experiment::visit(world, Run(table, origin, out)).map_err(py_err)?))
+        py.detach(|| {
+            guarded(|| {
+                let plugin = pgvl_experiment::plugin(world).map_err(py_err)?;
+                generate_into(&*plugin.resolve_keywords(table, &origin).map_err(py_err)?, &out)
+            })
+        })
     })
 }
 
-fn generate_into<W: WorldEntry>(cfg: &W, out: &Path) -> PyResult<String> {
+fn generate_into(cfg: &dyn WorldConfig, out: &Path) -> PyResult<String> {
     // Refused here, as `pgvl generate` without `--force` refuses: a non-empty folder.
     let claim =
         OutPath::claim("out", out, OutKind::Folder(FolderKind::Dataset), &[], false).map_err(py_err)?;
     let staging = Staging::new(&claim).map_err(py_err)?;
     let io = |what: &str, e: std::io::Error| PyRuntimeError::new_err(format!("{what}: {e}"));
-    let report = cfg.generate(staging.path(), &()).map_err(py_err)?;
-    let json = serde_json::to_string_pretty(cfg).map_err(|e| PyRuntimeError::new_err(e.to_string()))? + "\n";
+    let report = cfg.generate_shard(staging.path(), pgvl_data::Shard::WHOLE, &()).map_err(py_err)?;
+    let json = cfg.to_json(true).map_err(py_err)?;
     write_atomic(&staging.path().join("config.json"), json.as_bytes()).map_err(|e| io("config.json", e))?;
     staging.commit().map_err(|e| io(&out.display().to_string(), e))?;
     serde_json::to_string(&report).map_err(|e| PyRuntimeError::new_err(e.to_string()))

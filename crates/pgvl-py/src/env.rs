@@ -2,8 +2,8 @@
 //! (many, stepped and rendered together with the interpreter detached).
 
 use pgvl_data::{Expert, start_episode};
+use pgvl_experiment::WorldExpert;
 use pgvl_experiment::worlds::ExpertEpisode;
-use pgvl_experiment::{WorldEntry, WorldExpert, WorldVisitor};
 use pgvl_world::{AnyWorld, Step, World as _};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -20,19 +20,13 @@ struct Built {
 }
 
 fn build(name: &str, keywords_json: &str) -> PyResult<Built> {
-    struct Build(toml::Table, String);
-    impl WorldVisitor for Build {
-        type Output = pgvl_experiment::Result<Built>;
-        fn visit<W: WorldEntry>(self) -> Self::Output {
-            let cfg = W::resolve_keywords(self.0, &self.1)?;
-            let config =
-                serde_json::to_string(&cfg).map_err(pgvl_experiment::ExperimentError::json("config"))?;
-            Ok(Built { world: cfg.world()?, expert: cfg.expert(), config })
-        }
-    }
     let origin = format!("pgvl world `{name}`: ");
     let table = keywords(keywords_json, &origin)?;
-    pgvl_experiment::visit(name, Build(table, origin)).and_then(|r| r).map_err(py_err)
+    (|| {
+        let cfg = pgvl_experiment::plugin(name)?.resolve_keywords(table, &origin)?;
+        Ok(Built { world: cfg.world()?, expert: cfg.expert(), config: cfg.to_json(false)? })
+    })()
+    .map_err(py_err)
 }
 
 /// One world and its expert's episode: what a single environment holds.
@@ -93,15 +87,10 @@ impl Sim {
     }
 }
 
-/// How `y` divides into the goal and the obstacle slots.
+/// How `y` divides into the goal and the obstacle slots: `(goal_dim, slots, slot_width)`.
 fn layout(world: &AnyWorld) -> (usize, usize, usize) {
-    let dy = world.spec().env_dim;
-    let (goal, width) = match world {
-        AnyWorld::Grid(_) => (2, 5),
-        AnyWorld::Reacher(w) => (w.config().arm.link_lengths.len(), 4),
-        AnyWorld::Other(_) => (dy, 1),
-    };
-    (goal, (dy - goal) / width, width)
+    let l = world.layout();
+    (l.goal_dim, l.slots(world.spec().env_dim), l.slot_width)
 }
 
 /// Bounds of `x`, of the goal and of one obstacle slot, low and high, as the world keeps them
@@ -109,26 +98,8 @@ fn layout(world: &AnyWorld) -> (usize, usize, usize) {
 type Bounds = [(Vec<f32>, Vec<f32>); 3];
 
 fn bounds(world: &AnyWorld) -> Bounds {
-    let s = world.spec();
-    let (goal, _, width) = layout(world);
-    let inf = f32::INFINITY;
-    let open = |n: usize| (vec![-inf; n], vec![inf; n]);
-    match world {
-        AnyWorld::Grid(w) => {
-            let (lo, hi) = (w.config().lo() as f32, w.config().hi() as f32);
-            let cells = |n: usize| (vec![lo; n], vec![hi; n]);
-            // (column, row, width, height, present): all within [0, size].
-            [cells(s.state_dim), cells(goal), (vec![0.0; width], vec![w.config().size as f32; width])]
-        }
-        AnyWorld::Reacher(w) => {
-            let limits = &w.config().arm.joint_limits;
-            let joints =
-                (limits.iter().map(|l| l[0] as f32).collect(), limits.iter().map(|l| l[1] as f32).collect());
-            // (cx, cy, r, present).
-            [joints.clone(), joints, (vec![-inf, -inf, 0.0, 0.0], vec![inf, inf, inf, 1.0])]
-        }
-        AnyWorld::Other(_) => [open(s.state_dim), open(goal), open(width)],
-    }
+    let l = world.layout();
+    [(l.x.low, l.x.high), (l.goal.low, l.goal.high), (l.slot.low, l.slot.high)]
 }
 
 /// The Rust core of one environment: a pgvl world, its expert and its resolved config.
@@ -188,13 +159,11 @@ impl World {
     fn bounds(&self) -> PyResult<Bounds> {
         guarded(|| Ok(bounds(&self.sim.world)))
     }
-    /// The reacher's largest joint step per action (radians); `None` on the grid.
+    /// The largest step per action component of a world with continuous actions (the reacher's
+    /// joint step, radians); `None` on the grid.
     #[getter]
     fn max_step(&self) -> Option<f64> {
-        match &self.sim.world {
-            AnyWorld::Reacher(w) => Some(w.config().max_step),
-            _ => None,
-        }
+        self.sim.world.layout().max_step
     }
     /// The largest goal deviation that counts as success (cells or radians).
     #[getter]
@@ -481,8 +450,8 @@ impl VecWorld {
     }
 }
 
-/// The built-in worlds: `(name, about)` pairs.
+/// Every world: `(name, about, env_id, episode_steps)`.
 #[pyfunction]
-pub(crate) fn worlds() -> Vec<(&'static str, &'static str)> {
-    pgvl_experiment::WORLDS.iter().map(|w| (w.name, w.about)).collect()
+pub(crate) fn worlds() -> Vec<(&'static str, &'static str, String, usize)> {
+    pgvl_experiment::worlds().into_iter().map(|w| (w.name, w.about, w.env_id, w.episode_steps)).collect()
 }

@@ -3,7 +3,7 @@
 //! metadata.
 
 use crate::Result;
-use crate::world::{DynWorld, Step, World, WorldSpec};
+use crate::world::{DynWorld, Layout, Step, World, WorldSpec};
 
 /// Builds a registered world from its parameters as JSON (a dataset's `world_config`), or says
 /// why it cannot.
@@ -94,6 +94,19 @@ impl AnyWorld {
     }
 }
 
+impl AnyWorld {
+    /// The world as its own type `W`, if it is one: how code written for one world (its expert)
+    /// reaches it through `AnyWorld`.
+    pub fn downcast_ref<W: 'static>(&self) -> Option<&W> {
+        let any: &dyn std::any::Any = match self {
+            Self::Grid(w) => w,
+            Self::Reacher(w) => w,
+            Self::Other(w) => w.dyn_as_any(),
+        };
+        any.downcast_ref()
+    }
+}
+
 macro_rules! each {
     ($self:expr, $method:ident, $dyn_method:ident($($arg:expr),*)) => {
         match $self {
@@ -137,5 +150,8 @@ impl World for AnyWorld {
     }
     fn success_threshold(&self) -> f64 {
         each!(self, success_threshold, dyn_success_threshold())
+    }
+    fn layout(&self) -> Layout {
+        each!(self, layout, dyn_layout())
     }
 }

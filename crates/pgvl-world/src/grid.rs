@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::{Result, SplitMix64, Step, World, WorldError, WorldSpec};
+use crate::{Bounds, Layout, Result, SplitMix64, Step, World, WorldError, WorldSpec};
 
 /// Pixel value of empty cells.
 pub const BACKGROUND: u8 = 0;
@@ -463,6 +463,20 @@ impl World for GridWorld {
 
     fn success_threshold(&self) -> f64 {
         0.5
+    }
+
+    /// The goal cell, then one slot per rectangle: `(column, row, width, height, present)`, all
+    /// within `[0, size]`.
+    fn layout(&self) -> Layout {
+        let (lo, hi) = (self.config.lo() as f32, self.config.hi() as f32);
+        Layout {
+            goal_dim: 2,
+            slot_width: 5,
+            x: Bounds::uniform(2, lo, hi),
+            goal: Bounds::uniform(2, lo, hi),
+            slot: Bounds::uniform(5, 0.0, self.config.size as f32),
+            max_step: None,
+        }
     }
 
     fn robot_pixel(&self, x: &[f32]) -> [f32; 2] {

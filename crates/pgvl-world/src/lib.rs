@@ -29,4 +29,4 @@ pub use reacher::{
 };
 pub use render::{ARM, GHOST, GOAL_MARKER, GOAL_MARKER_RADIUS, OBSTACLE};
 pub use rng::{SplitMix64, derive_seed};
-pub use world::{DynWorld, Step, World, WorldSpec};
+pub use world::{Bounds, DynWorld, Layout, Step, World, WorldSpec};

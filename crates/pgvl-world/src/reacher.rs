@@ -5,7 +5,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::render::ArmCanvas;
 use crate::{
-    ArmDynamics, Circle, KinematicArm, PlanarArm, Result, SplitMix64, Step, World, WorldError, WorldSpec,
+    ArmDynamics, Bounds, Circle, KinematicArm, Layout, PlanarArm, Result, SplitMix64, Step, World,
+    WorldError, WorldSpec,
 };
 
 /// Which of the paper's reacher datasets an episode is drawn from (Section III-B).
@@ -650,6 +651,25 @@ impl World for ReacherWorld {
 
     fn success_threshold(&self) -> f64 {
         self.config.goal_tolerance
+    }
+
+    /// The goal angles, then one slot per circle: `(cx, cy, r, present)`; the joints within
+    /// their limits, each action component within `±max_step`.
+    fn layout(&self) -> Layout {
+        let limits = &self.config.arm.joint_limits;
+        let joints = Bounds {
+            low: limits.iter().map(|l| l[0] as f32).collect(),
+            high: limits.iter().map(|l| l[1] as f32).collect(),
+        };
+        let inf = f32::INFINITY;
+        Layout {
+            goal_dim: limits.len(),
+            slot_width: 4,
+            x: joints.clone(),
+            goal: joints,
+            slot: Bounds { low: vec![-inf, -inf, 0.0, 0.0], high: vec![inf, inf, inf, 1.0] },
+            max_step: Some(self.config.max_step),
+        }
     }
 
     /// The end effector's pixel.

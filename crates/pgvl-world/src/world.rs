@@ -26,6 +26,67 @@ impl WorldSpec {
     }
 }
 
+/// Low and high bounds of a vector, one pair per component (infinite where the world does not
+/// bound a value).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Bounds {
+    /// Lower bounds.
+    pub low: Vec<f32>,
+    /// Upper bounds.
+    pub high: Vec<f32>,
+}
+
+impl Bounds {
+    /// `n` unbounded components.
+    pub fn open(n: usize) -> Self {
+        Self { low: vec![f32::NEG_INFINITY; n], high: vec![f32::INFINITY; n] }
+    }
+    /// `n` components within `[low, high]`.
+    pub fn uniform(n: usize, low: f32, high: f32) -> Self {
+        Self { low: vec![low; n], high: vec![high; n] }
+    }
+}
+
+/// How a world's `y` divides into the goal and fixed-width obstacle slots, and what `x`, the
+/// goal, a slot and an action range over: what a program that shows the state as named, bounded
+/// fields reads (the Python package's observation and action spaces).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Layout {
+    /// The goal's length: `y[..goal_dim]`.
+    pub goal_dim: usize,
+    /// One obstacle slot's length (0: no slots); `y[goal_dim..]` is the slots, one after another.
+    pub slot_width: usize,
+    /// Bounds of `x`.
+    pub x: Bounds,
+    /// Bounds of the goal.
+    pub goal: Bounds,
+    /// Bounds of one obstacle slot.
+    pub slot: Bounds,
+    /// The largest step per action component for continuous actions (`None`: discrete actions,
+    /// or unbounded ones).
+    pub max_step: Option<f64>,
+}
+
+impl Layout {
+    /// The layout of a world that says nothing more than its spec: `y` is all goal, nothing is
+    /// bounded.
+    pub fn open(spec: &WorldSpec) -> Self {
+        Self {
+            goal_dim: spec.env_dim,
+            slot_width: 0,
+            x: Bounds::open(spec.state_dim),
+            goal: Bounds::open(spec.env_dim),
+            slot: Bounds::open(0),
+            max_step: None,
+        }
+    }
+
+    /// The number of obstacle slots in a `y` of `env_dim` values.
+    pub fn slots(&self, env_dim: usize) -> usize {
+        env_dim.saturating_sub(self.goal_dim).checked_div(self.slot_width).unwrap_or(0)
+    }
+}
+
 /// What one [`World::step`] returns.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Step {
@@ -110,6 +171,12 @@ pub trait World: Clone + Send + Sync {
     /// in the world's units) that counts as success: half a cell on the grid, the goal tolerance
     /// on the reacher, as in the paper's code.
     fn success_threshold(&self) -> f64;
+
+    /// How `y` divides and what the state's values range over; by default `y` is all goal and
+    /// nothing is bounded.
+    fn layout(&self) -> Layout {
+        Layout::open(&self.spec())
+    }
 }
 
 /// A [`World`] behind a pointer, for worlds defined outside this crate: every `World` that is
@@ -139,6 +206,10 @@ pub trait DynWorld: Send + Sync + std::fmt::Debug {
     fn dyn_robot_pixel(&self, x: &[f32]) -> [f32; 2];
     /// [`World::success_threshold`].
     fn dyn_success_threshold(&self) -> f64;
+    /// [`World::layout`].
+    fn dyn_layout(&self) -> Layout;
+    /// The world as [`std::any::Any`], to recover its own type.
+    fn dyn_as_any(&self) -> &dyn std::any::Any;
     /// A boxed copy.
     fn box_clone(&self) -> Box<dyn DynWorld>;
 }
@@ -176,6 +247,12 @@ impl<W: World + std::fmt::Debug + 'static> DynWorld for W {
     }
     fn dyn_success_threshold(&self) -> f64 {
         World::success_threshold(self)
+    }
+    fn dyn_layout(&self) -> Layout {
+        World::layout(self)
+    }
+    fn dyn_as_any(&self) -> &dyn std::any::Any {
+        self
     }
     fn box_clone(&self) -> Box<dyn DynWorld> {
         Box::new(self.clone())

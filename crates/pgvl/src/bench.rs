@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Context;
-use pgvl_experiment::{GridGenerateConfig, ReacherGenerateConfig, WorldEntry, WorldVisitor};
+use pgvl_experiment::WorldConfig;
 use pgvl_world::{ReacherConfig, World};
 use rayon::prelude::*;
 
@@ -52,15 +52,9 @@ pub(crate) fn generate(
     dir: Option<PathBuf>,
     quiet: bool,
 ) -> anyhow::Result<()> {
-    struct Run(usize, Option<PathBuf>, bool);
-    impl WorldVisitor for Run {
-        type Output = anyhow::Result<()>;
-        fn visit<W: WorldEntry>(self) -> Self::Output {
-            generate_world::<W>(self.0, self.1, self.2)?;
-            if W::SIM_KEY.is_some() { simulators() } else { Ok(()) }
-        }
-    }
-    pgvl_experiment::visit(&world, Run(repeats, dir, quiet))?
+    let plugin = pgvl_experiment::plugin(&world)?;
+    generate_world(&*plugin.default_config(), repeats, dir, quiet)?;
+    if plugin.info().sim_key.is_some() { simulators() } else { Ok(()) }
 }
 
 /// The reacher's simulators: control steps per second, one thread.
@@ -100,16 +94,21 @@ fn step_rate<W: World>(world: &W, episodes: usize, steps: usize) -> anyhow::Resu
     Ok((episodes * steps) as f64 / t0.elapsed().as_secs_f64())
 }
 
-fn generate_world<C: WorldEntry>(repeats: usize, dir: Option<PathBuf>, quiet: bool) -> anyhow::Result<()> {
+fn generate_world(
+    cfg: &dyn WorldConfig,
+    repeats: usize,
+    dir: Option<PathBuf>,
+    quiet: bool,
+) -> anyhow::Result<()> {
     let repeats = repeats.max(1);
-    let cfg = C::default();
+    let name = cfg.info().name;
     let world = cfg.world()?;
     let side = cfg.image_side();
     let base = dir.unwrap_or_else(std::env::temp_dir).join(format!("pgvl-bench-{}", std::process::id()));
     let splits = cfg.dataset().splits;
     outln!(
         "pgvl bench generate {}: paper scale (plan {} + demo {} episodes, auto {} images, test {} episodes), {} threads",
-        C::NAME,
+        name,
         splits.plan.episodes,
         splits.demo.episodes,
         splits.auto.images,
@@ -122,7 +121,7 @@ fn generate_world<C: WorldEntry>(repeats: usize, dir: Option<PathBuf>, quiet: bo
     for r in 0..repeats {
         std::fs::create_dir_all(&base).with_context(|| format!("creating {}", base.display()))?;
         let t0 = Instant::now();
-        let report = cfg.generate(&base, &crate::progress::Bar::new(true))?;
+        let report = cfg.generate_shard(&base, pgvl_data::Shard::WHOLE, &crate::progress::Bar::new(true))?;
         let wall = t0.elapsed().as_secs_f64();
         let mb: u64 = report.splits.iter().map(|s| s.bytes).sum();
         let s: Vec<String> = report.splits.iter().map(|s| format!("{:.3}", s.seconds)).collect();
@@ -134,8 +133,8 @@ fn generate_world<C: WorldEntry>(repeats: usize, dir: Option<PathBuf>, quiet: bo
     if !quiet {
         errln!("measuring the renderer...");
     }
-    let images = C::BENCH_IMAGES;
-    outln!("| renderer ({} {side}×{side}) | images/s |", C::NAME);
+    let images = cfg.bench_images();
+    outln!("| renderer ({name} {side}×{side}) | images/s |");
     outln!("|---|---|");
     outln!("| 1 thread | {:.0} |", render_rate(&world, images, false)?);
     outln!("| {} threads | {:.0} |", rayon::current_num_threads(), render_rate(&world, images, true)?);
@@ -160,18 +159,15 @@ pub(crate) fn train(
             for dir in [&grid, &reacher] {
                 std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
             }
-            let mut g = GridGenerateConfig::default();
-            g.splits.plan.episodes = 2000;
-            g.splits.demo.episodes = 500;
-            g.splits.auto.images = 5000;
-            g.splits.test.episodes = 10;
-            g.generate(&grid, &crate::progress::Bar::new(true))?;
-            let mut r = ReacherGenerateConfig::default();
-            r.splits.plan.episodes = 300;
-            r.splits.demo.episodes = 200;
-            r.splits.auto.images = 3000;
-            r.splits.test.episodes = 10;
-            r.generate(&reacher, &crate::progress::Bar::new(true))?;
+            // (world, plan, demo, auto, test): small datasets of the paper's two worlds.
+            for (dir, (world, plan, demo, auto, test)) in
+                [(&grid, ("grid", 2000, 500, 5000, 10)), (&reacher, ("reacher", 300, 200, 3000, 10))]
+            {
+                let mut cfg = pgvl_experiment::plugin(world)?.default_config();
+                let s = cfg.splits_mut();
+                (s.plan.episodes, s.demo.episodes, s.auto.images, s.test.episodes) = (plan, demo, auto, test);
+                cfg.generate_shard(dir, pgvl_data::Shard::WHOLE, &crate::progress::Bar::new(true))?;
+            }
             vec![grid, reacher]
         }
     };

@@ -3,7 +3,6 @@
 use crate::stdout::{errln, out, outln};
 use anyhow::Context;
 use pgvl_experiment::fs::write_atomic;
-use pgvl_experiment::{WorldEntry, WorldVisitor};
 
 use crate::output::{FolderKind, OutKind, OutPath, Staging};
 use crate::progress::Bar;
@@ -24,25 +23,14 @@ fn split_notes(s: &pgvl_data::SplitReport) -> String {
 
 /// Runs `pgvl generate`.
 pub(crate) fn run(args: GenerateArgs, quiet: bool) -> anyhow::Result<()> {
-    struct Run(GenerateArgs, bool);
-    impl WorldVisitor for Run {
-        type Output = anyhow::Result<()>;
-        fn visit<W: WorldEntry>(self) -> Self::Output {
-            run_world::<W>(self.0, self.1)
-        }
-    }
-    let world = args.world.clone();
-    pgvl_experiment::visit(&world, Run(args, quiet))?
-}
-
-fn run_world<C: WorldEntry>(args: GenerateArgs, quiet: bool) -> anyhow::Result<()> {
+    let plugin = pgvl_experiment::plugin(&args.world)?;
     let mut sets = args.layers.sets.clone();
     if let Some(sim) = args.sim {
-        sets.push(C::sim_set(sim.name(), "")?);
+        sets.push(plugin.sim_set(sim.name(), "")?);
     }
-    let cfg = C::resolve(args.layers.config.as_deref(), &sets, args.seed)?;
+    let cfg = plugin.resolve(args.layers.config.as_deref(), &sets, args.seed)?;
     if args.print_config {
-        out!("{}", toml::to_string(&cfg)?);
+        out!("{}", cfg.to_toml()?);
         return Ok(());
     }
     let config_input = args.layers.config.as_deref().map(|c| ("--config", c));
@@ -59,7 +47,7 @@ fn run_world<C: WorldEntry>(args: GenerateArgs, quiet: bool) -> anyhow::Result<(
         let bar = Bar::new(quiet);
         cfg.generate_shard(staging.path(), shard, &bar)?
     };
-    let json = serde_json::to_string_pretty(&cfg)? + "\n";
+    let json = cfg.to_json(true)?;
     write_atomic(&staging.path().join("config.json"), json.as_bytes()).context("writing config.json")?;
     staging.commit().with_context(|| format!("moving the outputs into {}", args.out.display()))?;
 
@@ -84,7 +72,7 @@ fn run_world<C: WorldEntry>(args: GenerateArgs, quiet: bool) -> anyhow::Result<(
     let what = if shard.is_part() { format!("shard {shard} of the ") } else { String::new() };
     outln!(
         "generated {what}{} datasets in {}: {episodes} episodes, {steps} steps, {images} autoencoder images; {} files ({:.1} MB) in {:.2} s",
-        C::NAME,
+        cfg.info().name,
         args.out.display(),
         report.splits.len() + 1,
         bytes as f64 / 1e6,

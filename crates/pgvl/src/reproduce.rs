@@ -5,8 +5,7 @@ use crate::stdout::{errln, out, outln};
 use std::time::Instant;
 
 use indicatif::MultiProgress;
-use pgvl_experiment::reproduce::{Observer, ReproduceConfig};
-use pgvl_experiment::{WorldEntry, WorldVisitor};
+use pgvl_experiment::reproduce::Observer;
 use pgvl_learn::TrainProgress;
 
 use crate::ReproduceArgs;
@@ -40,34 +39,24 @@ impl Observer for Bars {
 
 /// Runs `pgvl reproduce <world>`.
 pub(crate) fn run(args: ReproduceArgs, quiet: bool) -> anyhow::Result<()> {
-    struct Run(ReproduceArgs, bool);
-    impl WorldVisitor for Run {
-        type Output = anyhow::Result<()>;
-        fn visit<W: WorldEntry>(self) -> Self::Output {
-            run_world::<W>(self.0, self.1)
-        }
-    }
-    let world = args.world.clone();
-    pgvl_experiment::visit(&world, Run(args, quiet))?
-}
-
-fn run_world<D: WorldEntry>(args: ReproduceArgs, quiet: bool) -> anyhow::Result<()> {
     let t0 = Instant::now();
+    let plugin = pgvl_experiment::plugin(&args.world)?;
+    let name = plugin.info().name;
     let saved = args.layers.config.as_deref().and_then(pgvl_experiment::config::saved_scale);
     let scale = args.scale.or(saved).unwrap_or(pgvl_experiment::reproduce::Scale::Paper);
     let mut sets = args.layers.sets.clone();
     if let Some(sim) = args.sim {
-        sets.push(D::sim_set(sim.name(), "data.")?);
+        sets.push(plugin.sim_set(sim.name(), "data.")?);
     }
-    let cfg = ReproduceConfig::<D>::resolve(scale, args.layers.config.as_deref(), &sets)?;
+    let cfg = plugin.reproduce(scale, args.layers.config.as_deref(), &sets)?;
     if args.print_config {
-        out!("{}", toml::to_string(&cfg)?);
+        out!("{}", cfg.to_toml()?);
         return Ok(());
     }
     let counts: Vec<usize> = args.demos.iter().map(|&n| n as usize).collect();
     if !counts.is_empty() {
         // Before the output folder is claimed: a bad count leaves nothing behind.
-        pgvl_experiment::reproduce::check_demos(&cfg, &counts)?;
+        cfg.check_demos(&counts)?;
     }
     let config_input = args.layers.config.as_deref().map(|c| ("--config", c));
     let claim = OutPath::claim(
@@ -82,7 +71,7 @@ fn run_world<D: WorldEntry>(args: ReproduceArgs, quiet: bool) -> anyhow::Result<
     let jobs = args.jobs.map(|j| j as usize);
     if !counts.is_empty() {
         let seeds = args.seeds.unwrap_or(1) as usize;
-        let r = pgvl_experiment::reproduce::run_demos(&cfg, scale, &args.out, &counts, seeds, jobs, &bars)?;
+        let r = cfg.run_demos(scale, &args.out, &counts, seeds, jobs, &bars)?;
         for p in r
             .points
             .iter()
@@ -93,7 +82,7 @@ fn run_world<D: WorldEntry>(args: ReproduceArgs, quiet: bool) -> anyhow::Result<
         }
         outln!(
             "reproduce {} --demos ({scale:?}, {seeds} seed{}) in {:.1} s: {}",
-            D::NAME,
+            name,
             if seeds == 1 { "" } else { "s" },
             t0.elapsed().as_secs_f64(),
             args.out.join("report.md").display()
@@ -101,7 +90,7 @@ fn run_world<D: WorldEntry>(args: ReproduceArgs, quiet: bool) -> anyhow::Result<
         return Ok(());
     }
     if let Some(seeds) = args.seeds {
-        let r = pgvl_experiment::reproduce::run_seeds(&cfg, scale, &args.out, seeds as usize, jobs, &bars)?;
+        let r = cfg.run_seeds(scale, &args.out, seeds as usize, jobs, &bars)?;
         for row in r.rows.iter().filter(|x| x.metric == "success_pct") {
             outln!(
                 "{:<12} {:<7} success {:6.2}% [{:.2}, {:.2}] over {seeds} seeds{}",
@@ -115,19 +104,19 @@ fn run_world<D: WorldEntry>(args: ReproduceArgs, quiet: bool) -> anyhow::Result<
         }
         outln!(
             "reproduce {} ({scale:?}, {seeds} seeds) in {:.1} s: {}",
-            D::NAME,
+            name,
             t0.elapsed().as_secs_f64(),
             args.out.join("report.md").display()
         );
         return Ok(());
     }
-    let results = pgvl_experiment::reproduce::run(&cfg, scale, &args.out, jobs, &bars)?;
+    let results = cfg.run(scale, &args.out, jobs, &bars)?;
     for m in &results.methods {
         outln!("{}", pgvl_experiment::summary_line(m));
     }
     outln!(
         "reproduce {} ({scale:?}) in {:.1} s: {}",
-        D::NAME,
+        name,
         t0.elapsed().as_secs_f64(),
         args.out.join("report.md").display()
     );

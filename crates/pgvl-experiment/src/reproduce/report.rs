@@ -2,6 +2,7 @@
 //! `report.md`, each method set beside the paper's figures.
 
 use super::*;
+use crate::settings::PaperTable;
 
 /// The paper's Table III, for the report: (method, goal loss avg, goal loss worst, trajectory
 /// loss avg, policy loss avg, success %).
@@ -147,25 +148,7 @@ pub(super) fn report<D: WorldEntry>(
         "a-star" => "A* (eight-connected paths, no corner cutting)",
         other => other,
     };
-    let paper = if D::OBSTACLES && D::CONTINUOUS {
-        format!(
-            "Beyond the paper (which has no obstacles): Section III-B's reacher among circles. The expert is \
-             {expert}, y holds the goal and every obstacle, and `collision %` is the share of \
-             rollouts whose path touched an obstacle. Compare the image policies with `pi_mp` (the true y) and \
-             `image_bc`; the paper's columns do not apply"
-        )
-    } else if D::OBSTACLES {
-        format!(
-            "Beyond the paper (which has no obstacles): Section III-A's grid with blocked rectangles. The expert is \
-             {expert}, y holds the goal and every rectangle, and \
-             `collision %` is the share of rollouts that entered a blocked cell. Compare the image policies with \
-             `pi_mp` (the true y) and `image_bc`; the paper's columns do not apply"
-        )
-    } else if D::CONTINUOUS {
-        "Paper Section III-B, Table III".into()
-    } else {
-        "Paper Section III-A, Table II".into()
-    };
+    let paper = D::report_intro(expert);
     let _ = writeln!(
         s,
         "{paper}. {} planner and {} demonstration trajectories, {} autoencoder images, {} test trajectories. \
@@ -185,10 +168,14 @@ pub(super) fn report<D: WorldEntry>(
         };
         let _ = writeln!(s, "## Rollouts of {title}\n");
         if D::CONTINUOUS {
-            table_iii(&mut s, r.methods.iter().filter(|m| m.rollout == kind), !D::OBSTACLES);
+            table_iii(
+                &mut s,
+                r.methods.iter().filter(|m| m.rollout == kind),
+                D::PAPER == Some(PaperTable::III),
+            );
             continue;
         }
-        let paper = !D::OBSTACLES;
+        let paper = D::PAPER == Some(PaperTable::II);
         let theirs =
             if paper { " paper: accuracy % / goal dev avg / worst / success % | vs paper |" } else { "" };
         let _ = writeln!(

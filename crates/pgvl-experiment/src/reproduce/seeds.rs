@@ -6,6 +6,7 @@
 //! it lies inside, above or below the interval.
 
 use super::*;
+use crate::settings::PaperTable;
 
 /// How many seeds `--seeds` may ask for.
 pub const MAX_SEEDS: usize = 100;
@@ -137,13 +138,11 @@ pub fn t_interval(v: &[f64]) -> (f64, f64, f64) {
     (mean, mean - half, mean + half)
 }
 
-/// The paper's figure for `name`'s `metric` in the world's table (Table II on the grid, Table III
-/// on the reacher; none among obstacles).
+/// The paper's figure for `name`'s `metric` in the world's table ([`WorldEntry::PAPER`]: Table II
+/// on the grid, Table III on the reacher, none among obstacles).
 fn paper_figure<D: WorldEntry>(name: &str, metric: &str) -> Option<f64> {
-    if D::OBSTACLES {
-        return None;
-    }
-    if D::CONTINUOUS {
+    let table = D::PAPER?;
+    if table == PaperTable::III {
         let &(_, avg, worst, traj, policy, success) = report::TABLE_III.iter().find(|p| p.0 == name)?;
         return match metric {
             "goal_deviation_avg" => Some(avg),

@@ -1,39 +1,111 @@
-//! The expert a world's config chooses, as one type over [`AnyWorld`]: what dataset generation
-//! runs and what a program (the Python package's environments) asks for an action from any
-//! state.
+//! The expert a world's config chooses, behind one type over [`AnyWorld`]: what dataset
+//! generation runs and what a program (the Python package's environments) asks for an action
+//! from any state. Any [`Expert`] of any world becomes one with [`WorldExpert::new`].
 
-use pgvl_data::{
-    ArmPlan, ArmPlannerExpert, Expert, GreedyGridExpert, GridAStarExpert, GridPlan, StraightLineExpert,
-};
+use std::any::Any;
+use std::fmt::Debug;
+use std::marker::PhantomData;
+use std::sync::Arc;
+
+use pgvl_data::Expert;
 use pgvl_world::{AnyWorld, World};
 
-/// The expert of one world config ([`super::WorldEntry::expert`]).
-#[derive(Debug, Clone)]
-pub enum WorldExpert {
-    /// The paper's greedy grid planner (the grid without obstacles).
-    Greedy(GreedyGridExpert),
-    /// A* around the blocked cells (the grid with obstacles).
-    AStar(GridAStarExpert),
-    /// The paper's straight line in joint space (the reacher without obstacles).
-    StraightLine(StraightLineExpert),
-    /// RRT-Connect with shortcutting, or the lattice's cost-to-go (the reacher among circles).
-    Arm(ArmPlannerExpert),
-}
+/// The expert of one world config ([`super::WorldEntry::expert`]): an [`Expert`] of the world's
+/// own type, reached through [`AnyWorld`]. Cheap to clone (shared).
+#[derive(Clone)]
+pub struct WorldExpert(Arc<dyn ErasedExpert>);
 
-/// What a [`WorldExpert`] remembers within one episode.
-#[derive(Debug, Clone, PartialEq)]
-pub enum ExpertEpisode {
-    /// Nothing: the greedy and straight-line experts answer from the state alone.
-    Reactive,
-    /// A*'s moves.
-    Grid(GridPlan),
-    /// RRT-Connect's path or the lattice's cost-to-go.
-    Arm(ArmPlan),
+impl Debug for WorldExpert {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.0.fmt(f)
+    }
 }
 
 impl WorldExpert {
-    fn mismatch(&self, world: &AnyWorld) -> String {
-        format!("the {} expert cannot plan in a `{}` world", self.name(), world.spec().name)
+    /// `expert`, an expert of worlds of type `W`, as the expert of an [`AnyWorld`] holding a
+    /// `W`; in a world of another type it refuses to begin.
+    pub fn new<W, E>(expert: E) -> Self
+    where
+        W: World + 'static,
+        E: Expert<W> + Debug + Send + 'static,
+        E::Episode: Clone + Debug + Send + Sync + 'static,
+    {
+        Self(Arc::new(On { expert, world: PhantomData::<fn() -> W> }))
+    }
+}
+
+/// What a [`WorldExpert`] remembers within one episode (its expert's own episode type).
+#[derive(Debug)]
+pub struct ExpertEpisode(Box<dyn EpisodeState>);
+
+// By hand: a `Box<dyn EpisodeState>` that were `Clone` would be an `EpisodeState` itself, and
+// `as_any_mut` on the box would reach the box rather than the episode inside.
+impl Clone for ExpertEpisode {
+    fn clone(&self) -> Self {
+        Self(self.0.clone_box())
+    }
+}
+
+/// An expert's episode of any type.
+trait EpisodeState: Any + Debug + Send + Sync {
+    fn clone_box(&self) -> Box<dyn EpisodeState>;
+    fn as_any_mut(&mut self) -> &mut dyn Any;
+}
+
+impl<T: Any + Clone + Debug + Send + Sync> EpisodeState for T {
+    fn clone_box(&self) -> Box<dyn EpisodeState> {
+        Box::new(self.clone())
+    }
+    fn as_any_mut(&mut self) -> &mut dyn Any {
+        self
+    }
+}
+
+/// [`Expert<AnyWorld>`] without its episode type.
+trait ErasedExpert: Debug + Send + Sync {
+    fn name(&self) -> &'static str;
+    fn begin(&self, world: &AnyWorld, seed: u64) -> Result<ExpertEpisode, String>;
+    fn next(&self, episode: &mut ExpertEpisode, world: &AnyWorld) -> Option<Vec<f32>>;
+}
+
+/// An expert of worlds of type `W`, on the `W` inside an [`AnyWorld`].
+struct On<W, E> {
+    expert: E,
+    world: PhantomData<fn() -> W>,
+}
+
+impl<W, E: Debug> Debug for On<W, E> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.expert.fmt(f)
+    }
+}
+
+impl<W, E> ErasedExpert for On<W, E>
+where
+    W: World + 'static,
+    E: Expert<W> + Debug + Send + 'static,
+    E::Episode: Clone + Debug + Send + Sync + 'static,
+{
+    fn name(&self) -> &'static str {
+        self.expert.name()
+    }
+
+    fn begin(&self, world: &AnyWorld, seed: u64) -> Result<ExpertEpisode, String> {
+        let Some(w) = world.downcast_ref::<W>() else {
+            return Err(format!(
+                "the {} expert cannot plan in a `{}` world",
+                self.expert.name(),
+                world.spec().name
+            ));
+        };
+        self.expert.begin(w, seed).map(|e| ExpertEpisode(Box::new(e)))
+    }
+
+    fn next(&self, episode: &mut ExpertEpisode, world: &AnyWorld) -> Option<Vec<f32>> {
+        let w = world.downcast_ref::<W>()?;
+        // An episode begun by another expert: no answer.
+        let e = episode.0.as_any_mut().downcast_mut::<E::Episode>()?;
+        self.expert.next(e, w)
     }
 }
 
@@ -41,35 +113,15 @@ impl Expert<AnyWorld> for WorldExpert {
     type Episode = ExpertEpisode;
 
     fn name(&self) -> &'static str {
-        match self {
-            Self::Greedy(e) => Expert::<pgvl_world::GridWorld>::name(e),
-            Self::AStar(e) => Expert::<pgvl_world::GridWorld>::name(e),
-            Self::StraightLine(e) => Expert::<pgvl_world::ReacherWorld>::name(e),
-            Self::Arm(e) => Expert::<pgvl_world::ReacherWorld>::name(e),
-        }
+        self.0.name()
     }
 
     fn begin(&self, world: &AnyWorld, seed: u64) -> Result<ExpertEpisode, String> {
-        match (self, world) {
-            (Self::Greedy(e), AnyWorld::Grid(w)) => e.begin(w, seed).map(|()| ExpertEpisode::Reactive),
-            (Self::AStar(e), AnyWorld::Grid(w)) => e.begin(w, seed).map(ExpertEpisode::Grid),
-            (Self::StraightLine(e), AnyWorld::Reacher(w)) => {
-                e.begin(w, seed).map(|()| ExpertEpisode::Reactive)
-            }
-            (Self::Arm(e), AnyWorld::Reacher(w)) => e.begin(w, seed).map(ExpertEpisode::Arm),
-            _ => Err(self.mismatch(world)),
-        }
+        self.0.begin(world, seed)
     }
 
     fn next(&self, episode: &mut ExpertEpisode, world: &AnyWorld) -> Option<Vec<f32>> {
-        match (self, episode, world) {
-            (Self::Greedy(e), ExpertEpisode::Reactive, AnyWorld::Grid(w)) => e.next(&mut (), w),
-            (Self::AStar(e), ExpertEpisode::Grid(p), AnyWorld::Grid(w)) => e.next(p, w),
-            (Self::StraightLine(e), ExpertEpisode::Reactive, AnyWorld::Reacher(w)) => e.next(&mut (), w),
-            (Self::Arm(e), ExpertEpisode::Arm(p), AnyWorld::Reacher(w)) => e.next(p, w),
-            // An episode begun by another expert or in another world: no answer.
-            _ => None,
-        }
+        self.0.next(episode, world)
     }
 }
 

@@ -1,35 +1,23 @@
 //! The grid (Section III-A, Table II) and the grid among rectangles.
 
-use pgvl_data::{DatasetConfig, GreedyGridExpert, GridAStarExpert, GridPlannerConfig, SplitsConfig};
+use pgvl_data::{GreedyGridExpert, GridAStarExpert, GridPlannerConfig, SplitsConfig};
 use pgvl_world::{AnyWorld, GridConfig, GridObstacleConfig, GridWorld};
-use serde::{Deserialize, Serialize};
 
 use super::{Paper, Preset, WithObstacles, WorldEntry, WorldExpert};
-use crate::settings::{ReproduceConfig, Scale};
+use crate::settings::{PaperTable, ReproduceConfig, Scale};
 use crate::{ExperimentError, Result};
 
-/// The full, resolved configuration of `pgvl generate grid` (`OBSTACLES = false`) and of
-/// `pgvl generate grid-obstacles` (`true`: the same grid with blocked rectangles by default),
-/// saved as `config.json`. The expert is the paper's greedy planner on a free grid and A* when
-/// the grid has obstacles (both give shortest paths; the greedy one keeps the paper's datasets).
-#[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields, bound = "")]
-pub struct GridData<P: Preset> {
-    /// Always the world's name (`grid`, `grid-obstacles`), so that a saved `config.json` says
-    /// what it configures.
-    pub world: String,
-    /// The master seed.
-    pub seed: u64,
-    /// "Stay" steps appended at the goal to every trajectory (see `DatasetConfig::stay_steps`).
-    pub stay_steps: usize,
-    /// The world's parameters (`grid.obstacles`: the blocked rectangles).
-    pub grid: GridConfig,
-    /// The A* expert's settings (read only when the grid has obstacles).
-    pub planner: GridPlannerConfig,
-    /// The split sizes.
-    pub splits: SplitsConfig,
-    #[serde(skip)]
-    preset: std::marker::PhantomData<P>,
+crate::generate_config! {
+    /// The full, resolved configuration of `pgvl generate grid` (`OBSTACLES = false`) and of
+    /// `pgvl generate grid-obstacles` (`true`: the same grid with blocked rectangles by default),
+    /// saved as `config.json`. The expert is the paper's greedy planner on a free grid and A* when
+    /// the grid has obstacles (both give shortest paths; the greedy one keeps the paper's datasets).
+    pub struct GridData<P: Preset> {
+        /// The world's parameters (`grid.obstacles`: the blocked rectangles).
+        pub grid: GridConfig,
+        /// The A* expert's settings (read only when the grid has obstacles).
+        pub planner: GridPlannerConfig,
+    }
 }
 
 /// `pgvl generate grid`'s config: the paper's grid.
@@ -77,10 +65,21 @@ impl<P: Preset> WorldEntry for GridData<P> {
     const SIM_KEY: Option<&'static str> = None;
     const OBSTACLES: bool = P::OBSTACLES;
     const BENCH_IMAGES: usize = 400_000;
+    const EPISODE_STEPS: usize = if P::OBSTACLES { 200 } else { 100 };
+    const PAPER: Option<PaperTable> = if P::OBSTACLES { None } else { Some(PaperTable::II) };
 
-    fn world_key(&self) -> &str {
-        &self.world
+    fn report_intro(expert: &str) -> String {
+        if !P::OBSTACLES {
+            return "Paper Section III-A, Table II".into();
+        }
+        format!(
+            "Beyond the paper (which has no obstacles): Section III-A's grid with blocked rectangles. The expert is \
+             {expert}, y holds the goal and every rectangle, and \
+             `collision %` is the share of rollouts that entered a blocked cell. Compare the image policies with \
+             `pi_mp` (the true y) and `image_bc`; the paper's columns do not apply"
+        )
     }
+
     fn validate_world(&self) -> Result<()> {
         // Building the world also checks that its obstacle ranges leave free starts and goals.
         GridWorld::new(self.grid.clone())?;
@@ -90,23 +89,14 @@ impl<P: Preset> WorldEntry for GridData<P> {
     fn image_side(&self) -> usize {
         self.grid.size
     }
-    fn dataset(&self) -> DatasetConfig {
-        DatasetConfig { seed: self.seed, stay_steps: self.stay_steps, splits: self.splits.clone() }
-    }
-    fn splits_mut(&mut self) -> &mut SplitsConfig {
-        &mut self.splits
-    }
-    fn seed_mut(&mut self) -> &mut u64 {
-        &mut self.seed
-    }
     fn world(&self) -> Result<AnyWorld> {
         Ok(AnyWorld::Grid(GridWorld::new(self.grid.clone())?))
     }
     fn expert(&self) -> WorldExpert {
         if self.grid.obstacles.enabled() {
-            WorldExpert::AStar(GridAStarExpert { planner: self.planner })
+            WorldExpert::new::<GridWorld, _>(GridAStarExpert { planner: self.planner })
         } else {
-            WorldExpert::Greedy(GreedyGridExpert)
+            WorldExpert::new::<GridWorld, _>(GreedyGridExpert)
         }
     }
     fn world_config_json(&self) -> Result<String> {

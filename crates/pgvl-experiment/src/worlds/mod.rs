@@ -1,26 +1,30 @@
 //! One entry per world: its `generate` config (saved as `config.json`), its expert, its
-//! `reproduce` presets, and how its report reads. [`WORLDS`] lists them and [`visit`] runs
-//! generic code on the one a name picks: the one place where world names are matched.
+//! `reproduce` presets, and how its report reads. The registry ([`plugin`], [`register`]) lists
+//! them: the one place where world names are matched.
 
 use std::path::{Path, PathBuf};
 
-use pgvl_data::{DatasetConfig, GenerateReport, SplitsConfig};
+use pgvl_data::GenerateReport;
 use pgvl_world::{AnyWorld, World};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
-use crate::settings::{ReproduceConfig, Scale};
+use crate::settings::{PaperTable, ReproduceConfig, Scale};
 use crate::{ExperimentError, Result};
 
+mod envelope;
 mod expert;
 mod grid;
 mod reacher;
+mod registry;
 mod sim;
 
+pub use envelope::Envelope;
 pub use expert::{ExpertEpisode, WorldExpert};
 
 pub use grid::{GridData, GridGenerateConfig, GridObstaclesGenerateConfig};
 pub use reacher::{ArmObstaclesGenerateConfig, ReacherData, ReacherGenerateConfig};
+pub use registry::{ReproduceRun, WorldConfig, WorldInfo, WorldPlugin, plugin, plugins, register, worlds};
 pub use sim::{of_dataset, reacher as reacher_world};
 
 /// Which of a world's two presets a config is: the paper's world, or the same world with
@@ -46,7 +50,12 @@ impl Preset for WithObstacles {
 
 /// A world as an experiment: what `pgvl generate <world>` and `pgvl reproduce <world>` need.
 /// The value is the world's full `generate` config; its `Default` is the paper's settings.
-pub trait WorldEntry: Serialize + DeserializeOwned + Default + Clone + Send + Sync + 'static {
+///
+/// A world outside this crate declares its config with [`generate_config!`](crate::generate_config),
+/// implements this trait and registers it with one line, [`register`].
+pub trait WorldEntry:
+    Envelope + Serialize + DeserializeOwned + Default + Clone + std::fmt::Debug + Send + Sync + 'static
+{
     /// The world's name on the command line and in configs.
     const NAME: &'static str;
     /// One line for `--help`.
@@ -63,17 +72,38 @@ pub trait WorldEntry: Serialize + DeserializeOwned + Default + Clone + Send + Sy
     const OBSTACLES: bool = false;
     /// Images `pgvl bench generate` renders to time the renderer.
     const BENCH_IMAGES: usize = 100_000;
+    /// Steps before an episode of the world's Gymnasium environment is truncated (several times
+    /// the longest expert episode).
+    const EPISODE_STEPS: usize = 200;
+    /// The paper's table that the world's `reproduce` report holds its figures against, if any.
+    const PAPER: Option<PaperTable> = None;
 
-    /// The `world` key of the config.
-    fn world_key(&self) -> &str;
+    /// The Gymnasium environment id: `pgvl/` and the name in camel case, `-v0`
+    /// (`grid-obstacles`: `pgvl/GridObstacles-v0`).
+    fn env_id() -> String {
+        let camel: String = Self::NAME
+            .split(['-', '_'])
+            .map(|w| {
+                let mut c = w.chars();
+                c.next().map(|f| f.to_uppercase().chain(c).collect::<String>()).unwrap_or_default()
+            })
+            .collect();
+        format!("pgvl/{camel}-v0")
+    }
+
+    /// The first sentence of the `reproduce` report: what the experiment is, given a description
+    /// of the expert (`A* (eight-connected paths, no corner cutting)`).
+    fn report_intro(expert: &str) -> String {
+        format!(
+            "Beyond the paper: the `{}` world ({}). The expert is {expert}. Compare the image policies with \
+             `pi_mp` (the true y) and `image_bc`; the paper's columns do not apply",
+            Self::NAME,
+            Self::ABOUT
+        )
+    }
+
     /// Checks the world's own parameters.
     fn validate_world(&self) -> Result<()>;
-    /// The dataset part of the config.
-    fn dataset(&self) -> DatasetConfig;
-    /// The split sizes, to change them.
-    fn splits_mut(&mut self) -> &mut SplitsConfig;
-    /// The master seed, to change it.
-    fn seed_mut(&mut self) -> &mut u64;
     /// The side of the world's square images, in pixels.
     fn image_side(&self) -> usize;
     /// The world the config describes.
@@ -169,42 +199,6 @@ pub trait WorldEntry: Serialize + DeserializeOwned + Default + Clone + Send + Sy
     }
 }
 
-/// Generic code to run on the world a name picks (see [`visit`]).
-pub trait WorldVisitor {
-    /// What the code returns.
-    type Output;
-    /// Runs on world `W`.
-    fn visit<W: WorldEntry>(self) -> Self::Output;
-}
-
-/// A world's name and its `--help` line.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct WorldInfo {
-    /// The name (`grid`).
-    pub name: &'static str,
-    /// One line about it.
-    pub about: &'static str,
-}
-
-macro_rules! worlds {
-    ($($entry:ty),* $(,)?) => {
-        /// Every built-in world, in `--help` order.
-        pub const WORLDS: &[WorldInfo] =
-            &[$(WorldInfo { name: <$entry>::NAME, about: <$entry>::ABOUT }),*];
-
-        /// Runs `visitor` on the built-in world named `name`.
-        pub fn visit<V: WorldVisitor>(name: &str, visitor: V) -> Result<V::Output> {
-            $(if name == <$entry>::NAME {
-                return Ok(visitor.visit::<$entry>());
-            })*
-            let names: Vec<&str> = WORLDS.iter().map(|w| w.name).collect();
-            Err(ExperimentError::input(format!("world `{name}`: expected one of {}", names.join(", "))))
-        }
-    };
-}
-
-worlds!(GridGenerateConfig, ReacherGenerateConfig, GridObstaclesGenerateConfig, ArmObstaclesGenerateConfig);
-
 /// A dataset folder's `config.json` (the `generate` config): its path, the world its `world`
 /// key names, and the JSON, for [`visit`] to read as that world's config.
 pub(crate) fn read_generate_config(dir: &Path) -> Result<(PathBuf, String, serde_json::Value)> {
@@ -225,18 +219,12 @@ pub(crate) fn read_generate_config(dir: &Path) -> Result<(PathBuf, String, serde
 pub fn check_dataset_config(dir: &Path) -> Result<()> {
     let (path, name, value) = read_generate_config(dir)?;
     let bad = |m: String| ExperimentError::input(format!("{}: {m}", path.display()));
-    struct Of(serde_json::Value);
-    impl WorldVisitor for Of {
-        type Output = std::result::Result<[String; 3], String>;
-        fn visit<W: WorldEntry>(self) -> Self::Output {
-            let cfg: W = serde_json::from_value(self.0).map_err(|e| e.to_string())?;
-            cfg.validate_world().map_err(|e| e.to_string())?;
-            let world = cfg.world().map_err(|e| e.to_string())?.spec().name.to_string();
-            let params = cfg.world_config_json().map_err(|e| e.to_string())?;
-            Ok([world, params, cfg.dataset().seed.to_string()])
-        }
-    }
-    let expected = visit(&name, Of(value))?.map_err(bad)?;
+    let cfg = plugin(&name)?.read_saved(value).map_err(bad)?;
+    let expected = (|| -> Result<[String; 3]> {
+        let world = cfg.world()?.spec().name.to_string();
+        Ok([world, cfg.world_config_json()?, cfg.dataset().seed.to_string()])
+    })()
+    .map_err(|e| bad(e.to_string()))?;
     let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
         .map_err(ExperimentError::io("reading", dir))?
         .flatten()
@@ -264,14 +252,6 @@ pub fn check_dataset_config(dir: &Path) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    struct Name;
-    impl WorldVisitor for Name {
-        type Output = (&'static str, bool);
-        fn visit<W: WorldEntry>(self) -> Self::Output {
-            (W::NAME, W::default().world_key() == W::NAME)
-        }
-    }
 
     fn keywords(json: &str) -> toml::Table {
         toml::Table::try_from(serde_json::from_str::<serde_json::Value>(json).unwrap()).unwrap()
@@ -303,11 +283,22 @@ mod tests {
     }
 
     #[test]
-    fn every_listed_world_visits_itself_and_names_its_config() {
-        for w in WORLDS {
-            assert_eq!(visit(w.name, Name).unwrap(), (w.name, true));
+    fn every_listed_world_is_found_by_name_and_names_its_config() {
+        let infos = worlds();
+        let names: Vec<&str> = infos.iter().map(|w| w.name).collect();
+        assert_eq!(names[..4], ["grid", "reacher", "grid-obstacles", "arm-obstacles"]);
+        for w in &infos {
+            let p = plugin(w.name).unwrap();
+            assert_eq!(&p.info(), w);
+            let saved: serde_json::Value =
+                serde_json::from_str(&p.default_config().to_json(true).unwrap()).unwrap();
+            assert_eq!(saved["world"], w.name);
         }
-        let e = visit("mars", Name).unwrap_err().to_string();
+        let ids: Vec<String> = infos.iter().take(4).map(|w| w.env_id.clone()).collect();
+        assert_eq!(ids, ["pgvl/Grid-v0", "pgvl/Reacher-v0", "pgvl/GridObstacles-v0", "pgvl/ArmObstacles-v0"]);
+        let e = plugin("mars").err().unwrap().to_string();
         assert!(e.contains("mars") && e.contains("grid-obstacles"), "{e}");
+        let e = register::<GridGenerateConfig>().unwrap_err().to_string();
+        assert!(e.contains("built-in"), "{e}");
     }
 }

@@ -1,46 +1,35 @@
 //! The reacher (Section III-B, Table III) and the reacher among circles.
 
 use pgvl_data::{
-    ArmPlannerConfig, ArmPlannerExpert, ArmPlannerKind, DatasetConfig, EpisodeSplitConfig, ImageSplitConfig,
-    SplitsConfig, StraightLineExpert,
+    ArmPlannerConfig, ArmPlannerExpert, ArmPlannerKind, EpisodeSplitConfig, ImageSplitConfig, SplitsConfig,
+    StraightLineExpert,
 };
 use pgvl_learn::{EncoderConfig, Head};
-use pgvl_world::{AnyWorld, ArmObstacleConfig, ReacherConfig};
-use serde::{Deserialize, Serialize};
+use pgvl_world::{AnyWorld, ArmObstacleConfig, ReacherConfig, ReacherWorld};
 
 use super::{Paper, Preset, WithObstacles, WorldEntry, WorldExpert};
-use crate::settings::{ReproduceConfig, Scale};
+use crate::settings::{PaperTable, ReproduceConfig, Scale};
 use crate::{ExperimentError, Result};
 
-/// The full, resolved configuration of `pgvl generate reacher` (`OBSTACLES = false`) and of
-/// `pgvl generate arm-obstacles` (`true`: the reacher among circles by default), saved as
-/// `config.json`. The expert is the paper's straight-line planner when the arm has no obstacles
-/// and, when it has, the planner of `planner.kind`: the lattice's cost-to-go by default in
-/// `arm-obstacles`, RRT-Connect with shortcutting otherwise.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields, bound = "")]
-pub struct ReacherData<P: Preset> {
-    /// Always the world's name (`reacher`, `arm-obstacles`), so that a saved `config.json` says
-    /// what it configures.
-    pub world: String,
-    /// The master seed.
-    pub seed: u64,
-    /// "Stay" steps appended at the goal to every trajectory (see `DatasetConfig::stay_steps`).
-    pub stay_steps: usize,
-    /// The world's parameters, the dataset variant (`reacher.task`), the simulator and the
-    /// obstacles (`reacher.obstacles`).
-    pub reacher: ReacherConfig,
-    /// The expert's planner among obstacles (unused without them).
-    pub planner: ArmPlannerConfig,
-    /// The expert stops once every joint is within this many radians of the goal (and counts a
-    /// waypoint of its path as reached the same way).
-    pub expert_tolerance: f64,
-    /// The split sizes. Default: the paper's 900 plan and demo trajectories, 100,000
-    /// autoencoder images and 100 test trajectories (Section III-B); among obstacles 30,000
-    /// planner trajectories (planning is cheap and π_mp sees no images: PGVL's point).
-    pub splits: SplitsConfig,
-    #[serde(skip)]
-    preset: std::marker::PhantomData<P>,
+crate::generate_config! {
+    /// The full, resolved configuration of `pgvl generate reacher` (`OBSTACLES = false`) and of
+    /// `pgvl generate arm-obstacles` (`true`: the reacher among circles by default), saved as
+    /// `config.json`. The expert is the paper's straight-line planner when the arm has no
+    /// obstacles and, when it has, the planner of `planner.kind`: the lattice's cost-to-go by
+    /// default in `arm-obstacles`, RRT-Connect with shortcutting otherwise. The splits default to
+    /// the paper's 900 plan and demo trajectories, 100,000 autoencoder images and 100 test
+    /// trajectories (Section III-B); among obstacles 30,000 planner trajectories (planning is
+    /// cheap and π_mp sees no images: PGVL's point).
+    pub struct ReacherData<P: Preset> {
+        /// The world's parameters, the dataset variant (`reacher.task`), the simulator and the
+        /// obstacles (`reacher.obstacles`).
+        pub reacher: ReacherConfig,
+        /// The expert's planner among obstacles (unused without them).
+        pub planner: ArmPlannerConfig,
+        /// The expert stops once every joint is within this many radians of the goal (and counts
+        /// a waypoint of its path as reached the same way).
+        pub expert_tolerance: f64,
+    }
 }
 
 /// `pgvl generate reacher`'s config: the paper's reacher.
@@ -97,10 +86,21 @@ impl<P: Preset> WorldEntry for ReacherData<P> {
     const CONTINUOUS: bool = true;
     const SIM_KEY: Option<&'static str> = Some("reacher.sim.kind");
     const OBSTACLES: bool = P::OBSTACLES;
+    const EPISODE_STEPS: usize = if P::OBSTACLES { 400 } else { 200 };
+    const PAPER: Option<PaperTable> = if P::OBSTACLES { None } else { Some(PaperTable::III) };
 
-    fn world_key(&self) -> &str {
-        &self.world
+    fn report_intro(expert: &str) -> String {
+        if !P::OBSTACLES {
+            return "Paper Section III-B, Table III".into();
+        }
+        format!(
+            "Beyond the paper (which has no obstacles): Section III-B's reacher among circles. The expert is \
+             {expert}, y holds the goal and every obstacle, and `collision %` is the share of \
+             rollouts whose path touched an obstacle. Compare the image policies with `pi_mp` (the true y) and \
+             `image_bc`; the paper's columns do not apply"
+        )
     }
+
     fn image_side(&self) -> usize {
         self.reacher.image_size
     }
@@ -135,24 +135,15 @@ impl<P: Preset> WorldEntry for ReacherData<P> {
         }
         Ok(())
     }
-    fn dataset(&self) -> DatasetConfig {
-        DatasetConfig { seed: self.seed, stay_steps: self.stay_steps, splits: self.splits.clone() }
-    }
-    fn splits_mut(&mut self) -> &mut SplitsConfig {
-        &mut self.splits
-    }
-    fn seed_mut(&mut self) -> &mut u64 {
-        &mut self.seed
-    }
     fn world(&self) -> Result<AnyWorld> {
         Ok(AnyWorld::Reacher(super::sim::reacher(&self.reacher)?))
     }
     fn expert(&self) -> WorldExpert {
         let tolerance = self.expert_tolerance;
         if self.reacher.obstacles.enabled() {
-            WorldExpert::Arm(ArmPlannerExpert::new(self.planner.clone(), tolerance))
+            WorldExpert::new::<ReacherWorld, _>(ArmPlannerExpert::new(self.planner.clone(), tolerance))
         } else {
-            WorldExpert::StraightLine(StraightLineExpert { tolerance })
+            WorldExpert::new::<ReacherWorld, _>(StraightLineExpert { tolerance })
         }
     }
     fn world_config_json(&self) -> Result<String> {

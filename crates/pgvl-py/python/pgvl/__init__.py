@@ -34,24 +34,20 @@ __all__ = [
     "worlds",
 ]
 
-# Environment id, world, steps before truncation (several times the longest expert episode).
-_ENVS = [
-    ("pgvl/Grid-v0", "grid", 100),
-    ("pgvl/Reacher-v0", "reacher", 200),
-    ("pgvl/GridObstacles-v0", "grid-obstacles", 200),
-    ("pgvl/ArmObstacles-v0", "arm-obstacles", 400),
-]
+# Every world of the Rust core: name, about, environment id, steps before truncation (several
+# times the longest expert episode), in the order the core lists them.
+_WORLDS = _worlds()
 
 #: The registered environment ids, by world name.
-ENV_IDS = {world: env_id for env_id, world, _ in _ENVS}
+ENV_IDS = {world: env_id for world, _, env_id, _ in _WORLDS}
 
 
 def worlds() -> dict[str, str]:
     """The built-in worlds: name → one line about it."""
-    return dict(_worlds())
+    return {world: about for world, about, _, _ in _WORLDS}
 
 
-for _id, _world, _steps in _ENVS:
+for _world, _, _id, _steps in _WORLDS:
     if _id not in _gym.registry:
         _gym.register(
             id=_id,

@@ -1,0 +1,328 @@
+//! The one list of worlds: every built-in [`WorldEntry`] and every one a program adds with
+//! [`register`], each behind a [`WorldPlugin`], so that code that knows a world only by its name
+//! (the command line, the Python package, a dataset's `config.json`) runs it.
+
+use std::marker::PhantomData;
+use std::path::Path;
+use std::sync::RwLock;
+
+use pgvl_data::{DatasetConfig, GenerateReport, Progress, Shard};
+use pgvl_learn::PolicyTrainConfig;
+use pgvl_world::{AnyWorld, DynWorld, World};
+
+use super::{
+    ArmObstaclesGenerateConfig, GridGenerateConfig, GridObstaclesGenerateConfig, ReacherGenerateConfig,
+    WorldEntry, WorldExpert,
+};
+use crate::reproduce::{DemoResults, Observer, Results, SeedResults};
+use crate::settings::{ReproduceConfig, Scale};
+use crate::{ExperimentError, Result};
+
+/// The built-in worlds, in `--help` order: one line per world.
+static BUILT_IN: [&dyn WorldPlugin; 4] = [
+    &Plugin::<GridGenerateConfig>(PhantomData),
+    &Plugin::<ReacherGenerateConfig>(PhantomData),
+    &Plugin::<GridObstaclesGenerateConfig>(PhantomData),
+    &Plugin::<ArmObstaclesGenerateConfig>(PhantomData),
+];
+
+/// The worlds added with [`register`], in the order they were added.
+static REGISTERED: RwLock<Vec<&'static dyn WorldPlugin>> = RwLock::new(Vec::new());
+
+/// What a world says about itself without its type: names, help, report shape.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct WorldInfo {
+    /// The name on the command line and in configs (`grid`).
+    pub name: &'static str,
+    /// One line for `--help`.
+    pub about: &'static str,
+    /// The Gymnasium environment id (`pgvl/Grid-v0`).
+    pub env_id: String,
+    /// Steps before an environment episode is truncated.
+    pub episode_steps: usize,
+    /// Whether actions and goal deviations are continuous.
+    pub continuous: bool,
+    /// Whether the world has obstacles.
+    pub obstacles: bool,
+    /// The config key that `--sim` sets, for worlds with a choice of simulator.
+    pub sim_key: Option<&'static str>,
+}
+
+/// Adds world `W` to the list, so that the command line (`pgvl generate`, `reproduce`, `bench`,
+/// `worlds`), the Python package and every reader of datasets and checkpoints know it by
+/// [`WorldEntry::NAME`]. Call it once at the start of a program, before the command line
+/// parses its arguments:
+///
+/// ```ignore
+/// pgvl_experiment::register::<LineConfig>()?;
+/// ```
+///
+/// Registering a name again replaces it. A built-in name is refused, and so is a world that
+/// cannot be built from its default config.
+pub fn register<W: WorldEntry>() -> Result<()> {
+    if BUILT_IN.iter().any(|p| p.info().name == W::NAME) {
+        return Err(ExperimentError::input(format!(
+            "register::<{}>(): `{}` is a built-in world",
+            std::any::type_name::<W>(),
+            W::NAME
+        )));
+    }
+    // The world's own type, under the name its datasets record, for readers of metadata.
+    let spec = W::default().world()?.spec().name;
+    if !matches!(spec, pgvl_world::GridWorld::NAME | pgvl_world::ReacherWorld::NAME) {
+        pgvl_world::register_world(spec, build_world::<W>);
+    }
+    let plugin: &'static dyn WorldPlugin = &Plugin::<W>(PhantomData);
+    let mut list = REGISTERED.write().unwrap_or_else(std::sync::PoisonError::into_inner);
+    list.retain(|p| p.info().name != W::NAME);
+    list.push(plugin);
+    Ok(())
+}
+
+/// The world of `W`'s config whose own parameters ([`WorldEntry::PARAMS`]) are `params` (a
+/// dataset's `world_config`), as [`pgvl_world::register_world`] takes it.
+fn build_world<W: WorldEntry>(params: &str) -> std::result::Result<Box<dyn DynWorld>, String> {
+    let mut cfg = serde_json::to_value(W::default()).map_err(|e| e.to_string())?;
+    cfg[W::PARAMS] = serde_json::from_str(params).map_err(|e| e.to_string())?;
+    let cfg: W = serde_json::from_value(cfg).map_err(|e| e.to_string())?;
+    cfg.validate_world().map_err(|e| e.to_string())?;
+    Ok(match cfg.world().map_err(|e| e.to_string())? {
+        AnyWorld::Other(w) => w,
+        built_in => Box::new(built_in),
+    })
+}
+
+/// Every world: the built-in ones, then the registered ones.
+pub fn plugins() -> Vec<&'static dyn WorldPlugin> {
+    let registered = REGISTERED.read().unwrap_or_else(std::sync::PoisonError::into_inner);
+    BUILT_IN.iter().copied().chain(registered.iter().copied()).collect()
+}
+
+/// Every world's [`WorldInfo`], in `--help` order.
+pub fn worlds() -> Vec<WorldInfo> {
+    plugins().iter().map(|p| p.info()).collect()
+}
+
+/// The world named `name`, or bad input naming every world.
+pub fn plugin(name: &str) -> Result<&'static dyn WorldPlugin> {
+    let all = plugins();
+    all.iter().find(|p| p.info().name == name).copied().ok_or_else(|| {
+        let names: Vec<&str> = all.iter().map(|p| p.info().name).collect();
+        ExperimentError::input(format!("world `{name}`: expected one of {}", names.join(", ")))
+    })
+}
+
+/// A world as code that knows it by name sees it: its configs as values behind [`WorldConfig`]
+/// and [`ReproduceRun`]. Every [`WorldEntry`] is one, through [`register`].
+pub trait WorldPlugin: Send + Sync {
+    /// Names, help and report shape.
+    fn info(&self) -> WorldInfo;
+    /// The `generate` config's defaults.
+    fn default_config(&self) -> Box<dyn WorldConfig>;
+    /// The `generate` config from its layers (see [`WorldEntry::resolve`]), checked.
+    fn resolve(
+        &self,
+        file: Option<&Path>,
+        sets: &[String],
+        seed: Option<u64>,
+    ) -> Result<Box<dyn WorldConfig>>;
+    /// The `generate` config from a program's keywords (see [`WorldEntry::resolve_keywords`]).
+    fn resolve_keywords(&self, keywords: toml::Table, origin: &str) -> Result<Box<dyn WorldConfig>>;
+    /// A saved `generate` config (a dataset's `config.json`), its world checked.
+    fn read_saved(&self, json: serde_json::Value) -> std::result::Result<Box<dyn WorldConfig>, String>;
+    /// `--sim`'s override (see [`WorldEntry::sim_set`]).
+    fn sim_set(&self, sim: &str, prefix: &str) -> Result<String>;
+    /// π_mp's settings in `reproduce` at paper scale: the defaults of `pgvl dagger`.
+    fn paper_policy(&self) -> PolicyTrainConfig;
+    /// The `reproduce` config at `scale` from its layers (see [`ReproduceConfig::resolve`]).
+    fn reproduce(&self, scale: Scale, file: Option<&Path>, sets: &[String]) -> Result<Box<dyn ReproduceRun>>;
+}
+
+/// A world's `generate` config, whichever world it is.
+pub trait WorldConfig: Send + Sync + std::fmt::Debug {
+    /// The world's names, help and report shape.
+    fn info(&self) -> WorldInfo;
+    /// The config as JSON: as `config.json` saves it (`pretty`: indented, a final newline), or on
+    /// one line.
+    fn to_json(&self, pretty: bool) -> Result<String>;
+    /// The config as TOML, as `--print-config` shows it.
+    fn to_toml(&self) -> Result<String>;
+    /// The dataset part (seed, stay steps, splits).
+    fn dataset(&self) -> DatasetConfig;
+    /// The split sizes, to change them.
+    fn splits_mut(&mut self) -> &mut pgvl_data::SplitsConfig;
+    /// The side of the world's square images.
+    fn image_side(&self) -> usize;
+    /// The world.
+    fn world(&self) -> Result<AnyWorld>;
+    /// Its expert.
+    fn expert(&self) -> WorldExpert;
+    /// The world's own parameters as JSON (the datasets' `world_config`).
+    fn world_config_json(&self) -> Result<String>;
+    /// Images `pgvl bench generate` renders.
+    fn bench_images(&self) -> usize;
+    /// Generates shard `shard` of every split into `dir` (see [`WorldEntry::generate_shard`]).
+    fn generate_shard(&self, dir: &Path, shard: Shard, progress: &dyn Progress) -> Result<GenerateReport>;
+}
+
+/// A world's `reproduce` config, whichever world it is, and the runs it starts.
+pub trait ReproduceRun: Send + Sync {
+    /// The world's names, help and report shape.
+    fn info(&self) -> WorldInfo;
+    /// The config as TOML, as `--print-config` shows it.
+    fn to_toml(&self) -> Result<String>;
+    /// Checks `--demos` counts against the demonstration split, before anything is written.
+    fn check_demos(&self, counts: &[usize]) -> Result<Vec<usize>>;
+    /// One run ([`crate::reproduce::run`]).
+    fn run(&self, scale: Scale, dir: &Path, jobs: Option<usize>, observer: &dyn Observer) -> Result<Results>;
+    /// Runs over seeds ([`crate::reproduce::run_seeds`]).
+    fn run_seeds(
+        &self,
+        scale: Scale,
+        dir: &Path,
+        seeds: usize,
+        jobs: Option<usize>,
+        observer: &dyn Observer,
+    ) -> Result<SeedResults>;
+    /// The demonstration-count study ([`crate::reproduce::run_demos`]).
+    fn run_demos(
+        &self,
+        scale: Scale,
+        dir: &Path,
+        counts: &[usize],
+        seeds: usize,
+        jobs: Option<usize>,
+        observer: &dyn Observer,
+    ) -> Result<DemoResults>;
+}
+
+/// World `W` as a [`WorldPlugin`].
+struct Plugin<W>(PhantomData<fn() -> W>);
+
+/// [`WorldInfo`] of `W`.
+pub(crate) fn info<W: WorldEntry>() -> WorldInfo {
+    WorldInfo {
+        name: W::NAME,
+        about: W::ABOUT,
+        env_id: W::env_id(),
+        episode_steps: W::EPISODE_STEPS,
+        continuous: W::CONTINUOUS,
+        obstacles: W::OBSTACLES,
+        sim_key: W::SIM_KEY,
+    }
+}
+
+impl<W: WorldEntry> WorldPlugin for Plugin<W> {
+    fn info(&self) -> WorldInfo {
+        info::<W>()
+    }
+    fn default_config(&self) -> Box<dyn WorldConfig> {
+        Box::new(Config(W::default()))
+    }
+    fn resolve(
+        &self,
+        file: Option<&Path>,
+        sets: &[String],
+        seed: Option<u64>,
+    ) -> Result<Box<dyn WorldConfig>> {
+        Ok(Box::new(Config(W::resolve(file, sets, seed)?)))
+    }
+    fn resolve_keywords(&self, keywords: toml::Table, origin: &str) -> Result<Box<dyn WorldConfig>> {
+        Ok(Box::new(Config(W::resolve_keywords(keywords, origin)?)))
+    }
+    fn read_saved(&self, json: serde_json::Value) -> std::result::Result<Box<dyn WorldConfig>, String> {
+        let cfg: W = serde_json::from_value(json).map_err(|e| e.to_string())?;
+        cfg.validate_world().map_err(|e| e.to_string())?;
+        Ok(Box::new(Config(cfg)))
+    }
+    fn sim_set(&self, sim: &str, prefix: &str) -> Result<String> {
+        W::sim_set(sim, prefix)
+    }
+    fn paper_policy(&self) -> PolicyTrainConfig {
+        W::reproduce_defaults(Scale::Paper).policy
+    }
+    fn reproduce(&self, scale: Scale, file: Option<&Path>, sets: &[String]) -> Result<Box<dyn ReproduceRun>> {
+        Ok(Box::new(ReproduceConfig::<W>::resolve(scale, file, sets)?))
+    }
+}
+
+/// A `generate` config as a [`WorldConfig`].
+#[derive(Debug)]
+struct Config<W>(W);
+
+impl<W: WorldEntry + std::fmt::Debug> WorldConfig for Config<W> {
+    fn info(&self) -> WorldInfo {
+        info::<W>()
+    }
+    fn to_json(&self, pretty: bool) -> Result<String> {
+        let json = ExperimentError::json("config");
+        Ok(if pretty {
+            serde_json::to_string_pretty(&self.0).map_err(json)? + "\n"
+        } else {
+            serde_json::to_string(&self.0).map_err(json)?
+        })
+    }
+    fn to_toml(&self) -> Result<String> {
+        toml::to_string(&self.0).map_err(|e| ExperimentError::input(format!("config as TOML: {e}")))
+    }
+    fn dataset(&self) -> DatasetConfig {
+        self.0.dataset()
+    }
+    fn splits_mut(&mut self) -> &mut pgvl_data::SplitsConfig {
+        self.0.splits_mut()
+    }
+    fn image_side(&self) -> usize {
+        self.0.image_side()
+    }
+    fn world(&self) -> Result<AnyWorld> {
+        self.0.world()
+    }
+    fn expert(&self) -> WorldExpert {
+        self.0.expert()
+    }
+    fn world_config_json(&self) -> Result<String> {
+        self.0.world_config_json()
+    }
+    fn bench_images(&self) -> usize {
+        W::BENCH_IMAGES
+    }
+    fn generate_shard(&self, dir: &Path, shard: Shard, progress: &dyn Progress) -> Result<GenerateReport> {
+        self.0.generate_shard(dir, shard, progress)
+    }
+}
+
+impl<W: WorldEntry> ReproduceRun for ReproduceConfig<W> {
+    fn info(&self) -> WorldInfo {
+        info::<W>()
+    }
+    fn to_toml(&self) -> Result<String> {
+        toml::to_string(self).map_err(|e| ExperimentError::input(format!("config as TOML: {e}")))
+    }
+    fn check_demos(&self, counts: &[usize]) -> Result<Vec<usize>> {
+        crate::reproduce::check_demos(self, counts)
+    }
+    fn run(&self, scale: Scale, dir: &Path, jobs: Option<usize>, observer: &dyn Observer) -> Result<Results> {
+        crate::reproduce::run(self, scale, dir, jobs, observer)
+    }
+    fn run_seeds(
+        &self,
+        scale: Scale,
+        dir: &Path,
+        seeds: usize,
+        jobs: Option<usize>,
+        observer: &dyn Observer,
+    ) -> Result<SeedResults> {
+        crate::reproduce::run_seeds(self, scale, dir, seeds, jobs, observer)
+    }
+    fn run_demos(
+        &self,
+        scale: Scale,
+        dir: &Path,
+        counts: &[usize],
+        seeds: usize,
+        jobs: Option<usize>,
+        observer: &dyn Observer,
+    ) -> Result<DemoResults> {
+        crate::reproduce::run_demos(self, scale, dir, counts, seeds, jobs, observer)
+    }
+}
