@@ -12,7 +12,7 @@ use std::time::Instant;
 use pgvl_plan::arm::{
     ArmBatchChecker, ArmChecker, CheckerKind, ProblemSet, ProblemSetConfig, random_problems, solve_with,
 };
-use pgvl_plan::{BoxSpace, RrtConnectConfig, rrt_connect, rrt_connect_batched, rrt_connect_certified};
+use pgvl_plan::{Batched, BoxSpace, Certified, RrtConnectConfig, rrt_connect};
 use pgvl_world::{PlanarArm, SplitMix64};
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -58,8 +58,10 @@ fn run() {
                             let (s, g) = (&p.start, &p.goal);
                             let t0 = Instant::now();
                             let found = match kind {
-                                CheckerKind::Batched => rrt_connect_batched(&space, &c, s, g, &cfg, &mut rng),
-                                _ => rrt_connect_certified(&space, &c, s, g, &cfg, &mut rng),
+                                CheckerKind::Batched => {
+                                    rrt_connect(&space, &Batched(&c), s, g, &cfg, &mut rng)
+                                }
+                                _ => rrt_connect(&space, &Certified::new(&c), s, g, &cfg, &mut rng),
                             };
                             let t = t0.elapsed().as_secs_f64() * 1e3;
                             found.unwrap().unwrap();

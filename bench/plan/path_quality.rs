@@ -16,7 +16,7 @@ use pgvl_plan::arm::{
     solve_best_of, solve_shortest,
 };
 use pgvl_plan::reference::{ReferenceConfig, reference_path};
-use pgvl_plan::{BoxSpace, RrtConnectConfig, path_length, path_valid, rrt_connect_batched, shortcut_batched};
+use pgvl_plan::{Batched, BoxSpace, RrtConnectConfig, path_length, path_valid, rrt_connect, shortcut};
 use pgvl_world::{PlanarArm, SplitMix64, derive_seed};
 
 fn main() {
@@ -110,12 +110,12 @@ fn main() {
                                 let checker = ArmBatchChecker::new(arm, &circles).unwrap();
                                 let mut rng = SplitMix64::new(p.id);
                                 let mut path =
-                                    rrt_connect_batched(space, &checker, &p.start, &p.goal, cfg, &mut rng)
+                                    rrt_connect(space, &Batched(&checker), &p.start, &p.goal, cfg, &mut rng)
                                         .unwrap()
                                         .unwrap()
                                         .path;
                                 let res = cfg.resolution;
-                                shortcut_batched(space, &checker, &mut path, res, patience, &mut rng)
+                                shortcut(space, &Batched(&checker), &mut path, res, patience, &mut rng)
                             }
                         };
                         let best = match cached.as_ref().and_then(|c| c.get(&p.id)) {

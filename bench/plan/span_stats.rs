@@ -6,7 +6,7 @@ use std::cell::Cell;
 
 use pgvl_plan::arm::{ArmBatchChecker, ProblemSet, ProblemSetConfig, random_problems};
 use pgvl_plan::{
-    BoxSpace, RrtConnectConfig, SpanChecker, StateSpace, ValidityChecker, rrt_connect_certified,
+    BoxSpace, Certified, RrtConnectConfig, SpanChecker, StateSpace, ValidityChecker, rrt_connect,
 };
 use pgvl_world::{PlanarArm, SplitMix64};
 
@@ -80,7 +80,7 @@ fn main() {
             last_step: Cell::new([0; 3]),
         };
         let mut rng = SplitMix64::new(0);
-        let s = rrt_connect_certified(&space, &c, &p.start, &p.goal, &cfg, &mut rng).unwrap().unwrap();
+        let s = rrt_connect(&space, &Certified::new(&c), &p.start, &p.goal, &cfg, &mut rng).unwrap().unwrap();
         calls += c.calls.get();
         lanes += c.lanes.get();
         iterations += s.iterations;

@@ -9,9 +9,9 @@ use serde::{Deserialize, Serialize};
 
 pub use crate::arm_batch::{ArmBatchChecker, LANES, SPAN_MARGIN, sin_cos_lanes};
 pub use crate::lattice::{MAX_LATTICE_DOF, MAX_LATTICE_POINTS};
-use crate::rrt_connect::{shortcut_batched_until, shortcut_certified_until, shortcut_until};
+use crate::rrt_connect::{Batched, Certified, shortcut_until};
 use crate::space::{BoxSpace, StateSpace, ValidityChecker, check_resolution, motion_valid};
-use crate::{PlanError, Result, RrtConnectConfig, rrt_connect, rrt_connect_batched, rrt_connect_certified};
+use crate::{PlanError, Result, RrtConnectConfig, rrt_connect};
 
 /// The validity of an arm configuration: within the joint limits and touching no circle.
 #[derive(Debug, Clone, Copy)]
@@ -125,13 +125,12 @@ pub const SHORTCUT_PATIENCE: usize = 100;
 pub enum CheckerKind {
     /// One state at a time ([`rrt_connect`], [`shortcut`](crate::shortcut), [`motion_valid`]).
     Scalar,
-    /// [`LANES`] states at a time ([`rrt_connect_batched`],
-    /// [`shortcut_batched`](crate::shortcut_batched),
+    /// [`LANES`] states at a time ([`Batched`](crate::Batched),
     /// [`motion_valid_batched`](crate::motion_valid_batched)).
     Batched,
     /// Each tested state also certifies its neighbours along the motion, by its clearance
-    /// ([`rrt_connect_certified`], [`shortcut_certified`](crate::shortcut_certified),
-    /// [`motion_valid_certified`](crate::motion_valid_certified)): the same states get the same
+    /// ([`Certified`](crate::Certified), [`motion_valid_certified`](crate::motion_valid_certified)):
+    /// the same states get the same
     /// answers, most of them without being tested. The fastest, so the default.
     #[default]
     Certified,
@@ -207,8 +206,10 @@ fn attempt(
         let (start, goal) = (&problem.start, &problem.goal);
         let found = match kind {
             CheckerKind::Scalar => rrt_connect(&space, &checker, start, goal, cfg, &mut rng)?,
-            CheckerKind::Batched => rrt_connect_batched(&space, &checker, start, goal, cfg, &mut rng)?,
-            CheckerKind::Certified => rrt_connect_certified(&space, &checker, start, goal, cfg, &mut rng)?,
+            CheckerKind::Batched => rrt_connect(&space, &Batched(&checker), start, goal, cfg, &mut rng)?,
+            CheckerKind::Certified => {
+                rrt_connect(&space, &Certified::new(&checker), start, goal, cfg, &mut rng)?
+            }
         };
         let Some(solution) = found else {
             return Ok(None);
@@ -299,10 +300,10 @@ impl Shortener<'_> {
         match kind {
             CheckerKind::Scalar => shortcut_until(space, checker, path, res, patience, rng, deadline),
             CheckerKind::Batched => {
-                shortcut_batched_until(space, checker, path, res, patience, rng, deadline)
+                shortcut_until(space, &Batched(checker), path, res, patience, rng, deadline)
             }
             CheckerKind::Certified => {
-                shortcut_certified_until(space, checker, path, res, patience, rng, deadline)
+                shortcut_until(space, &Certified::new(checker), path, res, patience, rng, deadline)
             }
         }
     }

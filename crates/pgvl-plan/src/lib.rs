@@ -27,10 +27,7 @@ pub use astar::GridAStar;
 pub use cost_to_go::{CostToGo, CostToGoConfig};
 pub use error::{PlanError, Result};
 pub use greedy::GreedyGridPlanner;
-pub use rrt_connect::{
-    RrtConnectConfig, Solution, rrt_connect, rrt_connect_batched, rrt_connect_certified, shortcut,
-    shortcut_batched, shortcut_certified,
-};
+pub use rrt_connect::{Batched, Certified, MotionCheck, RrtConnectConfig, Solution, rrt_connect, shortcut};
 pub use space::{
     BatchValidityChecker, BoxSpace, MAX_MOTION_STATES, SpanChecker, StateSpace, ValidityChecker,
     check_resolution, motion_valid, motion_valid_batched, motion_valid_certified, path_length, path_valid,

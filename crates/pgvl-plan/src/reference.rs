@@ -24,7 +24,7 @@ use crate::lattice::{
     Lattice, MAX_LATTICE_DOF, MAX_LATTICE_POINTS, Ordered, lattice_offsets, lattice_points,
 };
 use crate::space::{BoxSpace, SpanChecker, StateSpace, motion_valid_certified, path_length};
-use crate::{RrtConnectConfig, rrt_connect_certified, shortcut_certified};
+use crate::{Certified, RrtConnectConfig, rrt_connect, shortcut};
 
 /// Settings of [`reference_path`].
 #[derive(Debug, Clone, PartialEq)]
@@ -74,9 +74,9 @@ pub fn reference_path<V: SpanChecker + ?Sized>(
     let rrt = RrtConnectConfig { resolution: cfg.resolution, ..cfg.rrt.clone() };
     for seed in 0..cfg.seeds as u64 {
         let mut rng = SplitMix64::new(derive_seed(seed, 17));
-        if let Ok(Some(s)) = rrt_connect_certified(space, checker, start, goal, &rrt, &mut rng) {
+        if let Ok(Some(s)) = rrt_connect(space, &Certified::new(checker), start, goal, &rrt, &mut rng) {
             let mut path = s.path;
-            shortcut_certified(space, checker, &mut path, cfg.resolution, cfg.patience, &mut rng);
+            shortcut(space, &Certified::new(checker), &mut path, cfg.resolution, cfg.patience, &mut rng);
             keep(path);
         }
     }
@@ -86,7 +86,7 @@ pub fn reference_path<V: SpanChecker + ?Sized>(
         for seed in 0..cfg.seeds.max(1) as u64 {
             let mut path = lattice.clone();
             let mut rng = SplitMix64::new(derive_seed(seed, 23));
-            shortcut_certified(space, checker, &mut path, cfg.resolution, cfg.patience, &mut rng);
+            shortcut(space, &Certified::new(checker), &mut path, cfg.resolution, cfg.patience, &mut rng);
             keep(path);
         }
     }

@@ -51,7 +51,7 @@ struct Tree {
     states: Vec<f64>,
     columns: Vec<Vec<f64>>,
     parents: Vec<usize>,
-    /// The checker's certificate of each state ([`Motions::certificate_len`] values each).
+    /// The checker's certificate of each state ([`MotionCheck::certificate_len`] values each).
     certificates: Vec<f64>,
     certificate_len: usize,
 }
@@ -212,11 +212,18 @@ impl Tree {
     }
 }
 
-/// How the planner and the shortcutter check states and motions: one state at a time
-/// ([`motion_valid`]) or in batches ([`motion_valid_batched`]). Both check the same states.
-trait Motions {
+/// How the planner and the shortcutter check states and motions in a space of type `S`. Every
+/// [`ValidityChecker`] is one, checking a motion one state at a time ([`motion_valid`]);
+/// [`Batched`] checks them in batches ([`motion_valid_batched`]) and [`Certified`] by clearance
+/// spans ([`motion_valid_certified`](crate::motion_valid_certified)). All three check the same
+/// states and give the same answers for a checker whose batched answers and spans hold, so
+/// [`rrt_connect`] and [`shortcut`] find the same path with each; only the time differs.
+pub trait MotionCheck<S: ?Sized> {
+    /// Whether state `q` is valid.
     fn state(&self, q: &[f64]) -> bool;
-    fn motion(&self, a: &[f64], b: &[f64], resolution: f64) -> bool;
+    /// Whether the straight motion from `a` to `b`, checked at states `resolution` apart, is
+    /// valid.
+    fn motion(&self, space: &S, a: &[f64], b: &[f64], resolution: f64) -> bool;
     /// Values of the certificate kept with each tree state; none by default.
     fn certificate_len(&self) -> usize {
         0
@@ -226,43 +233,84 @@ trait Motions {
         let _ = (q, out);
     }
     /// [`motion`](Self::motion) from a tree state with its certificate; writes `b`'s when valid.
-    fn grow(&self, a: (&[f64], &[f64]), b: &[f64], resolution: f64, b_certificate: &mut [f64]) -> bool {
+    fn grow(
+        &self,
+        space: &S,
+        a: (&[f64], &[f64]),
+        b: &[f64],
+        resolution: f64,
+        b_certificate: &mut [f64],
+    ) -> bool {
         let _ = b_certificate;
-        self.motion(a.0, b, resolution)
+        self.motion(space, a.0, b, resolution)
     }
 }
 
-struct Scalar<'a, S: ?Sized, V: ?Sized>(&'a S, &'a V);
-struct Batched<'a, S: ?Sized, V: ?Sized>(&'a S, &'a V);
-/// The space, the checker and a reused stack for [`motion_valid_certified_in`], and whether to run
-/// the motion checks' AVX2 build.
-struct Certified<'a, V: ?Sized> {
-    space: &'a BoxSpace,
+impl<S: StateSpace + ?Sized, V: ValidityChecker + ?Sized> MotionCheck<S> for V {
+    fn state(&self, q: &[f64]) -> bool {
+        self.is_valid(q)
+    }
+    fn motion(&self, space: &S, a: &[f64], b: &[f64], resolution: f64) -> bool {
+        motion_valid(space, self, a, b, resolution)
+    }
+}
+
+/// A [`BatchValidityChecker`]'s motions checked in batches ([`motion_valid_batched`]): with a
+/// checker whose batched answers equal its one-by-one answers, the search, the random numbers
+/// drawn and the path are those of the checker itself.
+pub struct Batched<'a, V: ?Sized>(pub &'a V);
+
+impl<S: StateSpace + ?Sized, V: BatchValidityChecker + ?Sized> MotionCheck<S> for Batched<'_, V> {
+    fn state(&self, q: &[f64]) -> bool {
+        self.0.is_valid(q)
+    }
+    fn motion(&self, space: &S, a: &[f64], b: &[f64], resolution: f64) -> bool {
+        motion_valid_batched(space, self.0, a, b, resolution)
+    }
+}
+
+/// A [`SpanChecker`]'s motions checked by
+/// [`motion_valid_certified`](crate::motion_valid_certified) in a [`BoxSpace`]: the same answers
+/// for every motion as [`motion_valid`] (for a checker whose spans hold), hence the same search
+/// and path (unless a time limit cuts a search short, where the faster checker gets further).
+/// Each tree state keeps its certificate ([`SpanChecker::certify`]), so a motion's start is not
+/// tested again. On an x86-64 CPU with AVX2 the motion checks run a build of themselves for AVX2
+/// (chosen at construction), with the same arithmetic and so the same path as the portable build
+/// (which `with_portable_builds` forces, for the tests).
+pub struct Certified<'a, V: ?Sized> {
     checker: &'a V,
+    /// A reused stack for [`motion_valid_certified_in`].
     todo: RefCell<Vec<(usize, usize)>>,
     #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     avx2: bool,
 }
 
 impl<'a, V: SpanChecker + ?Sized> Certified<'a, V> {
-    /// With the AVX2 build where the CPU has AVX2 ([`crate::cpu_has_avx2`]).
-    fn new(space: &'a BoxSpace, checker: &'a V) -> Self {
+    /// `checker`'s motions by spans, in the AVX2 build where the CPU has AVX2
+    /// ([`crate::cpu_has_avx2`]).
+    pub fn new(checker: &'a V) -> Self {
         let avx2 = crate::cpu_has_avx2();
-        Self { space, checker, todo: RefCell::new(Vec::with_capacity(32)), avx2 }
+        Self { checker, todo: RefCell::new(Vec::with_capacity(32)), avx2 }
     }
 
     /// [`motion_valid_certified_in`] in the build chosen at construction. Not inlined, so that
     /// the motion check's portable copy exists once (here), however many call sites the planners
     /// have.
     #[inline(never)]
-    fn check(&self, a: (&[f64], Option<&[f64]>), b: (&[f64], Option<&mut [f64]>), resolution: f64) -> bool {
+    fn check(
+        &self,
+        space: &BoxSpace,
+        a: (&[f64], Option<&[f64]>),
+        b: (&[f64], Option<&mut [f64]>),
+        resolution: f64,
+    ) -> bool {
         let todo = &mut self.todo.borrow_mut();
         #[cfg(target_arch = "x86_64")]
         if self.avx2 {
             // SAFETY: `avx2` is set only when the CPU has AVX2, all that `check_avx2` needs.
-            return unsafe { check_avx2(self.space, self.checker, a, b, resolution, todo) };
+            return unsafe { check_avx2(space, self.checker, a, b, resolution, todo) };
         }
-        motion_valid_certified_in(self.space, self.checker, a, b, resolution, todo)
+        motion_valid_certified_in(space, self.checker, a, b, resolution, todo)
     }
 }
 
@@ -283,12 +331,12 @@ fn check_avx2<V: SpanChecker + ?Sized>(
     motion_valid_certified_in(space, checker, a, b, resolution, todo)
 }
 
-impl<V: SpanChecker + ?Sized> Motions for Certified<'_, V> {
+impl<V: SpanChecker + ?Sized> MotionCheck<BoxSpace> for Certified<'_, V> {
     fn state(&self, q: &[f64]) -> bool {
         self.checker.is_valid(q)
     }
-    fn motion(&self, a: &[f64], b: &[f64], resolution: f64) -> bool {
-        self.check((a, None), (b, None), resolution)
+    fn motion(&self, space: &BoxSpace, a: &[f64], b: &[f64], resolution: f64) -> bool {
+        self.check(space, (a, None), (b, None), resolution)
     }
     fn certificate_len(&self) -> usize {
         self.checker.certificate_len()
@@ -296,81 +344,27 @@ impl<V: SpanChecker + ?Sized> Motions for Certified<'_, V> {
     fn root_certificate(&self, q: &[f64], out: &mut [f64]) {
         self.checker.certify(q, &vec![0.0; q.len()], out);
     }
-    fn grow(&self, a: (&[f64], &[f64]), b: &[f64], resolution: f64, b_certificate: &mut [f64]) -> bool {
-        self.check((a.0, Some(a.1)), (b, Some(b_certificate)), resolution)
-    }
-}
-
-impl<S: StateSpace + ?Sized, V: ValidityChecker + ?Sized> Motions for Scalar<'_, S, V> {
-    fn state(&self, q: &[f64]) -> bool {
-        self.1.is_valid(q)
-    }
-    fn motion(&self, a: &[f64], b: &[f64], resolution: f64) -> bool {
-        motion_valid(self.0, self.1, a, b, resolution)
-    }
-}
-
-impl<S: StateSpace + ?Sized, V: BatchValidityChecker + ?Sized> Motions for Batched<'_, S, V> {
-    fn state(&self, q: &[f64]) -> bool {
-        self.1.is_valid(q)
-    }
-    fn motion(&self, a: &[f64], b: &[f64], resolution: f64) -> bool {
-        motion_valid_batched(self.0, self.1, a, b, resolution)
+    fn grow(
+        &self,
+        space: &BoxSpace,
+        a: (&[f64], &[f64]),
+        b: &[f64],
+        resolution: f64,
+        b_certificate: &mut [f64],
+    ) -> bool {
+        self.check(space, (a.0, Some(a.1)), (b, Some(b_certificate)), resolution)
     }
 }
 
 /// Plans a path from `start` to `goal` with RRT-Connect as OMPL runs it: the two trees take turns
 /// growing by at most `range` towards a uniform sample (no goal bias), and after each successful
 /// step the other tree tries to connect to the new state, step by step, until it reaches it or is
-/// trapped. Returns `Ok(None)` when the time or iteration budget ran out. Fails on a start or
-/// goal of the wrong length or invalid, a resolution that fails [`check_resolution`], or a range
-/// that is not a finite number > 0.
-pub fn rrt_connect<S: StateSpace + ?Sized, V: ValidityChecker + ?Sized>(
-    space: &S,
-    checker: &V,
-    start: &[f64],
-    goal: &[f64],
-    cfg: &RrtConnectConfig,
-    rng: &mut SplitMix64,
-) -> Result<Option<Solution>> {
-    plan(space, &Scalar(space, checker), start, goal, cfg, rng)
-}
-
-/// [`rrt_connect`] with motions checked in batches ([`motion_valid_batched`]): the same states
-/// get the same answers, so with a checker whose batched answers equal its one-by-one answers
-/// the search, the random numbers drawn and the path are those of [`rrt_connect`]; only the time
-/// differs.
-pub fn rrt_connect_batched<S: StateSpace + ?Sized, V: BatchValidityChecker + ?Sized>(
-    space: &S,
-    checker: &V,
-    start: &[f64],
-    goal: &[f64],
-    cfg: &RrtConnectConfig,
-    rng: &mut SplitMix64,
-) -> Result<Option<Solution>> {
-    plan(space, &Batched(space, checker), start, goal, cfg, rng)
-}
-
-/// [`rrt_connect`] with motions checked by
-/// [`motion_valid_certified`](crate::motion_valid_certified): the same answers for every motion
-/// as [`motion_valid`] (for a checker whose spans hold), hence the same search and path (unless
-/// `max_time` cuts a search short, where the faster checker gets further); only the time
-/// differs. Each tree state keeps its certificate ([`SpanChecker::certify`]), so a motion's start
-/// is not tested again. On an x86-64 CPU with AVX2 the motion checks run a build of themselves
-/// for AVX2 (chosen at run time), with the same arithmetic and so the same path as the portable
-/// build (which `with_portable_builds` forces, for the tests).
-pub fn rrt_connect_certified<V: SpanChecker + ?Sized>(
-    space: &BoxSpace,
-    checker: &V,
-    start: &[f64],
-    goal: &[f64],
-    cfg: &RrtConnectConfig,
-    rng: &mut SplitMix64,
-) -> Result<Option<Solution>> {
-    plan(space, &Certified::new(space, checker), start, goal, cfg, rng)
-}
-
-fn plan<S: StateSpace + ?Sized, M: Motions>(
+/// trapped. `checker` is any [`ValidityChecker`], or one wrapped to check motions in batches
+/// ([`Batched`]) or by spans ([`Certified`]): the same path, in less time. Returns `Ok(None)`
+/// when the time or iteration budget ran out. Fails on a start or goal of the wrong length or
+/// invalid, a resolution that fails [`check_resolution`], or a range that is not a finite
+/// number > 0.
+pub fn rrt_connect<S: StateSpace + ?Sized, M: MotionCheck<S> + ?Sized>(
     space: &S,
     checker: &M,
     start: &[f64],
@@ -446,14 +440,14 @@ fn plan<S: StateSpace + ?Sized, M: Motions>(
 }
 
 /// What a tree grows by: the space, the motion checks, the step and the resolution.
-struct Grower<'a, S: ?Sized, M> {
+struct Grower<'a, S: ?Sized, M: ?Sized> {
     space: &'a S,
     checker: &'a M,
     range: f64,
     resolution: f64,
 }
 
-impl<S: StateSpace + ?Sized, M: Motions> Grower<'_, S, M> {
+impl<S: StateSpace + ?Sized, M: MotionCheck<S> + ?Sized> Grower<'_, S, M> {
     /// Grows `tree` from its nearest state towards `target` by at most the range; `step` and
     /// `certificate` are scratch.
     #[inline]
@@ -466,7 +460,7 @@ impl<S: StateSpace + ?Sized, M: Motions> Grower<'_, S, M> {
             self.space.interpolate(tree.state(near), target, self.range / d, step);
         }
         let from = (tree.state(near), tree.certificate(near));
-        if !self.checker.grow(from, step, self.resolution, certificate) {
+        if !self.checker.grow(self.space, from, step, self.resolution, certificate) {
             return Grow::Trapped;
         }
         tree.push(step, near, certificate);
@@ -478,11 +472,12 @@ impl<S: StateSpace + ?Sized, M: Motions> Grower<'_, S, M> {
 /// spirit: random shortcuts between two points anywhere on the path (on its segments, not only
 /// at its vertices), kept when the straight motion between them is valid and shorter, until
 /// `max_failures` attempts in a row gain nothing; then vertices whose neighbours see each other
-/// are dropped. Returns the new length. A `resolution` that fails [`check_resolution`] leaves
-/// the path as it is (its motions could not be checked in bounded time).
-pub fn shortcut<S: StateSpace + ?Sized, V: ValidityChecker + ?Sized>(
+/// are dropped. `checker` as for [`rrt_connect`] (the same result with each). Returns the new
+/// length. A `resolution` that fails [`check_resolution`] leaves the path as it is (its motions
+/// could not be checked in bounded time).
+pub fn shortcut<S: StateSpace + ?Sized, M: MotionCheck<S> + ?Sized>(
     space: &S,
-    checker: &V,
+    checker: &M,
     path: &mut Vec<Vec<f64>>,
     resolution: f64,
     max_failures: usize,
@@ -491,79 +486,15 @@ pub fn shortcut<S: StateSpace + ?Sized, V: ValidityChecker + ?Sized>(
     shortcut_until(space, checker, path, resolution, max_failures, rng, None)
 }
 
-/// [`shortcut`] that also stops at `deadline` (the clock is read every 8 attempts), the path
-/// still valid; without a deadline the same result.
-pub(crate) fn shortcut_until<S: StateSpace + ?Sized, V: ValidityChecker + ?Sized>(
-    space: &S,
-    checker: &V,
-    path: &mut Vec<Vec<f64>>,
-    resolution: f64,
-    max_failures: usize,
-    rng: &mut SplitMix64,
-    deadline: Option<Instant>,
-) -> f64 {
-    shorten(space, &Scalar(space, checker), path, resolution, max_failures, rng, deadline)
-}
-
-/// [`shortcut`] with motions checked in batches ([`motion_valid_batched`]); the same result for
-/// a checker whose batched answers equal its one-by-one answers.
-pub fn shortcut_batched<S: StateSpace + ?Sized, V: BatchValidityChecker + ?Sized>(
-    space: &S,
-    checker: &V,
-    path: &mut Vec<Vec<f64>>,
-    resolution: f64,
-    max_failures: usize,
-    rng: &mut SplitMix64,
-) -> f64 {
-    shortcut_batched_until(space, checker, path, resolution, max_failures, rng, None)
-}
-
-/// [`shortcut_batched`] that also stops at `deadline`, as [`shortcut_until`].
-pub(crate) fn shortcut_batched_until<S: StateSpace + ?Sized, V: BatchValidityChecker + ?Sized>(
-    space: &S,
-    checker: &V,
-    path: &mut Vec<Vec<f64>>,
-    resolution: f64,
-    max_failures: usize,
-    rng: &mut SplitMix64,
-    deadline: Option<Instant>,
-) -> f64 {
-    shorten(space, &Batched(space, checker), path, resolution, max_failures, rng, deadline)
-}
-
-/// [`shortcut`] with motions checked by [`motion_valid_certified`](crate::motion_valid_certified);
-/// the same result.
-pub fn shortcut_certified<V: SpanChecker + ?Sized>(
-    space: &BoxSpace,
-    checker: &V,
-    path: &mut Vec<Vec<f64>>,
-    resolution: f64,
-    max_failures: usize,
-    rng: &mut SplitMix64,
-) -> f64 {
-    shortcut_certified_until(space, checker, path, resolution, max_failures, rng, None)
-}
-
-/// [`shortcut_certified`] that also stops at `deadline`, as [`shortcut_until`].
-pub(crate) fn shortcut_certified_until<V: SpanChecker + ?Sized>(
-    space: &BoxSpace,
-    checker: &V,
-    path: &mut Vec<Vec<f64>>,
-    resolution: f64,
-    max_failures: usize,
-    rng: &mut SplitMix64,
-    deadline: Option<Instant>,
-) -> f64 {
-    shorten(space, &Certified::new(space, checker), path, resolution, max_failures, rng, deadline)
-}
-
 /// Whether `deadline` has passed, reading the clock on every eighth `tick` only.
 #[inline]
 fn past(deadline: Option<Instant>, tick: usize) -> bool {
     tick.is_multiple_of(8) && deadline.is_some_and(|d| Instant::now() >= d)
 }
 
-fn shorten<S: StateSpace + ?Sized, M: Motions>(
+/// [`shortcut`] that also stops at `deadline` (the clock is read every 8 attempts), the path
+/// still valid; without a deadline the same result.
+pub(crate) fn shortcut_until<S: StateSpace + ?Sized, M: MotionCheck<S> + ?Sized>(
     space: &S,
     checker: &M,
     path: &mut Vec<Vec<f64>>,
@@ -607,9 +538,9 @@ fn shorten<S: StateSpace + ?Sized, M: Motions>(
         // The pieces kept from the old segments are rechecked too: they are checked at other
         // intermediate states than the whole segments were.
         if new + 1e-12 < old
-            && checker.motion(&p, &q, resolution)
-            && checker.motion(&path[s1], &p, resolution)
-            && checker.motion(&q, &path[s2 + 1], resolution)
+            && checker.motion(space, &p, &q, resolution)
+            && checker.motion(space, &path[s1], &p, resolution)
+            && checker.motion(space, &q, &path[s2 + 1], resolution)
         {
             let tail = path.split_off(s2 + 1);
             path.truncate(s1 + 1);
@@ -635,7 +566,7 @@ fn shorten<S: StateSpace + ?Sized, M: Motions>(
         if past(deadline, attempts) {
             break;
         }
-        if checker.motion(&path[i - 1], &path[i + 1], resolution) {
+        if checker.motion(space, &path[i - 1], &path[i + 1], resolution) {
             path.remove(i);
         } else {
             i += 1;

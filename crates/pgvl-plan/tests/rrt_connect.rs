@@ -6,8 +6,8 @@ use pgvl_plan::arm::{
     random_problems, solve, solve_best_of, solve_shortest, solve_with,
 };
 use pgvl_plan::{
-    BoxSpace, RrtConnectConfig, StateSpace, motion_valid, path_length, rrt_connect_batched,
-    rrt_connect_certified, shortcut_certified, with_portable_builds,
+    Batched, BoxSpace, Certified, RrtConnectConfig, StateSpace, motion_valid, path_length, rrt_connect,
+    shortcut, with_portable_builds,
 };
 use pgvl_world::{Circle, PlanarArm, SplitMix64};
 
@@ -89,13 +89,14 @@ fn solves_every_generated_problem_with_valid_shortcut_paths() {
         let (portable, portable_batched, path) = with_portable_builds(|| {
             let fast = ArmBatchChecker::new(&arm, &circles).unwrap();
             let mut rng = SplitMix64::new(p.id);
-            let raw =
-                rrt_connect_certified(&space, &fast, &p.start, &p.goal, &cfg, &mut rng).unwrap().unwrap();
+            let raw = rrt_connect(&space, &Certified::new(&fast), &p.start, &p.goal, &cfg, &mut rng)
+                .unwrap()
+                .unwrap();
             let mut path = raw.path.clone();
-            shortcut_certified(&space, &fast, &mut path, cfg.resolution, SHORTCUT_PATIENCE, &mut rng);
+            shortcut(&space, &Certified::new(&fast), &mut path, cfg.resolution, SHORTCUT_PATIENCE, &mut rng);
             let mut rng = SplitMix64::new(p.id);
             let batched =
-                rrt_connect_batched(&space, &fast, &p.start, &p.goal, &cfg, &mut rng).unwrap().unwrap();
+                rrt_connect(&space, &Batched(&fast), &p.start, &p.goal, &cfg, &mut rng).unwrap().unwrap();
             (raw, batched, path)
         });
         assert_eq!(portable.path, raw.path, "problem {}: portable and dispatched builds differ", p.id);
