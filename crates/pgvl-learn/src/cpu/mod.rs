@@ -216,21 +216,10 @@ fn chain_piece(x: Tensor<2>, layers: &[&Linear], relu: &[bool]) -> Tensor<2> {
             t.push(weight.into_dispatch());
             t.push(bias.into_dispatch());
         }
-        let y = match *relu {
-            [a, b] => {
-                let [x, w0, b0, w1, b1] = tensors(t);
-                <Dispatch as CpuKernels>::dense_chain2(x, w0, b0, w1, b1, [a, b])
-            }
-            [a, b, c] => {
-                let [x, w0, b0, w1, b1, w2, b2] = tensors(t);
-                <Dispatch as CpuKernels>::dense_chain3(x, w0, b0, w1, b1, w2, b2, [a, b, c])
-            }
-            [a, b, c, d] => {
-                let [x, w0, b0, w1, b1, w2, b2, w3, b3] = tensors(t);
-                <Dispatch as CpuKernels>::dense_chain4(x, w0, b0, w1, b1, w2, b2, w3, b3, [a, b, c, d])
-            }
-            _ => unreachable!("pieces of two to four layers"),
-        };
+        let mut flags = [false; 4];
+        flags[..relu.len()].copy_from_slice(relu);
+        let chain = op::Chain::new(t).expect("pieces of two to four layers");
+        let y = <Dispatch as CpuKernels>::dense_chain(chain, flags);
         return Tensor::from_dispatch(y);
     }
     let mut x = x;
@@ -238,12 +227,6 @@ fn chain_piece(x: Tensor<2>, layers: &[&Linear], relu: &[bool]) -> Tensor<2> {
         x = linear(x, layer, r);
     }
     x
-}
-
-/// The input and each layer's weight and bias, as the `N` arguments of a chain op.
-#[cfg(feature = "flex")]
-fn tensors<T, const N: usize>(t: Vec<T>) -> [T; N] {
-    t.try_into().unwrap_or_else(|t: Vec<T>| unreachable!("{} tensors for a chain op of {N}", t.len()))
 }
 
 /// Whether `layers` chain from `x`'s width on, each with a bias of its width, and `x` has rows:

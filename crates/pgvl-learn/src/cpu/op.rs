@@ -6,7 +6,9 @@ use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
 use burn::backend::flex::FlexTensor;
 use burn::backend::tensor::FloatTensor;
-use burn::backend::{Autodiff, AutodiffBackend, Backend, Flex, TensorMetadata, backend_extension};
+use burn::backend::{
+    Autodiff, AutodiffBackend, Backend, ExtensionType, Flex, TensorMetadata, backend_extension,
+};
 use burn::tensor::TensorData;
 
 use super::adam;
@@ -14,6 +16,45 @@ use super::conv::{self as kernel, Geometry, Layer};
 use super::dense::{self, Dense};
 use super::layout;
 use super::loss;
+
+/// The input of [`CpuKernels::dense_chain`]: `x`, then each layer's weight and bias. One variant
+/// per length, as burn's backend extensions take a fixed number of tensors per argument.
+#[derive(ExtensionType)]
+pub(crate) enum Chain<B: Backend> {
+    /// Two layers.
+    Two(FloatTensor<B>, FloatTensor<B>, FloatTensor<B>, FloatTensor<B>, FloatTensor<B>),
+    /// Three layers.
+    #[rustfmt::skip]
+    Three(FloatTensor<B>, FloatTensor<B>, FloatTensor<B>, FloatTensor<B>, FloatTensor<B>, FloatTensor<B>, FloatTensor<B>),
+    /// Four layers.
+    #[rustfmt::skip]
+    Four(FloatTensor<B>, FloatTensor<B>, FloatTensor<B>, FloatTensor<B>, FloatTensor<B>, FloatTensor<B>, FloatTensor<B>, FloatTensor<B>, FloatTensor<B>),
+}
+
+impl<B: Backend> Chain<B> {
+    /// `inputs` (`[x, weight_0, bias_0, ...]`, two to four layers) as a chain; `None` for
+    /// another length.
+    pub(crate) fn new(inputs: Vec<FloatTensor<B>>) -> Option<Self> {
+        let n = inputs.len();
+        let mut t = inputs.into_iter();
+        let mut next = || t.next().expect("counted");
+        Some(match n {
+            5 => Self::Two(next(), next(), next(), next(), next()),
+            7 => Self::Three(next(), next(), next(), next(), next(), next(), next()),
+            9 => Self::Four(next(), next(), next(), next(), next(), next(), next(), next(), next()),
+            _ => return None,
+        })
+    }
+
+    /// The tensors in order, and the number of layers.
+    fn into_tensors(self) -> (Vec<FloatTensor<B>>, usize) {
+        match self {
+            Self::Two(x, w0, b0, w1, b1) => (vec![x, w0, b0, w1, b1], 2),
+            Self::Three(x, w0, b0, w1, b1, w2, b2) => (vec![x, w0, b0, w1, b1, w2, b2], 3),
+            Self::Four(x, w0, b0, w1, b1, w2, b2, w3, b3) => (vec![x, w0, b0, w1, b1, w2, b2, w3, b3], 4),
+        }
+    }
+}
 
 /// pgvl's own kernels for burn-flex.
 #[backend_extension(Flex, Autodiff)]
@@ -41,45 +82,10 @@ pub(crate) trait CpuKernels: Backend {
         relu: bool,
     ) -> FloatTensor<Self>;
 
-    /// `x` `[rows, d_0]` through two linear layers, layer `l` with `weight_l` `[d_l, d_{l+1}]`
-    /// and `bias_l` `[d_{l+1}]`, then a ReLU where `relu[l]` → `[rows, d_2]` (a [`dense::Chain`]).
-    #[allow(clippy::too_many_arguments)]
-    fn dense_chain2(
-        x: FloatTensor<Self>,
-        weight_0: FloatTensor<Self>,
-        bias_0: FloatTensor<Self>,
-        weight_1: FloatTensor<Self>,
-        bias_1: FloatTensor<Self>,
-        relu: [bool; 2],
-    ) -> FloatTensor<Self>;
-
-    /// [`CpuKernels::dense_chain2`] with three layers → `[rows, d_3]`.
-    #[allow(clippy::too_many_arguments)]
-    fn dense_chain3(
-        x: FloatTensor<Self>,
-        weight_0: FloatTensor<Self>,
-        bias_0: FloatTensor<Self>,
-        weight_1: FloatTensor<Self>,
-        bias_1: FloatTensor<Self>,
-        weight_2: FloatTensor<Self>,
-        bias_2: FloatTensor<Self>,
-        relu: [bool; 3],
-    ) -> FloatTensor<Self>;
-
-    /// [`CpuKernels::dense_chain2`] with four layers → `[rows, d_4]`.
-    #[allow(clippy::too_many_arguments)]
-    fn dense_chain4(
-        x: FloatTensor<Self>,
-        weight_0: FloatTensor<Self>,
-        bias_0: FloatTensor<Self>,
-        weight_1: FloatTensor<Self>,
-        bias_1: FloatTensor<Self>,
-        weight_2: FloatTensor<Self>,
-        bias_2: FloatTensor<Self>,
-        weight_3: FloatTensor<Self>,
-        bias_3: FloatTensor<Self>,
-        relu: [bool; 4],
-    ) -> FloatTensor<Self>;
+    /// `x` `[rows, d_0]` through two to four linear layers (a [`Chain`]), layer `l` with
+    /// `weight_l` `[d_l, d_{l+1}]` and `bias_l` `[d_{l+1}]`, then a ReLU where `relu[l]` →
+    /// `[rows, d_L]` (a [`dense::Chain`]); `relu` past the chain's layers is not read.
+    fn dense_chain(#[extension_type] chain: Chain<Self>, relu: [bool; 4]) -> FloatTensor<Self>;
 
     /// `mean((pred − target)²)` over every element, `[1]`.
     fn mse_loss(pred: FloatTensor<Self>, target: FloatTensor<Self>) -> FloatTensor<Self>;
@@ -218,45 +224,9 @@ fn chain_output(inputs: &[FlexTensor], relu: &[bool]) -> FlexTensor {
 }
 
 impl CpuKernels for Flex {
-    fn dense_chain2(
-        x: FlexTensor,
-        w0: FlexTensor,
-        b0: FlexTensor,
-        w1: FlexTensor,
-        b1: FlexTensor,
-        relu: [bool; 2],
-    ) -> FlexTensor {
-        chain_output(&[x, w0, b0, w1, b1], &relu)
-    }
-
-    #[allow(clippy::too_many_arguments)]
-    fn dense_chain3(
-        x: FlexTensor,
-        w0: FlexTensor,
-        b0: FlexTensor,
-        w1: FlexTensor,
-        b1: FlexTensor,
-        w2: FlexTensor,
-        b2: FlexTensor,
-        relu: [bool; 3],
-    ) -> FlexTensor {
-        chain_output(&[x, w0, b0, w1, b1, w2, b2], &relu)
-    }
-
-    #[allow(clippy::too_many_arguments)]
-    fn dense_chain4(
-        x: FlexTensor,
-        w0: FlexTensor,
-        b0: FlexTensor,
-        w1: FlexTensor,
-        b1: FlexTensor,
-        w2: FlexTensor,
-        b2: FlexTensor,
-        w3: FlexTensor,
-        b3: FlexTensor,
-        relu: [bool; 4],
-    ) -> FlexTensor {
-        chain_output(&[x, w0, b0, w1, b1, w2, b2, w3, b3], &relu)
+    fn dense_chain(chain: Chain<Self>, relu: [bool; 4]) -> FlexTensor {
+        let (inputs, layers) = chain.into_tensors();
+        chain_output(&inputs, &relu[..layers])
     }
 
     fn conv_nhwc(
@@ -502,45 +472,17 @@ impl Backward<Flex, 2> for MseBackward {
 }
 
 impl<C: CheckpointStrategy> CpuKernels for Autodiff<Flex, C> {
-    fn dense_chain2(
-        x: FloatTensor<Self>,
-        w0: FloatTensor<Self>,
-        b0: FloatTensor<Self>,
-        w1: FloatTensor<Self>,
-        b1: FloatTensor<Self>,
-        relu: [bool; 2],
-    ) -> FloatTensor<Self> {
-        chain_tracked::<C, 5>([x, w0, b0, w1, b1], &relu)
-    }
-
-    #[allow(clippy::too_many_arguments)]
-    fn dense_chain3(
-        x: FloatTensor<Self>,
-        w0: FloatTensor<Self>,
-        b0: FloatTensor<Self>,
-        w1: FloatTensor<Self>,
-        b1: FloatTensor<Self>,
-        w2: FloatTensor<Self>,
-        b2: FloatTensor<Self>,
-        relu: [bool; 3],
-    ) -> FloatTensor<Self> {
-        chain_tracked::<C, 7>([x, w0, b0, w1, b1, w2, b2], &relu)
-    }
-
-    #[allow(clippy::too_many_arguments)]
-    fn dense_chain4(
-        x: FloatTensor<Self>,
-        w0: FloatTensor<Self>,
-        b0: FloatTensor<Self>,
-        w1: FloatTensor<Self>,
-        b1: FloatTensor<Self>,
-        w2: FloatTensor<Self>,
-        b2: FloatTensor<Self>,
-        w3: FloatTensor<Self>,
-        b3: FloatTensor<Self>,
-        relu: [bool; 4],
-    ) -> FloatTensor<Self> {
-        chain_tracked::<C, 9>([x, w0, b0, w1, b1, w2, b2, w3, b3], &relu)
+    fn dense_chain(chain: Chain<Self>, relu: [bool; 4]) -> FloatTensor<Self> {
+        // Under autodiff a chain is one op of as many parents as it has tensors.
+        match chain {
+            Chain::Two(x, w0, b0, w1, b1) => chain_tracked::<C, 5>([x, w0, b0, w1, b1], &relu[..2]),
+            Chain::Three(x, w0, b0, w1, b1, w2, b2) => {
+                chain_tracked::<C, 7>([x, w0, b0, w1, b1, w2, b2], &relu[..3])
+            }
+            Chain::Four(x, w0, b0, w1, b1, w2, b2, w3, b3) => {
+                chain_tracked::<C, 9>([x, w0, b0, w1, b1, w2, b2, w3, b3], &relu[..4])
+            }
+        }
     }
 
     fn flatten_chw(x: FloatTensor<Self>) -> FloatTensor<Self> {
