@@ -47,6 +47,6 @@ pub mod __private {
 }
 pub use worlds::{
     ArmObstaclesGenerateConfig, Envelope, GridGenerateConfig, GridObstaclesGenerateConfig,
-    ReacherGenerateConfig, ReproduceRun, WorldConfig, WorldEntry, WorldExpert, WorldInfo, WorldPlugin,
-    plugin, plugins, register, worlds,
+    ReacherGenerateConfig, ReproduceRun, Studied, Study, WorldConfig, WorldEntry, WorldExpert, WorldInfo,
+    WorldPlugin, plugin, plugins, register, worlds,
 };

@@ -6,6 +6,7 @@ use std::time::Instant;
 
 use indicatif::MultiProgress;
 use pgvl_experiment::reproduce::Observer;
+use pgvl_experiment::{Studied, Study};
 use pgvl_learn::TrainProgress;
 
 use crate::ReproduceArgs;
@@ -69,54 +70,48 @@ pub(crate) fn run(args: ReproduceArgs, quiet: bool) -> anyhow::Result<()> {
     claim.begin_experiment()?;
     let bars = Bars { bars: MultiProgress::with_draw_target(crate::progress::draw_target(quiet)), quiet };
     let jobs = args.jobs.map(|j| j as usize);
-    if !counts.is_empty() {
-        let seeds = args.seeds.unwrap_or(1) as usize;
-        let r = cfg.run_demos(scale, &args.out, &counts, seeds, jobs, &bars)?;
-        for p in r
-            .points
-            .iter()
-            .filter(|p| p.metric == "success_pct" && p.rollout == pgvl_eval::RolloutKind::Exact)
-        {
-            let demos = p.demos.map(|n| format!("{n} demos")).unwrap_or_else(|| "true y".into());
-            outln!("{:<12} {demos:>13}  success {:6.2}% [{:.2}, {:.2}]", p.name, p.mean, p.low, p.high);
+    let seeds = args.seeds.map(|s| s as usize);
+    let study = match (counts.is_empty(), seeds) {
+        (false, _) => Study::Demos { counts: &counts, seeds: seeds.unwrap_or(1) },
+        (true, Some(n)) => Study::Seeds(n),
+        (true, None) => Study::One,
+    };
+    let what = match cfg.run(study, scale, &args.out, jobs, &bars)? {
+        Studied::Demos(r) => {
+            for p in r
+                .points
+                .iter()
+                .filter(|p| p.metric == "success_pct" && p.rollout == pgvl_eval::RolloutKind::Exact)
+            {
+                let demos = p.demos.map(|n| format!("{n} demos")).unwrap_or_else(|| "true y".into());
+                outln!("{:<12} {demos:>13}  success {:6.2}% [{:.2}, {:.2}]", p.name, p.mean, p.low, p.high);
+            }
+            format!("--demos ({scale:?}, {} seed{})", r.seeds, if r.seeds == 1 { "" } else { "s" })
         }
-        outln!(
-            "reproduce {} --demos ({scale:?}, {seeds} seed{}) in {:.1} s: {}",
-            name,
-            if seeds == 1 { "" } else { "s" },
-            t0.elapsed().as_secs_f64(),
-            args.out.join("report.md").display()
-        );
-        return Ok(());
-    }
-    if let Some(seeds) = args.seeds {
-        let r = cfg.run_seeds(scale, &args.out, seeds as usize, jobs, &bars)?;
-        for row in r.rows.iter().filter(|x| x.metric == "success_pct") {
-            outln!(
-                "{:<12} {:<7} success {:6.2}% [{:.2}, {:.2}] over {seeds} seeds{}",
-                row.name,
-                row.rollout.name(),
-                row.mean,
-                row.low,
-                row.high,
-                row.paper.map(|p| format!(" (paper {p}: {})", row.paper_vs_interval)).unwrap_or_default()
-            );
+        Studied::Seeds(r) => {
+            for row in r.rows.iter().filter(|x| x.metric == "success_pct") {
+                outln!(
+                    "{:<12} {:<7} success {:6.2}% [{:.2}, {:.2}] over {} seeds{}",
+                    row.name,
+                    row.rollout.name(),
+                    row.mean,
+                    row.low,
+                    row.high,
+                    r.seeds,
+                    row.paper.map(|p| format!(" (paper {p}: {})", row.paper_vs_interval)).unwrap_or_default()
+                );
+            }
+            format!("({scale:?}, {} seeds)", r.seeds)
         }
-        outln!(
-            "reproduce {} ({scale:?}, {seeds} seeds) in {:.1} s: {}",
-            name,
-            t0.elapsed().as_secs_f64(),
-            args.out.join("report.md").display()
-        );
-        return Ok(());
-    }
-    let results = cfg.run(scale, &args.out, jobs, &bars)?;
-    for m in &results.methods {
-        outln!("{}", pgvl_experiment::summary_line(m));
-    }
+        Studied::One(r) => {
+            for m in &r.methods {
+                outln!("{}", pgvl_experiment::summary_line(m));
+            }
+            format!("({scale:?})")
+        }
+    };
     outln!(
-        "reproduce {} ({scale:?}) in {:.1} s: {}",
-        name,
+        "reproduce {name} {what} in {:.1} s: {}",
         t0.elapsed().as_secs_f64(),
         args.out.join("report.md").display()
     );

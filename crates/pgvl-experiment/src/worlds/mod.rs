@@ -24,7 +24,9 @@ pub use expert::{ExpertEpisode, WorldExpert};
 
 pub use grid::{GridData, GridGenerateConfig, GridObstaclesGenerateConfig};
 pub use reacher::{ArmObstaclesGenerateConfig, ReacherData, ReacherGenerateConfig};
-pub use registry::{ReproduceRun, WorldConfig, WorldInfo, WorldPlugin, plugin, plugins, register, worlds};
+pub use registry::{
+    ReproduceRun, Studied, Study, WorldConfig, WorldInfo, WorldPlugin, plugin, plugins, register, worlds,
+};
 pub use sim::{of_dataset, reacher as reacher_world};
 
 /// Which of a world's two presets a config is: the paper's world, or the same world with

@@ -173,27 +173,42 @@ pub trait ReproduceRun: Send + Sync {
     fn to_toml(&self) -> Result<String>;
     /// Checks `--demos` counts against the demonstration split, before anything is written.
     fn check_demos(&self, counts: &[usize]) -> Result<Vec<usize>>;
-    /// One run ([`crate::reproduce::run`]).
-    fn run(&self, scale: Scale, dir: &Path, jobs: Option<usize>, observer: &dyn Observer) -> Result<Results>;
-    /// Runs over seeds ([`crate::reproduce::run_seeds`]).
-    fn run_seeds(
+    /// Runs `study` into `dir` at `scale`, at most `jobs` training stages at once.
+    fn run(
         &self,
+        study: Study<'_>,
         scale: Scale,
         dir: &Path,
-        seeds: usize,
         jobs: Option<usize>,
         observer: &dyn Observer,
-    ) -> Result<SeedResults>;
+    ) -> Result<Studied>;
+}
+
+/// What a `reproduce` run runs ([`ReproduceRun::run`]).
+#[derive(Debug, Clone, Copy)]
+pub enum Study<'a> {
+    /// The pipeline once ([`crate::reproduce::run`]).
+    One,
+    /// The pipeline over this many seeds ([`crate::reproduce::run_seeds`]).
+    Seeds(usize),
     /// The demonstration-count study ([`crate::reproduce::run_demos`]).
-    fn run_demos(
-        &self,
-        scale: Scale,
-        dir: &Path,
-        counts: &[usize],
+    Demos {
+        /// The demonstration counts.
+        counts: &'a [usize],
+        /// Seeds per count.
         seeds: usize,
-        jobs: Option<usize>,
-        observer: &dyn Observer,
-    ) -> Result<DemoResults>;
+    },
+}
+
+/// What a [`Study`] gave.
+#[derive(Debug)]
+pub enum Studied {
+    /// [`Study::One`]'s results.
+    One(Results),
+    /// [`Study::Seeds`]' results.
+    Seeds(SeedResults),
+    /// [`Study::Demos`]' results.
+    Demos(DemoResults),
 }
 
 /// World `W` as a [`WorldPlugin`].
@@ -301,28 +316,21 @@ impl<W: WorldEntry> ReproduceRun for ReproduceConfig<W> {
     fn check_demos(&self, counts: &[usize]) -> Result<Vec<usize>> {
         crate::reproduce::check_demos(self, counts)
     }
-    fn run(&self, scale: Scale, dir: &Path, jobs: Option<usize>, observer: &dyn Observer) -> Result<Results> {
-        crate::reproduce::run(self, scale, dir, jobs, observer)
-    }
-    fn run_seeds(
+    fn run(
         &self,
+        study: Study<'_>,
         scale: Scale,
         dir: &Path,
-        seeds: usize,
         jobs: Option<usize>,
         observer: &dyn Observer,
-    ) -> Result<SeedResults> {
-        crate::reproduce::run_seeds(self, scale, dir, seeds, jobs, observer)
-    }
-    fn run_demos(
-        &self,
-        scale: Scale,
-        dir: &Path,
-        counts: &[usize],
-        seeds: usize,
-        jobs: Option<usize>,
-        observer: &dyn Observer,
-    ) -> Result<DemoResults> {
-        crate::reproduce::run_demos(self, scale, dir, counts, seeds, jobs, observer)
+    ) -> Result<Studied> {
+        use crate::reproduce::{run, run_demos, run_seeds};
+        Ok(match study {
+            Study::One => Studied::One(run(self, scale, dir, jobs, observer)?),
+            Study::Seeds(seeds) => Studied::Seeds(run_seeds(self, scale, dir, seeds, jobs, observer)?),
+            Study::Demos { counts, seeds } => {
+                Studied::Demos(run_demos(self, scale, dir, counts, seeds, jobs, observer)?)
+            }
+        })
     }
 }
