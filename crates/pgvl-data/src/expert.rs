@@ -211,8 +211,8 @@ pub struct ArmPlannerConfig {
     pub shortcut: bool,
     /// Independent RRT-Connect + shortcut runs per episode; the shortest path is kept. One run
     /// picks a side of an obstacle at random; the shortest of several is closer to a function of
-    /// the state, which behavioural cloning needs (README, "Learning among obstacles": 4 against 1
-    /// halved π_mp's trajectory error on a fixed layout).
+    /// the state, which behavioural cloning needs (docs/results.md, "Learning among obstacles
+    /// (beyond the paper)", compares one run with four).
     pub attempts: usize,
     /// RRT-Connect gives up after this many samples; the episode is then redrawn (its start
     /// may be cut off from the goal: joint 0 cannot pass an obstacle that its link sweeps).
