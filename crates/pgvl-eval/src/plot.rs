@@ -10,7 +10,7 @@ const RIGHT: f64 = 20.0;
 const TOP: f64 = 40.0;
 const BOTTOM: f64 = 90.0;
 /// Width kept for the line plot's legend.
-const LEGEND: f64 = 210.0;
+const LEGEND: f64 = 270.0;
 const COLORS: [&str; 10] = [
     "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22",
     "#17becf",
@@ -61,13 +61,77 @@ fn axis(s: &mut String, ticks: impl Iterator<Item = (f64, String)>, label: &str,
     );
 }
 
-/// Draws the y axis with 5 ticks from `lo` to `hi` through `y(v)`.
+/// The step between about `n` ticks over `span`: 1, 2 or 5 times a power of ten.
+fn nice_step(span: f64, n: f64) -> f64 {
+    let raw = (span / n).max(f64::MIN_POSITIVE);
+    let decade = 10f64.powf(raw.log10().floor());
+    let m = raw / decade;
+    decade
+        * if m <= 1.0 {
+            1.0
+        } else if m <= 2.0 {
+            2.0
+        } else if m <= 5.0 {
+            5.0
+        } else {
+            10.0
+        }
+}
+
+/// The multiples of `step` within `[lo, hi]`, each with `decimals` digits after the point.
+fn round_ticks(lo: f64, hi: f64, step: f64) -> Vec<(f64, String)> {
+    let decimals = (-step.log10().floor()).max(0.0) as usize;
+    let first = (lo / step - 1e-9).ceil() as i64;
+    let last = (hi / step + 1e-9).floor() as i64;
+    (first..=last)
+        .map(|k| {
+            let v = k as f64 * step;
+            // `-0.00` reads as 0.
+            let v = if v.abs() < step * 1e-9 { 0.0 } else { v };
+            (v, format!("{v:.decimals$}"))
+        })
+        .collect()
+}
+
+/// Draws the y axis from `lo` to `hi` through `y(v)`, with ticks at round values (1, 2 or 5 times
+/// a power of ten apart, about five of them).
 fn y_axis(s: &mut String, lo: f64, hi: f64, label: &str, y: &dyn Fn(f64) -> f64) {
-    let ticks = (0..=5).map(|i| {
-        let v = lo + (hi - lo) * f64::from(i) / 5.0;
-        (v, if hi - lo >= 10.0 { format!("{v:.0}") } else { format!("{v:.2}") })
-    });
-    axis(s, ticks, label, y);
+    axis(s, round_ticks(lo, hi, nice_step(hi - lo, 5.0)).into_iter(), label, y);
+}
+
+/// A value on a log axis as people write it: `0.02`, `5`, `300`, or `2e-5` and `1e6` outside
+/// `[0.001, 10000)`.
+fn log_label(v: f64) -> String {
+    if (1e-3..1e4).contains(&v) {
+        let decimals = (-v.log10().floor()).max(0.0) as usize;
+        format!("{v:.decimals$}")
+    } else {
+        let e = v.log10().floor();
+        let m = (v / 10f64.powf(e)).round();
+        format!("{m}e{e}")
+    }
+}
+
+/// The ticks of a log10 axis from `lo` to `hi` (in log10 units): at 1, 2 and 5 times each power
+/// of ten when the axis spans few decades, at the powers of ten alone when it spans many, at
+/// round values in between when it spans less than one; each labelled with its value.
+fn log_ticks(lo: f64, hi: f64) -> Vec<(f64, String)> {
+    let tick = |v: f64| (v.log10(), log_label(v));
+    let within = |v: &f64| (lo - 1e-9..=hi + 1e-9).contains(&v.log10());
+    let decades = (lo.floor() as i32..=hi.ceil() as i32).map(|d| 10f64.powi(d));
+    let mantissas: &[f64] = if hi - lo > 4.0 { &[1.0] } else { &[1.0, 2.0, 5.0] };
+    let ticks: Vec<(f64, String)> =
+        decades.flat_map(|d| mantissas.iter().map(move |m| m * d)).filter(within).map(tick).collect();
+    if ticks.len() >= 3 {
+        return ticks;
+    }
+    // Less than a decade: round values of the linear scale, which the log axis spreads unevenly.
+    let (a, b) = (10f64.powf(lo), 10f64.powf(hi));
+    round_ticks(a, b, nice_step(b - a, 4.0))
+        .into_iter()
+        .filter(|&(v, _)| v > 0.0)
+        .map(|(v, t)| (v.log10(), t))
+        .collect()
 }
 
 /// The y axis of a log10 plot from decade `lo` to decade `hi`, a tick labelled `1e<d>` per decade.
@@ -169,8 +233,11 @@ pub fn line_plot_svg(
     let x = |v: f64| LEFT + (W - LEFT - RIGHT - LEGEND) * (v / x_hi);
     let mut s = String::new();
     header(&mut s, title);
-    let label = if log_y { format!("log10 {y_label}") } else { y_label.to_string() };
-    y_axis(&mut s, y_lo, y_hi, &label, &y);
+    if log_y {
+        axis(&mut s, log_ticks(y_lo, y_hi).into_iter(), &format!("{y_label} (log scale)"), &y);
+    } else {
+        y_axis(&mut s, y_lo, y_hi, y_label, &y);
+    }
     let _ = write!(
         s,
         r#"<line x1="{LEFT}" y1="{b}" x2="{}" y2="{b}" stroke="black"/><text x="{}" y="{}" text-anchor="middle">{}</text>"#,
@@ -180,18 +247,25 @@ pub fn line_plot_svg(
         escape(x_label),
         b = H - BOTTOM
     );
-    for i in 0..=4 {
-        let v = x_hi * f64::from(i) / 4.0;
+    for (v, text) in round_ticks(0.0, x_hi, nice_step(x_hi, 4.0).max(1.0)) {
         let _ = write!(
             s,
-            r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{v:.0}</text>"#,
+            r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{text}</text>"#,
             x(v),
             H - BOTTOM + 16.0
         );
     }
     for (i, (name, p)) in series.iter().enumerate() {
         let c = COLORS[i % COLORS.len()];
-        let dash = if i >= COLORS.len() { r#" stroke-dasharray="6 3""# } else { "" };
+        // A curve equal to an earlier one would hide it: dashed over it, so both show, and
+        // named as the same in the legend.
+        let same = series[..i].iter().find(|(_, q)| q == p).map(|(n, _)| n);
+        let dash = if i >= COLORS.len() || same.is_some() { r#" stroke-dasharray="6 3""# } else { "" };
+        let name = match same {
+            Some(other) => format!("{name} = {other}"),
+            None => name.clone(),
+        };
+        let name = &name;
         let path: Vec<String> = p.iter().map(|&(a, b)| format!("{:.1},{:.1}", x(a), y(tf(b)))).collect();
         let _ = write!(
             s,
@@ -212,7 +286,7 @@ fn legend_entry(s: &mut String, i: usize, c: &str, dash: &str, name: &str) {
     let ly = TOP + 16.0 * i as f64;
     let _ = write!(
         s,
-        r#"<line x1="{:.1}" y1="{ly:.1}" x2="{:.1}" y2="{ly:.1}" stroke="{c}" stroke-width="3"{dash}/><text x="{:.1}" y="{:.1}">{}</text>"#,
+        r#"<line x1="{:.1}" y1="{ly:.1}" x2="{:.1}" y2="{ly:.1}" stroke="{c}" stroke-width="3"{dash}/><text x="{:.1}" y="{:.1}" font-size="11">{}</text>"#,
         W - LEGEND + 10.0,
         W - LEGEND + 30.0,
         W - LEGEND + 36.0,
@@ -329,6 +403,43 @@ pub fn band_plot_svg(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn labels(ticks: &[(f64, String)]) -> Vec<&str> {
+        ticks.iter().map(|(_, t)| t.as_str()).collect()
+    }
+
+    #[test]
+    fn axis_ticks_fall_on_round_values() {
+        assert_eq!(
+            labels(&round_ticks(0.0, 1.05 * 4.47, nice_step(1.05 * 4.47, 5.0))),
+            ["0", "1", "2", "3", "4"]
+        );
+        assert_eq!(
+            labels(&round_ticks(0.0, 0.0336, nice_step(0.0336, 5.0))),
+            ["0.00", "0.01", "0.02", "0.03"]
+        );
+        assert_eq!(labels(&round_ticks(0.0, 31.0, nice_step(31.0, 4.0))), ["0", "10", "20", "30"]);
+        // A loss falling from 7.8 to 0.045: 1-2-5 ticks, labelled by value, not by log10.
+        let t = log_ticks(0.045f64.log10(), 7.8f64.log10());
+        assert_eq!(labels(&t), ["0.05", "0.1", "0.2", "0.5", "1", "2", "5"]);
+        for (v, text) in &t {
+            assert!((10f64.powf(*v) - text.parse::<f64>().unwrap()).abs() < 1e-9, "{text} at {v}");
+        }
+        // Many decades: the powers of ten alone.
+        assert_eq!(labels(&log_ticks(-6.2, 0.3)), ["1e-6", "1e-5", "1e-4", "0.001", "0.01", "0.1", "1"]);
+        // Less than a decade: round values between.
+        let t = log_ticks(0.3f64.log10(), 0.45f64.log10());
+        assert_eq!(labels(&t), ["0.30", "0.35", "0.40", "0.45"]);
+    }
+
+    #[test]
+    fn a_curve_equal_to_an_earlier_one_is_dashed_and_named_in_the_legend() {
+        let p = vec![(1.0, 1.0), (2.0, 0.5)];
+        let series = [("latent_y".to_string(), p.clone()), ("finetune_y latent".to_string(), p)];
+        let svg = line_plot_svg(&series, "t", "epoch", "loss", true);
+        assert!(svg.contains("finetune_y latent = latent_y") && svg.contains("stroke-dasharray"), "{svg}");
+        assert!(svg.contains("loss (log scale)") && !svg.contains("log10"));
+    }
 
     #[test]
     fn quantiles_and_well_formed_svg() {
