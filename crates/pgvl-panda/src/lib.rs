@@ -1,0 +1,20 @@
+//! A 7-DoF Franka Emika Panda: its forward kinematics from Franka's modified Denavit-Hartenberg
+//! parameters and joint limits ([`kinematics`]), a collision model of spheres on its links with
+//! the link pairs that can touch ([`spheres`]), obstacles as oriented boxes, cylinders and
+//! spheres ([`obstacle`]), and a validity checker for the planners of `pgvl-plan` ([`checker`]).
+//!
+//! The kinematic figures are Franka's, the spheres are fitted to the Panda URDF's collision
+//! meshes; `docs/panda.md` cites the sources. The hand is fixed and
+//! closed. Lengths are in metres, angles in radians, frames right-handed with `z` up at the base.
+
+pub mod checker;
+pub mod kinematics;
+pub mod math;
+pub mod obstacle;
+pub mod spheres;
+
+pub use checker::PandaChecker;
+pub use kinematics::{DOF, Frames, JOINT_LIMITS, Link, forward, tcp};
+pub use math::{Iso, Vec3};
+pub use obstacle::{Obstacle, ObstacleError};
+pub use spheres::{SELF_PAIRS, SPHERES, Sphere};

@@ -1,0 +1,137 @@
+//! The Panda's collision model: spheres on its links, hand and fingers that cover the Panda's
+//! collision meshes (every point of a link's mesh is inside one of its spheres), and the pairs of
+//! links that can touch each other.
+//!
+//! The spheres are fitted to the meshes of the Panda URDF that `pybullet_data` ships, by
+//! `scripts/panda_spheres.py` (the table is `spheres/table.rs`); each is given in its link's frame
+//! ([`crate::kinematics`]), the fingers closed. The link pairs checked for self-collision are
+//! those that the Panda's MoveIt configuration (`panda.srdf`) does not disable; `docs/panda.md`
+//! cites both.
+
+use crate::kinematics::{DOF, Frames, Link, forward};
+use crate::math::Vec3;
+
+mod table;
+
+/// A sphere on a link: its centre in the link's frame and its radius.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sphere {
+    /// The link it moves with.
+    pub link: Link,
+    /// Its centre in the link's frame.
+    pub centre: Vec3,
+    /// Its radius.
+    pub radius: f64,
+}
+
+/// Spheres in the model.
+pub const COUNT: usize = table::COUNT;
+
+/// Every sphere of the model, link by link.
+pub const SPHERES: [Sphere; COUNT] = table::TABLE;
+
+/// The links with spheres, in [`SPHERES`]' order.
+pub const LINKS: [Link; 11] = [
+    Link::Link0,
+    Link::Link1,
+    Link::Link2,
+    Link::Link3,
+    Link::Link4,
+    Link::Link5,
+    Link::Link6,
+    Link::Link7,
+    Link::Hand,
+    Link::LeftFinger,
+    Link::RightFinger,
+];
+
+/// The pairs of links whose spheres are checked against each other: all pairs of [`LINKS`] but
+/// the 34 that `panda.srdf` disables (adjacent links, and links that cannot reach each other).
+pub const SELF_PAIRS: [(Link, Link); 21] = [
+    (Link::Link0, Link::Link5),
+    (Link::Link0, Link::Link6),
+    (Link::Link0, Link::Link7),
+    (Link::Link0, Link::Hand),
+    (Link::Link0, Link::LeftFinger),
+    (Link::Link0, Link::RightFinger),
+    (Link::Link1, Link::Link5),
+    (Link::Link1, Link::Link6),
+    (Link::Link1, Link::Link7),
+    (Link::Link1, Link::Hand),
+    (Link::Link1, Link::LeftFinger),
+    (Link::Link1, Link::RightFinger),
+    (Link::Link2, Link::Link5),
+    (Link::Link2, Link::Link7),
+    (Link::Link2, Link::Hand),
+    (Link::Link2, Link::LeftFinger),
+    (Link::Link2, Link::RightFinger),
+    (Link::Link5, Link::Link7),
+    (Link::Link5, Link::Hand),
+    (Link::Link5, Link::LeftFinger),
+    (Link::Link5, Link::RightFinger),
+];
+
+/// The spheres of link `link` in [`SPHERES`].
+pub fn of_link(link: Link) -> impl Iterator<Item = &'static Sphere> {
+    SPHERES.iter().filter(move |s| s.link == link)
+}
+
+/// Every sphere's centre in the base frame and its radius, at joint angles `q`.
+pub fn world_spheres(q: &[f64; DOF]) -> [[f64; 4]; COUNT] {
+    placed(&forward(q))
+}
+
+/// Every sphere's centre in the base frame and its radius, for the frames `frames`.
+pub fn placed(frames: &Frames) -> [[f64; 4]; COUNT] {
+    let mut out = [[0.0; 4]; COUNT];
+    for (o, s) in out.iter_mut().zip(&SPHERES) {
+        let c = frames[s.link as usize].apply(s.centre);
+        *o = [c[0], c[1], c[2], s.radius];
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_sphere_is_on_one_of_11_links_which_make_21_self_pairs() {
+        assert_eq!(SPHERES.iter().filter(|s| LINKS.contains(&s.link)).count(), COUNT);
+        // Each link's spheres are contiguous, in `LINKS`' order.
+        let order: Vec<Link> = SPHERES.iter().map(|s| s.link).collect();
+        let mut dedup = order.clone();
+        dedup.dedup();
+        assert_eq!(dedup, LINKS);
+        for l in LINKS {
+            assert!(of_link(l).count() >= 1, "{l:?}");
+        }
+        // `panda.srdf`'s disabled pairs, as it lists them (hand H, fingers L and R, links 0-7).
+        let disabled = "HL H3 H4 H6 H7 HR L3 L4 L6 L7 LR 01 02 03 04 12 13 14 23 24 26 34 35 36 37 3R \
+                        45 46 47 4R 56 67 6R 7R";
+        let link = |c: char| match c {
+            'H' => Link::Hand,
+            'L' => Link::LeftFinger,
+            'R' => Link::RightFinger,
+            d => LINKS[d.to_digit(10).unwrap() as usize],
+        };
+        let off: Vec<(Link, Link)> = disabled
+            .split_whitespace()
+            .map(|p| {
+                let mut c = p.chars().map(link);
+                let (a, b) = (c.next().unwrap(), c.next().unwrap());
+                (a.min(b), a.max(b))
+            })
+            .collect();
+        assert_eq!(off.len(), 34);
+        let mut on = Vec::new();
+        for (i, &a) in LINKS.iter().enumerate() {
+            for &b in &LINKS[i + 1..] {
+                if !off.contains(&(a, b)) {
+                    on.push((a, b));
+                }
+            }
+        }
+        assert_eq!(on, SELF_PAIRS);
+    }
+}

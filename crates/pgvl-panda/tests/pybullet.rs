@@ -1,0 +1,193 @@
+//! pgvl-panda's geometry against an independent implementation: the Panda URDF of
+//! `pybullet_data` through PyBullet (`tests/python/panda_pybullet.py`). Needs `python3` with
+//! `pybullet` (`pip install -r tests/python/requirements.txt`); `PGVL_PYTHON` picks another.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use pgvl_panda::kinematics::{DOF, JOINT_LIMITS, Link, forward};
+use pgvl_panda::{Obstacle, PandaChecker, SELF_PAIRS};
+use pgvl_world::SplitMix64;
+use serde_json::{Value, json};
+
+/// `n` configurations uniform within the joint limits.
+fn configs(n: usize, seed: u64) -> Vec<[f64; DOF]> {
+    let mut rng = SplitMix64::new(seed);
+    (0..n)
+        .map(|_| {
+            let mut q = [0.0; DOF];
+            for (v, [lo, hi]) in q.iter_mut().zip(JOINT_LIMITS) {
+                *v = lo + (hi - lo) * rng.uniform();
+            }
+            q
+        })
+        .collect()
+}
+
+/// Runs the PyBullet script in `mode` on `input`; its JSON output.
+fn pybullet(mode: &str, input: &Value, dir: &Path) -> Value {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/python/panda_pybullet.py");
+    let python = std::env::var("PGVL_PYTHON").unwrap_or_else(|_| "python3".into());
+    let (src, dst) = (dir.join(format!("{mode}-in.json")), dir.join(format!("{mode}-out.json")));
+    std::fs::write(&src, input.to_string()).unwrap();
+    let out =
+        Command::new(&python).arg(&script).args([mode]).arg(&src).arg(&dst).output().unwrap_or_else(|e| {
+            panic!(
+                "{python}: {e} (needs python3 with pybullet: pip install -r tests/python/requirements.txt)"
+            )
+        });
+    assert!(out.status.success(), "{}: {}", script.display(), String::from_utf8_lossy(&out.stderr));
+    serde_json::from_str(&std::fs::read_to_string(&dst).unwrap()).unwrap()
+}
+
+fn temp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("pgvl-panda-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+#[test]
+fn forward_kinematics_match_pybullets_urdf_within_a_micrometre() {
+    let qs = configs(1000, 1);
+    let links = [
+        Link::Link1,
+        Link::Link2,
+        Link::Link3,
+        Link::Link4,
+        Link::Link5,
+        Link::Link6,
+        Link::Link7,
+        Link::Flange,
+        Link::Hand,
+        Link::LeftFinger,
+        Link::RightFinger,
+        Link::Tcp,
+    ];
+    let dir = temp("fk");
+    let names: Vec<&str> = links.iter().map(|l| l.urdf_name()).collect();
+    let theirs = pybullet("fk", &json!({ "configs": qs, "links": names }), &dir);
+    let (mut worst_pos, mut worst_rot) = (0.0f64, 0.0f64);
+    for (q, frames) in qs.iter().zip(theirs["frames"].as_array().unwrap()) {
+        let ours = forward(q);
+        for (link, f) in links.iter().zip(frames.as_array().unwrap()) {
+            let f: Vec<f64> = f.as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+            let o = ours[*link as usize];
+            let pos = (0..3).map(|i| (o.pos[i] - f[i]).abs()).fold(0.0, f64::max);
+            let r = pgvl_panda::Iso::from_quaternion([f[3], f[4], f[5], f[6]]).rot;
+            let rot = (0..9).map(|k| (o.rot[k / 3][k % 3] - r[k / 3][k % 3]).abs()).fold(0.0, f64::max);
+            worst_pos = worst_pos.max(pos);
+            worst_rot = worst_rot.max(rot);
+        }
+    }
+    eprintln!(
+        "worst over 1000 configurations and 12 frames: {worst_pos:.2e} m, {worst_rot:.2e} in a rotation entry"
+    );
+    assert!(worst_pos < 1e-6 && worst_rot < 1e-6, "{worst_pos:e} m, {worst_rot:e}");
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+/// Obstacles near the arm: boxes, cylinders and balls of a few centimetres to a few decimetres.
+fn obstacles(seed: u64) -> Vec<Obstacle> {
+    let mut rng = SplitMix64::new(seed);
+    let mut u = |lo: f64, hi: f64| lo + (hi - lo) * rng.uniform();
+    (0..12)
+        .map(|k| {
+            let centre = [u(-0.8, 0.8), u(-0.8, 0.8), u(0.0, 1.2)];
+            let (s, c) = (u(0.0, 1.0) * std::f64::consts::PI).sin_cos();
+            let axis = [u(-1.0, 1.0), u(-1.0, 1.0), u(-1.0, 1.0)];
+            let n = (axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]).sqrt().max(1e-9);
+            let orientation = [s * axis[0] / n, s * axis[1] / n, s * axis[2] / n, c];
+            match k % 3 {
+                0 => Obstacle::Cuboid {
+                    centre,
+                    half_extents: [u(0.02, 0.2), u(0.02, 0.2), u(0.02, 0.2)],
+                    orientation,
+                },
+                1 => Obstacle::Cylinder {
+                    centre,
+                    radius: u(0.02, 0.1),
+                    half_length: u(0.05, 0.3),
+                    orientation,
+                },
+                _ => Obstacle::Sphere { centre, radius: u(0.02, 0.15) },
+            }
+        })
+        .collect()
+}
+
+/// `(configurations the spheres call free, those whose meshes touch, per self-pair contacts)`
+/// for `qs` in a scene of `obstacles`, the meshes checked by FCL.
+fn mesh_check(qs: &[[f64; DOF]], obstacles: &[Obstacle], dir: &Path) -> Value {
+    let pairs: Vec<[&str; 2]> = SELF_PAIRS.iter().map(|(a, b)| [a.urdf_name(), b.urdf_name()]).collect();
+    pybullet("meshes", &json!({ "configs": qs, "obstacles": obstacles, "self_pairs": pairs }), dir)
+}
+
+#[test]
+fn where_the_spheres_are_free_of_obstacles_the_meshes_are_too() {
+    let dir = temp("obstacles");
+    let (mut free, mut hit, mut meshes_free) = (0, 0, 0);
+    for s in 0..6 {
+        let obs = obstacles(100 + s);
+        let checker = PandaChecker::new(&obs).unwrap();
+        let qs = configs(500, 200 + s);
+        let theirs = mesh_check(&qs, &obs, &dir);
+        for (q, h) in qs.iter().zip(theirs["obstacle"].as_array().unwrap()) {
+            let mesh_hit = h.as_bool().unwrap();
+            meshes_free += usize::from(!mesh_hit);
+            if !checker.hits_obstacle(q) {
+                free += 1;
+                if mesh_hit {
+                    hit += 1;
+                    eprintln!(
+                        "{q:?}: free by the spheres (clearance {:.4} m), not by the meshes",
+                        checker.obstacle_clearance(q)
+                    );
+                }
+            }
+        }
+    }
+    eprintln!(
+        "{free} of 3000 configurations free of obstacles by the spheres, {meshes_free} by the meshes; {hit} of the former touch at mesh level"
+    );
+    assert!(free > 1000, "only {free} free configurations drawn");
+    assert_eq!(hit, 0);
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn where_the_spheres_are_free_of_each_other_the_meshes_are_too() {
+    let qs = configs(3000, 7);
+    let checker = PandaChecker::new(&[]).unwrap();
+    let dir = temp("self");
+    let theirs = mesh_check(&qs, &[], &dir);
+    let per: Vec<Vec<bool>> = theirs["self_pairs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_array().unwrap().iter().map(|x| x.as_bool().unwrap()).collect())
+        .collect();
+    let (mut free, mut meshes_free, mut hit) = (0, 0, vec![0; SELF_PAIRS.len()]);
+    for (q, pairs) in qs.iter().zip(&per) {
+        meshes_free += usize::from(!pairs.iter().any(|&h| h));
+        if !checker.hits_itself(q) {
+            free += 1;
+            for (k, &h) in pairs.iter().enumerate() {
+                hit[k] += usize::from(h);
+            }
+        }
+    }
+    // The spheres are conservative, not tight: around the wrist (link 5 against link 7, the hand
+    // and the fingers, whose meshes pass about 2 cm apart) they call far fewer configurations
+    // free than the meshes do (docs/panda.md).
+    eprintln!(
+        "{free} of 3000 configurations free of self-collision by the spheres, {meshes_free} by the meshes"
+    );
+    for ((a, b), n) in SELF_PAIRS.iter().zip(&hit) {
+        if *n > 0 {
+            eprintln!("{a:?}-{b:?}: {n} free by the spheres touch at mesh level");
+        }
+    }
+    assert!(free > 0 && meshes_free > free);
+    assert_eq!(hit.iter().sum::<usize>(), 0);
+    std::fs::remove_dir_all(dir).unwrap();
+}

@@ -1,0 +1,132 @@
+"""The Panda of pybullet_data, as an independent check of pgvl-panda's geometry: PyBullet's
+forward kinematics, and exact collision checks of the URDF's triangle meshes by FCL (through
+trimesh and python-fcl, as MoveIt checks them).
+
+    python3 panda_pybullet.py fk IN.json OUT.json
+        IN: {"configs": [[q1..q7], ...], "links": [urdf link name, ...]}
+        OUT: {"frames": [[[x, y, z, qx, qy, qz, qw] per link] per config]}, the links' URDF
+        frames from pybullet's forward kinematics (fingers closed).
+
+    python3 panda_pybullet.py meshes IN.json OUT.json
+        IN: {"configs": [...], "obstacles": [{"type": "cuboid"|"cylinder"|"sphere", ...}],
+             "self_pairs": [[link name, link name], ...]}
+        OUT: {"obstacle": [whether a link's triangle mesh touches an obstacle, per config],
+              "self_pairs": [[whether the pair's meshes touch, per pair] per config]}: FCL on
+        the collision meshes placed by PyBullet's forward kinematics.
+"""
+
+import json
+import sys
+
+import pybullet as p
+import pybullet_data
+
+
+def load():
+    p.connect(p.DIRECT)
+    p.setAdditionalSearchPath(pybullet_data.getDataPath())
+    robot = p.loadURDF("franka_panda/panda.urdf", useFixedBase=True)
+    index = {}
+    for j in range(p.getNumJoints(robot)):
+        info = p.getJointInfo(robot, j)
+        index[info[12].decode()] = j
+    index["panda_link0"] = -1
+    return robot, index
+
+
+def set_config(robot, q):
+    for j in range(7):
+        p.resetJointState(robot, j, q[j])
+    # Fingers closed.
+    for j in (9, 10):
+        p.resetJointState(robot, j, 0.0)
+
+
+def fk(data):
+    robot, index = load()
+    out = []
+    for q in data["configs"]:
+        set_config(robot, q)
+        frames = []
+        for name in data["links"]:
+            j = index[name]
+            if j < 0:
+                pos, orn = p.getBasePositionAndOrientation(robot)
+            else:
+                s = p.getLinkState(robot, j, computeForwardKinematics=True)
+                pos, orn = s[4], s[5]
+            frames.append(list(pos) + list(orn))
+        out.append(frames)
+    return {"frames": out}
+
+
+MESH_LINKS = {
+    "panda_link0": "link0", "panda_link1": "link1", "panda_link2": "link2", "panda_link3": "link3",
+    "panda_link4": "link4", "panda_link5": "link5", "panda_link6": "link6", "panda_link7": "link7",
+    "panda_hand": "hand", "panda_leftfinger": "finger", "panda_rightfinger": "finger",
+}
+
+
+def meshes(data):
+    import os
+
+    import fcl
+    import numpy as np
+    import trimesh
+
+    robot, index = load()
+    folder = os.path.join(pybullet_data.getDataPath(), "franka_panda", "meshes", "collision")
+    models = {}
+    for link, name in MESH_LINKS.items():
+        m = trimesh.load(os.path.join(folder, name + ".obj"), force="mesh", process=False)
+        bvh = fcl.BVHModel()
+        bvh.beginModel(len(m.vertices), len(m.faces))
+        bvh.addSubModel(np.asarray(m.vertices, dtype=float), np.asarray(m.faces, dtype=int))
+        bvh.endModel()
+        models[link] = bvh
+    # The URDF turns the right finger's collision mesh half a turn about z.
+    flip = {"panda_rightfinger": np.array([[-1.0, 0, 0], [0, -1.0, 0], [0, 0, 1.0]])}
+    obstacles = []
+    for o in data.get("obstacles", []):
+        if o["type"] == "cuboid":
+            g = fcl.Box(*[2 * h for h in o["half_extents"]])
+        elif o["type"] == "cylinder":
+            g = fcl.Cylinder(o["radius"], 2 * o["half_length"])
+        else:
+            g = fcl.Sphere(o["radius"])
+        x, y, z, w = o.get("orientation", [0, 0, 0, 1])
+        obstacles.append(fcl.CollisionObject(g, fcl.Transform(np.array([w, x, y, z]), np.array(o["centre"]))))
+    pairs = data.get("self_pairs", [])
+    request = fcl.CollisionRequest()
+    hit, per_pair = [], []
+    for q in data["configs"]:
+        set_config(robot, q)
+        objects = {}
+        for link in MESH_LINKS:
+            j = index[link]
+            if j < 0:
+                pos, orn = p.getBasePositionAndOrientation(robot)
+            else:
+                s = p.getLinkState(robot, j, computeForwardKinematics=True)
+                pos, orn = s[4], s[5]
+            rot = np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
+            if link in flip:
+                rot = rot @ flip[link]
+            objects[link] = fcl.CollisionObject(models[link], fcl.Transform(rot, np.array(pos)))
+        touches = lambda a, b: fcl.collide(a, b, request, fcl.CollisionResult()) > 0
+        hit.append(any(touches(objects[l], o) for l in MESH_LINKS for o in obstacles))
+        per_pair.append([touches(objects[a], objects[b]) for a, b in pairs])
+    return {"obstacle": hit, "self_pairs": per_pair}
+
+
+def main():
+    mode, src, dst = sys.argv[1:4]
+    with open(src) as f:
+        data = json.load(f)
+    out = {"fk": fk, "meshes": meshes}[mode](data)
+    with open(dst, "w") as f:
+        json.dump(out, f)
+
+
+if __name__ == "__main__":
+    main()
