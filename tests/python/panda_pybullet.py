@@ -42,6 +42,14 @@ def set_config(robot, q):
         p.resetJointState(robot, j, 0.0)
 
 
+def link_pose(robot, j):
+    """Link `j`'s URDF frame (`-1`: the base) as position and quaternion `(x, y, z, w)`."""
+    if j < 0:
+        return p.getBasePositionAndOrientation(robot)
+    s = p.getLinkState(robot, j, computeForwardKinematics=True)
+    return s[4], s[5]
+
+
 def fk(data):
     robot, index = load()
     out = []
@@ -49,12 +57,7 @@ def fk(data):
         set_config(robot, q)
         frames = []
         for name in data["links"]:
-            j = index[name]
-            if j < 0:
-                pos, orn = p.getBasePositionAndOrientation(robot)
-            else:
-                s = p.getLinkState(robot, j, computeForwardKinematics=True)
-                pos, orn = s[4], s[5]
+            pos, orn = link_pose(robot, index[name])
             frames.append(list(pos) + list(orn))
         out.append(frames)
     return {"frames": out}
@@ -103,12 +106,7 @@ def meshes(data):
         set_config(robot, q)
         objects = {}
         for link in MESH_LINKS:
-            j = index[link]
-            if j < 0:
-                pos, orn = p.getBasePositionAndOrientation(robot)
-            else:
-                s = p.getLinkState(robot, j, computeForwardKinematics=True)
-                pos, orn = s[4], s[5]
+            pos, orn = link_pose(robot, index[link])
             rot = np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
             if link in flip:
                 rot = rot @ flip[link]

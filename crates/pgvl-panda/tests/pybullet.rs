@@ -49,20 +49,8 @@ fn temp(name: &str) -> PathBuf {
 #[test]
 fn forward_kinematics_match_pybullets_urdf_within_a_micrometre() {
     let qs = configs(1000, 1);
-    let links = [
-        Link::Link1,
-        Link::Link2,
-        Link::Link3,
-        Link::Link4,
-        Link::Link5,
-        Link::Link6,
-        Link::Link7,
-        Link::Flange,
-        Link::Hand,
-        Link::LeftFinger,
-        Link::RightFinger,
-        Link::Tcp,
-    ];
+    // Every frame but the base, which PyBullet fixes at the origin.
+    let links = &Link::ALL[1..];
     let dir = temp("fk");
     let names: Vec<&str> = links.iter().map(|l| l.urdf_name()).collect();
     let theirs = pybullet("fk", &json!({ "configs": qs, "links": names }), &dir);

@@ -30,20 +30,12 @@ pub const COUNT: usize = table::COUNT;
 /// Every sphere of the model, link by link.
 pub const SPHERES: [Sphere; COUNT] = table::TABLE;
 
-/// The links with spheres, in [`SPHERES`]' order.
-pub const LINKS: [Link; 11] = [
-    Link::Link0,
-    Link::Link1,
-    Link::Link2,
-    Link::Link3,
-    Link::Link4,
-    Link::Link5,
-    Link::Link6,
-    Link::Link7,
-    Link::Hand,
-    Link::LeftFinger,
-    Link::RightFinger,
-];
+/// The links with spheres, in [`SPHERES`]' order: every frame but the flange and the tool
+/// centre point.
+pub const LINKS: [Link; 11] = {
+    let a = Link::ALL;
+    [a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[9], a[10], a[11]]
+};
 
 /// The pairs of links whose spheres are checked against each other: all pairs of [`LINKS`] but
 /// the 34 that `panda.srdf` disables (adjacent links, and links that cannot reach each other).
