@@ -1,12 +1,13 @@
 //! The Panda's validity checker for `pgvl-plan`'s planners: a configuration is valid when it is
-//! within the joint limits, no sphere of the model overlaps an obstacle, and no two spheres of a
-//! [`SELF_PAIRS`] pair overlap.
+//! within the joint limits, no sphere of the model overlaps an obstacle, and no two links of a
+//! [`SELF_PAIRS`] pair touch: by their spheres, or for the wrist's pairs ([`WRIST_PAIRS`]) by the
+//! table of their meshes' contacts.
 
 use pgvl_plan::ValidityChecker;
 
 use crate::kinematics::{DOF, within_limits};
 use crate::obstacle::{Obstacle, ObstacleError, Shape};
-use crate::spheres::{SELF_PAIRS, SPHERES, world_spheres};
+use crate::spheres::{SELF_PAIRS, SPHERES, WRIST_PAIRS, world_spheres, wrist};
 
 /// The checker of one scene.
 #[derive(Debug, Clone)]
@@ -14,7 +15,7 @@ pub struct PandaChecker {
     shapes: Vec<Shape>,
     /// Added to every sphere's radius against obstacles.
     margin: f64,
-    /// Index ranges of each self-pair's spheres in [`SPHERES`].
+    /// Index ranges of the spheres of each self-pair but the wrist's in [`SPHERES`].
     pairs: Vec<(std::ops::Range<usize>, std::ops::Range<usize>)>,
 }
 
@@ -45,7 +46,11 @@ impl PandaChecker {
                 expected: "a finite margin >= 0 (metres)",
             });
         }
-        let pairs = SELF_PAIRS.iter().map(|&(a, b)| (range(a), range(b))).collect();
+        let pairs = SELF_PAIRS
+            .iter()
+            .filter(|p| !WRIST_PAIRS.contains(p))
+            .map(|&(a, b)| (range(a), range(b)))
+            .collect();
         Ok(Self { shapes: obstacles.iter().map(Obstacle::shape).collect(), margin, pairs })
     }
 
@@ -65,8 +70,11 @@ impl PandaChecker {
             .fold(f64::INFINITY, f64::min)
     }
 
-    /// Whether two links of a [`SELF_PAIRS`] pair overlap at `q`.
+    /// Whether two links of a [`SELF_PAIRS`] pair touch at `q`.
     pub fn hits_itself(&self, q: &[f64; DOF]) -> bool {
+        if wrist::hits(q[5], q[6]) {
+            return true;
+        }
         let s = world_spheres(q);
         self.pairs.iter().any(|(a, b)| {
             a.clone().any(|i| {

@@ -17,4 +17,4 @@ pub use checker::PandaChecker;
 pub use kinematics::{DOF, Frames, JOINT_LIMITS, Link, forward, tcp};
 pub use math::{Iso, Vec3};
 pub use obstacle::{Obstacle, ObstacleError};
-pub use spheres::{SELF_PAIRS, SPHERES, Sphere};
+pub use spheres::{SELF_PAIRS, SPHERES, Sphere, WRIST_PAIRS};

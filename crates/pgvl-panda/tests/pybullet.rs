@@ -137,13 +137,15 @@ fn where_the_spheres_are_free_of_obstacles_the_meshes_are_too() {
     eprintln!(
         "{free} of 3000 configurations free of obstacles by the spheres, {meshes_free} by the meshes; {hit} of the former touch at mesh level"
     );
-    assert!(free > 1000, "only {free} free configurations drawn");
     assert_eq!(hit, 0);
+    // Tight enough to plan with: more than four in five of the configurations free at mesh
+    // level are free by the spheres.
+    assert!(5 * free > 4 * meshes_free, "{free} against {meshes_free}");
     std::fs::remove_dir_all(dir).unwrap();
 }
 
 #[test]
-fn where_the_spheres_are_free_of_each_other_the_meshes_are_too() {
+fn where_the_model_is_free_of_self_collision_the_meshes_are_too() {
     let qs = configs(3000, 7);
     let checker = PandaChecker::new(&[]).unwrap();
     let dir = temp("self");
@@ -164,18 +166,16 @@ fn where_the_spheres_are_free_of_each_other_the_meshes_are_too() {
             }
         }
     }
-    // The spheres are conservative, not tight: around the wrist (link 5 against link 7, the hand
-    // and the fingers, whose meshes pass about 2 cm apart) they call far fewer configurations
-    // free than the meshes do (docs/panda.md).
     eprintln!(
-        "{free} of 3000 configurations free of self-collision by the spheres, {meshes_free} by the meshes"
+        "{free} of 3000 configurations free of self-collision by the model, {meshes_free} by the meshes"
     );
     for ((a, b), n) in SELF_PAIRS.iter().zip(&hit) {
         if *n > 0 {
-            eprintln!("{a:?}-{b:?}: {n} free by the spheres touch at mesh level");
+            eprintln!("{a:?}-{b:?}: {n} free by the model touch at mesh level");
         }
     }
-    assert!(free > 0 && meshes_free > free);
     assert_eq!(hit.iter().sum::<usize>(), 0);
+    // Tight too: nine in ten of the configurations free at mesh level are free by the model.
+    assert!(10 * free >= 9 * meshes_free, "{free} against {meshes_free}");
     std::fs::remove_dir_all(dir).unwrap();
 }

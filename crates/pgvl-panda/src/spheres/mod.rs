@@ -6,12 +6,14 @@
 //! `scripts/panda_spheres.py` (the table is `spheres/table.rs`); each is given in its link's frame
 //! ([`crate::kinematics`]), the fingers closed. The link pairs checked for self-collision are
 //! those that the Panda's MoveIt configuration (`panda.srdf`) does not disable; `docs/panda.md`
-//! cites both.
+//! cites both. The wrist's pairs ([`WRIST_PAIRS`]) are checked by a table of their meshes'
+//! contacts instead of by spheres.
 
 use crate::kinematics::{DOF, Frames, Link, forward};
 use crate::math::Vec3;
 
 mod table;
+pub(crate) mod wrist;
 
 /// A sphere on a link: its centre in the link's frame and its radius.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -57,6 +59,16 @@ pub const SELF_PAIRS: [(Link, Link); 21] = [
     (Link::Link2, Link::Hand),
     (Link::Link2, Link::LeftFinger),
     (Link::Link2, Link::RightFinger),
+    (Link::Link5, Link::Link7),
+    (Link::Link5, Link::Hand),
+    (Link::Link5, Link::LeftFinger),
+    (Link::Link5, Link::RightFinger),
+];
+
+/// The pairs of [`SELF_PAIRS`] around the wrist, link 5 against link 7, the hand and the
+/// fingers, which are checked by a table of their meshes' contacts over joints 6 and 7
+/// (`wrist.rs`) rather than by spheres.
+pub const WRIST_PAIRS: [(Link, Link); 4] = [
     (Link::Link5, Link::Link7),
     (Link::Link5, Link::Hand),
     (Link::Link5, Link::LeftFinger),
