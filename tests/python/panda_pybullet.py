@@ -13,9 +13,15 @@ trimesh and python-fcl, as MoveIt checks them).
         OUT: {"obstacle": [whether a link's triangle mesh touches an obstacle, per config],
               "self_pairs": [[whether the pair's meshes touch, per pair] per config]}: FCL on
         the collision meshes placed by PyBullet's forward kinematics.
+
+    python3 panda_pybullet.py problems IN.json OUT.json
+        IN: {"problems": [{"start", "goal", "obstacles"}, ...], "self_pairs": [...]}
+        OUT: {"touches": [[start touches an obstacle, start touches itself, the same for the
+              goal] per problem]}, at mesh level as `meshes`.
 """
 
 import json
+import os
 import sys
 
 import pybullet as p
@@ -70,58 +76,92 @@ MESH_LINKS = {
 }
 
 
-def meshes(data):
-    import os
+class Meshes:
+    """The Panda's collision meshes as FCL objects, placed by PyBullet's forward kinematics."""
 
-    import fcl
-    import numpy as np
-    import trimesh
+    def __init__(self):
+        import fcl
+        import numpy as np
+        import trimesh
 
-    robot, index = load()
-    folder = os.path.join(pybullet_data.getDataPath(), "franka_panda", "meshes", "collision")
-    models = {}
-    for link, name in MESH_LINKS.items():
-        m = trimesh.load(os.path.join(folder, name + ".obj"), force="mesh", process=False)
-        bvh = fcl.BVHModel()
-        bvh.beginModel(len(m.vertices), len(m.faces))
-        bvh.addSubModel(np.asarray(m.vertices, dtype=float), np.asarray(m.faces, dtype=int))
-        bvh.endModel()
-        models[link] = bvh
-    # The URDF turns the right finger's collision mesh half a turn about z.
-    flip = {"panda_rightfinger": np.array([[-1.0, 0, 0], [0, -1.0, 0], [0, 0, 1.0]])}
-    obstacles = []
-    for o in data.get("obstacles", []):
-        if o["type"] == "cuboid":
-            g = fcl.Box(*[2 * h for h in o["half_extents"]])
-        elif o["type"] == "cylinder":
-            g = fcl.Cylinder(o["radius"], 2 * o["half_length"])
-        else:
-            g = fcl.Sphere(o["radius"])
-        x, y, z, w = o.get("orientation", [0, 0, 0, 1])
-        obstacles.append(fcl.CollisionObject(g, fcl.Transform(np.array([w, x, y, z]), np.array(o["centre"]))))
-    pairs = data.get("self_pairs", [])
-    request = fcl.CollisionRequest()
-    hit, per_pair = [], []
-    for q in data["configs"]:
-        set_config(robot, q)
+        self.fcl, self.np = fcl, np
+        self.robot, self.index = load()
+        folder = os.path.join(pybullet_data.getDataPath(), "franka_panda", "meshes", "collision")
+        self.models = {}
+        for link, name in MESH_LINKS.items():
+            m = trimesh.load(os.path.join(folder, name + ".obj"), force="mesh", process=False)
+            bvh = fcl.BVHModel()
+            bvh.beginModel(len(m.vertices), len(m.faces))
+            bvh.addSubModel(np.asarray(m.vertices, dtype=float), np.asarray(m.faces, dtype=int))
+            bvh.endModel()
+            self.models[link] = bvh
+        self.request = fcl.CollisionRequest()
+
+    def obstacles(self, obstacles):
+        fcl, np = self.fcl, self.np
+        out = []
+        for o in obstacles:
+            if o["type"] == "cuboid":
+                g = fcl.Box(*[2 * h for h in o["half_extents"]])
+            elif o["type"] == "cylinder":
+                g = fcl.Cylinder(o["radius"], 2 * o["half_length"])
+            else:
+                g = fcl.Sphere(o["radius"])
+            x, y, z, w = o.get("orientation", [0, 0, 0, 1])
+            out.append(fcl.CollisionObject(g, fcl.Transform(np.array([w, x, y, z]), np.array(o["centre"]))))
+        return out
+
+    def check(self, q, obstacles, pairs):
+        """(whether a link touches an obstacle, [whether each pair touches]) at `q`."""
+        fcl, np = self.fcl, self.np
+        set_config(self.robot, q)
         objects = {}
         for link in MESH_LINKS:
-            pos, orn = link_pose(robot, index[link])
+            pos, orn = link_pose(self.robot, self.index[link])
             rot = np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
-            if link in flip:
-                rot = rot @ flip[link]
-            objects[link] = fcl.CollisionObject(models[link], fcl.Transform(rot, np.array(pos)))
-        touches = lambda a, b: fcl.collide(a, b, request, fcl.CollisionResult()) > 0
-        hit.append(any(touches(objects[l], o) for l in MESH_LINKS for o in obstacles))
-        per_pair.append([touches(objects[a], objects[b]) for a, b in pairs])
+            if link == "panda_rightfinger":
+                # The URDF turns the right finger's collision mesh half a turn about z.
+                rot = rot @ np.diag([-1.0, -1.0, 1.0])
+            objects[link] = fcl.CollisionObject(self.models[link], fcl.Transform(rot, np.array(pos)))
+
+        def touches(a, b):
+            return fcl.collide(a, b, self.request, fcl.CollisionResult()) > 0
+
+        hit = any(touches(objects[link], o) for link in MESH_LINKS for o in obstacles)
+        return hit, [touches(objects[a], objects[b]) for a, b in pairs]
+
+
+def meshes(data):
+    m = Meshes()
+    obstacles = m.obstacles(data.get("obstacles", []))
+    pairs = data.get("self_pairs", [])
+    hit, per_pair = [], []
+    for q in data["configs"]:
+        h, own = m.check(q, obstacles, pairs)
+        hit.append(h)
+        per_pair.append(own)
     return {"obstacle": hit, "self_pairs": per_pair}
+
+
+def problems(data):
+    m = Meshes()
+    pairs = data.get("self_pairs", [])
+    out = []
+    for problem in data["problems"]:
+        obstacles = m.obstacles(problem["obstacles"])
+        row = []
+        for q in (problem["start"], problem["goal"]):
+            h, own = m.check(q, obstacles, pairs)
+            row += [h, any(own)]
+        out.append(row)
+    return {"touches": out}
 
 
 def main():
     mode, src, dst = sys.argv[1:4]
     with open(src) as f:
         data = json.load(f)
-    out = {"fk": fk, "meshes": meshes}[mode](data)
+    out = {"fk": fk, "meshes": meshes, "problems": problems}[mode](data)
     with open(dst, "w") as f:
         json.dump(out, f)
 

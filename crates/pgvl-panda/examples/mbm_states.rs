@@ -1,0 +1,60 @@
+//! How many of MotionBenchMaker's Panda problems (as `scripts/mbm_to_json.py` converts VAMP's
+//! copy of them) start and end in configurations that `PandaChecker` calls valid, per set: a
+//! planner on the model cannot solve a problem whose start or goal it calls invalid.
+//!
+//! `cargo run --release -p pgvl-panda --example mbm_states -- MBM.json`
+
+use pgvl_panda::{Obstacle, PandaChecker, kinematics::DOF};
+use pgvl_plan::ValidityChecker;
+use serde::Deserialize;
+
+#[derive(Deserialize)]
+struct Problem {
+    start: [f64; DOF],
+    goal: [f64; DOF],
+    obstacles: Vec<Obstacle>,
+}
+
+#[derive(Deserialize)]
+struct File {
+    sets: std::collections::BTreeMap<String, Vec<Problem>>,
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let path = std::env::args().nth(1).ok_or("usage: mbm_states MBM.json (from scripts/mbm_to_json.py)")?;
+    let file: File = serde_json::from_str(&std::fs::read_to_string(&path)?)?;
+    println!(
+        "| set | problems | start valid | goal valid | start: limits / obstacle / itself | goal: limits / obstacle / itself |"
+    );
+    println!("|---|---|---|---|---|---|");
+    for (name, problems) in &file.sets {
+        let (mut ok, mut why) = ([0usize; 2], [[0usize; 3]; 2]);
+        for p in problems {
+            let checker = PandaChecker::new(&p.obstacles)?;
+            for (k, q) in [p.start, p.goal].iter().enumerate() {
+                if checker.is_valid(q) {
+                    ok[k] += 1;
+                } else {
+                    let reasons = [
+                        !pgvl_panda::kinematics::within_limits(q),
+                        checker.hits_obstacle(q),
+                        checker.hits_itself(q),
+                    ];
+                    for (w, r) in why[k].iter_mut().zip(reasons) {
+                        *w += usize::from(r);
+                    }
+                }
+            }
+        }
+        let fmt = |w: [usize; 3]| format!("{} / {} / {}", w[0], w[1], w[2]);
+        println!(
+            "| {name} | {} | {} | {} | {} | {} |",
+            problems.len(),
+            ok[0],
+            ok[1],
+            fmt(why[0]),
+            fmt(why[1])
+        );
+    }
+    Ok(())
+}
