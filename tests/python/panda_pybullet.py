@@ -5,7 +5,8 @@ trimesh and python-fcl, as MoveIt checks them).
     python3 panda_pybullet.py fk IN.json OUT.json
         IN: {"configs": [[q1..q7], ...], "links": [urdf link name, ...]}
         OUT: {"frames": [[[x, y, z, qx, qy, qz, qw] per link] per config]}, the links' URDF
-        frames from pybullet's forward kinematics (fingers closed).
+        frames from pybullet's forward kinematics, each finger "opening" (optional, metres) from
+        the middle; the other modes take "opening" too.
 
     python3 panda_pybullet.py meshes IN.json OUT.json
         IN: {"configs": [...], "obstacles": [{"type": "cuboid"|"cylinder"|"sphere", ...}],
@@ -40,12 +41,12 @@ def load():
     return robot, index
 
 
-def set_config(robot, q):
+def set_config(robot, q, opening=0.0):
     for j in range(7):
         p.resetJointState(robot, j, q[j])
-    # Fingers closed.
+    # Each finger `opening` from the middle (0: closed).
     for j in (9, 10):
-        p.resetJointState(robot, j, 0.0)
+        p.resetJointState(robot, j, opening)
 
 
 def link_pose(robot, j):
@@ -60,7 +61,7 @@ def fk(data):
     robot, index = load()
     out = []
     for q in data["configs"]:
-        set_config(robot, q)
+        set_config(robot, q, data.get("opening", 0.0))
         frames = []
         for name in data["links"]:
             pos, orn = link_pose(robot, index[name])
@@ -111,10 +112,10 @@ class Meshes:
             out.append(fcl.CollisionObject(g, fcl.Transform(np.array([w, x, y, z]), np.array(o["centre"]))))
         return out
 
-    def check(self, q, obstacles, pairs):
+    def check(self, q, obstacles, pairs, opening=0.0):
         """(whether a link touches an obstacle, [whether each pair touches]) at `q`."""
         fcl, np = self.fcl, self.np
-        set_config(self.robot, q)
+        set_config(self.robot, q, opening)
         objects = {}
         for link in MESH_LINKS:
             pos, orn = link_pose(self.robot, self.index[link])
@@ -137,7 +138,7 @@ def meshes(data):
     pairs = data.get("self_pairs", [])
     hit, per_pair = [], []
     for q in data["configs"]:
-        h, own = m.check(q, obstacles, pairs)
+        h, own = m.check(q, obstacles, pairs, data.get("opening", 0.0))
         hit.append(h)
         per_pair.append(own)
     return {"obstacle": hit, "self_pairs": per_pair}
@@ -151,7 +152,7 @@ def problems(data):
         obstacles = m.obstacles(problem["obstacles"])
         row = []
         for q in (problem["start"], problem["goal"]):
-            h, own = m.check(q, obstacles, pairs)
+            h, own = m.check(q, obstacles, pairs, data.get("opening", 0.0))
             row += [h, any(own)]
         out.append(row)
     return {"touches": out}

@@ -2,7 +2,8 @@
 //! copy of them) start and end in configurations that `PandaChecker` calls valid, per set: a
 //! planner on the model cannot solve a problem whose start or goal it calls invalid.
 //!
-//! `cargo run --release -p pgvl-panda --example mbm_states -- MBM.json`
+//! `cargo run --release -p pgvl-panda --example mbm_states -- MBM.json [OPENING]`, OPENING each
+//! finger's distance from the middle (default 0.065 m, as the problems' requests hold them).
 
 use pgvl_panda::{Obstacle, PandaChecker, kinematics::DOF};
 use pgvl_plan::ValidityChecker;
@@ -21,7 +22,10 @@ struct File {
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let path = std::env::args().nth(1).ok_or("usage: mbm_states MBM.json (from scripts/mbm_to_json.py)")?;
+    let path = std::env::args()
+        .nth(1)
+        .ok_or("usage: mbm_states MBM.json [OPENING] (MBM.json from scripts/mbm_to_json.py)")?;
+    let opening: f64 = std::env::args().nth(2).map_or(Ok(0.065), |a| a.parse())?;
     let file: File = serde_json::from_str(&std::fs::read_to_string(&path)?)?;
     println!(
         "| set | problems | start valid | goal valid | start: limits / obstacle / itself | goal: limits / obstacle / itself |"
@@ -30,7 +34,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for (name, problems) in &file.sets {
         let (mut ok, mut why) = ([0usize; 2], [[0usize; 3]; 2]);
         for p in problems {
-            let checker = PandaChecker::new(&p.obstacles)?;
+            let checker = PandaChecker::with_hand(&p.obstacles, 0.0, opening)?;
             for (k, q) in [p.start, p.goal].iter().enumerate() {
                 if checker.is_valid(q) {
                     ok[k] += 1;

@@ -45,6 +45,10 @@ pub const FINGER_OFFSET: f64 = 0.0584;
 /// The tool centre point along the hand's `z`.
 pub const TCP_OFFSET: f64 = 0.105;
 
+/// The widest finger opening [`forward_open`] takes: each finger this far from the middle
+/// (MotionBenchMaker's problems hold them at 0.065 m, past the URDF's 0.04 m).
+pub const MAX_OPENING: f64 = 0.08;
+
 /// A frame of the arm.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Link {
@@ -117,8 +121,14 @@ impl Link {
 /// Every frame's pose in the base frame, indexed by [`Link`] (`frames[Link::Hand as usize]`).
 pub type Frames = [Iso; 13];
 
-/// The pose of every frame at joint angles `q`.
+/// The pose of every frame at joint angles `q`, the fingers closed.
 pub fn forward(q: &[f64; DOF]) -> Frames {
+    forward_open(q, 0.0)
+}
+
+/// The pose of every frame at joint angles `q` with each finger `opening` (metres, up to
+/// [`MAX_OPENING`]) from the middle: the left along the hand's `+y`, the right along `−y`.
+pub fn forward_open(q: &[f64; DOF], opening: f64) -> Frames {
     let mut frames = [Iso::IDENTITY; 13];
     let mut t = Iso::IDENTITY;
     for (i, &(a, d, alpha)) in DH.iter().enumerate() {
@@ -132,9 +142,8 @@ pub fn forward(q: &[f64; DOF]) -> Frames {
     }
     let hand = t.then(&Iso::rot_z(HAND_YAW));
     frames[Link::Hand as usize] = hand;
-    let finger = hand.then(&Iso::translation([0.0, 0.0, FINGER_OFFSET]));
-    frames[Link::LeftFinger as usize] = finger;
-    frames[Link::RightFinger as usize] = finger;
+    frames[Link::LeftFinger as usize] = hand.then(&Iso::translation([0.0, opening, FINGER_OFFSET]));
+    frames[Link::RightFinger as usize] = hand.then(&Iso::translation([0.0, -opening, FINGER_OFFSET]));
     frames[Link::Tcp as usize] = hand.then(&Iso::translation([0.0, 0.0, TCP_OFFSET]));
     frames
 }

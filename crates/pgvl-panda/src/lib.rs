@@ -13,8 +13,8 @@ pub mod math;
 pub mod obstacle;
 pub mod spheres;
 
-pub use checker::PandaChecker;
-pub use kinematics::{DOF, Frames, JOINT_LIMITS, Link, forward, tcp};
+pub use checker::{CheckerError, PandaChecker};
+pub use kinematics::{DOF, Frames, JOINT_LIMITS, Link, MAX_OPENING, forward, forward_open, tcp};
 pub use math::{Iso, Vec3};
 pub use obstacle::{Obstacle, ObstacleError};
 pub use spheres::{SELF_PAIRS, SPHERES, Sphere, WRIST_PAIRS};

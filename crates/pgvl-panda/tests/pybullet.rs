@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use pgvl_panda::kinematics::{DOF, JOINT_LIMITS, Link, forward};
+use pgvl_panda::kinematics::{DOF, JOINT_LIMITS, Link, forward_open};
 use pgvl_panda::{Obstacle, PandaChecker, SELF_PAIRS};
 use pgvl_world::SplitMix64;
 use serde_json::{Value, json};
@@ -53,22 +53,25 @@ fn forward_kinematics_match_pybullets_urdf_within_a_micrometre() {
     let links = &Link::ALL[1..];
     let dir = temp("fk");
     let names: Vec<&str> = links.iter().map(|l| l.urdf_name()).collect();
-    let theirs = pybullet("fk", &json!({ "configs": qs, "links": names }), &dir);
     let (mut worst_pos, mut worst_rot) = (0.0f64, 0.0f64);
-    for (q, frames) in qs.iter().zip(theirs["frames"].as_array().unwrap()) {
-        let ours = forward(q);
-        for (link, f) in links.iter().zip(frames.as_array().unwrap()) {
-            let f: Vec<f64> = f.as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
-            let o = ours[*link as usize];
-            let pos = (0..3).map(|i| (o.pos[i] - f[i]).abs()).fold(0.0, f64::max);
-            let r = pgvl_panda::Iso::from_quaternion([f[3], f[4], f[5], f[6]]).rot;
-            let rot = (0..9).map(|k| (o.rot[k / 3][k % 3] - r[k / 3][k % 3]).abs()).fold(0.0, f64::max);
-            worst_pos = worst_pos.max(pos);
-            worst_rot = worst_rot.max(rot);
+    // Closed, and open as MotionBenchMaker's problems hold the fingers.
+    for opening in [0.0, 0.065] {
+        let theirs = pybullet("fk", &json!({ "configs": qs, "links": names, "opening": opening }), &dir);
+        for (q, frames) in qs.iter().zip(theirs["frames"].as_array().unwrap()) {
+            let ours = forward_open(q, opening);
+            for (link, f) in links.iter().zip(frames.as_array().unwrap()) {
+                let f: Vec<f64> = f.as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+                let o = ours[*link as usize];
+                let pos = (0..3).map(|i| (o.pos[i] - f[i]).abs()).fold(0.0, f64::max);
+                let r = pgvl_panda::Iso::from_quaternion([f[3], f[4], f[5], f[6]]).rot;
+                let rot = (0..9).map(|k| (o.rot[k / 3][k % 3] - r[k / 3][k % 3]).abs()).fold(0.0, f64::max);
+                worst_pos = worst_pos.max(pos);
+                worst_rot = worst_rot.max(rot);
+            }
         }
     }
     eprintln!(
-        "worst over 1000 configurations and 12 frames: {worst_pos:.2e} m, {worst_rot:.2e} in a rotation entry"
+        "worst over 1000 configurations, two finger openings and 12 frames: {worst_pos:.2e} m, {worst_rot:.2e} in a rotation entry"
     );
     assert!(worst_pos < 1e-6 && worst_rot < 1e-6, "{worst_pos:e} m, {worst_rot:e}");
     std::fs::remove_dir_all(dir).unwrap();
@@ -105,20 +108,30 @@ fn obstacles(seed: u64) -> Vec<Obstacle> {
 
 /// `(configurations the spheres call free, those whose meshes touch, per self-pair contacts)`
 /// for `qs` in a scene of `obstacles`, the meshes checked by FCL.
-fn mesh_check(qs: &[[f64; DOF]], obstacles: &[Obstacle], dir: &Path) -> Value {
+fn mesh_check(qs: &[[f64; DOF]], obstacles: &[Obstacle], opening: f64, dir: &Path) -> Value {
     let pairs: Vec<[&str; 2]> = SELF_PAIRS.iter().map(|(a, b)| [a.urdf_name(), b.urdf_name()]).collect();
-    pybullet("meshes", &json!({ "configs": qs, "obstacles": obstacles, "self_pairs": pairs }), dir)
+    let input = json!({ "configs": qs, "obstacles": obstacles, "self_pairs": pairs, "opening": opening });
+    pybullet("meshes", &input, dir)
 }
+
+/// Each finger's distance from the middle in the mesh tests: closed, and MotionBenchMaker's.
+const OPENINGS: [f64; 2] = [0.0, 0.065];
 
 #[test]
 fn where_the_spheres_are_free_of_obstacles_the_meshes_are_too() {
+    for opening in OPENINGS {
+        spheres_free_of_obstacles_are_free_at_mesh_level(opening);
+    }
+}
+
+fn spheres_free_of_obstacles_are_free_at_mesh_level(opening: f64) {
     let dir = temp("obstacles");
     let (mut free, mut hit, mut meshes_free) = (0, 0, 0);
     for s in 0..6 {
         let obs = obstacles(100 + s);
-        let checker = PandaChecker::new(&obs).unwrap();
+        let checker = PandaChecker::with_hand(&obs, 0.0, opening).unwrap();
         let qs = configs(500, 200 + s);
-        let theirs = mesh_check(&qs, &obs, &dir);
+        let theirs = mesh_check(&qs, &obs, opening, &dir);
         for (q, h) in qs.iter().zip(theirs["obstacle"].as_array().unwrap()) {
             let mesh_hit = h.as_bool().unwrap();
             meshes_free += usize::from(!mesh_hit);
@@ -135,7 +148,7 @@ fn where_the_spheres_are_free_of_obstacles_the_meshes_are_too() {
         }
     }
     eprintln!(
-        "{free} of 3000 configurations free of obstacles by the spheres, {meshes_free} by the meshes; {hit} of the former touch at mesh level"
+        "opening {opening}: {free} of 3000 configurations free of obstacles by the spheres, {meshes_free} by the meshes; {hit} of the former touch at mesh level"
     );
     assert_eq!(hit, 0);
     // Tight enough to plan with: more than four in five of the configurations free at mesh
@@ -146,10 +159,16 @@ fn where_the_spheres_are_free_of_obstacles_the_meshes_are_too() {
 
 #[test]
 fn where_the_model_is_free_of_self_collision_the_meshes_are_too() {
+    for opening in OPENINGS {
+        model_free_of_self_collision_is_free_at_mesh_level(opening);
+    }
+}
+
+fn model_free_of_self_collision_is_free_at_mesh_level(opening: f64) {
     let qs = configs(3000, 7);
-    let checker = PandaChecker::new(&[]).unwrap();
+    let checker = PandaChecker::with_hand(&[], 0.0, opening).unwrap();
     let dir = temp("self");
-    let theirs = mesh_check(&qs, &[], &dir);
+    let theirs = mesh_check(&qs, &[], opening, &dir);
     let per: Vec<Vec<bool>> = theirs["self_pairs"]
         .as_array()
         .unwrap()
@@ -167,7 +186,7 @@ fn where_the_model_is_free_of_self_collision_the_meshes_are_too() {
         }
     }
     eprintln!(
-        "{free} of 3000 configurations free of self-collision by the model, {meshes_free} by the meshes"
+        "opening {opening}: {free} of 3000 configurations free of self-collision by the model, {meshes_free} by the meshes"
     );
     for ((a, b), n) in SELF_PAIRS.iter().zip(&hit) {
         if *n > 0 {
@@ -175,7 +194,10 @@ fn where_the_model_is_free_of_self_collision_the_meshes_are_too() {
         }
     }
     assert_eq!(hit.iter().sum::<usize>(), 0);
-    // Tight too: nine in ten of the configurations free at mesh level are free by the model.
-    assert!(10 * free >= 9 * meshes_free, "{free} against {meshes_free}");
+    // Tight too: of the configurations free at mesh level the model calls free nine in ten with
+    // the fingers closed (the wrist's table holds the closed fingers), more than four in five
+    // with them open (link 5 against the fingers by spheres then).
+    let (num, den) = if opening == 0.0 { (9, 10) } else { (4, 5) };
+    assert!(den * free >= num * meshes_free, "opening {opening}: {free} against {meshes_free}");
     std::fs::remove_dir_all(dir).unwrap();
 }
