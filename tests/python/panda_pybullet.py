@@ -29,7 +29,14 @@ import pybullet as p
 import pybullet_data
 
 
+_LOADED = None
+
+
 def load():
+    """The robot and its links' indices by name (`-1`: the base), loaded once per process."""
+    global _LOADED
+    if _LOADED is not None:
+        return _LOADED
     p.connect(p.DIRECT)
     p.setAdditionalSearchPath(pybullet_data.getDataPath())
     robot = p.loadURDF("franka_panda/panda.urdf", useFixedBase=True)
@@ -38,7 +45,8 @@ def load():
         info = p.getJointInfo(robot, j)
         index[info[12].decode()] = j
     index["panda_link0"] = -1
-    return robot, index
+    _LOADED = robot, index
+    return _LOADED
 
 
 def set_config(robot, q, opening=0.0):

@@ -96,7 +96,10 @@ impl PandaChecker {
 
     /// Whether the model's spheres at `q` (each grown by the margin) overlap an obstacle.
     pub fn hits_obstacle(&self, q: &[f64; DOF]) -> bool {
-        let spheres = self.spheres(q);
+        self.spheres_hit_obstacle(&self.spheres(q))
+    }
+
+    fn spheres_hit_obstacle(&self, spheres: &[[f64; 4]; COUNT]) -> bool {
         spheres.iter().any(|s| self.shapes.iter().any(|o| o.touches([s[0], s[1], s[2]], s[3] + self.margin)))
     }
 
@@ -112,10 +115,10 @@ impl PandaChecker {
 
     /// Whether two links of a [`SELF_PAIRS`] pair touch at `q`.
     pub fn hits_itself(&self, q: &[f64; DOF]) -> bool {
-        if wrist::hits(q[5], q[6]) {
-            return true;
-        }
-        let s = self.spheres(q);
+        wrist::hits(q[5], q[6]) || self.spheres_hit_each_other(&self.spheres(q))
+    }
+
+    fn spheres_hit_each_other(&self, s: &[[f64; 4]; COUNT]) -> bool {
         self.pairs.iter().any(|(a, b)| {
             a.clone().any(|i| {
                 b.clone().any(|j| {
@@ -131,7 +134,12 @@ impl PandaChecker {
 impl ValidityChecker for PandaChecker {
     fn is_valid(&self, q: &[f64]) -> bool {
         let Ok(q) = <&[f64; DOF]>::try_from(q) else { return false };
-        within_limits(q) && !self.hits_obstacle(q) && !self.hits_itself(q)
+        if !within_limits(q) || wrist::hits(q[5], q[6]) {
+            return false;
+        }
+        // The kinematics once for both tests.
+        let spheres = self.spheres(q);
+        !self.spheres_hit_obstacle(&spheres) && !self.spheres_hit_each_other(&spheres)
     }
 }
 

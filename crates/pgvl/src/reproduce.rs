@@ -42,7 +42,7 @@ impl Observer for Bars {
 pub(crate) fn run(args: ReproduceArgs, quiet: bool) -> anyhow::Result<()> {
     let t0 = Instant::now();
     let plugin = pgvl_experiment::plugin(&args.world)?;
-    let name = plugin.info().name;
+    let name = plugin.name();
     let saved = args.layers.config.as_deref().and_then(pgvl_experiment::config::saved_scale);
     let scale = args.scale.or(saved).unwrap_or(pgvl_experiment::reproduce::Scale::Paper);
     let mut sets = args.layers.sets.clone();

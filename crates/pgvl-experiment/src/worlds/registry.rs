@@ -60,7 +60,7 @@ pub struct WorldInfo {
 /// Registering a name again replaces it. A built-in name is refused, and so is a world that
 /// cannot be built from its default config.
 pub fn register<W: WorldEntry>() -> Result<()> {
-    if BUILT_IN.iter().any(|p| p.info().name == W::NAME) {
+    if BUILT_IN.iter().any(|p| p.name() == W::NAME) {
         return Err(ExperimentError::input(format!(
             "register::<{}>(): `{}` is a built-in world",
             std::any::type_name::<W>(),
@@ -74,7 +74,7 @@ pub fn register<W: WorldEntry>() -> Result<()> {
     }
     let plugin: &'static dyn WorldPlugin = &Plugin::<W>(PhantomData);
     let mut list = REGISTERED.write().unwrap_or_else(std::sync::PoisonError::into_inner);
-    list.retain(|p| p.info().name != W::NAME);
+    list.retain(|p| p.name() != W::NAME);
     list.push(plugin);
     Ok(())
 }
@@ -106,8 +106,8 @@ pub fn worlds() -> Vec<WorldInfo> {
 /// The world named `name`, or bad input naming every world.
 pub fn plugin(name: &str) -> Result<&'static dyn WorldPlugin> {
     let all = plugins();
-    all.iter().find(|p| p.info().name == name).copied().ok_or_else(|| {
-        let names: Vec<&str> = all.iter().map(|p| p.info().name).collect();
+    all.iter().find(|p| p.name() == name).copied().ok_or_else(|| {
+        let names: Vec<&str> = all.iter().map(|p| p.name()).collect();
         ExperimentError::input(format!("world `{name}`: expected one of {}", names.join(", ")))
     })
 }
@@ -115,6 +115,8 @@ pub fn plugin(name: &str) -> Result<&'static dyn WorldPlugin> {
 /// A world as code that knows it by name sees it: its configs as values behind [`WorldConfig`]
 /// and [`ReproduceRun`]. Every [`WorldEntry`] is one, through [`register`].
 pub trait WorldPlugin: Send + Sync {
+    /// The world's name ([`WorldEntry::NAME`]).
+    fn name(&self) -> &'static str;
     /// Names, help and report shape.
     fn info(&self) -> WorldInfo;
     /// The `generate` config's defaults.
@@ -228,6 +230,9 @@ pub(crate) fn info<W: WorldEntry>() -> WorldInfo {
 }
 
 impl<W: WorldEntry> WorldPlugin for Plugin<W> {
+    fn name(&self) -> &'static str {
+        W::NAME
+    }
     fn info(&self) -> WorldInfo {
         info::<W>()
     }

@@ -3,7 +3,7 @@
 //! their meshes' contacts over a grid of (q6, q7) with FCL (`wrist.bin`, one bit per node, rows
 //! of q6); a node is marked where the meshes come within a margin that covers every
 //! configuration whose nearest node it is. Exact to the mesh where spheres would be far too
-//! conservative (these meshes pass about 2 cm apart).
+//! conservative (these meshes pass close to each other; `docs/panda.md`).
 
 /// The grid's first q6 and q7.
 const LO: [f64; 2] = [-0.0175, -2.8973];
