@@ -61,21 +61,6 @@ pub struct DatasetSource {
     pub policy: PolicyTrainConfig,
 }
 
-/// Reads `dir/config.json` once: the config of the world named by its `world` key, which must be
-/// a world of kind `world` (the dataset files' world, e.g. `grid` for `grid-obstacles`).
-pub fn dataset_source(dir: &Path, world: &str) -> Result<DatasetSource> {
-    let (path, name, value) = crate::worlds::read_generate_config(dir)?;
-    let bad = |e: &dyn std::fmt::Display| ExperimentError::input(format!("{}: {e}", path.display()));
-    let plugin = crate::plugin(&name)?;
-    let cfg = plugin.read_saved(value).map_err(|e| bad(&e))?;
-    let kind = cfg.world().map_err(|e| bad(&e))?.spec().name;
-    let source = DatasetSource { expert: cfg.expert(), policy: plugin.paper_policy() };
-    if kind != world {
-        return Err(bad(&format!("a `{name}` config, but the data are of the `{world}` world")));
-    }
-    Ok(source)
-}
-
 /// One round: the data π_mp trained on and how it did.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct DaggerRound {

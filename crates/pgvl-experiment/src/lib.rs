@@ -26,13 +26,13 @@ mod error;
 pub mod evaluate;
 pub mod fs;
 pub mod out;
+pub mod registry;
 pub mod reproduce;
 mod settings;
 pub mod worlds;
 
 pub use dagger::{
-    DaggerConfig, DaggerRound, DaggerRunConfig, DatasetSource, dagger, dataset_source, expert_action,
-    state_seed,
+    DaggerConfig, DaggerRound, DaggerRunConfig, DatasetSource, dagger, expert_action, state_seed,
 };
 pub use error::{ExperimentError, Result};
 pub use evaluate::{EvalReport, Trained, evaluate, summary_line};
@@ -45,8 +45,11 @@ pub mod __private {
     pub use pgvl_data::{DatasetConfig, SplitsConfig};
     pub use serde;
 }
+pub use registry::{
+    ReproduceRun, Studied, Study, WorldConfig, WorldInfo, WorldPlugin, check_dataset_config, dataset_source,
+    plugin, plugins, register, worlds,
+};
 pub use worlds::{
     ArmObstaclesGenerateConfig, Envelope, GridGenerateConfig, GridObstaclesGenerateConfig,
-    ReacherGenerateConfig, ReproduceRun, Studied, Study, WorldConfig, WorldEntry, WorldExpert, WorldInfo,
-    WorldPlugin, plugin, plugins, register, worlds,
+    ReacherGenerateConfig, WorldEntry, WorldExpert,
 };

@@ -107,7 +107,7 @@ pub(crate) fn merge(args: MergeArgs) -> anyhow::Result<()> {
     }
     let Some((config, _)) = config else { unreachable!("clap requires a shard folder") };
     for dir in &args.shards {
-        pgvl_experiment::worlds::check_dataset_config(dir)?;
+        pgvl_experiment::check_dataset_config(dir)?;
     }
     let inputs: Vec<(&str, &std::path::Path)> =
         args.shards.iter().map(|d| ("SHARD_DIR", d.as_path())).collect();

@@ -1,11 +1,11 @@
 //! One entry per world: its `generate` config (saved as `config.json`), its expert, its
-//! `reproduce` presets, and how its report reads. The registry ([`plugin`], [`register`]) lists
-//! them: the one place where world names are matched.
+//! `reproduce` presets, and how its report reads. The registry
+//! ([`crate::registry`]) lists them: the one place where world names are matched.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use pgvl_data::GenerateReport;
-use pgvl_world::{AnyWorld, World};
+use pgvl_world::AnyWorld;
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
@@ -16,7 +16,6 @@ mod envelope;
 mod expert;
 mod grid;
 mod reacher;
-mod registry;
 mod sim;
 
 pub use envelope::Envelope;
@@ -24,9 +23,6 @@ pub use expert::{ExpertEpisode, WorldExpert};
 
 pub use grid::{GridData, GridGenerateConfig, GridObstaclesGenerateConfig};
 pub use reacher::{ArmObstaclesGenerateConfig, ReacherData, ReacherGenerateConfig};
-pub use registry::{
-    ReproduceRun, Studied, Study, WorldConfig, WorldInfo, WorldPlugin, plugin, plugins, register, worlds,
-};
 pub use sim::{of_dataset, reacher as reacher_world};
 
 /// Which of a world's two presets a config is: the paper's world, or the same world with
@@ -201,56 +197,6 @@ pub trait WorldEntry:
     }
 }
 
-/// A dataset folder's `config.json` (the `generate` config): its path, the world its `world`
-/// key names, and the JSON, for [`visit`] to read as that world's config.
-pub(crate) fn read_generate_config(dir: &Path) -> Result<(PathBuf, String, serde_json::Value)> {
-    let path = dir.join("config.json");
-    let bad = |m: String| ExperimentError::input(format!("{}: {m}", path.display()));
-    let text = pgvl_data::read_text(&path)
-        .map_err(|e| bad(format!("{e} (expected the config `pgvl generate` saves)")))?;
-    let value: serde_json::Value = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
-    let Some(name) = value.get("world").and_then(|w| w.as_str()).map(str::to_owned) else {
-        return Err(bad("expected a `world` key naming the world (the config `pgvl generate` saves)".into()));
-    };
-    Ok((path, name, value))
-}
-
-/// Checks that a dataset folder's `config.json` (the `generate` config) describes its split
-/// files: each `*.safetensors` file's metadata names the config's world, world parameters and
-/// seed. Bad input naming the file and the key where they disagree.
-pub fn check_dataset_config(dir: &Path) -> Result<()> {
-    let (path, name, value) = read_generate_config(dir)?;
-    let bad = |m: String| ExperimentError::input(format!("{}: {m}", path.display()));
-    let cfg = plugin(&name)?.read_saved(value).map_err(bad)?;
-    let expected = (|| -> Result<[String; 3]> {
-        let world = cfg.world()?.spec().name.to_string();
-        Ok([world, cfg.world_config_json()?, cfg.dataset().seed.to_string()])
-    })()
-    .map_err(|e| bad(e.to_string()))?;
-    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
-        .map_err(ExperimentError::io("reading", dir))?
-        .flatten()
-        .map(|e| e.path())
-        .filter(|p| p.extension().is_some_and(|x| x == "safetensors"))
-        .collect();
-    files.sort();
-    for file in files {
-        // The header alone: merging reads the tensors.
-        let meta = pgvl_data::SafetensorsFile::read_metadata(&file)?;
-        for (key, want) in ["world", "world_config", "seed"].iter().zip(&expected) {
-            let found = meta.get(*key).map(String::as_str).unwrap_or("");
-            if found != want {
-                return Err(ExperimentError::input(format!(
-                    "{}: metadata `{key}` is {found:?} but {} says {want:?}: the config is not the one its data were generated with",
-                    file.display(),
-                    path.display()
-                )));
-            }
-        }
-    }
-    Ok(())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -282,25 +228,5 @@ mod tests {
         let e =
             GridGenerateConfig::resolve_keywords(keywords(r#"{"size": 16, "grid": {}}"#), "").unwrap_err();
         assert!(e.to_string().contains("not both"), "{e}");
-    }
-
-    #[test]
-    fn every_listed_world_is_found_by_name_and_names_its_config() {
-        let infos = worlds();
-        let names: Vec<&str> = infos.iter().map(|w| w.name).collect();
-        assert_eq!(names[..4], ["grid", "reacher", "grid-obstacles", "arm-obstacles"]);
-        for w in &infos {
-            let p = plugin(w.name).unwrap();
-            assert_eq!(&p.info(), w);
-            let saved: serde_json::Value =
-                serde_json::from_str(&p.default_config().to_json(true).unwrap()).unwrap();
-            assert_eq!(saved["world"], w.name);
-        }
-        let ids: Vec<String> = infos.iter().take(4).map(|w| w.env_id.clone()).collect();
-        assert_eq!(ids, ["pgvl/Grid-v0", "pgvl/Reacher-v0", "pgvl/GridObstacles-v0", "pgvl/ArmObstacles-v0"]);
-        let e = plugin("mars").err().unwrap().to_string();
-        assert!(e.contains("mars") && e.contains("grid-obstacles"), "{e}");
-        let e = register::<GridGenerateConfig>().unwrap_err().to_string();
-        assert!(e.contains("built-in"), "{e}");
     }
 }

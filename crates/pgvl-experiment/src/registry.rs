@@ -3,19 +3,20 @@
 //! (the command line, the Python package, a dataset's `config.json`) runs it.
 
 use std::marker::PhantomData;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::RwLock;
 
 use pgvl_data::{DatasetConfig, GenerateReport, Progress, Shard};
 use pgvl_learn::PolicyTrainConfig;
 use pgvl_world::{AnyWorld, DynWorld, World};
 
-use super::{
+use crate::dagger::DatasetSource;
+use crate::reproduce::{DemoResults, Observer, Results, SeedResults};
+use crate::settings::{ReproduceConfig, Scale};
+use crate::worlds::{
     ArmObstaclesGenerateConfig, GridGenerateConfig, GridObstaclesGenerateConfig, ReacherGenerateConfig,
     WorldEntry, WorldExpert,
 };
-use crate::reproduce::{DemoResults, Observer, Results, SeedResults};
-use crate::settings::{ReproduceConfig, Scale};
 use crate::{ExperimentError, Result};
 
 /// The built-in worlds, in `--help` order: one line per world.
@@ -337,5 +338,95 @@ impl<W: WorldEntry> ReproduceRun for ReproduceConfig<W> {
                 Studied::Demos(run_demos(self, scale, dir, counts, seeds, jobs, observer)?)
             }
         })
+    }
+}
+
+/// A dataset folder's `config.json` (the `generate` config): its path, the world its `world`
+/// key names, and the JSON, for a plugin to read as that world's config.
+pub(crate) fn read_generate_config(dir: &Path) -> Result<(PathBuf, String, serde_json::Value)> {
+    let path = dir.join("config.json");
+    let bad = |m: String| ExperimentError::input(format!("{}: {m}", path.display()));
+    let text = pgvl_data::read_text(&path)
+        .map_err(|e| bad(format!("{e} (expected the config `pgvl generate` saves)")))?;
+    let value: serde_json::Value = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+    let Some(name) = value.get("world").and_then(|w| w.as_str()).map(str::to_owned) else {
+        return Err(bad("expected a `world` key naming the world (the config `pgvl generate` saves)".into()));
+    };
+    Ok((path, name, value))
+}
+
+/// Checks that a dataset folder's `config.json` (the `generate` config) describes its split
+/// files: each `*.safetensors` file's metadata names the config's world, world parameters and
+/// seed. Bad input naming the file and the key where they disagree.
+pub fn check_dataset_config(dir: &Path) -> Result<()> {
+    let (path, name, value) = read_generate_config(dir)?;
+    let bad = |m: String| ExperimentError::input(format!("{}: {m}", path.display()));
+    let cfg = plugin(&name)?.read_saved(value).map_err(bad)?;
+    let expected = (|| -> Result<[String; 3]> {
+        let world = cfg.world()?.spec().name.to_string();
+        Ok([world, cfg.world_config_json()?, cfg.dataset().seed.to_string()])
+    })()
+    .map_err(|e| bad(e.to_string()))?;
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(ExperimentError::io("reading", dir))?
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "safetensors"))
+        .collect();
+    files.sort();
+    for file in files {
+        // The header alone: merging reads the tensors.
+        let meta = pgvl_data::SafetensorsFile::read_metadata(&file)?;
+        for (key, want) in ["world", "world_config", "seed"].iter().zip(&expected) {
+            let found = meta.get(*key).map(String::as_str).unwrap_or("");
+            if found != want {
+                return Err(ExperimentError::input(format!(
+                    "{}: metadata `{key}` is {found:?} but {} says {want:?}: the config is not the one its data were generated with",
+                    file.display(),
+                    path.display()
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Reads `dir/config.json` once: the config of the world named by its `world` key, which must be
+/// a world of kind `world` (the dataset files' world, e.g. `grid` for `grid-obstacles`).
+pub fn dataset_source(dir: &Path, world: &str) -> Result<DatasetSource> {
+    let (path, name, value) = read_generate_config(dir)?;
+    let bad = |e: &dyn std::fmt::Display| ExperimentError::input(format!("{}: {e}", path.display()));
+    let plugin = plugin(&name)?;
+    let cfg = plugin.read_saved(value).map_err(|e| bad(&e))?;
+    let kind = cfg.world().map_err(|e| bad(&e))?.spec().name;
+    let source = DatasetSource { expert: cfg.expert(), policy: plugin.paper_policy() };
+    if kind != world {
+        return Err(bad(&format!("a `{name}` config, but the data are of the `{world}` world")));
+    }
+    Ok(source)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_listed_world_is_found_by_name_and_names_its_config() {
+        let infos = worlds();
+        let names: Vec<&str> = infos.iter().map(|w| w.name).collect();
+        assert_eq!(names[..4], ["grid", "reacher", "grid-obstacles", "arm-obstacles"]);
+        for w in &infos {
+            let p = plugin(w.name).unwrap();
+            assert_eq!(&p.info(), w);
+            let saved: serde_json::Value =
+                serde_json::from_str(&p.default_config().to_json(true).unwrap()).unwrap();
+            assert_eq!(saved["world"], w.name);
+        }
+        let ids: Vec<String> = infos.iter().take(4).map(|w| w.env_id.clone()).collect();
+        assert_eq!(ids, ["pgvl/Grid-v0", "pgvl/Reacher-v0", "pgvl/GridObstacles-v0", "pgvl/ArmObstacles-v0"]);
+        let e = plugin("mars").err().unwrap().to_string();
+        assert!(e.contains("mars") && e.contains("grid-obstacles"), "{e}");
+        let e = register::<GridGenerateConfig>().unwrap_err().to_string();
+        assert!(e.contains("built-in"), "{e}");
     }
 }
