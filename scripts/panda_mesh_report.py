@@ -12,6 +12,12 @@ meshes through tests/python/panda_pybullet.py).
     python3 scripts/panda_mesh_report.py mbm MBM.json OPENING
         Per set of scripts/mbm_to_json.py's file, the starts and goals whose meshes touch an
         obstacle, with each finger OPENING metres from the middle.
+    python3 scripts/panda_mesh_report.py paths MBM.json PLANS.json [OPENING]
+        Every path of PLANS.json (the output of pgvl-panda's `mbm_plan` example, or of
+        bench/vamp/mbm_vamp.py), each motion between its waypoints cut into states at most 1/32
+        rad apart (the planners' resolution), checked at mesh level against its problem's
+        obstacles and for self-collision (the 21 pairs), the fingers OPENING apart (default
+        0.065 m): per set, the paths, and those with a state in collision.
 """
 
 import json
@@ -103,6 +109,47 @@ def mbm(path, opening):
               f"goals {sum(r[2] for r in out)}")
 
 
+SELF_PAIRS = [
+    ("panda_link0", "panda_link5"), ("panda_link0", "panda_link6"), ("panda_link0", "panda_link7"),
+    ("panda_link0", "panda_hand"), ("panda_link0", "panda_leftfinger"), ("panda_link0", "panda_rightfinger"),
+    ("panda_link1", "panda_link5"), ("panda_link1", "panda_link6"), ("panda_link1", "panda_link7"),
+    ("panda_link1", "panda_hand"), ("panda_link1", "panda_leftfinger"), ("panda_link1", "panda_rightfinger"),
+    ("panda_link2", "panda_link5"), ("panda_link2", "panda_link7"), ("panda_link2", "panda_hand"),
+    ("panda_link2", "panda_leftfinger"), ("panda_link2", "panda_rightfinger"), ("panda_link5", "panda_link7"),
+    ("panda_link5", "panda_hand"), ("panda_link5", "panda_leftfinger"), ("panda_link5", "panda_rightfinger"),
+]
+
+
+def paths(mbm_path, plans_path, opening):
+    problems = json.load(open(mbm_path))["sets"]
+    plans = json.load(open(plans_path))["sets"]
+    m = pp.Meshes()
+    for name, rows in plans.items():
+        by_id = {p["id"]: p for p in problems[name]}
+        checked = bad = states = 0
+        for row in rows:
+            if not row.get("solved") or not row.get("path"):
+                continue
+            obstacles = m.obstacles(by_id[row["id"]]["obstacles"])
+            path = np.array(row["path"], dtype=float)
+            hit = False
+            for a, b in zip(path[:-1], path[1:]):
+                n = max(1, int(np.ceil(np.linalg.norm(b - a) * 32.0)))
+                for t in np.arange(n + 1) / n:
+                    states += 1
+                    h, own = m.check(list(a + t * (b - a)), obstacles, SELF_PAIRS, opening)
+                    if h or any(own):
+                        hit = True
+                        break
+                if hit:
+                    break
+            checked += 1
+            bad += int(hit)
+            if hit:
+                print(f"  {name} problem {row['id']}: a state of its path collides at mesh level")
+        print(f"{name}: {checked} paths ({states} states) checked at mesh level, {bad} with a state in collision")
+
+
 def main():
     mode = sys.argv[1]
     if mode == "vamp-coverage":
@@ -111,6 +158,8 @@ def main():
         wrist_gap(int(sys.argv[2]) if len(sys.argv) > 2 else 300)
     elif mode == "mbm":
         mbm(sys.argv[2], float(sys.argv[3]))
+    elif mode == "paths":
+        paths(sys.argv[2], sys.argv[3], float(sys.argv[4]) if len(sys.argv) > 4 else 0.065)
     else:
         raise SystemExit(__doc__)
 

@@ -1,119 +1,232 @@
-"""Fits the spheres of pgvl-panda's collision model to the Panda's collision meshes, so that the
-model is conservative: every point of each link's triangle mesh lies inside one of its spheres.
+"""Fits the sphere tree of pgvl-panda's collision model to the Panda's collision meshes, so that
+the model is conservative (every point of each link's triangle mesh lies inside one of its fine
+spheres) and tight (no fine sphere reaches more than its link's tolerance beyond the mesh).
 
-    pip install trimesh pybullet numpy
-    python3 scripts/panda_spheres.py > crates/pgvl-panda/src/spheres/table.rs   # a few minutes
+    pip install trimesh pybullet numpy scipy
+    python3 scripts/panda_spheres.py > crates/pgvl-panda/src/spheres/table.rs   # about a minute
+    cargo fmt -p pgvl-panda
 
 For each link the mesh of `pybullet_data/franka_panda/meshes/collision` (the right finger's
-turned half a turn about z, as the URDF places it) is sampled on its surface (every vertex and
-uniform samples); candidate spheres touch the surface from inside at a sample, at several radii;
-a greedy cover picks, again and again, the candidate that covers the most samples not yet
-covered, until every sample is; each radius then grows by the largest gap between neighbouring
-samples, so that the surface between samples is covered too. A surface covered this way is
-enough for collision: two closed surfaces that intersect cross each other, and the crossing
-points are covered by spheres of both. Deterministic: a fixed seed.
+turned half a turn about z, as the URDF places it) is sampled on a square lattice on every
+triangle and along its sides, half the link's tolerance `TOL` apart; `gap`, the largest distance
+from a point of the surface to the nearest sample, is measured with a dense random probe of the
+surface and grown by a tenth. Candidate centres lie a depth `d` below a sample along its inward
+normal, at several depths, kept where they are inside the solid (a ray test) and no nearer
+another face than `d` allows. A candidate's radius is its distance `t` to the solid's surface
+plus `TOL`, so that no point of the sphere is farther than `TOL` outside the solid (a ray from
+the centre leaves the solid at least `t` out). The solid is the mesh, closed for every link but
+link 6, whose spheres are held within its convex hull instead. A candidate covers the samples
+within its radius less `gap`, and then the surface about them too. A lazy greedy cover picks,
+again and again, the candidate that covers the most samples not yet covered, until every sample
+is: the fine spheres. They are then grouped (k-means on their centres, a fixed number per group)
+under coarse spheres that enclose every sphere of their group, and each link's coarse spheres
+under one sphere for the link. Deterministic: fixed seeds.
+
+A surface covered this way is enough for collision: two closed surfaces that intersect cross
+each other, and the crossing points are covered by spheres of both.
 """
 
+import heapq
 import os
 import sys
 
 import numpy as np
 import pybullet_data
 import trimesh
+from scipy.spatial import cKDTree
 
+# (link, mesh, tolerance in metres): tight where the arm works close to objects.
 LINKS = [
-    ("Link0", "link0"), ("Link1", "link1"), ("Link2", "link2"), ("Link3", "link3"), ("Link4", "link4"),
-    ("Link5", "link5"), ("Link6", "link6"), ("Link7", "link7"), ("Hand", "hand"), ("LeftFinger", "finger"),
-    ("RightFinger", "finger"),
+    ("Link0", "link0", 0.006), ("Link1", "link1", 0.006), ("Link2", "link2", 0.006),
+    ("Link3", "link3", 0.005), ("Link4", "link4", 0.004), ("Link5", "link5", 0.002),
+    ("Link6", "link6", 0.002), ("Link7", "link7", 0.002), ("Hand", "hand", 0.002),
+    ("LeftFinger", "finger", 0.002), ("RightFinger", "finger", 0.002),
 ]
-RADII = [0.012, 0.02, 0.03, 0.04, 0.05, 0.06]
-SAMPLES = 20000
-CANDIDATES = 3000
+# Samples' spacing as a share of the link's tolerance, and random probes of the gaps between them.
+STEP = 0.5
+PROBES = 400_000
+DEPTHS = [0.0015, 0.003, 0.005, 0.008, 0.012, 0.017, 0.023, 0.03, 0.04, 0.055]
+CANDIDATE_SAMPLES = 2500
+GROUP = 16
 
 
+def surface_samples(mesh, step):
+    """Points on every triangle: a square lattice `step` apart in the triangle's plane (aligned
+    with its longest side) clipped to the triangle, and points at most `step` apart along its
+    sides, with the triangle's normal."""
+    points, normals = [], []
+    for tri, n in zip(mesh.triangles, mesh.face_normals):
+        sides = [tri[(i + 1) % 3] - tri[i] for i in range(3)]
+        longest = int(np.argmax([np.linalg.norm(e) for e in sides]))
+        o = tri[longest]
+        u = sides[longest] / np.linalg.norm(sides[longest])
+        v = np.cross(n, u)
+        local = (tri - o) @ np.stack([u, v]).T
+        lo, hi = local.min(axis=0), local.max(axis=0)
+        gu = np.arange(lo[0], hi[0] + step, step)
+        gv = np.arange(lo[1], hi[1] + step, step)
+        g = np.stack(np.meshgrid(gu, gv, indexing="ij"), axis=-1).reshape(-1, 2)
+        # Inside the triangle: the same side of all three edges.
+        a, b, c = local
+        def side(p, q, r):
+            return (q[0] - p[0]) * (r[:, 1] - p[1]) - (q[1] - p[1]) * (r[:, 0] - p[0])
+        s1, s2, s3 = side(a, b, g), side(b, c, g), side(c, a, g)
+        inside = ((s1 >= 0) & (s2 >= 0) & (s3 >= 0)) | ((s1 <= 0) & (s2 <= 0) & (s3 <= 0))
+        p = [o + g[inside, :1] * u + g[inside, 1:] * v]
+        for i, e in enumerate(sides):
+            k = max(1, int(np.ceil(np.linalg.norm(e) / step)))
+            p.append(tri[i] + np.linspace(0.0, 1.0, k + 1)[:, None] * e)
+        p = np.vstack(p)
+        points.append(p)
+        normals.append(np.repeat(n[None], len(p), axis=0))
+    points, normals = np.vstack(points), np.vstack(normals)
+    # Shared sides and corners give the same point more than once.
+    _, first = np.unique(np.round(points, 7), axis=0, return_index=True)
+    first.sort()
+    return points[first], normals[first]
 
-def sq_dists(a, b):
-    """Squared distances between the rows of `a` and of `b`, `[len(a), len(b)]`."""
-    d = (a * a).sum(1)[:, None] + (b * b).sum(1)[None, :] - 2.0 * a @ b.T
-    return np.maximum(d, 0.0)
+
+def measured_gap(mesh, tree, seed):
+    """The largest distance from a dense random sample of the surface to the nearest sample."""
+    probe, _ = trimesh.sample.sample_surface(mesh, PROBES, seed=seed)
+    return float(tree.query(np.vstack([probe, mesh.vertices]))[0].max())
 
 
-def nearest(a, b, chunk=1024):
-    """For each row of `a`, the distance to the nearest row of `b` other than itself."""
-    out = np.empty(len(a))
-    for k in range(0, len(a), chunk):
-        d = sq_dists(a[k:k + chunk], b)
-        d[d < 1e-18] = np.inf
-        out[k:k + chunk] = np.sqrt(d.min(axis=1))
-    return out
-
-
-def cover(mesh, seed):
-    rng = np.random.default_rng(seed)
-    points, faces = trimesh.sample.sample_surface(mesh, SAMPLES, seed=seed)
-    points = np.vstack([mesh.vertices, points])
-    normals = np.vstack([mesh.vertex_normals, mesh.face_normals[faces]])
-    pick = rng.choice(len(points), size=min(CANDIDATES, len(points)), replace=False)
-    centres, radii = [], []
-    for r in RADII:
-        centres.append(points[pick] - normals[pick] * r)
-        radii.append(np.full(len(pick), r))
-    centres, radii = np.vstack(centres), np.concatenate(radii)
-    covers = np.empty((len(centres), len(points)), dtype=bool)
-    for k in range(0, len(centres), 1024):
-        covers[k:k + 1024] = sq_dists(centres[k:k + 1024], points) <= (radii[k:k + 1024, None] ** 2)
+def fine_cover(mesh, tol, seed):
+    points, normals = surface_samples(mesh, STEP * tol)
+    tree = cKDTree(points)
+    # Grown by a tenth: the probes find the largest gap to within that.
+    gap = 1.1 * measured_gap(mesh, tree, seed)
+    assert gap < 0.8 * tol, (gap, tol)
+    # The solid a sphere may not leave by more than `tol`: the mesh where it is closed, its
+    # convex hull (which holds it) where it is not.
+    solid = mesh if mesh.is_watertight else mesh.convex_hull
+    query = trimesh.proximity.ProximityQuery(solid)
+    pick = np.linspace(0, len(points) - 1, min(CANDIDATE_SAMPLES, len(points))).astype(int)
+    centres = np.vstack([points[pick] - normals[pick] * d for d in DEPTHS])
+    depth = np.concatenate([np.full(len(pick), d) for d in DEPTHS])
+    _, t, _ = query.on_surface(centres)
+    # A centre that came out nearer another face than `depth` allows has crossed the mesh.
+    keep = (t >= 0.6 * depth) & (query.signed_distance(centres) > 0)  # trimesh: positive inside
+    centres, t = centres[keep], t[keep]
+    radii = t + tol
+    covers = []
+    for k in range(0, len(centres), 2000):
+        covers += [np.asarray(c, dtype=np.int32) for c in tree.query_ball_point(centres[k:k + 2000], radii[k:k + 2000] - gap)]
+    # Samples no candidate reaches (at sharp edges): a sphere of radius `tol` on each, in turn.
     left = np.ones(len(points), dtype=bool)
-    gain = covers.sum(axis=1).astype(np.int64)
+    heap = [(-len(c), k) for k, c in enumerate(covers)]
+    heapq.heapify(heap)
     chosen = []
-    while left.any() and gain.max() > 0:
-        best = int(np.argmax(gain))
-        chosen.append((centres[best], radii[best]))
-        newly = left & covers[best]
-        left &= ~newly
-        # The samples just covered no longer count for any candidate.
-        gain -= covers[:, newly].sum(axis=1)
-    # Samples no candidate reaches (at sharp edges): small spheres about them.
-    rest = np.flatnonzero(left)
-    while len(rest):
-        j = rest[0]
-        c = points[j] - normals[j] * (RADII[0] / 2)
-        chosen.append((c, RADII[0]))
-        rest = rest[np.linalg.norm(points[rest] - c, axis=1) > RADII[0]]
-    # A surface point is within about the samples' largest nearest-neighbour distance of a
-    # sample: every radius grows by it.
-    gap = float(nearest(points, points).max())
-    return [(c, r + gap) for c, r in chosen], gap
+    while heap:
+        neg, k = heapq.heappop(heap)
+        gain = int(left[covers[k]].sum())
+        if gain == 0:
+            continue
+        if gain < -neg and heap and gain < -heap[0][0]:
+            heapq.heappush(heap, (-gain, k))
+            continue
+        chosen.append((centres[k], radii[k]))
+        left[covers[k]] = False
+    for j in np.flatnonzero(left):
+        if left[j]:
+            c = points[j]
+            chosen.append((c, tol))
+            left[tree.query_ball_point(c, tol - gap)] = False
+    return chosen, len(points), gap
+
+
+def kmeans(x, k, seed):
+    """Lloyd's k-means from a fixed farthest-point start."""
+    rng = np.random.default_rng(seed)
+    start = [int(rng.integers(len(x)))]
+    for _ in range(1, k):
+        d = np.min(np.linalg.norm(x[:, None] - x[start][None], axis=2), axis=1)
+        start.append(int(np.argmax(d)))
+    c = x[start].copy()
+    for _ in range(50):
+        label = np.argmin(np.linalg.norm(x[:, None] - c[None], axis=2), axis=1)
+        new = np.array([x[label == i].mean(axis=0) if np.any(label == i) else c[i] for i in range(k)])
+        if np.allclose(new, c):
+            break
+        c = new
+    return label
+
+
+def enclosing(centres, radii):
+    """A sphere enclosing every sphere given: about their centroid."""
+    c = centres.mean(axis=0)
+    return c, float(np.max(np.linalg.norm(centres - c, axis=1) + radii))
 
 
 def main():
     folder = os.path.join(pybullet_data.getDataPath(), "franka_panda", "meshes", "collision")
-    lines = []
-    total = 0
-    for k, (link, name) in enumerate(LINKS):
+    links, coarse, fine = [], [], []
+    for k, (link, name, tol) in enumerate(LINKS):
         mesh = trimesh.load(os.path.join(folder, name + ".obj"), force="mesh")
+        # The files' triangles share no vertices (each has its own normals): merged, every mesh
+        # but link 6's is closed, its normals pointing out.
+        mesh.merge_vertices(merge_tex=True, merge_norm=True)
+        mesh.fix_normals()
         if link == "RightFinger":
             mesh.apply_transform(trimesh.transformations.rotation_matrix(np.pi, [0, 0, 1]))
-        spheres, gap = cover(mesh, seed=k)
-        print(f"{link}: {len(spheres)} spheres", file=sys.stderr)
-        total += len(spheres)
-        lines.append(f"    // {link}: {len(spheres)} spheres (sample gap {gap * 1000:.1f} mm).")
-        for c, r in spheres:
-            lines.append(
-                f"    Sphere {{ link: Link::{link}, centre: [{c[0]:.5f}, {c[1]:.5f}, {c[2]:.5f}], radius: {r + 5e-6:.5f} }},"
-            )
-    print("//! The spheres of the collision model, link by link: generated by `scripts/panda_spheres.py`")
-    print("//! from the collision meshes of pybullet_data's Panda (do not edit by hand).")
-    print()
-    print("use crate::kinematics::Link;")
-    print("use crate::spheres::Sphere;")
-    print()
-    print("/// Spheres in the model.")
-    print(f"pub(crate) const COUNT: usize = {total};")
-    print()
-    print("/// Every sphere, link by link.")
-    print("pub(crate) const TABLE: [Sphere; COUNT] = [")
-    print("\n".join(lines))
-    print("];")
+        spheres, samples, gap = fine_cover(mesh, tol, seed=k)
+        c = np.array([s[0] for s in spheres])
+        r = np.array([s[1] for s in spheres])
+        groups = max(1, int(np.ceil(len(spheres) / GROUP)))
+        label = kmeans(c, groups, seed=k) if groups > 1 else np.zeros(len(c), dtype=int)
+        first_coarse = len(coarse)
+        for g in range(groups):
+            members = np.flatnonzero(label == g)
+            if len(members) == 0:
+                continue
+            gc, gr = enclosing(c[members], r[members])
+            coarse.append((link, gc, gr, len(fine), len(fine) + len(members)))
+            fine.extend((link, c[m], r[m]) for m in members)
+        cc = np.array([x[1] for x in coarse[first_coarse:]])
+        cr = np.array([x[2] for x in coarse[first_coarse:]])
+        lc, lr = enclosing(cc, cr)
+        links.append((link, lc, lr, first_coarse, len(coarse), tol, samples, gap))
+        print(f"{link}: {len(spheres)} fine spheres in {len(coarse) - first_coarse} groups "
+              f"({samples} samples, gap {gap * 1000:.2f} mm, tolerance {tol * 1000:.1f} mm)", file=sys.stderr)
+
+    def sphere(link, c, r, pad):
+        # Grown by `pad`, so that the printed sphere holds the fitted one (and a printed parent
+        # its printed children) whatever the rounding to 1e-6.
+        return f"Sphere {{ link: Link::{link}, centre: [{c[0]:.6f}, {c[1]:.6f}, {c[2]:.6f}], radius: {r + pad:.6f} }}"
+
+    out = [
+        "//! The sphere tree of the collision model, link by link: generated by",
+        "//! `scripts/panda_spheres.py` from the collision meshes of pybullet_data's Panda (do not",
+        "//! edit by hand).",
+        "",
+        "use crate::kinematics::Link;",
+        "use crate::spheres::{Node, Sphere};",
+        "",
+        "/// Fine spheres in the model.",
+        f"pub const FINE_COUNT: usize = {len(fine)};",
+        "",
+        "/// Coarse spheres in the model.",
+        f"pub const COARSE_COUNT: usize = {len(coarse)};",
+        "",
+        "/// Each link's tolerance (metres, in `LINKS`' order): no fine sphere of the link reaches",
+        "/// farther than this outside its mesh.",
+        "pub const TOLERANCE: [f64; 11] = [" + ", ".join(f"{x[5]}" for x in links) + "];",
+        "",
+        "/// One sphere per link of `LINKS`, enclosing its coarse spheres, which are `children`.",
+        "pub static LINK_NODES: [Node; 11] = [",
+    ]
+    for link, c, r, a, b, *_ in links:
+        out.append(f"    Node {{ sphere: {sphere(link, c, r, 1e-5)}, children: {a}..{b} }},")
+    out += ["];", "", "/// The coarse spheres, link by link, each enclosing a group of fine spheres (`children`).",
+            "pub static COARSE: [Node; COARSE_COUNT] = ["]
+    for link, c, r, a, b in coarse:
+        out.append(f"    Node {{ sphere: {sphere(link, c, r, 6e-6)}, children: {a}..{b} }},")
+    out += ["];", "", "/// The fine spheres, link by link in `LINKS`' order: they cover the meshes.", "pub static FINE: [Sphere; FINE_COUNT] = ["]
+    for link, c, r in fine:
+        out.append(f"    {sphere(link, c, r, 2e-6)},")
+    out.append("];")
+    print("\n".join(out))
 
 
 if __name__ == "__main__":

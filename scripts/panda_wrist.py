@@ -21,8 +21,8 @@ import pybullet as p
 import pybullet_data
 import trimesh
 
-LO6, HI6 = -0.0175, 3.7525
-LO7, HI7 = -2.8973, 2.8973
+LO6, HI6 = -0.0873, 3.8223
+LO7, HI7 = -2.9671, 2.9671
 STEP = 0.01
 MARGIN = 0.25 * STEP
 LINKS = {"panda_link7": "link7", "panda_hand": "hand", "panda_leftfinger": "finger", "panda_rightfinger": "finger"}

@@ -60,7 +60,11 @@ def set_config(robot, q, opening=0.0):
 def link_pose(robot, j):
     """Link `j`'s URDF frame (`-1`: the base) as position and quaternion `(x, y, z, w)`."""
     if j < 0:
-        return p.getBasePositionAndOrientation(robot)
+        # PyBullet places the base by its inertial frame (0.05 m above panda_link0's frame in
+        # this URDF): back to the link's own frame.
+        pos, orn = p.getBasePositionAndOrientation(robot)
+        local_pos, local_orn = p.getDynamicsInfo(robot, -1)[3:5]
+        return p.multiplyTransforms(pos, orn, *p.invertTransform(local_pos, local_orn))
     s = p.getLinkState(robot, j, computeForwardKinematics=True)
     return s[4], s[5]
 

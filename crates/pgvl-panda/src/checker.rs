@@ -1,13 +1,14 @@
 //! The Panda's validity checker for `pgvl-plan`'s planners: a configuration is valid when it is
-//! within the joint limits, no sphere of the model overlaps an obstacle, and no two links of a
+//! within the joint limits (Franka's by default), no fine sphere of the model overlaps an obstacle, and no two links of a
 //! [`SELF_PAIRS`] pair touch: by their spheres, or for the wrist's pairs ([`WRIST_PAIRS`]) by the
 //! table of their meshes' contacts.
 
 use pgvl_plan::ValidityChecker;
 
-use crate::kinematics::{DOF, Link, MAX_OPENING, forward_open, within_limits};
+use crate::kinematics::{DOF, Frames, JOINT_LIMITS, Link, MAX_OPENING, forward_open, within};
+use crate::math::{Vec3, dot, sub};
 use crate::obstacle::{Obstacle, ObstacleError, Shape};
-use crate::spheres::{COUNT, SELF_PAIRS, SPHERES, WRIST_PAIRS, placed, wrist};
+use crate::spheres::{COARSE, FINE, LINK_NODES, LINKS, Node, SELF_PAIRS, Sphere, WRIST_PAIRS, wrist};
 
 /// A checker that cannot be built: a malformed obstacle or setting.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -27,23 +28,49 @@ pub enum CheckerError {
     },
 }
 
+/// An obstacle as the checker tests it: its shape and a ball about its centre that holds it.
+#[derive(Debug, Clone, Copy)]
+struct Placed {
+    shape: Shape,
+    centre: Vec3,
+    bound: f64,
+}
+
+impl Placed {
+    /// Whether a ball of radius `r` about `c` overlaps the obstacle: the bounding ball first.
+    #[inline]
+    fn touches(&self, c: Vec3, r: f64) -> bool {
+        let d = sub(c, self.centre);
+        let reach = r + self.bound;
+        dot(d, d) < reach * reach && self.shape.touches(c, r)
+    }
+}
+
 /// The checker of one scene.
 #[derive(Debug, Clone)]
 pub struct PandaChecker {
-    shapes: Vec<Shape>,
+    obstacles: Vec<Placed>,
     /// Added to every sphere's radius against obstacles.
     margin: f64,
     /// Each finger's distance from the middle.
     opening: f64,
-    /// Index ranges of the spheres of each self-pair but the wrist's in [`SPHERES`].
-    pairs: Vec<(std::ops::Range<usize>, std::ops::Range<usize>)>,
+    /// The self-pairs checked by spheres, as indices into [`LINK_NODES`].
+    pairs: Vec<(usize, usize)>,
+    /// Each joint's `[min, max]`.
+    limits: [[f64; 2]; DOF],
 }
 
-/// The indices of `link`'s spheres in [`SPHERES`] (they are contiguous).
-fn range(link: crate::Link) -> std::ops::Range<usize> {
-    let first = SPHERES.iter().position(|s| s.link == link).unwrap_or(0);
-    let n = SPHERES.iter().filter(|s| s.link == link).count();
-    first..first + n
+/// `sphere` placed by `frame`: its centre in the base frame and its radius.
+#[inline]
+fn place(frames: &Frames, s: &Sphere) -> (Vec3, f64) {
+    (frames[s.link as usize].apply(s.centre), s.radius)
+}
+
+#[inline]
+fn overlap(a: (Vec3, f64), b: (Vec3, f64)) -> bool {
+    let d = sub(a.0, b.0);
+    let r = a.1 + b.1;
+    dot(d, d) < r * r
 }
 
 impl PandaChecker {
@@ -81,52 +108,108 @@ impl PandaChecker {
             });
         }
         let fingers = |l: Link| matches!(l, Link::LeftFinger | Link::RightFinger);
+        let index = |l: Link| LINKS.iter().position(|&k| k == l).unwrap_or(0);
         let pairs = SELF_PAIRS
             .iter()
             .filter(|p| !WRIST_PAIRS.contains(p) || (opening > 0.0 && fingers(p.1)))
-            .map(|&(a, b)| (range(a), range(b)))
+            .map(|&(a, b)| (index(a), index(b)))
             .collect();
-        Ok(Self { shapes: obstacles.iter().map(Obstacle::shape).collect(), margin, opening, pairs })
+        let obstacles = obstacles
+            .iter()
+            .map(|o| {
+                let shape = o.shape();
+                Placed { shape, centre: shape.pose.pos, bound: shape.bounding_radius() }
+            })
+            .collect();
+        Ok(Self { obstacles, margin, opening, pairs, limits: JOINT_LIMITS })
     }
 
-    /// Every sphere placed at `q`, with this checker's finger opening.
-    fn spheres(&self, q: &[f64; DOF]) -> [[f64; 4]; COUNT] {
-        placed(&forward_open(q, self.opening))
+    /// The checker with joint limits `limits` (`[min, max]` per joint, radians) instead of
+    /// [`JOINT_LIMITS`]: [`VAMP_LIMITS`](crate::kinematics::VAMP_LIMITS), for instance. Joints 6
+    /// and 7 must stay within the wrist's table, which spans `VAMP_LIMITS`.
+    pub fn with_limits(mut self, limits: [[f64; 2]; DOF]) -> Result<Self, CheckerError> {
+        let table = wrist::RANGE;
+        for (j, &[lo, hi]) in limits.iter().enumerate() {
+            let inside = match j {
+                5 | 6 => lo >= table[j - 5][0] && hi <= table[j - 5][1],
+                _ => true,
+            };
+            if !(lo.is_finite() && hi.is_finite() && lo < hi && inside) {
+                return Err(CheckerError::Setting {
+                    field: "limits",
+                    value: format!("joint {}: [{lo}, {hi}]", j + 1),
+                    expected: "a finite min below the max, joints 6 and 7 within the wrist's table (VAMP_LIMITS)",
+                });
+            }
+        }
+        self.limits = limits;
+        Ok(self)
+    }
+
+    /// The joint limits it checks.
+    pub fn limits(&self) -> &[[f64; 2]; DOF] {
+        &self.limits
+    }
+
+    /// Every frame at `q`, with this checker's finger opening.
+    fn frames(&self, q: &[f64; DOF]) -> Frames {
+        forward_open(q, self.opening)
     }
 
     /// Whether the model's spheres at `q` (each grown by the margin) overlap an obstacle.
     pub fn hits_obstacle(&self, q: &[f64; DOF]) -> bool {
-        self.spheres_hit_obstacle(&self.spheres(q))
+        self.frames_hit_obstacle(&self.frames(q))
     }
 
-    fn spheres_hit_obstacle(&self, spheres: &[[f64; 4]; COUNT]) -> bool {
-        spheres.iter().any(|s| self.shapes.iter().any(|o| o.touches([s[0], s[1], s[2]], s[3] + self.margin)))
+    /// Whether a fine sphere (grown by the margin) overlaps an obstacle, the tree descended only
+    /// under nodes that do.
+    fn frames_hit_obstacle(&self, frames: &Frames) -> bool {
+        let m = self.margin;
+        LINK_NODES.iter().any(|link| {
+            let (c, r) = place(frames, &link.sphere);
+            self.obstacles.iter().filter(|o| o.touches(c, r + m)).any(|o| {
+                COARSE[link.children.clone()].iter().any(|coarse| {
+                    let (c, r) = place(frames, &coarse.sphere);
+                    o.touches(c, r + m)
+                        && FINE[coarse.children.clone()].iter().any(|f| {
+                            let (c, r) = place(frames, f);
+                            o.touches(c, r + m)
+                        })
+                })
+            })
+        })
     }
 
-    /// The least gap at `q` between a sphere of the model and an obstacle (negative where they
-    /// overlap; infinite without obstacles), the margin not counted.
+    /// The least gap at `q` between a fine sphere of the model and an obstacle (negative where
+    /// they overlap; infinite without obstacles), the margin not counted.
     pub fn obstacle_clearance(&self, q: &[f64; DOF]) -> f64 {
-        let spheres = self.spheres(q);
-        spheres
-            .iter()
-            .flat_map(|s| self.shapes.iter().map(move |o| o.signed_distance([s[0], s[1], s[2]]) - s[3]))
+        let frames = self.frames(q);
+        FINE.iter()
+            .map(|s| place(&frames, s))
+            .flat_map(|(c, r)| self.obstacles.iter().map(move |o| o.shape.signed_distance(c) - r))
             .fold(f64::INFINITY, f64::min)
     }
 
     /// Whether two links of a [`SELF_PAIRS`] pair touch at `q`.
     pub fn hits_itself(&self, q: &[f64; DOF]) -> bool {
-        wrist::hits(q[5], q[6]) || self.spheres_hit_each_other(&self.spheres(q))
+        wrist::hits(q[5], q[6]) || self.frames_hit_each_other(&self.frames(q))
     }
 
-    fn spheres_hit_each_other(&self, s: &[[f64; 4]; COUNT]) -> bool {
-        self.pairs.iter().any(|(a, b)| {
-            a.clone().any(|i| {
-                b.clone().any(|j| {
-                    let d = [s[i][0] - s[j][0], s[i][1] - s[j][1], s[i][2] - s[j][2]];
-                    let r = s[i][3] + s[j][3];
-                    d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < r * r
+    /// Whether two fine spheres of a pair checked by spheres overlap.
+    fn frames_hit_each_other(&self, frames: &Frames) -> bool {
+        let children = |n: &Node| COARSE[n.children.clone()].iter().map(|c| (c, place(frames, &c.sphere)));
+        self.pairs.iter().any(|&(a, b)| {
+            let (la, lb) = (&LINK_NODES[a], &LINK_NODES[b]);
+            overlap(place(frames, &la.sphere), place(frames, &lb.sphere))
+                && children(la).any(|(ca, pa)| {
+                    children(lb).any(|(cb, pb)| {
+                        overlap(pa, pb)
+                            && FINE[ca.children.clone()].iter().any(|fa| {
+                                let pa = place(frames, fa);
+                                FINE[cb.children.clone()].iter().any(|fb| overlap(pa, place(frames, fb)))
+                            })
+                    })
                 })
-            })
         })
     }
 }
@@ -134,12 +217,12 @@ impl PandaChecker {
 impl ValidityChecker for PandaChecker {
     fn is_valid(&self, q: &[f64]) -> bool {
         let Ok(q) = <&[f64; DOF]>::try_from(q) else { return false };
-        if !within_limits(q) || wrist::hits(q[5], q[6]) {
+        if !within(q, &self.limits) || wrist::hits(q[5], q[6]) {
             return false;
         }
         // The kinematics once for both tests.
-        let spheres = self.spheres(q);
-        !self.spheres_hit_obstacle(&spheres) && !self.spheres_hit_each_other(&spheres)
+        let frames = self.frames(q);
+        !self.frames_hit_obstacle(&frames) && !self.frames_hit_each_other(&frames)
     }
 }
 

@@ -36,6 +36,21 @@ pub const JOINT_LIMITS: [[f64; 2]; DOF] = [
     [-2.8973, 2.8973],
 ];
 
+/// Each joint's `[min, max]` (radians) in the Panda that VAMP plans with (KavrakiLab/vamp,
+/// `src/impl/vamp/robots/panda.hh`), which MotionBenchMaker's problems need: wider than
+/// [`JOINT_LIMITS`] at every joint (franka_description's hard limits, joint 4 to +0.0873).
+// VAMP's figure for joint 4's minimum is 3.1416, not π.
+#[allow(clippy::approx_constant)]
+pub const VAMP_LIMITS: [[f64; 2]; DOF] = [
+    [-2.9671, 2.9671],
+    [-1.8326, 1.8326],
+    [-2.9671, 2.9671],
+    [-3.1416, 0.0873],
+    [-2.9671, 2.9671],
+    [-0.0873, 3.8223],
+    [-2.9671, 2.9671],
+];
+
 /// The hand's turn about the flange's `z`.
 pub const HAND_YAW: f64 = -std::f64::consts::FRAC_PI_4;
 
@@ -155,7 +170,12 @@ pub fn tcp(q: &[f64; DOF]) -> Iso {
 
 /// Whether `q` is within [`JOINT_LIMITS`].
 pub fn within_limits(q: &[f64]) -> bool {
-    q.len() == DOF && q.iter().zip(&JOINT_LIMITS).all(|(&v, &[lo, hi])| (lo..=hi).contains(&v))
+    within(q, &JOINT_LIMITS)
+}
+
+/// Whether `q` is within `limits` (`[min, max]` per joint).
+pub fn within(q: &[f64], limits: &[[f64; 2]; DOF]) -> bool {
+    q.len() == DOF && q.iter().zip(limits).all(|(&v, &[lo, hi])| (lo..=hi).contains(&v))
 }
 
 #[cfg(test)]

@@ -1,5 +1,5 @@
 //! A 7-DoF Franka Emika Panda: its forward kinematics from Franka's modified Denavit-Hartenberg
-//! parameters and joint limits ([`kinematics`]), a collision model of spheres on its links with
+//! parameters and joint limits ([`kinematics`]), a collision model of a tree of spheres on its links with
 //! the link pairs that can touch ([`spheres`]), obstacles as oriented boxes, cylinders and
 //! spheres ([`obstacle`]), and a validity checker for the planners of `pgvl-plan` ([`checker`]).
 //!
@@ -17,4 +17,4 @@ pub use checker::{CheckerError, PandaChecker};
 pub use kinematics::{DOF, Frames, JOINT_LIMITS, Link, MAX_OPENING, forward, forward_open, tcp};
 pub use math::{Iso, Vec3};
 pub use obstacle::{Obstacle, ObstacleError};
-pub use spheres::{SELF_PAIRS, SPHERES, Sphere, WRIST_PAIRS};
+pub use spheres::{COARSE, FINE, LINK_NODES, Node, SELF_PAIRS, Sphere, WRIST_PAIRS};

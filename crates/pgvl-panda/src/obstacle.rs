@@ -162,6 +162,15 @@ impl Shape {
         }
     }
 
+    /// The radius of the smallest ball about the shape's centre that holds the shape.
+    pub fn bounding_radius(&self) -> f64 {
+        match self.kind {
+            ShapeKind::Sphere(r) => r,
+            ShapeKind::Cuboid(h) => norm(h),
+            ShapeKind::Cylinder(r, h) => (r * r + h * h).sqrt(),
+        }
+    }
+
     /// Whether a ball of radius `r` about `c` overlaps the shape.
     #[inline]
     pub fn touches(&self, c: Vec3, r: f64) -> bool {

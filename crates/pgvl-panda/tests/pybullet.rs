@@ -151,9 +151,9 @@ fn spheres_free_of_obstacles_are_free_at_mesh_level(opening: f64) {
         "opening {opening}: {free} of 3000 configurations free of obstacles by the spheres, {meshes_free} by the meshes; {hit} of the former touch at mesh level"
     );
     assert_eq!(hit, 0);
-    // Tight enough to plan with: more than four in five of the configurations free at mesh
-    // level are free by the spheres.
-    assert!(5 * free > 4 * meshes_free, "{free} against {meshes_free}");
+    // Tight enough to plan grasps with: of the configurations free at mesh level the spheres
+    // call free at least 19 in 20 (they reach at most a few millimetres outside the meshes).
+    assert!(20 * free >= 19 * meshes_free, "{free} against {meshes_free}");
     std::fs::remove_dir_all(dir).unwrap();
 }
 
@@ -182,6 +182,9 @@ fn model_free_of_self_collision_is_free_at_mesh_level(opening: f64) {
             free += 1;
             for (k, &h) in pairs.iter().enumerate() {
                 hit[k] += usize::from(h);
+                if h {
+                    eprintln!("{:?} at {q:?}: free by the model, touching at mesh level", SELF_PAIRS[k]);
+                }
             }
         }
     }
@@ -194,10 +197,7 @@ fn model_free_of_self_collision_is_free_at_mesh_level(opening: f64) {
         }
     }
     assert_eq!(hit.iter().sum::<usize>(), 0);
-    // Tight too: of the configurations free at mesh level the model calls free nine in ten with
-    // the fingers closed (the wrist's table holds the closed fingers), more than four in five
-    // with them open (link 5 against the fingers by spheres then).
-    let (num, den) = if opening == 0.0 { (9, 10) } else { (4, 5) };
-    assert!(den * free >= num * meshes_free, "opening {opening}: {free} against {meshes_free}");
+    // Tight too: of the configurations free at mesh level the model calls free at least 19 in 20.
+    assert!(20 * free >= 19 * meshes_free, "opening {opening}: {free} against {meshes_free}");
     std::fs::remove_dir_all(dir).unwrap();
 }

@@ -1,15 +1,20 @@
-//! The Panda's collision model: spheres on its links, hand and fingers that cover the Panda's
-//! collision meshes (every point of a link's mesh is inside one of its spheres), and the pairs of
-//! links that can touch each other.
+//! The Panda's collision model: a tree of spheres on its links, hand and fingers whose fine
+//! spheres cover the Panda's collision meshes (every point of a link's mesh is inside one of
+//! them) and reach no farther than a small tolerance outside them, and the pairs of links that
+//! can touch each other.
 //!
-//! The spheres are fitted to the meshes of the Panda URDF that `pybullet_data` ships, by
-//! `scripts/panda_spheres.py` (the table is `spheres/table.rs`); each is given in its link's frame
-//! ([`crate::kinematics`]), the fingers closed. The link pairs checked for self-collision are
-//! those that the Panda's MoveIt configuration (`panda.srdf`) does not disable; `docs/panda.md`
-//! cites both. The wrist's pairs ([`WRIST_PAIRS`]) are checked by a table of their meshes'
-//! contacts instead of by spheres.
+//! The tree has three levels: one sphere per link ([`LINK_NODES`]) encloses the link's coarse
+//! spheres ([`COARSE`]), each of which encloses a group of fine spheres ([`FINE`]); a test
+//! descends into a node's children only where the node itself touches. The spheres are fitted to
+//! the meshes of the Panda URDF that `pybullet_data` ships, by `scripts/panda_spheres.py` (the
+//! table is `spheres/table.rs`); each is given in its link's frame ([`crate::kinematics`]), the
+//! fingers closed. The link pairs checked for self-collision are those that the Panda's MoveIt
+//! configuration (`panda.srdf`) does not disable; `docs/panda.md` cites both. The wrist's pairs
+//! ([`WRIST_PAIRS`]) are checked by a table of their meshes' contacts instead of by spheres.
 
-use crate::kinematics::{DOF, Frames, Link, forward};
+use std::ops::Range;
+
+use crate::kinematics::{DOF, Link, forward};
 use crate::math::Vec3;
 
 mod table;
@@ -26,13 +31,19 @@ pub struct Sphere {
     pub radius: f64,
 }
 
-/// Spheres in the model.
-pub const COUNT: usize = table::COUNT;
+/// A sphere of the tree above the fine ones: it encloses every sphere of `children`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Node {
+    /// The enclosing sphere.
+    pub sphere: Sphere,
+    /// Its children: indices into [`COARSE`] for a [`LINK_NODES`] node, into [`FINE`] for a
+    /// [`COARSE`] one.
+    pub children: Range<usize>,
+}
 
-/// Every sphere of the model, link by link.
-pub const SPHERES: [Sphere; COUNT] = table::TABLE;
+pub use table::{COARSE, COARSE_COUNT, FINE, FINE_COUNT, LINK_NODES, TOLERANCE};
 
-/// The links with spheres, in [`SPHERES`]' order: every frame but the flange and the tool
+/// The links with spheres, in [`FINE`]'s order: every frame but the flange and the tool
 /// centre point.
 pub const LINKS: [Link; 11] = {
     let a = Link::ALL;
@@ -75,24 +86,21 @@ pub const WRIST_PAIRS: [(Link, Link); 4] = [
     (Link::Link5, Link::RightFinger),
 ];
 
-/// The spheres of link `link` in [`SPHERES`].
+/// The fine spheres of link `link`.
 pub fn of_link(link: Link) -> impl Iterator<Item = &'static Sphere> {
-    SPHERES.iter().filter(move |s| s.link == link)
+    FINE.iter().filter(move |s| s.link == link)
 }
 
-/// Every sphere's centre in the base frame and its radius, at joint angles `q`.
-pub fn world_spheres(q: &[f64; DOF]) -> [[f64; 4]; COUNT] {
-    placed(&forward(q))
-}
-
-/// Every sphere's centre in the base frame and its radius, for the frames `frames`.
-pub fn placed(frames: &Frames) -> [[f64; 4]; COUNT] {
-    let mut out = [[0.0; 4]; COUNT];
-    for (o, s) in out.iter_mut().zip(&SPHERES) {
-        let c = frames[s.link as usize].apply(s.centre);
-        *o = [c[0], c[1], c[2], s.radius];
-    }
-    out
+/// Every fine sphere's centre in the base frame and its radius, at joint angles `q`, fingers
+/// closed.
+pub fn world_spheres(q: &[f64; DOF]) -> Vec<[f64; 4]> {
+    let frames = forward(q);
+    FINE.iter()
+        .map(|s| {
+            let c = frames[s.link as usize].apply(s.centre);
+            [c[0], c[1], c[2], s.radius]
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -101,9 +109,9 @@ mod tests {
 
     #[test]
     fn every_sphere_is_on_one_of_11_links_which_make_21_self_pairs() {
-        assert_eq!(SPHERES.iter().filter(|s| LINKS.contains(&s.link)).count(), COUNT);
+        assert_eq!(FINE.iter().filter(|s| LINKS.contains(&s.link)).count(), FINE_COUNT);
         // Each link's spheres are contiguous, in `LINKS`' order.
-        let order: Vec<Link> = SPHERES.iter().map(|s| s.link).collect();
+        let order: Vec<Link> = FINE.iter().map(|s| s.link).collect();
         let mut dedup = order.clone();
         dedup.dedup();
         assert_eq!(dedup, LINKS);
@@ -137,5 +145,34 @@ mod tests {
             }
         }
         assert_eq!(on, SELF_PAIRS);
+    }
+
+    #[test]
+    fn every_node_encloses_its_children_which_are_on_its_link() {
+        let encloses = |p: &Sphere, c: &Sphere| {
+            let d = crate::obstacle::distance(p.centre, c.centre);
+            p.link == c.link && d + c.radius <= p.radius
+        };
+        let mut next_coarse = 0;
+        for (k, node) in LINK_NODES.iter().enumerate() {
+            assert_eq!(node.sphere.link, LINKS[k]);
+            assert_eq!(node.children.start, next_coarse, "the link's coarse spheres follow the last");
+            next_coarse = node.children.end;
+            for c in &COARSE[node.children.clone()] {
+                assert!(encloses(&node.sphere, &c.sphere), "{:?}", node.sphere);
+            }
+        }
+        assert_eq!(next_coarse, COARSE_COUNT);
+        let mut next_fine = 0;
+        for node in &COARSE {
+            assert_eq!(node.children.start, next_fine);
+            assert!(!node.children.is_empty());
+            next_fine = node.children.end;
+            for f in &FINE[node.children.clone()] {
+                assert!(encloses(&node.sphere, f), "{:?} {f:?}", node.sphere);
+            }
+        }
+        assert_eq!(next_fine, FINE_COUNT);
+        assert!(TOLERANCE.iter().all(|&t| t > 0.0 && t <= 0.01));
     }
 }

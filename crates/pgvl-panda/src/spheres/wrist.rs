@@ -5,12 +5,16 @@
 //! configuration whose nearest node it is. Exact to the mesh where spheres would be far too
 //! conservative (these meshes pass close to each other; `docs/panda.md`).
 
-/// The grid's first q6 and q7.
-const LO: [f64; 2] = [-0.0175, -2.8973];
+use crate::kinematics::VAMP_LIMITS;
+
+/// The grid's first q6 and q7: [`VAMP_LIMITS`]' minima.
+const LO: [f64; 2] = [VAMP_LIMITS[5][0], VAMP_LIMITS[6][0]];
 /// The grid's step in both joints (radians).
 const STEP: f64 = 0.01;
 /// Nodes along q6 and q7.
-const NODES: [usize; 2] = [378, 580];
+const NODES: [usize; 2] = [392, 594];
+/// The `[min, max]` of q6 and q7 that the grid holds (every value has a nearest node).
+pub(crate) const RANGE: [[f64; 2]; 2] = [VAMP_LIMITS[5], VAMP_LIMITS[6]];
 
 static BITS: &[u8; (NODES[0] * NODES[1]).div_ceil(8)] = include_bytes!("wrist.bin");
 
@@ -34,9 +38,11 @@ mod tests {
     #[test]
     fn the_grid_spans_the_joint_limits_and_outside_it_is_a_hit() {
         for (k, j) in [(0, 5), (1, 6)] {
-            let [lo, hi] = JOINT_LIMITS[j];
+            let [lo, hi] = VAMP_LIMITS[j];
             assert_eq!(LO[k], lo);
-            assert!(((hi - lo) / STEP).round() as usize + 1 == NODES[k]);
+            assert_eq!(((hi - lo) / STEP).round() as usize + 1, NODES[k]);
+            // Franka's limits lie inside.
+            assert!(JOINT_LIMITS[j][0] >= lo && JOINT_LIMITS[j][1] <= hi);
         }
         assert!(hits(-1.0, 0.0) && hits(0.0, 3.5));
         // Some of the range collides, most of it does not.
