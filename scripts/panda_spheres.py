@@ -19,8 +19,9 @@ link 6, whose spheres are held within its convex hull instead. A candidate cover
 within its radius less `gap`, and then the surface about them too. A lazy greedy cover picks,
 again and again, the candidate that covers the most samples not yet covered, until every sample
 is: the fine spheres. They are then grouped (k-means on their centres, a fixed number per group)
-under coarse spheres that enclose every sphere of their group, and each link's coarse spheres
-under one sphere for the link. Deterministic: fixed seeds.
+under coarse spheres that enclose every sphere of their group, the coarse ones under mid spheres
+the same way, and each link's mid spheres under one sphere for the link; each enclosing sphere's
+centre is moved (Nelder-Mead) to where its radius is least. Deterministic: fixed seeds.
 
 A surface covered this way is enough for collision: two closed surfaces that intersect cross
 each other, and the crossing points are covered by spheres of both.
@@ -33,6 +34,7 @@ import sys
 import numpy as np
 import pybullet_data
 import trimesh
+from scipy.optimize import minimize
 from scipy.spatial import cKDTree
 
 # (link, mesh, tolerance in metres): tight where the arm works close to objects.
@@ -48,6 +50,7 @@ PROBES = 400_000
 DEPTHS = [0.0015, 0.003, 0.005, 0.008, 0.012, 0.017, 0.023, 0.03, 0.04, 0.055]
 CANDIDATE_SAMPLES = 2500
 GROUP = 16
+MID = 6
 
 
 def surface_samples(mesh, step):
@@ -154,14 +157,20 @@ def kmeans(x, k, seed):
 
 
 def enclosing(centres, radii):
-    """A sphere enclosing every sphere given: about their centroid."""
-    c = centres.mean(axis=0)
-    return c, float(np.max(np.linalg.norm(centres - c, axis=1) + radii))
+    """A small sphere enclosing every sphere given: its centre moved from their centroid by
+    Nelder-Mead to where the farthest reach is least."""
+    def reach(c):
+        return float(np.max(np.linalg.norm(centres - c, axis=1) + radii))
+
+    start = centres.mean(axis=0)
+    best = minimize(reach, start, method="Nelder-Mead", options={"xatol": 1e-7, "fatol": 1e-8, "maxiter": 4000})
+    c = best.x if reach(best.x) < reach(start) else start
+    return c, reach(c)
 
 
 def main():
     folder = os.path.join(pybullet_data.getDataPath(), "franka_panda", "meshes", "collision")
-    links, coarse, fine = [], [], []
+    links, mids, coarse, fine = [], [], [], []
     for k, (link, name, tol) in enumerate(LINKS):
         mesh = trimesh.load(os.path.join(folder, name + ".obj"), force="mesh")
         # The files' triangles share no vertices (each has its own normals): merged, every mesh
@@ -173,21 +182,30 @@ def main():
         spheres, samples, gap = fine_cover(mesh, tol, seed=k)
         c = np.array([s[0] for s in spheres])
         r = np.array([s[1] for s in spheres])
-        groups = max(1, int(np.ceil(len(spheres) / GROUP)))
-        label = kmeans(c, groups, seed=k) if groups > 1 else np.zeros(len(c), dtype=int)
-        first_coarse = len(coarse)
-        for g in range(groups):
-            members = np.flatnonzero(label == g)
-            if len(members) == 0:
+        # Fine spheres in groups under coarse ones, coarse ones in groups under mid ones.
+        n_coarse = max(1, int(np.ceil(len(spheres) / GROUP)))
+        label = kmeans(c, n_coarse, seed=k) if n_coarse > 1 else np.zeros(len(c), dtype=int)
+        groups = [np.flatnonzero(label == g) for g in range(n_coarse)]
+        groups = [g for g in groups if len(g)]
+        gc = np.array([c[g].mean(axis=0) for g in groups])
+        n_mid = max(1, min(len(groups), int(np.ceil(len(groups) / MID))))
+        mid_label = kmeans(gc, n_mid, seed=k) if n_mid > 1 else np.zeros(len(groups), dtype=int)
+        first_mid = len(mids)
+        for mg in range(n_mid):
+            members = [groups[i] for i in np.flatnonzero(mid_label == mg)]
+            if not members:
                 continue
-            gc, gr = enclosing(c[members], r[members])
-            coarse.append((link, gc, gr, len(fine), len(fine) + len(members)))
-            fine.extend((link, c[m], r[m]) for m in members)
-        cc = np.array([x[1] for x in coarse[first_coarse:]])
-        cr = np.array([x[2] for x in coarse[first_coarse:]])
-        lc, lr = enclosing(cc, cr)
-        links.append((link, lc, lr, first_coarse, len(coarse), tol, samples, gap))
-        print(f"{link}: {len(spheres)} fine spheres in {len(coarse) - first_coarse} groups "
+            first_coarse = len(coarse)
+            for g in members:
+                cc, cr = enclosing(c[g], r[g])
+                coarse.append((link, cc, cr, len(fine), len(fine) + len(g)))
+                fine.extend((link, c[m], r[m]) for m in g)
+            mc, mr = enclosing(np.array([x[1] for x in coarse[first_coarse:]]),
+                               np.array([x[2] for x in coarse[first_coarse:]]))
+            mids.append((link, mc, mr, first_coarse, len(coarse)))
+        lc, lr = enclosing(np.array([x[1] for x in mids[first_mid:]]), np.array([x[2] for x in mids[first_mid:]]))
+        links.append((link, lc, lr, first_mid, len(mids), tol, samples, gap))
+        print(f"{link}: {len(spheres)} fine spheres in {len(groups)} coarse groups under {len(mids) - first_mid} "
               f"({samples} samples, gap {gap * 1000:.2f} mm, tolerance {tol * 1000:.1f} mm)", file=sys.stderr)
 
     def sphere(link, c, r, pad):
@@ -206,6 +224,9 @@ def main():
         "/// Fine spheres in the model.",
         f"pub const FINE_COUNT: usize = {len(fine)};",
         "",
+        "/// Mid spheres in the model.",
+        f"pub const MID_COUNT: usize = {len(mids)};",
+        "",
         "/// Coarse spheres in the model.",
         f"pub const COARSE_COUNT: usize = {len(coarse)};",
         "",
@@ -213,11 +234,15 @@ def main():
         "/// farther than this outside its mesh.",
         "pub const TOLERANCE: [f64; 11] = [" + ", ".join(f"{x[5]}" for x in links) + "];",
         "",
-        "/// One sphere per link of `LINKS`, enclosing its coarse spheres, which are `children`.",
+        "/// One sphere per link of `LINKS`, enclosing its mid spheres, which are `children`.",
         "pub static LINK_NODES: [Node; 11] = [",
     ]
     for link, c, r, a, b, *_ in links:
         out.append(f"    Node {{ sphere: {sphere(link, c, r, 1e-5)}, children: {a}..{b} }},")
+    out += ["];", "", "/// The mid spheres, link by link, each enclosing a group of coarse spheres (`children`).",
+            "pub static MID: [Node; MID_COUNT] = ["]
+    for link, c, r, a, b in mids:
+        out.append(f"    Node {{ sphere: {sphere(link, c, r, 8e-6)}, children: {a}..{b} }},")
     out += ["];", "", "/// The coarse spheres, link by link, each enclosing a group of fine spheres (`children`).",
             "pub static COARSE: [Node; COARSE_COUNT] = ["]
     for link, c, r, a, b in coarse:

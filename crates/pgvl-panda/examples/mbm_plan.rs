@@ -6,15 +6,20 @@
 //!
 //! The problems are planned as VAMP plans them: in VAMP's joint limits
 //! ([`VAMP_LIMITS`](pgvl_panda::kinematics::VAMP_LIMITS)), the fingers at 0.065 m as the requests
-//! hold them, motions checked 1/32 rad apart, a range of 1 rad; each problem `REPEATS` times
-//! (default 1) with seeds 0, 1, ..., the median time kept.
+//! hold them, motions checked 1/32 rad apart, 8 states at a time ([`pgvl_plan::Batched`]), a
+//! range of 1 rad; each problem `REPEATS` times
+//! (default 1) with seeds 0, 1, ..., the median time kept. The simplification is
+//! [`reduce_vertices`] and then [`shortcut`] until `PATIENCE` (default 20) attempts in a row gain
+//! nothing. `ONE_BY_ONE=1` checks motions one state at a time instead of in batches.
 
 use std::collections::BTreeMap;
 use std::time::Instant;
 
 use pgvl_panda::kinematics::{DOF, VAMP_LIMITS};
 use pgvl_panda::{Obstacle, PandaChecker};
-use pgvl_plan::{BoxSpace, RrtConnectConfig, StateSpace, rrt_connect, shortcut};
+use pgvl_plan::{
+    Batched, BoxSpace, RrtConnectConfig, StateSpace, path_length, reduce_vertices, rrt_connect, shortcut,
+};
 use pgvl_world::SplitMix64;
 use serde::{Deserialize, Serialize};
 
@@ -40,9 +45,16 @@ struct Planned {
     plan_ns: u64,
     simplify_ns: u64,
     iterations: usize,
+    /// Joint-space lengths (radians) of the path as planned and as simplified.
+    raw_length: f64,
+    length: f64,
     path: Vec<Vec<f64>>,
     raw_path: Vec<Vec<f64>>,
 }
+
+/// Random shortcuts in a row without gain that end the simplification, after the greedy
+/// vertex reduction.
+const PATIENCE: usize = 20;
 
 /// The `p` quantile (0-1) of `v`, by the nearest rank.
 fn quantile(v: &mut [f64], p: f64) -> f64 {
@@ -65,6 +77,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let input = args.next().ok_or(usage)?;
     let output = args.next().ok_or(usage)?;
     let repeats: u64 = args.next().map_or(Ok(1), |a| a.parse())?;
+    // `ONE_BY_ONE=1`: motions checked one state at a time, for the comparison.
+    let batched = std::env::var_os("ONE_BY_ONE").is_none();
+    // Random shortcuts tried in a row without gain before the simplification stops.
+    let patience: usize = std::env::var("PATIENCE").map_or(Ok(PATIENCE), |v| v.parse())?;
     let file: File = serde_json::from_str(&std::fs::read_to_string(&input)?)?;
     let space = BoxSpace::new(&VAMP_LIMITS);
     let resolution = 1.0 / 32.0;
@@ -84,7 +100,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             for seed in 0..repeats {
                 let mut rng = SplitMix64::new(seed);
                 let t0 = Instant::now();
-                let found = rrt_connect(&space, &checker, &p.start, &p.goal, &cfg, &mut rng);
+                let found = if batched {
+                    rrt_connect(&space, &Batched(&checker), &p.start, &p.goal, &cfg, &mut rng)
+                } else {
+                    rrt_connect(&space, &checker, &p.start, &p.goal, &cfg, &mut rng)
+                };
                 let t_plan = t0.elapsed().as_nanos() as u64;
                 let solution = match found {
                     Ok(s) => s,
@@ -97,7 +117,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 let raw = solution.path.clone();
                 let mut path = solution.path;
                 let t1 = Instant::now();
-                shortcut(&space, &checker, &mut path, resolution, 100, &mut rng);
+                if batched {
+                    reduce_vertices(&space, &Batched(&checker), &mut path, resolution);
+                    shortcut(&space, &Batched(&checker), &mut path, resolution, patience, &mut rng);
+                } else {
+                    reduce_vertices(&space, &checker, &mut path, resolution);
+                    shortcut(&space, &checker, &mut path, resolution, patience, &mut rng);
+                }
                 simplify.push(t1.elapsed().as_nanos() as u64);
                 plan.push(t_plan);
                 if kept.is_none() {
@@ -113,6 +139,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 plan_ns: if solved { median(&mut plan) } else { 0 },
                 simplify_ns: if solved { median(&mut simplify) } else { 0 },
                 iterations,
+                raw_length: path_length(&space, &raw_path),
+                length: path_length(&space, &path),
                 path,
                 raw_path,
             });

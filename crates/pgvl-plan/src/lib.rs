@@ -23,11 +23,14 @@ mod rrt_connect;
 mod space;
 mod straight;
 
+pub use arm_batch::sin_cos_lanes;
 pub use astar::GridAStar;
 pub use cost_to_go::{CostToGo, CostToGoConfig};
 pub use error::{PlanError, Result};
 pub use greedy::GreedyGridPlanner;
-pub use rrt_connect::{Batched, Certified, MotionCheck, RrtConnectConfig, Solution, rrt_connect, shortcut};
+pub use rrt_connect::{
+    Batched, Certified, MotionCheck, RrtConnectConfig, Solution, reduce_vertices, rrt_connect, shortcut,
+};
 pub use space::{
     BatchValidityChecker, BoxSpace, MAX_MOTION_STATES, SpanChecker, StateSpace, ValidityChecker,
     check_resolution, motion_valid, motion_valid_batched, motion_valid_certified, path_length, path_valid,
@@ -57,8 +60,9 @@ pub fn with_portable_builds<R>(f: impl FnOnce() -> R) -> R {
 }
 
 /// Whether to run the AVX2 copies of the checks: the CPU has AVX2 (never, off x86-64) and
-/// [`with_portable_builds`] is not running on this thread.
-fn cpu_has_avx2() -> bool {
+/// [`with_portable_builds`] is not running on this thread. Checkers outside this crate ask it
+/// too, so that one switch picks the builds of all.
+pub fn cpu_has_avx2() -> bool {
     if PORTABLE_ONLY.with(std::cell::Cell::get) {
         return false;
     }

@@ -468,6 +468,34 @@ impl<S: StateSpace + ?Sized, M: MotionCheck<S> + ?Sized> Grower<'_, S, M> {
     }
 }
 
+/// Drops the vertices of a valid `path` that straight motions can skip, in place, keeping it
+/// valid: from each kept vertex the next one kept is the farthest along the path that a valid
+/// motion reaches from it (tried from the end back), as a greedy pass of OMPL's
+/// `reduceVertices`. Deterministic: no random numbers. Returns the new length. `checker` as for
+/// [`rrt_connect`]; a `resolution` that fails [`check_resolution`] leaves the path as it is.
+pub fn reduce_vertices<S: StateSpace + ?Sized, M: MotionCheck<S> + ?Sized>(
+    space: &S,
+    checker: &M,
+    path: &mut Vec<Vec<f64>>,
+    resolution: f64,
+) -> f64 {
+    if path.len() < 3 || check_resolution(space, "resolution", resolution).is_err() {
+        return path_length(space, path);
+    }
+    let mut kept = vec![path[0].clone()];
+    let mut i = 0;
+    while i + 1 < path.len() {
+        let mut j = path.len() - 1;
+        while j > i + 1 && !checker.motion(space, &path[i], &path[j], resolution) {
+            j -= 1;
+        }
+        kept.push(path[j].clone());
+        i = j;
+    }
+    *path = kept;
+    path_length(space, path)
+}
+
 /// Shortens a valid `path` in place and keeps it valid, as OMPL's `PathSimplifier` does in
 /// spirit: random shortcuts between two points anywhere on the path (on its segments, not only
 /// at its vertices), kept when the straight motion between them is valid and shorter, until

@@ -6,8 +6,8 @@ use pgvl_plan::arm::{
     random_problems, solve, solve_best_of, solve_shortest, solve_with,
 };
 use pgvl_plan::{
-    Batched, BoxSpace, Certified, RrtConnectConfig, StateSpace, motion_valid, path_length, rrt_connect,
-    shortcut, with_portable_builds,
+    Batched, BoxSpace, Certified, RrtConnectConfig, StateSpace, motion_valid, path_length, reduce_vertices,
+    rrt_connect, shortcut, with_portable_builds,
 };
 use pgvl_world::{Circle, PlanarArm, SplitMix64};
 
@@ -230,4 +230,42 @@ fn shortest_paths_are_valid_and_no_longer_than_the_best_run() {
     let fine = ShortestConfig { lattice: vec![0.001], ..ShortestConfig::default() };
     let o = solve_shortest(&arm, &set.problems[0], &cfg, 0, CheckerKind::Certified, &fine);
     assert!(!o.solved && o.error.as_deref().unwrap().contains("lattice"), "{o:?}");
+}
+
+#[test]
+fn reducing_vertices_keeps_the_ends_skips_what_it_can_and_stays_valid() {
+    let arm = PlanarArm::three_link();
+    let set = random_problems(&arm, &ProblemSetConfig { count: 40, ..ProblemSetConfig::default() }).unwrap();
+    let space = BoxSpace::new(&arm.joint_limits);
+    let cfg = RrtConnectConfig::default();
+    let (mut shorter, mut solved) = (0, 0);
+    for (k, p) in set.problems.iter().enumerate() {
+        let checker = ArmBatchChecker::new(&arm, &p.circles().unwrap()).unwrap();
+        let mut rng = SplitMix64::new(k as u64);
+        let Some(sol) = rrt_connect(&space, &checker, &p.start, &p.goal, &cfg, &mut rng).unwrap() else {
+            continue;
+        };
+        solved += 1;
+        let mut path = sol.path.clone();
+        let before = path_length(&space, &path);
+        let after = reduce_vertices(&space, &checker, &mut path, cfg.resolution);
+        assert_eq!((path.first(), path.last()), (sol.path.first(), sol.path.last()));
+        assert!(after <= before + 1e-12 && path.len() <= sol.path.len());
+        // Every kept vertex was on the path, in order.
+        let mut at = 0;
+        for v in &path {
+            at += sol.path[at..].iter().position(|w| w == v).expect("a vertex of the path");
+        }
+        assert!(independently_valid_path(&arm, p, &path, cfg.resolution), "problem {k}");
+        for w in path.windows(2) {
+            assert!(motion_valid(&space, &checker, &w[0], &w[1], cfg.resolution));
+        }
+        shorter += usize::from(after < before - 1e-9);
+    }
+    assert!(solved >= 30 && shorter * 2 >= solved, "{shorter} of {solved} shorter");
+    // Free space: any path reduces to the straight motion.
+    let free = ArmBatchChecker::new(&arm, &[]).unwrap();
+    let mut path = vec![vec![0.0; 3], vec![0.5, 0.2, 0.0], vec![0.1, 0.4, 0.3], vec![0.6, 0.6, 0.6]];
+    reduce_vertices(&space, &free, &mut path, cfg.resolution);
+    assert_eq!(path, vec![vec![0.0; 3], vec![0.6, 0.6, 0.6]]);
 }

@@ -3,9 +3,9 @@
 //! them) and reach no farther than a small tolerance outside them, and the pairs of links that
 //! can touch each other.
 //!
-//! The tree has three levels: one sphere per link ([`LINK_NODES`]) encloses the link's coarse
-//! spheres ([`COARSE`]), each of which encloses a group of fine spheres ([`FINE`]); a test
-//! descends into a node's children only where the node itself touches. The spheres are fitted to
+//! The tree has four levels: one sphere per link ([`LINK_NODES`]) encloses the link's mid
+//! spheres ([`MID`]), each of which encloses a group of coarse spheres ([`COARSE`]), each of
+//! which encloses a group of fine spheres ([`FINE`]); a test descends into a node's children only where the node itself touches. The spheres are fitted to
 //! the meshes of the Panda URDF that `pybullet_data` ships, by `scripts/panda_spheres.py` (the
 //! table is `spheres/table.rs`); each is given in its link's frame ([`crate::kinematics`]), the
 //! fingers closed. The link pairs checked for self-collision are those that the Panda's MoveIt
@@ -36,12 +36,12 @@ pub struct Sphere {
 pub struct Node {
     /// The enclosing sphere.
     pub sphere: Sphere,
-    /// Its children: indices into [`COARSE`] for a [`LINK_NODES`] node, into [`FINE`] for a
-    /// [`COARSE`] one.
+    /// Its children: indices into [`MID`] for a [`LINK_NODES`] node, into [`COARSE`] for a
+    /// [`MID`] one, into [`FINE`] for a [`COARSE`] one.
     pub children: Range<usize>,
 }
 
-pub use table::{COARSE, COARSE_COUNT, FINE, FINE_COUNT, LINK_NODES, TOLERANCE};
+pub use table::{COARSE, COARSE_COUNT, FINE, FINE_COUNT, LINK_NODES, MID, MID_COUNT, TOLERANCE};
 
 /// The links with spheres, in [`FINE`]'s order: every frame but the flange and the tool
 /// centre point.
@@ -153,26 +153,26 @@ mod tests {
             let d = crate::obstacle::distance(p.centre, c.centre);
             p.link == c.link && d + c.radius <= p.radius
         };
-        let mut next_coarse = 0;
+        // Each level's nodes take the next level's entries in order, all of them, none empty.
+        fn check_level(parents: &[Node], children: &[Sphere], encloses: &dyn Fn(&Sphere, &Sphere) -> bool) {
+            let mut next = 0;
+            for node in parents {
+                assert_eq!(node.children.start, next, "{:?}", node.sphere);
+                assert!(!node.children.is_empty());
+                next = node.children.end;
+                for c in &children[node.children.clone()] {
+                    assert!(encloses(&node.sphere, c), "{:?} {c:?}", node.sphere);
+                }
+            }
+            assert_eq!(next, children.len());
+        }
         for (k, node) in LINK_NODES.iter().enumerate() {
             assert_eq!(node.sphere.link, LINKS[k]);
-            assert_eq!(node.children.start, next_coarse, "the link's coarse spheres follow the last");
-            next_coarse = node.children.end;
-            for c in &COARSE[node.children.clone()] {
-                assert!(encloses(&node.sphere, &c.sphere), "{:?}", node.sphere);
-            }
         }
-        assert_eq!(next_coarse, COARSE_COUNT);
-        let mut next_fine = 0;
-        for node in &COARSE {
-            assert_eq!(node.children.start, next_fine);
-            assert!(!node.children.is_empty());
-            next_fine = node.children.end;
-            for f in &FINE[node.children.clone()] {
-                assert!(encloses(&node.sphere, f), "{:?} {f:?}", node.sphere);
-            }
-        }
-        assert_eq!(next_fine, FINE_COUNT);
+        let spheres = |nodes: &[Node]| nodes.iter().map(|n| n.sphere).collect::<Vec<_>>();
+        check_level(&LINK_NODES, &spheres(&MID), &encloses);
+        check_level(&MID, &spheres(&COARSE), &encloses);
+        check_level(&COARSE, &FINE, &encloses);
         assert!(TOLERANCE.iter().all(|&t| t > 0.0 && t <= 0.01));
     }
 }

@@ -3,12 +3,14 @@
 //! [`SELF_PAIRS`] pair touch: by their spheres, or for the wrist's pairs ([`WRIST_PAIRS`]) by the
 //! table of their meshes' contacts.
 
-use pgvl_plan::ValidityChecker;
+use pgvl_plan::{BatchValidityChecker, ValidityChecker};
 
-use crate::kinematics::{DOF, Frames, JOINT_LIMITS, Link, MAX_OPENING, forward_open, within};
-use crate::math::{Vec3, dot, sub};
+use crate::kinematics::{DOF, Frames, JOINT_LIMITS, Link, MAX_OPENING, forward_open};
+use crate::math::Vec3;
 use crate::obstacle::{Obstacle, ObstacleError, Shape};
-use crate::spheres::{COARSE, FINE, LINK_NODES, LINKS, Node, SELF_PAIRS, Sphere, WRIST_PAIRS, wrist};
+use crate::spheres::{FINE, LINKS, SELF_PAIRS, WRIST_PAIRS, wrist};
+
+mod lanes;
 
 /// A checker that cannot be built: a malformed obstacle or setting.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -36,16 +38,6 @@ struct Placed {
     bound: f64,
 }
 
-impl Placed {
-    /// Whether a ball of radius `r` about `c` overlaps the obstacle: the bounding ball first.
-    #[inline]
-    fn touches(&self, c: Vec3, r: f64) -> bool {
-        let d = sub(c, self.centre);
-        let reach = r + self.bound;
-        dot(d, d) < reach * reach && self.shape.touches(c, r)
-    }
-}
-
 /// The checker of one scene.
 #[derive(Debug, Clone)]
 pub struct PandaChecker {
@@ -58,19 +50,9 @@ pub struct PandaChecker {
     pairs: Vec<(usize, usize)>,
     /// Each joint's `[min, max]`.
     limits: [[f64; 2]; DOF],
-}
-
-/// `sphere` placed by `frame`: its centre in the base frame and its radius.
-#[inline]
-fn place(frames: &Frames, s: &Sphere) -> (Vec3, f64) {
-    (frames[s.link as usize].apply(s.centre), s.radius)
-}
-
-#[inline]
-fn overlap(a: (Vec3, f64), b: (Vec3, f64)) -> bool {
-    let d = sub(a.0, b.0);
-    let r = a.1 + b.1;
-    dot(d, d) < r * r
+    /// Whether [`first_invalid`](BatchValidityChecker::first_invalid) runs its AVX2 build.
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+    avx2: bool,
 }
 
 impl PandaChecker {
@@ -121,7 +103,7 @@ impl PandaChecker {
                 Placed { shape, centre: shape.pose.pos, bound: shape.bounding_radius() }
             })
             .collect();
-        Ok(Self { obstacles, margin, opening, pairs, limits: JOINT_LIMITS })
+        Ok(Self { obstacles, margin, opening, pairs, limits: JOINT_LIMITS, avx2: pgvl_plan::cpu_has_avx2() })
     }
 
     /// The checker with joint limits `limits` (`[min, max]` per joint, radians) instead of
@@ -156,28 +138,10 @@ impl PandaChecker {
         forward_open(q, self.opening)
     }
 
-    /// Whether the model's spheres at `q` (each grown by the margin) overlap an obstacle.
+    /// Whether the model's fine spheres at `q` (each grown by the margin) overlap an obstacle.
     pub fn hits_obstacle(&self, q: &[f64; DOF]) -> bool {
-        self.frames_hit_obstacle(&self.frames(q))
-    }
-
-    /// Whether a fine sphere (grown by the margin) overlaps an obstacle, the tree descended only
-    /// under nodes that do.
-    fn frames_hit_obstacle(&self, frames: &Frames) -> bool {
-        let m = self.margin;
-        LINK_NODES.iter().any(|link| {
-            let (c, r) = place(frames, &link.sphere);
-            self.obstacles.iter().filter(|o| o.touches(c, r + m)).any(|o| {
-                COARSE[link.children.clone()].iter().any(|coarse| {
-                    let (c, r) = place(frames, &coarse.sphere);
-                    o.touches(c, r + m)
-                        && FINE[coarse.children.clone()].iter().any(|f| {
-                            let (c, r) = place(frames, f);
-                            o.touches(c, r + m)
-                        })
-                })
-            })
-        })
+        let f = lanes::link_frames(&q.map(|v| [v]), self.opening);
+        self.obstacle_lanes::<1>(&f, [true])[0]
     }
 
     /// The least gap at `q` between a fine sphere of the model and an obstacle (negative where
@@ -185,50 +149,74 @@ impl PandaChecker {
     pub fn obstacle_clearance(&self, q: &[f64; DOF]) -> f64 {
         let frames = self.frames(q);
         FINE.iter()
-            .map(|s| place(&frames, s))
+            .map(|s| (frames[s.link as usize].apply(s.centre), s.radius))
             .flat_map(|(c, r)| self.obstacles.iter().map(move |o| o.shape.signed_distance(c) - r))
             .fold(f64::INFINITY, f64::min)
     }
 
     /// Whether two links of a [`SELF_PAIRS`] pair touch at `q`.
     pub fn hits_itself(&self, q: &[f64; DOF]) -> bool {
-        wrist::hits(q[5], q[6]) || self.frames_hit_each_other(&self.frames(q))
+        let f = lanes::link_frames(&q.map(|v| [v]), self.opening);
+        wrist::hits(q[5], q[6]) || self.self_lanes::<1>(&f, [true])[0]
     }
 
-    /// Whether two fine spheres of a pair checked by spheres overlap.
-    fn frames_hit_each_other(&self, frames: &Frames) -> bool {
-        let children = |n: &Node| COARSE[n.children.clone()].iter().map(|c| (c, place(frames, &c.sphere)));
-        self.pairs.iter().any(|&(a, b)| {
-            let (la, lb) = (&LINK_NODES[a], &LINK_NODES[b]);
-            overlap(place(frames, &la.sphere), place(frames, &lb.sphere))
-                && children(la).any(|(ca, pa)| {
-                    children(lb).any(|(cb, pb)| {
-                        overlap(pa, pb)
-                            && FINE[ca.children.clone()].iter().any(|fa| {
-                                let pa = place(frames, fa);
-                                FINE[cb.children.clone()].iter().any(|fb| overlap(pa, place(frames, fb)))
-                            })
-                    })
-                })
-        })
+    /// The check of a batch, for the portable build (inlined into
+    /// [`first_invalid`](BatchValidityChecker::first_invalid)) and for the AVX2 build
+    /// ([`first_invalid_avx2`]): the same operations, so the same answers.
+    #[inline(always)]
+    fn first_invalid_in(&self, states: &[f64]) -> Option<usize> {
+        assert!(states.len().is_multiple_of(DOF), "{} values are not whole 7-joint states", states.len());
+        let count = states.len() / DOF;
+        for group in (0..count).step_by(LANES) {
+            // A last, short group repeats its last state in the unused lanes.
+            let at = |l: usize| (group + l).min(count - 1) * DOF;
+            let bad = self.invalid_lanes::<LANES>(|j, l| states[at(l) + j], true);
+            if let Some(l) = (0..LANES).find(|&l| bad[l] && group + l < count) {
+                return Some(group + l);
+            }
+        }
+        None
     }
+}
+
+/// Configurations checked together by [`PandaChecker::first_invalid`](BatchValidityChecker::first_invalid).
+pub const LANES: usize = 8;
+
+/// [`PandaChecker::first_invalid_in`] compiled for AVX2: four lanes of `f64` per instruction.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn first_invalid_avx2(checker: &PandaChecker, states: &[f64]) -> Option<usize> {
+    checker.first_invalid_in(states)
 }
 
 impl ValidityChecker for PandaChecker {
     fn is_valid(&self, q: &[f64]) -> bool {
-        let Ok(q) = <&[f64; DOF]>::try_from(q) else { return false };
-        if !within(q, &self.limits) || wrist::hits(q[5], q[6]) {
-            return false;
+        q.len() == DOF && !self.invalid_lanes::<1>(|j, _| q[j], false)[0]
+    }
+}
+
+impl BatchValidityChecker for PandaChecker {
+    /// On an x86-64 CPU with AVX2, a build of the check for AVX2 (chosen when the checker is
+    /// made, [`pgvl_plan::cpu_has_avx2`]), with the same answers as the portable build and as
+    /// [`is_valid`](ValidityChecker::is_valid) one state at a time.
+    ///
+    /// # Panics
+    /// When `states.len()` is not a multiple of 7.
+    fn first_invalid(&self, states: &[f64]) -> Option<usize> {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: `avx2` is set only when the CPU has AVX2, all that `first_invalid_avx2`
+            // needs.
+            return unsafe { first_invalid_avx2(self, states) };
         }
-        // The kinematics once for both tests.
-        let frames = self.frames(q);
-        !self.frames_hit_obstacle(&frames) && !self.frames_hit_each_other(&frames)
+        self.first_invalid_in(states)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::kinematics::VAMP_LIMITS;
 
     /// A configuration the Panda's documentation shows as its ready pose.
     const READY: [f64; DOF] = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785];
@@ -266,5 +254,58 @@ mod tests {
         let folded = [0.0, 1.76, 0.0, -3.07, 0.0, 0.2, 0.0];
         assert!(free.hits_itself(&folded), "{:?}", crate::tcp(&folded).pos);
         assert!(!free.hits_itself(&READY));
+    }
+
+    #[test]
+    fn eight_at_a_time_agrees_with_one_at_a_time_in_both_builds() {
+        // A cluttered scene about the arm: boxes, cylinders and balls of 5-20 cm.
+        let mut rng = pgvl_world::SplitMix64::new(11);
+        let mut u = |lo: f64, hi: f64| lo + rng.uniform() * (hi - lo);
+        let mut obstacles = Vec::new();
+        for k in 0..12 {
+            let centre = [u(-0.7, 0.7), u(-0.7, 0.7), u(0.0, 1.1)];
+            let h = std::f64::consts::FRAC_PI_8 * k as f64;
+            let orientation = [0.0, h.sin(), 0.0, h.cos()];
+            obstacles.push(match k % 3 {
+                0 => Obstacle::Cuboid {
+                    centre,
+                    half_extents: [u(0.05, 0.2), u(0.05, 0.2), u(0.05, 0.2)],
+                    orientation,
+                },
+                1 => Obstacle::Cylinder {
+                    centre,
+                    radius: u(0.05, 0.15),
+                    half_length: u(0.05, 0.2),
+                    orientation,
+                },
+                _ => Obstacle::Sphere { centre, radius: u(0.05, 0.15) },
+            });
+        }
+        let make =
+            || PandaChecker::with_hand(&obstacles, 0.0, 0.065).unwrap().with_limits(VAMP_LIMITS).unwrap();
+        let checker = make();
+        let portable = pgvl_plan::with_portable_builds(make);
+        assert!(!portable.avx2);
+        let states: Vec<f64> = (0..4000 * DOF)
+            .map(|i| {
+                let [lo, hi] = VAMP_LIMITS[i % DOF];
+                // A little past the limits too.
+                u(lo - 0.1, hi + 0.1)
+            })
+            .collect();
+        let one: Vec<bool> = states.chunks(DOF).map(|q| checker.is_valid(q)).collect();
+        let valid = one.iter().filter(|&&v| v).count();
+        assert!(valid > 400 && valid < 3600, "{valid} of 4000 valid: the scene should make both common");
+        for size in [1, 3, 8, 16] {
+            for (g, group) in states.chunks(size * DOF).enumerate() {
+                let want = one[g * size..].iter().take(group.len() / DOF).position(|&v| !v);
+                assert_eq!(checker.first_invalid(group), want, "groups of {size}, group {g}");
+                assert_eq!(
+                    portable.first_invalid(group),
+                    want,
+                    "portable build, groups of {size}, group {g}"
+                );
+            }
+        }
     }
 }
