@@ -223,6 +223,24 @@ fn and<const N: usize>(a: [bool; N], b: [bool; N]) -> [bool; N] {
     std::array::from_fn(|l| a[l] && b[l])
 }
 
+/// The lanes of `mask` in which sphere `s` of `frame`, grown by `margin`, touches `o`.
+#[inline(always)]
+fn test<const N: usize>(frame: &Frame<N>, s: &Sphere, margin: f64, o: &Placed, mask: [bool; N]) -> [bool; N] {
+    and(mask, touches(o, &frame.apply(s.centre), s.radius + margin))
+}
+
+/// Sphere `s` of link `k` placed by the frames `f`: its centre per lane and its radius.
+#[inline(always)]
+fn at<const N: usize>(f: &LinkFrames<N>, k: usize, s: &Sphere) -> (Points<N>, f64) {
+    (f[k].apply(s.centre), s.radius)
+}
+
+/// The lanes of `mask` in which two placed spheres overlap.
+#[inline(always)]
+fn meet<const N: usize>(x: &(Points<N>, f64), y: &(Points<N>, f64), mask: [bool; N]) -> [bool; N] {
+    and(mask, overlap(&x.0, x.1, &y.0, y.1))
+}
+
 /// Whether two balls overlap in each lane.
 #[inline(always)]
 fn overlap<const N: usize>(a: &Points<N>, ra: f64, b: &Points<N>, rb: f64) -> [bool; N] {
@@ -240,10 +258,6 @@ impl PandaChecker {
     pub(crate) fn obstacle_lanes<const N: usize>(&self, f: &LinkFrames<N>, live: [bool; N]) -> [bool; N] {
         let m = self.margin;
         let mut hit = [false; N];
-        // The lanes of `mask` in which node `s` of `frame` touches `o`.
-        let test = |frame: &Frame<N>, s: &Sphere, o: &Placed, mask: [bool; N]| -> [bool; N] {
-            and(mask, touches(o, &frame.apply(s.centre), s.radius + m))
-        };
         for (k, link) in LINK_NODES.iter().enumerate() {
             let frame = &f[k];
             let c = frame.apply(link.sphere.centre);
@@ -254,17 +268,17 @@ impl PandaChecker {
                     continue;
                 }
                 for mid in &MID[link.children.clone()] {
-                    let m1 = test(frame, &mid.sphere, o, m0);
+                    let m1 = test(frame, &mid.sphere, m, o, m0);
                     if !any(&m1) {
                         continue;
                     }
                     for coarse in &COARSE[mid.children.clone()] {
-                        let m2 = test(frame, &coarse.sphere, o, and(m1, not(hit)));
+                        let m2 = test(frame, &coarse.sphere, m, o, and(m1, not(hit)));
                         if !any(&m2) {
                             continue;
                         }
                         for s in &FINE[coarse.children.clone()] {
-                            or_into(&mut hit, test(frame, s, o, m2));
+                            or_into(&mut hit, test(frame, s, m, o, m2));
                         }
                     }
                 }
@@ -278,49 +292,45 @@ impl PandaChecker {
     #[inline(always)]
     pub(crate) fn self_lanes<const N: usize>(&self, f: &LinkFrames<N>, live: [bool; N]) -> [bool; N] {
         let mut hit = [false; N];
-        let at = |k: usize, s: &Sphere| (f[k].apply(s.centre), s.radius);
-        let meet = |x: &(Points<N>, f64), y: &(Points<N>, f64), mask: [bool; N]| {
-            and(mask, overlap(&x.0, x.1, &y.0, y.1))
-        };
         for &(a, b) in &self.pairs {
             let (la, lb): (&Node, &Node) = (&LINK_NODES[a], &LINK_NODES[b]);
-            let (pa, pb) = (at(a, &la.sphere), at(b, &lb.sphere));
+            let (pa, pb) = (at(f, a, &la.sphere), at(f, b, &lb.sphere));
             let m0 = meet(&pa, &pb, std::array::from_fn(|l| live[l] && !hit[l]));
             if !any(&m0) {
                 continue;
             }
             for ma in &MID[la.children.clone()] {
-                let qa = at(a, &ma.sphere);
+                let qa = at(f, a, &ma.sphere);
                 let m1 = meet(&qa, &pb, m0);
                 if !any(&m1) {
                     continue;
                 }
                 for mb in &MID[lb.children.clone()] {
-                    let qb = at(b, &mb.sphere);
+                    let qb = at(f, b, &mb.sphere);
                     let m2 = meet(&qa, &qb, and(m1, not(hit)));
                     if !any(&m2) {
                         continue;
                     }
                     for ca in &COARSE[ma.children.clone()] {
-                        let ra = at(a, &ca.sphere);
+                        let ra = at(f, a, &ca.sphere);
                         let m3 = meet(&ra, &qb, m2);
                         if !any(&m3) {
                             continue;
                         }
                         for cb in &COARSE[mb.children.clone()] {
-                            let rb = at(b, &cb.sphere);
+                            let rb = at(f, b, &cb.sphere);
                             let m4 = meet(&ra, &rb, and(m3, not(hit)));
                             if !any(&m4) {
                                 continue;
                             }
                             for sa in &FINE[ca.children.clone()] {
-                                let ta = at(a, sa);
+                                let ta = at(f, a, sa);
                                 let m5 = meet(&ta, &rb, m4);
                                 if !any(&m5) {
                                     continue;
                                 }
                                 for sb in &FINE[cb.children.clone()] {
-                                    or_into(&mut hit, meet(&ta, &at(b, sb), m5));
+                                    or_into(&mut hit, meet(&ta, &at(f, b, sb), m5));
                                 }
                             }
                         }
@@ -341,13 +351,15 @@ impl PandaChecker {
         first_only: bool,
     ) -> [bool; N] {
         let q: [[f64; N]; DOF] = std::array::from_fn(|j| std::array::from_fn(|l| q(j, l)));
-        let mut bad: [bool; N] = std::array::from_fn(|l| {
-            let outside = (0..DOF).any(|j| {
+        let mut bad = [false; N];
+        for l in 0..N {
+            let mut inside = true;
+            for j in 0..DOF {
                 let [lo, hi] = self.limits[j];
-                !(q[j][l] >= lo && q[j][l] <= hi)
-            });
-            outside || wrist::hits(q[5][l], q[6][l])
-        });
+                inside &= q[j][l] >= lo && q[j][l] <= hi;
+            }
+            bad[l] = !inside || wrist::hits(q[5][l], q[6][l]);
+        }
         let live = |bad: &[bool; N]| -> [bool; N] {
             let first = if first_only { bad.iter().position(|&b| b).unwrap_or(N) } else { N };
             std::array::from_fn(|l| !bad[l] && l < first)
