@@ -126,28 +126,34 @@ def paths(mbm_path, plans_path, opening):
     m = pp.Meshes()
     for name, rows in plans.items():
         by_id = {p["id"]: p for p in problems[name]}
-        checked = bad = states = 0
+        checked = states = 0
+        bad = {"obstacle": 0, "itself": 0, "either": 0}
         for row in rows:
             if not row.get("solved") or not row.get("path"):
                 continue
             obstacles = m.obstacles(by_id[row["id"]]["obstacles"])
             path = np.array(row["path"], dtype=float)
-            hit = False
+            hit = {"obstacle": False, "itself": False}
             for a, b in zip(path[:-1], path[1:]):
                 n = max(1, int(np.ceil(np.linalg.norm(b - a) * 32.0)))
                 for t in np.arange(n + 1) / n:
                     states += 1
                     h, own = m.check(list(a + t * (b - a)), obstacles, SELF_PAIRS, opening)
-                    if h or any(own):
-                        hit = True
+                    hit["obstacle"] |= h
+                    hit["itself"] |= any(own)
+                    if all(hit.values()):
                         break
-                if hit:
+                if all(hit.values()):
                     break
             checked += 1
-            bad += int(hit)
-            if hit:
-                print(f"  {name} problem {row['id']}: a state of its path collides at mesh level")
-        print(f"{name}: {checked} paths ({states} states) checked at mesh level, {bad} with a state in collision")
+            for k in ("obstacle", "itself"):
+                bad[k] += int(hit[k])
+            bad["either"] += int(any(hit.values()))
+            if any(hit.values()):
+                what = " and ".join(k for k, v in hit.items() if v)
+                print(f"  {name} problem {row['id']}: a state of its path touches {what} at mesh level")
+        print(f"{name}: {checked} paths ({states} states) checked at mesh level, {bad['either']} with a state "
+              f"in collision ({bad['obstacle']} touching an obstacle, {bad['itself']} the arm itself)")
 
 
 def main():
