@@ -6,8 +6,8 @@
 //!
 //! The problems are planned as VAMP plans them: in VAMP's joint limits
 //! ([`VAMP_LIMITS`](pgvl_panda::kinematics::VAMP_LIMITS)), the fingers at 0.065 m as the requests
-//! hold them, motions checked 1/32 rad apart, 8 states at a time ([`pgvl_plan::Batched`]), a
-//! range of 1 rad; each problem `REPEATS` times
+//! hold them, motions checked 1/32 rad apart, 8 states at a time ([`Motions`]), a range of
+//! 1 rad; each problem `REPEATS` times
 //! (default 1) with seeds 0, 1, ..., the median time kept. The simplification is
 //! [`reduce_vertices`] and then [`shortcut`] until `PATIENCE` (default 20) attempts in a row gain
 //! nothing. `ONE_BY_ONE=1` checks motions one state at a time instead of in batches.
@@ -16,9 +16,9 @@ use std::collections::BTreeMap;
 use std::time::Instant;
 
 use pgvl_panda::kinematics::{DOF, VAMP_LIMITS};
-use pgvl_panda::{Obstacle, PandaChecker};
+use pgvl_panda::{Motions, Obstacle, PandaChecker};
 use pgvl_plan::{
-    Batched, BoxSpace, RrtConnectConfig, StateSpace, path_length, reduce_vertices, rrt_connect, shortcut,
+    BoxSpace, RrtConnectConfig, StateSpace, path_length, reduce_vertices, rrt_connect, shortcut,
 };
 use pgvl_world::SplitMix64;
 use serde::{Deserialize, Serialize};
@@ -101,7 +101,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 let mut rng = SplitMix64::new(seed);
                 let t0 = Instant::now();
                 let found = if batched {
-                    rrt_connect(&space, &Batched(&checker), &p.start, &p.goal, &cfg, &mut rng)
+                    rrt_connect(&space, &Motions(&checker), &p.start, &p.goal, &cfg, &mut rng)
                 } else {
                     rrt_connect(&space, &checker, &p.start, &p.goal, &cfg, &mut rng)
                 };
@@ -118,8 +118,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 let mut path = solution.path;
                 let t1 = Instant::now();
                 if batched {
-                    reduce_vertices(&space, &Batched(&checker), &mut path, resolution);
-                    shortcut(&space, &Batched(&checker), &mut path, resolution, patience, &mut rng);
+                    reduce_vertices(&space, &Motions(&checker), &mut path, resolution);
+                    shortcut(&space, &Motions(&checker), &mut path, resolution, patience, &mut rng);
                 } else {
                     reduce_vertices(&space, &checker, &mut path, resolution);
                     shortcut(&space, &checker, &mut path, resolution, patience, &mut rng);

@@ -13,7 +13,7 @@ pub mod math;
 pub mod obstacle;
 pub mod spheres;
 
-pub use checker::{CheckerError, PandaChecker};
+pub use checker::{CheckerError, Motions, PandaChecker};
 pub use kinematics::{DOF, Frames, JOINT_LIMITS, Link, MAX_OPENING, forward, forward_open, tcp};
 pub use math::{Iso, Vec3};
 pub use obstacle::{Obstacle, ObstacleError};

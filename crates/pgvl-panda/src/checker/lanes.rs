@@ -385,6 +385,98 @@ impl PandaChecker {
     }
 }
 
+impl PandaChecker {
+    /// Whether any lane's configuration is invalid: the lanes' verdicts of
+    /// [`invalid_lanes`](Self::invalid_lanes) or-ed together, each lane's tests the same
+    /// arithmetic, with no masks. A node is descended into when it touches in any lane (a lane it
+    /// misses cannot touch its children, which it encloses), and the check stops at the first
+    /// contact in any lane.
+    #[inline(always)]
+    pub(crate) fn any_invalid<const N: usize>(&self, q: &[[f64; N]; DOF]) -> bool {
+        for l in 0..N {
+            let mut inside = true;
+            for j in 0..DOF {
+                let [lo, hi] = self.limits[j];
+                inside &= q[j][l] >= lo && q[j][l] <= hi;
+            }
+            if !inside || wrist::hits(q[5][l], q[6][l]) {
+                return true;
+            }
+        }
+        let f = link_frames(q, self.opening);
+        let m = self.margin;
+        let all = [true; N];
+        // The hand's end first: it is where the arm meets objects most.
+        for k in (0..LINK_NODES.len()).rev() {
+            let (link, frame) = (&LINK_NODES[k], &f[k]);
+            let c = frame.apply(link.sphere.centre);
+            for o in &self.obstacles {
+                if !any(&touches(o, &c, link.sphere.radius + m)) {
+                    continue;
+                }
+                for mid in &MID[link.children.clone()] {
+                    if !any(&test(frame, &mid.sphere, m, o, all)) {
+                        continue;
+                    }
+                    for coarse in &COARSE[mid.children.clone()] {
+                        if !any(&test(frame, &coarse.sphere, m, o, all)) {
+                            continue;
+                        }
+                        for s in &FINE[coarse.children.clone()] {
+                            if any(&test(frame, s, m, o, all)) {
+                                return true;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        for &(a, b) in &self.pairs {
+            let (la, lb): (&Node, &Node) = (&LINK_NODES[a], &LINK_NODES[b]);
+            let pb = at(&f, b, &lb.sphere);
+            if !any(&meet(&at(&f, a, &la.sphere), &pb, all)) {
+                continue;
+            }
+            for ma in &MID[la.children.clone()] {
+                let qa = at(&f, a, &ma.sphere);
+                if !any(&meet(&qa, &pb, all)) {
+                    continue;
+                }
+                for mb in &MID[lb.children.clone()] {
+                    let qb = at(&f, b, &mb.sphere);
+                    if !any(&meet(&qa, &qb, all)) {
+                        continue;
+                    }
+                    for ca in &COARSE[ma.children.clone()] {
+                        let ra = at(&f, a, &ca.sphere);
+                        if !any(&meet(&ra, &qb, all)) {
+                            continue;
+                        }
+                        for cb in &COARSE[mb.children.clone()] {
+                            let rb = at(&f, b, &cb.sphere);
+                            if !any(&meet(&ra, &rb, all)) {
+                                continue;
+                            }
+                            for sa in &FINE[ca.children.clone()] {
+                                let ta = at(&f, a, sa);
+                                if !any(&meet(&ta, &rb, all)) {
+                                    continue;
+                                }
+                                for sb in &FINE[cb.children.clone()] {
+                                    if any(&meet(&ta, &at(&f, b, sb), all)) {
+                                        return true;
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        false
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -11,6 +11,9 @@ use crate::obstacle::{Obstacle, ObstacleError, Shape};
 use crate::spheres::{FINE, LINKS, SELF_PAIRS, WRIST_PAIRS, wrist};
 
 mod lanes;
+mod motion;
+
+pub use motion::Motions;
 
 /// A checker that cannot be built: a malformed obstacle or setting.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
