@@ -53,7 +53,7 @@ def main():
             "| simplified length median pgvl / VAMP (rad) |")
     print(head)
     print("|" + "---|" * (head.count("|") - 1))
-    totals = {"p": [], "v": [], "ps": [], "vs": []}
+    totals = {"p": [], "v": [], "ps": [], "vs": [], "lo": [], "lt": []}
     for name in SETS:
         o, t = ours.get(name, {}), theirs.get(name, {})
         solved_o = [i for i, runs in o.items() if all(runs)]
@@ -67,6 +67,8 @@ def main():
         v = [med(t[i], 0) / 1e3 for i in both]
         ps = [(med(o[i], 0) + med(o[i], 1)) / 1e3 for i in both]
         vs = [(med(t[i], 0) + med(t[i], 1)) / 1e3 for i in both]
+        totals["lo"] += [med(o[i], 2) for i in both]
+        totals["lt"] += [med(t[i], 2) for i in both]
         lo = statistics.median(med(o[i], 2) for i in both)
         lt = statistics.median(med(t[i], 2) for i in both)
         for k, x in zip(("p", "v", "ps", "vs"), (p, v, ps, vs)):
@@ -84,7 +86,7 @@ def main():
         for q in (0.5, 0.95):
             qa, qb = quantile(a, q), quantile(b, q)
             row += [f"{qa:.0f} / {qb:.0f}", f"{qa / qb:.1f}×"]
-    row.append("")
+    row.append(f"{statistics.median(totals['lo']):.2f} / {statistics.median(totals['lt']):.2f}")
     print("| " + " | ".join(row) + " |")
 
 

@@ -1,6 +1,8 @@
 //! pgvl-panda's geometry against an independent implementation: the Panda URDF of
 //! `pybullet_data` through PyBullet (`tests/python/panda_pybullet.py`). Needs `python3` with
 //! `pybullet` (`pip install -r tests/python/requirements.txt`); `PGVL_PYTHON` picks another.
+//! The collision checks draw 3,000 configurations each; `PGVL_PANDA_CONFIGS=N` draws `N`
+//! instead (the benchmark of docs/panda.md: 100,000, about ten minutes each).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -9,6 +11,11 @@ use pgvl_panda::kinematics::{DOF, JOINT_LIMITS, Link, forward_open};
 use pgvl_panda::{Obstacle, PandaChecker, SELF_PAIRS};
 use pgvl_world::SplitMix64;
 use serde_json::{Value, json};
+
+/// Configurations per collision check: 3,000, or `PGVL_PANDA_CONFIGS`.
+fn config_count() -> usize {
+    std::env::var("PGVL_PANDA_CONFIGS").ok().and_then(|v| v.parse().ok()).unwrap_or(3000)
+}
 
 /// `n` configurations uniform within the joint limits.
 fn configs(n: usize, seed: u64) -> Vec<[f64; DOF]> {
@@ -130,7 +137,7 @@ fn spheres_free_of_obstacles_are_free_at_mesh_level(opening: f64) {
     for s in 0..6 {
         let obs = obstacles(100 + s);
         let checker = PandaChecker::with_hand(&obs, 0.0, opening).unwrap();
-        let qs = configs(500, 200 + s);
+        let qs = configs(config_count() / 6, 200 + s);
         let theirs = mesh_check(&qs, &obs, opening, &dir);
         for (q, h) in qs.iter().zip(theirs["obstacle"].as_array().unwrap()) {
             let mesh_hit = h.as_bool().unwrap();
@@ -148,7 +155,8 @@ fn spheres_free_of_obstacles_are_free_at_mesh_level(opening: f64) {
         }
     }
     eprintln!(
-        "opening {opening}: {free} of 3000 configurations free of obstacles by the spheres, {meshes_free} by the meshes; {hit} of the former touch at mesh level"
+        "opening {opening}: {free} of {} configurations free of obstacles by the spheres, {meshes_free} by the meshes; {hit} of the former touch at mesh level",
+        config_count() / 6 * 6
     );
     assert_eq!(hit, 0);
     // Tight enough to plan grasps with: of the configurations free at mesh level the spheres
@@ -165,7 +173,7 @@ fn where_the_model_is_free_of_self_collision_the_meshes_are_too() {
 }
 
 fn model_free_of_self_collision_is_free_at_mesh_level(opening: f64) {
-    let qs = configs(3000, 7);
+    let qs = configs(config_count(), 7);
     let checker = PandaChecker::with_hand(&[], 0.0, opening).unwrap();
     let dir = temp("self");
     let theirs = mesh_check(&qs, &[], opening, &dir);
@@ -189,7 +197,8 @@ fn model_free_of_self_collision_is_free_at_mesh_level(opening: f64) {
         }
     }
     eprintln!(
-        "opening {opening}: {free} of 3000 configurations free of self-collision by the model, {meshes_free} by the meshes"
+        "opening {opening}: {free} of {} configurations free of self-collision by the model, {meshes_free} by the meshes",
+        qs.len()
     );
     for ((a, b), n) in SELF_PAIRS.iter().zip(&hit) {
         if *n > 0 {
