@@ -12,9 +12,9 @@ use crate::kinematics::DOF;
 /// States are valid exactly when [`PandaChecker::is_valid`](ValidityChecker::is_valid) says so;
 /// a motion from `a` to `b` is valid when `b` and the `n - 1` states between (`n` = the distance
 /// over the resolution, rounded up; `a` is assumed valid) are, as [`pgvl_plan::motion_valid`]
-/// checks them. The states between are checked in batches of [`LANES`] spread evenly along the
-/// motion (batch `k` holds states `1 + k`, `1 + k + B`, ... for `B` batches), so that a contact
-/// anywhere is found within a few batches.
+/// checks them. They are checked in batches of [`LANES`] spread evenly along the motion (counted
+/// back from `b`, batch `k` of `B` holds the states `k`, `k + B`, `k + 2B`, ... steps from it; `b`
+/// itself goes first), so that a contact anywhere is found within a few batches.
 #[derive(Debug, Clone, Copy)]
 pub struct Motions<'a>(pub &'a PandaChecker);
 
@@ -24,22 +24,24 @@ impl<S: StateSpace + ?Sized> MotionCheck<S> for Motions<'_> {
     }
 
     fn motion(&self, space: &S, a: &[f64], b: &[f64], resolution: f64) -> bool {
-        if a.len() != DOF || b.len() != DOF || !self.0.is_valid(b) {
+        if a.len() != DOF || b.len() != DOF {
             return false;
         }
-        let n = (space.distance(a, b) / resolution).ceil() as usize;
-        if n < 2 {
-            return true;
-        }
-        let between = n - 1;
-        let batches = between.div_ceil(LANES);
+        // States `i / n` of the way for `i` in `1..=n`: `b` and the `n - 1` between.
+        let n = ((space.distance(a, b) / resolution).ceil() as usize).max(1);
+        let batches = n.div_ceil(LANES);
         let mut q = [0.0; DOF];
         for k in 0..batches {
             let mut lanes = [[0.0; LANES]; DOF];
             for l in 0..LANES {
-                // A last, short column repeats the batch's last state in the unused lanes.
-                let i = (1 + k + l * batches).min(1 + k + (between - 1 - k) / batches * batches);
-                space.interpolate(a, b, i as f64 / n as f64, &mut q);
+                // Counted from `b` (state `n`, the first batch's first lane); a last, short
+                // column repeats the batch's last state in the unused lanes.
+                let from_b = (k + l * batches).min(k + (n - 1 - k) / batches * batches);
+                if from_b == 0 {
+                    q.copy_from_slice(b);
+                } else {
+                    space.interpolate(a, b, (n - from_b) as f64 / n as f64, &mut q);
+                }
                 for (lane, v) in lanes.iter_mut().zip(q) {
                     lane[l] = v;
                 }
