@@ -1,23 +1,70 @@
 //! The checks of `N` configurations at once, in fixed-size structure-of-arrays lanes
-//! (`[f64; N]`, one value per configuration) that LLVM vectorises: forward kinematics with
-//! `pgvl-plan`'s table-and-polynomial `sin`/`cos`, the sphere tree against the obstacles and
-//! against itself. One configuration is lanes of one, with the very same operations, so that
-//! [`PandaChecker`]'s one-by-one and batched answers are identical, bit for bit, and so are those
-//! of its AVX2 build (no fused multiply-add).
+//! (`[f32; N]`, one value per configuration) that LLVM vectorises, eight to an AVX2 register:
+//! forward kinematics with `pgvl-plan`'s table-and-polynomial `sin`/`cos` (in `f64`, then
+//! rounded), the sphere tree against the obstacles and against itself. One configuration is
+//! lanes of one, with the very same operations, so that [`PandaChecker`]'s one-by-one and batched
+//! answers are identical, bit for bit, and so are those of its AVX2 build (no fused
+//! multiply-add).
+//!
+//! `f32` rounding moves a computed sphere centre or distance by well under [`PAD`] within the
+//! Panda's reach, so every fine sphere is tested grown by `PAD`, and each level above it by `PAD`
+//! more than the level below (a coarse sphere by `2 · PAD`, a mid one by `3 · PAD`, a link's by
+//! `4 · PAD`): a sphere that truly touches is found touching, and so is every sphere above it.
 
 // Lane loops index several arrays by the lane at once.
 #![allow(clippy::needless_range_loop)]
 
 use pgvl_plan::sin_cos_lanes;
 
-use super::{PandaChecker, Placed};
+use super::PandaChecker;
 use crate::kinematics::{DH, DOF, FINGER_OFFSET, HAND_YAW};
 use crate::math::Vec3;
-use crate::obstacle::ShapeKind;
+use crate::obstacle::{Shape, ShapeKind};
 use crate::spheres::{COARSE, FINE, LINK_NODES, MID, Node, Sphere, wrist};
 
 /// A point per lane: `p[axis][lane]`.
-pub(crate) type Points<const N: usize> = [[f64; N]; 3];
+pub(crate) type Points<const N: usize> = [[f32; N]; 3];
+
+/// What every fine sphere grows by in the tests (metres), for `f32` rounding; each level above
+/// grows by as much again.
+pub(crate) const PAD: f32 = 5e-5;
+
+/// The growth of a fine sphere, a coarse one, a mid one and a link's, in the tests.
+const PADS: [f32; 4] = [PAD, 2.0 * PAD, 3.0 * PAD, 4.0 * PAD];
+
+/// An obstacle in `f32`, as the lanes test it: its centre, its rotation (local → base, row by
+/// row), its shape and the radius of the ball about its centre that holds it.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct LaneShape {
+    centre: [f32; 3],
+    rot: [[f32; 3]; 3],
+    kind: LaneKind,
+    bound: f32,
+}
+
+#[derive(Debug, Clone, Copy)]
+enum LaneKind {
+    Sphere,
+    Cuboid([f32; 3]),
+    Cylinder(f32, f32),
+}
+
+impl LaneShape {
+    /// `shape` in `f32`, `bound` the radius of its bounding ball (rounded up).
+    pub(crate) fn of(shape: &Shape, bound: f64) -> Self {
+        let kind = match shape.kind {
+            ShapeKind::Sphere(_) => LaneKind::Sphere,
+            ShapeKind::Cuboid(h) => LaneKind::Cuboid(h.map(|v| v as f32)),
+            ShapeKind::Cylinder(r, h) => LaneKind::Cylinder(r as f32, h as f32),
+        };
+        Self {
+            centre: shape.pose.pos.map(|v| v as f32),
+            rot: shape.pose.rot.map(|row| row.map(|v| v as f32)),
+            kind,
+            bound: (bound as f32) * (1.0 + 1e-6),
+        }
+    }
+}
 
 /// A rigid transform per lane: `p ↦ r · p + t`, the rotation by columns, `r[column][row][lane]`.
 #[derive(Debug, Clone, Copy)]
@@ -38,6 +85,7 @@ impl<const N: usize> Frame<N> {
     /// The image of the fixed point `p` in each lane.
     #[inline(always)]
     fn apply(&self, p: Vec3) -> Points<N> {
+        let p = p.map(|v| v as f32);
         let mut out = [[0.0; N]; 3];
         for (i, o) in out.iter_mut().enumerate() {
             for l in 0..N {
@@ -50,7 +98,7 @@ impl<const N: usize> Frame<N> {
 
     /// `self ∘ Rz(θ)`, `θ` per lane by its sine and cosine: columns 0 and 1 turn.
     #[inline(always)]
-    fn turn_z(&mut self, s: &[f64; N], c: &[f64; N]) {
+    fn turn_z(&mut self, s: &[f32; N], c: &[f32; N]) {
         let [c0, c1, _] = self.r;
         for i in 0..3 {
             for l in 0..N {
@@ -63,6 +111,7 @@ impl<const N: usize> Frame<N> {
     /// `self ∘ (a translation by `k` along the frame's axis `axis`)`.
     #[inline(always)]
     fn shift(&mut self, axis: usize, k: f64) {
+        let k = k as f32;
         for i in 0..3 {
             for l in 0..N {
                 self.t[i][l] += k * self.r[axis][i][l];
@@ -127,7 +176,7 @@ pub(crate) fn link_frames<const N: usize>(q: &[[f64; N]; DOF], opening: f64) -> 
         }
         if i < DOF {
             let (s, c) = sin_cos_lanes(q[i]);
-            t.turn_z(&s, &c);
+            t.turn_z(&s.map(|v| v as f32), &c.map(|v| v as f32));
         }
         if d != 0.0 {
             t.shift(2, d);
@@ -138,7 +187,7 @@ pub(crate) fn link_frames<const N: usize>(q: &[[f64; N]; DOF], opening: f64) -> 
     }
     // The hand: the flange turned by HAND_YAW about its z; the fingers along its ±y.
     let (s, c) = HAND_YAW.sin_cos();
-    t.turn_z(&[s; N], &[c; N]);
+    t.turn_z(&[s as f32; N], &[c as f32; N]);
     out[8] = t;
     let mut left = t;
     left.shift(1, opening);
@@ -154,7 +203,7 @@ pub(crate) fn link_frames<const N: usize>(q: &[[f64; N]; DOF], opening: f64) -> 
 /// Whether a ball of radius `r` about each lane's `c` overlaps obstacle `o`: its bounding ball
 /// first, then the shape (the ball's centre inside, or its distance to the shape below `r`).
 #[inline(always)]
-fn touches<const N: usize>(o: &Placed, c: &Points<N>, r: f64) -> [bool; N] {
+fn touches<const N: usize>(o: &LaneShape, c: &Points<N>, r: f32) -> [bool; N] {
     let mut out = [false; N];
     let reach = (r + o.bound) * (r + o.bound);
     let mut near = false;
@@ -166,7 +215,7 @@ fn touches<const N: usize>(o: &Placed, c: &Points<N>, r: f64) -> [bool; N] {
     if !near {
         return out;
     }
-    let rot = &o.shape.pose.rot;
+    let rot = &o.rot;
     let rr = r * r;
     // The centre in the obstacle's frame, per lane.
     let local = |l: usize| {
@@ -177,9 +226,9 @@ fn touches<const N: usize>(o: &Placed, c: &Points<N>, r: f64) -> [bool; N] {
             rot[0][2] * d[0] + rot[1][2] * d[1] + rot[2][2] * d[2],
         ]
     };
-    match o.shape.kind {
-        ShapeKind::Sphere(_) => {} // the bounding ball is the sphere
-        ShapeKind::Cuboid(h) => {
+    match o.kind {
+        LaneKind::Sphere => {} // the bounding ball is the sphere
+        LaneKind::Cuboid(h) => {
             for l in 0..N {
                 let p = local(l);
                 let q = [p[0].abs() - h[0], p[1].abs() - h[1], p[2].abs() - h[2]];
@@ -188,7 +237,7 @@ fn touches<const N: usize>(o: &Placed, c: &Points<N>, r: f64) -> [bool; N] {
                 out[l] &= inside | (x * x + y * y + z * z < rr);
             }
         }
-        ShapeKind::Cylinder(radius, half) => {
+        LaneKind::Cylinder(radius, half) => {
             for l in 0..N {
                 let p = local(l);
                 let q = [(p[0] * p[0] + p[1] * p[1]).sqrt() - radius, p[2].abs() - half];
@@ -223,27 +272,34 @@ fn and<const N: usize>(a: [bool; N], b: [bool; N]) -> [bool; N] {
     std::array::from_fn(|l| a[l] && b[l])
 }
 
-/// The lanes of `mask` in which sphere `s` of `frame`, grown by `margin`, touches `o`.
+/// The lanes of `mask` in which sphere `s` of `frame`, grown by `grow`, touches `o`.
 #[inline(always)]
-fn test<const N: usize>(frame: &Frame<N>, s: &Sphere, margin: f64, o: &Placed, mask: [bool; N]) -> [bool; N] {
-    and(mask, touches(o, &frame.apply(s.centre), s.radius + margin))
+fn test<const N: usize>(
+    frame: &Frame<N>,
+    s: &Sphere,
+    grow: f32,
+    o: &LaneShape,
+    mask: [bool; N],
+) -> [bool; N] {
+    and(mask, touches(o, &frame.apply(s.centre), s.radius as f32 + grow))
 }
 
-/// Sphere `s` of link `k` placed by the frames `f`: its centre per lane and its radius.
+/// Sphere `s` of link `k` placed by the frames `f`: its centre per lane and its radius grown
+/// by `grow`.
 #[inline(always)]
-fn at<const N: usize>(f: &LinkFrames<N>, k: usize, s: &Sphere) -> (Points<N>, f64) {
-    (f[k].apply(s.centre), s.radius)
+fn at<const N: usize>(f: &LinkFrames<N>, k: usize, s: &Sphere, grow: f32) -> (Points<N>, f32) {
+    (f[k].apply(s.centre), s.radius as f32 + grow)
 }
 
 /// The lanes of `mask` in which two placed spheres overlap.
 #[inline(always)]
-fn meet<const N: usize>(x: &(Points<N>, f64), y: &(Points<N>, f64), mask: [bool; N]) -> [bool; N] {
+fn meet<const N: usize>(x: &(Points<N>, f32), y: &(Points<N>, f32), mask: [bool; N]) -> [bool; N] {
     and(mask, overlap(&x.0, x.1, &y.0, y.1))
 }
 
 /// Whether two balls overlap in each lane.
 #[inline(always)]
-fn overlap<const N: usize>(a: &Points<N>, ra: f64, b: &Points<N>, rb: f64) -> [bool; N] {
+fn overlap<const N: usize>(a: &Points<N>, ra: f32, b: &Points<N>, rb: f32) -> [bool; N] {
     let r = (ra + rb) * (ra + rb);
     std::array::from_fn(|l| {
         let d = [a[0][l] - b[0][l], a[1][l] - b[1][l], a[2][l] - b[2][l]];
@@ -256,29 +312,29 @@ impl PandaChecker {
     /// the tree is descended only under the nodes that do, in the lanes where they do.
     #[inline(always)]
     pub(crate) fn obstacle_lanes<const N: usize>(&self, f: &LinkFrames<N>, live: [bool; N]) -> [bool; N] {
-        let m = self.margin;
+        let m = self.margin as f32;
         let mut hit = [false; N];
         for (k, link) in LINK_NODES.iter().enumerate() {
             let frame = &f[k];
             let c = frame.apply(link.sphere.centre);
-            for o in &self.obstacles {
+            for o in self.obstacles.iter().map(|o| &o.lane) {
                 let open = std::array::from_fn(|l| live[l] && !hit[l]);
-                let m0 = and(open, touches(o, &c, link.sphere.radius + m));
+                let m0 = and(open, touches(o, &c, link.sphere.radius as f32 + m + PADS[3]));
                 if !any(&m0) {
                     continue;
                 }
                 for mid in &MID[link.children.clone()] {
-                    let m1 = test(frame, &mid.sphere, m, o, m0);
+                    let m1 = test(frame, &mid.sphere, m + PADS[2], o, m0);
                     if !any(&m1) {
                         continue;
                     }
                     for coarse in &COARSE[mid.children.clone()] {
-                        let m2 = test(frame, &coarse.sphere, m, o, and(m1, not(hit)));
+                        let m2 = test(frame, &coarse.sphere, m + PADS[1], o, and(m1, not(hit)));
                         if !any(&m2) {
                             continue;
                         }
                         for s in &FINE[coarse.children.clone()] {
-                            or_into(&mut hit, test(frame, s, m, o, m2));
+                            or_into(&mut hit, test(frame, s, m + PADS[0], o, m2));
                         }
                     }
                 }
@@ -294,43 +350,43 @@ impl PandaChecker {
         let mut hit = [false; N];
         for &(a, b) in &self.pairs {
             let (la, lb): (&Node, &Node) = (&LINK_NODES[a], &LINK_NODES[b]);
-            let (pa, pb) = (at(f, a, &la.sphere), at(f, b, &lb.sphere));
+            let (pa, pb) = (at(f, a, &la.sphere, PADS[3]), at(f, b, &lb.sphere, PADS[3]));
             let m0 = meet(&pa, &pb, std::array::from_fn(|l| live[l] && !hit[l]));
             if !any(&m0) {
                 continue;
             }
             for ma in &MID[la.children.clone()] {
-                let qa = at(f, a, &ma.sphere);
+                let qa = at(f, a, &ma.sphere, PADS[2]);
                 let m1 = meet(&qa, &pb, m0);
                 if !any(&m1) {
                     continue;
                 }
                 for mb in &MID[lb.children.clone()] {
-                    let qb = at(f, b, &mb.sphere);
+                    let qb = at(f, b, &mb.sphere, PADS[2]);
                     let m2 = meet(&qa, &qb, and(m1, not(hit)));
                     if !any(&m2) {
                         continue;
                     }
                     for ca in &COARSE[ma.children.clone()] {
-                        let ra = at(f, a, &ca.sphere);
+                        let ra = at(f, a, &ca.sphere, PADS[1]);
                         let m3 = meet(&ra, &qb, m2);
                         if !any(&m3) {
                             continue;
                         }
                         for cb in &COARSE[mb.children.clone()] {
-                            let rb = at(f, b, &cb.sphere);
+                            let rb = at(f, b, &cb.sphere, PADS[1]);
                             let m4 = meet(&ra, &rb, and(m3, not(hit)));
                             if !any(&m4) {
                                 continue;
                             }
                             for sa in &FINE[ca.children.clone()] {
-                                let ta = at(f, a, sa);
+                                let ta = at(f, a, sa, PADS[0]);
                                 let m5 = meet(&ta, &rb, m4);
                                 if !any(&m5) {
                                     continue;
                                 }
                                 for sb in &FINE[cb.children.clone()] {
-                                    or_into(&mut hit, meet(&ta, &at(f, b, sb), m5));
+                                    or_into(&mut hit, meet(&ta, &at(f, b, sb, PADS[0]), m5));
                                 }
                             }
                         }
@@ -404,26 +460,26 @@ impl PandaChecker {
             }
         }
         let f = link_frames(q, self.opening);
-        let m = self.margin;
+        let m = self.margin as f32;
         let all = [true; N];
         // The hand's end first: it is where the arm meets objects most.
         for k in (0..LINK_NODES.len()).rev() {
             let (link, frame) = (&LINK_NODES[k], &f[k]);
             let c = frame.apply(link.sphere.centre);
-            for o in &self.obstacles {
-                if !any(&touches(o, &c, link.sphere.radius + m)) {
+            for o in self.obstacles.iter().map(|o| &o.lane) {
+                if !any(&touches(o, &c, link.sphere.radius as f32 + m + PADS[3])) {
                     continue;
                 }
                 for mid in &MID[link.children.clone()] {
-                    if !any(&test(frame, &mid.sphere, m, o, all)) {
+                    if !any(&test(frame, &mid.sphere, m + PADS[2], o, all)) {
                         continue;
                     }
                     for coarse in &COARSE[mid.children.clone()] {
-                        if !any(&test(frame, &coarse.sphere, m, o, all)) {
+                        if !any(&test(frame, &coarse.sphere, m + PADS[1], o, all)) {
                             continue;
                         }
                         for s in &FINE[coarse.children.clone()] {
-                            if any(&test(frame, s, m, o, all)) {
+                            if any(&test(frame, s, m + PADS[0], o, all)) {
                                 return true;
                             }
                         }
@@ -433,37 +489,37 @@ impl PandaChecker {
         }
         for &(a, b) in &self.pairs {
             let (la, lb): (&Node, &Node) = (&LINK_NODES[a], &LINK_NODES[b]);
-            let pb = at(&f, b, &lb.sphere);
-            if !any(&meet(&at(&f, a, &la.sphere), &pb, all)) {
+            let pb = at(&f, b, &lb.sphere, PADS[3]);
+            if !any(&meet(&at(&f, a, &la.sphere, PADS[3]), &pb, all)) {
                 continue;
             }
             for ma in &MID[la.children.clone()] {
-                let qa = at(&f, a, &ma.sphere);
+                let qa = at(&f, a, &ma.sphere, PADS[2]);
                 if !any(&meet(&qa, &pb, all)) {
                     continue;
                 }
                 for mb in &MID[lb.children.clone()] {
-                    let qb = at(&f, b, &mb.sphere);
+                    let qb = at(&f, b, &mb.sphere, PADS[2]);
                     if !any(&meet(&qa, &qb, all)) {
                         continue;
                     }
                     for ca in &COARSE[ma.children.clone()] {
-                        let ra = at(&f, a, &ca.sphere);
+                        let ra = at(&f, a, &ca.sphere, PADS[1]);
                         if !any(&meet(&ra, &qb, all)) {
                             continue;
                         }
                         for cb in &COARSE[mb.children.clone()] {
-                            let rb = at(&f, b, &cb.sphere);
+                            let rb = at(&f, b, &cb.sphere, PADS[1]);
                             if !any(&meet(&ra, &rb, all)) {
                                 continue;
                             }
                             for sa in &FINE[ca.children.clone()] {
-                                let ta = at(&f, a, sa);
+                                let ta = at(&f, a, sa, PADS[0]);
                                 if !any(&meet(&ta, &rb, all)) {
                                     continue;
                                 }
                                 for sb in &FINE[cb.children.clone()] {
-                                    if any(&meet(&ta, &at(&f, b, sb), all)) {
+                                    if any(&meet(&ta, &at(&f, b, sb, PADS[0]), all)) {
                                         return true;
                                     }
                                 }
@@ -507,9 +563,9 @@ mod tests {
             for (k, link) in LINKS.iter().enumerate() {
                 let w = &want[*link as usize];
                 for i in 0..3 {
-                    assert!((got[k].t[i][0] - w.pos[i]).abs() < 1e-12, "{link:?}");
+                    assert!((f64::from(got[k].t[i][0]) - w.pos[i]).abs() < 2e-6, "{link:?}");
                     for j in 0..3 {
-                        assert!((got[k].r[j][i][0] - w.rot[i][j]).abs() < 1e-12, "{link:?}");
+                        assert!((f64::from(got[k].r[j][i][0]) - w.rot[i][j]).abs() < 2e-6, "{link:?}");
                     }
                 }
             }

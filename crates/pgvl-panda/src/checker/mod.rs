@@ -6,7 +6,6 @@
 use pgvl_plan::{BatchValidityChecker, ValidityChecker};
 
 use crate::kinematics::{DOF, Frames, JOINT_LIMITS, Link, MAX_OPENING, forward_open};
-use crate::math::Vec3;
 use crate::obstacle::{Obstacle, ObstacleError, Shape};
 use crate::spheres::{FINE, LINKS, SELF_PAIRS, WRIST_PAIRS, wrist};
 
@@ -37,8 +36,8 @@ pub enum CheckerError {
 #[derive(Debug, Clone, Copy)]
 struct Placed {
     shape: Shape,
-    centre: Vec3,
-    bound: f64,
+    /// The same in `f32`, for the lanes.
+    lane: lanes::LaneShape,
 }
 
 /// The checker of one scene.
@@ -103,7 +102,7 @@ impl PandaChecker {
             .iter()
             .map(|o| {
                 let shape = o.shape();
-                Placed { shape, centre: shape.pose.pos, bound: shape.bounding_radius() }
+                Placed { shape, lane: lanes::LaneShape::of(&shape, shape.bounding_radius()) }
             })
             .collect();
         Ok(Self { obstacles, margin, opening, pairs, limits: JOINT_LIMITS, avx2: pgvl_plan::cpu_has_avx2() })
