@@ -15,6 +15,12 @@ trimesh and python-fcl, as MoveIt checks them).
               "self_pairs": [[whether the pair's meshes touch, per pair] per config]}: FCL on
         the collision meshes placed by PyBullet's forward kinematics.
 
+    python3 panda_pybullet.py rays IN.json OUT.json
+        IN: {"config": [q1..q7], "opening": o, "obstacles": [...], "rays": [[from x, y, z, to x, y, z], ...]}
+        OUT: {"hits": [[what, x, y, z] per ray]}: PyBullet's own ray casts (rayTestBatch)
+        against the robot (its URDF's collision shapes) and the obstacles as PyBullet shapes;
+        `what` is -1 for no hit, -2 for the robot, else the obstacle's index.
+
     python3 panda_pybullet.py problems IN.json OUT.json
         IN: {"problems": [{"start", "goal", "obstacles"}, ...], "self_pairs": [...]}
         OUT: {"touches": [[start touches an obstacle, start touches itself, the same for the
@@ -170,11 +176,38 @@ def problems(data):
     return {"touches": out}
 
 
+def rays(data):
+    robot, _ = load()
+    set_config(robot, data["config"], data.get("opening", 0.0))
+    bodies = {}
+    for i, o in enumerate(data["obstacles"]):
+        if o["type"] == "cuboid":
+            shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=o["half_extents"])
+        elif o["type"] == "cylinder":
+            shape = p.createCollisionShape(p.GEOM_CYLINDER, radius=o["radius"], height=2 * o["half_length"])
+        else:
+            shape = p.createCollisionShape(p.GEOM_SPHERE, radius=o["radius"])
+        body = p.createMultiBody(baseMass=0, baseCollisionShapeIndex=shape, basePosition=o["centre"],
+                                 baseOrientation=o.get("orientation", [0, 0, 0, 1]))
+        bodies[body] = i
+    out = []
+    batch = data["rays"]
+    for k in range(0, len(batch), 1000):
+        chunk = batch[k:k + 1000]
+        for hit in p.rayTestBatch([r[:3] for r in chunk], [r[3:] for r in chunk]):
+            uid = hit[0]
+            what = -1 if uid < 0 else (-2 if uid == robot else bodies[uid])
+            out.append([what] + list(hit[3]))
+    for body in bodies:
+        p.removeBody(body)
+    return {"hits": out}
+
+
 def main():
     mode, src, dst = sys.argv[1:4]
     with open(src) as f:
         data = json.load(f)
-    out = {"fk": fk, "meshes": meshes, "problems": problems}[mode](data)
+    out = {"fk": fk, "meshes": meshes, "problems": problems, "rays": rays}[mode](data)
     with open(dst, "w") as f:
         json.dump(out, f)
 

@@ -210,3 +210,91 @@ fn model_free_of_self_collision_is_free_at_mesh_level(opening: f64) {
     assert!(20 * free >= 19 * meshes_free, "opening {opening}: {free} against {meshes_free}");
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn depth_images_match_pybullets_ray_casts() {
+    use pgvl_panda::camera::{Camera, Label};
+    use pgvl_panda::scene::{DrawConfig, Family};
+    let camera = Camera { width: 48, height: 48, ..Camera::default() };
+    let dir = temp("rays");
+    let (mut obstacle_px, mut robot_px, mut agree, mut total) = (0usize, 0usize, 0usize, 0usize);
+    let (mut obstacle_err, mut robot_err) = (Vec::new(), Vec::new());
+    for (k, f) in [Family::Table, Family::ShelfSmall, Family::Box, Family::Cage].into_iter().enumerate() {
+        let scene = f.generate(k as u64);
+        let checker = PandaChecker::with_hand(&scene.obstacles, 0.0, 0.04).unwrap();
+        let problem = pgvl_panda::draw_problem(&scene, &checker, k as u64, &DrawConfig::default()).unwrap();
+        for q in [problem.start, problem.goal] {
+            let img = camera.depth(&scene.obstacles, &q, 0.04);
+            let mut rays = Vec::new();
+            for row in 0..camera.height {
+                for col in 0..camera.width {
+                    let (d, cos) = camera.ray(row, col);
+                    let t = camera.far / cos;
+                    let e = camera.eye;
+                    rays.push([e[0], e[1], e[2], e[0] + t * d[0], e[1] + t * d[1], e[2] + t * d[2]]);
+                }
+            }
+            let input = json!({ "config": q, "opening": 0.04, "obstacles": scene.obstacles, "rays": rays });
+            let theirs = pybullet("rays", &input, &dir);
+            for (i, hit) in theirs["hits"].as_array().unwrap().iter().enumerate() {
+                let what = hit[0].as_i64().unwrap();
+                let p = [hit[1].as_f64().unwrap(), hit[2].as_f64().unwrap(), hit[3].as_f64().unwrap()];
+                let (d, cos) = camera.ray(i / camera.width, i % camera.width);
+                let v = [p[0] - camera.eye[0], p[1] - camera.eye[1], p[2] - camera.eye[2]];
+                let depth = (v[0] * d[0] + v[1] * d[1] + v[2] * d[2]) * cos;
+                let label = match what {
+                    -1 => Label::None,
+                    -2 => Label::Robot(0),
+                    o => Label::Obstacle(o as u16),
+                };
+                let ours = img.labels[i];
+                total += 1;
+                let same = match (ours, label) {
+                    (Label::Robot(_), Label::Robot(_)) => true,
+                    (a, b) => a == b,
+                };
+                agree += usize::from(same);
+                let err = (f64::from(img.depth[i]) - depth).abs();
+                match (ours, label) {
+                    (Label::Obstacle(a), Label::Obstacle(b)) if a == b => {
+                        obstacle_px += 1;
+                        obstacle_err.push(err);
+                    }
+                    (Label::Robot(_), Label::Robot(_)) => {
+                        robot_px += 1;
+                        robot_err.push(err);
+                    }
+                    _ => {}
+                }
+            }
+        }
+    }
+    let pct = |v: &mut Vec<f64>, p: f64| {
+        v.sort_by(f64::total_cmp);
+        v[((p * v.len() as f64) as usize).min(v.len() - 1)]
+    };
+    eprintln!(
+        "{agree} of {total} pixels see the same thing; obstacle pixels {obstacle_px}: depth error median {:.2e} max {:.2e} m; \
+         robot pixels {robot_px}: median {:.4} 95th percentile {:.4} m",
+        pct(&mut obstacle_err, 0.5),
+        pct(&mut obstacle_err, 1.0),
+        pct(&mut robot_err, 0.5),
+        pct(&mut robot_err, 0.95)
+    );
+    let within = |v: &[f64], tol: f64| v.iter().filter(|&&e| e <= tol).count() as f64 / v.len() as f64;
+    eprintln!(
+        "obstacle pixels within 1e-4 m: {:.4}; robot pixels within 1 cm: {:.4}",
+        within(&obstacle_err, 1e-4),
+        within(&robot_err, 0.01)
+    );
+    // The same thing in 99 pixels of 100. Obstacles (the same primitives): to 1e-6 m at the
+    // median, 0.1 mm in 9 of 10 pixels and 5 mm in all (about one pixel in ten of boxes and
+    // cylinders differs by 0.1-3.6 mm; the analytic casts pass exact unit tests, and Bullet casts
+    // rays at convex shapes iteratively). The arm, spheres within 2-6 mm of meshes that PyBullet
+    // casts against as convex hulls: 5 mm at the median and 2 cm in 95 of 100.
+    assert!(100 * agree >= 99 * total, "{agree} of {total}");
+    assert!(obstacle_px > 500 && pct(&mut obstacle_err, 0.5) < 1e-6 && pct(&mut obstacle_err, 1.0) < 5e-3);
+    assert!(within(&obstacle_err, 1e-4) >= 0.9);
+    assert!(pct(&mut robot_err, 0.5) < 0.005 && pct(&mut robot_err, 0.95) < 0.02 && robot_px > 500);
+    std::fs::remove_dir_all(dir).unwrap();
+}
