@@ -8,23 +8,13 @@
 
 use std::time::Instant;
 
+use pgvl_panda::PandaChecker;
 use pgvl_panda::kinematics::{DOF, VAMP_LIMITS};
-use pgvl_panda::{Obstacle, PandaChecker};
 use pgvl_plan::{BatchValidityChecker, ValidityChecker};
 use pgvl_world::SplitMix64;
-use serde::Deserialize;
 
-#[derive(Deserialize)]
-struct Problem {
-    start: [f64; DOF],
-    goal: [f64; DOF],
-    obstacles: Vec<Obstacle>,
-}
-
-#[derive(Deserialize)]
-struct File {
-    sets: std::collections::BTreeMap<String, Vec<Problem>>,
-}
+#[path = "common/mbm.rs"]
+mod mbm;
 
 /// Microseconds per state of `check` over `states`.
 fn per_state(states: &[f64], mut check: impl FnMut(&[f64])) -> f64 {
@@ -35,7 +25,7 @@ fn per_state(states: &[f64], mut check: impl FnMut(&[f64])) -> f64 {
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let path = std::env::args().nth(1).ok_or("usage: check_speed MBM.json")?;
-    let file: File = serde_json::from_str(&std::fs::read_to_string(&path)?)?;
+    let file = mbm::read(&path)?;
     let bare = PandaChecker::with_hand(&[], 0.0, 0.065)?.with_limits(VAMP_LIMITS)?;
     let mut rng = SplitMix64::new(3);
     let uniform: Vec<f64> = (0..100_000 * DOF)

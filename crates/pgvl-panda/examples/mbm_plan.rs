@@ -15,26 +15,16 @@
 use std::collections::BTreeMap;
 use std::time::Instant;
 
-use pgvl_panda::kinematics::{DOF, VAMP_LIMITS};
-use pgvl_panda::{Motions, Obstacle, PandaChecker};
+use pgvl_panda::kinematics::VAMP_LIMITS;
+use pgvl_panda::{Motions, PandaChecker};
 use pgvl_plan::{
     BoxSpace, RrtConnectConfig, StateSpace, path_length, reduce_vertices, rrt_connect, shortcut,
 };
 use pgvl_world::SplitMix64;
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 
-#[derive(Deserialize)]
-struct Problem {
-    id: usize,
-    start: [f64; DOF],
-    goal: [f64; DOF],
-    obstacles: Vec<Obstacle>,
-}
-
-#[derive(Deserialize)]
-struct File {
-    sets: BTreeMap<String, Vec<Problem>>,
-}
+#[path = "common/mbm.rs"]
+mod mbm;
 
 #[derive(Serialize)]
 struct Planned {
@@ -81,7 +71,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let batched = std::env::var_os("ONE_BY_ONE").is_none();
     // Random shortcuts tried in a row without gain before the simplification stops.
     let patience: usize = std::env::var("PATIENCE").map_or(Ok(PATIENCE), |v| v.parse())?;
-    let file: File = serde_json::from_str(&std::fs::read_to_string(&input)?)?;
+    let file = mbm::read(&input)?;
     let space = BoxSpace::new(&VAMP_LIMITS);
     let resolution = 1.0 / 32.0;
     let cfg = RrtConnectConfig { range: Some(1.0), resolution, ..RrtConnectConfig::default() };

@@ -5,28 +5,18 @@
 //! `cargo run --release -p pgvl-panda --example mbm_states -- MBM.json [OPENING]`, OPENING each
 //! finger's distance from the middle (default 0.065 m, as the problems' requests hold them).
 
-use pgvl_panda::{Obstacle, PandaChecker, kinematics::DOF};
+use pgvl_panda::PandaChecker;
 use pgvl_plan::ValidityChecker;
-use serde::Deserialize;
 
-#[derive(Deserialize)]
-struct Problem {
-    start: [f64; DOF],
-    goal: [f64; DOF],
-    obstacles: Vec<Obstacle>,
-}
-
-#[derive(Deserialize)]
-struct File {
-    sets: std::collections::BTreeMap<String, Vec<Problem>>,
-}
+#[path = "common/mbm.rs"]
+mod mbm;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let path = std::env::args()
         .nth(1)
         .ok_or("usage: mbm_states MBM.json [OPENING] (MBM.json from scripts/mbm_to_json.py)")?;
     let opening: f64 = std::env::args().nth(2).map_or(Ok(0.065), |a| a.parse())?;
-    let file: File = serde_json::from_str(&std::fs::read_to_string(&path)?)?;
+    let file = mbm::read(&path)?;
     println!(
         "| set | problems | start valid | goal valid | start: limits / obstacle / itself | goal: limits / obstacle / itself |"
     );

@@ -139,12 +139,18 @@ fn table_top(p: &Place, half: [f64; 2], height: f64, out: &mut Vec<Obstacle>) {
     }
 }
 
-fn table(d: &mut Draw) -> (Vec<Obstacle>, Region) {
+/// A table in front of the arm, its top `height` high: its frame, half sides and obstacles.
+fn a_table(d: &mut Draw, height: [f64; 2]) -> (Place, [f64; 2], f64, Vec<Obstacle>) {
     let p = Place { at: [d.u([0.5, 0.65]), d.u([-0.15, 0.15]), 0.0], yaw: d.u([-0.3, 0.3]) };
     let half = [d.u([0.2, 0.3]), d.u([0.3, 0.45])];
-    let height = d.u([0.15, 0.45]);
+    let height = d.u(height);
     let mut out = Vec::new();
     table_top(&p, half, height, &mut out);
+    (p, half, height, out)
+}
+
+fn table(d: &mut Draw) -> (Vec<Obstacle>, Region) {
+    let (p, half, height, mut out) = a_table(d, [0.15, 0.45]);
     // Objects on the table, clear of the middle, where the target is.
     for _ in 0..d.int([2, 5]) {
         let side = if d.rng.below(2) == 0 { -1.0 } else { 1.0 };
@@ -162,11 +168,7 @@ fn table(d: &mut Draw) -> (Vec<Obstacle>, Region) {
 }
 
 fn table_under(d: &mut Draw) -> (Vec<Obstacle>, Region) {
-    let p = Place { at: [d.u([0.5, 0.65]), d.u([-0.15, 0.15]), 0.0], yaw: d.u([-0.3, 0.3]) };
-    let half = [d.u([0.2, 0.3]), d.u([0.3, 0.45])];
-    let height = d.u([0.5, 0.7]);
-    let mut out = Vec::new();
-    table_top(&p, half, height, &mut out);
+    let (p, _, height, out) = a_table(d, [0.5, 0.7]);
     let target = Region { centre: p.point([0.0, 0.0, height - 0.2]), half_extents: [0.06, 0.06, 0.04] };
     (out, target)
 }
