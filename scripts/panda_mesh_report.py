@@ -17,7 +17,8 @@ meshes through tests/python/panda_pybullet.py).
         bench/vamp/mbm_vamp.py), each motion between its waypoints cut into states at most 1/32
         rad apart (the planners' resolution), checked at mesh level against its problem's
         obstacles and for self-collision (the 21 pairs), the fingers OPENING apart (default
-        0.065 m): per set, the paths, and those with a state in collision.
+        0.065 m): per set, the paths, those with a state in collision, and the deepest
+        penetration into an obstacle along them (FCL's contact estimate).
 """
 
 import json
@@ -127,6 +128,7 @@ def paths(mbm_path, plans_path, opening):
     for name, rows in plans.items():
         by_id = {p["id"]: p for p in problems[name]}
         checked = states = 0
+        deepest = 0.0
         bad = {"obstacle": 0, "itself": 0, "either": 0}
         for row in rows:
             if not row.get("solved") or not row.get("path"):
@@ -134,26 +136,29 @@ def paths(mbm_path, plans_path, opening):
             obstacles = m.obstacles(by_id[row["id"]]["obstacles"])
             path = np.array(row["path"], dtype=float)
             hit = {"obstacle": False, "itself": False}
+            depth = 0.0
             for a, b in zip(path[:-1], path[1:]):
                 n = max(1, int(np.ceil(np.linalg.norm(b - a) * 32.0)))
                 for t in np.arange(n + 1) / n:
                     states += 1
-                    h, own = m.check(list(a + t * (b - a)), obstacles, SELF_PAIRS, opening)
+                    q = list(a + t * (b - a))
+                    h, own = m.check(q, obstacles, SELF_PAIRS, opening)
                     hit["obstacle"] |= h
                     hit["itself"] |= any(own)
-                    if all(hit.values()):
-                        break
-                if all(hit.values()):
-                    break
+                    if h:
+                        depth = max(depth, pp.deepest(m, q, obstacles, opening))
+            deepest = max(deepest, depth)
             checked += 1
             for k in ("obstacle", "itself"):
                 bad[k] += int(hit[k])
             bad["either"] += int(any(hit.values()))
             if any(hit.values()):
                 what = " and ".join(k for k, v in hit.items() if v)
-                print(f"  {name} problem {row['id']}: a state of its path touches {what} at mesh level")
+                print(f"  {name} problem {row['id']}: a state of its path touches {what} at mesh level"
+                      f" (deepest into an obstacle {depth * 1000:.1f} mm)")
         print(f"{name}: {checked} paths ({states} states) checked at mesh level, {bad['either']} with a state "
-              f"in collision ({bad['obstacle']} touching an obstacle, {bad['itself']} the arm itself)")
+              f"in collision ({bad['obstacle']} touching an obstacle, {bad['itself']} the arm itself; deepest into an "
+              f"obstacle {deepest * 1000:.1f} mm)")
 
 
 def main():

@@ -150,6 +150,26 @@ class Meshes:
         return hit, [touches(objects[a], objects[b]) for a, b in pairs]
 
 
+def deepest(m, q, obstacles, opening=0.0):
+    """The deepest penetration (metres; 0 when none) of a link's mesh into an obstacle at `q`,
+    as FCL's contacts estimate it."""
+    fcl, np = m.fcl, m.np
+    set_config(m.robot, q, opening)
+    request = fcl.CollisionRequest(num_max_contacts=32, enable_contact=True)
+    worst = 0.0
+    for link in MESH_LINKS:
+        pos, orn = link_pose(m.robot, m.index[link])
+        rot = np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
+        if link == "panda_rightfinger":
+            rot = rot @ np.diag([-1.0, -1.0, 1.0])
+        body = fcl.CollisionObject(m.models[link], fcl.Transform(rot, np.array(pos)))
+        for o in obstacles:
+            result = fcl.CollisionResult()
+            if fcl.collide(body, o, request, result):
+                worst = max([worst] + [c.penetration_depth for c in result.contacts])
+    return worst
+
+
 def meshes(data):
     m = Meshes()
     obstacles = m.obstacles(data.get("obstacles", []))
