@@ -3,7 +3,7 @@ the model is conservative (every point of each link's triangle mesh lies inside 
 spheres) and tight (no fine sphere reaches more than its link's tolerance beyond the mesh).
 
     pip install trimesh pybullet numpy scipy
-    python3 scripts/panda_spheres.py > crates/pgvl-panda/src/spheres/table.rs   # about a minute
+    python3 scripts/panda_spheres.py > crates/pgvl-panda/src/spheres/table.rs
     cargo fmt -p pgvl-panda
 
 For each link the mesh of `pybullet_data/franka_panda/meshes/collision` (the right finger's

@@ -2,7 +2,7 @@
 //! `pybullet_data` through PyBullet (`tests/python/panda_pybullet.py`). Needs `python3` with
 //! `pybullet` (`pip install -r tests/python/requirements.txt`); `PGVL_PYTHON` picks another.
 //! The collision checks draw 3,000 configurations each; `PGVL_PANDA_CONFIGS=N` draws `N`
-//! instead (the benchmark of docs/panda.md: 100,000, about three minutes in all).
+//! instead (the benchmark of docs/panda.md: 100,000).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
