@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 use crate::kinematics::{DOF, Frames, forward_open};
 use crate::math::{Vec3, add, dot, norm, scale, sub};
 use crate::obstacle::{Obstacle, Shape, ShapeKind};
-use crate::spheres::{COARSE, FINE, LINK_NODES, LINKS, MID, Sphere};
+use crate::spheres::{COARSE, FINE, LINK_NODES, MID, Sphere};
 
 /// A pinhole camera looking from `eye` at `target`, `up` upwards in the image.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -55,7 +55,7 @@ impl Default for Camera {
 pub enum Label {
     /// Nothing within the far plane.
     None,
-    /// A link of the arm (an index into [`LINKS`]).
+    /// A link of the arm (an index into [`LINKS`](crate::spheres::LINKS)).
     Robot(u8),
     /// An obstacle (its index in the scene).
     Obstacle(u16),
@@ -119,24 +119,19 @@ impl Camera {
         Ok(())
     }
 
-    /// The camera's axes: right, down and forward (unit, base frame).
-    fn axes(&self) -> [Vec3; 3] {
+    /// The camera's axes and focal length, for its rays.
+    fn pinhole(&self) -> Pinhole {
         let forward = unit(sub(self.target, self.eye));
         let right = unit(cross(forward, self.up));
         let down = cross(forward, right);
-        [right, down, forward]
+        let focal = 0.5 * self.height as f64 / (0.5 * self.fov_deg.to_radians()).tan();
+        Pinhole { axes: [right, down, forward], focal, size: [self.width, self.height] }
     }
 
     /// The ray of pixel (`row`, `col`) through its centre: a unit direction, and the cosine to
     /// the optical axis (depth = distance along the ray × the cosine).
     pub fn ray(&self, row: usize, col: usize) -> (Vec3, f64) {
-        let [right, down, forward] = self.axes();
-        let f = 0.5 * self.height as f64 / (0.5 * self.fov_deg.to_radians()).tan();
-        let x = col as f64 + 0.5 - 0.5 * self.width as f64;
-        let y = row as f64 + 0.5 - 0.5 * self.height as f64;
-        let d = add(add(scale(forward, f), scale(right, x)), scale(down, y));
-        let dir = unit(d);
-        (dir, dot(dir, forward))
+        self.pinhole().ray(row, col)
     }
 
     /// The depth image of the arm at `q` (fingers `opening` from the middle) among `obstacles`
@@ -146,9 +141,10 @@ impl Camera {
         let frames = forward_open(q, opening);
         let n = self.width * self.height;
         let (mut depth, mut labels) = (vec![self.far as f32; n], vec![Label::None; n]);
+        let pinhole = self.pinhole();
         for row in 0..self.height {
             for col in 0..self.width {
-                let (dir, cos) = self.ray(row, col);
+                let (dir, cos) = pinhole.ray(row, col);
                 let mut best = (self.far / cos, Label::None);
                 for (i, s) in shapes.iter().enumerate() {
                     if let Some(t) = ray_shape(s, self.eye, dir)
@@ -174,13 +170,14 @@ impl Camera {
     /// point cloud holds, segmented.
     pub fn point_cloud(&self, image: &DepthImage) -> Vec<(Vec3, Label)> {
         let mut out = Vec::new();
+        let pinhole = self.pinhole();
         for row in 0..image.height {
             for col in 0..image.width {
                 let k = row * image.width + col;
                 if image.labels[k] == Label::None {
                     continue;
                 }
-                let (dir, cos) = self.ray(row, col);
+                let (dir, cos) = pinhole.ray(row, col);
                 out.push((add(self.eye, scale(dir, f64::from(image.depth[k]) / cos)), image.labels[k]));
             }
         }
@@ -213,6 +210,25 @@ impl DepthImage {
                 base.map(|c| (255.0 * (c * light).clamp(0.0, 1.0)) as u8)
             })
             .collect()
+    }
+}
+
+/// A camera's axes (right, down, forward: unit, base frame), focal length (pixels) and size.
+struct Pinhole {
+    axes: [Vec3; 3],
+    focal: f64,
+    size: [usize; 2],
+}
+
+impl Pinhole {
+    /// See [`Camera::ray`].
+    fn ray(&self, row: usize, col: usize) -> (Vec3, f64) {
+        let [right, down, forward] = self.axes;
+        let x = col as f64 + 0.5 - 0.5 * self.size[0] as f64;
+        let y = row as f64 + 0.5 - 0.5 * self.size[1] as f64;
+        let d = add(add(scale(forward, self.focal), scale(right, x)), scale(down, y));
+        let dir = unit(d);
+        (dir, dot(dir, forward))
     }
 }
 
@@ -300,7 +316,7 @@ fn ray_shape(shape: &Shape, o: Vec3, d: Vec3) -> Option<f64> {
 }
 
 /// The nearest fine sphere of the arm the ray meets before `limit`, and its link (an index into
-/// [`LINKS`]); a node whose sphere the ray misses, or meets only beyond the best so far, is
+/// [`LINKS`](crate::spheres::LINKS)); a node whose sphere the ray misses, or meets only beyond the best so far, is
 /// passed over with its children.
 fn ray_robot(frames: &Frames, o: Vec3, d: Vec3, limit: f64) -> Option<(f64, usize)> {
     let mut best: Option<(f64, usize)> = None;
@@ -338,7 +354,6 @@ fn ray_robot(frames: &Frames, o: Vec3, d: Vec3, limit: f64) -> Option<(f64, usiz
             }
         }
     }
-    debug_assert!(best.is_none_or(|(_, k)| k < LINKS.len()));
     best
 }
 
@@ -347,6 +362,7 @@ mod tests {
     use super::*;
     use crate::kinematics::JOINT_LIMITS;
     use crate::scene::READY;
+    use crate::spheres::LINKS;
 
     #[test]
     fn rays_hit_each_shape_where_the_geometry_says() {

@@ -255,33 +255,10 @@ fn any<const N: usize>(m: &[bool; N]) -> bool {
     m.iter().any(|&b| b)
 }
 
+/// Whether sphere `s` of `frame`, grown by `grow`, touches `o` in any lane.
 #[inline(always)]
-fn not<const N: usize>(a: [bool; N]) -> [bool; N] {
-    a.map(|b| !b)
-}
-
-#[inline(always)]
-fn or_into<const N: usize>(into: &mut [bool; N], a: [bool; N]) {
-    for l in 0..N {
-        into[l] |= a[l];
-    }
-}
-
-#[inline(always)]
-fn and<const N: usize>(a: [bool; N], b: [bool; N]) -> [bool; N] {
-    std::array::from_fn(|l| a[l] && b[l])
-}
-
-/// The lanes of `mask` in which sphere `s` of `frame`, grown by `grow`, touches `o`.
-#[inline(always)]
-fn test<const N: usize>(
-    frame: &Frame<N>,
-    s: &Sphere,
-    grow: f32,
-    o: &LaneShape,
-    mask: [bool; N],
-) -> [bool; N] {
-    and(mask, touches(o, &frame.apply(s.centre), s.radius as f32 + grow))
+fn test<const N: usize>(frame: &Frame<N>, s: &Sphere, grow: f32, o: &LaneShape) -> bool {
+    any(&touches(o, &frame.apply(s.centre), s.radius as f32 + grow))
 }
 
 /// Sphere `s` of link `k` placed by the frames `f`: its centre per lane and its radius grown
@@ -291,10 +268,10 @@ fn at<const N: usize>(f: &LinkFrames<N>, k: usize, s: &Sphere, grow: f32) -> (Po
     (f[k].apply(s.centre), s.radius as f32 + grow)
 }
 
-/// The lanes of `mask` in which two placed spheres overlap.
+/// Whether two placed spheres overlap in any lane.
 #[inline(always)]
-fn meet<const N: usize>(x: &(Points<N>, f32), y: &(Points<N>, f32), mask: [bool; N]) -> [bool; N] {
-    and(mask, overlap(&x.0, x.1, &y.0, y.1))
+fn meet<const N: usize>(x: &(Points<N>, f32), y: &(Points<N>, f32)) -> bool {
+    any(&overlap(&x.0, x.1, &y.0, y.1))
 }
 
 /// Whether two balls overlap in each lane.
@@ -308,145 +285,11 @@ fn overlap<const N: usize>(a: &Points<N>, ra: f32, b: &Points<N>, rb: f32) -> [b
 }
 
 impl PandaChecker {
-    /// The lanes of `live` in which a fine sphere (grown by the margin) overlaps an obstacle;
-    /// the tree is descended only under the nodes that do, in the lanes where they do.
-    #[inline(always)]
-    pub(crate) fn obstacle_lanes<const N: usize>(&self, f: &LinkFrames<N>, live: [bool; N]) -> [bool; N] {
-        let m = self.margin as f32;
-        let mut hit = [false; N];
-        for (k, link) in LINK_NODES.iter().enumerate() {
-            let frame = &f[k];
-            let c = frame.apply(link.sphere.centre);
-            for o in self.obstacles.iter().map(|o| &o.lane) {
-                let open = std::array::from_fn(|l| live[l] && !hit[l]);
-                let m0 = and(open, touches(o, &c, link.sphere.radius as f32 + m + PADS[3]));
-                if !any(&m0) {
-                    continue;
-                }
-                for mid in &MID[link.children.clone()] {
-                    let m1 = test(frame, &mid.sphere, m + PADS[2], o, m0);
-                    if !any(&m1) {
-                        continue;
-                    }
-                    for coarse in &COARSE[mid.children.clone()] {
-                        let m2 = test(frame, &coarse.sphere, m + PADS[1], o, and(m1, not(hit)));
-                        if !any(&m2) {
-                            continue;
-                        }
-                        for s in &FINE[coarse.children.clone()] {
-                            or_into(&mut hit, test(frame, s, m + PADS[0], o, m2));
-                        }
-                    }
-                }
-            }
-        }
-        hit
-    }
-
-    /// The lanes of `live` in which two fine spheres of a pair checked by spheres overlap: each
-    /// level of one link's tree tested against the node of the other's it must meet.
-    #[inline(always)]
-    pub(crate) fn self_lanes<const N: usize>(&self, f: &LinkFrames<N>, live: [bool; N]) -> [bool; N] {
-        let mut hit = [false; N];
-        for &(a, b) in &self.pairs {
-            let (la, lb): (&Node, &Node) = (&LINK_NODES[a], &LINK_NODES[b]);
-            let (pa, pb) = (at(f, a, &la.sphere, PADS[3]), at(f, b, &lb.sphere, PADS[3]));
-            let m0 = meet(&pa, &pb, std::array::from_fn(|l| live[l] && !hit[l]));
-            if !any(&m0) {
-                continue;
-            }
-            for ma in &MID[la.children.clone()] {
-                let qa = at(f, a, &ma.sphere, PADS[2]);
-                let m1 = meet(&qa, &pb, m0);
-                if !any(&m1) {
-                    continue;
-                }
-                for mb in &MID[lb.children.clone()] {
-                    let qb = at(f, b, &mb.sphere, PADS[2]);
-                    let m2 = meet(&qa, &qb, and(m1, not(hit)));
-                    if !any(&m2) {
-                        continue;
-                    }
-                    for ca in &COARSE[ma.children.clone()] {
-                        let ra = at(f, a, &ca.sphere, PADS[1]);
-                        let m3 = meet(&ra, &qb, m2);
-                        if !any(&m3) {
-                            continue;
-                        }
-                        for cb in &COARSE[mb.children.clone()] {
-                            let rb = at(f, b, &cb.sphere, PADS[1]);
-                            let m4 = meet(&ra, &rb, and(m3, not(hit)));
-                            if !any(&m4) {
-                                continue;
-                            }
-                            for sa in &FINE[ca.children.clone()] {
-                                let ta = at(f, a, sa, PADS[0]);
-                                let m5 = meet(&ta, &rb, m4);
-                                if !any(&m5) {
-                                    continue;
-                                }
-                                for sb in &FINE[cb.children.clone()] {
-                                    or_into(&mut hit, meet(&ta, &at(f, b, sb, PADS[0]), m5));
-                                }
-                            }
-                        }
-                    }
-                }
-            }
-        }
-        hit
-    }
-
-    /// The lanes whose configuration (`q(joint, lane)`) is invalid: outside the joint limits,
-    /// the wrist's table marked, an obstacle touched or a pair touching. Lanes after the first
-    /// invalid one found are left unfinished (reported valid) when `first_only`.
-    #[inline(always)]
-    pub(crate) fn invalid_lanes<const N: usize>(
-        &self,
-        q: impl Fn(usize, usize) -> f64,
-        first_only: bool,
-    ) -> [bool; N] {
-        let q: [[f64; N]; DOF] = std::array::from_fn(|j| std::array::from_fn(|l| q(j, l)));
-        let mut bad = [false; N];
-        for l in 0..N {
-            let mut inside = true;
-            for j in 0..DOF {
-                let [lo, hi] = self.limits[j];
-                inside &= q[j][l] >= lo && q[j][l] <= hi;
-            }
-            bad[l] = !inside || wrist::hits(q[5][l], q[6][l]);
-        }
-        let live = |bad: &[bool; N]| -> [bool; N] {
-            let first = if first_only { bad.iter().position(|&b| b).unwrap_or(N) } else { N };
-            std::array::from_fn(|l| !bad[l] && l < first)
-        };
-        let open = live(&bad);
-        if !any(&open) {
-            return bad;
-        }
-        let f = link_frames(&q, self.opening);
-        let h = self.obstacle_lanes(&f, open);
-        for l in 0..N {
-            bad[l] |= h[l];
-        }
-        let open = live(&bad);
-        if !any(&open) {
-            return bad;
-        }
-        let h = self.self_lanes(&f, open);
-        for l in 0..N {
-            bad[l] |= h[l];
-        }
-        bad
-    }
-}
-
-impl PandaChecker {
-    /// Whether any lane's configuration is invalid: the lanes' verdicts of
-    /// [`invalid_lanes`](Self::invalid_lanes) or-ed together, each lane's tests the same
-    /// arithmetic, with no masks. A node is descended into when it touches in any lane (a lane it
-    /// misses cannot touch its children, which it encloses), and the check stops at the first
-    /// contact in any lane.
+    /// Whether any lane's configuration is invalid: outside the joint limits, the wrist's table
+    /// marked, an obstacle touched or a pair touching. Each lane's tests are the same arithmetic
+    /// whatever `N` is, so a batch's answer is its lanes' one-by-one answers or-ed together. A
+    /// node is descended into when it touches in any lane (a lane it misses cannot touch its
+    /// children, which it encloses), and the check stops at the first contact in any lane.
     #[inline(always)]
     pub(crate) fn any_invalid<const N: usize>(&self, q: &[[f64; N]; DOF]) -> bool {
         for l in 0..N {
@@ -460,8 +303,13 @@ impl PandaChecker {
             }
         }
         let f = link_frames(q, self.opening);
+        self.any_obstacle_hit(&f) || self.any_self_hit(&f)
+    }
+
+    /// Whether a fine sphere (grown by the margin) overlaps an obstacle in any lane.
+    #[inline(always)]
+    pub(crate) fn any_obstacle_hit<const N: usize>(&self, f: &LinkFrames<N>) -> bool {
         let m = self.margin as f32;
-        let all = [true; N];
         // The hand's end first: it is where the arm meets objects most.
         for k in (0..LINK_NODES.len()).rev() {
             let (link, frame) = (&LINK_NODES[k], &f[k]);
@@ -471,15 +319,15 @@ impl PandaChecker {
                     continue;
                 }
                 for mid in &MID[link.children.clone()] {
-                    if !any(&test(frame, &mid.sphere, m + PADS[2], o, all)) {
+                    if !test(frame, &mid.sphere, m + PADS[2], o) {
                         continue;
                     }
                     for coarse in &COARSE[mid.children.clone()] {
-                        if !any(&test(frame, &coarse.sphere, m + PADS[1], o, all)) {
+                        if !test(frame, &coarse.sphere, m + PADS[1], o) {
                             continue;
                         }
                         for s in &FINE[coarse.children.clone()] {
-                            if any(&test(frame, s, m + PADS[0], o, all)) {
+                            if test(frame, s, m + PADS[0], o) {
                                 return true;
                             }
                         }
@@ -487,39 +335,46 @@ impl PandaChecker {
                 }
             }
         }
+        false
+    }
+
+    /// Whether two fine spheres of a pair checked by spheres overlap in any lane: each level of
+    /// one link's tree tested against the node of the other's it must meet.
+    #[inline(always)]
+    pub(crate) fn any_self_hit<const N: usize>(&self, f: &LinkFrames<N>) -> bool {
         for &(a, b) in &self.pairs {
             let (la, lb): (&Node, &Node) = (&LINK_NODES[a], &LINK_NODES[b]);
-            let pb = at(&f, b, &lb.sphere, PADS[3]);
-            if !any(&meet(&at(&f, a, &la.sphere, PADS[3]), &pb, all)) {
+            let pb = at(f, b, &lb.sphere, PADS[3]);
+            if !meet(&at(f, a, &la.sphere, PADS[3]), &pb) {
                 continue;
             }
             for ma in &MID[la.children.clone()] {
-                let qa = at(&f, a, &ma.sphere, PADS[2]);
-                if !any(&meet(&qa, &pb, all)) {
+                let qa = at(f, a, &ma.sphere, PADS[2]);
+                if !meet(&qa, &pb) {
                     continue;
                 }
                 for mb in &MID[lb.children.clone()] {
-                    let qb = at(&f, b, &mb.sphere, PADS[2]);
-                    if !any(&meet(&qa, &qb, all)) {
+                    let qb = at(f, b, &mb.sphere, PADS[2]);
+                    if !meet(&qa, &qb) {
                         continue;
                     }
                     for ca in &COARSE[ma.children.clone()] {
-                        let ra = at(&f, a, &ca.sphere, PADS[1]);
-                        if !any(&meet(&ra, &qb, all)) {
+                        let ra = at(f, a, &ca.sphere, PADS[1]);
+                        if !meet(&ra, &qb) {
                             continue;
                         }
                         for cb in &COARSE[mb.children.clone()] {
-                            let rb = at(&f, b, &cb.sphere, PADS[1]);
-                            if !any(&meet(&ra, &rb, all)) {
+                            let rb = at(f, b, &cb.sphere, PADS[1]);
+                            if !meet(&ra, &rb) {
                                 continue;
                             }
                             for sa in &FINE[ca.children.clone()] {
-                                let ta = at(&f, a, sa, PADS[0]);
-                                if !any(&meet(&ta, &rb, all)) {
+                                let ta = at(f, a, sa, PADS[0]);
+                                if !meet(&ta, &rb) {
                                     continue;
                                 }
                                 for sb in &FINE[cb.children.clone()] {
-                                    if any(&meet(&ta, &at(&f, b, sb, PADS[0]), all)) {
+                                    if meet(&ta, &at(f, b, sb, PADS[0])) {
                                         return true;
                                     }
                                 }

@@ -143,7 +143,7 @@ impl PandaChecker {
     /// Whether the model's fine spheres at `q` (each grown by the margin) overlap an obstacle.
     pub fn hits_obstacle(&self, q: &[f64; DOF]) -> bool {
         let f = lanes::link_frames(&q.map(|v| [v]), self.opening);
-        self.obstacle_lanes::<1>(&f, [true])[0]
+        self.any_obstacle_hit::<1>(&f)
     }
 
     /// The least gap at `q` between a fine sphere of the model and an obstacle (negative where
@@ -159,7 +159,7 @@ impl PandaChecker {
     /// Whether two links of a [`SELF_PAIRS`] pair touch at `q`.
     pub fn hits_itself(&self, q: &[f64; DOF]) -> bool {
         let f = lanes::link_frames(&q.map(|v| [v]), self.opening);
-        wrist::hits(q[5], q[6]) || self.self_lanes::<1>(&f, [true])[0]
+        wrist::hits(q[5], q[6]) || self.any_self_hit::<1>(&f)
     }
 
     /// The check of a batch, for the portable build (inlined into
@@ -172,9 +172,14 @@ impl PandaChecker {
         for group in (0..count).step_by(LANES) {
             // A last, short group repeats its last state in the unused lanes.
             let at = |l: usize| (group + l).min(count - 1) * DOF;
-            let bad = self.invalid_lanes::<LANES>(|j, l| states[at(l) + j], true);
-            if let Some(l) = (0..LANES).find(|&l| bad[l] && group + l < count) {
-                return Some(group + l);
+            let lanes: [[f64; LANES]; DOF] =
+                std::array::from_fn(|j| std::array::from_fn(|l| states[at(l) + j]));
+            // The batch first; where it fails, its states one by one (the same verdicts).
+            if self.any_invalid(&lanes) {
+                let first = (0..LANES.min(count - group)).find(|&l| self.any_invalid(&lanes.map(|j| [j[l]])));
+                if let Some(l) = first {
+                    return Some(group + l);
+                }
             }
         }
         None
@@ -193,7 +198,8 @@ fn first_invalid_avx2(checker: &PandaChecker, states: &[f64]) -> Option<usize> {
 
 impl ValidityChecker for PandaChecker {
     fn is_valid(&self, q: &[f64]) -> bool {
-        q.len() == DOF && !self.invalid_lanes::<1>(|j, _| q[j], false)[0]
+        let Ok(q) = <&[f64; DOF]>::try_from(q) else { return false };
+        !self.any_invalid(&q.map(|v| [v]))
     }
 }
 
@@ -220,8 +226,7 @@ mod tests {
     use super::*;
     use crate::kinematics::VAMP_LIMITS;
 
-    /// A configuration the Panda's documentation shows as its ready pose.
-    const READY: [f64; DOF] = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785];
+    use crate::scene::READY;
 
     #[test]
     fn the_ready_pose_is_free_and_a_box_at_the_hand_blocks_it() {

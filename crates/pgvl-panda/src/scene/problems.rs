@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use super::Scene;
 use crate::checker::{Motions, PandaChecker};
-use crate::kinematics::{DOF, Link, forward};
+use crate::kinematics::DOF;
 use crate::math::{Vec3, norm, sub};
 use pgvl_plan::ValidityChecker;
 
@@ -60,7 +60,7 @@ impl Default for DrawConfig {
 
 /// The tool centre point at `q`.
 fn tcp(q: &[f64; DOF]) -> Vec3 {
-    forward(q)[Link::Tcp as usize].pos
+    crate::tcp(q).pos
 }
 
 /// Moves `q` so that its tool centre point approaches `target`: damped least squares on the
