@@ -87,7 +87,7 @@ fn path(p: &Path) -> &str {
 fn the_example_binary_lists_and_runs_its_world() {
     let worlds = pgvl_line(&["worlds"]);
     let names: Vec<&str> = worlds.lines().filter_map(|l| l.split_whitespace().next()).collect();
-    assert_eq!(names, ["grid", "reacher", "grid-obstacles", "arm-obstacles", "line"], "{worlds}");
+    assert_eq!(names, ["grid", "reacher", "grid-obstacles", "arm-obstacles", "panda", "line"], "{worlds}");
     let help = Command::new(env!("CARGO_BIN_EXE_pgvl-line")).args(["generate", "--help"]).output().unwrap();
     assert!(String::from_utf8_lossy(&help.stdout).contains("line"));
 

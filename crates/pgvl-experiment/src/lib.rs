@@ -47,9 +47,9 @@ pub mod __private {
 }
 pub use registry::{
     ReproduceRun, Studied, Study, WorldConfig, WorldInfo, WorldPlugin, check_dataset_config, dataset_source,
-    plugin, plugins, register, worlds,
+    plugin, plugins, register, register_built_in, worlds,
 };
 pub use worlds::{
-    ArmObstaclesGenerateConfig, Envelope, GridGenerateConfig, GridObstaclesGenerateConfig,
-    ReacherGenerateConfig, WorldEntry, WorldExpert,
+    ArmObstaclesGenerateConfig, Envelope, GridGenerateConfig, GridObstaclesGenerateConfig, PandaData,
+    PandaExpert, ReacherGenerateConfig, WorldEntry, WorldExpert,
 };

@@ -14,18 +14,32 @@ use crate::dagger::DatasetSource;
 use crate::reproduce::{DemoResults, Observer, Results, SeedResults};
 use crate::settings::{ReproduceConfig, Scale};
 use crate::worlds::{
-    ArmObstaclesGenerateConfig, GridGenerateConfig, GridObstaclesGenerateConfig, ReacherGenerateConfig,
-    WorldEntry, WorldExpert,
+    ArmObstaclesGenerateConfig, GridGenerateConfig, GridObstaclesGenerateConfig, PandaData,
+    ReacherGenerateConfig, WorldEntry, WorldExpert,
 };
 use crate::{ExperimentError, Result};
 
 /// The built-in worlds, in `--help` order: one line per world.
-static BUILT_IN: [&dyn WorldPlugin; 4] = [
+static BUILT_IN: [&dyn WorldPlugin; 5] = [
     &Plugin::<GridGenerateConfig>(PhantomData),
     &Plugin::<ReacherGenerateConfig>(PhantomData),
     &Plugin::<GridObstaclesGenerateConfig>(PhantomData),
     &Plugin::<ArmObstaclesGenerateConfig>(PhantomData),
+    &Plugin::<PandaData>(PhantomData),
 ];
+
+/// Makes [`AnyWorld::from_meta`] build the built-in worlds that `pgvl-world` does not know
+/// itself (the Panda), once per process; every function of this module that lists worlds calls
+/// it, and so does `pgvl::main`.
+pub fn register_built_in() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        for p in BUILT_IN {
+            // A built-in default that cannot build is a bug the registry's tests catch.
+            let _ = p.register_world();
+        }
+    });
+}
 
 /// The worlds added with [`register`], in the order they were added.
 static REGISTERED: RwLock<Vec<&'static dyn WorldPlugin>> = RwLock::new(Vec::new());
@@ -68,12 +82,9 @@ pub fn register<W: WorldEntry>() -> Result<()> {
             W::NAME
         )));
     }
-    // The world's own type, under the name its datasets record, for readers of metadata.
-    let spec = W::default().world()?.spec().name;
-    if !matches!(spec, pgvl_world::GridWorld::NAME | pgvl_world::ReacherWorld::NAME) {
-        pgvl_world::register_world(spec, build_world::<W>);
-    }
+    register_built_in();
     let plugin: &'static dyn WorldPlugin = &Plugin::<W>(PhantomData);
+    plugin.register_world()?;
     let mut list = REGISTERED.write().unwrap_or_else(std::sync::PoisonError::into_inner);
     list.retain(|p| p.name() != W::NAME);
     list.push(plugin);
@@ -95,6 +106,7 @@ fn build_world<W: WorldEntry>(params: &str) -> std::result::Result<Box<dyn DynWo
 
 /// Every world: the built-in ones, then the registered ones.
 pub fn plugins() -> Vec<&'static dyn WorldPlugin> {
+    register_built_in();
     let registered = REGISTERED.read().unwrap_or_else(std::sync::PoisonError::into_inner);
     BUILT_IN.iter().copied().chain(registered.iter().copied()).collect()
 }
@@ -120,6 +132,9 @@ pub trait WorldPlugin: Send + Sync {
     fn name(&self) -> &'static str;
     /// Names, help and report shape.
     fn info(&self) -> WorldInfo;
+    /// Registers the world's own type with [`pgvl_world::register_world`] under the name its
+    /// datasets record, for readers of metadata (nothing for `pgvl-world`'s own worlds).
+    fn register_world(&self) -> Result<()>;
     /// The `generate` config's defaults.
     fn default_config(&self) -> Box<dyn WorldConfig>;
     /// The `generate` config from its layers (see [`WorldEntry::resolve`]), checked.
@@ -236,6 +251,13 @@ impl<W: WorldEntry> WorldPlugin for Plugin<W> {
     }
     fn info(&self) -> WorldInfo {
         info::<W>()
+    }
+    fn register_world(&self) -> Result<()> {
+        let spec = W::default().world()?.spec().name;
+        if !matches!(spec, pgvl_world::GridWorld::NAME | pgvl_world::ReacherWorld::NAME) {
+            pgvl_world::register_world(spec, build_world::<W>);
+        }
+        Ok(())
     }
     fn default_config(&self) -> Box<dyn WorldConfig> {
         Box::new(Config(W::default()))

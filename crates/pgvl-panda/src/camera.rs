@@ -134,6 +134,24 @@ impl Camera {
         self.pinhole().ray(row, col)
     }
 
+    /// Where point `p` (base frame) appears in the image: `(column, row)` with pixel centres at
+    /// whole numbers (the top left pixel's centre is `(0, 0)`); `None` when `p` is not in front
+    /// of the camera. Call [`Camera::validate`] first.
+    pub fn project(&self, p: Vec3) -> Option<[f64; 2]> {
+        let pinhole = self.pinhole();
+        let [right, down, forward] = pinhole.axes;
+        let d = sub(p, self.eye);
+        let z = dot(d, forward);
+        if z <= 0.0 {
+            return None;
+        }
+        let [w, h] = pinhole.size.map(|s| s as f64);
+        Some([
+            pinhole.focal * dot(d, right) / z + 0.5 * w - 0.5,
+            pinhole.focal * dot(d, down) / z + 0.5 * h - 0.5,
+        ])
+    }
+
     /// The depth image of the arm at `q` (fingers `opening` from the middle) among `obstacles`
     /// (each validated first; see [`Obstacle::validate`]). Call [`Camera::validate`] first.
     pub fn depth(&self, obstacles: &[Obstacle], q: &[f64; DOF], opening: f64) -> DepthImage {
@@ -363,6 +381,18 @@ mod tests {
     use crate::kinematics::JOINT_LIMITS;
     use crate::scene::READY;
     use crate::spheres::LINKS;
+
+    #[test]
+    fn a_point_on_a_pixels_ray_projects_onto_that_pixel() {
+        let camera = Camera { width: 48, height: 32, ..Camera::default() };
+        camera.validate().unwrap();
+        for (row, col) in [(0, 0), (5, 40), (31, 47), (16, 24)] {
+            let (dir, _) = camera.ray(row, col);
+            let [c, r] = camera.project(add(camera.eye, scale(dir, 1.7))).unwrap();
+            assert!((c - col as f64).abs() < 1e-9 && (r - row as f64).abs() < 1e-9, "{row} {col}: {r} {c}");
+        }
+        assert!(camera.project(sub(camera.eye, sub(camera.target, camera.eye))).is_none());
+    }
 
     #[test]
     fn rays_hit_each_shape_where_the_geometry_says() {

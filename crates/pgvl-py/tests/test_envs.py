@@ -13,7 +13,33 @@ IDS = sorted(pgvl.ENV_IDS.values())
 
 def test_every_world_is_registered():
     assert set(pgvl.ENV_IDS) == set(pgvl.worlds())
-    assert {"pgvl/Grid-v0", "pgvl/Reacher-v0", "pgvl/GridObstacles-v0", "pgvl/ArmObstacles-v0"} == set(IDS)
+    assert {
+        "pgvl/Grid-v0",
+        "pgvl/Reacher-v0",
+        "pgvl/GridObstacles-v0",
+        "pgvl/ArmObstacles-v0",
+        "pgvl/Panda-v0",
+    } == set(IDS)
+
+
+def test_the_panda_observes_its_joints_goal_obstacles_and_a_depth_image():
+    env = gym.make("pgvl/Panda-v0")
+    obs, _ = env.reset(seed=0)
+    assert obs["x"].shape == (7,) and obs["goal"].shape == (7,) and obs["image"].shape == (64, 64, 1)
+    slots = obs["obstacles"]
+    assert slots.shape == (16, 14)
+    present = slots[:, 13] == 1
+    # Every scene family has five obstacles or more; an empty slot is all zeros.
+    assert present.sum() >= 5 and np.all(slots[~present] == 0)
+    # One kind per obstacle, and unit quaternions.
+    np.testing.assert_array_equal(slots[present, :3].sum(axis=1), 1)
+    np.testing.assert_allclose(np.linalg.norm(slots[present, 6:10], axis=1), 1, rtol=1e-5)
+    # The depth image sees the arm and the scene (0: nothing within the depth range).
+    assert (obs["image"] > 0).mean() > 0.1
+    assert isinstance(env.action_space, gym.spaces.Box) and env.action_space.shape == (7,)
+    np.testing.assert_allclose(env.action_space.high, 0.1)
+    with pytest.raises(ValueError, match="panda.families"):
+        gym.make("pgvl/Panda-v0", families=["kitchen"])
 
 
 @pytest.mark.parametrize("env_id", IDS)

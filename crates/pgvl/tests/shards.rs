@@ -22,9 +22,10 @@ fn generate(world: &str, out: &Path, extra: &[&str]) {
 #[test]
 fn merged_shards_are_byte_identical_to_an_unsharded_run() {
     let tmp = tempfile::tempdir().unwrap();
-    // The grid among rectangles (A*) and the arm among circles (RRT-Connect, redrawn episodes,
-    // images in demo and test): every kind of split and metadata.
-    for world in ["grid-obstacles", "arm-obstacles"] {
+    // The grid among rectangles (A*), the arm among circles (the lattice, redrawn episodes,
+    // images in demo and test) and the Panda (RRT-Connect, depth images, a registered world):
+    // every kind of split and metadata.
+    for world in ["grid-obstacles", "arm-obstacles", "panda"] {
         let whole = tmp.path().join(format!("{world}-whole"));
         generate(world, &whole, &[]);
         // More shards than test episodes: some shards hold none of a split.

@@ -15,6 +15,7 @@ use crate::{ExperimentError, Result};
 mod envelope;
 mod expert;
 mod grid;
+mod panda;
 mod reacher;
 mod sim;
 
@@ -22,6 +23,7 @@ pub use envelope::Envelope;
 pub use expert::{ExpertEpisode, WorldExpert};
 
 pub use grid::{GridData, GridGenerateConfig, GridObstaclesGenerateConfig};
+pub use panda::{PandaData, PandaExpert, PandaPlan};
 pub use reacher::{ArmObstaclesGenerateConfig, ReacherData, ReacherGenerateConfig};
 pub use sim::{of_dataset, reacher as reacher_world};
 

@@ -7,12 +7,15 @@ use pgvl_plan::{MotionCheck, StateSpace, ValidityChecker};
 
 use super::{LANES, PandaChecker};
 use crate::kinematics::DOF;
+use crate::spheres::wrist;
 
 /// A [`MotionCheck`] for `pgvl-plan`'s planners: `rrt_connect(&space, &Motions(&checker), ..)`.
 /// States are valid exactly when [`PandaChecker::is_valid`](ValidityChecker::is_valid) says so;
 /// a motion from `a` to `b` is valid when `b` and the `n - 1` states between (`n` = the distance
 /// over the resolution, rounded up; `a` is assumed valid) are, as [`pgvl_plan::motion_valid`]
-/// checks them. They are checked in batches of [`LANES`] spread evenly along the motion (counted
+/// checks them, and when no configuration of the motion makes the wrist touch itself (joints 6
+/// and 7 move along a straight segment, which [`wrist::segment_hits`] checks whole, so that no
+/// contact between the checked states is missed there). The states are checked in batches of [`LANES`] spread evenly along the motion (counted
 /// back from `b`, batch `k` of `B` holds the states `k`, `k + B`, `k + 2B`, ... steps from it; `b`
 /// itself goes first), so that a contact anywhere is found within a few batches.
 #[derive(Debug, Clone, Copy)]
@@ -24,7 +27,7 @@ impl<S: StateSpace + ?Sized> MotionCheck<S> for Motions<'_> {
     }
 
     fn motion(&self, space: &S, a: &[f64], b: &[f64], resolution: f64) -> bool {
-        if a.len() != DOF || b.len() != DOF {
+        if a.len() != DOF || b.len() != DOF || wrist::segment_hits([a[5], a[6]], [b[5], b[6]]) {
             return false;
         }
         // States `i / n` of the way for `i` in `1..=n`: `b` and the `n - 1` between.
@@ -82,7 +85,7 @@ mod tests {
     use pgvl_plan::{BoxSpace, motion_valid};
 
     #[test]
-    fn motions_get_the_one_by_one_answer_in_both_builds() {
+    fn motions_get_the_one_by_one_answer_and_the_wrist_segment_in_both_builds() {
         let mut rng = pgvl_world::SplitMix64::new(21);
         let mut u = |lo: f64, hi: f64| lo + rng.uniform() * (hi - lo);
         let obstacles: Vec<Obstacle> = (0..10)
@@ -112,7 +115,8 @@ mod tests {
             // Short and long motions: 1 to about 100 states.
             let reach = [0.01, 0.2, 1.0, 3.0][checked % 4];
             let b: Vec<f64> = a.iter().map(|v| v + u(-reach, reach)).collect();
-            let want = motion_valid(&space, &checker, &a, &b, 1.0 / 32.0);
+            let want = motion_valid(&space, &checker, &a, &b, 1.0 / 32.0)
+                && !wrist::segment_hits([a[5], a[6]], [b[5], b[6]]);
             assert_eq!(Motions(&checker).motion(&space, &a, &b, 1.0 / 32.0), want, "{a:?} -> {b:?}");
             assert_eq!(Motions(&portable).motion(&space, &a, &b, 1.0 / 32.0), want);
             valid += usize::from(want);

@@ -1,6 +1,7 @@
-//! Procedural scene families like MotionBenchMaker's: a table with objects on it, a table to
-//! reach under, bookshelves (small, tall, thin), an open box on a table, a cage; each with its
-//! sizes and pose drawn within ranges from a seed, in front of the arm (`+x`).
+//! Procedural scene families like MotionBenchMaker's and MπNets': a table with objects on it, a
+//! table to reach under, bookshelves (small, tall, thin), an open box on a table, a cage, a
+//! cubby and a dresser with a drawer open; each with its sizes and pose drawn within ranges from
+//! a seed, in front of the arm (`+x`).
 
 use pgvl_world::SplitMix64;
 
@@ -26,11 +27,16 @@ pub enum Family {
     Box,
     /// A cage of bars about the target.
     Cage,
+    /// A cabinet of two or three rows and columns of compartments on a plinth; the target in
+    /// one of them.
+    Cubby,
+    /// A chest of drawers 0.6-0.9 m high, one drawer pulled out; the target inside it.
+    Dresser,
 }
 
 impl Family {
     /// Every family, in `--help` order.
-    pub const ALL: [Family; 7] = [
+    pub const ALL: [Family; 9] = [
         Family::Table,
         Family::TableUnder,
         Family::ShelfSmall,
@@ -38,6 +44,8 @@ impl Family {
         Family::ShelfThin,
         Family::Box,
         Family::Cage,
+        Family::Cubby,
+        Family::Dresser,
     ];
 
     /// The family's name in scene files.
@@ -50,6 +58,8 @@ impl Family {
             Family::ShelfThin => "shelf_thin",
             Family::Box => "box",
             Family::Cage => "cage",
+            Family::Cubby => "cubby",
+            Family::Dresser => "dresser",
         }
     }
 
@@ -70,6 +80,8 @@ impl Family {
             Family::ShelfThin => shelf(&mut d, [0.6, 0.9], [2, 3], [0.15, 0.2]),
             Family::Box => open_box(&mut d),
             Family::Cage => cage(&mut d),
+            Family::Cubby => cubby(&mut d),
+            Family::Dresser => dresser(&mut d),
         };
         Scene { family: Some(self.name().to_string()), obstacles, target }
     }
@@ -229,6 +241,73 @@ fn cage(d: &mut Draw) -> (Vec<Obstacle>, Region) {
         }
     }
     let target = Region { centre, half_extents: [0.04, 0.04, 0.04] };
+    (out, target)
+}
+
+fn cubby(d: &mut Draw) -> (Vec<Obstacle>, Region) {
+    // As the shelf: x its depth (open towards the arm), y its width.
+    let depth = d.u([0.25, 0.35]);
+    let p = Place { at: [d.u([0.4, 0.5]) + depth / 2.0, d.u([-0.2, 0.2]), 0.0], yaw: d.u([-0.4, 0.4]) };
+    let (width, base, height) = (d.u([0.6, 0.9]), d.u([0.2, 0.35]), d.u([0.45, 0.7]));
+    // Compartments at least 0.22 m high and 0.28 m wide, room for the hand to reach in.
+    let most = |size: f64, least: f64| ((size / least) as usize).clamp(2, 3);
+    let (rows, cols) = (d.int([2, most(height, 0.22)]), d.int([2, most(width, 0.28)]));
+    let t = 0.01;
+    let (hd, hw) = (depth / 2.0, width / 2.0);
+    let mut out = vec![p.cuboid([0.0, 0.0, base / 2.0], [hd, hw, base / 2.0])];
+    let mid = base + height / 2.0;
+    out.push(p.cuboid([0.0, -hw, mid], [hd, t, height / 2.0]));
+    out.push(p.cuboid([0.0, hw, mid], [hd, t, height / 2.0]));
+    out.push(p.cuboid([hd, 0.0, mid], [t, hw, height / 2.0]));
+    let (gap, cell) = (height / rows as f64, width / cols as f64);
+    for k in 1..=rows {
+        out.push(p.cuboid([0.0, 0.0, base + k as f64 * gap], [hd, hw, t]));
+    }
+    for k in 1..cols {
+        out.push(p.cuboid([0.0, -hw + k as f64 * cell, mid], [hd, t, height / 2.0]));
+    }
+    let (row, col) = (d.int([0, rows - 1]), d.int([0, cols - 1]));
+    let y = -hw + (col as f64 + 0.5) * cell + d.u([-0.25, 0.25]) * (cell / 2.0 - 0.06);
+    let z = base + (row as f64 + 0.5) * gap;
+    // Nearer the open side than the back.
+    let target =
+        Region { centre: p.point([-hd / 3.0, y, z]), half_extents: [0.04, 0.04, (gap / 4.0).min(0.05)] };
+    (out, target)
+}
+
+fn dresser(d: &mut Draw) -> (Vec<Obstacle>, Region) {
+    // x its depth (the drawers open towards the arm, along -x), y its width.
+    let depth = d.u([0.4, 0.5]);
+    let p = Place { at: [d.u([0.65, 0.8]) + depth / 2.0, d.u([-0.15, 0.15]), 0.0], yaw: d.u([-0.3, 0.3]) };
+    let (width, height) = (d.u([0.6, 0.9]), d.u([0.6, 0.9]));
+    let (hd, hw, t) = (depth / 2.0, width / 2.0, 0.01);
+    // The open drawer's slot: `z0` to `z0 + slot`, below the top.
+    let slot = d.u([0.12, 0.18]);
+    let z0 = d.u([0.25, height - slot - 0.1]);
+    let mut out = vec![
+        p.cuboid([0.0, 0.0, z0 / 2.0], [hd, hw, z0 / 2.0]),
+        p.cuboid([0.0, 0.0, (z0 + slot + height) / 2.0], [hd, hw, (height - z0 - slot) / 2.0]),
+    ];
+    let zs = z0 + slot / 2.0;
+    out.push(p.cuboid([0.0, -hw + t, zs], [hd, t, slot / 2.0]));
+    out.push(p.cuboid([0.0, hw - t, zs], [hd, t, slot / 2.0]));
+    out.push(p.cuboid([hd - t, 0.0, zs], [t, hw, slot / 2.0]));
+    // The drawer, pulled out by `pulled`: its front, bottom, sides and back.
+    let pulled = d.u([0.2, 0.3]);
+    let inner = hw - 3.0 * t;
+    let (front, length) = (-hd - pulled, 2.0 * hd - 0.05);
+    let (xc, wall) = (front + length / 2.0, slot - 0.03);
+    out.push(p.cuboid([front, 0.0, zs], [t, hw, slot / 2.0]));
+    out.push(p.cuboid([xc, 0.0, z0 + t], [length / 2.0, inner, t]));
+    out.push(p.cuboid([xc, -inner, z0 + wall / 2.0], [length / 2.0, t, wall / 2.0]));
+    out.push(p.cuboid([xc, inner, z0 + wall / 2.0], [length / 2.0, t, wall / 2.0]));
+    out.push(p.cuboid([front + length, 0.0, z0 + wall / 2.0], [t, inner, wall / 2.0]));
+    // The target in the part of the drawer outside the chest.
+    let y = d.u([-1.0, 1.0]) * (inner - 0.1);
+    let target = Region {
+        centre: p.point([-hd - pulled / 2.0, y, z0 + 2.0 * t + 0.05]),
+        half_extents: [0.04, 0.04, 0.03],
+    };
     (out, target)
 }
 

@@ -50,11 +50,14 @@ pub struct DrawConfig {
     pub ik_steps: usize,
     /// The planner's sample budget for the connection test.
     pub planner_iterations: usize,
+    /// Whether a goal is kept only when RRT-Connect connects it to the start (otherwise every
+    /// valid goal in the target is kept, and the caller's own planner decides).
+    pub connect: bool,
 }
 
 impl Default for DrawConfig {
     fn default() -> Self {
-        Self { attempts: 400, ik_steps: 60, planner_iterations: 20_000 }
+        Self { attempts: 400, ik_steps: 60, planner_iterations: 20_000, connect: true }
     }
 }
 
@@ -63,23 +66,29 @@ fn tcp(q: &[f64; DOF]) -> Vec3 {
     crate::tcp(q).pos
 }
 
+/// The tool centre point at `q` and the position Jacobian's columns, one per joint: joint `j`
+/// turns frame `j + 1` about its `z`, so its column is that axis crossed with the lever from the
+/// frame's origin to the tool centre point.
+fn jacobian(q: &[f64; DOF]) -> (Vec3, [Vec3; DOF]) {
+    let frames = crate::forward(q);
+    let p = frames[crate::Link::Tcp as usize].pos;
+    let columns = std::array::from_fn(|j| {
+        let f = &frames[j + 1];
+        let axis = [f.rot[0][2], f.rot[1][2], f.rot[2][2]];
+        let r = sub(p, f.pos);
+        [axis[1] * r[2] - axis[2] * r[1], axis[2] * r[0] - axis[0] * r[2], axis[0] * r[1] - axis[1] * r[0]]
+    });
+    (p, columns)
+}
+
 /// Moves `q` so that its tool centre point approaches `target`: damped least squares on the
-/// position Jacobian (by finite differences), joints clamped to the checker's limits.
+/// position Jacobian ([`jacobian`]), joints clamped to the checker's limits.
 fn reach(q: &mut [f64; DOF], target: Vec3, steps: usize, limits: &[[f64; 2]; DOF]) {
-    let h = 1e-6;
     for _ in 0..steps {
-        let p = tcp(q);
+        let (p, jac) = jacobian(q);
         let e = sub(target, p);
         if norm(e) < 1e-4 {
             return;
-        }
-        // Columns of the Jacobian, one per joint.
-        let mut jac = [[0.0; 3]; DOF];
-        for j in 0..DOF {
-            let mut dq = *q;
-            dq[j] += h;
-            let pj = tcp(&dq);
-            jac[j] = [(pj[0] - p[0]) / h, (pj[1] - p[1]) / h, (pj[2] - p[2]) / h];
         }
         // dq = Jᵀ (J Jᵀ + λ² I)⁻¹ e.
         let lambda = 0.05;
@@ -123,7 +132,8 @@ fn solve3(a: [[f64; 3]; 3], b: Vec3) -> Option<Vec3> {
 /// same seed, the same problem. The start is the ready pose moved by up to ±0.3 rad per joint,
 /// redrawn until valid; each goal tried starts from a uniform configuration, is moved by inverse
 /// kinematics towards a uniform point of the target region, and is kept when valid, its tool
-/// centre point inside the region, and RRT-Connect connects it to the start within the budget.
+/// centre point inside the region, and (with [`DrawConfig::connect`]) RRT-Connect connects it to
+/// the start within the budget.
 pub fn draw_problem(
     scene: &Scene,
     checker: &PandaChecker,
@@ -166,6 +176,9 @@ pub fn draw_problem(
             continue;
         }
         let mut plan_rng = SplitMix64::new(rng.next_u64());
+        if !cfg.connect {
+            return Ok(Problem { start, goal: q });
+        }
         if let Ok(Some(_)) = rrt_connect(&space, &Motions(checker), &start, &q, &planner, &mut plan_rng) {
             return Ok(Problem { start, goal: q });
         }
@@ -188,6 +201,20 @@ mod tests {
             assert!(checker.is_valid(&p.start) && checker.is_valid(&p.goal), "{f:?}");
             assert!(scene.target.contains(tcp(&p.goal)), "{f:?}");
             assert_eq!(draw_problem(&scene, &checker, 11, &cfg).unwrap(), p, "{f:?}");
+        }
+    }
+
+    #[test]
+    fn the_jacobian_matches_finite_differences() {
+        for q in [READY, [0.3, 0.2, -0.5, -1.5, 0.7, 2.0, -0.4]] {
+            let (p, columns) = jacobian(&q);
+            for (j, col) in columns.iter().enumerate() {
+                let h = 1e-6;
+                let mut dq = q;
+                dq[j] += h;
+                let fd = sub(tcp(&dq), p).map(|v| v / h);
+                assert!(norm(sub(*col, fd)) < 1e-5, "joint {j}: {col:?} vs {fd:?}");
+            }
         }
     }
 

@@ -18,7 +18,7 @@ use crate::kinematics::{DOF, Link, forward};
 use crate::math::Vec3;
 
 mod table;
-pub(crate) mod wrist;
+pub mod wrist;
 
 /// A sphere on a link: its centre in the link's frame and its radius.
 #[derive(Debug, Clone, Copy, PartialEq)]

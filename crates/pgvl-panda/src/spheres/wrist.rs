@@ -20,20 +20,108 @@ static BITS: &[u8; (NODES[0] * NODES[1]).div_ceil(8)] = include_bytes!("wrist.bi
 
 /// Whether link 5 touches link 7, the hand or a finger at joint angles `q6`, `q7` (true outside
 /// the joint limits' grid).
-pub(crate) fn hits(q6: f64, q7: f64) -> bool {
+pub fn hits(q6: f64, q7: f64) -> bool {
     let node = |q: f64, k: usize| {
         let i = ((q - LO[k]) / STEP).round();
         (i >= 0.0 && i < NODES[k] as f64).then_some(i as usize)
     };
     let (Some(i), Some(j)) = (node(q6, 0), node(q7, 1)) else { return true };
-    let bit = i * NODES[1] + j;
+    marked(i as i64, j as i64)
+}
+
+/// Whether node `(i, j)` is marked (true off the grid).
+fn marked(i: i64, j: i64) -> bool {
+    if !(0..NODES[0] as i64).contains(&i) || !(0..NODES[1] as i64).contains(&j) {
+        return true;
+    }
+    let bit = i as usize * NODES[1] + j as usize;
     BITS[bit / 8] >> (bit % 8) & 1 == 1
+}
+
+/// Whether any configuration on the straight segment from `a` to `b` (each `[q6, q7]`) is a hit:
+/// every node whose cell (the configurations nearest to it) the segment crosses is looked up, so
+/// no contact between two checked states is missed, unlike a motion checked at discrete states.
+/// Where the segment passes exactly through a cell corner, a cell beside the corner is looked up
+/// as well (conservative).
+pub fn segment_hits(a: [f64; 2], b: [f64; 2]) -> bool {
+    // Grid coordinates in which node `i`'s cell is `[i, i + 1)`.
+    let u0 = [0, 1].map(|k| (a[k] - LO[k]) / STEP + 0.5);
+    let u1 = [0, 1].map(|k| (b[k] - LO[k]) / STEP + 0.5);
+    if u0.iter().chain(&u1).any(|u| !u.is_finite()) {
+        return true;
+    }
+    let mut cell = u0.map(|u| u.floor() as i64);
+    let end = u1.map(|u| u.floor() as i64);
+    let d = [u1[0] - u0[0], u1[1] - u0[1]];
+    let step = d.map(|v| {
+        if v > 0.0 {
+            1
+        } else if v < 0.0 {
+            -1
+        } else {
+            0
+        }
+    });
+    // Where along the segment (0 to 1) it next crosses a cell border in each direction.
+    let mut next = [0, 1].map(|k| {
+        if step[k] == 0 {
+            f64::INFINITY
+        } else {
+            let border = (cell[k] + i64::from(step[k] > 0)) as f64;
+            (border - u0[k]) / d[k]
+        }
+    });
+    let delta = d.map(|v| if v == 0.0 { f64::INFINITY } else { 1.0 / v.abs() });
+    let crossings = (end[0] - cell[0]).abs() + (end[1] - cell[1]).abs();
+    if marked(cell[0], cell[1]) {
+        return true;
+    }
+    for _ in 0..crossings {
+        let k = usize::from(next[1] < next[0]);
+        cell[k] += step[k];
+        next[k] += delta[k];
+        if marked(cell[0], cell[1]) {
+            return true;
+        }
+    }
+    marked(end[0], end[1])
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::kinematics::JOINT_LIMITS;
+
+    #[test]
+    fn a_segment_hits_wherever_a_dense_sampling_of_it_does() {
+        let mut rng = pgvl_world::SplitMix64::new(5);
+        let (mut dense_hits, mut extra) = (0, 0);
+        for _ in 0..20_000 {
+            let q = |rng: &mut pgvl_world::SplitMix64, k: usize| {
+                let [lo, hi] = JOINT_LIMITS[5 + k];
+                lo + rng.uniform() * (hi - lo)
+            };
+            let a = [q(&mut rng, 0), q(&mut rng, 1)];
+            // Short and long motions, some along one joint only.
+            let reach = [0.02, 0.1, 0.5][rng.below(3) as usize];
+            let mut b = [0, 1].map(|k| a[k] + reach * (2.0 * rng.uniform() - 1.0));
+            if rng.below(4) == 0 {
+                b[1] = a[1];
+            }
+            let dense = (0..=2000).any(|s| {
+                let t = s as f64 / 2000.0;
+                hits(a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]))
+            });
+            let segment = segment_hits(a, b);
+            assert!(segment || !dense, "{a:?} -> {b:?}: dense sampling hits, the segment check does not");
+            dense_hits += usize::from(dense);
+            extra += usize::from(segment && !dense);
+        }
+        assert!(dense_hits > 1000, "{dense_hits}");
+        // Beyond the samples: cells a dense sampling steps over, or corners.
+        assert!(extra * 50 < dense_hits, "{extra} extra of {dense_hits}");
+        assert!(segment_hits([0.5, 0.0], [0.5, 9.0]) && segment_hits([f64::NAN, 0.0], [0.5, 0.0]));
+    }
 
     #[test]
     fn the_grid_spans_the_joint_limits_and_outside_it_is_a_hit() {
