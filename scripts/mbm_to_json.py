@@ -6,6 +6,10 @@ pgvl-panda problems: per set, each problem's start and goal joint angles and its
 
     pip install pyyaml
     python3 scripts/mbm_to_json.py DIR/problems OUT.json
+    python3 scripts/mbm_to_json.py DIR/problems OUT.json --plan-files FOLDER
+
+With `--plan-files FOLDER`, each set is also written as `FOLDER/<set>.json` in `pgvl plan`'s
+Panda format (VAMP's joint limits, the fingers 0.065 m from the middle as its URDF holds them).
 """
 
 import json
@@ -34,8 +38,21 @@ def obstacles(scene):
     return out
 
 
+# VAMP's Panda joint limits (`pgvl_panda::kinematics::VAMP_LIMITS`).
+VAMP_LIMITS = [
+    [-2.9671, 2.9671],
+    [-1.8326, 1.8326],
+    [-2.9671, 2.9671],
+    [-3.1416, 0.0873],
+    [-2.9671, 2.9671],
+    [-0.0873, 3.8223],
+    [-2.9671, 2.9671],
+]
+
+
 def main():
     src, dst = sys.argv[1:3]
+    plan_files = sys.argv[sys.argv.index("--plan-files") + 1] if "--plan-files" in sys.argv else None
     sets = {}
     for name in sorted(os.listdir(src)):
         folder = os.path.join(src, name)
@@ -55,6 +72,13 @@ def main():
         sets[name.removesuffix("_panda")] = problems
     with open(dst, "w") as fh:
         json.dump({"source": "MotionBenchMaker via KavrakiLab/vamp resources/panda/problems.tar.bz2", "sets": sets}, fh)
+    if plan_files:
+        os.makedirs(plan_files, exist_ok=True)
+        for name, problems in sets.items():
+            plan = {"robot": "panda", "motion_resolution": 1 / 32, "joint_limits": VAMP_LIMITS,
+                    "finger_opening": 0.065, "problems": problems}
+            with open(os.path.join(plan_files, f"{name}.json"), "w") as fh:
+                json.dump(plan, fh)
 
 
 if __name__ == "__main__":

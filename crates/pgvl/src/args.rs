@@ -58,9 +58,9 @@ pub(crate) enum Command {
     Eval(EvalArgs),
     /// Train π_mp by DAgger: roll it out, let the planner relabel every visited state, retrain; each round scored.
     Dagger(DaggerArgs),
-    /// Solve a file of planar-arm problems (circles as obstacles) with RRT-Connect: one JSON line each.
+    /// Solve a file of planar-arm or Panda problems with RRT-Connect: one JSON line each.
     Plan(PlanArgs),
-    /// Write a random set of arm problems whose straight-line motion collides, in `plan`'s format.
+    /// Write a random set of planar-arm or Panda problems, in `plan`'s format.
     Problems(ProblemsArgs),
     /// Print a dataset file's tensors, statistics, metadata and episodes; optionally draw them.
     Inspect(InspectArgs),
@@ -298,8 +298,12 @@ pub(crate) enum PlannerName {
 
 #[derive(Args)]
 pub(crate) struct PlanArgs {
-    /// The problem file: {"robot": {"link_lengths", "link_radius", "base", "joint_limits"},
-    /// "motion_resolution", "problems": [{"id", "obstacles": [[cx, cy, r], ..], "start", "goal"}]}.
+    /// The problem file. The planar arm's: {"robot": {"link_lengths", "link_radius", "base",
+    /// "joint_limits"}, "motion_resolution", "problems": [{"id", "obstacles": [[cx, cy, r], ..],
+    /// "start", "goal"}]}. The Panda's: {"robot": "panda", "motion_resolution", "joint_limits",
+    /// "problems": [{"id", "obstacles": [{"type": "cuboid" | "cylinder" | "sphere", ..}], "start",
+    /// "goal"}]} (`pgvl problems --robot panda` writes one; the Panda is checked on its sphere
+    /// model, and takes --shortcut, --seed, --time-limit and --range only).
     #[arg(long, value_name = "FILE.json")]
     pub(crate) problems: PathBuf,
     /// Where to write one result per line: {"id", "solved", "time_ms", "path", "path_length"}
@@ -319,7 +323,8 @@ pub(crate) struct PlanArgs {
     /// searches and shortcutting stop then, and the shortest path found so far is kept.
     #[arg(long, default_value_t = 5.0, value_name = "SECONDS")]
     pub(crate) time_limit: f64,
-    /// The longest tree step in joint space (default: 0.2 × the joint box's diagonal, as OMPL).
+    /// The longest tree step in joint space (default: 0.2 × the joint box's diagonal, as OMPL;
+    /// 1 rad for the Panda).
     #[arg(long)]
     pub(crate) range: Option<f64>,
     /// How motions are checked: `certified` (each tested state's clearance certifies its
@@ -354,11 +359,25 @@ pub(crate) struct PlanArgs {
     pub(crate) force: bool,
 }
 
+/// The robots of `pgvl problems`.
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub(crate) enum RobotName {
+    /// The 3-link planar arm among circles, problems whose straight-line motion collides
+    /// (config keys of `pgvl_plan::arm::ProblemSetConfig`).
+    Arm,
+    /// The 7-DoF Panda in a scene family's scene, problems RRT-Connect connects (config keys
+    /// `count`, `seed`, `families`).
+    Panda,
+}
+
 #[derive(Args)]
 pub(crate) struct ProblemsArgs {
     /// Where to write the problem set (JSON, `pgvl plan --problems` format).
     #[arg(long, value_name = "FILE.json")]
     pub(crate) out: PathBuf,
+    /// Which robot.
+    #[arg(long, value_enum, default_value = "arm")]
+    pub(crate) robot: RobotName,
     /// Number of problems (the config key `count`).
     #[arg(long)]
     pub(crate) count: Option<usize>,

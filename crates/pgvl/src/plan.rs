@@ -1,12 +1,13 @@
-//! `pgvl plan` (solve a file of arm problems with RRT-Connect) and `pgvl problems` (write a
-//! random problem set in that format).
+//! `pgvl plan` (solve a file of planar-arm or Panda problems with RRT-Connect) and `pgvl
+//! problems` (write a random problem set in that format).
 
 use crate::stdout::{out, outln};
 use std::time::Duration;
 
 use crate::output::{OutKind, OutPath, write_atomic};
-use crate::{BadInput, PlanArgs, ProblemsArgs, config};
+use crate::{BadInput, PlanArgs, ProblemsArgs, RobotName, config};
 use anyhow::Context;
+use pgvl_panda::scene::{PandaProblemSet, PandaProblemsConfig, SolveConfig};
 use pgvl_plan::RrtConnectConfig;
 use pgvl_plan::arm::{
     ArmProblem, CheckerKind, MAX_PROBLEMS, Outcome, ProblemSet, ProblemSetConfig, ShortestConfig,
@@ -58,6 +59,11 @@ pub(crate) fn run(args: PlanArgs, quiet: bool) -> anyhow::Result<()> {
     let path = &args.problems;
     let text = pgvl_data::read_text(path)
         .map_err(|e| BadInput(format!("--problems {}: cannot read ({e})", path.display())))?;
+    if let Ok(serde_json::Value::Object(top)) = serde_json::from_str::<serde_json::Value>(&text)
+        && top.get("robot").is_some_and(serde_json::Value::is_string)
+    {
+        return plan_panda(&args, &text, quiet);
+    }
     // Each problem stays raw JSON here, so that a malformed one becomes an error line of its own.
     let set: ProblemSet<serde_json::Value> = serde_json::from_str(&text).map_err(|e| {
         BadInput(format!(
@@ -123,8 +129,13 @@ pub(crate) fn run(args: PlanArgs, quiet: bool) -> anyhow::Result<()> {
         })
         .collect();
     bar.finish_and_clear();
+    report(&args, &outcomes)
+}
+
+/// Writes `outcomes` to `--out`, one JSON line each, and prints the summary line.
+fn report(args: &PlanArgs, outcomes: &[Outcome]) -> anyhow::Result<()> {
     let mut out = String::new();
-    for o in &outcomes {
+    for o in outcomes {
         out += &serde_json::to_string(o)?;
         out.push('\n');
     }
@@ -143,8 +154,54 @@ pub(crate) fn run(args: PlanArgs, quiet: bool) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// `pgvl plan` on a Panda problem file (`text`, read from `--problems`).
+fn plan_panda(args: &PlanArgs, text: &str, quiet: bool) -> anyhow::Result<()> {
+    let path = &args.problems;
+    for (flag, given) in [
+        ("--runs", args.runs.is_some()),
+        ("--shortest", args.shortest),
+        ("--lattice", args.lattice.is_some()),
+        ("--polish", args.polish.is_some()),
+    ] {
+        if given {
+            return Err(BadInput(format!(
+                "{flag}: only for the planar arm's problems, and --problems {} holds the Panda's",
+                path.display()
+            ))
+            .into());
+        }
+    }
+    let set = PandaProblemSet::from_json(text, &format!("--problems {}", path.display()))
+        .map_err(|e| BadInput(e.to_string()))?;
+    let _claim = OutPath::claim("--out", &args.out, OutKind::File, &[("--problems", path)], args.force)?;
+    let cfg = SolveConfig {
+        range: args.range.or(SolveConfig::default().range),
+        max_time: Duration::from_secs_f64(args.time_limit),
+        shortcut: args.shortcut,
+        seed: args.seed,
+        ..SolveConfig::default()
+    };
+    let bar = crate::progress::bar(quiet, "{msg:>8} [{bar:30}] {pos}/{len} problems eta {eta}");
+    bar.set_message("planning");
+    bar.set_length(set.problems.len() as u64);
+    let outcomes: Vec<Outcome> = set
+        .problems
+        .par_iter()
+        .map(|p| {
+            let o = pgvl_panda::scene::solve(&set, p, &cfg);
+            bar.inc(1);
+            o
+        })
+        .collect();
+    bar.finish_and_clear();
+    report(args, &outcomes)
+}
+
 /// Runs `pgvl problems`.
 pub(crate) fn problems(args: ProblemsArgs) -> anyhow::Result<()> {
+    if args.robot == RobotName::Panda {
+        return problems_panda(args);
+    }
     let mut sets = args.layers.sets.clone();
     if let Some(n) = args.count
         && n > MAX_PROBLEMS
@@ -169,5 +226,49 @@ pub(crate) fn problems(args: ProblemsArgs) -> anyhow::Result<()> {
     let text = serde_json::to_string_pretty(&set)? + "\n";
     write_atomic(&args.out, text.as_bytes()).with_context(|| format!("writing {}", args.out.display()))?;
     outln!("wrote {} arm problems into {}", set.problems.len(), args.out.display());
+    Ok(())
+}
+
+/// `pgvl problems --robot panda`.
+fn problems_panda(args: ProblemsArgs) -> anyhow::Result<()> {
+    let mut sets = args.layers.sets.clone();
+    if let Some(n) = args.count {
+        if !(1..=MAX_PROBLEMS).contains(&n) {
+            return Err(BadInput(format!("--count {n}: expected 1 to {MAX_PROBLEMS} problems")).into());
+        }
+        sets.push(format!("count={n}"));
+    }
+    if let Some(s) = args.seed {
+        sets.push(format!("seed={s}"));
+    }
+    let cfg: PandaProblemsConfig = config::resolve(args.layers.config.as_deref(), &sets, None)?;
+    cfg.families().map_err(BadInput)?;
+    if !(1..=MAX_PROBLEMS).contains(&cfg.count) {
+        return Err(BadInput(format!(
+            "config key `count` = {}: expected 1 to {MAX_PROBLEMS} problems",
+            cfg.count
+        ))
+        .into());
+    }
+    if args.print_config {
+        out!("{}", toml::to_string(&cfg)?);
+        return Ok(());
+    }
+    let config_input = args.layers.config.as_deref().map(|c| ("--config", c));
+    let _claim = OutPath::claim("--out", &args.out, OutKind::File, config_input.as_slice(), args.force)?;
+    let problems = (0..cfg.count)
+        .into_par_iter()
+        .map(|i| cfg.problem(i).map_err(|e| BadInput(format!("problem {i}: {e}"))))
+        .collect::<Result<Vec<_>, _>>()?;
+    let set = PandaProblemSet {
+        robot: pgvl_panda::scene::ROBOT.into(),
+        motion_resolution: 1.0 / 32.0,
+        joint_limits: pgvl_panda::JOINT_LIMITS,
+        finger_opening: 0.0,
+        problems,
+    };
+    let text = serde_json::to_string_pretty(&set)? + "\n";
+    write_atomic(&args.out, text.as_bytes()).with_context(|| format!("writing {}", args.out.display()))?;
+    outln!("wrote {} Panda problems into {}", set.problems.len(), args.out.display());
     Ok(())
 }

@@ -1,9 +1,10 @@
-//! `pgvl problems` and `pgvl plan`: a generated set solved end to end, the output format, and
-//! bad input (a malformed file, bad problems among good ones, an existing output).
+//! `pgvl problems` and `pgvl plan`: a generated set solved end to end (the planar arm's and the
+//! Panda's), the output format, and bad input (a malformed file, bad problems among good ones,
+//! an existing output).
 
 mod common;
 
-use common::{pgvl, stderr};
+use common::{assert_bad_at, pgvl, stderr};
 use serde_json::{Value, json};
 
 fn lines(path: &std::path::Path) -> Vec<Value> {
@@ -176,4 +177,49 @@ fn bad_problems_get_an_error_line_and_the_others_are_solved() {
     let o = pgvl(&["plan", "--problems", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--force"]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("link_radius"), "{}", stderr(&o));
+}
+
+#[test]
+fn plans_a_generated_panda_set_and_refuses_its_bad_files() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (a, b) = (tmp.path().join("a.json"), tmp.path().join("b.json"));
+    for f in [&a, &b] {
+        let args =
+            ["problems", "--robot", "panda", "--out", f.to_str().unwrap(), "--count", "5", "--seed", "2"];
+        let o = pgvl(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    // The same config and seed, the same bytes.
+    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+    let set: Value = serde_json::from_slice(&std::fs::read(&a).unwrap()).unwrap();
+    assert_eq!(set["robot"], "panda");
+    let p = a.to_str().unwrap();
+    let out = tmp.path().join("r.jsonl");
+    let o = pgvl(&["plan", "--problems", p, "--out", out.to_str().unwrap(), "--shortcut"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let l = lines(&out);
+    assert_eq!(l.len(), 5);
+    for (i, r) in l.iter().enumerate() {
+        assert_eq!(r["solved"], true, "{r}");
+        assert_eq!(r["path"][0], set["problems"][i]["start"]);
+        assert_eq!(r["path"].as_array().unwrap().last().unwrap(), &set["problems"][i]["goal"]);
+    }
+    let out2 = tmp.path().join("s.jsonl");
+    let o2 = out2.to_str().unwrap();
+    assert_bad_at(
+        &["plan", "--problems", p, "--out", o2, "--shortest"],
+        &["--shortest", "Panda"],
+        Some(&out2),
+    );
+    let mut bad = set.clone();
+    bad["problems"][1]["obstacles"][0]["centre"] = json!([0.5, "x", 0.2]);
+    let bad_file = tmp.path().join("bad.json");
+    std::fs::write(&bad_file, serde_json::to_string(&bad).unwrap()).unwrap();
+    assert_bad_at(
+        &["plan", "--problems", bad_file.to_str().unwrap(), "--out", o2],
+        &["problems[1].obstacles[0]"],
+        Some(&out2),
+    );
+    let bad_families = ["problems", "--robot", "panda", "--out", o2, "--set", "families=[\"kitchen\"]"];
+    assert_bad_at(&bad_families, &["families", "kitchen"], Some(&out2));
 }

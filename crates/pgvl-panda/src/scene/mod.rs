@@ -25,9 +25,13 @@ use crate::math::Vec3;
 use crate::obstacle::{Obstacle, ObstacleError};
 
 mod families;
+mod problem_set;
 mod problems;
 
 pub use families::Family;
+pub use problem_set::{
+    PandaProblem, PandaProblemSet, PandaProblemsConfig, ProblemSetError, ROBOT, SolveConfig, solve,
+};
 pub use problems::{DrawConfig, Problem, ProblemError, READY, draw_problem};
 
 /// An axis-aligned box in the base frame: where a problem's goal puts the tool centre point.
