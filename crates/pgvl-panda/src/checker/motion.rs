@@ -27,7 +27,7 @@ impl<S: StateSpace + ?Sized> MotionCheck<S> for Motions<'_> {
     }
 
     fn motion(&self, space: &S, a: &[f64], b: &[f64], resolution: f64) -> bool {
-        if a.len() != DOF || b.len() != DOF || wrist::segment_hits([a[5], a[6]], [b[5], b[6]]) {
+        if a.len() != DOF || b.len() != DOF {
             return false;
         }
         // States `i / n` of the way for `i` in `1..=n`: `b` and the `n - 1` between.
@@ -53,7 +53,9 @@ impl<S: StateSpace + ?Sized> MotionCheck<S> for Motions<'_> {
                 return false;
             }
         }
-        true
+        // Last: most motions a planner tries fail on their states, and this one's answer is the
+        // same in either order.
+        !wrist::segment_hits([a[5], a[6]], [b[5], b[6]])
     }
 }
 
