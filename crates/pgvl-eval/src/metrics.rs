@@ -40,6 +40,22 @@ pub struct TrajectoryMetrics {
     /// Whether any step of the rollout touched an obstacle.
     #[serde(default)]
     pub collided: bool,
+    /// The hand's distance (metres) at the rollout's end from where it is at `x*_T`, in worlds
+    /// that have one ([`pgvl_world::World::hand_distance`]); set by the caller, who has the world.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hand_error: Option<f64>,
+}
+
+/// The rollout's last state and the ground truth's `x*_T` (`dx`-long states, `du`-long actions).
+pub fn end_states<'a>(
+    rollout: &'a Rollout,
+    truth: &'a TestTrajectory,
+    dx: usize,
+    du: usize,
+) -> (&'a [f32], &'a [f32]) {
+    let t_len = truth.len(du);
+    let n_states = rollout.states.len() / dx;
+    (&rollout.states[(n_states - 1) * dx..], &truth.states[t_len * dx..(t_len + 1) * dx])
 }
 
 fn sq_dist(a: &[f32], b: &[f32]) -> f64 {
@@ -58,8 +74,7 @@ pub fn trajectory_metrics(
 ) -> TrajectoryMetrics {
     let t_len = truth.len(du);
     let n_states = rollout.states.len() / dx;
-    let end = &rollout.states[(n_states - 1) * dx..];
-    let goal = &truth.states[t_len * dx..(t_len + 1) * dx];
+    let (end, goal) = end_states(rollout, truth, dx, du);
     let goal_deviation = sq_dist(end, goal).sqrt();
     let compared = (t_len + 1).min(n_states);
     let trajectory_error = (0..compared)
@@ -79,6 +94,7 @@ pub fn trajectory_metrics(
         policy_accuracy,
         success: goal_deviation <= threshold,
         collided: rollout.collisions > 0,
+        hand_error: None,
     }
 }
 
@@ -106,6 +122,12 @@ pub struct MethodSummary {
     /// Share of rollouts whose path touched an obstacle, in [0, 1] (0 without obstacles).
     #[serde(default)]
     pub collision_rate: f64,
+    /// Mean hand error (metres), in worlds with a hand ([`TrajectoryMetrics::hand_error`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hand_error_avg: Option<f64>,
+    /// Largest hand error (metres).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hand_error_worst: Option<f64>,
 }
 
 /// Averages and worst cases of per-trajectory metrics.
@@ -113,6 +135,9 @@ pub fn summarise(name: &str, rollout: RolloutKind, per: &[TrajectoryMetrics]) ->
     let n = per.len().max(1) as f64;
     let mean = |f: &dyn Fn(&TrajectoryMetrics) -> f64| per.iter().map(f).sum::<f64>() / n;
     let acc: Vec<f64> = per.iter().filter_map(|m| m.policy_accuracy).collect();
+    // Only when every trajectory has one.
+    let hands: Option<Vec<f64>> =
+        per.iter().map(|m| m.hand_error).collect::<Option<_>>().filter(|h: &Vec<f64>| !h.is_empty());
     MethodSummary {
         name: name.into(),
         rollout,
@@ -124,6 +149,8 @@ pub fn summarise(name: &str, rollout: RolloutKind, per: &[TrajectoryMetrics]) ->
         policy_accuracy_avg: (!acc.is_empty()).then(|| acc.iter().sum::<f64>() / acc.len() as f64),
         policy_accuracy_worst: acc.iter().copied().reduce(f64::min),
         collision_rate: per.iter().filter(|m| m.collided).count() as f64 / n,
+        hand_error_avg: hands.as_ref().map(|h| h.iter().sum::<f64>() / n),
+        hand_error_worst: hands.as_ref().map(|h| h.iter().copied().fold(0.0, f64::max)),
     }
 }
 
@@ -153,7 +180,8 @@ mod tests {
                 policy_error: 0.0,
                 policy_accuracy: Some(1.0),
                 success: true,
-                collided: false
+                collided: false,
+                hand_error: None,
             }
         );
     }
@@ -203,6 +231,13 @@ mod tests {
         assert_eq!((s.success_rate, s.collision_rate), (0.5, 0.5));
         assert!((s.goal_deviation_worst - 2f64.sqrt()).abs() < 1e-12);
         assert!((s.policy_accuracy_worst.unwrap() - 2.0 / 3.0).abs() < 1e-12);
+        assert_eq!((s.hand_error_avg, s.hand_error_worst), (None, None));
+        // Hand errors are averaged when every trajectory has one, and left out otherwise.
+        let hand = |e: Option<f64>| TrajectoryMetrics { hand_error: e, ..m.clone() };
+        let s = summarise("x", RolloutKind::Exact, &[hand(Some(0.01)), hand(Some(0.03))]);
+        assert!((s.hand_error_avg.unwrap() - 0.02).abs() < 1e-12 && s.hand_error_worst == Some(0.03));
+        let s = summarise("x", RolloutKind::Exact, &[hand(Some(0.01)), hand(None)]);
+        assert_eq!(s.hand_error_avg, None);
     }
 
     #[test]

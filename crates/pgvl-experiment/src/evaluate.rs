@@ -2,7 +2,7 @@
 //! with the paper's metrics (`pgvl eval`, and every method of `pgvl reproduce`).
 
 use pgvl_eval::{
-    MethodSummary, Policy, RolloutConfig, RolloutKind, TestTrajectory, rollout_all, summarise,
+    MethodSummary, Policy, RolloutConfig, RolloutKind, TestTrajectory, end_states, rollout_all, summarise,
     trajectory_metrics,
 };
 use pgvl_learn::{Checkpoint, CheckpointKind, EpisodeSet, ImagePolicyRunner, MpPolicy};
@@ -157,7 +157,12 @@ pub fn evaluate(ckpt: &Checkpoint, test: &EpisodeSet, cfg: &RolloutConfig) -> Re
     let score = |rs: &[pgvl_eval::Rollout]| -> Vec<pgvl_eval::TrajectoryMetrics> {
         rs.iter()
             .zip(&tests)
-            .map(|(r, t)| trajectory_metrics(r, t, test.dx, du, discrete, threshold))
+            .map(|(r, t)| {
+                let mut m = trajectory_metrics(r, t, test.dx, du, discrete, threshold);
+                let (end, goal) = end_states(r, t, test.dx, du);
+                m.hand_error = world.hand_distance(end, goal);
+                m
+            })
             .collect()
     };
     let (me, mh) = (score(&exact), score(&long));
@@ -190,7 +195,7 @@ pub fn summary_line(m: &MethodSummary) -> String {
         .map(|a| format!(" accuracy {:.2}%", a * 100.0))
         .unwrap_or_else(|| format!(" policy error {:.2e}", m.policy_error_avg));
     format!(
-        "{:<12} {:<7} success {:6.2}%{acc} goal deviation avg {:.4} worst {:.4} trajectory error {:.4}{}",
+        "{:<12} {:<7} success {:6.2}%{acc} goal deviation avg {:.4} worst {:.4} trajectory error {:.4}{}{}",
         m.name,
         m.rollout.name(),
         m.success_rate * 100.0,
@@ -201,6 +206,7 @@ pub fn summary_line(m: &MethodSummary) -> String {
             format!(" collisions {:.1}%", m.collision_rate * 100.0)
         } else {
             String::new()
-        }
+        },
+        m.hand_error_avg.map(|h| format!(" hand error avg {:.2} cm", h * 100.0)).unwrap_or_default()
     )
 }

@@ -508,6 +508,15 @@ impl World for PandaWorld {
         self.config.goal_tolerance
     }
 
+    /// The tool centre points' distance.
+    fn hand_distance(&self, a: &[f32], b: &[f32]) -> Option<f64> {
+        let q = |x: &[f32]| -> Option<[f64; DOF]> {
+            (x.len() == DOF).then(|| std::array::from_fn(|j| f64::from(x[j])))
+        };
+        let (a, b) = (q(a)?, q(b)?);
+        Some(crate::math::norm(crate::math::sub(crate::tcp(&a).pos, crate::tcp(&b).pos)))
+    }
+
     fn layout(&self) -> Layout {
         let joints = Bounds {
             low: JOINT_LIMITS.iter().map(|l| l[0] as f32).collect(),
@@ -707,5 +716,12 @@ mod tests {
         let [c, r] = w.robot_pixel(&w.x());
         let side = w.spec().image_width as f32;
         assert!((0.0..side).contains(&c) && (0.0..side).contains(&r), "{c} {r}");
+        // The hand's distance: 0 to itself, the goal's hand error from the start.
+        let (x, goal) = (w.x(), w.y()[..DOF].to_vec());
+        assert_eq!(w.hand_distance(&x, &x), Some(0.0));
+        let d = w.hand_distance(&x, &goal).unwrap();
+        let q: [f64; DOF] = std::array::from_fn(|j| f64::from(x[j]));
+        assert!((d - w.hand_error(&q)).abs() < 1e-12 && d > 0.05, "{d}");
+        assert_eq!(w.hand_distance(&x[..3], &goal), None);
     }
 }

@@ -154,4 +154,7 @@ impl World for AnyWorld {
     fn layout(&self) -> Layout {
         each!(self, layout, dyn_layout())
     }
+    fn hand_distance(&self, a: &[f32], b: &[f32]) -> Option<f64> {
+        each!(self, hand_distance, dyn_hand_distance(a, b))
+    }
 }

@@ -177,6 +177,14 @@ pub trait World: Clone + Send + Sync {
     fn layout(&self) -> Layout {
         Layout::open(&self.spec())
     }
+
+    /// The distance (metres) between where the robot's hand is at states `a` and `b`, for a world
+    /// whose goal is also a place in the workspace (the Panda's tool centre point: MπNets'
+    /// position error); `None` (the default) for the others.
+    fn hand_distance(&self, a: &[f32], b: &[f32]) -> Option<f64> {
+        let _ = (a, b);
+        None
+    }
 }
 
 /// A [`World`] behind a pointer, for worlds defined outside this crate: every `World` that is
@@ -208,6 +216,8 @@ pub trait DynWorld: Send + Sync + std::fmt::Debug {
     fn dyn_success_threshold(&self) -> f64;
     /// [`World::layout`].
     fn dyn_layout(&self) -> Layout;
+    /// [`World::hand_distance`].
+    fn dyn_hand_distance(&self, a: &[f32], b: &[f32]) -> Option<f64>;
     /// The world as [`std::any::Any`], to recover its own type.
     fn dyn_as_any(&self) -> &dyn std::any::Any;
     /// A boxed copy.
@@ -250,6 +260,9 @@ impl<W: World + std::fmt::Debug + 'static> DynWorld for W {
     }
     fn dyn_layout(&self) -> Layout {
         World::layout(self)
+    }
+    fn dyn_hand_distance(&self, a: &[f32], b: &[f32]) -> Option<f64> {
+        World::hand_distance(self, a, b)
     }
     fn dyn_as_any(&self) -> &dyn std::any::Any {
         self

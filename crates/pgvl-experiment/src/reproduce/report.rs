@@ -25,13 +25,20 @@ pub(super) fn opt(v: Option<f64>, scale: f64, digits: usize) -> String {
     v.map(|v| format!("{:.*}", digits, v * scale)).unwrap_or_else(|| "-".into())
 }
 
+/// Whether the methods carry the hand's error (a world with a hand: the Panda).
+fn has_hand(methods: &[&MethodSummary]) -> bool {
+    methods.iter().any(|m| m.hand_error_avg.is_some())
+}
+
 pub(super) fn csv(methods: &[MethodSummary]) -> String {
+    let hand = has_hand(&methods.iter().collect::<Vec<_>>());
     let mut s = String::from(
-        "name,rollout,success_rate,goal_deviation_avg,goal_deviation_worst,trajectory_error_avg,policy_error_avg,policy_accuracy_avg,policy_accuracy_worst,collision_rate\n",
+        "name,rollout,success_rate,goal_deviation_avg,goal_deviation_worst,trajectory_error_avg,policy_error_avg,policy_accuracy_avg,policy_accuracy_worst,collision_rate",
     );
+    s += if hand { ",hand_error_avg,hand_error_worst\n" } else { "\n" };
     for m in methods {
         let kind = m.rollout.name();
-        let _ = writeln!(
+        let _ = write!(
             s,
             "{},{kind},{},{},{},{},{},{},{},{}",
             m.name,
@@ -44,6 +51,11 @@ pub(super) fn csv(methods: &[MethodSummary]) -> String {
             opt(m.policy_accuracy_worst, 1.0, 6).replace('-', ""),
             m.collision_rate
         );
+        if hand {
+            let v = |x: Option<f64>| x.map(|v| v.to_string()).unwrap_or_default();
+            let _ = write!(s, ",{},{}", v(m.hand_error_avg), v(m.hand_error_worst));
+        }
+        let _ = writeln!(s);
     }
     s
 }
@@ -74,14 +86,24 @@ pub(super) fn versus_paper(m: &MethodSummary) -> String {
 
 /// The reacher's table, shaped like the paper's Table III, with the collision rate.
 /// `paper`: whether to compare with Table III (not for the reacher among obstacles).
+/// In worlds with a hand ([`MethodSummary::hand_error_avg`]) two more columns: the hand's error
+/// at the end, in centimetres.
 pub(super) fn table_iii<'a>(s: &mut String, methods: impl Iterator<Item = &'a MethodSummary>, paper: bool) {
+    let methods: Vec<&MethodSummary> = methods.collect();
+    let hand = has_hand(&methods);
     let theirs =
         if paper { " paper: goal avg / worst / trajectory / policy / success % | vs paper |" } else { "" };
+    let hand_head = if hand { " hand error avg (cm) | hand error worst (cm) |" } else { "" };
     let _ = writeln!(
         s,
-        "| method | goal loss avg | goal loss worst | trajectory loss avg | policy loss avg | success % | collision % |{theirs}"
+        "| method | goal loss avg | goal loss worst | trajectory loss avg | policy loss avg | success % | collision % |{hand_head}{theirs}"
     );
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|{}", if paper { "---|---|" } else { "" });
+    let _ = writeln!(
+        s,
+        "|---|---|---|---|---|---|---|{}{}",
+        if hand { "---|---|" } else { "" },
+        if paper { "---|---|" } else { "" }
+    );
     for m in methods {
         let _ = write!(
             s,
@@ -94,6 +116,10 @@ pub(super) fn table_iii<'a>(s: &mut String, methods: impl Iterator<Item = &'a Me
             m.success_rate * 100.0,
             m.collision_rate * 100.0,
         );
+        if hand {
+            let _ =
+                write!(s, " {} | {} |", opt(m.hand_error_avg, 100.0, 2), opt(m.hand_error_worst, 100.0, 2));
+        }
         if paper {
             let row = TABLE_III
                 .iter()
@@ -301,7 +327,33 @@ mod tests {
             policy_accuracy_avg: Some(acc),
             policy_accuracy_worst: Some(0.0),
             collision_rate: 0.0,
+            hand_error_avg: None,
+            hand_error_worst: None,
         }
+    }
+
+    #[test]
+    fn a_world_with_a_hand_gets_its_error_in_centimetres() {
+        let plain = summary("pi_mp", 0.0, 0.1, 0.2, 0.9);
+        let with_hand =
+            MethodSummary { hand_error_avg: Some(0.015), hand_error_worst: Some(0.04), ..plain.clone() };
+        let mut s = String::new();
+        table_iii(&mut s, [&with_hand].into_iter(), false);
+        assert!(
+            s.contains("| hand error avg (cm) | hand error worst (cm) |") && s.contains("| 1.50 | 4.00 |"),
+            "{s}"
+        );
+        let mut s = String::new();
+        table_iii(&mut s, [&plain].into_iter(), false);
+        assert!(!s.contains("hand"), "{s}");
+        assert!(
+            csv(std::slice::from_ref(&with_hand))
+                .lines()
+                .next()
+                .unwrap()
+                .ends_with(",hand_error_avg,hand_error_worst")
+        );
+        assert!(!csv(&[plain]).contains("hand"));
     }
 
     #[test]
