@@ -313,7 +313,7 @@ impl PandaWorld {
         Ok(Some(o))
     }
 
-    /// The state as values the world's checks accept, or the field and what was expected.
+    /// The error for a state that is not one: what was given and what was expected.
     fn bad_state(&self, what: &str, expected: String) -> WorldError {
         WorldError::InvalidConfig { world: Self::NAME, field: "state", value: what.into(), expected }
     }
@@ -330,7 +330,7 @@ fn checker_error(e: &crate::CheckerError) -> WorldError {
     WorldError::InvalidConfig {
         world: PandaWorld::NAME,
         field: "obstacles",
-        value: String::new(),
+        value: "the scene's".into(),
         expected: e.to_string(),
     }
 }
