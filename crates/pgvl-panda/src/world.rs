@@ -499,6 +499,22 @@ impl World for PandaWorld {
         Ok(())
     }
 
+    /// The camera's shaded view: the arm orange, obstacles blue-grey, nearer brighter.
+    fn render_rgb(&self, rgb: &mut [u8]) -> pgvl_world::Result<bool> {
+        let spec = self.spec();
+        if rgb.len() != 3 * spec.image_len() {
+            return Err(WorldError::Shape {
+                what: "rgb buffer",
+                expected: 3 * spec.image_len(),
+                got: rgb.len(),
+            });
+        }
+        for (out, px) in rgb.chunks_exact_mut(3).zip(self.depth().shaded()) {
+            out.copy_from_slice(&px);
+        }
+        Ok(true)
+    }
+
     fn robot_pixel(&self, x: &[f32]) -> [f32; 2] {
         let q: [f64; DOF] = std::array::from_fn(|j| x.get(j).map_or(0.0, |&v| f64::from(v)));
         self.config.camera.project(crate::tcp(&q).pos).map_or([-1.0, -1.0], |p| p.map(|v| v as f32))
@@ -723,5 +739,10 @@ mod tests {
         let q: [f64; DOF] = std::array::from_fn(|j| f64::from(x[j]));
         assert!((d - w.hand_error(&q)).abs() < 1e-12 && d > 0.05, "{d}");
         assert_eq!(w.hand_distance(&x[..3], &goal), None);
+        let mut rgb = vec![0u8; 3 * image.len()];
+        assert!(w.render_rgb(&mut rgb).unwrap());
+        // Coloured: some pixel's channels differ.
+        assert!(rgb.chunks(3).any(|p| p[0] != p[2]));
+        assert!(w.render_rgb(&mut rgb[1..]).is_err());
     }
 }

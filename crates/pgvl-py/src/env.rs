@@ -208,6 +208,16 @@ impl World {
             Ok(PyBytes::new(py, &image))
         })
     }
+    /// The world's RGB view of the current state (`image_height * image_width * 3` bytes), or
+    /// `None` for a world without one.
+    fn render_rgb<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyBytes>>> {
+        guarded(|| {
+            let mut rgb = vec![0; 3 * self.sim.world.spec().image_len()];
+            let has =
+                self.sim.world.render_rgb(&mut rgb).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+            Ok(has.then(|| PyBytes::new(py, &rgb)))
+        })
+    }
     /// The expert's action from the current state, or `None` once it considers the goal reached.
     fn expert_action(&mut self, py: Python<'_>) -> PyResult<Option<Vec<f32>>> {
         let sim = &mut self.sim;

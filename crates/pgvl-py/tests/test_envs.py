@@ -40,6 +40,11 @@ def test_the_panda_observes_its_joints_goal_obstacles_and_a_depth_image():
     np.testing.assert_allclose(env.action_space.high, 0.1)
     with pytest.raises(ValueError, match="panda.families"):
         gym.make("pgvl/Panda-v0", families=["kitchen"])
+    # `rgb_array` shows the shaded view (coloured), the observation the depth image.
+    frame = gym.make("pgvl/Panda-v0", render_mode="rgb_array")
+    frame.reset(seed=0)
+    rgb = frame.render()
+    assert rgb.shape == (64, 64, 3) and (rgb[..., 0] != rgb[..., 2]).any()
 
 
 @pytest.mark.parametrize("env_id", IDS)

@@ -154,6 +154,9 @@ impl World for AnyWorld {
     fn layout(&self) -> Layout {
         each!(self, layout, dyn_layout())
     }
+    fn render_rgb(&self, rgb: &mut [u8]) -> Result<bool> {
+        each!(self, render_rgb, dyn_render_rgb(rgb))
+    }
     fn hand_distance(&self, a: &[f32], b: &[f32]) -> Option<f64> {
         each!(self, hand_distance, dyn_hand_distance(a, b))
     }

@@ -178,6 +178,15 @@ pub trait World: Clone + Send + Sync {
         Layout::open(&self.spec())
     }
 
+    /// An RGB view of the current state to look at (`image_height * image_width * 3` bytes,
+    /// row-major), for a world that has one besides the image its policies see (the Panda's
+    /// shaded view beside its depth image); `Ok(false)` (the default) when it has none, and
+    /// `rgb` is left alone.
+    fn render_rgb(&self, rgb: &mut [u8]) -> Result<bool> {
+        let _ = rgb;
+        Ok(false)
+    }
+
     /// The distance (metres) between where the robot's hand is at states `a` and `b`, for a world
     /// whose goal is also a place in the workspace (the Panda's tool centre point: MπNets'
     /// position error); `None` (the default) for the others.
@@ -216,6 +225,8 @@ pub trait DynWorld: Send + Sync + std::fmt::Debug {
     fn dyn_success_threshold(&self) -> f64;
     /// [`World::layout`].
     fn dyn_layout(&self) -> Layout;
+    /// [`World::render_rgb`].
+    fn dyn_render_rgb(&self, rgb: &mut [u8]) -> Result<bool>;
     /// [`World::hand_distance`].
     fn dyn_hand_distance(&self, a: &[f32], b: &[f32]) -> Option<f64>;
     /// The world as [`std::any::Any`], to recover its own type.
@@ -260,6 +271,9 @@ impl<W: World + std::fmt::Debug + 'static> DynWorld for W {
     }
     fn dyn_layout(&self) -> Layout {
         World::layout(self)
+    }
+    fn dyn_render_rgb(&self, rgb: &mut [u8]) -> Result<bool> {
+        World::render_rgb(self, rgb)
     }
     fn dyn_hand_distance(&self, a: &[f32], b: &[f32]) -> Option<f64> {
         World::hand_distance(self, a, b)

@@ -230,7 +230,11 @@ class PgvlEnv(gym.Env):
     def render(self):
         if self.render_mode != "rgb_array":
             return None
-        image = np.frombuffer(self._core.render(), dtype=np.uint8).reshape(self._shapes.h, self._shapes.w, 1)
+        h, w = self._shapes.h, self._shapes.w
+        rgb = self._core.render_rgb()
+        if rgb is not None:
+            return np.frombuffer(rgb, dtype=np.uint8).reshape(h, w, 3).copy()
+        image = np.frombuffer(self._core.render(), dtype=np.uint8).reshape(h, w, 1)
         return np.repeat(image, 3, axis=2)
 
     def expert_action(self) -> Any:
