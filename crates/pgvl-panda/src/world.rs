@@ -18,7 +18,7 @@ use crate::camera::{Camera, DepthImage};
 use crate::checker::{Motions, PandaChecker};
 use crate::kinematics::{DOF, JOINT_LIMITS};
 use crate::obstacle::Obstacle;
-use crate::scene::{DrawConfig, Family, draw_problem};
+use crate::scene::{DrawConfig, Family, draw_in_families};
 
 /// Values per obstacle slot in `y`: the kind one-hot (cuboid, cylinder, sphere), the centre
 /// (3), the orientation quaternion `[x, y, z, w]` (4, unit), the size (3: a cuboid's half sides;
@@ -133,26 +133,12 @@ impl PandaConfig {
 
     /// The families named in [`PandaConfig::families`].
     fn families(&self) -> pgvl_world::Result<Vec<Family>> {
-        let names: Vec<&str> = Family::ALL.iter().map(|f| f.name()).collect();
-        if self.families.is_empty() {
-            return Err(WorldError::InvalidConfig {
-                world: PandaWorld::NAME,
-                field: "families",
-                value: "[]".into(),
-                expected: format!("at least one of {}", names.join(", ")),
-            });
-        }
-        self.families
-            .iter()
-            .map(|n| {
-                Family::from_name(n).ok_or_else(|| WorldError::InvalidConfig {
-                    world: PandaWorld::NAME,
-                    field: "families",
-                    value: n.clone(),
-                    expected: format!("one of {}", names.join(", ")),
-                })
-            })
-            .collect()
+        Family::parse_list(&self.families).map_err(|(value, expected)| WorldError::InvalidConfig {
+            world: PandaWorld::NAME,
+            field: "families",
+            value,
+            expected,
+        })
     }
 
     /// `y`'s length: the goal and the slots.
@@ -233,32 +219,30 @@ impl PandaWorld {
     /// A scene and a problem in it from `seed`, or `None` when none of [`SCENE_TRIES`] scenes
     /// gave one.
     fn draw(&self, seed: u64) -> pgvl_world::Result<Option<Episode>> {
-        let mut rng = SplitMix64::new(seed);
         let draw =
             DrawConfig { attempts: self.config.goal_attempts, connect: false, ..DrawConfig::default() };
-        for _ in 0..SCENE_TRIES {
-            let family = self.families[rng.below(self.families.len() as u64) as usize];
-            let scene = family.generate(rng.next_u64());
-            let problem_seed = rng.next_u64();
-            if scene.obstacles.len() > self.config.slots {
-                return Err(WorldError::InvalidConfig {
+        let slots = self.config.slots;
+        let drawn =
+            draw_in_families(&self.families, seed, SCENE_TRIES, self.config.clearance, &draw, |f, scene| {
+                if scene.obstacles.len() <= slots {
+                    return Ok(());
+                }
+                Err(WorldError::InvalidConfig {
                     world: Self::NAME,
                     field: "slots",
-                    value: self.config.slots.to_string(),
+                    value: slots.to_string(),
                     expected: format!(
                         "at least {} (a `{}` scene's obstacles)",
                         scene.obstacles.len(),
-                        family.name()
+                        f.name()
                     ),
-                });
-            }
-            let room = PandaChecker::with_margin(&scene.obstacles, self.config.clearance)
-                .map_err(|e| checker_error(&e))?;
-            if let Ok(p) = draw_problem(&scene, &room, problem_seed, &draw) {
-                return Ok(Some(Episode { obstacles: scene.obstacles, start: p.start, goal: p.goal }));
-            }
-        }
-        Ok(None)
+                })
+            })?;
+        Ok(drawn.ok().map(|(_, scene, p)| Episode {
+            obstacles: scene.obstacles,
+            start: p.start,
+            goal: p.goal,
+        }))
     }
 
     /// Writes obstacle `o` into a slot.

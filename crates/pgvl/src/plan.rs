@@ -101,35 +101,45 @@ pub(crate) fn run(args: PlanArgs, quiet: bool) -> anyhow::Result<()> {
         CheckerName::Batched => CheckerKind::Batched,
         CheckerName::Certified => CheckerKind::Certified,
     };
+    let outcomes =
+        plan_each(&set.problems, quiet, |i, raw| match serde_json::from_value::<ArmProblem>(raw.clone()) {
+            Ok(p) => {
+                let seed = derive_seed(args.seed, p.id);
+                match &shortest {
+                    Some(sh) => solve_shortest(&set.robot, &p, &cfg, seed, kind, sh),
+                    None => solve_best_of(&set.robot, &p, &cfg, args.shortcut, seed, kind, runs),
+                }
+            }
+            Err(e) => Outcome::unsolved(
+                raw.get("id").and_then(serde_json::Value::as_u64).unwrap_or(i as u64),
+                0.0,
+                Some(format!("problems[{i}]: {e}")),
+            ),
+        });
+    report(&args, &outcomes)
+}
+
+/// `solve(i, problem)` for every problem, in parallel with a progress bar: one problem per
+/// thread at a time, so that each `time_ms` is single-threaded wall time.
+fn plan_each<P: Sync>(
+    problems: &[P],
+    quiet: bool,
+    solve: impl Fn(usize, &P) -> Outcome + Sync,
+) -> Vec<Outcome> {
     let bar = crate::progress::bar(quiet, "{msg:>8} [{bar:30}] {pos}/{len} problems eta {eta}");
     bar.set_message("planning");
-    bar.set_length(set.problems.len() as u64);
-    // One problem per thread at a time, so each time_ms is single-threaded wall time.
-    let outcomes: Vec<Outcome> = set
-        .problems
+    bar.set_length(problems.len() as u64);
+    let outcomes = problems
         .par_iter()
         .enumerate()
-        .map(|(i, raw)| {
-            let o = match serde_json::from_value::<ArmProblem>(raw.clone()) {
-                Ok(p) => {
-                    let seed = derive_seed(args.seed, p.id);
-                    match &shortest {
-                        Some(sh) => solve_shortest(&set.robot, &p, &cfg, seed, kind, sh),
-                        None => solve_best_of(&set.robot, &p, &cfg, args.shortcut, seed, kind, runs),
-                    }
-                }
-                Err(e) => Outcome::unsolved(
-                    raw.get("id").and_then(serde_json::Value::as_u64).unwrap_or(i as u64),
-                    0.0,
-                    Some(format!("problems[{i}]: {e}")),
-                ),
-            };
+        .map(|(i, p)| {
+            let o = solve(i, p);
             bar.inc(1);
             o
         })
         .collect();
     bar.finish_and_clear();
-    report(&args, &outcomes)
+    outcomes
 }
 
 /// Writes `outcomes` to `--out`, one JSON line each, and prints the summary line.
@@ -181,19 +191,7 @@ fn plan_panda(args: &PlanArgs, text: &str, quiet: bool) -> anyhow::Result<()> {
         seed: args.seed,
         ..SolveConfig::default()
     };
-    let bar = crate::progress::bar(quiet, "{msg:>8} [{bar:30}] {pos}/{len} problems eta {eta}");
-    bar.set_message("planning");
-    bar.set_length(set.problems.len() as u64);
-    let outcomes: Vec<Outcome> = set
-        .problems
-        .par_iter()
-        .map(|p| {
-            let o = pgvl_panda::scene::solve(&set, p, &cfg);
-            bar.inc(1);
-            o
-        })
-        .collect();
-    bar.finish_and_clear();
+    let outcomes = plan_each(&set.problems, quiet, |_, p| pgvl_panda::scene::solve(&set, p, &cfg));
     report(args, &outcomes)
 }
 

@@ -68,6 +68,18 @@ impl Family {
         Family::ALL.into_iter().find(|f| f.name() == name)
     }
 
+    /// The families named `names`, or the offending name (`[]` for none) and what was expected.
+    pub fn parse_list(names: &[String]) -> Result<Vec<Family>, (String, String)> {
+        let all: Vec<&str> = Family::ALL.iter().map(|f| f.name()).collect();
+        if names.is_empty() {
+            return Err(("[]".into(), format!("at least one of {}", all.join(", "))));
+        }
+        names
+            .iter()
+            .map(|n| Family::from_name(n).ok_or_else(|| (n.clone(), format!("one of {}", all.join(", ")))))
+            .collect()
+    }
+
     /// The scene of this family drawn from `seed`: the same seed, the same scene.
     pub fn generate(self, seed: u64) -> Scene {
         let mut rng = SplitMix64::new(seed);

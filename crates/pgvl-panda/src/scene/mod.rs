@@ -32,7 +32,7 @@ pub use families::Family;
 pub use problem_set::{
     PandaProblem, PandaProblemSet, PandaProblemsConfig, ProblemSetError, ROBOT, SolveConfig, solve,
 };
-pub use problems::{DrawConfig, Problem, ProblemError, READY, draw_problem};
+pub use problems::{DrawConfig, Problem, ProblemError, READY, draw_in_families, draw_problem};
 
 /// An axis-aligned box in the base frame: where a problem's goal puts the tool centre point.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -124,11 +124,10 @@ impl Scene {
     /// The scene in `text`, validated: every obstacle ([`Obstacle::validate`]) and the target
     /// (finite, half sides > 0). `origin` names the text in errors (a file's path).
     pub fn from_json(text: &str, origin: &str) -> Result<Self, SceneError> {
-        let de = &mut serde_json::Deserializer::from_str(text);
-        let scene: Scene = serde_path_to_error::deserialize(de).map_err(|e| SceneError::Format {
+        let scene: Scene = parse_json(text).map_err(|(field, message)| SceneError::Format {
             origin: origin.to_string(),
-            field: e.path().to_string(),
-            message: e.inner().to_string(),
+            field,
+            message,
         })?;
         scene.validate(origin)?;
         Ok(scene)
@@ -159,6 +158,13 @@ impl Scene {
     pub fn to_json(&self) -> String {
         serde_json::to_string_pretty(self).unwrap_or_default()
     }
+}
+
+/// `T` from JSON `text`, or the path to the offending key (`obstacles[2].radius`, `.` for the
+/// whole) and serde's message.
+pub(crate) fn parse_json<T: serde::de::DeserializeOwned>(text: &str) -> Result<T, (String, String)> {
+    let de = &mut serde_json::Deserializer::from_str(text);
+    serde_path_to_error::deserialize(de).map_err(|e| (e.path().to_string(), e.inner().to_string()))
 }
 
 /// The scene in the JSON file `path` ([`Scene::from_json`]).

@@ -22,7 +22,7 @@ use pgvl_plan::{BoxSpace, RrtConnectConfig, path_length, reduce_vertices, rrt_co
 use pgvl_world::{SplitMix64, derive_seed};
 use serde::{Deserialize, Serialize};
 
-use super::{DrawConfig, Family, ProblemError, draw_problem};
+use super::{DrawConfig, Family, ProblemError, draw_in_families};
 use crate::checker::{Motions, PandaChecker};
 use crate::kinematics::{DOF, JOINT_LIMITS};
 use crate::obstacle::Obstacle;
@@ -97,11 +97,10 @@ impl PandaProblemSet {
     /// obstacle, and every start and goal finite and within the limits. `origin` names the text
     /// in errors (a file's path).
     pub fn from_json(text: &str, origin: &str) -> Result<Self, ProblemSetError> {
-        let de = &mut serde_json::Deserializer::from_str(text);
-        let set: Self = serde_path_to_error::deserialize(de).map_err(|e| ProblemSetError {
+        let set: Self = super::parse_json(text).map_err(|(field, message)| ProblemSetError {
             origin: origin.to_string(),
-            field: e.path().to_string(),
-            message: e.inner().to_string(),
+            field,
+            message,
         })?;
         set.validate(origin)?;
         Ok(set)
@@ -237,53 +236,28 @@ const SCENE_TRIES: usize = 16;
 impl PandaProblemsConfig {
     /// The families, or the key and what was expected.
     pub fn families(&self) -> Result<Vec<Family>, String> {
-        let names: Vec<&str> = Family::ALL.iter().map(|f| f.name()).collect();
-        if self.families.is_empty() {
-            return Err(format!("config key `families` = []: expected at least one of {}", names.join(", ")));
-        }
-        self.families
-            .iter()
-            .map(|n| {
-                Family::from_name(n).ok_or_else(|| {
-                    format!(
-                        "config key `families`: `{n}` is not a family; expected one of {}",
-                        names.join(", ")
-                    )
-                })
-            })
-            .collect()
+        Family::parse_list(&self.families)
+            .map_err(|(value, expected)| format!("config key `families` = {value}: expected {expected}"))
     }
 
     /// Problem `i` of the set: a scene of one of the families and a problem in it that
-    /// RRT-Connect connects ([`draw_problem`]), the scene redrawn when its target is
-    /// unreachable. The same config and `i`, the same problem.
+    /// RRT-Connect connects ([`draw_problem`](super::draw_problem)), the scene redrawn when its target is
+    /// unreachable ([`draw_in_families`]). The same config and `i`, the same problem.
     pub fn problem(&self, i: usize) -> Result<PandaProblem, ProblemError> {
         let families = self.families().unwrap_or_else(|_| Family::ALL.to_vec());
-        let mut rng = SplitMix64::new(derive_seed(self.seed, i as u64));
-        let mut last = None;
-        for _ in 0..SCENE_TRIES {
-            let family = families[rng.below(families.len() as u64) as usize];
-            let scene = family.generate(rng.next_u64());
-            let draw_seed = rng.next_u64();
-            let Ok(checker) = PandaChecker::new(&scene.obstacles) else { continue };
-            match draw_problem(&scene, &checker, draw_seed, &DrawConfig::default()) {
-                Ok(p) => {
-                    return Ok(PandaProblem {
-                        id: i as u64,
-                        family: Some(family.name().to_string()),
-                        obstacles: scene.obstacles,
-                        start: p.start,
-                        goal: p.goal,
-                    });
-                }
-                Err(e) => last = Some(e),
-            }
-        }
-        Err(last.unwrap_or(ProblemError::Unreachable {
-            centre: [0.0; 3],
-            half_extents: [0.0; 3],
-            attempts: 0,
-        }))
+        let seed = derive_seed(self.seed, i as u64);
+        let drawn = draw_in_families(&families, seed, SCENE_TRIES, 0.0, &DrawConfig::default(), |_, _| {
+            Ok::<(), std::convert::Infallible>(())
+        });
+        let Ok(drawn) = drawn;
+        let (family, scene, p) = drawn?;
+        Ok(PandaProblem {
+            id: i as u64,
+            family: Some(family.name().to_string()),
+            obstacles: scene.obstacles,
+            start: p.start,
+            goal: p.goal,
+        })
     }
 }
 

@@ -5,7 +5,7 @@ use pgvl_plan::{BoxSpace, RrtConnectConfig, rrt_connect};
 use pgvl_world::SplitMix64;
 use serde::{Deserialize, Serialize};
 
-use super::Scene;
+use super::{Family, Scene};
 use crate::checker::{Motions, PandaChecker};
 use crate::kinematics::DOF;
 use crate::math::{Vec3, norm, sub};
@@ -184,6 +184,36 @@ pub fn draw_problem(
         }
     }
     Err(unreachable())
+}
+
+/// A scene of one of `families` and a problem in it, drawn from `seed` (the same seed, the same
+/// scene and problem): up to `tries` scenes, each of a uniform family, given a problem by
+/// [`draw_problem`] with a checker keeping `margin` (metres) from its obstacles. `check` may
+/// refuse a scene with an error before its problem is drawn. `Ok(Err(e))` when no scene gave a
+/// problem, `e` the last one's reason.
+pub fn draw_in_families<E>(
+    families: &[Family],
+    seed: u64,
+    tries: usize,
+    margin: f64,
+    cfg: &DrawConfig,
+    check: impl Fn(Family, &Scene) -> Result<(), E>,
+) -> Result<Result<(Family, Scene, Problem), ProblemError>, E> {
+    let mut rng = SplitMix64::new(seed);
+    let mut last = ProblemError::Unreachable { centre: [0.0; 3], half_extents: [0.0; 3], attempts: 0 };
+    for _ in 0..tries {
+        let family = families[rng.below(families.len() as u64) as usize];
+        let scene = family.generate(rng.next_u64());
+        let problem_seed = rng.next_u64();
+        check(family, &scene)?;
+        // A generated scene's obstacles are valid.
+        let Ok(checker) = PandaChecker::with_margin(&scene.obstacles, margin) else { continue };
+        match draw_problem(&scene, &checker, problem_seed, cfg) {
+            Ok(p) => return Ok(Ok((family, scene, p))),
+            Err(e) => last = e,
+        }
+    }
+    Ok(Err(last))
 }
 
 #[cfg(test)]
