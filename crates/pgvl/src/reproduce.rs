@@ -101,6 +101,14 @@ pub(crate) fn run(args: ReproduceArgs, quiet: bool) -> anyhow::Result<()> {
                     row.paper.map(|p| format!(" (paper {p}: {})", row.paper_vs_interval)).unwrap_or_default()
                 );
             }
+            for v in &r.paper {
+                let verdict = if v.meets {
+                    "meets the paper".to_string()
+                } else {
+                    format!("short: {}", v.short.join("; "))
+                };
+                outln!("{:<12} {:<7} {verdict}", v.name, v.rollout.name());
+            }
             format!("({scale:?}, {} seeds)", r.seeds)
         }
         Studied::One(r) => {

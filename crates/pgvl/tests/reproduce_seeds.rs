@@ -23,8 +23,9 @@ fn seeds_run_independently_and_are_summarised_with_intervals() {
         serde_json::from_str(&std::fs::read_to_string(multi.join("results.json")).unwrap()).unwrap();
     assert_eq!(r["seeds"], 2);
     let rows = r["rows"].as_array().unwrap();
-    // Nine methods, two rollout kinds, six metrics of the free grid.
-    assert_eq!(rows.len(), 9 * 2 * 6, "{}", rows.len());
+    // Nine methods, two rollout kinds, seven metrics of the free grid (success, accuracy avg and
+    // worst, goal deviation avg and worst, trajectory and policy error).
+    assert_eq!(rows.len(), 9 * 2 * 7, "{}", rows.len());
     for row in rows {
         let v: Vec<f64> = row["values"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
         let (mean, lo, hi) =
@@ -42,10 +43,28 @@ fn seeds_run_independently_and_are_summarised_with_intervals() {
         assert_eq!(row["paper_vs_interval"], expected, "{row}");
     }
     assert!(rows.iter().any(|x| x["name"] == "finetune_xy" && x["paper"].as_f64() == Some(98.6)));
+    assert!(
+        rows.iter()
+            .any(|x| x["name"] == "env_decoder" && x["metric"] == "accuracy_worst_pct" && x["paper"] == 60.0)
+    );
+    // Table II's five rows, both rollout kinds, each met only with nothing short.
+    let verdicts = r["paper"].as_array().unwrap();
+    assert_eq!(verdicts.len(), 5 * 2, "{verdicts:?}");
+    for v in verdicts {
+        let short = v["short"].as_array().unwrap();
+        assert_eq!(v["meets"].as_bool().unwrap(), short.is_empty(), "{v}");
+        for s in short {
+            assert!(s.as_str().unwrap().contains("the interval ["), "{v}");
+        }
+    }
     let csv = std::fs::read_to_string(multi.join("results.csv")).unwrap();
     assert_eq!(csv.lines().count(), rows.len() + 1);
     let report = std::fs::read_to_string(multi.join("report.md")).unwrap();
     assert!(report.contains("2 seeds") && report.contains("95 % Student-t interval"), "{report}");
+    assert!(
+        report.contains("Against the paper's Table II") && report.contains("| accuracy_worst_pct |"),
+        "{report}"
+    );
 }
 
 #[test]

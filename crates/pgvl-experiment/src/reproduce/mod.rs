@@ -38,6 +38,7 @@ use crate::{ExperimentError, Result};
 mod demos;
 mod figures;
 mod observer;
+mod paper;
 mod pipeline;
 mod report;
 mod results;
@@ -51,7 +52,7 @@ pub use demos::{
 };
 use figures::{write_figures, write_gifs};
 use report::{csv, report};
-pub use seeds::{MAX_SEEDS, SeedResults, SeedRow, run_seeds, seeded, t_interval};
+pub use seeds::{MAX_SEEDS, SeedResults, SeedRow, SeedVerdict, run_seeds, seeded, t_interval};
 pub use stages::StageTime;
 use stages::{execute, fingerprint, reused};
 

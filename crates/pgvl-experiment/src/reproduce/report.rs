@@ -1,25 +1,16 @@
 //! The report of `pgvl reproduce`: the paper's Tables II and III, `results.csv` and
 //! `report.md`, each method set beside the paper's figures.
 
+use super::paper;
 use super::*;
 use crate::settings::PaperTable;
 
-/// The paper's Table III, for the report: (method, goal loss avg, goal loss worst, trajectory
-/// loss avg, policy loss avg, success %).
-pub(super) const TABLE_III: [(&str, f64, f64, f64, f64, f64); 3] = [
-    ("image_bc", 0.030, 0.083, 0.061, 0.0092, 100.0),
-    ("e2e_y", 0.0051, 0.021, 0.055, 0.0093, 100.0),
-    ("e2e_xy", 0.016, 0.031, 0.079, 0.012, 100.0),
-];
-
-/// The paper's Table II, for the report: (method, accuracy avg %, goal deviation avg, worst, success %).
-pub(super) const TABLE_II: [(&str, f64, f64, f64, f64); 5] = [
-    ("env_decoder", 99.38, 0.025, 1.0, 96.0),
-    ("latent_y", 88.64, 0.90, 24.5, 60.8),
-    ("finetune_y", 99.18, 0.016, 1.0, 97.6),
-    ("latent_xy", 95.84, 0.12, 1.5, 79.2),
-    ("finetune_xy", 99.06, 0.013, 1.0, 98.6),
-];
+/// The paper's figures for `name` in `table`, in its column order, or `-`.
+fn paper_figures(table: PaperTable, name: &str) -> String {
+    paper::row(table, name)
+        .map(|r| r.iter().map(|(_, v)| v.to_string()).collect::<Vec<_>>().join(" / "))
+        .unwrap_or_else(|| "-".into())
+}
 
 pub(super) fn opt(v: Option<f64>, scale: f64, digits: usize) -> String {
     v.map(|v| format!("{:.*}", digits, v * scale)).unwrap_or_else(|| "-".into())
@@ -60,30 +51,6 @@ pub(super) fn csv(methods: &[MethodSummary]) -> String {
     s
 }
 
-/// How `m` compares with the paper's Table II row of the same method: `meets`, the metrics that
-/// fall short, or `-` for a method the paper does not report on the grid.
-pub(super) fn versus_paper(m: &MethodSummary) -> String {
-    let Some(&(_, acc, dev, worst, success)) = TABLE_II.iter().find(|p| p.0 == m.name) else {
-        return "-".into();
-    };
-    let mut short = Vec::new();
-    let ours_acc = m.policy_accuracy_avg.unwrap_or(0.0) * 100.0;
-    // Compared at the precision the tables print.
-    if (ours_acc * 100.0).round() < (acc * 100.0).round() {
-        short.push(format!("accuracy {ours_acc:.2} < {acc}"));
-    }
-    if (m.goal_deviation_avg * 1e4).round() > (dev * 1e4).round() {
-        short.push(format!("goal dev avg {:.4} > {dev}", m.goal_deviation_avg));
-    }
-    if (m.goal_deviation_worst * 100.0).round() > (worst * 100.0).round() {
-        short.push(format!("goal dev worst {:.2} > {worst}", m.goal_deviation_worst));
-    }
-    if (m.success_rate * 1000.0).round() < (success * 10.0).round() {
-        short.push(format!("success {:.1} < {success}", m.success_rate * 100.0));
-    }
-    if short.is_empty() { "meets".into() } else { format!("**short**: {}", short.join(", ")) }
-}
-
 /// The reacher's table, shaped like the paper's Table III, with the collision rate.
 /// `paper`: whether to compare with Table III (not for the reacher among obstacles).
 /// In worlds with a hand ([`MethodSummary::hand_error_avg`]) two more columns: the hand's error
@@ -91,8 +58,11 @@ pub(super) fn versus_paper(m: &MethodSummary) -> String {
 pub(super) fn table_iii<'a>(s: &mut String, methods: impl Iterator<Item = &'a MethodSummary>, paper: bool) {
     let methods: Vec<&MethodSummary> = methods.collect();
     let hand = has_hand(&methods);
-    let theirs =
-        if paper { " paper: goal avg / worst / trajectory / policy / success % | vs paper |" } else { "" };
+    let theirs = if paper {
+        " paper: goal avg / worst / trajectory / policy / success % | vs paper (every figure) |"
+    } else {
+        ""
+    };
     let hand_head = if hand { " hand error avg (cm) | hand error worst (cm) |" } else { "" };
     let _ = writeln!(
         s,
@@ -121,40 +91,16 @@ pub(super) fn table_iii<'a>(s: &mut String, methods: impl Iterator<Item = &'a Me
                 write!(s, " {} | {} |", opt(m.hand_error_avg, 100.0, 2), opt(m.hand_error_worst, 100.0, 2));
         }
         if paper {
-            let row = TABLE_III
-                .iter()
-                .find(|p| p.0 == m.name)
-                .map(|p| format!("{} / {} / {} / {} / {}", p.1, p.2, p.3, p.4, p.5))
-                .unwrap_or_else(|| "-".into());
-            let _ = write!(s, " {row} | {} |", versus_table_iii(m));
+            let _ = write!(
+                s,
+                " {} | {} |",
+                paper_figures(PaperTable::III, &m.name),
+                paper::versus(PaperTable::III, m)
+            );
         }
         let _ = writeln!(s);
     }
     let _ = writeln!(s);
-}
-
-/// As [`versus_paper`], against Table III: losses compared at the two significant digits the
-/// paper prints (ours rounded the same way must not exceed it), success in whole percent.
-pub(super) fn versus_table_iii(m: &MethodSummary) -> String {
-    let Some(&(_, avg, worst, traj, policy, success)) = TABLE_III.iter().find(|p| p.0 == m.name) else {
-        return "-".into();
-    };
-    let two = |v: f64| format!("{v:.1e}").parse::<f64>().unwrap_or(v);
-    let mut short = Vec::new();
-    for (what, ours, theirs) in [
-        ("goal loss avg", m.goal_deviation_avg, avg),
-        ("goal loss worst", m.goal_deviation_worst, worst),
-        ("trajectory loss", m.trajectory_error_avg, traj),
-        ("policy loss", m.policy_error_avg, policy),
-    ] {
-        if two(ours) > theirs {
-            short.push(format!("{what} {ours:.2e} > {theirs}"));
-        }
-    }
-    if (m.success_rate * 100.0).round() < success {
-        short.push(format!("success {:.1} < {success}", m.success_rate * 100.0));
-    }
-    if short.is_empty() { "meets".into() } else { format!("**short**: {}", short.join(", ")) }
 }
 
 pub(super) fn report<D: WorldEntry>(
@@ -202,8 +148,11 @@ pub(super) fn report<D: WorldEntry>(
             continue;
         }
         let paper = D::PAPER == Some(PaperTable::II);
-        let theirs =
-            if paper { " paper: accuracy % / goal dev avg / worst / success % | vs paper |" } else { "" };
+        let theirs = if paper {
+            " paper: accuracy % avg / worst / trajectory loss / goal dev avg / worst / success % | vs paper (every figure) |"
+        } else {
+            ""
+        };
         let _ = writeln!(
             s,
             "| method | accuracy % avg | accuracy % worst | trajectory error avg | goal deviation avg | goal deviation worst | success % | collision % |{theirs}"
@@ -223,12 +172,12 @@ pub(super) fn report<D: WorldEntry>(
                 m.collision_rate * 100.0,
             );
             if paper {
-                let row = TABLE_II
-                    .iter()
-                    .find(|p| p.0 == m.name)
-                    .map(|p| format!("{} / {} / {} / {}", p.1, p.2, p.3, p.4))
-                    .unwrap_or_else(|| "-".into());
-                let _ = write!(s, " {row} | {} |", versus_paper(m));
+                let _ = write!(
+                    s,
+                    " {} | {} |",
+                    paper_figures(PaperTable::II, &m.name),
+                    paper::versus(PaperTable::II, m)
+                );
             }
             let _ = writeln!(s);
         }
@@ -354,17 +303,5 @@ mod tests {
                 .ends_with(",hand_error_avg,hand_error_worst")
         );
         assert!(!csv(&[plain]).contains("hand"));
-    }
-
-    #[test]
-    fn the_report_names_what_falls_short_of_table_ii() {
-        // Finetune/y in the paper: 99.18 % / 0.016 / 1.0 / 97.6 %.
-        assert_eq!(versus_paper(&summary("finetune_y", 0.9918, 0.016, 1.0, 0.976)), "meets");
-        assert_eq!(versus_paper(&summary("finetune_y", 0.995, 0.002, 1.0, 0.998)), "meets");
-        assert_eq!(
-            versus_paper(&summary("finetune_y", 0.9917, 0.02, 1.41, 0.975)),
-            "**short**: accuracy 99.17 < 99.18, goal dev avg 0.0200 > 0.016, goal dev worst 1.41 > 1, success 97.5 < 97.6"
-        );
-        assert_eq!(versus_paper(&summary("image_bc", 0.5, 9.0, 9.0, 0.1)), "-");
     }
 }

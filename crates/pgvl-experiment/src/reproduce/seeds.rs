@@ -5,6 +5,7 @@
 //! interval over runs (`mean ± t(0.975, N-1) · sd / √N`), beside the paper's figure and whether
 //! it lies inside, above or below the interval.
 
+use super::paper;
 use super::*;
 use crate::settings::PaperTable;
 
@@ -34,6 +35,21 @@ pub struct SeedRow {
     pub paper_vs_interval: &'static str,
 }
 
+/// A method's row of the paper's table against the means over seeds: met only when every figure
+/// of the row is met on the mean (each at the precision the paper prints it).
+#[derive(Debug, Clone, Serialize)]
+pub struct SeedVerdict {
+    /// The method.
+    pub name: String,
+    /// The rollout kind.
+    pub rollout: RolloutKind,
+    /// Whether the mean meets every figure of the paper's row.
+    pub meets: bool,
+    /// The figures the mean falls short of, each with where the paper's figure lies against the
+    /// interval (`inside` is short, not met).
+    pub short: Vec<String>,
+}
+
 /// `DIR/results.json` of a multi-seed run.
 #[derive(Debug, Clone, Serialize)]
 pub struct SeedResults {
@@ -47,6 +63,8 @@ pub struct SeedResults {
     pub interval: &'static str,
     /// Every method, rollout kind and metric.
     pub rows: Vec<SeedRow>,
+    /// Each method the paper reports, per rollout kind, against its row on the means.
+    pub paper: Vec<SeedVerdict>,
     /// Each seed's own results (its `seed-K/results.json`).
     pub runs: Vec<Results>,
 }
@@ -98,12 +116,14 @@ pub fn run_seeds<D: WorldEntry>(
         runs.push(run(c, scale, &dir.join(format!("seed-{k}")), jobs, observer)?);
     }
     let rows = summarise_seeds::<D>(&runs);
+    let paper = verdicts::<D>(&rows);
     let results = SeedResults {
         world: D::NAME,
         scale,
         seeds,
         interval: "95 % Student-t interval over seeds: mean ± t(0.975, N-1) · sd / √N (sd with N-1)",
         rows,
+        paper,
         runs,
     };
     write_json(&dir.join("results.json"), &results)?;
@@ -141,51 +161,36 @@ pub fn t_interval(v: &[f64]) -> (f64, f64, f64) {
 /// The paper's figure for `name`'s `metric` in the world's table ([`WorldEntry::PAPER`]: Table II
 /// on the grid, Table III on the reacher, none among obstacles).
 fn paper_figure<D: WorldEntry>(name: &str, metric: &str) -> Option<f64> {
-    let table = D::PAPER?;
-    if table == PaperTable::III {
-        let &(_, avg, worst, traj, policy, success) = report::TABLE_III.iter().find(|p| p.0 == name)?;
-        return match metric {
-            "goal_deviation_avg" => Some(avg),
-            "goal_deviation_worst" => Some(worst),
-            "trajectory_error_avg" => Some(traj),
-            "policy_error_avg" => Some(policy),
-            "success_pct" => Some(success),
-            _ => None,
-        };
-    }
-    let &(_, acc, dev, worst, success) = report::TABLE_II.iter().find(|p| p.0 == name)?;
-    match metric {
-        "accuracy_pct" => Some(acc),
-        "goal_deviation_avg" => Some(dev),
-        "goal_deviation_worst" => Some(worst),
-        "success_pct" => Some(success),
-        _ => None,
-    }
+    paper::figure(D::PAPER?, name, metric)
 }
+
+/// The metrics summarised over seeds, in the order of the tables.
+pub(super) const SEED_METRICS: [&str; 10] = [
+    "success_pct",
+    "accuracy_pct",
+    "accuracy_worst_pct",
+    "goal_deviation_avg",
+    "goal_deviation_worst",
+    "trajectory_error_avg",
+    "policy_error_avg",
+    "collision_pct",
+    "hand_error_avg_cm",
+    "hand_error_worst_cm",
+];
 
 /// Every method, rollout kind and metric over the runs (methods in the first run's order).
 fn summarise_seeds<D: WorldEntry>(runs: &[Results]) -> Vec<SeedRow> {
     let mut rows = Vec::new();
     let Some(first) = runs.first() else { return rows };
-    type Metric = (&'static str, fn(&MethodSummary) -> Option<f64>);
-    let metrics: [Metric; 7] = [
-        ("success_pct", |m| Some(m.success_rate * 100.0)),
-        ("accuracy_pct", |m| m.policy_accuracy_avg.map(|a| a * 100.0)),
-        ("goal_deviation_avg", |m| Some(m.goal_deviation_avg)),
-        ("goal_deviation_worst", |m| Some(m.goal_deviation_worst)),
-        ("trajectory_error_avg", |m| Some(m.trajectory_error_avg)),
-        ("policy_error_avg", |m| Some(m.policy_error_avg)),
-        ("collision_pct", |m| Some(m.collision_rate * 100.0)),
-    ];
     for m0 in &first.methods {
-        for (metric, get) in metrics {
+        for metric in SEED_METRICS {
             if metric == "collision_pct" && !D::OBSTACLES {
                 continue;
             }
             let values: Vec<f64> = runs
                 .iter()
                 .filter_map(|r| r.methods.iter().find(|m| m.name == m0.name && m.rollout == m0.rollout))
-                .filter_map(get)
+                .filter_map(|m| paper::metric(m, metric))
                 .collect();
             if values.len() != runs.len() {
                 continue;
@@ -237,33 +242,115 @@ fn seeds_csv(rows: &[SeedRow]) -> String {
     s
 }
 
+/// Each method of the paper's table ([`WorldEntry::PAPER`]), per rollout kind, against its row.
+fn verdicts<D: WorldEntry>(rows: &[SeedRow]) -> Vec<SeedVerdict> {
+    let Some(table) = D::PAPER else { return Vec::new() };
+    let mut out = Vec::new();
+    for kind in [RolloutKind::Exact, RolloutKind::Horizon] {
+        let mut names: Vec<&str> = Vec::new();
+        for r in rows.iter().filter(|r| r.rollout == kind) {
+            if !names.contains(&r.name.as_str()) {
+                names.push(&r.name);
+            }
+        }
+        for name in names {
+            let find = |metric: &str| {
+                rows.iter().find(|r| r.name == name && r.rollout == kind && r.metric == metric)
+            };
+            let Some(short) = paper::shortfalls(table, name, |k| find(k).map(|r| r.mean)) else { continue };
+            let short: Vec<String> = short
+                .iter()
+                .map(|(c, ours, theirs)| {
+                    let mut s = paper::describe(c, *ours, *theirs);
+                    if let Some(r) = find(c.metric) {
+                        let _ = write!(
+                            s,
+                            " (the paper's figure {} the interval [{}, {}])",
+                            r.paper_vs_interval,
+                            c.precision.show(r.low),
+                            c.precision.show(r.high)
+                        );
+                    }
+                    s
+                })
+                .collect();
+            out.push(SeedVerdict { name: name.into(), rollout: kind, meets: short.is_empty(), short });
+        }
+    }
+    out
+}
+
+/// `v` printed for the seeds' tables: at the paper's precision where it has the column, else
+/// two decimals for percentages and four significant digits for the rest.
+fn show(metric: &str, v: f64, table: Option<PaperTable>) -> String {
+    if let Some(c) = table.and_then(|t| paper::columns(t).iter().find(|c| c.metric == metric)) {
+        return c.precision.show(v);
+    }
+    if metric.ends_with("_pct") || metric.ends_with("_cm") {
+        format!("{v:.2}")
+    } else if v != 0.0 && v.abs() < 0.01 {
+        format!("{v:.3e}")
+    } else {
+        format!("{v:.4}")
+    }
+}
+
 fn seeds_report<D: WorldEntry>(r: &SeedResults) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# pgvl reproduce {} ({:?} scale, {} seeds)\n", D::NAME, r.scale, r.seeds);
     let _ = writeln!(
         s,
-        "Each cell: mean over seeds [{}]; `paper` is the paper's figure and where it lies against the \
-         interval. Seed k adds k to every seed of the config; each run's own report is in `seed-K/report.md`.\n",
+        "Each cell: the mean over seeds and its interval [{}]; where the paper reports the method, its \
+         figure and where it lies against the interval (`below`: ours is higher). A row meets the paper only \
+         when every figure of the paper's row is met on the mean, at the precision the paper prints it. Seed k \
+         adds k to every seed of the config; each run's own report is in `seed-K/report.md`, every value in \
+         `results.json` and `results.csv`.\n",
         r.interval
     );
+    let metrics: Vec<&str> =
+        SEED_METRICS.iter().copied().filter(|m| r.rows.iter().any(|x| x.metric == *m)).collect();
     for kind in [RolloutKind::Exact, RolloutKind::Horizon] {
         let _ = writeln!(s, "## {} rollouts\n", kind.name());
-        let _ = writeln!(s, "| method | metric | mean | 95 % interval | paper | paper vs interval |");
-        let _ = writeln!(s, "|---|---|---|---|---|---|");
-        for row in r.rows.iter().filter(|x| x.rollout == kind) {
-            let _ = writeln!(
-                s,
-                "| {} | {} | {:.4} | [{:.4}, {:.4}] | {} | {} |",
-                row.name,
-                row.metric,
-                row.mean,
-                row.low,
-                row.high,
-                row.paper.map(|p| p.to_string()).unwrap_or_else(|| "-".into()),
-                row.paper_vs_interval
-            );
+        let _ = writeln!(s, "| method | {} |", metrics.join(" | "));
+        let _ = writeln!(s, "|---|{}", "---|".repeat(metrics.len()));
+        let mut names: Vec<&str> = Vec::new();
+        for x in r.rows.iter().filter(|x| x.rollout == kind) {
+            if !names.contains(&x.name.as_str()) {
+                names.push(&x.name);
+            }
+        }
+        for name in names {
+            let _ = write!(s, "| {name} |");
+            for metric in &metrics {
+                let cell = r.rows.iter().find(|x| x.name == name && x.rollout == kind && x.metric == *metric);
+                let _ = match cell {
+                    None => write!(s, " - |"),
+                    Some(x) => {
+                        let f = |v| show(metric, v, D::PAPER);
+                        let theirs = x
+                            .paper
+                            .map(|p| format!(" (paper {p}, {})", x.paper_vs_interval))
+                            .unwrap_or_default();
+                        write!(s, " {} [{}, {}]{theirs} |", f(x.mean), f(x.low), f(x.high))
+                    }
+                };
+            }
+            let _ = writeln!(s);
         }
         let _ = writeln!(s);
+        let verdicts: Vec<&SeedVerdict> = r.paper.iter().filter(|v| v.rollout == kind).collect();
+        if !verdicts.is_empty() {
+            let table = if D::PAPER == Some(PaperTable::II) { "Table II" } else { "Table III" };
+            let _ = writeln!(s, "Against the paper's {table}, on the mean of the {} seeds:\n", r.seeds);
+            for v in verdicts {
+                if v.meets {
+                    let _ = writeln!(s, "- `{}` meets every figure of its row.", v.name);
+                } else {
+                    let _ = writeln!(s, "- `{}` is **short**: {}.", v.name, v.short.join("; "));
+                }
+            }
+            let _ = writeln!(s);
+        }
     }
     s
 }
@@ -279,6 +366,60 @@ mod tests {
         assert_eq!(m, 2.0);
         assert!((hi - 2.0 - 4.303 / 3f64.sqrt()).abs() < 1e-12 && (m - lo - (hi - m)).abs() < 1e-12);
         assert_eq!(t_interval(&[5.0]), (5.0, 5.0, 5.0));
+    }
+
+    fn row(name: &str, metric: &'static str, values: &[f64]) -> SeedRow {
+        let (mean, low, high) = t_interval(values);
+        let paper = paper_figure::<crate::GridGenerateConfig>(name, metric);
+        let paper_vs_interval = match paper {
+            None => "-",
+            Some(p) if p < low => "below",
+            Some(p) if p > high => "above",
+            Some(_) => "inside",
+        };
+        SeedRow {
+            name: name.into(),
+            rollout: RolloutKind::Exact,
+            metric,
+            values: values.to_vec(),
+            mean,
+            low,
+            high,
+            paper,
+            paper_vs_interval,
+        }
+    }
+
+    #[test]
+    fn a_row_is_met_only_when_every_mean_meets_the_paper() {
+        // Finetune/xy in the paper: 99.06 / 0 / 1.3e-2 / 0.013 / 1.0 / 98.6.
+        let met = [
+            row("finetune_xy", "accuracy_pct", &[99.2, 99.3, 99.1]),
+            row("finetune_xy", "accuracy_worst_pct", &[40.0, 50.0, 60.0]),
+            row("finetune_xy", "trajectory_error_avg", &[0.010, 0.012, 0.014]),
+            row("finetune_xy", "goal_deviation_avg", &[0.010, 0.012, 0.013]),
+            row("finetune_xy", "goal_deviation_worst", &[1.0, 1.0, 1.0]),
+            row("finetune_xy", "success_pct", &[99.0, 98.8, 99.4]),
+        ];
+        let v = verdicts::<crate::GridGenerateConfig>(&met);
+        assert_eq!(v.len(), 1);
+        assert!(
+            v[0].meets && v[0].short.is_empty(),
+            "the paper inside an interval is met when the mean is: {v:?}"
+        );
+        let mut short = met.to_vec();
+        short[4] = row("finetune_xy", "goal_deviation_worst", &[1.0, 1.0, 5.0]);
+        short.pop();
+        let v = verdicts::<crate::GridGenerateConfig>(&short);
+        assert!(!v[0].meets, "{v:?}");
+        assert_eq!(
+            v[0].short,
+            [
+                "goal dev worst 2.33 > 1 (the paper's figure inside the interval [-3.40, 8.07])",
+                "success % missing (paper 98.6)"
+            ]
+        );
+        assert!(verdicts::<crate::GridGenerateConfig>(&[row("image_bc", "success_pct", &[1.0])]).is_empty());
     }
 
     #[test]
