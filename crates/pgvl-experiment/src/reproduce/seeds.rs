@@ -307,8 +307,15 @@ fn seeds_report<D: WorldEntry>(r: &SeedResults) -> String {
          `results.json` and `results.csv`.\n",
         r.interval
     );
-    let metrics: Vec<&str> =
-        SEED_METRICS.iter().copied().filter(|m| r.rows.iter().any(|x| x.metric == *m)).collect();
+    // The paper's columns first, in its order, then the rest.
+    let mut metrics: Vec<&str> =
+        D::PAPER.map(|t| paper::columns(t).iter().map(|c| c.metric).collect()).unwrap_or_default();
+    for m in SEED_METRICS {
+        if !metrics.contains(&m) {
+            metrics.push(m);
+        }
+    }
+    metrics.retain(|m| r.rows.iter().any(|x| x.metric == *m));
     for kind in [RolloutKind::Exact, RolloutKind::Horizon] {
         let _ = writeln!(s, "## {} rollouts\n", kind.name());
         let _ = writeln!(s, "| method | {} |", metrics.join(" | "));

@@ -4,33 +4,85 @@
 
 use pgvl_data::{EpisodeSplitConfig, Expert, ImageSplitConfig, SplitsConfig};
 use pgvl_learn::{EncoderConfig, Head};
-use pgvl_panda::{PandaConfig, PandaPlannerConfig, PandaWorld};
-use pgvl_plan::StraightLinePlanner;
+use pgvl_panda::{Motions, PandaChecker, PandaConfig, PandaPlannerConfig, PandaWorld};
+use pgvl_plan::{BoxSpace, MotionCheck, StraightLinePlanner};
 use pgvl_world::AnyWorld;
+use serde::{Deserialize, Serialize};
 
 use super::{WorldEntry, WorldExpert};
 use crate::settings::{ReproduceConfig, Scale};
 use crate::{ExperimentError, Result};
 
+/// How the Panda's expert follows its planner's path.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Follow {
+    /// A full step along the path every time: the point of the path a whole step (`max_step`
+    /// on the joint that moves most) ahead of the arm, through a vertex where the straight
+    /// chord to it keeps half the planner's margin (the path hugs the margin after
+    /// shortcutting, so a chord that cuts a corner comes a little closer); where it does not, the
+    /// step ends at the vertex. Every step but the last is then as long as the world allows.
+    #[default]
+    Path,
+    /// Straight to each vertex in turn, stopping on it: the step before a vertex is as short as
+    /// what is left of the segment.
+    Waypoints,
+}
+
 /// The Panda's expert: [`PandaPlannerConfig::plan`]'s path from the episode's start to its goal,
-/// followed waypoint by waypoint in straight joint-space steps of at most the world's
-/// `max_step` ([`StraightLinePlanner`]'s rule), until every joint is within `tolerance` of the
-/// goal. Deterministic: the planner's random stream comes from the episode's seed.
+/// followed in straight joint-space steps of at most the world's `max_step` (`follow`: whole steps
+/// along the path, or vertex by vertex), until every joint is within `tolerance` of the goal.
+/// Deterministic: the planner's random stream comes from the episode's seed.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PandaExpert {
     /// The planner's settings.
     pub planner: PandaPlannerConfig,
     /// When a waypoint (and the goal) counts as reached, per joint (radians).
     pub tolerance: f64,
+    /// How the path is followed.
+    pub follow: Follow,
 }
 
 /// A [`PandaExpert`]'s plan for one episode.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct PandaPlan {
     /// The simplified path, start first, goal last.
     pub path: Vec<Vec<f64>>,
     /// Index into `path` of the waypoint being approached.
     pub next: usize,
+    /// A checker with half the planner's margin, for the chords of [`Follow::Path`].
+    checker: PandaChecker,
+}
+
+/// The first point of the polyline `q`, `path[next]`, `path[next + 1]`, .. whose largest joint
+/// offset from `q` is `step`, and the index of the vertex it lies before (or on); the last vertex
+/// when the whole polyline is nearer than that.
+fn point_ahead(q: &[f64], path: &[Vec<f64>], next: usize, step: f64) -> (Vec<f64>, usize) {
+    let far = |p: &[f64]| q.iter().zip(p).map(|(a, b)| (b - a).abs()).fold(0.0, f64::max);
+    let mut from = q.to_vec();
+    for (k, end) in path.iter().enumerate().skip(next) {
+        if far(end) >= step {
+            // The offset from q along from -> end is convex in t and below `step` at t = 0: the
+            // first joint to reach +-step gives the point.
+            let mut t_hit = 1.0f64;
+            for j in 0..q.len() {
+                let (o, d) = (from[j] - q[j], end[j] - from[j]);
+                for target in [step, -step] {
+                    if d != 0.0 {
+                        let t = (target - o) / d;
+                        if (0.0..=1.0).contains(&t) {
+                            t_hit = t_hit.min(t);
+                        }
+                    }
+                }
+            }
+            let point = from.iter().zip(end).map(|(a, b)| a + (b - a) * t_hit).collect();
+            return (point, k);
+        }
+        from.clone_from(end);
+    }
+    let last = path.len() - 1;
+    (path[last].clone(), last)
 }
 
 impl Expert<PandaWorld> for PandaExpert {
@@ -41,7 +93,9 @@ impl Expert<PandaWorld> for PandaExpert {
     }
 
     fn begin(&self, world: &PandaWorld, seed: u64) -> std::result::Result<PandaPlan, String> {
-        Ok(PandaPlan { path: self.planner.plan(world, seed)?, next: 1 })
+        let checker = PandaChecker::with_margin(world.obstacles(), self.planner.margin / 2.0)
+            .map_err(|e| e.to_string())?;
+        Ok(PandaPlan { path: self.planner.plan(world, seed)?, next: 1, checker })
     }
 
     fn next(&self, plan: &mut PandaPlan, world: &PandaWorld) -> Option<Vec<f32>> {
@@ -53,8 +107,17 @@ impl Expert<PandaWorld> for PandaExpert {
         while plan.next + 1 < plan.path.len() && near(&plan.path[plan.next]) {
             plan.next += 1;
         }
+        let max_step = world.config().max_step;
+        let step = StraightLinePlanner { max_step };
+        if self.follow == Follow::Path && plan.next < plan.path.len() {
+            let (point, k) = point_ahead(q, &plan.path, plan.next, max_step);
+            let space = BoxSpace::new(plan.checker.limits());
+            if k == plan.next || Motions(&plan.checker).motion(&space, q, &point, world.config().resolution) {
+                plan.next = k;
+                return Some(step.action(q, &point).into_iter().map(|v| v as f32).collect());
+            }
+        }
         let target = plan.path.get(plan.next).map_or(world.goal().as_slice(), Vec::as_slice);
-        let step = StraightLinePlanner { max_step: world.config().max_step };
         Some(step.action(q, target).into_iter().map(|v| v as f32).collect())
     }
 }
@@ -72,6 +135,9 @@ crate::generate_config! {
         /// The expert stops once every joint is within this many radians of the goal (and counts
         /// a waypoint of its path as reached the same way).
         pub expert_tolerance: f64,
+        /// How the expert follows its path: `path` (whole steps along it) or `waypoints` (vertex
+        /// by vertex).
+        pub expert_follow: Follow,
     }
 }
 
@@ -84,6 +150,7 @@ impl Default for PandaData {
             panda: PandaConfig::default(),
             planner: PandaPlannerConfig::default(),
             expert_tolerance: 1e-3,
+            expert_follow: Follow::Path,
             splits: SplitsConfig {
                 plan: EpisodeSplitConfig { episodes: 10_000, images: false },
                 demo: EpisodeSplitConfig { episodes: 300, images: true },
@@ -134,6 +201,7 @@ impl WorldEntry for PandaData {
         WorldExpert::new::<PandaWorld, _>(PandaExpert {
             planner: self.planner.clone(),
             tolerance: self.expert_tolerance,
+            follow: self.expert_follow,
         })
     }
     fn world_config_json(&self) -> Result<String> {
@@ -190,6 +258,51 @@ mod tests {
             }
             assert!(world.at_goal(), "seed {seed}: the expert stopped off the goal");
         }
+    }
+
+    #[test]
+    fn the_point_ahead_is_a_whole_step_along_the_path() {
+        // An L: 0.05 along joint 0, then 1 along joint 1; a step of 0.1 turns the corner.
+        let path = vec![vec![0.0, 0.0], vec![0.05, 0.0], vec![0.05, 1.0]];
+        let (p, k) = point_ahead(&[0.0, 0.0], &path, 1, 0.1);
+        assert_eq!(k, 2);
+        assert!((p[0] - 0.05).abs() < 1e-12 && (p[1] - 0.1).abs() < 1e-12, "{p:?}");
+        // On a straight stretch the point stays on the current segment.
+        let (p, k) = point_ahead(&[0.05, 0.2], &path, 2, 0.1);
+        assert_eq!(k, 2);
+        assert!((p[0] - 0.05).abs() < 1e-12 && (p[1] - 0.3).abs() < 1e-12, "{p:?}");
+        // Nearer than a step to the end: the end.
+        assert_eq!(point_ahead(&[0.05, 0.95], &path, 2, 0.1), (vec![0.05, 1.0], 2));
+    }
+
+    #[test]
+    fn following_the_path_takes_whole_steps_and_fewer_of_them() {
+        let mut counts = [0usize; 2];
+        let mut short_steps = [0usize; 2];
+        for (i, follow) in [Follow::Path, Follow::Waypoints].into_iter().enumerate() {
+            let cfg = PandaData { expert_follow: follow, ..PandaData::default() };
+            let (mut world, expert) = (cfg.world().unwrap(), cfg.expert());
+            for seed in 0..20 {
+                let (mut plan, _) = pgvl_data::start_episode(&mut world, &expert, seed).unwrap();
+                let mut steps = Vec::new();
+                while let Some(u) = expert.next(&mut plan, &world) {
+                    let s = world.step(&u).unwrap();
+                    assert!(!s.collided && !s.refused, "{follow:?} seed {seed}");
+                    steps.push(u.iter().map(|v| v.abs()).fold(0.0f32, f32::max));
+                }
+                assert!(world.at_goal(), "{follow:?} seed {seed}");
+                counts[i] += steps.len();
+                // Every step but the last one.
+                short_steps[i] += steps[..steps.len() - 1].iter().filter(|&&m| m < 0.1 - 1e-5).count();
+            }
+        }
+        assert!(counts[0] < counts[1], "steps: path {} waypoints {}", counts[0], counts[1]);
+        assert!(
+            short_steps[0] * 5 < short_steps[1],
+            "steps shorter than max_step: path {} waypoints {}",
+            short_steps[0],
+            short_steps[1]
+        );
     }
 
     #[test]
