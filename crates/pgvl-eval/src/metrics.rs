@@ -122,12 +122,22 @@ pub struct MethodSummary {
     /// Share of rollouts whose path touched an obstacle, in [0, 1] (0 without obstacles).
     #[serde(default)]
     pub collision_rate: f64,
+    /// Share of rollouts that reached the goal without touching an obstacle (or, on the Panda,
+    /// the arm itself), in [0, 1]: in worlds with obstacles only (set by the evaluation, which
+    /// knows the world; None from [`summarise`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clean_success_rate: Option<f64>,
     /// Mean hand error (metres), in worlds with a hand ([`TrajectoryMetrics::hand_error`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub hand_error_avg: Option<f64>,
     /// Largest hand error (metres).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub hand_error_worst: Option<f64>,
+}
+
+/// The share of `per` that reached the goal without a collision ([`MethodSummary::clean_success_rate`]).
+pub fn clean_success_rate(per: &[TrajectoryMetrics]) -> f64 {
+    per.iter().filter(|m| m.success && !m.collided).count() as f64 / per.len().max(1) as f64
 }
 
 /// Averages and worst cases of per-trajectory metrics.
@@ -149,6 +159,7 @@ pub fn summarise(name: &str, rollout: RolloutKind, per: &[TrajectoryMetrics]) ->
         policy_accuracy_avg: (!acc.is_empty()).then(|| acc.iter().sum::<f64>() / acc.len() as f64),
         policy_accuracy_worst: acc.iter().copied().reduce(f64::min),
         collision_rate: per.iter().filter(|m| m.collided).count() as f64 / n,
+        clean_success_rate: None,
         hand_error_avg: hands.as_ref().map(|h| h.iter().sum::<f64>() / n),
         hand_error_worst: hands.as_ref().map(|h| h.iter().copied().fold(0.0, f64::max)),
     }

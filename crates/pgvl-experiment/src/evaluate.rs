@@ -2,8 +2,8 @@
 //! with the paper's metrics (`pgvl eval`, and every method of `pgvl reproduce`).
 
 use pgvl_eval::{
-    MethodSummary, Policy, RolloutConfig, RolloutKind, TestTrajectory, end_states, rollout_all, summarise,
-    trajectory_metrics,
+    MethodSummary, Policy, RolloutConfig, RolloutKind, TestTrajectory, clean_success_rate, end_states,
+    rollout_all, summarise, trajectory_metrics,
 };
 use pgvl_learn::{Checkpoint, CheckpointKind, EpisodeSet, ImagePolicyRunner, MpPolicy};
 use pgvl_world::World;
@@ -167,13 +167,20 @@ pub fn evaluate(ckpt: &Checkpoint, test: &EpisodeSet, cfg: &RolloutConfig) -> Re
     };
     let (me, mh) = (score(&exact), score(&long));
     let name = method_name(ckpt);
+    // Worlds with obstacle slots in y also report the successes without a collision.
+    let obstacles = world.spec().env_dim > world.layout().goal_dim;
+    let summary = |kind, per: &[pgvl_eval::TrajectoryMetrics]| {
+        let mut s = summarise(&name, kind, per);
+        s.clean_success_rate = obstacles.then(|| clean_success_rate(per));
+        s
+    };
     Ok(EvalReport {
         world: test.world.clone(),
         checkpoint: ckpt.dir.display().to_string(),
         data: test.path.display().to_string(),
         horizon,
         success_threshold: threshold,
-        methods: vec![summarise(&name, RolloutKind::Exact, &me), summarise(&name, RolloutKind::Horizon, &mh)],
+        methods: vec![summary(RolloutKind::Exact, &me), summary(RolloutKind::Horizon, &mh)],
         per_trajectory: me
             .into_iter()
             .zip(mh)
@@ -202,10 +209,14 @@ pub fn summary_line(m: &MethodSummary) -> String {
         m.goal_deviation_avg,
         m.goal_deviation_worst,
         m.trajectory_error_avg,
-        if m.collision_rate > 0.0 {
-            format!(" collisions {:.1}%", m.collision_rate * 100.0)
-        } else {
-            String::new()
+        match (m.clean_success_rate, m.collision_rate > 0.0) {
+            (Some(clean), _) => format!(
+                " collisions {:.1}% success without collision {:.1}%",
+                m.collision_rate * 100.0,
+                clean * 100.0
+            ),
+            (None, true) => format!(" collisions {:.1}%", m.collision_rate * 100.0),
+            (None, false) => String::new(),
         },
         m.hand_error_avg.map(|h| format!(" hand error avg {:.2} cm", h * 100.0)).unwrap_or_default()
     )

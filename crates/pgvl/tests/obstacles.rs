@@ -173,7 +173,13 @@ fn a_tiny_reproduce_reports_collision_rates_beside_pi_mp_and_image_bc() {
     for m in methods {
         let c = m["collision_rate"].as_f64().unwrap();
         assert!((0.0..=1.0).contains(&c), "{m}");
+        // The successes without a collision: at most the successes and the rollouts that never
+        // touched.
+        let clean = m["clean_success_rate"].as_f64().unwrap();
+        assert!(clean <= m["success_rate"].as_f64().unwrap() && clean <= 1.0 - c + 1e-12, "{m}");
     }
+    let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(report.contains("success without collision %"), "{report}");
     // DAgger: E2E/y and image BC, each from its demonstration-trained checkpoint (round 0) through
     // two rounds that add the relabelled rollouts (8 per round) with their rendered images.
     let dagger = r["dagger"].as_array().unwrap();
@@ -301,5 +307,5 @@ fn grid_paths_go_around_the_rectangles_and_the_report_counts_collisions() {
     assert!((0.0..=1.0).contains(&pi["collision_rate"].as_f64().unwrap()), "{pi}");
     let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
     assert!(report.contains("collision %") && report.contains("A*"), "{report}");
-    assert!(!report.contains("99.38 / 0.025"), "no paper comparison for a world the paper lacks");
+    assert!(!report.contains("99.38 / 60 / 0.004"), "no paper comparison for a world the paper lacks");
 }

@@ -279,8 +279,9 @@ fn run_seed<D: WorldEntry>(
 
 /// The metrics of the study.
 type Metric = (&'static str, fn(&MethodSummary) -> Option<f64>);
-const METRICS: [Metric; 5] = [
+const METRICS: [Metric; 6] = [
     ("success_pct", |m| Some(m.success_rate * 100.0)),
+    ("clean_success_pct", |m| m.clean_success_rate.map(|r| r * 100.0)),
     ("goal_deviation_avg", |m| Some(m.goal_deviation_avg)),
     ("collision_pct", |m| Some(m.collision_rate * 100.0)),
     ("accuracy_pct", |m| m.policy_accuracy_avg.map(|a| a * 100.0)),

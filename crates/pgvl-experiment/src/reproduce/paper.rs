@@ -147,6 +147,7 @@ pub(super) fn metric(m: &MethodSummary, metric: &str) -> Option<f64> {
         "trajectory_error_avg" => m.trajectory_error_avg,
         "policy_error_avg" => m.policy_error_avg,
         "collision_pct" => m.collision_rate * 100.0,
+        "clean_success_pct" => m.clean_success_rate? * 100.0,
         "hand_error_avg_cm" => m.hand_error_avg? * 100.0,
         "hand_error_worst_cm" => m.hand_error_worst? * 100.0,
         _ => return None,
@@ -213,6 +214,7 @@ mod tests {
             policy_accuracy_avg: Some(acc.0),
             policy_accuracy_worst: Some(acc.1),
             collision_rate: 0.0,
+            clean_success_rate: None,
             hand_error_avg: None,
             hand_error_worst: None,
         }

@@ -16,6 +16,11 @@ pub(super) fn opt(v: Option<f64>, scale: f64, digits: usize) -> String {
     v.map(|v| format!("{:.*}", digits, v * scale)).unwrap_or_else(|| "-".into())
 }
 
+/// Whether the methods carry the successes without a collision (worlds with obstacles).
+fn has_clean(methods: &[&MethodSummary]) -> bool {
+    methods.iter().any(|m| m.clean_success_rate.is_some())
+}
+
 /// Whether the methods carry the hand's error (a world with a hand: the Panda).
 fn has_hand(methods: &[&MethodSummary]) -> bool {
     methods.iter().any(|m| m.hand_error_avg.is_some())
@@ -26,6 +31,8 @@ pub(super) fn csv(methods: &[MethodSummary]) -> String {
     let mut s = String::from(
         "name,rollout,success_rate,goal_deviation_avg,goal_deviation_worst,trajectory_error_avg,policy_error_avg,policy_accuracy_avg,policy_accuracy_worst,collision_rate",
     );
+    let clean = has_clean(&methods.iter().collect::<Vec<_>>());
+    s += if clean { ",clean_success_rate" } else { "" };
     s += if hand { ",hand_error_avg,hand_error_worst\n" } else { "\n" };
     for m in methods {
         let kind = m.rollout.name();
@@ -42,8 +49,11 @@ pub(super) fn csv(methods: &[MethodSummary]) -> String {
             opt(m.policy_accuracy_worst, 1.0, 6).replace('-', ""),
             m.collision_rate
         );
+        let v = |x: Option<f64>| x.map(|v| v.to_string()).unwrap_or_default();
+        if clean {
+            let _ = write!(s, ",{}", v(m.clean_success_rate));
+        }
         if hand {
-            let v = |x: Option<f64>| x.map(|v| v.to_string()).unwrap_or_default();
             let _ = write!(s, ",{},{}", v(m.hand_error_avg), v(m.hand_error_worst));
         }
         let _ = writeln!(s);
@@ -63,14 +73,17 @@ pub(super) fn table_iii<'a>(s: &mut String, methods: impl Iterator<Item = &'a Me
     } else {
         ""
     };
+    let clean = has_clean(&methods);
     let hand_head = if hand { " hand error avg (cm) | hand error worst (cm) |" } else { "" };
+    let clean_head = if clean { " success without collision % |" } else { "" };
     let _ = writeln!(
         s,
-        "| method | goal loss avg | goal loss worst | trajectory loss avg | policy loss avg | success % | collision % |{hand_head}{theirs}"
+        "| method | goal loss avg | goal loss worst | trajectory loss avg | policy loss avg | success % | collision % |{clean_head}{hand_head}{theirs}"
     );
     let _ = writeln!(
         s,
-        "|---|---|---|---|---|---|---|{}{}",
+        "|---|---|---|---|---|---|---|{}{}{}",
+        if clean { "---|" } else { "" },
         if hand { "---|---|" } else { "" },
         if paper { "---|---|" } else { "" }
     );
@@ -86,6 +99,9 @@ pub(super) fn table_iii<'a>(s: &mut String, methods: impl Iterator<Item = &'a Me
             m.success_rate * 100.0,
             m.collision_rate * 100.0,
         );
+        if clean {
+            let _ = write!(s, " {} |", opt(m.clean_success_rate, 100.0, 1));
+        }
         if hand {
             let _ =
                 write!(s, " {} | {} |", opt(m.hand_error_avg, 100.0, 2), opt(m.hand_error_worst, 100.0, 2));
@@ -153,11 +169,18 @@ pub(super) fn report<D: WorldEntry>(
         } else {
             ""
         };
+        let clean = has_clean(&r.methods.iter().collect::<Vec<_>>());
         let _ = writeln!(
             s,
-            "| method | accuracy % avg | accuracy % worst | trajectory error avg | goal deviation avg | goal deviation worst | success % | collision % |{theirs}"
+            "| method | accuracy % avg | accuracy % worst | trajectory error avg | goal deviation avg | goal deviation worst | success % | collision % |{}{theirs}",
+            if clean { " success without collision % |" } else { "" }
         );
-        let _ = writeln!(s, "|---|---|---|---|---|---|---|---|{}", if paper { "---|---|" } else { "" });
+        let _ = writeln!(
+            s,
+            "|---|---|---|---|---|---|---|---|{}{}",
+            if clean { "---|" } else { "" },
+            if paper { "---|---|" } else { "" }
+        );
         for m in r.methods.iter().filter(|m| m.rollout == kind) {
             let _ = write!(
                 s,
@@ -171,6 +194,9 @@ pub(super) fn report<D: WorldEntry>(
                 m.success_rate * 100.0,
                 m.collision_rate * 100.0,
             );
+            if clean {
+                let _ = write!(s, " {} |", opt(m.clean_success_rate, 100.0, 1));
+            }
             if paper {
                 let _ = write!(
                     s,
@@ -276,20 +302,26 @@ mod tests {
             policy_accuracy_avg: Some(acc),
             policy_accuracy_worst: Some(0.0),
             collision_rate: 0.0,
+            clean_success_rate: None,
             hand_error_avg: None,
             hand_error_worst: None,
         }
     }
 
     #[test]
-    fn a_world_with_a_hand_gets_its_error_in_centimetres() {
+    fn a_world_with_a_hand_gets_its_error_in_centimetres_and_obstacles_their_clean_successes() {
         let plain = summary("pi_mp", 0.0, 0.1, 0.2, 0.9);
-        let with_hand =
-            MethodSummary { hand_error_avg: Some(0.015), hand_error_worst: Some(0.04), ..plain.clone() };
+        let with_hand = MethodSummary {
+            hand_error_avg: Some(0.015),
+            hand_error_worst: Some(0.04),
+            clean_success_rate: Some(0.25),
+            ..plain.clone()
+        };
         let mut s = String::new();
         table_iii(&mut s, [&with_hand].into_iter(), false);
         assert!(
-            s.contains("| hand error avg (cm) | hand error worst (cm) |") && s.contains("| 1.50 | 4.00 |"),
+            s.contains("| success without collision % | hand error avg (cm) | hand error worst (cm) |")
+                && s.contains("| 25.0 | 1.50 | 4.00 |"),
             "{s}"
         );
         let mut s = String::new();
@@ -300,8 +332,9 @@ mod tests {
                 .lines()
                 .next()
                 .unwrap()
-                .ends_with(",hand_error_avg,hand_error_worst")
+                .ends_with(",collision_rate,clean_success_rate,hand_error_avg,hand_error_worst")
         );
-        assert!(!csv(&[plain]).contains("hand"));
+        assert!(!csv(std::slice::from_ref(&plain)).contains("hand"));
+        assert!(!csv(&[plain]).contains("clean"));
     }
 }

@@ -165,8 +165,9 @@ fn paper_figure<D: WorldEntry>(name: &str, metric: &str) -> Option<f64> {
 }
 
 /// The metrics summarised over seeds, in the order of the tables.
-pub(super) const SEED_METRICS: [&str; 10] = [
+pub(super) const SEED_METRICS: [&str; 11] = [
     "success_pct",
+    "clean_success_pct",
     "accuracy_pct",
     "accuracy_worst_pct",
     "goal_deviation_avg",
