@@ -50,6 +50,6 @@ pub use registry::{
     plugin, plugins, register, register_built_in, worlds,
 };
 pub use worlds::{
-    ArmObstaclesGenerateConfig, Envelope, Follow, GridGenerateConfig, GridObstaclesGenerateConfig, PandaData,
-    PandaExpert, ReacherGenerateConfig, WorldEntry, WorldExpert,
+    ArmObstaclesGenerateConfig, Envelope, GridGenerateConfig, GridObstaclesGenerateConfig, PandaData,
+    PandaExpert, PandaFollow, ReacherGenerateConfig, WorldEntry, WorldExpert,
 };

@@ -23,7 +23,7 @@ pub use envelope::Envelope;
 pub use expert::{ExpertEpisode, WorldExpert};
 
 pub use grid::{GridData, GridGenerateConfig, GridObstaclesGenerateConfig};
-pub use panda::{Follow, PandaData, PandaExpert, PandaPlan};
+pub use panda::{PandaData, PandaExpert, PandaFollow, PandaPlan};
 pub use reacher::{ArmObstaclesGenerateConfig, ReacherData, ReacherGenerateConfig};
 pub use sim::{of_dataset, reacher as reacher_world};
 

@@ -16,7 +16,7 @@ use crate::{ExperimentError, Result};
 /// How the Panda's expert follows its planner's path.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum Follow {
+pub enum PandaFollow {
     /// A full step along the path every time: the point of the path a whole step (`max_step`
     /// on the joint that moves most) ahead of the arm, through a vertex where the straight
     /// chord to it keeps half the planner's margin (the path hugs the margin after
@@ -40,7 +40,7 @@ pub struct PandaExpert {
     /// When a waypoint (and the goal) counts as reached, per joint (radians).
     pub tolerance: f64,
     /// How the path is followed.
-    pub follow: Follow,
+    pub follow: PandaFollow,
 }
 
 /// A [`PandaExpert`]'s plan for one episode.
@@ -50,7 +50,7 @@ pub struct PandaPlan {
     pub path: Vec<Vec<f64>>,
     /// Index into `path` of the waypoint being approached.
     pub next: usize,
-    /// A checker with half the planner's margin, for the chords of [`Follow::Path`].
+    /// A checker with half the planner's margin, for the chords of [`PandaFollow::Path`].
     checker: PandaChecker,
 }
 
@@ -109,7 +109,7 @@ impl Expert<PandaWorld> for PandaExpert {
         }
         let max_step = world.config().max_step;
         let step = StraightLinePlanner { max_step };
-        if self.follow == Follow::Path && plan.next < plan.path.len() {
+        if self.follow == PandaFollow::Path && plan.next < plan.path.len() {
             let (point, k) = point_ahead(q, &plan.path, plan.next, max_step);
             let space = BoxSpace::new(plan.checker.limits());
             if k == plan.next || Motions(&plan.checker).motion(&space, q, &point, world.config().resolution) {
@@ -137,7 +137,7 @@ crate::generate_config! {
         pub expert_tolerance: f64,
         /// How the expert follows its path: `path` (whole steps along it) or `waypoints` (vertex
         /// by vertex).
-        pub expert_follow: Follow,
+        pub expert_follow: PandaFollow,
     }
 }
 
@@ -150,7 +150,7 @@ impl Default for PandaData {
             panda: PandaConfig::default(),
             planner: PandaPlannerConfig::default(),
             expert_tolerance: 1e-3,
-            expert_follow: Follow::Path,
+            expert_follow: PandaFollow::Path,
             splits: SplitsConfig {
                 plan: EpisodeSplitConfig { episodes: 10_000, images: false },
                 demo: EpisodeSplitConfig { episodes: 300, images: true },
@@ -279,7 +279,7 @@ mod tests {
     fn following_the_path_takes_whole_steps_and_fewer_of_them() {
         let mut counts = [0usize; 2];
         let mut short_steps = [0usize; 2];
-        for (i, follow) in [Follow::Path, Follow::Waypoints].into_iter().enumerate() {
+        for (i, follow) in [PandaFollow::Path, PandaFollow::Waypoints].into_iter().enumerate() {
             let cfg = PandaData { expert_follow: follow, ..PandaData::default() };
             let (mut world, expert) = (cfg.world().unwrap(), cfg.expert());
             for seed in 0..20 {
