@@ -277,15 +277,14 @@ fn run_seed<D: WorldEntry>(
     Ok(DemoRun { summaries, stages: p.stages })
 }
 
-/// The metrics of the study.
-type Metric = (&'static str, fn(&MethodSummary) -> Option<f64>);
-const METRICS: [Metric; 6] = [
-    ("success_pct", |m| Some(m.success_rate * 100.0)),
-    ("clean_success_pct", |m| m.clean_success_rate.map(|r| r * 100.0)),
-    ("goal_deviation_avg", |m| Some(m.goal_deviation_avg)),
-    ("collision_pct", |m| Some(m.collision_rate * 100.0)),
-    ("accuracy_pct", |m| m.policy_accuracy_avg.map(|a| a * 100.0)),
-    ("policy_error_avg", |m| Some(m.policy_error_avg)),
+/// The metrics of the study, by their keys in [`results::metric`](super::results::metric).
+const METRICS: [&str; 6] = [
+    "success_pct",
+    "clean_success_pct",
+    "goal_deviation_avg",
+    "collision_pct",
+    "accuracy_pct",
+    "policy_error_avg",
 ];
 
 /// Every method, count, rollout kind and metric over the runs, in the first run's order.
@@ -293,7 +292,7 @@ fn summarise(runs: &[DemoRun]) -> Vec<DemoPoint> {
     let mut points = Vec::new();
     let Some(first) = runs.first() else { return points };
     for s0 in &first.summaries {
-        for (metric, get) in METRICS {
+        for metric in METRICS {
             let values: Vec<f64> = runs
                 .iter()
                 .filter_map(|r| {
@@ -303,7 +302,7 @@ fn summarise(runs: &[DemoRun]) -> Vec<DemoPoint> {
                             && s.summary.rollout == s0.summary.rollout
                     })
                 })
-                .filter_map(|s| get(&s.summary))
+                .filter_map(|s| super::results::metric(&s.summary, metric))
                 .collect();
             if values.len() != runs.len() {
                 continue;

@@ -4,6 +4,8 @@
 
 use pgvl_eval::MethodSummary;
 
+use super::results::metric;
+
 use crate::settings::PaperTable;
 
 /// Which way a metric improves.
@@ -133,25 +135,6 @@ pub(super) fn meets(c: &Column, ours: f64, theirs: f64) -> bool {
         Better::Higher => a >= b,
         Better::Lower => a <= b,
     }
-}
-
-/// `metric` of one run's method, in the seeds' units (percentages for rates and accuracies,
-/// centimetres for the hand's error).
-pub(super) fn metric(m: &MethodSummary, metric: &str) -> Option<f64> {
-    Some(match metric {
-        "success_pct" => m.success_rate * 100.0,
-        "accuracy_pct" => m.policy_accuracy_avg? * 100.0,
-        "accuracy_worst_pct" => m.policy_accuracy_worst? * 100.0,
-        "goal_deviation_avg" => m.goal_deviation_avg,
-        "goal_deviation_worst" => m.goal_deviation_worst,
-        "trajectory_error_avg" => m.trajectory_error_avg,
-        "policy_error_avg" => m.policy_error_avg,
-        "collision_pct" => m.collision_rate * 100.0,
-        "clean_success_pct" => m.clean_success_rate? * 100.0,
-        "hand_error_avg_cm" => m.hand_error_avg? * 100.0,
-        "hand_error_worst_cm" => m.hand_error_worst? * 100.0,
-        _ => return None,
-    })
 }
 
 /// The columns of the paper's row for `name` that `value` (a metric's value by key) falls short

@@ -77,3 +77,22 @@ pub struct DaggerMethod {
 pub fn checkpoint_dir(dir: &Path, name: &str) -> PathBuf {
     dir.join("checkpoints").join(name)
 }
+
+/// `metric` of one run's method, by its key in the `--seeds` and `--demos` summaries
+/// (percentages for rates and accuracies, centimetres for the hand's error).
+pub(super) fn metric(m: &MethodSummary, metric: &str) -> Option<f64> {
+    Some(match metric {
+        "success_pct" => m.success_rate * 100.0,
+        "accuracy_pct" => m.policy_accuracy_avg? * 100.0,
+        "accuracy_worst_pct" => m.policy_accuracy_worst? * 100.0,
+        "goal_deviation_avg" => m.goal_deviation_avg,
+        "goal_deviation_worst" => m.goal_deviation_worst,
+        "trajectory_error_avg" => m.trajectory_error_avg,
+        "policy_error_avg" => m.policy_error_avg,
+        "collision_pct" => m.collision_rate * 100.0,
+        "clean_success_pct" => m.clean_success_rate? * 100.0,
+        "hand_error_avg_cm" => m.hand_error_avg? * 100.0,
+        "hand_error_worst_cm" => m.hand_error_worst? * 100.0,
+        _ => return None,
+    })
+}

@@ -191,7 +191,7 @@ fn summarise_seeds<D: WorldEntry>(runs: &[Results]) -> Vec<SeedRow> {
             let values: Vec<f64> = runs
                 .iter()
                 .filter_map(|r| r.methods.iter().find(|m| m.name == m0.name && m.rollout == m0.rollout))
-                .filter_map(|m| paper::metric(m, metric))
+                .filter_map(|m| super::results::metric(m, metric))
                 .collect();
             if values.len() != runs.len() {
                 continue;
@@ -243,18 +243,23 @@ fn seeds_csv(rows: &[SeedRow]) -> String {
     s
 }
 
+/// The methods of `rows` with rollouts of `kind`, in their first appearance's order.
+fn method_names(rows: &[SeedRow], kind: RolloutKind) -> Vec<&str> {
+    let mut names: Vec<&str> = Vec::new();
+    for r in rows.iter().filter(|r| r.rollout == kind) {
+        if !names.contains(&r.name.as_str()) {
+            names.push(&r.name);
+        }
+    }
+    names
+}
+
 /// Each method of the paper's table ([`WorldEntry::PAPER`]), per rollout kind, against its row.
 fn verdicts<D: WorldEntry>(rows: &[SeedRow]) -> Vec<SeedVerdict> {
     let Some(table) = D::PAPER else { return Vec::new() };
     let mut out = Vec::new();
     for kind in [RolloutKind::Exact, RolloutKind::Horizon] {
-        let mut names: Vec<&str> = Vec::new();
-        for r in rows.iter().filter(|r| r.rollout == kind) {
-            if !names.contains(&r.name.as_str()) {
-                names.push(&r.name);
-            }
-        }
-        for name in names {
+        for name in method_names(rows, kind) {
             let find = |metric: &str| {
                 rows.iter().find(|r| r.name == name && r.rollout == kind && r.metric == metric)
             };
@@ -321,13 +326,7 @@ fn seeds_report<D: WorldEntry>(r: &SeedResults) -> String {
         let _ = writeln!(s, "## {} rollouts\n", kind.name());
         let _ = writeln!(s, "| method | {} |", metrics.join(" | "));
         let _ = writeln!(s, "|---|{}", "---|".repeat(metrics.len()));
-        let mut names: Vec<&str> = Vec::new();
-        for x in r.rows.iter().filter(|x| x.rollout == kind) {
-            if !names.contains(&x.name.as_str()) {
-                names.push(&x.name);
-            }
-        }
-        for name in names {
+        for name in method_names(&r.rows, kind) {
             let _ = write!(s, "| {name} |");
             for metric in &metrics {
                 let cell = r.rows.iter().find(|x| x.name == name && x.rollout == kind && x.metric == *metric);

@@ -296,6 +296,10 @@ mod tests {
                 short_steps[i] += steps[..steps.len() - 1].iter().filter(|&&m| m < 0.1 - 1e-5).count();
             }
         }
+        eprintln!(
+            "steps: path {} waypoints {}; shorter than max_step (the last of each episode not counted): path {} waypoints {}",
+            counts[0], counts[1], short_steps[0], short_steps[1]
+        );
         assert!(counts[0] < counts[1], "steps: path {} waypoints {}", counts[0], counts[1]);
         assert!(
             short_steps[0] * 5 < short_steps[1],
