@@ -4,6 +4,7 @@ written in numpy, and checks it against the actions (and head outputs) the Rust 
     python3 tests/python/check_policy_weights.py CHECKPOINT_DIR SAMPLES.safetensors
 
 SAMPLES holds `x` [B, dx], `y` [B, dy], the Rust outputs `outputs` [B, k] and actions `u` [B, du].
+Every head is read, and the obstacle-set encoder (`policy.obstacles`) where the checkpoint has one.
 Run by the Rust test `python_policy` (crates/pgvl/tests/python_policy.rs).
 """
 
@@ -25,7 +26,21 @@ def main():
         return (v - np.asarray(s["mean"], np.float32)) / np.asarray(s["std"], np.float32)
 
     h = np.concatenate([z(samples["x"], norm["x"]), z(samples["y"], norm["y"])], axis=1).astype(np.float32)
-    n_layers = len([k for k in w if k.endswith(".weight")])
+    obstacles = config["architecture"]["policy"].get("obstacles", {}).get("hidden", [])
+    if obstacles:
+        # The obstacle-set encoder: each slot of y beside [x, goal] through one shared MLP with
+        # a ReLU after every layer, then the element-wise maximum over the slots.
+        dims = config["dims"]
+        goal, width = dims["slots"]["goal_dim"], dims["slots"]["slot_width"]
+        c = dims["dx"] + goal
+        ctx, slots = h[:, :c], h[:, c:].reshape(len(h), -1, width)
+        f = slots
+        if config["architecture"]["policy"]["obstacles"]["context"]:
+            f = np.concatenate([np.repeat(ctx[:, None, :], slots.shape[1], axis=1), slots], axis=2)
+        for i in range(len(obstacles)):
+            f = np.maximum(f @ w[f"obstacles.layers.{i}.weight"].T + w[f"obstacles.layers.{i}.bias"], 0.0)
+        h = np.concatenate([ctx, f.max(axis=1)], axis=1).astype(np.float32)
+    n_layers = len([k for k in w if k.startswith("layers.") and k.endswith(".weight")])
     for i in range(n_layers):
         # PyTorch's nn.Linear layout: weight [out, in], y = x W^T + b.
         h = h @ w[f"layers.{i}.weight"].T + w[f"layers.{i}.bias"]

@@ -5,7 +5,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::nn::{EncoderConfig, PolicyConfig};
+use crate::nn::{EncoderConfig, PolicyConfig, SlotLayout};
 
 /// Which network a checkpoint holds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -60,6 +60,10 @@ pub struct Dims {
     pub h: usize,
     /// Image width.
     pub w: usize,
+    /// Where y's obstacle slots lie, recorded for a π_mp that reads them as a set (absent, all
+    /// zero, otherwise).
+    #[serde(default, skip_serializing_if = "SlotLayout::is_none")]
+    pub slots: SlotLayout,
 }
 
 /// The architecture of a checkpoint's network: one variant per [`CheckpointKind`], each with

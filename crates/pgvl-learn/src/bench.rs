@@ -13,7 +13,8 @@ use serde::Serialize;
 
 use crate::fit::{Part, Task};
 use crate::nn::{
-    Autoencoder, Decoder, Encoder, EncoderConfig, Head, LatentMap, PolicyConfig, PolicyNet, Visuomotor,
+    Autoencoder, Decoder, Encoder, EncoderConfig, Head, LatentMap, PolicyConfig, PolicyNet, SlotLayout,
+    Visuomotor,
 };
 use crate::procedures::{Actions, bench_auto_task, bench_demo_task, bench_policy_task};
 use crate::{
@@ -357,7 +358,8 @@ fn bench_pools(
         let task = bench_policy_task(&plan, all(plan.steps()), &norm, actions.clone());
         // Every network is built, timed or not, so that each one's initial weights (drawn from
         // one generator in this order) do not depend on which are timed.
-        let model = PolicyNet::new(&pcfg, plan.dx, plan.dy, plan.du, &mut rng, &device);
+        let model =
+            PolicyNet::new(&pcfg, plan.dx, plan.dy, plan.du, SlotLayout::default(), &mut rng, &device)?;
         if timed(BenchNet::Policy) {
             let rates = time_steps(
                 "policy (plan.safetensors)",
@@ -395,7 +397,15 @@ fn bench_pools(
         let model = Visuomotor {
             encoder: Encoder::new(&ecfg, demo.image_hw.0, demo.image_hw.1, &mut rng, &device)?,
             latent: LatentMap::new(ecfg.latent, &latent_hidden, demo.dy, &mut rng, &device),
-            policy: PolicyNet::new(&pcfg, demo.dx, demo.dy, demo.du, &mut rng, &device),
+            policy: PolicyNet::new(
+                &pcfg,
+                demo.dx,
+                demo.dy,
+                demo.du,
+                SlotLayout::default(),
+                &mut rng,
+                &device,
+            )?,
             xy: false,
         };
         let dactions = Actions {

@@ -217,6 +217,24 @@ impl EpisodeSet {
         }
     }
 
+    /// Where this set's y holds obstacle slots (its world's [`pgvl_world::Layout`]), for the
+    /// policy option at config key `field`; an error naming `field` when y has no slots.
+    pub fn slot_layout(&self, field: &str) -> Result<crate::SlotLayout> {
+        use pgvl_world::World;
+        let world = pgvl_world::AnyWorld::from_meta(&self.world, &self.world_config)
+            .map_err(|e| mismatch(&self.path, format!("metadata `world`/`world_config`: {e}")))?;
+        let l = world.layout();
+        let layout = crate::SlotLayout { goal_dim: l.goal_dim, slot_width: l.slot_width };
+        match layout.slots(self.dy) {
+            Some(_) => Ok(layout),
+            None => Err(LearnError::InvalidConfig {
+                field: field.into(),
+                value: format!("set (the `{}` world's y has no obstacle slots)", self.world),
+                expected: "a world whose y holds obstacle slots (grid or reacher with obstacles, panda), or no `obstacles`".into(),
+            }),
+        }
+    }
+
     /// Splits the steps by trajectory, never by step: a shuffled `val_fraction` of the episodes
     /// (at least one when there are two or more) goes to validation. Returns the step indices
     /// of (train, validation).
@@ -352,6 +370,35 @@ impl Stats {
             })
             .collect();
         Self { mean: mean.into_iter().map(|m| m as f32).collect(), std }
+    }
+
+    /// Like [`Stats::of`] over `dim` columns, but every obstacle slot of `slots` shares one
+    /// mean and deviation per value within a slot (taken over all slots, empty ones too), so that
+    /// an obstacle normalises the same whichever slot holds it; the goal's columns are their own.
+    pub fn of_slots(values: &[f32], dim: usize, rows: &[usize], slots: crate::SlotLayout) -> Self {
+        let per = Self::of(values, dim, rows);
+        let Some(n) = slots.slots(dim) else { return per };
+        let (g, w) = (slots.goal_dim, slots.slot_width);
+        let count = (rows.len() * n).max(1) as f64;
+        let (mut mean, mut sq) = (vec![0f64; w], vec![0f64; w]);
+        for &r in rows {
+            for slot in values[r * dim + g..(r + 1) * dim].chunks_exact(w) {
+                for (k, &v) in slot.iter().enumerate() {
+                    mean[k] += f64::from(v);
+                    sq[k] += f64::from(v) * f64::from(v);
+                }
+            }
+        }
+        let mut out = per;
+        for k in 0..w {
+            let m = mean[k] / count;
+            let sd = (sq[k] / count - m * m).max(0.0).sqrt();
+            for s in 0..n {
+                out.mean[g + s * w + k] = m as f32;
+                out.std[g + s * w + k] = if sd < 1e-6 { 1.0 } else { sd as f32 };
+            }
+        }
+        out
     }
 
     /// No normalisation: mean 0, std 1.

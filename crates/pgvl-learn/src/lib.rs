@@ -43,7 +43,7 @@ pub use fit::{EpochRecord, FitConfig, Schedule, StageDir, TrainProgress, remove_
 pub use inference::{ImagePolicyRunner, MpPolicy};
 pub use nn::{
     Decoder, Encoder, EncoderConfig, EnvDecoder, Head, ImageBc, LatentMap, Mlp, PolicyConfig, PolicyNet,
-    Visuomotor,
+    SetConfig, SetEncoder, SlotLayout, Visuomotor,
 };
 pub use procedures::{
     Algorithm1Config, AutoencoderTrainConfig, BaselineTrainConfig, PolicyTrainConfig, Variant,

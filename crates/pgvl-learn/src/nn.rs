@@ -188,11 +188,72 @@ pub struct PolicyConfig {
     /// Components of the `mixture` head (read only by it).
     #[serde(default = "default_modes")]
     pub modes: usize,
+    /// How y's obstacle slots are read: with no layers (the default), as one flat vector with
+    /// the rest of `[x, y]`; with layers, as a set (see [`SetConfig`]), only in worlds whose y
+    /// has slots.
+    pub obstacles: SetConfig,
 }
 
 impl Default for PolicyConfig {
     fn default() -> Self {
-        Self { hidden: vec![128, 128], head: Head::Classification, modes: default_modes() }
+        Self {
+            hidden: vec![128, 128],
+            head: Head::Classification,
+            modes: default_modes(),
+            obstacles: SetConfig::default(),
+        }
+    }
+}
+
+/// π_mp's obstacle-set encoder: every slot of y, with the context `[x, goal]` beside it, goes
+/// through one shared MLP whose every layer ends in a ReLU, and the slots' features are pooled
+/// by their element-wise maximum, so the order of the obstacles in y makes no difference. The
+/// pooled features join `[x, goal]` as the input of π_mp's MLP. An empty slot (all zeros) is one
+/// constant input, so it adds the same features however many empty slots there are. With no
+/// layers (the default) there is no set encoder.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SetConfig {
+    /// Widths of the shared MLP's layers; the last is the pooled feature's length. Empty: no
+    /// set encoder, y is read whole.
+    pub hidden: Vec<usize>,
+    /// Whether each slot's input carries the context `[x, goal]` (true) or the slot alone.
+    pub context: bool,
+}
+
+impl Default for SetConfig {
+    fn default() -> Self {
+        Self { hidden: Vec::new(), context: true }
+    }
+}
+
+impl SetConfig {
+    /// Whether there is a set encoder (at least one layer).
+    pub fn enabled(&self) -> bool {
+        !self.hidden.is_empty()
+    }
+}
+
+/// Where y's obstacle slots lie: `goal_dim` values of goal, then slots of `slot_width` values
+/// each (a world's [`pgvl_world::Layout`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SlotLayout {
+    /// The goal's length: `y[..goal_dim]`.
+    pub goal_dim: usize,
+    /// One slot's length (0: y has no slots).
+    pub slot_width: usize,
+}
+
+impl SlotLayout {
+    /// Whether this is the empty layout (no slots recorded).
+    pub fn is_none(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// The slots in a y of `dy` values, or `None` when y is not a goal followed by whole slots.
+    pub fn slots(self, dy: usize) -> Option<usize> {
+        let rest = dy.checked_sub(self.goal_dim)?;
+        (self.slot_width > 0 && rest > 0 && rest % self.slot_width == 0).then(|| rest / self.slot_width)
     }
 }
 
@@ -206,38 +267,130 @@ impl PolicyConfig {
     }
 }
 
-/// π_mp(x, y) → u (paper Section II-B): an MLP on the normalised `[x, y]`.
+/// The shared MLP of [`SetConfig`] on a batch of slots, every layer with its ReLU.
+#[derive(Module, Debug)]
+pub struct SetEncoder {
+    /// The layers, named like [`Mlp`]'s.
+    pub mlp: Mlp,
+}
+
+impl SetEncoder {
+    /// `[R, d_in] → [R, hidden[last]]`, every value ≥ 0.
+    pub fn forward(&self, h: Tensor<2>) -> Tensor<2> {
+        let layers: Vec<&Linear> = self.mlp.layers.iter().collect();
+        let relus = vec![true; layers.len()];
+        dense_chain(h, &layers, &relus) // [R, d_in] → … → [R, hidden[last]]
+    }
+}
+
+/// How [`PolicyNet`] splits `[x, y]` for its set encoder.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct SetShape {
+    /// `[x, goal]`'s length.
+    context: usize,
+    /// Obstacle slots.
+    slots: usize,
+    /// Values per slot.
+    width: usize,
+    /// Whether each slot sees the context.
+    with_context: bool,
+}
+
+/// π_mp(x, y) → u (paper Section II-B): an MLP on the normalised `[x, y]`, or, with
+/// [`PolicyConfig::obstacles`], on `[x, goal]` and the pooled features of y's obstacle slots.
 #[derive(Module, Debug)]
 pub struct PolicyNet {
     /// The MLP.
     pub mlp: Mlp,
+    /// The obstacle-set encoder, where the config has one.
+    pub obstacles: Option<SetEncoder>,
+    #[module(skip)]
+    shape: Option<SetShape>,
 }
 
 impl PolicyNet {
-    /// A fresh π_mp for `dx + dy` inputs and `du` action components.
+    /// A fresh π_mp for `dx + dy` inputs and `du` action components; `layout` says where y's
+    /// slots lie and is read only when `cfg.obstacles` is set, which needs a y of a goal and at
+    /// least one whole slot.
     pub fn new(
         cfg: &PolicyConfig,
         dx: usize,
         dy: usize,
         du: usize,
+        layout: SlotLayout,
         rng: &mut SplitMix64,
         device: &Device,
-    ) -> Self {
-        Self { mlp: Mlp::new(&cfg.sizes(dx + dy, du), rng, device) }
+    ) -> Result<Self> {
+        let set = &cfg.obstacles;
+        if !set.enabled() {
+            return Ok(Self {
+                mlp: Mlp::new(&cfg.sizes(dx + dy, du), rng, device),
+                obstacles: None,
+                shape: None,
+            });
+        }
+        let slots = layout.slots(dy).ok_or_else(|| LearnError::InvalidConfig {
+            field: "policy.obstacles".into(),
+            value: format!(
+                "a y of {dy} values with a goal of {} and slots of {}",
+                layout.goal_dim, layout.slot_width
+            ),
+            expected:
+                "a world whose y is a goal followed by obstacle slots (leave `obstacles` out otherwise)"
+                    .into(),
+        })?;
+        if set.hidden.contains(&0) {
+            return Err(LearnError::InvalidConfig {
+                field: "policy.obstacles.hidden".into(),
+                value: format!("{:?}", set.hidden),
+                expected: "layer widths of at least 1".into(),
+            });
+        }
+        let context = dx + layout.goal_dim;
+        let shape = SetShape { context, slots, width: layout.slot_width, with_context: set.context };
+        let mut sizes = vec![layout.slot_width + if set.context { context } else { 0 }];
+        sizes.extend(&set.hidden);
+        let encoder = SetEncoder { mlp: Mlp::new(&sizes, rng, device) };
+        let pooled = *set.hidden.last().unwrap_or(&0);
+        let mlp = Mlp::new(&cfg.sizes(context + pooled, du), rng, device);
+        Ok(Self { mlp, obstacles: Some(encoder), shape: Some(shape) })
     }
 
     /// `[B, dx + dy]` (normalised x then y) `→ [B, head outputs]`.
     pub fn forward(&self, xy: Tensor<2>) -> Tensor<2> {
-        self.mlp.forward(xy)
+        let (Some(set), Some(s)) = (&self.obstacles, self.shape) else {
+            return self.mlp.forward(xy);
+        };
+        let b = xy.dims()[0];
+        let ctx = xy.clone().slice([0..b, 0..s.context]); // [B, dx + goal]
+        let slots = xy.slice([0..b, s.context..s.context + s.slots * s.width]); // [B, S·w]
+        let slots = slots.reshape([b * s.slots, s.width]); // [B·S, w]
+        let rows = if s.with_context {
+            let repeated = ctx.clone().unsqueeze_dim::<3>(1).repeat_dim(1, s.slots); // [B, S, c]
+            Tensor::cat(vec![repeated.reshape([b * s.slots, s.context]), slots], 1) // [B·S, c + w]
+        } else {
+            slots
+        };
+        let features = set.forward(rows); // [B·S, h]
+        let h = features.dims()[1];
+        let pooled = features.reshape([b, s.slots, h]).max_dim(1).reshape([b, h]); // [B, h]
+        self.mlp.forward(Tensor::cat(vec![ctx, pooled], 1)) // [B, c + h] → [B, outputs]
     }
 }
 
 impl Named for PolicyNet {
     fn export(&self, prefix: &str, out: &mut Vec<NamedTensor>) {
         self.mlp.export(prefix, out);
+        if let Some(set) = &self.obstacles {
+            set.mlp.export(&join(prefix, "obstacles"), out);
+        }
     }
     fn import(&mut self, prefix: &str, src: &WeightMap, device: &Device) -> Result<()> {
-        self.mlp.import(prefix, src, device)
+        self.mlp.import(prefix, src, device)?;
+        if let Some(set) = &mut self.obstacles {
+            set.mlp.import(&join(prefix, "obstacles"), src, device)?;
+        }
+        Ok(())
     }
 }
 
@@ -586,5 +739,106 @@ impl Named for Autoencoder {
     fn import(&mut self, prefix: &str, src: &WeightMap, device: &Device) -> Result<()> {
         self.encoder.import(&join(prefix, "encoder"), src, device)?;
         self.decoder.import(&join(prefix, "decoder"), src, device)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const LAYOUT: SlotLayout = SlotLayout { goal_dim: 2, slot_width: 3 };
+    /// dx, and dy for four slots.
+    const DX: usize = 2;
+    const DY: usize = 2 + 4 * 3;
+
+    fn set_net(context: bool, device: &Device) -> PolicyNet {
+        let cfg = PolicyConfig {
+            hidden: vec![16],
+            head: Head::Regression,
+            obstacles: SetConfig { hidden: vec![8, 8], context },
+            ..PolicyConfig::default()
+        };
+        PolicyNet::new(&cfg, DX, DY, 2, LAYOUT, &mut SplitMix64::new(3), device).unwrap()
+    }
+
+    fn run(net: &PolicyNet, rows: &[Vec<f32>], device: &Device) -> Vec<f32> {
+        let flat: Vec<f32> = rows.concat();
+        let t = Tensor::from_data(TensorData::new(flat, [rows.len(), DX + DY]), device);
+        net.forward(t).into_data().convert::<f32>().try_to_vec::<f32>().unwrap()
+    }
+
+    /// `[x, goal, slots…]` with the slots in the order `order`.
+    fn row(order: [usize; 4]) -> Vec<f32> {
+        let slots = [[0.5, -1.0, 2.0], [1.5, 0.25, -0.75], [0.0, 0.0, 0.0], [-2.0, 1.0, 0.5]];
+        let mut r = vec![0.3, -0.7, 1.1, 0.2];
+        for i in order {
+            r.extend(slots[i]);
+        }
+        r
+    }
+
+    #[test]
+    fn the_set_encoder_ignores_the_order_of_the_slots_but_reads_them() {
+        let device = crate::device().inner();
+        for context in [true, false] {
+            let net = set_net(context, &device);
+            let out = run(&net, &[row([0, 1, 2, 3]), row([3, 2, 1, 0]), row([2, 0, 3, 1])], &device);
+            for k in 0..2 {
+                for b in 1..3 {
+                    let (a, o) = (out[k], out[b * 2 + k]);
+                    assert!((a - o).abs() <= 1e-6 * a.abs().max(1.0), "context {context}: {a} vs {o}");
+                }
+            }
+            let mut moved = row([0, 1, 2, 3]);
+            moved[DX + LAYOUT.goal_dim] += 1.0; // the first slot's first value
+            let other = run(&net, &[moved], &device);
+            assert!(other.iter().zip(&out).any(|(a, b)| a != b), "context {context}: a slot changed nothing");
+        }
+    }
+
+    #[test]
+    fn the_set_encoder_round_trips_its_weights_by_name() {
+        let device = crate::device().inner();
+        let net = set_net(true, &device);
+        let mut named = Vec::new();
+        net.export("policy", &mut named);
+        let names: Vec<&str> = named.iter().map(|t| t.name.as_str()).collect();
+        assert!(names.contains(&"policy.obstacles.layers.1.weight"), "{names:?}");
+        assert!(names.contains(&"policy.layers.0.weight"), "{names:?}");
+        let map = WeightMap::from_tensors(named);
+        let mut fresh = PolicyNet::new(
+            &PolicyConfig {
+                hidden: vec![16],
+                head: Head::Regression,
+                obstacles: SetConfig { hidden: vec![8, 8], context: true },
+                ..PolicyConfig::default()
+            },
+            DX,
+            DY,
+            2,
+            LAYOUT,
+            &mut SplitMix64::new(99),
+            &device,
+        )
+        .unwrap();
+        let rows = [row([0, 1, 2, 3])];
+        assert_ne!(run(&fresh, &rows, &device), run(&net, &rows, &device));
+        fresh.import("policy", &map, &device).unwrap();
+        assert_eq!(run(&fresh, &rows, &device), run(&net, &rows, &device));
+    }
+
+    #[test]
+    fn a_set_encoder_needs_a_y_of_whole_slots() {
+        let device = crate::device().inner();
+        let cfg = PolicyConfig {
+            obstacles: SetConfig { hidden: vec![4], context: true },
+            ..PolicyConfig::default()
+        };
+        for layout in [SlotLayout::default(), SlotLayout { goal_dim: 2, slot_width: 5 }] {
+            let err = PolicyNet::new(&cfg, DX, DY, 2, layout, &mut SplitMix64::new(0), &device).unwrap_err();
+            assert!(err.to_string().contains("policy.obstacles"), "{err}");
+        }
+        assert_eq!(LAYOUT.slots(DY), Some(4));
+        assert_eq!(LAYOUT.slots(2), None, "a goal alone has no slots");
     }
 }

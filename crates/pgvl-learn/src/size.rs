@@ -3,7 +3,7 @@
 //! machine has is refused with the estimate instead of aborting on allocation.
 
 use crate::architecture::{Architecture, Dims};
-use crate::nn::{EncoderConfig, PolicyConfig};
+use crate::nn::{EncoderConfig, PolicyConfig, SlotLayout};
 use crate::{LearnError, Result};
 
 /// Parameters and per-sample activations of a network, in f32 values.
@@ -38,6 +38,23 @@ impl Cost {
     /// π_mp (or the image-BC head) from `d_in` inputs to `du` action components.
     pub fn policy(cfg: &PolicyConfig, d_in: usize, du: usize) -> Self {
         Self::mlp(&cfg.sizes(d_in, du))
+    }
+
+    /// π_mp for `dx + dy` inputs, with its obstacle-set encoder where `cfg` has one and `slots`
+    /// gives y's slots (each slot's activations counted once per slot).
+    pub fn policy_net(cfg: &PolicyConfig, dx: usize, dy: usize, du: usize, slots: SlotLayout) -> Self {
+        let set = &cfg.obstacles;
+        let (true, Some(n)) = (set.enabled(), slots.slots(dy)) else {
+            return Self::policy(cfg, dx + dy, du);
+        };
+        let context = dx + slots.goal_dim;
+        let mut sizes = vec![slots.slot_width + if set.context { context } else { 0 }];
+        sizes.extend(&set.hidden);
+        let shared = Self::mlp(&sizes);
+        let pooled = set.hidden.last().copied().unwrap_or(0);
+        let per_slot =
+            Cost { params: shared.params, activations: shared.activations.saturating_mul(n as u128) };
+        per_slot + Self::policy(cfg, context + pooled, du)
     }
 
     /// The encoder g_enc on `h × w` images (3×3 stride-2 convolutions, then a linear layer to z).
@@ -77,7 +94,7 @@ impl Cost {
 
     /// The whole network of architecture `a`, for the dimensions `d`.
     pub fn of_architecture(a: &Architecture, d: &Dims) -> Self {
-        let policy = |p: &PolicyConfig| Self::policy(p, d.dx + d.dy, d.du);
+        let policy = |p: &PolicyConfig| Self::policy_net(p, d.dx, d.dy, d.du, d.slots);
         match a {
             Architecture::Policy { policy: p } => policy(p),
             Architecture::Autoencoder { encoder: e } => {

@@ -358,7 +358,7 @@ fn the_multimodal_heads_train_every_policy_stage_and_act() {
     };
     for head in [Head::Joint, Head::Mixture] {
         let name = format!("{head:?}");
-        let policy = PolicyConfig { hidden: vec![32], head, modes: 3 };
+        let policy = PolicyConfig { hidden: vec![32], head, modes: 3, obstacles: SetConfig::default() };
         let pcfg = PolicyTrainConfig { policy, fit: fit(4, 64, 3e-3) };
         let pi = train_policy(&plan, &pcfg, StageDir::new(&f.root.join(format!("pi-{name}")))).unwrap();
         falls(&pi.dir);
@@ -393,4 +393,85 @@ fn the_multimodal_heads_train_every_policy_stage_and_act() {
             assert!(u.iter().all(|v| v.is_finite()), "{name}: {u:?}");
         }
     }
+}
+
+#[test]
+fn the_obstacle_set_encoder_trains_acts_and_refuses_worlds_without_slots() {
+    let tmp = tempfile::tempdir().unwrap();
+    let world = GridConfig {
+        obstacles: pgvl_world::GridObstacleConfig { count: [1, 3], ..Default::default() },
+        ..GridConfig::default()
+    };
+    let cfg = DatasetConfig {
+        seed: 5,
+        stay_steps: 0,
+        splits: SplitsConfig {
+            plan: EpisodeSplitConfig { episodes: 200, images: false },
+            demo: EpisodeSplitConfig { episodes: 40, images: true },
+            auto: ImageSplitConfig { images: 300 },
+            test: EpisodeSplitConfig { episodes: 5, images: true },
+        },
+    };
+    let data = tmp.path().join("data");
+    std::fs::create_dir_all(&data).unwrap();
+    let meta = serde_json::to_string(&world).unwrap();
+    let expert = pgvl_data::GridAStarExpert { planner: Default::default() };
+    generate_all(&GridWorld::new(world).unwrap(), &expert, &meta, &cfg, &data, &()).unwrap();
+    let plan = EpisodeSet::load(&data.join("plan.safetensors"), false).unwrap();
+    let set = PolicyConfig {
+        hidden: vec![32],
+        head: Head::Classification,
+        obstacles: SetConfig { hidden: vec![16, 16], context: true },
+        ..PolicyConfig::default()
+    };
+    let pcfg = PolicyTrainConfig { policy: set.clone(), fit: fit(4, 64, 3e-3) };
+    let pi = train_policy(&plan, &pcfg, StageDir::new(&tmp.path().join("pi"))).unwrap();
+    assert_falls(&pi.dir, 1.0);
+    assert_eq!(pi.config.dims.slots, SlotLayout { goal_dim: 2, slot_width: 5 });
+    // Every slot shares one normalisation, so an obstacle reads the same in any slot.
+    let y = &pi.normalization.y;
+    for k in 0..5 {
+        for s in 1..3 {
+            assert_eq!(y.mean[2 + k], y.mean[2 + 5 * s + k]);
+            assert_eq!(y.std[2 + k], y.std[2 + 5 * s + k]);
+        }
+    }
+    // The checkpoint loads into the set network again and acts in {-1, 0, 1}.
+    let test = EpisodeSet::load(&data.join("test.safetensors"), true).unwrap();
+    let rows = test.steps().min(32);
+    let u = MpPolicy::load(&pi).unwrap().act(&test.x[..rows * test.dx], &test.y[..rows * test.dy]);
+    assert_eq!(u.len(), rows * test.du);
+    assert!(u.iter().all(|v| [-1.0, 0.0, 1.0].contains(v)), "{u:?}");
+    // π_img carries the set encoder inside (its latent map predicts y, slots and all).
+    let demo = EpisodeSet::load(&data.join("demo.safetensors"), true).unwrap();
+    let auto = ImageSet::load(&data.join("auto.safetensors")).unwrap();
+    let acfg = AutoencoderTrainConfig { encoder: tiny_encoder(), fit: fit(2, 32, 3e-3) };
+    let ae = train_autoencoder(&auto, &acfg, StageDir::new(&tmp.path().join("ae"))).unwrap();
+    let e2e = train_visuomotor(
+        &demo,
+        &pi,
+        &ae,
+        Variant::E2eY,
+        &visuomotor_cfg(),
+        StageDir::new(&tmp.path().join("e2e")),
+    )
+    .unwrap();
+    let (h, w) = test.image_hw;
+    let images = &test.image.as_deref().unwrap()[..rows * h * w];
+    let u = ImagePolicyRunner::load(&e2e).unwrap().act(&test.x[..rows * test.dx], images);
+    assert_eq!(u.len(), rows * test.du);
+    // A world without slots is refused, naming the key, before anything is written.
+    let open = dataset(&tmp.path().join("open"), GridConfig::default());
+    let open_plan = EpisodeSet::load(&open.join("plan.safetensors"), false).unwrap();
+    let out = tmp.path().join("refused");
+    let err = train_policy(&open_plan, &pcfg, StageDir::new(&out)).unwrap_err();
+    assert!(err.to_string().contains("policy.obstacles"), "{err}");
+    assert!(!out.exists(), "a refused stage wrote {}", out.display());
+    let zero = PolicyTrainConfig {
+        policy: PolicyConfig { obstacles: SetConfig { hidden: vec![16, 0], context: true }, ..set },
+        ..pcfg
+    };
+    let err = train_policy(&plan, &zero, StageDir::new(&out)).unwrap_err();
+    assert!(err.to_string().contains("policy.obstacles.hidden"), "{err}");
+    assert!(!out.exists(), "a refused stage wrote {}", out.display());
 }

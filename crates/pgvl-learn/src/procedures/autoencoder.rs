@@ -60,7 +60,7 @@ pub fn train_autoencoder(
     let config = CheckpointConfig::new(
         &auto.world,
         "",
-        Dims { dx: 0, du: 0, dy: 0, h: auto.h, w: auto.w },
+        Dims { dx: 0, du: 0, dy: 0, h: auto.h, w: auto.w, slots: SlotLayout::default() },
         Architecture::Autoencoder { encoder: cfg.encoder.clone() },
         to_json(cfg),
         &auto.path,

@@ -46,7 +46,12 @@ impl BaselineTrainConfig {
 /// demonstrations, into `out.dir`.
 pub fn train_image_bc(demo: &EpisodeSet, cfg: &BaselineTrainConfig, out: StageDir<'_>) -> Result<Checkpoint> {
     cfg.fit.validate("fit")?;
-    let pcfg = PolicyConfig { hidden: cfg.hidden.clone(), head: cfg.head, modes: cfg.modes };
+    let pcfg = PolicyConfig {
+        hidden: cfg.hidden.clone(),
+        head: cfg.head,
+        modes: cfg.modes,
+        obstacles: SetConfig::default(),
+    };
     check_head(&pcfg, demo.du, demo.discrete_actions, "head")?;
     if demo.image.is_none() {
         return Err(LearnError::DatasetMismatch {
@@ -69,7 +74,7 @@ pub fn train_image_bc(demo: &EpisodeSet, cfg: &BaselineTrainConfig, out: StageDi
     let config = CheckpointConfig::new(
         &demo.world,
         &demo.world_config,
-        Dims { dx: demo.dx, du: demo.du, dy: demo.dy, h, w },
+        Dims { dx: demo.dx, du: demo.du, dy: demo.dy, h, w, slots: SlotLayout::default() },
         Architecture::ImageBc { encoder: cfg.encoder.clone(), policy: pcfg.clone() },
         to_json(cfg),
         &demo.path,
@@ -162,7 +167,7 @@ pub fn train_env_decoder(
         ..CheckpointConfig::new(
             &demo.world,
             &demo.world_config,
-            Dims { dx: d.dx, du: d.du, dy: d.dy, h, w },
+            Dims { h, w, ..d },
             Architecture::EnvDecoder {
                 encoder: cfg.encoder.clone(),
                 latent_hidden: cfg.hidden.clone(),

@@ -112,7 +112,10 @@ pub(crate) fn load_policy(ckpt: &Checkpoint, prefix: &str, device: &Device) -> R
         reason: "config.json has no policy architecture".into(),
     })?;
     let d = ckpt.config.dims;
-    let mut p = PolicyNet::new(&cfg, d.dx, d.dy, d.du, &mut SplitMix64::new(0), device);
+    let mut p =
+        PolicyNet::new(&cfg, d.dx, d.dy, d.du, d.slots, &mut SplitMix64::new(0), device).map_err(|e| {
+            LearnError::BadCheckpoint { path: ckpt.dir.clone(), reason: format!("config.json: {e}") }
+        })?;
     p.import(prefix, &ckpt.weights, device)?;
     Ok(p)
 }

@@ -16,7 +16,7 @@ use crate::checkpoint::{CheckpointConfig, write_json};
 use crate::fit::{Part, Saver, StageDir, Task, fit};
 use crate::nn::{
     Autoencoder, Decoder, Encoder, EncoderConfig, EnvDecoder, Head, ImageBc, LatentMap, MAX_JOINT_COMPONENTS,
-    MAX_MODES, MIN_STD, Mlp, PolicyConfig, PolicyNet, Visuomotor,
+    MAX_MODES, MIN_STD, Mlp, PolicyConfig, PolicyNet, SetConfig, SlotLayout, Visuomotor,
 };
 use crate::size::{Cost, check_fits};
 use crate::weights::{Named, NamedTensor, WeightMap};
@@ -94,9 +94,11 @@ mod tests {
                 2,
                 2,
                 2,
+                SlotLayout::default(),
                 &mut rng,
                 device,
-            ),
+            )
+            .unwrap(),
             xy: false,
         }
     }
@@ -167,7 +169,7 @@ mod tests {
         probe: &[f32],
     ) -> (Vec<f32>, Vec<f32>) {
         let device = crate::device();
-        let p = PolicyConfig { hidden: vec![32, 32], head, modes };
+        let p = PolicyConfig { hidden: vec![32, 32], head, modes, obstacles: SetConfig::default() };
         let actions = Actions::new(&p, du, Stats::identity(du), true);
         let mut mlp = Mlp::new(&p.sizes(1, du), &mut SplitMix64::new(5), &device);
         let mut optim = crate::cpu::adam();

@@ -26,7 +26,8 @@ impl PolicyTrainConfig {
     /// `prefix` (`""` for `pgvl train policy`, `"policy."` inside `pgvl reproduce`'s config).
     pub fn validate(&self, prefix: &str) -> Result<()> {
         self.fit.validate(&format!("{prefix}fit"))?;
-        check_widths(&format!("{prefix}policy.hidden"), &self.policy.hidden)
+        check_widths(&format!("{prefix}policy.hidden"), &self.policy.hidden)?;
+        check_widths(&format!("{prefix}policy.obstacles.hidden"), &self.policy.obstacles.hidden)
     }
 }
 
@@ -69,28 +70,37 @@ impl Task<PolicyNet> for PolicyTask<'_> {
 
 /// Eq. 1: trains π_mp(x, y) → u on the planner dataset into the checkpoint folder `out.dir`.
 pub fn train_policy(plan: &EpisodeSet, cfg: &PolicyTrainConfig, out: StageDir<'_>) -> Result<Checkpoint> {
-    cfg.fit.validate("fit")?;
+    cfg.validate("")?;
     check_head(&cfg.policy, plan.du, plan.discrete_actions, "policy.head")?;
-    let cost = Cost::policy(&cfg.policy, plan.dx + plan.dy, plan.du);
+    let slots = if cfg.policy.obstacles.enabled() {
+        plan.slot_layout("policy.obstacles")?
+    } else {
+        SlotLayout::default()
+    };
+    let cost = Cost::policy_net(&cfg.policy, plan.dx, plan.dy, plan.du, slots);
     check_fits("π_mp", "policy.hidden, fit.batch_size", cost.train_bytes(cfg.fit.batch_size))?;
     let device = crate::device();
     let (train, val) = plan.split_by_episode(cfg.fit.val_fraction, cfg.fit.seed);
     let norm = Normalization {
         x: Stats::of(&plan.x, plan.dx, &train),
-        y: Stats::of(&plan.y, plan.dy, &train),
+        y: if cfg.policy.obstacles.enabled() {
+            Stats::of_slots(&plan.y, plan.dy, &train, slots)
+        } else {
+            Stats::of(&plan.y, plan.dy, &train)
+        },
         u: action_stats(cfg.policy.head, &plan.u, plan.du, &train),
     };
     let config = CheckpointConfig::new(
         &plan.world,
         &plan.world_config,
-        Dims { dx: plan.dx, du: plan.du, dy: plan.dy, h: 0, w: 0 },
+        Dims { dx: plan.dx, du: plan.du, dy: plan.dy, h: 0, w: 0, slots },
         Architecture::Policy { policy: cfg.policy.clone() },
         to_json(cfg),
         &plan.path,
     );
     let stage = Stage::begin(out, &config, &norm)?;
     let mut rng = SplitMix64::new(derive_seed(cfg.fit.seed, 101));
-    let model = PolicyNet::new(&cfg.policy, plan.dx, plan.dy, plan.du, &mut rng, &device);
+    let model = PolicyNet::new(&cfg.policy, plan.dx, plan.dy, plan.du, slots, &mut rng, &device)?;
     let task = PolicyTask {
         set: plan,
         rows: [train, val],

@@ -195,7 +195,7 @@ pub fn train_visuomotor(
         ..CheckpointConfig::new(
             &demo.world,
             &demo.world_config,
-            Dims { dx: d.dx, du: d.du, dy: d.dy, h: ad.h, w: ad.w },
+            Dims { h: ad.h, w: ad.w, ..d },
             Architecture::Visuomotor {
                 encoder: enc_cfg,
                 latent_hidden: cfg.latent_hidden.clone(),
