@@ -13,7 +13,7 @@ mod rollout;
 
 pub use anim::rollout_gif;
 pub use metrics::{
-    MethodSummary, RolloutKind, TrajectoryMetrics, clean_success_rate, end_states, summarise,
+    MethodSummary, RolloutKind, TrajectoryMetrics, arrival, clean_success_rate, end_states, summarise,
     trajectory_metrics,
 };
 pub use plot::{BandSeries, band_plot_svg, box_plot_log_svg, box_plot_svg, line_plot_svg, svg_to_png};

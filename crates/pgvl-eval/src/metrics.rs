@@ -44,6 +44,35 @@ pub struct TrajectoryMetrics {
     /// that have one ([`pgvl_world::World::hand_distance`]); set by the caller, who has the world.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub hand_error: Option<f64>,
+    /// The rollout's path length over the expert's, both summed step lengths in x's space, the
+    /// rollout's up to its arrival ([`arrival`]); in worlds with a hand, set by the caller.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub path_ratio: Option<f64>,
+    /// The steps the rollout took to arrive ([`arrival`]); absent when it never arrived or where
+    /// `path_ratio` is absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub steps_to_goal: Option<usize>,
+}
+
+/// The rollout's arrival: the first step `t` at which `x_t` is within `threshold` of the
+/// ground truth's `x*_T` (`None` if none is), and the rollout's path length up to that state
+/// (its whole path when it never arrives) over the ground truth's (`None` when the ground truth
+/// does not move).
+pub fn arrival(
+    rollout: &Rollout,
+    truth: &TestTrajectory,
+    dx: usize,
+    du: usize,
+    threshold: f64,
+) -> (Option<usize>, Option<f64>) {
+    let (_, goal) = end_states(rollout, truth, dx, du);
+    let states: Vec<&[f32]> = rollout.states.chunks_exact(dx).collect();
+    let steps = states.iter().position(|s| sq_dist(s, goal).sqrt() <= threshold);
+    let length = |s: &[&[f32]]| s.windows(2).map(|w| sq_dist(w[0], w[1]).sqrt()).sum::<f64>();
+    let walked = length(&states[..steps.map_or(states.len(), |t| t + 1)]);
+    let truth_states: Vec<&[f32]> = truth.states.chunks_exact(dx).take(truth.len(du) + 1).collect();
+    let planned = length(&truth_states);
+    (steps, (planned > 1e-9).then(|| walked / planned))
 }
 
 /// The rollout's last state and the ground truth's `x*_T` (`dx`-long states, `du`-long actions).
@@ -95,6 +124,8 @@ pub fn trajectory_metrics(
         success: goal_deviation <= threshold,
         collided: rollout.collisions > 0,
         hand_error: None,
+        path_ratio: None,
+        steps_to_goal: None,
     }
 }
 
@@ -133,6 +164,14 @@ pub struct MethodSummary {
     /// Largest hand error (metres).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub hand_error_worst: Option<f64>,
+    /// Mean path length over the expert's ([`TrajectoryMetrics::path_ratio`]), where every
+    /// trajectory has one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub path_ratio_avg: Option<f64>,
+    /// Mean steps to the goal over the rollouts that arrived ([`TrajectoryMetrics::steps_to_goal`]),
+    /// where the path ratio is given and some rollout arrived.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub steps_to_goal_avg: Option<f64>,
 }
 
 /// The share of `per` that reached the goal without a collision ([`MethodSummary::clean_success_rate`]).
@@ -148,6 +187,10 @@ pub fn summarise(name: &str, rollout: RolloutKind, per: &[TrajectoryMetrics]) ->
     // Only when every trajectory has one.
     let hands: Option<Vec<f64>> =
         per.iter().map(|m| m.hand_error).collect::<Option<_>>().filter(|h: &Vec<f64>| !h.is_empty());
+    let paths: Option<Vec<f64>> =
+        per.iter().map(|m| m.path_ratio).collect::<Option<_>>().filter(|p: &Vec<f64>| !p.is_empty());
+    let steps: Vec<f64> = per.iter().filter_map(|m| m.steps_to_goal).map(|t| t as f64).collect();
+    let arrived = (!steps.is_empty()).then(|| steps.iter().sum::<f64>() / steps.len() as f64);
     MethodSummary {
         name: name.into(),
         rollout,
@@ -162,6 +205,8 @@ pub fn summarise(name: &str, rollout: RolloutKind, per: &[TrajectoryMetrics]) ->
         clean_success_rate: None,
         hand_error_avg: hands.as_ref().map(|h| h.iter().sum::<f64>() / n),
         hand_error_worst: hands.as_ref().map(|h| h.iter().copied().fold(0.0, f64::max)),
+        path_ratio_avg: paths.as_ref().map(|p| p.iter().sum::<f64>() / n),
+        steps_to_goal_avg: paths.as_ref().and(arrived),
     }
 }
 
@@ -193,6 +238,8 @@ mod tests {
                 success: true,
                 collided: false,
                 hand_error: None,
+                path_ratio: None,
+                steps_to_goal: None,
             }
         );
     }
@@ -249,6 +296,41 @@ mod tests {
         assert!((s.hand_error_avg.unwrap() - 0.02).abs() < 1e-12 && s.hand_error_worst == Some(0.03));
         let s = summarise("x", RolloutKind::Exact, &[hand(Some(0.01)), hand(None)]);
         assert_eq!(s.hand_error_avg, None);
+    }
+
+    #[test]
+    fn arrival_counts_the_steps_and_the_path_to_the_goal() {
+        let t = truth(); // 3 diagonal steps: a path of 3·√2
+        let on = Rollout { states: t.states.clone(), actions: t.actions.clone(), collisions: 0 };
+        let (steps, ratio) = arrival(&on, &t, 2, 2, 0.5);
+        assert_eq!(steps, Some(3));
+        assert!((ratio.unwrap() - 1.0).abs() < 1e-12);
+        // Out along x to (8, 5), up to the goal (8, 8), then on past it: arrives at step 6
+        // after a path of 6 against 3·√2; what it walks after arriving does not count.
+        let mut states = vec![5.0, 5.0, 6.0, 5.0, 7.0, 5.0, 8.0, 5.0, 8.0, 6.0, 8.0, 7.0, 8.0, 8.0];
+        states.extend([8.0, 9.0, 8.0, 10.0]);
+        let detour = Rollout { states, actions: vec![0.0; 16], collisions: 0 };
+        let (steps, ratio) = arrival(&detour, &t, 2, 2, 0.5);
+        assert_eq!(steps, Some(6));
+        assert!((ratio.unwrap() - 6.0 / (3.0 * 2f64.sqrt())).abs() < 1e-12);
+        // Never arriving: no step, and the whole path.
+        let short = Rollout { states: vec![5.0, 5.0, 6.0, 5.0], actions: vec![1.0, 0.0], collisions: 0 };
+        let (steps, ratio) = arrival(&short, &t, 2, 2, 0.5);
+        assert_eq!(steps, None);
+        assert!((ratio.unwrap() - 1.0 / (3.0 * 2f64.sqrt())).abs() < 1e-12);
+        // Summaries: the ratio where every trajectory has one, steps over those that arrived.
+        let m = trajectory_metrics(&on, &t, 2, 2, true, 0.5);
+        let with = |r: f64, s: Option<usize>| TrajectoryMetrics {
+            path_ratio: Some(r),
+            steps_to_goal: s,
+            ..m.clone()
+        };
+        let s =
+            summarise("x", RolloutKind::Horizon, &[with(1.0, Some(3)), with(2.0, None), with(1.5, Some(6))]);
+        assert!((s.path_ratio_avg.unwrap() - 1.5).abs() < 1e-12);
+        assert!((s.steps_to_goal_avg.unwrap() - 4.5).abs() < 1e-12);
+        let s = summarise("x", RolloutKind::Horizon, std::slice::from_ref(&m));
+        assert_eq!((s.path_ratio_avg, s.steps_to_goal_avg), (None, None));
     }
 
     #[test]

@@ -2,8 +2,8 @@
 //! with the paper's metrics (`pgvl eval`, and every method of `pgvl reproduce`).
 
 use pgvl_eval::{
-    MethodSummary, Policy, RolloutConfig, RolloutKind, TestTrajectory, clean_success_rate, end_states,
-    rollout_all, summarise, trajectory_metrics,
+    MethodSummary, Policy, RolloutConfig, RolloutKind, TestTrajectory, arrival, clean_success_rate,
+    end_states, rollout_all, summarise, trajectory_metrics,
 };
 use pgvl_learn::{Checkpoint, CheckpointKind, EpisodeSet, ImagePolicyRunner, MpPolicy};
 use pgvl_world::World;
@@ -161,6 +161,9 @@ pub fn evaluate(ckpt: &Checkpoint, test: &EpisodeSet, cfg: &RolloutConfig) -> Re
                 let mut m = trajectory_metrics(r, t, test.dx, du, discrete, threshold);
                 let (end, goal) = end_states(r, t, test.dx, du);
                 m.hand_error = world.hand_distance(end, goal);
+                if m.hand_error.is_some() {
+                    (m.steps_to_goal, m.path_ratio) = arrival(r, t, test.dx, du, threshold);
+                }
                 m
             })
             .collect()
@@ -202,7 +205,7 @@ pub fn summary_line(m: &MethodSummary) -> String {
         .map(|a| format!(" accuracy {:.2}%", a * 100.0))
         .unwrap_or_else(|| format!(" policy error {:.2e}", m.policy_error_avg));
     format!(
-        "{:<12} {:<7} success {:6.2}%{acc} goal deviation avg {:.4} worst {:.4} trajectory error {:.4}{}{}",
+        "{:<12} {:<7} success {:6.2}%{acc} goal deviation avg {:.4} worst {:.4} trajectory error {:.4}{}{}{}",
         m.name,
         m.rollout.name(),
         m.success_rate * 100.0,
@@ -218,6 +221,7 @@ pub fn summary_line(m: &MethodSummary) -> String {
             (None, true) => format!(" collisions {:.1}%", m.collision_rate * 100.0),
             (None, false) => String::new(),
         },
-        m.hand_error_avg.map(|h| format!(" hand error avg {:.2} cm", h * 100.0)).unwrap_or_default()
+        m.hand_error_avg.map(|h| format!(" hand error avg {:.2} cm", h * 100.0)).unwrap_or_default(),
+        m.path_ratio_avg.map(|p| format!(" path {p:.2}× the planner's")).unwrap_or_default(),
     )
 }

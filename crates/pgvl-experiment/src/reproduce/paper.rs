@@ -200,6 +200,8 @@ mod tests {
             clean_success_rate: None,
             hand_error_avg: None,
             hand_error_worst: None,
+            path_ratio_avg: None,
+            steps_to_goal_avg: None,
         }
     }
 

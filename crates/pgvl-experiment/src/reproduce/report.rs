@@ -33,7 +33,7 @@ pub(super) fn csv(methods: &[MethodSummary]) -> String {
     );
     let clean = has_clean(&methods.iter().collect::<Vec<_>>());
     s += if clean { ",clean_success_rate" } else { "" };
-    s += if hand { ",hand_error_avg,hand_error_worst\n" } else { "\n" };
+    s += if hand { ",hand_error_avg,hand_error_worst,path_ratio_avg,steps_to_goal_avg\n" } else { "\n" };
     for m in methods {
         let kind = m.rollout.name();
         let _ = write!(
@@ -54,7 +54,14 @@ pub(super) fn csv(methods: &[MethodSummary]) -> String {
             let _ = write!(s, ",{}", v(m.clean_success_rate));
         }
         if hand {
-            let _ = write!(s, ",{},{}", v(m.hand_error_avg), v(m.hand_error_worst));
+            let _ = write!(
+                s,
+                ",{},{},{},{}",
+                v(m.hand_error_avg),
+                v(m.hand_error_worst),
+                v(m.path_ratio_avg),
+                v(m.steps_to_goal_avg)
+            );
         }
         let _ = writeln!(s);
     }
@@ -63,8 +70,8 @@ pub(super) fn csv(methods: &[MethodSummary]) -> String {
 
 /// The reacher's table, shaped like the paper's Table III, with the collision rate.
 /// `paper`: whether to compare with Table III (not for the reacher among obstacles).
-/// In worlds with a hand ([`MethodSummary::hand_error_avg`]) two more columns: the hand's error
-/// at the end, in centimetres.
+/// In worlds with a hand ([`MethodSummary::hand_error_avg`]) four more columns: the hand's error
+/// at the end, in centimetres, the path's length against the planner's and the steps to the goal.
 pub(super) fn table_iii<'a>(s: &mut String, methods: impl Iterator<Item = &'a MethodSummary>, paper: bool) {
     let methods: Vec<&MethodSummary> = methods.collect();
     let hand = has_hand(&methods);
@@ -74,7 +81,11 @@ pub(super) fn table_iii<'a>(s: &mut String, methods: impl Iterator<Item = &'a Me
         ""
     };
     let clean = has_clean(&methods);
-    let hand_head = if hand { " hand error avg (cm) | hand error worst (cm) |" } else { "" };
+    let hand_head = if hand {
+        " hand error avg (cm) | hand error worst (cm) | path / planner's | steps to goal |"
+    } else {
+        ""
+    };
     let clean_head = if clean { " success without collision % |" } else { "" };
     let _ = writeln!(
         s,
@@ -84,7 +95,7 @@ pub(super) fn table_iii<'a>(s: &mut String, methods: impl Iterator<Item = &'a Me
         s,
         "|---|---|---|---|---|---|---|{}{}{}",
         if clean { "---|" } else { "" },
-        if hand { "---|---|" } else { "" },
+        if hand { "---|---|---|---|" } else { "" },
         if paper { "---|---|" } else { "" }
     );
     for m in methods {
@@ -103,8 +114,14 @@ pub(super) fn table_iii<'a>(s: &mut String, methods: impl Iterator<Item = &'a Me
             let _ = write!(s, " {} |", opt(m.clean_success_rate, 100.0, 1));
         }
         if hand {
-            let _ =
-                write!(s, " {} | {} |", opt(m.hand_error_avg, 100.0, 2), opt(m.hand_error_worst, 100.0, 2));
+            let _ = write!(
+                s,
+                " {} | {} | {} | {} |",
+                opt(m.hand_error_avg, 100.0, 2),
+                opt(m.hand_error_worst, 100.0, 2),
+                opt(m.path_ratio_avg, 1.0, 2),
+                opt(m.steps_to_goal_avg, 1.0, 1)
+            );
         }
         if paper {
             let _ = write!(
@@ -305,23 +322,28 @@ mod tests {
             clean_success_rate: None,
             hand_error_avg: None,
             hand_error_worst: None,
+            path_ratio_avg: None,
+            steps_to_goal_avg: None,
         }
     }
 
     #[test]
-    fn a_world_with_a_hand_gets_its_error_in_centimetres_and_obstacles_their_clean_successes() {
+    fn a_world_with_a_hand_gets_its_error_in_centimetres_its_path_and_obstacles_their_clean_successes() {
         let plain = summary("pi_mp", 0.0, 0.1, 0.2, 0.9);
         let with_hand = MethodSummary {
             hand_error_avg: Some(0.015),
             hand_error_worst: Some(0.04),
+            path_ratio_avg: Some(1.234),
+            steps_to_goal_avg: Some(31.25),
             clean_success_rate: Some(0.25),
             ..plain.clone()
         };
         let mut s = String::new();
         table_iii(&mut s, [&with_hand].into_iter(), false);
         assert!(
-            s.contains("| success without collision % | hand error avg (cm) | hand error worst (cm) |")
-                && s.contains("| 25.0 | 1.50 | 4.00 |"),
+            s.contains(
+                "| success without collision % | hand error avg (cm) | hand error worst (cm) | path / planner's | steps to goal |"
+            ) && s.contains("| 25.0 | 1.50 | 4.00 | 1.23 | 31.2 |"),
             "{s}"
         );
         let mut s = String::new();
@@ -332,7 +354,7 @@ mod tests {
                 .lines()
                 .next()
                 .unwrap()
-                .ends_with(",collision_rate,clean_success_rate,hand_error_avg,hand_error_worst")
+                .ends_with(",collision_rate,clean_success_rate,hand_error_avg,hand_error_worst,path_ratio_avg,steps_to_goal_avg")
         );
         assert!(!csv(std::slice::from_ref(&plain)).contains("hand"));
         assert!(!csv(&[plain]).contains("clean"));

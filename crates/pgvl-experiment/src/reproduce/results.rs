@@ -93,6 +93,8 @@ pub(super) fn metric(m: &MethodSummary, metric: &str) -> Option<f64> {
         "clean_success_pct" => m.clean_success_rate? * 100.0,
         "hand_error_avg_cm" => m.hand_error_avg? * 100.0,
         "hand_error_worst_cm" => m.hand_error_worst? * 100.0,
+        "path_ratio" => m.path_ratio_avg?,
+        "steps_to_goal" => m.steps_to_goal_avg?,
         _ => return None,
     })
 }

@@ -165,7 +165,7 @@ fn paper_figure<D: WorldEntry>(name: &str, metric: &str) -> Option<f64> {
 }
 
 /// The metrics summarised over seeds, in the order of the tables.
-pub(super) const SEED_METRICS: [&str; 11] = [
+pub(super) const SEED_METRICS: [&str; 13] = [
     "success_pct",
     "clean_success_pct",
     "accuracy_pct",
@@ -177,6 +177,8 @@ pub(super) const SEED_METRICS: [&str; 11] = [
     "collision_pct",
     "hand_error_avg_cm",
     "hand_error_worst_cm",
+    "path_ratio",
+    "steps_to_goal",
 ];
 
 /// Every method, rollout kind and metric over the runs (methods in the first run's order).
