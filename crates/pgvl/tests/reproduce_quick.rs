@@ -58,6 +58,13 @@ fn quick_reproduce_runs_every_method_and_resumes() {
         .unwrap();
     let success = pi["success_rate"].as_f64().unwrap();
     assert!(success >= 0.95, "π_mp on ground-truth y must reach the goal at quick scale: {success}");
+    if cfg!(target_os = "linux") {
+        // The process's high-water mark: at least the datasets it held, and said in the report.
+        let peak = r["peak_memory_bytes"].as_u64().unwrap();
+        assert!(peak > 1_000_000, "peak memory {peak} bytes");
+        let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
+        assert!(report.contains(" MB of memory"), "{report}");
+    }
     for name in names {
         assert!(dir.join("checkpoints").join(name).join("weights.safetensors").exists(), "{name}");
     }

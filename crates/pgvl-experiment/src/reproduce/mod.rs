@@ -164,7 +164,14 @@ pub fn run<D: WorldEntry>(
 
     write_figures(dir, &methods.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>(), D::CONTINUOUS)?;
     let best = write_gifs(dir, &summaries, &test, &cfg.eval)?;
-    let results = Results { world: D::NAME, scale, methods: summaries, stages: p.stages.clone(), dagger };
+    let results = Results {
+        world: D::NAME,
+        scale,
+        methods: summaries,
+        stages: p.stages.clone(),
+        dagger,
+        peak_memory_bytes: crate::fs::peak_memory_bytes(),
+    };
     write_json(&dir.join("results.json"), &results)?;
     let path = dir.join("results.csv");
     write_atomic(&path, csv(&results.methods).as_bytes()).map_err(ExperimentError::io("writing", &path))?;

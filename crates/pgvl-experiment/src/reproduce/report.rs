@@ -157,11 +157,14 @@ pub(super) fn report<D: WorldEntry>(
     let _ = writeln!(
         s,
         "{paper}. {} planner and {} demonstration trajectories, {} autoencoder images, {} test trajectories. \
-         This run took {seconds:.0} s of wall time; its stages' own times add up to {:.0} s (training {jobs} stages at a time{}).\n",
+         This run took {seconds:.0} s of wall time{}; its stages' own times add up to {:.0} s (training {jobs} stages at a time{}).\n",
         splits.plan.episodes,
         splits.demo.episodes,
         splits.auto.images,
         splits.test.episodes,
+        r.peak_memory_bytes
+            .map(|b| format!(" and a peak of {:.0} MB of memory", b as f64 / 1e6))
+            .unwrap_or_default(),
         r.stages.iter().map(|s| s.seconds).sum::<f64>(),
         if reused > 0 { format!("; {reused} stages reused from an earlier run") } else { String::new() }
     );

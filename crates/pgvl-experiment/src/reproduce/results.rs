@@ -62,6 +62,10 @@ pub struct Results {
     /// The DAgger methods' rounds, by method (none without DAgger).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub dagger: Vec<DaggerMethod>,
+    /// The process's peak resident memory when the results were written, in bytes
+    /// ([`crate::fs::peak_memory_bytes`]; absent where the system does not report it).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub peak_memory_bytes: Option<u64>,
 }
 
 /// One DAgger method's rounds in `results.json`.
