@@ -4,26 +4,32 @@
 use std::path::{Path, PathBuf};
 
 use pgvl_data::{
-    DatasetConfig, EpisodeSplitConfig, GreedyGridExpert, ImageSplitConfig, SplitsConfig, generate_all,
+    DatasetConfig, EpisodeSplitConfig, Expert, GreedyGridExpert, ImageSplitConfig, SplitsConfig, generate_all,
 };
 use pgvl_learn::*;
 use pgvl_world::{GridConfig, GridWorld};
 
 fn dataset(dir: &Path, world: GridConfig) -> PathBuf {
+    generate(dir, world, &GreedyGridExpert, [600, 120, 1500, 10])
+}
+
+/// The grid's datasets with `sizes` = plan, demo and test episodes and autoencoder images.
+fn generate(dir: &Path, world: GridConfig, expert: &impl Expert<GridWorld>, sizes: [usize; 4]) -> PathBuf {
+    let [plan, demo, auto, test] = sizes;
     let cfg = DatasetConfig {
         seed: 5,
         stay_steps: 0,
         splits: SplitsConfig {
-            plan: EpisodeSplitConfig { episodes: 600, images: false },
-            demo: EpisodeSplitConfig { episodes: 120, images: true },
-            auto: ImageSplitConfig { images: 1500 },
-            test: EpisodeSplitConfig { episodes: 10, images: true },
+            plan: EpisodeSplitConfig { episodes: plan, images: false },
+            demo: EpisodeSplitConfig { episodes: demo, images: true },
+            auto: ImageSplitConfig { images: auto },
+            test: EpisodeSplitConfig { episodes: test, images: true },
         },
     };
     let meta = serde_json::to_string(&world).unwrap();
     let w = GridWorld::new(world).unwrap();
     std::fs::create_dir_all(dir).unwrap();
-    generate_all(&w, &GreedyGridExpert, &meta, &cfg, dir, &()).unwrap();
+    generate_all(&w, expert, &meta, &cfg, dir, &()).unwrap();
     dir.to_path_buf()
 }
 
@@ -402,21 +408,8 @@ fn the_obstacle_set_encoder_trains_acts_and_refuses_worlds_without_slots() {
         obstacles: pgvl_world::GridObstacleConfig { count: [1, 3], ..Default::default() },
         ..GridConfig::default()
     };
-    let cfg = DatasetConfig {
-        seed: 5,
-        stay_steps: 0,
-        splits: SplitsConfig {
-            plan: EpisodeSplitConfig { episodes: 200, images: false },
-            demo: EpisodeSplitConfig { episodes: 40, images: true },
-            auto: ImageSplitConfig { images: 300 },
-            test: EpisodeSplitConfig { episodes: 5, images: true },
-        },
-    };
-    let data = tmp.path().join("data");
-    std::fs::create_dir_all(&data).unwrap();
-    let meta = serde_json::to_string(&world).unwrap();
     let expert = pgvl_data::GridAStarExpert { planner: Default::default() };
-    generate_all(&GridWorld::new(world).unwrap(), &expert, &meta, &cfg, &data, &()).unwrap();
+    let data = generate(&tmp.path().join("data"), world, &expert, [200, 40, 300, 5]);
     let plan = EpisodeSet::load(&data.join("plan.safetensors"), false).unwrap();
     let set = PolicyConfig {
         hidden: vec![32],

@@ -213,7 +213,10 @@ impl WorldEntry for PandaData {
         c.data.stay_steps = 1;
         c.policy.policy.head = Head::Regression;
         c.policy.policy.hidden = vec![256, 256, 256];
-        c.policy.fit.epochs = 40;
+        // π_mp's collisions fall with every doubling of the planner data (docs/results.md, "The
+        // Panda's π_mp"); at this size twelve epochs reach the best validation loss.
+        c.data.splits.plan.episodes = 100_000;
+        c.policy.fit.epochs = 12;
         c.baseline.head = Head::Regression;
         // 64×64 images: four stride-2 layers leave 4×4 features.
         let encoder = EncoderConfig { channels: vec![8, 16, 32, 32], latent: 32 };
