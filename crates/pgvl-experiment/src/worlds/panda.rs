@@ -264,6 +264,49 @@ mod tests {
     }
 
     #[test]
+    fn a_rollout_gif_shows_the_colour_view_beside_the_depth_image() {
+        let cfg = PandaData::default();
+        let (mut world, expert) = (cfg.world().unwrap(), cfg.expert());
+        let (mut plan, _) = pgvl_data::start_episode(&mut world, &expert, 1).unwrap();
+        let (y, mut states, mut actions) = (world.y(), world.x(), Vec::new());
+        let start = world.clone();
+        while let Some(u) = expert.next(&mut plan, &world) {
+            states.extend(world.step(&u).unwrap().x);
+            actions.extend(u);
+        }
+        let truth = pgvl_eval::TestTrajectory { y, states, actions };
+        let r = pgvl_eval::Rollout {
+            states: truth.states.clone(),
+            actions: truth.actions.clone(),
+            collisions: 0,
+        };
+        let bytes = pgvl_eval::rollout_gif(&start, &truth, &r, 2).unwrap();
+        let mut decoder = gif::DecodeOptions::new();
+        decoder.set_color_output(gif::ColorOutput::Indexed);
+        let mut decoder = decoder.read_info(bytes.as_slice()).unwrap();
+        let side = 2 * cfg.panda.camera.width;
+        assert_eq!((decoder.width() as usize, decoder.height() as usize), (2 * side, side));
+        let frame = decoder.read_next_frame().unwrap().unwrap().buffer.to_vec();
+        // The left half is the shaded view, in the colour cube (indices from 19); the right half
+        // the depth image, in the 16 greys and the paths' three colours.
+        let half = |left: bool| {
+            frame
+                .chunks(2 * side)
+                .flat_map(move |row| if left { &row[..side] } else { &row[side..] }.to_vec())
+        };
+        assert!(
+            half(true).filter(|&i| i >= 19).count() > side * side / 2,
+            "the colour view is mostly colour"
+        );
+        assert!(half(false).all(|i| i < 19), "the depth half holds greys and paths only");
+        let mut frames = 1;
+        while decoder.read_next_frame().unwrap().is_some() {
+            frames += 1;
+        }
+        assert_eq!(frames, truth.states.len() / 7, "one frame per state");
+    }
+
+    #[test]
     fn the_point_ahead_is_a_whole_step_along_the_path() {
         // An L: 0.05 along joint 0, then 1 along joint 1; a step of 0.1 turns the corner.
         let path = vec![vec![0.0, 0.0], vec![0.05, 0.0], vec![0.05, 1.0]];
