@@ -27,7 +27,7 @@ pub use generate::{
     StartError, generate_all, generate_shard, render_steps, start_episode,
 };
 pub use inspect::{InspectReport, TensorSummary, inspect};
-pub use memory::{available_memory, read_file, read_text, show_bytes};
+pub use memory::{available_memory, peak_memory, read_file, read_text, show_bytes};
 pub use shard::{MAX_SHARDS, MergeReport, MergedSplit, SHARD, Shard, merge_shards};
 pub use sheet::{SheetConfig, write_contact_sheet};
 pub use split::Split;

@@ -4,8 +4,20 @@
 /// The memory this machine can still hand out, in bytes (Linux's `MemAvailable`), or `None`
 /// where it cannot tell.
 pub fn available_memory() -> Option<u128> {
-    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    kib_field("/proc/meminfo", "MemAvailable:")
+}
+
+/// This process's peak resident memory so far, in bytes (Linux's high-water mark, `VmHWM` of
+/// `/proc/self/status`), or `None` where it cannot tell.
+pub fn peak_memory() -> Option<u128> {
+    kib_field("/proc/self/status", "VmHWM:")
+}
+
+/// The value in bytes of the line of `file` that starts with `key` and gives kibibytes
+/// (`MemAvailable:   123 kB`).
+fn kib_field(file: &str, key: &str) -> Option<u128> {
+    let text = std::fs::read_to_string(file).ok()?;
+    let line = text.lines().find(|l| l.starts_with(key))?;
     let kib: u128 = line.split_whitespace().nth(1)?.parse().ok()?;
     Some(kib * 1024)
 }

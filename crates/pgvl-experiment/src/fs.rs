@@ -49,12 +49,3 @@ pub fn write_json(path: &Path, v: &impl serde::Serialize) -> crate::Result<()> {
     let text = serde_json::to_string_pretty(v).map_err(crate::ExperimentError::json(name))? + "\n";
     write_atomic(path, text.as_bytes()).map_err(crate::ExperimentError::io("writing", path))
 }
-
-/// This process's peak resident memory so far (the kernel's high-water mark, `VmHWM` of
-/// `/proc/self/status`), in bytes; `None` where the system does not report it.
-pub fn peak_memory_bytes() -> Option<u64> {
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
-    let kb: u64 = line.trim_start_matches("VmHWM:").trim().trim_end_matches("kB").trim().parse().ok()?;
-    kb.checked_mul(1024)
-}

@@ -44,12 +44,16 @@ fn mismatch(path: &Path, reason: impl Into<String>) -> LearnError {
     LearnError::DatasetMismatch { path: path.to_path_buf(), reason: reason.into() }
 }
 
+/// The world a file's metadata names, or an error naming the metadata key.
+fn world_of(path: &Path, world: &str, world_config: &str) -> Result<pgvl_world::AnyWorld> {
+    pgvl_world::AnyWorld::from_meta(world, world_config)
+        .map_err(|e| mismatch(path, format!("metadata `world`/`world_config`: {e}")))
+}
+
 /// The shapes of the world a file's metadata names, or an error naming the metadata key.
 fn world_spec(path: &Path, world: &str, world_config: &str) -> Result<pgvl_world::WorldSpec> {
     use pgvl_world::World;
-    pgvl_world::AnyWorld::from_meta(world, world_config)
-        .map(|w| w.spec())
-        .map_err(|e| mismatch(path, format!("metadata `world`/`world_config`: {e}")))
+    world_of(path, world, world_config).map(|w| w.spec())
 }
 
 /// The first few values of a list, for error messages.
@@ -221,9 +225,7 @@ impl EpisodeSet {
     /// policy option at config key `field`; an error naming `field` when y has no slots.
     pub fn slot_layout(&self, field: &str) -> Result<crate::SlotLayout> {
         use pgvl_world::World;
-        let world = pgvl_world::AnyWorld::from_meta(&self.world, &self.world_config)
-            .map_err(|e| mismatch(&self.path, format!("metadata `world`/`world_config`: {e}")))?;
-        let l = world.layout();
+        let l = world_of(&self.path, &self.world, &self.world_config)?.layout();
         let layout = crate::SlotLayout { goal_dim: l.goal_dim, slot_width: l.slot_width };
         match layout.slots(self.dy) {
             Some(_) => Ok(layout),

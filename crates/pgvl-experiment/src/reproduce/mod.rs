@@ -170,7 +170,7 @@ pub fn run<D: WorldEntry>(
         methods: summaries,
         stages: p.stages.clone(),
         dagger,
-        peak_memory_bytes: crate::fs::peak_memory_bytes(),
+        peak_memory_bytes: pgvl_data::peak_memory().and_then(|b| u64::try_from(b).ok()),
     };
     write_json(&dir.join("results.json"), &results)?;
     let path = dir.join("results.csv");

@@ -63,7 +63,7 @@ pub struct Results {
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub dagger: Vec<DaggerMethod>,
     /// The process's peak resident memory when the results were written, in bytes
-    /// ([`crate::fs::peak_memory_bytes`]; absent where the system does not report it).
+    /// ([`pgvl_data::peak_memory`]; absent where the system does not report it).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub peak_memory_bytes: Option<u64>,
 }
